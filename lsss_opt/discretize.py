@@ -1,0 +1,243 @@
+"""Discrete-time models of the building: the paper's Newmark explicit scheme
+(Eqs. 14-17) and exact discretisations with zero- and first-order hold.
+
+Every discrete system here has the form
+
+.. math::
+
+    z(k+1) = A z(k) + B_0 u(k) + B_1 u(k+1),
+
+which covers the Newmark scheme (:math:`B_0 = 0`: the load at the end of the
+step), a zero-order hold (:math:`B_1 = 0`) and a first-order hold (inputs
+linearly interpolated between samples, as a controller plays a command).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import expm
+
+from .building import Building
+from .errors import InputError
+
+__all__ = [
+    "DiscreteSystem",
+    "exact_discretization",
+    "newmark_explicit",
+    "simulate",
+    "structural_state_space",
+]
+
+
+@dataclass(frozen=True)
+class DiscreteSystem:
+    """A linear discrete-time system :math:`z(k+1) = A z(k) + B_0 u(k) + B_1 u(k+1)`.
+
+    Attributes
+    ----------
+    state_matrix : ndarray
+        :math:`A`, (nz, nz).
+    input_matrix_start : ndarray
+        :math:`B_0`, weight of the input at the start of the step, (nz, nu).
+    input_matrix_end : ndarray
+        :math:`B_1`, weight of the input at the end of the step, (nz, nu).
+    time_step : float
+        Step :math:`\\Delta t` [s].
+    method : str
+        ``"newmark-explicit"``, ``"zoh"`` or ``"foh"``.
+    """
+
+    state_matrix: NDArray[np.float64]
+    input_matrix_start: NDArray[np.float64]
+    input_matrix_end: NDArray[np.float64]
+    time_step: float
+    method: str
+
+    @property
+    def n_states(self) -> int:
+        """Number of states."""
+        return int(self.state_matrix.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs."""
+        return int(self.input_matrix_end.shape[1])
+
+
+def structural_state_space(building: Building, load: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Continuous state space of Eq. 2 with state :math:`[x; \\dot x]`.
+
+    .. math::
+
+        \\frac{d}{dt}\\begin{bmatrix} x \\\\ \\dot x \\end{bmatrix} =
+        \\begin{bmatrix} 0 & I \\\\ -M^{-1}K & -M^{-1}C \\end{bmatrix}
+        \\begin{bmatrix} x \\\\ \\dot x \\end{bmatrix} +
+        \\begin{bmatrix} 0 \\\\ M^{-1} b \\end{bmatrix} u
+
+    Parameters
+    ----------
+    building
+        The building model.
+    load
+        Force on each floor per unit input, :math:`f = b u`, shape (n,) or
+        (n, m) [N per input unit]; e.g. :math:`-M 1` for a ground acceleration
+        (Eq. 1) or :math:`-m_s e_n` for a roof shaker's absolute acceleration.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(a, b)`` with shapes (2n, 2n) and (2n, m).
+    """
+    n = building.n_floors
+    load_matrix = _load_matrix(load, n)
+    mass_inverse_stiffness = np.linalg.solve(building.mass, building.stiffness)
+    mass_inverse_damping = np.linalg.solve(building.mass, building.damping)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-mass_inverse_stiffness, -mass_inverse_damping]])
+    b = np.vstack([np.zeros_like(load_matrix), np.linalg.solve(building.mass, load_matrix)])
+    return a, b
+
+
+def newmark_explicit(building: Building, load: ArrayLike, time_step: float) -> DiscreteSystem:
+    """The paper's Newmark explicit scheme (Eqs. 14-17, :math:`\\gamma = 1/2, \\beta = 0`).
+
+    With the state :math:`z(k) = [x(k); \\Delta t\\, \\dot x(k); \\Delta t^2 \\ddot x(k)]`
+    (Eq. 16a), Eq. 14 gives
+
+    .. math::
+
+        x(k+1) &= x(k) + \\Delta t \\dot x(k) + \\tfrac12 \\Delta t^2 \\ddot x(k), \\\\
+        \\bar M \\ddot x(k+1) &= b\\,u(k+1) - C[\\dot x(k) + \\tfrac12 \\Delta t \\ddot x(k)]
+            - K x(k+1), \\qquad \\bar M = M + \\tfrac12 C \\Delta t \\;\\text{(Eq. 16d)}, \\\\
+        \\dot x(k+1) &= \\dot x(k) + \\tfrac12 \\Delta t [\\ddot x(k) + \\ddot x(k+1)],
+
+    which is :math:`z(k+1) = A z(k) + L u(k+1)` (Eqs. 15 and 17). A and L are
+    derived here from Eq. 2 rather than copied from the printed Eq. 16b.
+
+    Parameters
+    ----------
+    building
+        The building model.
+    load
+        Force per unit input [N per input unit], as in :func:`structural_state_space`.
+    time_step
+        :math:`\\Delta t` [s]; must satisfy :math:`\\omega_{max} \\Delta t < 2`.
+
+    Raises
+    ------
+    InputError
+        If the scheme is unstable at ``time_step``; the message gives the
+        largest stable step.
+    """
+    _check_time_step(time_step)
+    n = building.n_floors
+    omega_max = building.max_circular_frequency()
+    if omega_max * time_step >= 2.0:
+        raise InputError(
+            "design.time_step",
+            f"got {time_step:g} s, but the Newmark explicit scheme is unstable for"
+            f" omega_max * dt = {omega_max:.4g} rad/s * {time_step:g} s = {omega_max * time_step:.3f} >= 2;"
+            f" the largest stable time step is {2.0 / omega_max:.6g} s",
+        )
+    load_matrix = _load_matrix(load, n)
+    dt = time_step
+    identity = np.eye(n)
+    zero = np.zeros((n, n))
+    mass_bar = building.mass + 0.5 * dt * building.damping
+    damping, stiffness = building.damping, building.stiffness
+    # Rows acting on z = [x, dt*v, dt^2*a]: displacement update of Eq. 14a.
+    displacement_row = np.hstack([identity, identity, 0.5 * identity])
+    # dt^2 * a(k+1) from Eq. 2 at k+1 with Eq. 14a substituted for x(k+1).
+    force_row = -np.hstack([zero, dt * damping, 0.5 * dt * damping]) - dt**2 * stiffness @ displacement_row
+    acceleration_row = np.linalg.solve(mass_bar, force_row)
+    acceleration_load = dt**2 * np.linalg.solve(mass_bar, load_matrix)
+    # dt*v(k+1) = dt*v(k) + (dt^2 a(k) + dt^2 a(k+1)) / 2 (Eq. 14b).
+    velocity_row = np.hstack([zero, identity, 0.5 * identity]) + 0.5 * acceleration_row
+    state = np.vstack([displacement_row, velocity_row, acceleration_row])
+    input_end = np.vstack([np.zeros_like(load_matrix), 0.5 * acceleration_load, acceleration_load])
+    return DiscreteSystem(state, np.zeros_like(input_end), input_end, float(dt), "newmark-explicit")
+
+
+def exact_discretization(
+    a: ArrayLike, b: ArrayLike, time_step: float, *, hold: Literal["zoh", "foh"] = "zoh"
+) -> DiscreteSystem:
+    """Exact discretisation of :math:`\\dot x = a x + b u` by the matrix exponential.
+
+    With :math:`\\Gamma_0 = \\int_0^{\\Delta t} e^{a\\sigma} d\\sigma\\, b` and
+    :math:`\\Gamma_1 = \\int_0^{\\Delta t} e^{a(\\Delta t - \\sigma)} (\\sigma/\\Delta t)\\, d\\sigma\\, b`,
+
+    - zero-order hold (input held over each step): :math:`B_0 = \\Gamma_0, B_1 = 0`;
+    - first-order hold (input linearly interpolated): :math:`B_0 = \\Gamma_0 - \\Gamma_1, B_1 = \\Gamma_1`.
+
+    Both are exact for inputs of their kind. They come from one exponential of
+    the augmented matrix :math:`[[a, b, 0], [0, 0, I/\\Delta t], [0, 0, 0]]\\Delta t`.
+
+    Parameters
+    ----------
+    a, b
+        Continuous state and input matrices (state units per second).
+    time_step
+        :math:`\\Delta t` [s].
+    hold
+        ``"zoh"`` or ``"foh"``.
+    """
+    _check_time_step(time_step)
+    if hold not in ("zoh", "foh"):
+        raise InputError("hold", f"got {hold!r}; expected 'zoh' or 'foh'")
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    b = np.asarray(b, dtype=float)
+    b = b.reshape(a.shape[0], -1)
+    nx, nu = b.shape
+    augmented = np.zeros((nx + 2 * nu, nx + 2 * nu))
+    augmented[:nx, :nx] = a * time_step
+    augmented[:nx, nx : nx + nu] = b * time_step
+    augmented[nx : nx + nu, nx + nu :] = np.eye(nu)
+    exponential = expm(augmented)
+    state = exponential[:nx, :nx]
+    gamma0 = exponential[:nx, nx : nx + nu]
+    gamma1 = exponential[:nx, nx + nu :]
+    if hold == "zoh":
+        return DiscreteSystem(state, gamma0, np.zeros_like(gamma0), float(time_step), "zoh")
+    return DiscreteSystem(state, gamma0 - gamma1, gamma1, float(time_step), "foh")
+
+
+def simulate(system: DiscreteSystem, inputs: ArrayLike) -> NDArray[np.float64]:
+    """States of a discrete system from rest, :math:`z(0) = 0`.
+
+    Parameters
+    ----------
+    system
+        The discrete system.
+    inputs
+        Input samples :math:`u(0), \\dots, u(N)`, shape (N+1,) or (N+1, nu).
+
+    Returns
+    -------
+    ndarray
+        States :math:`z(0), \\dots, z(N)`, shape (N+1, nz).
+    """
+    u = np.asarray(inputs, dtype=float)
+    u = u.reshape(u.shape[0], -1)
+    # Fold both input terms into one forcing sequence, then run the recursion.
+    forcing = u[:-1] @ system.input_matrix_start.T + u[1:] @ system.input_matrix_end.T
+    states = np.zeros((u.shape[0], system.n_states))
+    a_transpose = system.state_matrix.T
+    for k in range(u.shape[0] - 1):
+        states[k + 1] = states[k] @ a_transpose + forcing[k]
+    return states
+
+
+def _check_time_step(time_step: float) -> None:
+    if not (isinstance(time_step, (int, float)) and np.isfinite(time_step) and time_step > 0):
+        raise InputError("design.time_step", f"got {time_step!r}; expected a positive time step [s]")
+
+
+def _load_matrix(load: ArrayLike, n: int) -> NDArray[np.float64]:
+    matrix = np.asarray(load, dtype=float)
+    matrix = matrix.reshape(n, -1) if matrix.size % n == 0 and matrix.ndim <= 2 else matrix
+    if matrix.ndim != 2 or matrix.shape[0] != n:
+        raise InputError("load", f"got shape {np.shape(load)}; expected ({n},) or ({n}, m)")
+    return matrix

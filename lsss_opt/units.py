@@ -1,0 +1,117 @@
+"""Conversion of quantities with units to SI at the package's edge.
+
+Inside :mod:`lsss_opt` every physical quantity is a plain float in SI units.
+Values from users may carry units (``"15 kip"``, ``"90 gpm"``,
+``"kip*s**2/in"``); they are converted here with :mod:`pint`.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import Any
+
+import pint
+
+from .errors import InputError
+
+__all__ = ["to_si", "unit_factor"]
+
+
+@lru_cache(maxsize=1)
+def _registry() -> pint.UnitRegistry:
+    registry = pint.UnitRegistry()
+    # Oil-flow units of hydraulics data sheets; pint has gallon and liter but
+    # not these two abbreviations.
+    registry.define("gpm = gallon / minute")
+    registry.define("lpm = liter / minute")
+    return registry
+
+
+def _parse(text: str, field: str) -> pint.Quantity:
+    try:
+        return _registry().Quantity(text)
+    except (pint.errors.PintError, ValueError, TypeError, AttributeError) as exc:
+        raise InputError(field, f"cannot read {text!r} as a quantity ({exc})") from None
+
+
+def unit_factor(unit: str, target: str, *, field: str) -> float:
+    """Factor that converts a value in ``unit`` to ``target``.
+
+    Parameters
+    ----------
+    unit
+        Unit expression, e.g. ``"kip*s**2/in"``.
+    target
+        SI unit expression the value is wanted in, e.g. ``"kg"``.
+    field
+        Name of the input, used in error messages.
+
+    Returns
+    -------
+    float
+        ``value_in_target = factor * value_in_unit``.
+    """
+    if not isinstance(unit, str) or not unit.strip():
+        raise InputError(field, f"got {unit!r}; expected a unit name such as {target!r}")
+    quantity = _parse(unit, field)
+    try:
+        return float(quantity.to(target).magnitude)
+    except pint.errors.DimensionalityError:
+        raise InputError(
+            field,
+            f"unit {unit!r} has dimension {quantity.dimensionality}; expected a unit of"
+            f" {_parse(target, field).dimensionality} such as {target!r}",
+        ) from None
+
+
+def to_si(value: Any, *, field: str, unit: str, default_unit: str | None = None) -> float:
+    """Convert a user quantity to a float in the SI unit ``unit``.
+
+    Parameters
+    ----------
+    value
+        A string with units (``"15 kip"``), a :class:`pint.Quantity`, or a
+        bare number. A bare number is read in ``default_unit``; it is rejected
+        when ``default_unit`` is None, since its unit would be a guess.
+    field
+        Name of the input, used in error messages.
+    unit
+        SI unit the result is expressed in, e.g. ``"N"``, ``"m**3/s"``.
+    default_unit
+        Unit of a bare number, if bare numbers are accepted.
+
+    Returns
+    -------
+    float
+        Finite magnitude in ``unit``.
+    """
+    if isinstance(value, bool):
+        raise InputError(field, f"got {value!r}; expected a quantity such as '1 {unit}'")
+    if isinstance(value, (int, float)):
+        if default_unit is None:
+            raise InputError(field, f"got the bare number {value!r}; give it with a unit, e.g. '{value} {unit}'")
+        magnitude = float(value) * unit_factor(default_unit, unit, field=field)
+    elif isinstance(value, str):
+        quantity = _parse(value, field)
+        if isinstance(quantity, (int, float)) or (
+            quantity.dimensionless and not _registry().Quantity(unit).dimensionless
+        ):
+            raise InputError(field, f"got {value!r} with no unit; expected a quantity in {unit!r}")
+        try:
+            magnitude = float(quantity.to(unit).magnitude)
+        except pint.errors.DimensionalityError:
+            raise InputError(
+                field,
+                f"got {value!r} of dimension {quantity.dimensionality}; expected a quantity convertible to {unit!r}",
+            ) from None
+    elif isinstance(value, pint.Quantity):
+        try:
+            magnitude = float(value.to(unit).magnitude)
+        except pint.errors.DimensionalityError:
+            raise InputError(field, f"got {value!r}; expected a quantity convertible to {unit!r}") from None
+    else:
+        raise InputError(field, f"got {value!r} of type {type(value).__name__}; expected a quantity")
+    if not math.isfinite(magnitude):
+        raise InputError(field, f"got {value!r}; expected a finite quantity")
+    return magnitude
