@@ -181,7 +181,10 @@ def solve_sparse(
     try:
         factor = spla.splu(kkt, permc_spec="COLAMD")
     except RuntimeError as exc:
-        raise LsssError(f"the least-squares KKT system is singular ({exc}); is the shaker input observable?") from None
+        raise LsssError(
+            f"the least-squares KKT system is singular ({exc}): some input moves no weighted"
+            " response within the horizon (e.g. the last step when only displacements are weighted)"
+        ) from None
     solution = factor.solve(rhs)
     solution += factor.solve(rhs - kkt @ solution)
     solve_time = time.perf_counter() - start

@@ -157,7 +157,7 @@ class Shaker:
         preset_name = values.get("preset")
         raw: dict[str, Any] = {}
         if preset_name is not None:
-            if preset_name not in SHAKER_PRESETS:
+            if not isinstance(preset_name, str) or preset_name not in SHAKER_PRESETS:
                 raise InputError(
                     f"{section}.preset", f"got {preset_name!r}; expected one of {', '.join(sorted(SHAKER_PRESETS))}"
                 )

@@ -8,6 +8,7 @@ Values from users may carry units (``"15 kip"``, ``"90 gpm"``,
 from __future__ import annotations
 
 import math
+import tokenize
 from functools import lru_cache
 from typing import Any
 
@@ -29,10 +30,27 @@ def _registry() -> pint.UnitRegistry:
 
 
 def _parse(text: str, field: str) -> pint.Quantity:
+    # pint's parser also fails with AssertionError ("15 m /", " "), tokenize.TokenError
+    # ("((") and ZeroDivisionError ("1/0 m").
     try:
         return _registry().Quantity(text)
-    except (pint.errors.PintError, ValueError, TypeError, AttributeError) as exc:
+    except (
+        pint.errors.PintError,
+        ValueError,
+        TypeError,
+        AttributeError,
+        AssertionError,
+        ArithmeticError,
+        tokenize.TokenError,
+    ) as exc:
         raise InputError(field, f"cannot read {text!r} as a quantity ({exc})") from None
+
+
+def _float(magnitude: Any, value: Any, field: str) -> float:
+    try:
+        return float(magnitude)
+    except OverflowError:  # an int such as 10**400 has no float
+        raise InputError(field, f"got {value!r}; expected a finite quantity") from None
 
 
 def unit_factor(unit: str, target: str, *, field: str) -> float:
@@ -56,7 +74,7 @@ def unit_factor(unit: str, target: str, *, field: str) -> float:
         raise InputError(field, f"got {unit!r}; expected a unit name such as {target!r}")
     quantity = _parse(unit, field)
     try:
-        return float(quantity.to(target).magnitude)
+        return _float(quantity.to(target).magnitude, unit, field)
     except pint.errors.DimensionalityError:
         raise InputError(
             field,
@@ -91,7 +109,7 @@ def to_si(value: Any, *, field: str, unit: str, default_unit: str | None = None)
     if isinstance(value, (int, float)):
         if default_unit is None:
             raise InputError(field, f"got the bare number {value!r}; give it with a unit, e.g. '{value} {unit}'")
-        magnitude = float(value) * unit_factor(default_unit, unit, field=field)
+        magnitude = _float(value, value, field) * unit_factor(default_unit, unit, field=field)
     elif isinstance(value, str):
         quantity = _parse(value, field)
         if isinstance(quantity, (int, float)) or (
@@ -99,7 +117,7 @@ def to_si(value: Any, *, field: str, unit: str, default_unit: str | None = None)
         ):
             raise InputError(field, f"got {value!r} with no unit; expected a quantity in {unit!r}")
         try:
-            magnitude = float(quantity.to(unit).magnitude)
+            magnitude = _float(quantity.to(unit).magnitude, value, field)
         except pint.errors.DimensionalityError:
             raise InputError(
                 field,
@@ -107,7 +125,7 @@ def to_si(value: Any, *, field: str, unit: str, default_unit: str | None = None)
             ) from None
     elif isinstance(value, pint.Quantity):
         try:
-            magnitude = float(value.to(unit).magnitude)
+            magnitude = _float(value.to(unit).magnitude, value, field)
         except pint.errors.DimensionalityError:
             raise InputError(field, f"got {value!r}; expected a quantity convertible to {unit!r}") from None
     else:

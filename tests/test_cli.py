@@ -1,0 +1,72 @@
+"""The command line: output, JSON, and one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lsss_opt import PAPER_TABLE2
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+
+def _run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "lsss_opt.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
+
+
+def test_table2_json(tmp_path):
+    out = tmp_path / "table2.json"
+    result = _run("table2", "--json", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "least_squares" in result.stdout and "paper" in result.stdout
+    data = json.loads(out.read_text())
+    assert set(data) == {"tfm_x1", "tfm_x2", "tfm_x3", "tfm_drift32", "least_squares"}
+    for floor in (1, 2, 3):
+        assert data["least_squares"][f"x{floor}"] == pytest.approx(
+            PAPER_TABLE2["least_squares"][f"x{floor}"], abs=0.005
+        )
+    assert data["tfm_x3"]["x3"] < 0.01
+
+
+def _bad_problem(tmp_path: Path, replace: tuple[str, str]) -> Path:
+    text = (PROBLEMS / "yu2005_elcentro.toml").read_text()
+    text = text.replace('file = "data/', f'file = "{PROBLEMS}/data/')
+    assert replace[0] in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(*replace))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("replace", "field"),
+    [
+        (("damping = 0.05", "damping = 1.5"), "building.damping"),
+        (('time_step = "0.01 s"', 'time_step = "0.02 s"'), "design.time_step"),
+        (('unit = "g"', 'unit = "furlong"'), "ground_motion.unit"),
+        (('preset = "nees-ucla"', 'preset = "nees-ucla"\nstroke = "15 kip"'), "shaker.stroke"),
+        (("floor = 3", "floor = 4"), "shaker.floor"),
+    ],
+)
+def test_bad_input_one_line_exit_2_nothing_written(tmp_path, replace, field):
+    problem = _bad_problem(tmp_path, replace)
+    out = tmp_path / "table2.json"
+    result = _run("table2", "--problem", str(problem), "--json", str(out))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert field in lines[0]
+    assert "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+def test_unknown_command_and_missing_folder(tmp_path):
+    result = _run("tabel2")
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    result = _run("table2", "--json", str(tmp_path / "missing" / "t.json"))
+    assert result.returncode == 2 and "--json" in result.stderr

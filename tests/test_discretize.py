@@ -1,0 +1,106 @@
+"""Discretisation: the Newmark explicit scheme and exact ZOH/FOH, checked
+against scipy.signal on the continuous model and closed-form properties."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal as signal
+
+from lsss_opt import Building, InputError, exact_discretization, newmark_explicit, simulate, structural_state_space
+
+
+def _sdof(omega: float = 2 * np.pi, zeta: float = 0.0) -> Building:
+    return Building.from_matrices([[1.0]], [[omega**2]], damping=[[2 * zeta * omega]])
+
+
+def test_newmark_stability_limit_names_largest_stable_step(paper_problem):
+    building = paper_problem.building
+    omega_max = 2 * np.pi * 16.4
+    with pytest.raises(InputError, match="design.time_step") as info:
+        newmark_explicit(building, -building.mass @ np.ones(3), 0.02)
+    # The record's own 0.02 s step gives omega_3 dt = 2.06 (NOTES.md).
+    assert "2.061" in str(info.value)
+    assert f"{2 / omega_max:.6g}" in str(info.value)
+    newmark_explicit(building, -building.mass @ np.ones(3), 0.99 * 2 / omega_max)
+
+
+def test_newmark_undamped_period_matches_central_difference_theory():
+    # For gamma = 1/2, beta = 0 (central difference), the discrete frequency obeys
+    # cos(Omega dt) = 1 - (omega dt)^2 / 2 (Hughes, The Finite Element Method, ch. 9).
+    omega, dt = 2 * np.pi * 3.0, 0.02
+    system = newmark_explicit(_sdof(omega), [1.0], dt)
+    eigenvalues = np.linalg.eigvals(system.state_matrix)
+    oscillatory = eigenvalues[np.abs(eigenvalues.imag) > 1e-12]
+    assert np.allclose(np.abs(oscillatory), 1.0, atol=1e-12)
+    expected = np.arccos(1 - (omega * dt) ** 2 / 2)
+    assert np.allclose(np.abs(np.angle(oscillatory)), expected, rtol=1e-12)
+
+
+def test_newmark_converges_to_continuous_response_at_second_order(paper_problem):
+    building = paper_problem.building
+    load = -building.mass @ np.ones(3)
+    a, b = structural_state_space(building, load)
+    continuous = signal.StateSpace(a, b, np.eye(6), np.zeros((6, 1)))
+    duration = 2.0
+    errors = []
+    for dt in (0.004, 0.002):
+        time = np.arange(0, duration + dt / 2, dt)
+        ground = np.sin(2 * np.pi * 2.0 * time) * np.exp(-time)
+        _, _, reference = signal.lsim(continuous, ground, time)
+        states = simulate(newmark_explicit(building, load, dt), ground)
+        errors.append(np.max(np.abs(states[:, :3] - reference[:, :3])) / np.max(np.abs(reference[:, :3])))
+    assert errors[1] < 1e-3
+    assert 3.0 < errors[0] / errors[1] < 5.0  # halving dt divides the error by about 4
+
+
+def test_zero_order_hold_preserves_step_response(paper_problem):
+    building = paper_problem.building
+    a, b = structural_state_space(building, -building.mass @ np.ones(3))
+    dt = 0.01
+    system = exact_discretization(a, b, dt, hold="zoh")
+    steps = 300
+    states = simulate(system, np.ones(steps + 1))
+    time = np.arange(steps + 1) * dt
+    _, step_response = signal.step(signal.StateSpace(a, b, np.eye(6), np.zeros((6, 1))), T=time)
+    assert np.max(np.abs(states - step_response)) < 1e-9 * np.max(np.abs(step_response))
+
+
+def test_first_order_hold_matches_lsim_linear_interpolation(paper_problem):
+    # scipy.signal.lsim interpolates the input linearly between samples: FOH exactly.
+    building = paper_problem.building
+    shaker_load = np.array([0.0, 0.0, -paper_problem.shaker.moving_mass])
+    a, b = structural_state_space(building, shaker_load)
+    dt = 0.01
+    rng = np.random.default_rng(1)
+    inputs = rng.standard_normal(401)
+    inputs[0] = 0.0
+    time = np.arange(inputs.size) * dt
+    _, _, reference = signal.lsim(signal.StateSpace(a, b, np.eye(6), np.zeros((6, 1))), inputs, time)
+    states = simulate(exact_discretization(a, b, dt, hold="foh"), inputs)
+    assert np.max(np.abs(states - reference)) < 1e-8 * np.max(np.abs(reference))
+    zoh_states = simulate(exact_discretization(a, b, dt, hold="zoh"), inputs)
+    assert np.max(np.abs(zoh_states - reference)) > 1e-3 * np.max(np.abs(reference))
+
+
+def test_first_order_hold_is_exact_for_a_ramp():
+    a = np.array([[0.0, 1.0], [-4.0, -0.4]])
+    b = np.array([[0.0], [1.0]])
+    dt = 0.05
+    time = np.arange(101) * dt
+    states = simulate(exact_discretization(a, b, dt, hold="foh"), time)
+    _, _, reference = signal.lsim(signal.StateSpace(a, b, np.eye(2), np.zeros((2, 1))), time, time)
+    assert np.allclose(states, reference, rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.01, float("nan"), float("inf")])
+def test_bad_time_step_rejected(bad):
+    with pytest.raises(InputError, match="design.time_step"):
+        newmark_explicit(_sdof(), [1.0], bad)
+    with pytest.raises(InputError, match="design.time_step"):
+        exact_discretization([[0.0]], [[1.0]], bad)
+
+
+def test_unknown_hold_rejected():
+    with pytest.raises(InputError, match="hold"):
+        exact_discretization([[0.0]], [[1.0]], 0.1, hold="tustin")  # type: ignore[arg-type]
