@@ -83,6 +83,18 @@ def unit_factor(unit: str, target: str, *, field: str) -> float:
         ) from None
 
 
+def _check_angular(quantity: pint.Quantity, value: Any, unit: str, field: str) -> None:
+    # pint treats the radian as dimensionless, so "8 Hz" would pass as 8 rad/s,
+    # wrong by 2 pi; a circular frequency must say rad/s.
+    target_is_angular = "radian" in str(_registry().Quantity(unit).units)
+    if target_is_angular and "radian" not in str(quantity.units):
+        raise InputError(
+            field,
+            f"got {value!r}; expected a circular frequency in rad/s (pint cannot tell Hz from rad/s;"
+            f" multiply a frequency in Hz by 2 pi)",
+        )
+
+
 def to_si(value: Any, *, field: str, unit: str, default_unit: str | None = None) -> float:
     """Convert a user quantity to a float in the SI unit ``unit``.
 
@@ -116,6 +128,7 @@ def to_si(value: Any, *, field: str, unit: str, default_unit: str | None = None)
             quantity.dimensionless and not _registry().Quantity(unit).dimensionless
         ):
             raise InputError(field, f"got {value!r} with no unit; expected a quantity in {unit!r}")
+        _check_angular(quantity, value, unit, field)
         try:
             magnitude = _float(quantity.to(unit).magnitude, value, field)
         except pint.errors.DimensionalityError:
