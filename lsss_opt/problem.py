@@ -17,7 +17,19 @@ Keys and their meanings (paths are relative to the file)::
     [shaker]
     preset = "nees-ucla", floor = 3, and any field as a quantity ("15 in")
     [design]
-    time_step = "0.01 s", quiet_tail = "0 s"
+    time_step = "0.01 s"          # the record is resampled to it (linear interpolation, reported)
+    quiet_tail = "5 s"            # zeros appended so the building comes to rest
+    csi = true                    # design through the coupled shaker-building model
+    objective = "tracking"        # or "paper": Newmark explicit + Eq. 19 (needs csi = false)
+    margin = 0.02                 # design limits = capacities x (1 - margin)
+    regularization = 1e-6         # weight of mean (x_c / stroke)^2
+    fine_factor = 4               # verification grid points a design step (>= 4)
+    end_at_rest = true            # command, stroke and all states zero at the end
+    pade_order = 4                # Padé order for a servovalve delay
+    max_refinements = 10          # rounds of inter-sample constraints
+    post_roll = "2 s"             # verification keeps simulating after the end
+    [design.weights]              # dimensionless, one value or one a floor
+    displacement = 1.0, velocity = 0.0, acceleration = 0.0, drift = 0.0, base_shear = 0.0
 """
 
 from __future__ import annotations
@@ -41,7 +53,32 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["DesignSettings", "Problem", "load_problem", "problem_from_mapping"]
+__all__ = ["DesignSettings", "Problem", "TrackingWeights", "load_problem", "problem_from_mapping"]
+
+
+@dataclass(frozen=True)
+class TrackingWeights:
+    """Weights of the design objective's terms, one a floor [-].
+
+    Each response is normalised by its base-excitation RMS, so the weights are
+    dimensionless: a weight of 1 on a floor's displacement adds that floor's
+    squared normalised RMS error (Eq. 28) to the objective.
+
+    Attributes
+    ----------
+    displacement, velocity, acceleration : tuple of float
+        Per floor, relative to the base.
+    drift : tuple of float
+        Per story i: :math:`x_i - x_{i-1}` (story 1 is floor 1 against the base).
+    base_shear : float
+        The base shear :math:`1^T (K x + C \\dot x)`.
+    """
+
+    displacement: tuple[float, ...]
+    velocity: tuple[float, ...]
+    acceleration: tuple[float, ...]
+    drift: tuple[float, ...]
+    base_shear: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -54,10 +91,42 @@ class DesignSettings:
         Design time step [s]; the record is resampled to it.
     quiet_tail : float
         Zeros appended to the record so the building comes to rest [s].
+    csi : bool
+        Design through the coupled shaker-building model (True) or assume perfect
+        actuation (False).
+    objective : str
+        ``"tracking"`` (normalised responses, :class:`TrackingWeights`) or
+        ``"paper"`` (the paper's Newmark explicit model and unweighted Eq. 19).
+    margin : float
+        Design limits are the capacities times (1 - margin) [-].
+    weights : TrackingWeights
+        Objective weights.
+    regularization : float
+        Weight of the mean squared command over its scale (stroke for x_c) [-].
+    fine_factor : int
+        Points a design step on the verification grid (>= 4).
+    end_at_rest : bool
+        Require the command, stroke and every state to be zero at the end.
+    pade_order : int
+        Order of the Padé approximation of a servovalve delay.
+    max_refinements : int
+        Rounds of adding inter-sample limit constraints.
+    post_roll : float
+        Time after the command ends that verification keeps simulating [s].
     """
 
     time_step: float
-    quiet_tail: float = 0.0
+    quiet_tail: float = 5.0
+    csi: bool = True
+    objective: str = "tracking"
+    margin: float = 0.02
+    weights: TrackingWeights | None = None
+    regularization: float = 1e-6
+    fine_factor: int = 4
+    end_at_rest: bool = True
+    pade_order: int = 4
+    max_refinements: int = 10
+    post_roll: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -119,8 +188,8 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
     for section in ("building", "ground_motion", "shaker", "design"):
         if not isinstance(data.get(section), Mapping):
             raise InputError(section, f"missing [{section}] table")
-    design = _design(data["design"])
     building = _building(data["building"])
+    design = _design(data["design"], building.n_floors)
     shaker = Shaker.from_mapping(data["shaker"])
     floor = building.n_floors if shaker.floor is None else shaker.floor
     building.floor_index(floor, field_name="shaker.floor")
@@ -151,15 +220,92 @@ def _required(table: Mapping[str, Any], section: str, key: str) -> Any:
     return table[key]
 
 
-def _design(table: Mapping[str, Any]) -> DesignSettings:
-    _known(table, "design", {"time_step", "quiet_tail"})
+_DESIGN_KEYS = {
+    "time_step", "quiet_tail", "csi", "objective", "margin", "weights", "regularization",
+    "fine_factor", "end_at_rest", "pade_order", "max_refinements", "post_roll",
+}  # fmt: skip
+
+
+def _design(table: Mapping[str, Any], n_floors: int) -> DesignSettings:
+    _known(table, "design", _DESIGN_KEYS)
+    defaults = DesignSettings(time_step=1.0)
     time_step = to_si(_required(table, "design", "time_step"), field="design.time_step", unit="s", default_unit="s")
     if time_step <= 0:
         raise InputError("design.time_step", f"got {time_step!r} s; expected > 0")
-    quiet_tail = to_si(table.get("quiet_tail", 0.0), field="design.quiet_tail", unit="s", default_unit="s")
-    if quiet_tail < 0:
-        raise InputError("design.quiet_tail", f"got {quiet_tail!r} s; expected >= 0")
-    return DesignSettings(time_step=time_step, quiet_tail=quiet_tail)
+    durations = {}
+    for key in ("quiet_tail", "post_roll"):
+        durations[key] = to_si(
+            table.get(key, getattr(defaults, key)), field=f"design.{key}", unit="s", default_unit="s"
+        )
+        if durations[key] < 0:
+            raise InputError(f"design.{key}", f"got {durations[key]!r} s; expected >= 0")
+    flags = {}
+    for key in ("csi", "end_at_rest"):
+        flags[key] = table.get(key, getattr(defaults, key))
+        if not isinstance(flags[key], bool):
+            raise InputError(f"design.{key}", f"got {flags[key]!r}; expected true or false")
+    objective = table.get("objective", defaults.objective)
+    if objective not in ("tracking", "paper"):
+        raise InputError("design.objective", f"got {objective!r}; expected 'tracking' or 'paper'")
+    if objective == "paper" and flags["csi"]:
+        raise InputError(
+            "design.csi",
+            "the paper's objective uses its perfect-actuation Newmark model (Eq. 17); set csi = false",
+        )
+    margin = _number(table.get("margin", defaults.margin), "design.margin")
+    if not 0.0 <= margin < 1.0:
+        raise InputError("design.margin", f"got {margin!r}; expected a fraction in [0, 1)")
+    regularization = _number(table.get("regularization", defaults.regularization), "design.regularization")
+    if regularization < 0:
+        raise InputError("design.regularization", f"got {regularization!r}; expected >= 0")
+    integers = {}
+    for key, smallest in (("fine_factor", 4), ("pade_order", 1), ("max_refinements", 0)):
+        value = table.get(key, getattr(defaults, key))
+        if isinstance(value, bool) or not isinstance(value, int) or value < smallest:
+            raise InputError(f"design.{key}", f"got {value!r}; expected a whole number >= {smallest}")
+        integers[key] = value
+    return DesignSettings(
+        time_step=time_step,
+        objective=objective,
+        margin=margin,
+        weights=_weights(table.get("weights", {}), n_floors),
+        regularization=regularization,
+        **durations,
+        **flags,
+        **integers,
+    )
+
+
+def _number(value: Any, field_name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise InputError(field_name, f"got {value!r}; expected a finite number")
+    return float(value)
+
+
+def _weights(table: Any, n_floors: int) -> TrackingWeights:
+    if not isinstance(table, Mapping):
+        raise InputError("design.weights", f"got {table!r}; expected a table of weights")
+    _known(table, "design.weights", {"displacement", "velocity", "acceleration", "drift", "base_shear"})
+    per_floor = {}
+    for key, default in (("displacement", 1.0), ("velocity", 0.0), ("acceleration", 0.0), ("drift", 0.0)):
+        value = table.get(key, default)
+        field_name = f"design.weights.{key}"
+        values = [_number(value, field_name)] * n_floors if not isinstance(value, list) else _numbers(value, field_name)
+        if len(values) != n_floors:
+            raise InputError(field_name, f"got {len(values)} weights; expected 1 or {n_floors}, one a floor")
+        if any(v < 0 for v in values):
+            raise InputError(field_name, f"got {values}; expected weights >= 0")
+        per_floor[key] = tuple(values)
+    base_shear = _number(table.get("base_shear", 0.0), "design.weights.base_shear")
+    if base_shear < 0:
+        raise InputError("design.weights.base_shear", f"got {base_shear!r}; expected >= 0")
+    weights = TrackingWeights(**per_floor, base_shear=base_shear)
+    if (
+        not any(sum(getattr(weights, key)) for key in ("displacement", "velocity", "acceleration", "drift"))
+        and not base_shear
+    ):
+        raise InputError("design.weights", "every weight is zero; expected at least one positive weight")
+    return weights
 
 
 def _unit(table: Mapping[str, Any], section: str, key: str, target: str) -> float:

@@ -170,7 +170,8 @@ def reproduce_table2(problem: Problem, *, least_squares_solver: Literal["sparse"
                 n_samples=record.n_samples,
             )
         )
-    motion = problem.ground_motion
+    # The paper's horizon is the record itself: no quiet tail.
+    motion = problem.record.resampled(problem.design.time_step)
     dt = motion.time_step
     base = newmark_explicit(building, -building.mass @ np.ones(n), dt)
     shaker_load = np.zeros(n)

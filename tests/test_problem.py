@@ -75,7 +75,7 @@ def test_paper_problem_basics(paper):
     assert paper.shaker.floor == 3
     assert paper.shaker.name == "nees-ucla"
     assert paper.design.time_step == 0.01
-    assert paper.design.quiet_tail == 0.0
+    assert paper.design.quiet_tail == 5.0
     assert paper.source == PAPER_FILE
 
 
@@ -99,16 +99,17 @@ def test_paper_problem_record(paper):
 
 def test_paper_problem_ground_motion(paper):
     motion = paper.ground_motion
-    assert motion.n_samples == 3119
+    assert motion.n_samples == 3119 + 500  # 5 s of quiet tail
     assert motion.time_step == 0.01
-    assert motion.duration == pytest.approx(31.18, rel=1e-12)
+    assert motion.duration == pytest.approx(36.18, rel=1e-12)
+    np.testing.assert_array_equal(motion.acceleration[3119:], 0.0)
     history = " | ".join(motion.history)
     assert "scaled by 0.15" in history
     assert "linear interpolation" in history
     # Even samples are the record's; odd ones the midpoints.
     record = paper.record.acceleration
-    np.testing.assert_array_equal(motion.acceleration[::2], record)
-    np.testing.assert_allclose(motion.acceleration[1::2], 0.5 * (record[:-1] + record[1:]), rtol=1e-14, atol=1e-16)
+    np.testing.assert_array_equal(motion.acceleration[:3119:2], record)
+    np.testing.assert_allclose(motion.acceleration[1:3119:2], 0.5 * (record[:-1] + record[1:]), rtol=1e-14, atol=1e-16)
 
 
 def test_absolute_path_variant_loads_like_the_paper(tmp_path, paper):
@@ -136,13 +137,15 @@ def test_title_defaults_to_file_stem(tmp_path):
 
 
 def test_quiet_tail_adds_samples(tmp_path):
-    text = _replace(_paper_text(), 'time_step = "0.01 s"', 'time_step = "0.01 s"\nquiet_tail = "2 s"')
+    text = _replace(_paper_text(), 'quiet_tail = "5 s"', 'quiet_tail = "2 s"')
     problem = load_problem(_write(tmp_path, text))
     assert problem.design.quiet_tail == 2.0
     motion = problem.ground_motion
     assert motion.n_samples == 3119 + 200
     np.testing.assert_array_equal(motion.acceleration[3119:], 0.0)
-    np.testing.assert_array_equal(motion.acceleration[:3119], load_problem(PAPER_FILE).ground_motion.acceleration)
+    np.testing.assert_array_equal(
+        motion.acceleration[:3119], load_problem(PAPER_FILE).ground_motion.acceleration[:3119]
+    )
     assert "200 zero samples" in motion.history[-1]
     assert "quiet tail" in motion.history[-1]
     assert problem.record.n_samples == 1560  # the record itself is not padded
@@ -157,7 +160,7 @@ def test_time_step_in_ms(tmp_path):
     text = _replace(_paper_text(), 'time_step = "0.01 s"', 'time_step = "5 ms"')
     problem = load_problem(_write(tmp_path, text))
     assert problem.ground_motion.time_step == pytest.approx(0.005, rel=1e-12)
-    assert problem.ground_motion.n_samples == 6237
+    assert problem.ground_motion.n_samples == 6237 + 1000
 
 
 def test_shaker_floor_defaults_to_the_roof(tmp_path):
@@ -290,7 +293,7 @@ def test_missing_section(tmp_path, section):
         ('time_step = "0.01 s"', "time_step = true", "design.time_step"),
         ('time_step = "0.01 s"', 'time_step = "40 s"', "design.time_step"),  # longer than the record
         ('time_step = "0.01 s"', "", "design.time_step"),
-        ('time_step = "0.01 s"', 'time_step = "0.01 s"\nquiet_tail = "-2 s"', "design.quiet_tail"),
+        ('quiet_tail = "5 s"', 'quiet_tail = "-2 s"', "design.quiet_tail"),
         ('preset = "nees-ucla"', 'preset = "nees"', "shaker.preset"),
         ('preset = "nees-ucla"', 'preset = "nees-ucla"\nstroke = 15', "shaker.stroke"),
         ("floor = 3", "floor = 4", "shaker.floor"),
