@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from ._resources import example_problem
 from .errors import InputError, LsssError
@@ -45,6 +47,64 @@ def _table2(args: argparse.Namespace) -> int:
     return 0
 
 
+def _setting(text: str) -> tuple[str, Any]:
+    name, sep, raw = text.partition("=")
+    if not sep or not name:
+        raise InputError("--setting", f"got {text!r}; expected NAME=VALUE, e.g. max_iter=500")
+    value: Any = raw
+    lowered = raw.lower()
+    if lowered in ("true", "false"):
+        value = lowered == "true"
+    else:
+        for kind in (int, float):
+            try:
+                value = kind(raw)
+                break
+            except ValueError:
+                continue
+    return name, value
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    # A reader never sees half a file, and an interrupted run leaves none.
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8", newline="") as stream:
+            stream.write(text)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _design(args: argparse.Namespace) -> int:
+    from .design import design_command, design_report, write_command_csv
+    from .solvers import check_solver
+
+    settings = dict(_setting(text) for text in args.setting or [])
+    check_solver(args.solver, settings)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    problem = load_problem(args.problem)
+
+    def progress(line: str) -> None:
+        if not args.quiet:
+            print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
+
+    design = design_command(problem, solver=args.solver, progress=progress, **settings)
+    out.mkdir(parents=True, exist_ok=True)
+    stale = out / "command.csv"
+    if design.verified:
+        _write_atomic(stale, write_command_csv(design))
+    elif stale.exists():
+        stale.unlink()  # an old command next to a failed design's report would be mistaken for its result
+    _write_atomic(out / "design.json", json.dumps(design_report(design, problem), indent=2) + "\n")
+    print(design.message if design.verified else f"{design.status.value}: {design.message}")
+    print(f"wrote {out / 'design.json'}" + (f" and {out / 'command.csv'}" if design.verified else ""))
+    return 0 if design.verified else EXIT_FAILED
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="lsss-opt", description="Shaker commands for LSSS testing (Yu et al. 2005).")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -54,6 +114,15 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     table2.add_argument("--json", metavar="FILE", help="also write the computed errors as JSON")
     table2.set_defaults(run=_table2)
+    design = commands.add_parser("design", help="design a verified shaker command for a problem")
+    design.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
+    design.add_argument("--out", required=True, metavar="DIR", help="folder for command.csv and design.json")
+    design.add_argument("--solver", default="clarabel", help="QP solver (default: clarabel)")
+    design.add_argument(
+        "--setting", action="append", metavar="NAME=VALUE", help="solver setting, repeatable (e.g. max_iter=500)"
+    )
+    design.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    design.set_defaults(run=_design)
     return parser
 
 

@@ -34,9 +34,9 @@ from .shaker import Shaker
 __all__ = [
     "CoupledModel",
     "coupled_model",
+    "csi_corrected_filter",
     "h_building",
     "h_csi",
-    "csi_corrected_filter",
     "pade_delay",
 ]
 

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -162,6 +162,11 @@ class Problem:
     shaker_floor: int
     design: DesignSettings
     source: Path | None = None
+
+    def scaled(self, factor: float) -> Problem:
+        """The same problem with the ground motion multiplied by ``factor`` [-]
+        (on top of the file's own scale; recorded in the record's history)."""
+        return replace(self, record=self.record.scaled(factor), ground_motion=self.ground_motion.scaled(factor))
 
 
 def load_problem(path: str | Path) -> Problem:

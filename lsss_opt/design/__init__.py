@@ -1,0 +1,19 @@
+"""Command design: the constrained QP with CSI, verified before it is returned."""
+
+from __future__ import annotations
+
+from ._report import COMMAND_COLUMNS, design_report, write_command_csv
+from .designer import ActiveInterval, CommandDesign, DesignStatus, design_command
+from .verify import Verification, verify_command
+
+__all__ = [
+    "COMMAND_COLUMNS",
+    "ActiveInterval",
+    "CommandDesign",
+    "DesignStatus",
+    "Verification",
+    "design_command",
+    "design_report",
+    "verify_command",
+    "write_command_csv",
+]

@@ -26,7 +26,7 @@ from ..csi import coupled_model
 from ..discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
 from ..problem import Problem
 
-__all__ = ["DesignModel", "build_design_model", "reference_outputs"]
+__all__ = ["DesignModel", "base_response", "build_design_model", "reference_outputs"]
 
 LIMIT_OUTPUTS = ("stroke", "force", "flow")
 
@@ -227,12 +227,21 @@ def reference_outputs(problem: Problem) -> NDArray[np.float64]:
     """
     if problem.design.objective == "paper":
         return _newmark_reference(problem)
+    states, acceleration = base_response(problem, problem.ground_motion.acceleration)
+    return np.hstack([states, acceleration])
+
+
+def base_response(problem: Problem, ground: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Base-excitation states :math:`[x, \\dot x]` and relative floor accelerations at
+    the samples, the record linearly interpolated (exact first-order hold).
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(states (N+1, 2n), acceleration (N+1, n))``.
+    """
     building = problem.building
     n = building.n_floors
-    ground = problem.ground_motion.acceleration
-    base_load = -building.mass @ np.ones(n)
-    dt = problem.design.time_step
-    a, b = structural_state_space(building, base_load)
-    states = simulate(exact_discretization(a, b, dt, hold="foh"), ground)
-    acceleration = states @ a[n:].T + ground[:, None] * b[n:, 0][None, :]
-    return np.hstack([states, acceleration])
+    a, b = structural_state_space(building, -building.mass @ np.ones(n))
+    states = simulate(exact_discretization(a, b, problem.design.time_step, hold="foh"), ground)
+    return states, states @ a[n:].T + ground[:, None] * b[n:, 0][None, :]

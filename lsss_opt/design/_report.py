@@ -1,0 +1,81 @@
+"""Machine-readable outputs of a design: ``design.json`` and ``command.csv``."""
+
+from __future__ import annotations
+
+import io
+from typing import Any
+
+import numpy as np
+
+from ..problem import Problem
+from .designer import CommandDesign
+
+__all__ = ["COMMAND_COLUMNS", "design_report", "write_command_csv"]
+
+#: Columns of command.csv, in order, all SI.
+COMMAND_COLUMNS = ("time_s", "xc_m", "xsa_m", "xs_m", "force_n", "flow_m3_s")
+
+
+def write_command_csv(design: CommandDesign) -> str:
+    """The command and the coupled model's shaker displacement, stroke, force
+    and flow at each design sample, as CSV text (SI units, header row)."""
+    verification = design.verification
+    if verification is None:
+        raise ValueError("a design without a command has no command.csv")
+    table = np.column_stack(
+        [
+            design.time,
+            design.command,
+            verification.shaker_displacement,
+            verification.stroke,
+            verification.force,
+            verification.flow,
+        ]
+    )
+    buffer = io.StringIO()
+    buffer.write(",".join(COMMAND_COLUMNS) + "\n")
+    np.savetxt(buffer, table, delimiter=",", fmt="%.10g")
+    return buffer.getvalue()
+
+
+def design_report(design: CommandDesign, problem: Problem) -> dict[str, Any]:
+    """Everything ``design.json`` holds, as plain JSON types."""
+    return {
+        "status": design.status.value,
+        "verified": design.verified,
+        "message": design.message,
+        "solver": design.solver,
+        "solver_status": design.solver_status,
+        "solver_status_mapped": design.solver_result_status.value,
+        "build_time_s": design.build_time,
+        "solve_time_s": design.solve_time,
+        "verify_time_s": design.verify_time,
+        "iterations": design.iterations,
+        "refinements": design.refinements,
+        "intersample_constraints": design.intersample_constraints,
+        "limits": design.limits,
+        "design_limits": design.design_limits,
+        "margin": problem.design.margin,
+        "peaks": design.peaks,
+        "peak_times_s": design.peak_times,
+        "utilization": design.utilization,
+        "nrms": design.nrms,
+        "nrms_predicted": design.nrms_predicted,
+        "active_limits": [
+            {"limit": a.limit, "start_s": a.start, "end_s": a.end, "side": a.side} for a in design.active
+        ],
+        "objective": design.objective if np.isfinite(design.objective) else None,
+        "residuals": design.residuals,
+        "model": design.model,
+        "notes": list(design.notes),
+        "force_definition": "F = m_s * xdd_sa (Newton's law on the moving mass)",
+        "problem": {
+            "title": problem.title,
+            "file": str(problem.source) if problem.source else None,
+            "time_step_s": problem.design.time_step,
+            "n_samples": problem.ground_motion.n_samples,
+            "record": list(problem.ground_motion.history),
+            "shaker": problem.shaker.name,
+            "shaker_floor": problem.shaker_floor,
+        },
+    }

@@ -1,0 +1,489 @@
+"""The command designer: one front door, :func:`design_command`.
+
+It builds the design model and the scaled sparse QP, solves it with the chosen
+backend, adds inter-sample limit constraints where the solution exceeds a
+limit between samples and solves again, then plays the command through the
+continuous coupled model (:mod:`.verify`) and returns it as ``verified`` only
+if the solver reported an optimum, our own optimality residuals confirm it,
+and every verified peak is within its limit.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..metrics import normalized_rms_error
+from ..problem import Problem
+from ..solvers import SolverResult, Status, WarmStart, check_solver, solve_qp
+from ._models import LIMIT_OUTPUTS, DesignModel, base_response, build_design_model, reference_outputs
+from ._qp import DesignQP, build_qp, build_tracked_outputs
+from .verify import LIMIT_KEYS, Verification, verify_command
+
+__all__ = ["ActiveInterval", "CommandDesign", "DesignStatus", "design_command"]
+
+#: Largest scaled equality residual and relative stationarity residual accepted
+#: as an optimum, whatever the solver says.
+PRIMAL_TOLERANCE = 1e-5
+STATIONARITY_TOLERANCE = 1e-4
+#: A sample counts as on its limit within this fraction of the design limit.
+ACTIVE_FRACTION = 1e-3
+#: Steps either side of an inter-sample violation constrained with it.
+_NEIGHBOURS = 2
+
+
+class DesignStatus(str, Enum):
+    """Outcome of a design."""
+
+    VERIFIED = "verified"
+    """Solved to optimality and every verified peak within its limit."""
+    LIMITS_EXCEEDED = "limits_exceeded"
+    """Solved, but the coupled model shows a limit exceeded (e.g. a design that ignores CSI)."""
+    INFEASIBLE = "infeasible"
+    """No command satisfies the limits and end conditions."""
+    INACCURATE = "inaccurate"
+    """The solver stopped short of a confirmed optimum."""
+    SOLVER_FAILED = "solver_failed"
+    """The solver failed (numerical error, iteration or time limit)."""
+
+
+@dataclass(frozen=True)
+class ActiveInterval:
+    """A stretch of design samples on a limit.
+
+    Attributes
+    ----------
+    limit : str
+        ``stroke_m``, ``force_n`` or ``flow_m3_s``.
+    start, end : float
+        First and last sample time on the limit [s].
+    side : str
+        ``"upper"`` or ``"lower"``.
+    """
+
+    limit: str
+    start: float
+    end: float
+    side: str
+
+
+@dataclass(frozen=True)
+class CommandDesign:
+    """A designed shaker command and everything known about it.
+
+    Units: time [s], displacements [m], accelerations [m/s^2], force [N],
+    flow [m^3/s]; arrays have one entry a design sample k = 0..N.
+
+    Attributes
+    ----------
+    status : DesignStatus
+        ``VERIFIED`` only when the command may be played.
+    message : str
+        Why, in one sentence.
+    solver, solver_status : str
+        Backend name and its own raw status.
+    solver_result_status : Status
+        The raw status mapped onto :class:`~lsss_opt.solvers.Status`.
+    time, command : ndarray
+        Sample times and the displacement command :math:`x_c` the controller plays.
+    predicted : dict of ndarray
+        The design model's ``x_sa``, ``stroke``, ``force``, ``flow`` at the samples
+        (perfect actuation when CSI is off).
+    displacement, acceleration : ndarray
+        Floor responses relative to the base under the command, from the
+        verification (N+1, n).
+    reference_displacement, reference_acceleration : ndarray
+        Base-excitation responses to the record (N+1, n).
+    nrms : dict
+        Normalised RMS errors (Eq. 28) ``x1..xn``, ``a1..an`` of the verified responses.
+    nrms_predicted : dict
+        The same from the design model (for the paper's objective, its Newmark model).
+    limits, design_limits : dict
+        Capacities and the limits the QP used (times 1 - margin), keys
+        ``stroke_m``, ``force_n``, ``flow_m3_s``.
+    peaks, peak_times, utilization : dict
+        From the verification's fine grid.
+    active : tuple of ActiveInterval
+        Where the design sits on a limit.
+    objective : float
+        Weighted sum of squared normalised errors plus regularisation.
+    build_time, solve_time, verify_time : float
+        [s]; solve_time sums every refinement round.
+    iterations : int or None
+        Solver iterations, summed over rounds.
+    refinements : int
+        Rounds that added inter-sample constraints.
+    intersample_constraints : int
+        Inter-sample points constrained.
+    residuals : dict
+        ``primal`` (largest scaled constraint violation), ``stationarity``
+        (relative KKT residual, when the solver gives duals).
+    model : str
+        ``coupled``, ``perfect`` or ``paper``.
+    notes : tuple of str
+        Modelling choices.
+    verification : Verification or None
+        The full verification record.
+    """
+
+    status: DesignStatus
+    message: str
+    solver: str
+    solver_status: str
+    solver_result_status: Status
+    time: NDArray[np.float64]
+    command: NDArray[np.float64]
+    predicted: dict[str, NDArray[np.float64]]
+    displacement: NDArray[np.float64]
+    acceleration: NDArray[np.float64]
+    reference_displacement: NDArray[np.float64]
+    reference_acceleration: NDArray[np.float64]
+    nrms: dict[str, float]
+    nrms_predicted: dict[str, float]
+    limits: dict[str, float]
+    design_limits: dict[str, float]
+    peaks: dict[str, float]
+    peak_times: dict[str, float]
+    utilization: dict[str, float]
+    active: tuple[ActiveInterval, ...]
+    objective: float
+    build_time: float
+    solve_time: float
+    verify_time: float
+    iterations: int | None
+    refinements: int
+    intersample_constraints: int
+    residuals: dict[str, float]
+    model: str
+    notes: tuple[str, ...] = field(default=())
+    verification: Verification | None = None
+
+    @property
+    def verified(self) -> bool:
+        """Whether the command may be played."""
+        return self.status is DesignStatus.VERIFIED
+
+
+def design_command(
+    problem: Problem,
+    *,
+    solver: str = "clarabel",
+    enforce_limits: bool = True,
+    progress: Callable[[str], None] | None = None,
+    **settings: Any,
+) -> CommandDesign:
+    """Design the displacement command :math:`x_c(t)` for a problem.
+
+    Parameters
+    ----------
+    problem
+        From :func:`~lsss_opt.load_problem`.
+    solver
+        A name from :func:`~lsss_opt.solvers.available_solvers`.
+    enforce_limits
+        False drops the stroke, force and flow constraints: the unconstrained
+        optimum of the same objective, for comparison (it is verified like any
+        other command, and usually exceeds a limit).
+    progress
+        Called with a line of text at each stage (e.g. ``print``).
+    **settings
+        Passed to the solver; unknown names are rejected before any work.
+
+    Returns
+    -------
+    CommandDesign
+        Check ``.verified`` before playing ``.command``.
+    """
+    check_solver(solver, settings)
+    say = progress or (lambda _line: None)
+    start = time.perf_counter()
+    model = build_design_model(problem)
+    reference = reference_outputs(problem)
+    tracked = build_tracked_outputs(problem, model, reference)
+    limits = None if model.kind == "paper" or not enforce_limits else _capacities(problem)
+    design_qp = build_qp(problem, model, tracked, limits=limits)
+    build_time = time.perf_counter() - start
+    qp = design_qp.program()
+    say(
+        f"built the {model.kind} model QP: N = {design_qp.n_steps:,} steps, {qp.n_variables:,} variables,"
+        f" {qp.n_constraints:,} constraints, {qp.A.nnz:,} non-zeros ({build_time:.2f} s)"
+    )
+    solve_time = 0.0
+    iterations = 0
+    refinements = 0
+    warm: WarmStart | None = None
+    while True:
+        say(f"solving with {solver} (round {refinements + 1})...")
+        result = solve_qp(qp, solver=solver, warm_start=warm, **settings)
+        solve_time += result.setup_time + result.solve_time
+        iterations += result.iterations or 0
+        say(
+            f"  {result.raw_status} after {result.iterations} iterations, {result.setup_time + result.solve_time:.2f} s"
+        )
+        if result.status is not Status.OPTIMAL or result.x is None or model.continuous is None or limits is None:
+            break
+        states, inputs = design_qp.unscale(result.x)
+        points = _intersample_violations(design_qp, states, inputs, problem.design.fine_factor)
+        if not points or refinements >= problem.design.max_refinements:
+            break
+        refinements += 1
+        say(f"  {len(points)} inter-sample points over a limit: constraining them and solving again")
+        design_qp.add_intersample(points)
+        qp = design_qp.program()
+        warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
+    return _finish(problem, model, design_qp, result, reference, build_time, solve_time, iterations, refinements, say)
+
+
+def _capacities(problem: Problem) -> dict[str, float]:
+    shaker = problem.shaker
+    return {"stroke": shaker.stroke, "force": shaker.force, "flow": shaker.flow}
+
+
+def _intersample_violations(
+    design_qp: DesignQP, states: NDArray[np.float64], inputs: NDArray[np.float64], fine_factor: int
+) -> list[tuple[str, int, float]]:
+    """Inter-sample points over a design limit, with every fraction of the
+    neighbouring steps: the peak moves by a step or two when constrained, and
+    taking the neighbours now saves a round."""
+    points = []
+    known = set(design_qp.intersample)
+    fractions = [j / fine_factor for j in range(1, fine_factor)]
+    for name in LIMIT_OUTPUTS:
+        limit = design_qp.design_limits[name] * (1 + 1e-7)
+        over = np.zeros(design_qp.n_steps, dtype=bool)
+        for fraction in fractions:
+            over |= np.abs(design_qp.intersample_outputs(states, inputs, name, fraction)) > limit
+        steps = set()
+        for step in np.flatnonzero(over) + 1:
+            steps.update(range(max(1, step - _NEIGHBOURS), min(design_qp.n_steps, step + _NEIGHBOURS) + 1))
+        for step in sorted(steps):
+            for fraction in fractions:
+                point = (name, step, fraction)
+                if point not in known:
+                    points.append(point)
+    return points
+
+
+def _residuals(design_qp: DesignQP, result: SolverResult) -> dict[str, float]:
+    qp = design_qp.program()
+    x = result.x
+    activity = qp.A @ x
+    primal = float(np.max(np.concatenate([activity - qp.u, qp.l - activity, [0.0]])))
+    residuals = {"primal": primal}
+    if result.y is not None:
+        hessian_x = qp.P @ x + qp.P.T @ x - qp.P.diagonal() * x
+        gradient = hessian_x + qp.q
+        stationarity = gradient + qp.A.T @ result.y
+        scale = max(float(np.max(np.abs(gradient))), float(np.max(np.abs(qp.q))), 1e-12)
+        residuals["stationarity"] = float(np.max(np.abs(stationarity))) / scale
+    return residuals
+
+
+def _active_intervals(
+    design_qp: DesignQP, values: dict[str, NDArray[np.float64]], times: NDArray[np.float64]
+) -> tuple[ActiveInterval, ...]:
+    intervals = []
+    for name, limit in design_qp.design_limits.items():
+        trace = values[name]
+        for side, sign in (("upper", 1.0), ("lower", -1.0)):
+            on = sign * trace >= limit * (1 - ACTIVE_FRACTION)
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))
+            for first, past in zip(edges[::2], edges[1::2], strict=True):
+                intervals.append(ActiveInterval(LIMIT_KEYS[name], float(times[first]), float(times[past - 1]), side))
+    return tuple(sorted(intervals, key=lambda interval: interval.start))
+
+
+def _paper_command(
+    problem: Problem, inputs: NDArray[np.float64], states: NDArray[np.float64]
+) -> dict[str, NDArray[np.float64]]:
+    """Moving-mass motion under the paper's Newmark kinematics (Eq. 14)."""
+    dt = problem.design.time_step
+    n = problem.building.n_floors
+    p = problem.shaker_floor - 1
+    shaker = problem.shaker
+    position = np.zeros_like(inputs)
+    velocity = np.zeros_like(inputs)
+    for k in range(inputs.size - 1):
+        position[k + 1] = position[k] + dt * velocity[k] + 0.5 * dt**2 * inputs[k]
+        velocity[k + 1] = velocity[k] + 0.5 * dt * (inputs[k] + inputs[k + 1])
+    floor_velocity = states[:, n + p] / dt
+    stroke = position - states[:, p]
+    return {
+        "x_sa": position,
+        "stroke": stroke,
+        "force": shaker.moving_mass * inputs,
+        "flow": shaker.piston_area * (velocity - floor_velocity),
+        "command": stroke,
+    }
+
+
+def _finish(
+    problem: Problem,
+    model: DesignModel,
+    design_qp: DesignQP,
+    result: SolverResult,
+    reference: NDArray[np.float64],
+    build_time: float,
+    solve_time: float,
+    iterations: int,
+    refinements: int,
+    say: Callable[[str], None],
+) -> CommandDesign:
+    n = problem.building.n_floors
+    dt = problem.design.time_step
+    capacities = {
+        "stroke_m": problem.shaker.stroke,
+        "force_n": problem.shaker.force,
+        "flow_m3_s": problem.shaker.flow,
+    }
+    design_limits = {LIMIT_KEYS[name]: value for name, value in design_qp.design_limits.items()}
+    common: dict[str, Any] = {
+        "solver": result.solver,
+        "solver_status": result.raw_status,
+        "solver_result_status": result.status,
+        "limits": capacities,
+        "design_limits": design_limits,
+        "build_time": build_time,
+        "solve_time": solve_time,
+        "iterations": iterations,
+        "refinements": refinements,
+        "intersample_constraints": len(design_qp.intersample),
+        "model": model.kind,
+        "notes": model.notes,
+    }
+    if result.x is None or result.status is not Status.OPTIMAL:
+        status, message = _failure(result)
+        say(f"no verified command: {message}")
+        empty = np.zeros(0)
+        return CommandDesign(
+            status=status,
+            message=message,
+            time=empty,
+            command=empty,
+            predicted={},
+            displacement=np.zeros((0, n)),
+            acceleration=np.zeros((0, n)),
+            reference_displacement=np.zeros((0, n)),
+            reference_acceleration=np.zeros((0, n)),
+            nrms={},
+            nrms_predicted={},
+            peaks={},
+            peak_times={},
+            utilization={},
+            active=(),
+            objective=float("nan"),
+            verify_time=0.0,
+            residuals={},
+            **common,
+        )
+    states, inputs = design_qp.unscale(result.x)
+    residuals = _residuals(design_qp, result)
+    objective = 2.0 * float(result.objective) + design_qp.objective_constant
+    if model.kind == "paper":
+        predicted = _paper_command(problem, inputs, states)
+        ground = np.concatenate([[0.0], problem.ground_motion.acceleration])
+        predicted_x = states[1:, :n]
+        predicted_a = states[1:, 2 * n :] / dt**2
+        reference_x, reference_a = reference[:, :n], reference[:, 2 * n :] / dt**2
+        nrms_predicted = _nrms(reference_x, predicted_x, reference_a, predicted_a)
+    else:
+        outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
+        predicted = {name: outputs[:, model.output_names.index(name)] for name in ("x_sa", *LIMIT_OUTPUTS, "command")}
+        ground = problem.ground_motion.acceleration
+        rows_x = [model.output_names.index(f"x{i + 1}") for i in range(n)]
+        rows_a = [model.output_names.index(f"a{i + 1}") for i in range(n)]
+        nrms_predicted = _nrms(reference[1:, :n], outputs[1:, rows_x], reference[1:, 2 * n :], outputs[1:, rows_a])
+    command = predicted.pop("command")
+    times = np.arange(command.size) * dt
+    say("verifying: playing the command through the continuous coupled model...")
+    verify_start = time.perf_counter()
+    verification = verify_command(
+        problem.building,
+        problem.shaker,
+        command,
+        dt,
+        shaker_floor=problem.shaker_floor,
+        fine_factor=problem.design.fine_factor,
+        post_roll=problem.design.post_roll,
+        pade_order=problem.design.pade_order,
+    )
+    base_states, base_a = base_response(problem, ground)
+    base_x = base_states[:, :n]
+    verify_time = time.perf_counter() - verify_start
+    nrms = _nrms(base_x[1:], verification.displacement[1:], base_a[1:], verification.acceleration[1:])
+    active = _active_intervals(design_qp, predicted, times) if design_qp.design_limits else ()
+    accurate = residuals["primal"] <= PRIMAL_TOLERANCE and residuals.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
+    if not accurate:
+        status = DesignStatus.INACCURATE
+        message = (
+            f"{result.solver} reported an optimum but its residuals are too large (primal {residuals['primal']:.2g},"
+            f" stationarity {residuals.get('stationarity', float('nan')):.2g}); not passed off as solved"
+        )
+    elif not verification.within_limits:
+        worst = max(verification.utilization, key=verification.utilization.get)
+        status = DesignStatus.LIMITS_EXCEEDED
+        message = (
+            f"the coupled model shows {worst} at {verification.utilization[worst]:.3f} of its limit"
+            f" (at t = {verification.peak_times[worst]:.2f} s); the command must not be played"
+        )
+    else:
+        status = DesignStatus.VERIFIED
+        message = (
+            "verified: every peak within its limit on the fine grid ("
+            + ", ".join(f"{key} {value:.3f}" for key, value in verification.utilization.items())
+            + " of capacity)"
+        )
+    say(message)
+    return CommandDesign(
+        status=status,
+        message=message,
+        time=times,
+        command=command,
+        predicted=predicted,
+        displacement=verification.displacement,
+        acceleration=verification.acceleration,
+        reference_displacement=base_x,
+        reference_acceleration=base_a,
+        nrms=nrms,
+        nrms_predicted=nrms_predicted,
+        peaks=verification.peaks,
+        peak_times=verification.peak_times,
+        utilization=verification.utilization,
+        active=active,
+        objective=objective,
+        verify_time=verify_time,
+        residuals=residuals,
+        verification=verification,
+        **common,
+    )
+
+
+def _failure(result: SolverResult) -> tuple[DesignStatus, str]:
+    if result.status is Status.PRIMAL_INFEASIBLE:
+        return DesignStatus.INFEASIBLE, (
+            "no command satisfies the shaker's limits with the start and end conditions"
+            f" ({result.solver}: {result.raw_status}); lower the record's scale or relax a limit"
+        )
+    if result.status is Status.OPTIMAL_INACCURATE:
+        return DesignStatus.INACCURATE, f"{result.solver} stopped at an inaccurate solution ({result.raw_status})"
+    return DesignStatus.SOLVER_FAILED, f"{result.solver} failed: {result.raw_status} {result.message}".strip()
+
+
+def _nrms(
+    reference_x: NDArray[np.float64],
+    response_x: NDArray[np.float64],
+    reference_a: NDArray[np.float64],
+    response_a: NDArray[np.float64],
+) -> dict[str, float]:
+    displacement = normalized_rms_error(reference_x, response_x)
+    acceleration = normalized_rms_error(reference_a, response_a)
+    n = reference_x.shape[1]
+    return {f"x{i + 1}": float(displacement[i]) for i in range(n)} | {
+        f"a{i + 1}": float(acceleration[i]) for i in range(n)
+    }

@@ -1,0 +1,180 @@
+"""Convex quadratic programs behind one interface, and the registry of solver backends.
+
+.. math::
+
+    \\min_x \\tfrac12 x^T P x + q^T x \\quad \\text{subject to} \\quad l \\le A x \\le u
+
+is stated once as a :class:`QuadraticProgram` and solved by :func:`solve_qp`
+with any registered backend, each a thin adapter in its own module:
+
+=================== ===================================================== ==============================
+name                backend                                               package
+=================== ===================================================== ==============================
+``clarabel``        interior point, conic (:mod:`.clarabel_`)             clarabel (core dependency)
+``osqp``            ADMM (:mod:`.osqp_`)                                  osqp >= 1.0 (core dependency)
+``piqp``            proximal interior point (:mod:`.piqp_`)               ``pip install 'lsss-opt[piqp]'``
+``scipy``           sparse LU of the KKT system, equalities only          scipy (core dependency)
+                    (:mod:`.scipy_`)
+``cvxpy:<SOLVER>``  the model in cvxpy, solved by ``SOLVER``              cvxpy (core dependency) and the
+                    (:mod:`.cvxpy_`)                                      solver's package
+=================== ===================================================== ==============================
+
+Every backend returns a :class:`SolverResult` with its status mapped onto
+:class:`Status` and its duals in OSQP's sign convention.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from functools import partial
+from types import ModuleType
+from typing import Any
+
+from ..errors import InputError
+from . import clarabel_, cvxpy_, osqp_, piqp_, scipy_
+from ._types import QuadraticProgram, SolverNotInstalledError, SolverResult, Status, WarmStart
+
+__all__ = [
+    "QuadraticProgram",
+    "SolverNotInstalledError",
+    "SolverResult",
+    "Status",
+    "WarmStart",
+    "available_solvers",
+    "check_solver",
+    "known_solvers",
+    "solve_qp",
+]
+
+
+@dataclass(frozen=True)
+class _Backend:
+    check_installed: Callable[[], None]
+    prepare_settings: Callable[[Mapping[str, Any]], dict[str, Any]]
+    solve: Callable[[QuadraticProgram, WarmStart | None, Mapping[str, Any]], SolverResult]
+
+
+def _native(module: ModuleType) -> _Backend:
+    return _Backend(module.check_installed, module.prepare_settings, module.solve)
+
+
+def _through_cvxpy(solver: str) -> _Backend:
+    return _Backend(
+        partial(cvxpy_.check_installed, solver),
+        partial(cvxpy_.prepare_settings, solver),
+        partial(cvxpy_.solve, solver),
+    )
+
+
+_NATIVE: dict[str, _Backend] = {module.NAME: _native(module) for module in (clarabel_, osqp_, piqp_, scipy_)}
+
+
+def _registry() -> dict[str, _Backend]:
+    # The cvxpy entries depend on which solvers cvxpy finds installed, so they are looked up on each call (cvxpy
+    # caches that itself).
+    backends = dict(_NATIVE)
+    for solver in [*cvxpy_.CORE_SOLVERS, *cvxpy_.installed_qp_solvers()]:
+        backends.setdefault(f"{cvxpy_.PREFIX}{solver}", _through_cvxpy(solver))
+    return backends
+
+
+def known_solvers() -> list[str]:
+    """Every registered solver name, installed or not.
+
+    The native backends, ``cvxpy:CLARABEL``, ``cvxpy:OSQP`` and ``cvxpy:SCS``,
+    then any other QP-capable solver that cvxpy finds installed.
+    """
+    return list(_registry())
+
+
+def _installed(backend: _Backend) -> bool:
+    try:
+        backend.check_installed()
+    except SolverNotInstalledError:
+        return False
+    return True
+
+
+def available_solvers() -> list[str]:
+    """The names in :func:`known_solvers` whose packages import, in the same order."""
+    return [name for name, backend in _registry().items() if _installed(backend)]
+
+
+def solve_qp(
+    qp: QuadraticProgram, *, solver: str = "clarabel", warm_start: WarmStart | None = None, **settings: Any
+) -> SolverResult:
+    """Solve a convex QP with the named backend.
+
+    Parameters
+    ----------
+    qp
+        The problem.
+    solver
+        A name from :func:`available_solvers`, e.g. ``"clarabel"``, ``"osqp"``, ``"cvxpy:SCS"``.
+    warm_start
+        Starting x and/or y; used by OSQP, ignored (with a note in the result's message) by the others.
+    **settings
+        Solver settings, checked by name against the backend's before anything is
+        solved and merged over its defaults; see each backend's ``prepare_settings``.
+
+    Returns
+    -------
+    SolverResult
+        Solver failures (exceptions, numerical trouble) come back as a result
+        with status ``SOLVER_ERROR`` or ``NUMERICAL_ERROR`` and the text in ``message``.
+
+    Raises
+    ------
+    InputError
+        Naming ``solver`` for an unknown name (or a backend that cannot take the
+        problem, e.g. ``scipy`` with inequalities), ``settings.<name>`` for an unknown
+        setting or a bad value, ``warm_start.x`` / ``warm_start.y`` for a wrong shape.
+    SolverNotInstalledError
+        If the backend's package is not installed; the message names the ``pip install``.
+    """
+    if not isinstance(qp, QuadraticProgram):
+        raise InputError("qp", f"expected a QuadraticProgram, got {type(qp).__name__}")
+    if warm_start is not None and not isinstance(warm_start, WarmStart):
+        raise InputError("warm_start", f"expected a WarmStart or None, got {type(warm_start).__name__}")
+    backend = _lookup(solver)
+    merged = _prepare(backend, settings)
+    start = warm_start.checked(qp) if warm_start is not None else None
+    return backend.solve(qp, start, merged)
+
+
+def _lookup(solver: str) -> _Backend:
+    backend = _NATIVE.get(solver) or _registry().get(solver)
+    if backend is None:
+        raise InputError("solver", f"unknown solver {solver!r}; available: {', '.join(available_solvers())}")
+    return backend
+
+
+def _prepare(backend: _Backend, settings: Mapping[str, Any]) -> dict[str, Any]:
+    backend.check_installed()
+    return backend.prepare_settings(settings)
+
+
+def check_solver(solver: str, settings: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Check a solver name and its settings without solving anything, as :func:`solve_qp` does first.
+
+    Parameters
+    ----------
+    solver
+        A name from :func:`available_solvers`.
+    settings
+        Settings meant for :func:`solve_qp`.
+
+    Returns
+    -------
+    dict
+        The settings the solver would be given: its defaults merged with ``settings``.
+
+    Raises
+    ------
+    InputError
+        Naming ``solver`` for an unknown name, ``settings.<name>`` for an unknown setting or a bad value.
+    SolverNotInstalledError
+        If the solver's package is not installed.
+    """
+    return _prepare(_lookup(solver), settings or {})
