@@ -1,6 +1,6 @@
 """The command-design QP on the sparse lifted system, nondimensionalised.
 
-Variables, one block a design step k = 1..N: :math:`w_k = [z_k; u_k]`, with
+Variables: node states and inputs in short segments (:mod:`._lifting`), with
 :math:`z_0 = 0, u_0 = 0` (at rest). Each is scaled by a typical magnitude
 (:math:`z = S_z \\hat z`, :math:`u = s_u \\hat u`) and each constraint row by
 its own scale, so that every number the solver sees is of order one.
@@ -30,6 +30,7 @@ from scipy.linalg import expm
 from ..errors import InputError
 from ..problem import Problem
 from ..solvers import QuadraticProgram
+from ._lifting import Lifting
 from ._models import LIMIT_OUTPUTS, DesignModel
 
 __all__ = ["DesignQP", "TrackedOutputs", "build_qp", "build_tracked_outputs", "intersample_matrices"]
@@ -156,46 +157,68 @@ def intersample_matrices(
     return exponential[:nx, :nx], exponential[:nx, nx : nx + nu], exponential[:nx, nx + nu :]
 
 
+class _Triplets:
+    """COO entries gathered in numpy batches, summed into one sparse matrix."""
+
+    def __init__(self) -> None:
+        self.rows: list[NDArray[np.int64]] = []
+        self.cols: list[NDArray[np.int64]] = []
+        self.data: list[NDArray[np.float64]] = []
+
+    def add(self, rows: NDArray[np.int64], cols: NDArray[np.int64], data: NDArray[np.float64]) -> None:
+        rows, cols, data = np.broadcast_arrays(rows, cols, data)
+        keep = data != 0.0
+        self.rows.append(rows[keep].ravel())
+        self.cols.append(cols[keep].ravel())
+        self.data.append(data[keep].ravel())
+
+    def matrix(self, shape: tuple[int, int]) -> sp.csc_array:
+        if not self.data:
+            return sp.csc_array(shape)
+        return sp.csc_array(
+            (np.concatenate(self.data), (np.concatenate(self.rows), np.concatenate(self.cols))), shape=shape
+        )
+
+
 @dataclass
 class DesignQP:
     """The assembled QP and what is needed to read its solution.
 
     Attributes
     ----------
-    n_steps : int
-        N.
-    block : int
-        Variables a step (nz + 1).
+    lifting : Lifting
+        Variable layout.
     variable_scale : ndarray
-        :math:`w = \\text{variable\\_scale} \\cdot \\hat w`.
+        :math:`x = \\text{variable\\_scale} \\cdot \\hat x`.
     design_limits : dict
         Limit of each constrained output after the margin [SI].
     intersample : list of tuple
-        ``(output, step k, fraction)`` of each inter-sample row added so far.
+        ``(output, step k, fraction)`` of each inter-sample row added so far:
+        the point :math:`(k - 1 + \\theta) \\Delta t`.
     objective_constant : float
-        The objective's constant term, so ``objective + constant`` is the
-        weighted sum of squared errors.
+        With it, 2 x (QP objective) + constant is the weighted sum of squared
+        normalised errors plus the regularisation.
     """
 
     model: DesignModel
-    tracked: TrackedOutputs
-    n_steps: int
-    block: int
+    lifting: Lifting
+    end_at_rest: bool
     variable_scale: NDArray[np.float64]
     design_limits: dict[str, float]
-    end_at_rest: bool
-    regularization: float
     hessian: sp.csc_array
     linear: NDArray[np.float64]
     objective_constant: float
     base_rows: sp.csc_array
     base_lower: NDArray[np.float64]
     base_upper: NDArray[np.float64]
-    n_equalities: int
-    sample_limit_rows: dict[str, slice]
     intersample: list[tuple[str, int, float]] = field(default_factory=list)
     _intersample_cache: dict[float, tuple[NDArray[np.float64], ...]] = field(default_factory=dict)
     _extra_rows: list[sp.csc_array] = field(default_factory=list)
+
+    @property
+    def n_steps(self) -> int:
+        """N."""
+        return self.lifting.n_steps
 
     def program(self) -> QuadraticProgram:
         """The QP with every inter-sample row added so far."""
@@ -209,11 +232,15 @@ class DesignQP:
         return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper)
 
     def unscale(self, solution: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """States z(0..N) (N+1, nz) and inputs u(0..N) (N+1,) in SI from a scaled solution."""
-        values = (solution * self.variable_scale).reshape(self.n_steps, self.block)
-        nz = self.block - 1
-        states = np.vstack([np.zeros((1, nz)), values[:, :nz]])
-        inputs = np.concatenate([[0.0], values[:, nz]])
+        """States z(0..N) (N+1, nz) and inputs u(0..N) (N+1,) in SI from a scaled solution.
+
+        Values the equalities fix at zero (the start, and the end when the design
+        ends at rest) are returned as exact zeros rather than the solver's 1e-20s.
+        """
+        states, inputs = self.lifting.reconstruct(solution * self.variable_scale)
+        states[0], inputs[0] = 0.0, 0.0
+        if self.end_at_rest:
+            states[-1], inputs[-1] = 0.0, 0.0
         return states, inputs
 
     def _fraction(self, fraction: float) -> tuple[NDArray[np.float64], ...]:
@@ -228,10 +255,10 @@ class DesignQP:
         """An output at :math:`t = (k - 1 + \\theta) \\Delta t` for k = 1..N (N,)."""
         phi, gamma0, gamma1 = self._fraction(fraction)
         row, d = self.model.row(name)
-        previous_z, previous_u, current_u = states[:-1], inputs[:-1], inputs[1:]
+        previous_u, current_u = inputs[:-1], inputs[1:]
         ramp = current_u - previous_u
         return (
-            previous_z @ (phi.T @ row)
+            states[:-1] @ (phi.T @ row)
             + previous_u * float(row @ gamma0[:, 0])
             + ramp * float(row @ gamma1[:, 0])
             + d * (previous_u + fraction * ramp)
@@ -241,31 +268,34 @@ class DesignQP:
         """Constrain these (output, step k in 1..N, fraction) points to the design limit."""
         if not points:
             return
-        nz = self.block - 1
-        n_vars = self.n_steps * self.block
-        data, row_index, col_index = [], [], []
-        for r, (name, step, fraction) in enumerate(points):
+        lifting = self.lifting
+        triplets = _Triplets()
+        for index, (name, step, fraction) in enumerate(points):
             phi, gamma0, gamma1 = self._fraction(fraction)
             row, d = self.model.row(name)
-            scale = 1.0 / self.design_limits[name]
-            if step >= 2:
-                start = (step - 2) * self.block
-                previous_state = (phi.T @ row) * self.variable_scale[start : start + nz]
-                previous_input = (
-                    float(row @ (gamma0[:, 0] - gamma1[:, 0])) + d * (1 - fraction)
-                ) * self.variable_scale[start + nz]
-                data += [*(previous_state * scale), previous_input * scale]
-                row_index += [r] * (nz + 1)
-                col_index += list(range(start, start + nz + 1))
-            start = (step - 1) * self.block
-            current_input = (float(row @ gamma1[:, 0]) + d * fraction) * self.variable_scale[start + nz]
-            data.append(current_input * scale)
-            row_index.append(r)
-            col_index.append(start + nz)
-        self._extra_rows.append(
-            sp.csc_array((np.array(data), (np.array(row_index), np.array(col_index))), shape=(len(points), n_vars))
-        )
+            columns, state_map = lifting.state(step - 1)
+            previous, current = lifting.input_column(step - 1), lifting.input_column(step)
+            coefficients = np.concatenate(
+                [
+                    (row @ phi) @ state_map,
+                    [
+                        float(row @ (gamma0[:, 0] - gamma1[:, 0])) + d * (1.0 - fraction),
+                        float(row @ gamma1[:, 0]) + d * fraction,
+                    ],
+                ]
+            )
+            all_columns = np.concatenate([columns, [previous, current]])
+            scaled = coefficients * self.variable_scale[all_columns] / self.design_limits[name]
+            triplets.add(np.full(all_columns.size, index), all_columns, scaled)
+        self._extra_rows.append(triplets.matrix((len(points), lifting.n_variables)))
         self.intersample.extend(points)
+
+
+def _block_scales(lifting: Lifting, state_scale: NDArray[np.float64], input_scale: float) -> NDArray[np.float64]:
+    scale = np.full(lifting.n_variables, input_scale)
+    for start in lifting.block_start:
+        scale[start : start + lifting.n_states] = state_scale
+    return scale
 
 
 def build_qp(
@@ -280,11 +310,11 @@ def build_qp(
     Parameters
     ----------
     problem
-        For the margin, regularisation and end conditions.
+        For the margin, regularisation, end conditions and segment length.
     model
         The design model.
     tracked
-        The objective's terms.
+        The objective's terms (steps 1..N).
     limits
         Capacity of each limited output (``stroke`` [m], ``force`` [N], ``flow``
         [m^3/s]) or None for no inequality limits (the paper's objective).
@@ -292,75 +322,89 @@ def build_qp(
     settings = problem.design
     system = model.system
     nz = system.n_states
-    block = nz + 1
     n_steps = tracked.reference.shape[0]
-    state_scale = model.state_scales
-    input_scale = model.input_scale
-    block_scale = np.concatenate([state_scale, [input_scale]])
-    variable_scale = np.tile(block_scale, n_steps)
+    lifting = Lifting(system, n_steps, settings.segment)
+    scale = _block_scales(lifting, model.state_scales, model.input_scale)
+    n_vars = lifting.n_variables
 
-    # Objective, block by block: y_k = [C_t S_z, D_t s_u] w_hat_k.
-    output_block = np.hstack([tracked.rows * state_scale[None, :], (tracked.feedthrough * input_scale)[:, None]])
-    weighted = output_block.T * tracked.weights[None, :]
-    hessian_block = weighted @ output_block
+    # Every step's state as map @ block columns: (steps, block starts, local columns, map, input position).
+    groups = []
+    for position in range(1, lifting.segment):
+        steps, starts = lifting.interior(position)
+        if steps.size:
+            groups.append((steps, starts, np.arange(nz + position + 1), lifting.interior_map(position), nz + position))
+    steps, starts = lifting.nodes()
+    groups.append((steps, starts, np.arange(nz + 1), np.hstack([np.eye(nz), np.zeros((nz, 1))]), nz))
+
+    hessian = _Triplets()
+    linear = np.zeros(n_vars)
+    limit_rows = {name: _Triplets() for name in (LIMIT_OUTPUTS if limits is not None else ())}
+    design_limits = {name: limits[name] * (1.0 - settings.margin) for name in limit_rows} if limits else {}
+    for steps, starts, local, state_map, input_position in groups:
+        columns = starts[:, None] + local[None, :]  # (m, w)
+        local_scale = scale[columns[0]]  # identical in every block
+        outputs = tracked.rows @ state_map
+        outputs[:, input_position] += tracked.feedthrough
+        outputs *= local_scale[None, :]
+        weighted = outputs.T * tracked.weights[None, :]
+        block_hessian = np.triu(weighted @ outputs)
+        hessian.add(columns[:, :, None], columns[:, None, :], block_hessian[None, :, :])
+        np.add.at(linear, columns, -(tracked.reference[steps - 1] @ weighted.T))
+        for name, triplets in limit_rows.items():
+            row, d = model.row(name)
+            coefficients = row @ state_map
+            coefficients[input_position] += d
+            triplets.add((steps - 1)[:, None], columns, (coefficients * local_scale / design_limits[name])[None, :])
     regularization = settings.regularization if model.kind != "paper" else 0.0
-    hessian_block[nz, nz] += regularization / n_steps
-    hessian = sp.kron(sp.identity(n_steps), sp.csc_array(np.triu(hessian_block)), format="csc")
-    linear = -(tracked.reference @ weighted.T).reshape(-1)
+    if regularization:
+        input_columns = np.setdiff1d(np.arange(n_vars), np.concatenate([lifting.block_start[:, None] + np.arange(nz)]))
+        hessian.add(input_columns, input_columns, np.full(input_columns.size, regularization / n_steps))
     constant = float(np.sum(tracked.weights * np.sum(tracked.reference**2, axis=0)))
 
-    # Dynamics, each row divided by its state's scale.
-    inverse_state_scale = 1.0 / state_scale
-    current = np.hstack([np.eye(nz), -system.input_matrix_end * input_scale]) * inverse_state_scale[:, None]
-    current[:, :nz] = np.diag(np.ones(nz))
-    previous = (
-        np.hstack([-system.state_matrix * state_scale[None, :], -system.input_matrix_start * input_scale])
-        * inverse_state_scale[:, None]
-    )
-    dynamics = sp.kron(sp.identity(n_steps), sp.csc_array(current)) + sp.kron(
-        sp.eye_array(n_steps, k=-1), sp.csc_array(previous)
-    )
-    row_blocks = [dynamics]
-    lower = [np.zeros(nz * n_steps)]
-    upper = [np.zeros(nz * n_steps)]
-    if settings.end_at_rest and model.kind != "paper":
-        terminal = sp.csc_array(
-            (np.ones(block), (np.arange(block), (n_steps - 1) * block + np.arange(block))),
-            shape=(block, n_steps * block),
+    # Equalities: at rest at the start, the node dynamics, at rest at the end.
+    equalities = _Triplets()
+    n_rows = 0
+    equalities.add(np.arange(nz + 1), np.arange(nz + 1), np.ones(nz + 1))
+    n_rows += nz + 1
+    inverse_state = 1.0 / model.state_scales
+    for segment in range(lifting.n_segments):
+        length = int(lifting.lengths[segment])
+        start, following = lifting.block_start[segment], lifting.block_start[segment + 1]
+        rows = n_rows + np.arange(nz)
+        previous = -lifting.interior_map(length)[:, : nz + length]
+        previous_columns = start + np.arange(nz + length)
+        equalities.add(
+            rows[:, None],
+            previous_columns[None, :],
+            previous * inverse_state[:, None] * scale[previous_columns][None, :],
         )
-        row_blocks.append(terminal)
-        lower.append(np.zeros(block))
-        upper.append(np.zeros(block))
-    n_equalities = sum(rows.shape[0] for rows in row_blocks)
-    design_limits: dict[str, float] = {}
-    sample_rows: dict[str, slice] = {}
-    if limits is not None:
-        offset = n_equalities
-        for name in LIMIT_OUTPUTS:
-            row, d = model.row(name)
-            design_limits[name] = limits[name] * (1.0 - settings.margin)
-            limit_block = np.concatenate([row * state_scale, [d * input_scale]])[None, :] / design_limits[name]
-            row_blocks.append(sp.kron(sp.identity(n_steps), sp.csc_array(limit_block), format="csc"))
-            lower.append(-np.ones(n_steps))
-            upper.append(np.ones(n_steps))
-            sample_rows[name] = slice(offset, offset + n_steps)
-            offset += n_steps
-    rows = sp.vstack(row_blocks, format="csc")
+        current = np.hstack([np.eye(nz), -lifting.coefficients[length][length][:, None]])
+        current_columns = following + np.arange(nz + 1)
+        equalities.add(
+            rows[:, None], current_columns[None, :], current * inverse_state[:, None] * scale[current_columns][None, :]
+        )
+        n_rows += nz
+    if settings.end_at_rest and model.kind != "paper":
+        last = lifting.block_start[-1] + np.arange(nz + 1)
+        equalities.add(n_rows + np.arange(nz + 1), last, np.ones(nz + 1))
+        n_rows += nz + 1
+    blocks = [equalities.matrix((n_rows, n_vars))]
+    lower = [np.zeros(n_rows)]
+    upper = [np.zeros(n_rows)]
+    for triplets in limit_rows.values():
+        blocks.append(triplets.matrix((n_steps, n_vars)))
+        lower.append(-np.ones(n_steps))
+        upper.append(np.ones(n_steps))
     return DesignQP(
         model=model,
-        tracked=tracked,
-        n_steps=n_steps,
-        block=block,
-        variable_scale=variable_scale,
-        design_limits=design_limits,
+        lifting=lifting,
         end_at_rest=bool(settings.end_at_rest and model.kind != "paper"),
-        regularization=regularization,
-        hessian=hessian,
+        variable_scale=scale,
+        design_limits=design_limits,
+        hessian=sp.csc_array(sp.triu(hessian.matrix((n_vars, n_vars)), format="csc")),
         linear=linear,
         objective_constant=constant,
-        base_rows=rows,
+        base_rows=sp.vstack(blocks, format="csc"),
         base_lower=np.concatenate(lower),
         base_upper=np.concatenate(upper),
-        n_equalities=n_equalities,
-        sample_limit_rows=sample_rows,
     )

@@ -1,0 +1,221 @@
+"""The command designer: the QP against the paper's least squares, the limits
+against an independent frequency-domain playback, and every refusal."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+
+import numpy as np
+import pytest
+import scipy.fft
+
+from lsss_opt import PAPER_TABLE2, from_array, newmark_explicit, simulate, solve_dense, solve_sparse
+from lsss_opt.csi import h_building, h_csi
+from lsss_opt.design import DesignStatus, design_command
+from lsss_opt.errors import InputError
+from lsss_opt.solvers import SolverNotInstalledError, available_solvers
+
+# Relative agreement with the direct least-squares solution, per backend.
+PAPER_TOLERANCE = {"piqp": 2e-5, "cvxpy:PIQP": 2e-5, "osqp": 2e-3, "cvxpy:OSQP": 2e-2, "cvxpy:SCS": 5e-2}
+
+
+def _with_design(problem, **changes):
+    return dataclasses.replace(problem, design=dataclasses.replace(problem.design, **changes))
+
+
+def _paper_objective(problem, n_samples=None):
+    record = problem.record.resampled(problem.design.time_step)
+    samples = record.acceleration if n_samples is None else record.acceleration[:n_samples]
+    motion = from_array(samples, time_step=record.time_step, unit="m/s**2", name=record.name)
+    paper = _with_design(problem, objective="paper", csi=False, quiet_tail=0.0)
+    return dataclasses.replace(paper, ground_motion=motion)
+
+
+def _least_squares(problem):
+    building = problem.building
+    dt = problem.design.time_step
+    base = newmark_explicit(building, -building.mass @ np.ones(3), dt)
+    top = newmark_explicit(building, [0.0, 0.0, -problem.shaker.moving_mass], dt)
+    reference = simulate(base, np.concatenate([[0.0], problem.ground_motion.acceleration]))[1:]
+    return top, reference
+
+
+@pytest.fixture(scope="module")
+def paper_design(paper_problem):
+    return design_command(paper_problem)
+
+
+@pytest.fixture(scope="module")
+def unconstrained(paper_problem):
+    return design_command(paper_problem, solver="scipy", enforce_limits=False)
+
+
+@pytest.mark.parametrize("solver", [s for s in available_solvers() if s not in ("cvxpy:HIGHS",)])
+def test_paper_objective_equals_least_squares(paper_problem, solver):
+    problem = _paper_objective(paper_problem, 500)
+    design = design_command(problem, solver=solver)
+    top, reference = _least_squares(problem)
+    dense = solve_dense(top, reference)
+    sparse = solve_sparse(top, reference)
+    assert np.linalg.norm(sparse.shaker_input - dense.shaker_input) < 1e-9 * np.linalg.norm(dense.shaker_input)
+    # The QP's command is the stroke of the least-squares acceleration: compare the
+    # force (m_s xdd_sa) it implies with the least-squares one.
+    acceleration = design.predicted["force"][1:] / paper_problem.shaker.moving_mass
+    tolerance = PAPER_TOLERANCE.get(solver, 1e-6)
+    difference = np.linalg.norm(acceleration - dense.shaker_input) / np.linalg.norm(dense.shaker_input)
+    assert difference < tolerance, solver
+
+
+@pytest.mark.parametrize("segment", [1, 7])
+def test_paper_objective_reproduces_table2_least_squares(paper_problem, segment):
+    problem = _with_design(_paper_objective(paper_problem), segment=segment)
+    design = design_command(problem)
+    for floor in (1, 2, 3):
+        assert design.nrms_predicted[f"x{floor}"] == pytest.approx(
+            PAPER_TABLE2["least_squares"][f"x{floor}"], abs=0.005
+        )
+        assert design.nrms_predicted[f"a{floor}"] == pytest.approx(PAPER_TABLE2["least_squares"][f"a{floor}"], abs=0.06)
+    # The paper's unconstrained command needs about twice the stroke the shaker has (NOTES.md).
+    assert design.status is DesignStatus.LIMITS_EXCEEDED
+    assert 1.7 < design.utilization["stroke_m"] < 2.4
+
+
+def _frequency_domain_playback(problem, command):
+    """x_sa, stroke and force from the closed-form H_CSI (Eq. 34) and H_B (Eq. 36),
+    on a zero-padded DFT: independent of the state-space model and of lsim."""
+    dt = problem.design.time_step
+    n_fft = scipy.fft.next_fast_len(4 * command.size)
+    frequencies = scipy.fft.rfftfreq(n_fft, dt)
+    frequencies[0] = 1e-9  # H_CSI(0) = 1 and H_B(0) = 0: the limits are smooth
+    spectrum = scipy.fft.rfft(command, n_fft)
+    csi = h_csi(problem.building, problem.shaker, shaker_floor=3, frequencies=frequencies)
+    building = h_building(problem.building, problem.shaker, shaker_floor=3, frequencies=frequencies)
+    shaker = csi * spectrum
+    s = 2j * np.pi * frequencies
+    stroke = scipy.fft.irfft((1 - building) * shaker, n_fft)
+    force = scipy.fft.irfft(problem.shaker.moving_mass * s**2 * shaker, n_fft)
+    return stroke, force
+
+
+def test_paper_example_verified_within_every_limit(paper_problem, paper_design):
+    design = paper_design
+    assert design.status is DesignStatus.VERIFIED, design.message
+    assert design.peaks["stroke_m"] <= 0.381 * (1 + 1e-6)
+    assert design.peaks["force_n"] <= 66750 * (1 + 1e-6)
+    assert design.peaks["flow_m3_s"] <= 340.7 / 60000 * (1 + 1e-4)
+    assert design.verification.fine_time_step == pytest.approx(paper_problem.design.time_step / 4)
+    # Independent playback through Eq. 34: the same stroke and force, within the limits.
+    stroke, force = _frequency_domain_playback(paper_problem, design.command)
+    assert np.max(np.abs(stroke)) <= 0.381 * 1.005
+    assert np.max(np.abs(force)) <= 66750 * 1.005
+    n = design.command.size
+    assert np.max(np.abs(stroke[:n] - design.verification.stroke)) < 5e-3 * 0.381
+
+
+def test_paper_example_starts_and_ends_at_rest(paper_design):
+    design = paper_design
+    assert design.command[0] == 0.0
+    assert design.command[-1] == 0.0
+    assert abs(design.verification.stroke[-1]) < 1e-6
+    assert design.verification.residual_motion["stroke_m"] < 1e-6
+    assert design.verification.residual_motion["velocity_m_s"] < 1e-6
+
+
+def test_limits_cost_little_fidelity(paper_design, unconstrained):
+    # The unconstrained optimum of the same objective needs about twice the stroke ...
+    assert unconstrained.status is DesignStatus.LIMITS_EXCEEDED
+    assert 1.7 < unconstrained.utilization["stroke_m"] < 2.6
+    # ... and the verified command stays within 0.01 of its displacement errors.
+    for floor in (1, 2, 3):
+        assert paper_design.nrms[f"x{floor}"] - unconstrained.nrms[f"x{floor}"] < 0.01
+    assert any(interval.limit == "stroke_m" for interval in paper_design.active)
+
+
+def test_design_model_prediction_matches_the_verification(paper_design):
+    # The QP's first-order hold and lsim's linear interpolation are both exact.
+    assert np.max(np.abs(paper_design.predicted["stroke"] - paper_design.verification.stroke)) < 1e-8
+    for key in paper_design.nrms:
+        assert paper_design.nrms[key] == pytest.approx(paper_design.nrms_predicted[key], abs=1e-6)
+
+
+@pytest.mark.parametrize("scale", [2.0, 8.0 / 3.0])  # 0.3 and 0.4 of El Centro
+def test_binding_limits_still_verified_between_samples(paper_problem, scale):
+    design = design_command(paper_problem.scaled(scale))
+    assert design.status is DesignStatus.VERIFIED, design.message
+    assert all(value <= 1 + 1e-6 for value in design.utilization.values())
+    # At these scales every limit binds (at 1 - margin).
+    assert min(design.utilization.values()) > 0.97
+    assert {interval.limit for interval in design.active} == {"stroke_m", "force_n", "flow_m3_s"}
+
+
+def test_tiny_stroke_is_a_plain_answer_not_a_crash(paper_problem):
+    shaker = paper_problem.shaker.with_values(stroke=0.001)
+    design = design_command(dataclasses.replace(paper_problem, shaker=shaker))
+    assert design.status is DesignStatus.VERIFIED
+    assert design.peaks["stroke_m"] <= 0.001 * (1 + 1e-6)
+    assert design.nrms["x3"] > 0.7  # little of the earthquake fits in 1 mm
+
+
+def test_segment_length_does_not_change_the_optimum(paper_problem):
+    short = _with_design(paper_problem, segment=1, quiet_tail=2.0)
+    long = _with_design(paper_problem, segment=9, quiet_tail=2.0)
+    a = design_command(short, enforce_limits=False, solver="scipy")
+    b = design_command(long, enforce_limits=False, solver="scipy")
+    assert np.max(np.abs(a.command - b.command)) < 1e-7 * np.max(np.abs(a.command))
+
+
+@pytest.mark.parametrize(("solver", "settings"), [("clarabel", {"max_iter": 3}), ("osqp", {"max_iter": 20})])
+def test_unfinished_solve_is_never_passed_off(paper_problem, solver, settings):
+    design = design_command(paper_problem, solver=solver, **settings)
+    assert design.status in (DesignStatus.SOLVER_FAILED, DesignStatus.INACCURATE)
+    assert not design.verified
+    assert design.command.size == 0
+    assert solver in design.message
+
+
+def test_unknown_solver_and_setting_rejected_before_work(paper_problem):
+    with pytest.raises(InputError, match="solver") as info:
+        design_command(paper_problem, solver="gurobi-ish")
+    assert "clarabel" in str(info.value)
+    with pytest.raises(InputError, match="settings.tolerance_of_doom"):
+        design_command(paper_problem, tolerance_of_doom=1.0)
+
+
+def test_missing_solver_names_the_pip_extra(paper_problem, monkeypatch):
+    monkeypatch.setitem(sys.modules, "piqp", None)
+    with pytest.raises(SolverNotInstalledError, match="pip install"):
+        design_command(paper_problem, solver="piqp")
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "field"),
+    [
+        ("stroke", "0 m", "shaker.stroke"),
+        ("force", "-1 kN", "shaker.force"),
+        ("flow", "inf gpm", "shaker.flow"),
+        ("flow", "nan gpm", "shaker.flow"),
+    ],
+)
+def test_bad_limits_rejected(key, value, field):
+    from lsss_opt import Shaker
+
+    with pytest.raises(InputError, match=field):
+        Shaker.from_mapping({"preset": "nees-ucla", key: value})
+
+
+@pytest.mark.parametrize("margin", [-0.1, 1.0, 1.5])
+def test_margin_outside_unit_interval_rejected(margin):
+    from pathlib import Path
+
+    from lsss_opt.problem import problem_from_mapping
+
+    data = {
+        "building": {"model": "shear", "story_masses": [1.0], "mass_unit": "t", "story_stiffnesses": [1.0],
+                     "stiffness_unit": "MN/m", "damping": 0.05},
+        "ground_motion": {"file": "data/elcentro_1940_ns_g_dt0.02.txt", "format": "two-column", "unit": "g"},
+        "shaker": {"preset": "nees-ucla"},
+        "design": {"time_step": "0.01 s", "margin": margin},
+    }  # fmt: skip
+    with pytest.raises(InputError, match="design.margin"):
+        problem_from_mapping(data, base_dir=Path(__file__).resolve().parents[1] / "problems")
