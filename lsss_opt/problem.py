@@ -28,7 +28,7 @@ Keys and their meanings (paths are relative to the file)::
     pade_order = 4                # Padé order for a servovalve delay
     max_refinements = 10          # rounds of inter-sample constraints
     post_roll = "2 s"             # verification keeps simulating after the end
-    segment = 4                   # steps a multiple-shooting segment of the QP (speed only)
+    segment = "auto"              # steps a multiple-shooting segment of the QP (speed only)
     [design.weights]              # dimensionless, one value or one a floor
     displacement = 1.0, velocity = 0.0, acceleration = 0.0, drift = 0.0, base_shear = 0.0
 """
@@ -114,9 +114,10 @@ class DesignSettings:
         Rounds of adding inter-sample limit constraints.
     post_roll : float
         Time after the command ends that verification keeps simulating [s].
-    segment : int
+    segment : int or None
         Steps a multiple-shooting segment of the lifted QP (1 = every state a
-        variable); the optimum does not depend on it, the solve time does.
+        variable; None = chosen from the model's size); the optimum does not
+        depend on it, the solve time does.
     """
 
     time_step: float
@@ -131,7 +132,7 @@ class DesignSettings:
     pade_order: int = 4
     max_refinements: int = 10
     post_roll: float = 2.0
-    segment: int = 4
+    segment: int | None = None
 
 
 @dataclass(frozen=True)
@@ -271,6 +272,9 @@ def _design(table: Mapping[str, Any], n_floors: int) -> DesignSettings:
     integers = {}
     for key, smallest in (("fine_factor", 4), ("pade_order", 1), ("max_refinements", 0), ("segment", 1)):
         value = table.get(key, getattr(defaults, key))
+        if key == "segment" and value in (None, "auto"):
+            integers[key] = None
+            continue
         if isinstance(value, bool) or not isinstance(value, int) or value < smallest:
             raise InputError(f"design.{key}", f"got {value!r}; expected a whole number >= {smallest}")
         integers[key] = value

@@ -291,6 +291,13 @@ class DesignQP:
         self.intersample.extend(points)
 
 
+def auto_segment(n_states: int) -> int:
+    """Segment length that was fastest here for both small and large models:
+    about a third of the state count, at least 4 (3,618 steps: 4-12 all alike
+    for 11 states; 5,000 steps with 45 states: 16 took 8.5 s, 4 took 12 s, 1 took 40 s)."""
+    return max(4, round(n_states / 3))
+
+
 def _block_scales(lifting: Lifting, state_scale: NDArray[np.float64], input_scale: float) -> NDArray[np.float64]:
     scale = np.full(lifting.n_variables, input_scale)
     for start in lifting.block_start:
@@ -323,7 +330,7 @@ def build_qp(
     system = model.system
     nz = system.n_states
     n_steps = tracked.reference.shape[0]
-    lifting = Lifting(system, n_steps, settings.segment)
+    lifting = Lifting(system, n_steps, settings.segment or auto_segment(nz))
     scale = _block_scales(lifting, model.state_scales, model.input_scale)
     n_vars = lifting.n_variables
 

@@ -35,7 +35,7 @@ STATIONARITY_TOLERANCE = 1e-4
 #: A sample counts as on its limit within this fraction of the design limit.
 ACTIVE_FRACTION = 1e-3
 #: Steps either side of an inter-sample violation constrained with it.
-_NEIGHBOURS = 2
+_NEIGHBOURS = 3
 
 
 class DesignStatus(str, Enum):
