@@ -8,6 +8,7 @@ Earthquake Engng Struct. Dyn. 34:737-761. SI units throughout.
 from __future__ import annotations
 
 from .building import Building, ModalProperties
+from .design import CommandDesign, DesignStatus, design_command
 from .discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
 from .errors import InputError, LsssError
 from .ground_motion import GroundMotion, from_array, load_record
@@ -24,7 +25,9 @@ __all__ = [
     "PAPER_TABLE2",
     "SHAKER_PRESETS",
     "Building",
+    "CommandDesign",
     "DesignSettings",
+    "DesignStatus",
     "DiscreteSystem",
     "GroundMotion",
     "InputError",
@@ -35,6 +38,7 @@ __all__ = [
     "Shaker",
     "Table2",
     "TransferFunctionResult",
+    "design_command",
     "exact_discretization",
     "example_problem",
     "format_table2",

@@ -35,6 +35,7 @@ __all__ = [
     "CoupledModel",
     "coupled_model",
     "csi_corrected_filter",
+    "default_lowpass_frequency",
     "h_building",
     "h_csi",
     "pade_delay",
@@ -344,3 +345,13 @@ def csi_corrected_filter(
     freqs = np.asarray(frequencies, dtype=float)
     lowpass = 1.0 / np.sqrt(1.0 + (freqs / lowpass_frequency) ** (2 * lowpass_order))
     return np.asarray(transfer) / np.asarray(csi) * lowpass
+
+
+def default_lowpass_frequency(building: Building, shaker: Shaker, *, shaker_floor: int) -> float:
+    """Where :math:`|H_{CSI}|` falls below 1/2 above its peak [Hz]: beyond it,
+    :math:`1/H_{CSI}` amplifies more than twofold, so Eq. 37 is low-passed there."""
+    frequencies = np.linspace(0.05, 200.0, 8000)
+    magnitude = np.abs(h_csi(building, shaker, shaker_floor=shaker_floor, frequencies=frequencies))
+    peak = int(np.argmax(magnitude))
+    below = np.flatnonzero(magnitude[peak:] < 0.5)
+    return float(frequencies[peak + below[0]]) if below.size else float(frequencies[-1])

@@ -70,3 +70,65 @@ def test_unknown_command_and_missing_folder(tmp_path):
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     result = _run("table2", "--json", str(tmp_path / "missing" / "t.json"))
     assert result.returncode == 2 and "--json" in result.stderr
+
+
+def test_design_writes_verified_command_and_report(tmp_path):
+    out = tmp_path / "out"
+    result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "solving with clarabel" in result.stderr  # progress
+    lines = (out / "command.csv").read_text().splitlines()
+    assert lines[0] == "time_s,xc_m,xsa_m,xs_m,force_n,flow_m3_s"
+    assert len(lines) == 1 + 3119 + 500
+    table = [[float(v) for v in line.split(",")] for line in lines[1:]]
+    assert table[0] == [0.0] * 6
+    assert max(abs(row[3]) for row in table) <= 0.381
+    report = json.loads((out / "design.json").read_text())
+    assert report["status"] == "verified"
+    assert report["solver"] == "clarabel" and report["solver_status"] == "Solved"
+    for key in ("build_time_s", "solve_time_s"):
+        assert report[key] > 0
+    for table_name in ("limits", "peaks", "utilization"):
+        assert set(report[table_name]) == {"stroke_m", "force_n", "flow_m3_s"}
+    assert report["limits"]["stroke_m"] == pytest.approx(0.381)
+    assert report["limits"]["flow_m3_s"] == pytest.approx(340.7 / 60000, rel=1e-4)
+    assert all(report["peaks"][k] <= report["limits"][k] * (1 + 1e-6) for k in report["limits"])
+    assert set(report["nrms"]) == {"x1", "x2", "x3", "a1", "a2", "a3"}
+
+
+def test_design_that_cannot_be_verified_exits_3_without_command(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "command.csv").write_text("stale\n")
+    result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--setting", "max_iter=2")
+    assert result.returncode == 3, result.stderr
+    report = json.loads((out / "design.json").read_text())
+    assert report["status"] in ("solver_failed", "inaccurate")
+    assert report["verified"] is False and "clarabel" in report["message"]
+    assert not (out / "command.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (("--solver", "nonsense"), "clarabel"),
+        (("--setting", "no_such_setting=1"), "settings.no_such_setting"),
+        (("--setting", "oops"), "--setting"),
+    ],
+)
+def test_design_bad_input_exit_2_nothing_written(tmp_path, args, expected):
+    out = tmp_path / "out"
+    result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), *args)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0] and "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+def test_design_bad_problem_exit_2_nothing_written(tmp_path):
+    problem = _bad_problem(tmp_path, ('time_step = "0.01 s"', 'time_step = "0.01 s"\nmargin = 1.5'))
+    out = tmp_path / "out"
+    result = _run("design", str(problem), "--out", str(out))
+    assert result.returncode == 2 and "design.margin" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()

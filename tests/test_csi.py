@@ -119,3 +119,14 @@ def test_corrected_filter_divides_by_h_csi_and_rolls_off(paper_problem):
     assert abs(corrected[2]) < 1e-3 * abs(1.0 / csi[2])
     with pytest.raises(InputError, match="lowpass_frequency"):
         csi_corrected_filter(np.ones(3), csi, frequencies, lowpass_frequency=0.0)
+
+
+def test_default_lowpass_where_h_csi_falls_below_half(paper_problem):
+    from lsss_opt.csi import default_lowpass_frequency
+
+    cutoff = default_lowpass_frequency(paper_problem.building, paper_problem.shaker, shaker_floor=3)
+    assert 12.0 < cutoff < 40.0  # above the ~11 Hz peak
+    below, above = h_csi(
+        paper_problem.building, paper_problem.shaker, shaker_floor=3, frequencies=[cutoff - 0.1, cutoff + 0.1]
+    )
+    assert abs(below) >= 0.5 > abs(above)

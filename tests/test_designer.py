@@ -219,3 +219,29 @@ def test_margin_outside_unit_interval_rejected(margin):
     }  # fmt: skip
     with pytest.raises(InputError, match="design.margin"):
         problem_from_mapping(data, base_dir=Path(__file__).resolve().parents[1] / "problems")
+
+
+def test_acceleration_weights_trade_displacement_for_acceleration(paper_problem, unconstrained):
+    from lsss_opt.problem import TrackingWeights
+
+    weights = TrackingWeights(displacement=(0.0,) * 3, velocity=(0.0,) * 3, acceleration=(1.0,) * 3, drift=(0.0,) * 3)
+    design = design_command(_with_design(paper_problem, weights=weights), solver="scipy", enforce_limits=False)
+
+    def squares(result, kind):
+        return sum(result.nrms[f"{kind}{i}"] ** 2 for i in (1, 2, 3))
+
+    # The objective is the sum of squared normalised errors of what is weighted.
+    assert design.objective == pytest.approx(squares(design, "a"), rel=1e-3)
+    assert squares(design, "a") < squares(unconstrained, "a") - 1e-4
+    assert squares(design, "x") > squares(unconstrained, "x") + 1e-3
+
+
+def test_design_that_ignores_csi_is_checked_against_the_coupled_model(paper_problem):
+    design = design_command(_with_design(paper_problem, csi=False))
+    assert design.model == "perfect"
+    # Designed for perfect actuation, played through the real (coupled) shaker: the
+    # verification, not the design model, decides.
+    assert design.nrms["x3"] > design.nrms_predicted["x3"] + 0.02
+    assert design.status in (DesignStatus.VERIFIED, DesignStatus.LIMITS_EXCEEDED)
+    if design.status is DesignStatus.LIMITS_EXCEEDED:
+        assert max(design.utilization.values()) > 1.0

@@ -248,26 +248,34 @@ def _capacities(problem: Problem) -> dict[str, float]:
 def _intersample_violations(
     design_qp: DesignQP, states: NDArray[np.float64], inputs: NDArray[np.float64], fine_factor: int
 ) -> list[tuple[str, int, float]]:
-    """Inter-sample points over a design limit, with every fraction of the
-    neighbouring steps: the peak moves by a step or two when constrained, and
-    taking the neighbours now saves a round."""
+    """Inter-sample points to constrain next: every fraction of the steps where
+    an output exceeds its design limit between samples, and of the steps where
+    it sits on the limit at a sample (a peak there may move between samples
+    once constrained), each with its neighbours. Empty when nothing between
+    samples exceeds a limit."""
     points = []
     known = set(design_qp.intersample)
     fractions = [j / fine_factor for j in range(1, fine_factor)]
+    any_over = False
     for name in LIMIT_OUTPUTS:
-        limit = design_qp.design_limits[name] * (1 + 1e-7)
+        limit = design_qp.design_limits[name]
         over = np.zeros(design_qp.n_steps, dtype=bool)
         for fraction in fractions:
-            over |= np.abs(design_qp.intersample_outputs(states, inputs, name, fraction)) > limit
+            over |= np.abs(design_qp.intersample_outputs(states, inputs, name, fraction)) > limit * (1 + 1e-7)
+        any_over |= bool(over.any())
+        row, d = design_qp.model.row(name)
+        at_samples = np.abs(states @ row + d * inputs)
+        # Step k's interval ends at sample k; a sample on the limit touches the intervals either side.
+        on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
         steps = set()
-        for step in np.flatnonzero(over) + 1:
+        for step in np.flatnonzero(over | on_limit) + 1:
             steps.update(range(max(1, step - _NEIGHBOURS), min(design_qp.n_steps, step + _NEIGHBOURS) + 1))
         for step in sorted(steps):
             for fraction in fractions:
                 point = (name, step, fraction)
                 if point not in known:
                     points.append(point)
-    return points
+    return points if any_over else []
 
 
 def _residuals(design_qp: DesignQP, result: SolverResult) -> dict[str, float]:
