@@ -16,6 +16,7 @@ __all__ = [
     "SOLUTION_STATUSES",
     "RowSplit",
     "describe_exception",
+    "exception_result",
     "make_result",
     "merge_settings",
     "not_installed",
@@ -126,4 +127,29 @@ def make_result(
         solve_time=float(solve_time),
         settings=dict(settings),
         message="; ".join(notes),
+    )
+
+
+def exception_result(
+    qp: QuadraticProgram,
+    *,
+    solver: str,
+    setup_time: float,
+    solve_time: float,
+    settings: Mapping[str, Any],
+    messages: Iterable[str],
+) -> SolverResult:
+    """The result of a solver that raised: ``SOLVER_ERROR``, no x or y, the text kept."""
+    return make_result(
+        qp,
+        solver=solver,
+        status=Status.SOLVER_ERROR,
+        raw_status="exception",
+        x=None,
+        y=None,
+        iterations=None,
+        setup_time=setup_time,
+        solve_time=solve_time,
+        settings=settings,
+        messages=messages,
     )

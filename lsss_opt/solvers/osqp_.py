@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from ._common import describe_exception, make_result, merge_settings, not_installed
+from ._common import describe_exception, exception_result, make_result, merge_settings, not_installed
 from ._types import QuadraticProgram, SolverResult, Status, WarmStart
 
 __all__ = ["NAME", "STATUS_MAP", "check_installed", "prepare_settings", "setting_names", "solve"]
@@ -187,14 +187,9 @@ def solve(qp: QuadraticProgram, warm_start: WarmStart | None, settings: Mapping[
     try:
         result = solver.solve(raise_error=False)
     except (osqp.OSQPException, ValueError, RuntimeError) as error:
-        return make_result(
+        return exception_result(
             qp,
             solver=NAME,
-            status=Status.SOLVER_ERROR,
-            raw_status="exception",
-            x=None,
-            y=None,
-            iterations=None,
             setup_time=setup_time,
             solve_time=time.perf_counter() - start,
             settings=settings,

@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from ._common import describe_exception, make_result, merge_settings, not_installed, split_rows
+from ._common import describe_exception, exception_result, make_result, merge_settings, not_installed, split_rows
 from ._types import QuadraticProgram, SolverResult, Status, WarmStart
 
 __all__ = ["NAME", "STATUS_MAP", "check_installed", "prepare_settings", "solve"]
@@ -159,14 +159,9 @@ def solve(qp: QuadraticProgram, warm_start: WarmStart | None, settings: Mapping[
 def _failure(
     qp: QuadraticProgram, settings: Mapping[str, Any], setup_time: float, solve_time: float, messages: list[str]
 ) -> SolverResult:
-    return make_result(
+    return exception_result(
         qp,
         solver=NAME,
-        status=Status.SOLVER_ERROR,
-        raw_status="exception",
-        x=None,
-        y=None,
-        iterations=None,
         setup_time=setup_time,
         solve_time=solve_time,
         settings=settings,
