@@ -233,7 +233,10 @@ def design_command(
         if not points or refinements >= problem.design.max_refinements:
             break
         refinements += 1
-        say(f"  {len(points)} inter-sample points over a limit: constraining them and solving again")
+        say(
+            f"  a limit is exceeded between samples: constraining {len(points)} inter-sample points"
+            " there and solving again"
+        )
         design_qp.add_intersample(points)
         qp = design_qp.program()
         warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
