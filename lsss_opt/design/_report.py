@@ -66,6 +66,10 @@ def design_report(design: CommandDesign, problem: Problem) -> dict[str, Any]:
         ],
         "objective": design.objective if np.isfinite(design.objective) else None,
         "residuals": design.residuals,
+        "solver_settings": {
+            key: value if isinstance(value, (bool, int, float, str)) or value is None else str(value)
+            for key, value in design.solver_settings.items()
+        },
         "model": design.model,
         "notes": list(design.notes),
         "force_definition": "F = m_s * xdd_sa (Newton's law on the moving mass)",

@@ -34,6 +34,11 @@ PRIMAL_TOLERANCE = 1e-5
 STATIONARITY_TOLERANCE = 1e-4
 #: A sample counts as on its limit within this fraction of the design limit.
 ACTIVE_FRACTION = 1e-3
+#: Settings the designer tries first, where the user has not set them. Clarabel's
+#: iterative refinement took about 40 % of its time on these problems without
+#: changing the optimum (3e-8); the residual check below guards the result, and a
+#: solve that fails it is repeated with the solver's own defaults.
+_FAST_SETTINGS: dict[str, dict[str, Any]] = {"clarabel": {"iterative_refinement_enable": False}}
 #: Steps either side of an inter-sample violation constrained with it.
 _NEIGHBOURS = 3
 
@@ -124,6 +129,8 @@ class CommandDesign:
     residuals : dict
         ``primal`` (largest scaled constraint violation), ``stationarity``
         (relative KKT residual, when the solver gives duals).
+    solver_settings : dict
+        The settings the last solve was given (defaults merged with the user's).
     model : str
         ``coupled``, ``perfect`` or ``paper``.
     notes : tuple of str
@@ -160,6 +167,7 @@ class CommandDesign:
     refinements: int
     intersample_constraints: int
     residuals: dict[str, float]
+    solver_settings: dict[str, Any]
     model: str
     notes: tuple[str, ...] = field(default=())
     verification: Verification | None = None
@@ -218,14 +226,19 @@ def design_command(
     iterations = 0
     refinements = 0
     warm: WarmStart | None = None
+    fast = {key: value for key, value in _FAST_SETTINGS.get(solver, {}).items() if key not in settings}
     while True:
         say(f"solving with {solver} (round {refinements + 1})...")
-        result = solve_qp(qp, solver=solver, warm_start=warm, **settings)
+        result = solve_qp(qp, solver=solver, warm_start=warm, **settings, **fast)
         solve_time += result.setup_time + result.solve_time
         iterations += result.iterations or 0
         say(
             f"  {result.raw_status} after {result.iterations} iterations, {result.setup_time + result.solve_time:.2f} s"
         )
+        if fast and not (result.status is Status.OPTIMAL and _accurate(_residuals(design_qp, result))):
+            say(f"  not confirmed with {fast}: solving again with {solver}'s own defaults")
+            fast = {}
+            continue
         if result.status is not Status.OPTIMAL or result.x is None or model.continuous is None or limits is None:
             break
         states, inputs = design_qp.unscale(result.x)
@@ -281,9 +294,17 @@ def _intersample_violations(
     return points if any_over else []
 
 
+def _accurate(residuals: dict[str, float]) -> bool:
+    return residuals["primal"] <= PRIMAL_TOLERANCE and residuals.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
+
+
 def _residuals(design_qp: DesignQP, result: SolverResult) -> dict[str, float]:
+    """Our own check of the solver's point: largest scaled constraint violation
+    and relative KKT stationarity residual (when duals are given)."""
     qp = design_qp.program()
     x = result.x
+    if x is None:
+        return {"primal": float("inf")}
     activity = qp.A @ x
     primal = float(np.max(np.concatenate([activity - qp.u, qp.l - activity, [0.0]])))
     residuals = {"primal": primal}
@@ -365,6 +386,7 @@ def _finish(
         "iterations": iterations,
         "refinements": refinements,
         "intersample_constraints": len(design_qp.intersample),
+        "solver_settings": dict(result.settings),
         "model": model.kind,
         "notes": model.notes,
     }
@@ -429,8 +451,7 @@ def _finish(
     verify_time = time.perf_counter() - verify_start
     nrms = _nrms(base_x[1:], verification.displacement[1:], base_a[1:], verification.acceleration[1:])
     active = _active_intervals(design_qp, predicted, times) if design_qp.design_limits else ()
-    accurate = residuals["primal"] <= PRIMAL_TOLERANCE and residuals.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
-    if not accurate:
+    if not _accurate(residuals):
         status = DesignStatus.INACCURATE
         message = (
             f"{result.solver} reported an optimum but its residuals are too large (primal {residuals['primal']:.2g},"
