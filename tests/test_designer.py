@@ -245,3 +245,16 @@ def test_design_that_ignores_csi_is_checked_against_the_coupled_model(paper_prob
     assert design.status in (DesignStatus.VERIFIED, DesignStatus.LIMITS_EXCEEDED)
     if design.status is DesignStatus.LIMITS_EXCEEDED:
         assert max(design.utilization.values()) > 1.0
+
+
+def test_fast_first_try_falls_back_to_solver_defaults(paper_problem, monkeypatch):
+    # A first try that cannot be confirmed (here: stopped after 2 iterations) is
+    # solved again with the solver's own defaults, never returned as it is.
+    import lsss_opt.design.designer as designer
+
+    monkeypatch.setitem(designer._FAST_SETTINGS, "clarabel", {"max_iter": 2})
+    lines: list[str] = []
+    design = design_command(_with_design(paper_problem, quiet_tail=2.0), progress=lines.append)
+    assert design.status is DesignStatus.VERIFIED
+    assert any("own defaults" in line for line in lines)
+    assert design.solver_settings.get("max_iter") != 2
