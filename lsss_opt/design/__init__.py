@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from ._report import COMMAND_COLUMNS, design_report, write_command_csv
-from .designer import ActiveInterval, CommandDesign, DesignStatus, design_command
+from ._result import ActiveInterval, CommandDesign, DesignStatus
+from .designer import design_command
 from .verify import Verification, verify_command
 
 __all__ = [

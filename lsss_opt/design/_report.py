@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..problem import Problem
-from .designer import CommandDesign
+from ._result import CommandDesign
 
 __all__ = ["COMMAND_COLUMNS", "design_report", "write_command_csv"]
 

@@ -1,0 +1,150 @@
+"""Result types of the command designer."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..solvers import Status
+from .verify import Verification
+
+__all__ = ["ActiveInterval", "CommandDesign", "DesignStatus"]
+
+
+class DesignStatus(str, Enum):
+    """Outcome of a design."""
+
+    VERIFIED = "verified"
+    """Solved to optimality and every verified peak within its limit."""
+    LIMITS_EXCEEDED = "limits_exceeded"
+    """Solved, but the coupled model shows a limit exceeded (e.g. a design that ignores CSI)."""
+    INFEASIBLE = "infeasible"
+    """No command satisfies the limits and end conditions."""
+    INACCURATE = "inaccurate"
+    """The solver stopped short of a confirmed optimum."""
+    SOLVER_FAILED = "solver_failed"
+    """The solver failed (numerical error, iteration or time limit)."""
+
+
+@dataclass(frozen=True)
+class ActiveInterval:
+    """A stretch of design samples on a limit.
+
+    Attributes
+    ----------
+    limit : str
+        ``stroke_m``, ``force_n`` or ``flow_m3_s``.
+    start, end : float
+        First and last sample time on the limit [s].
+    side : str
+        ``"upper"`` or ``"lower"``.
+    """
+
+    limit: str
+    start: float
+    end: float
+    side: str
+
+
+@dataclass(frozen=True)
+class CommandDesign:
+    """A designed shaker command and everything known about it.
+
+    Units: time [s], displacements [m], accelerations [m/s^2], force [N],
+    flow [m^3/s]; arrays have one entry a design sample k = 0..N.
+
+    Attributes
+    ----------
+    status : DesignStatus
+        ``VERIFIED`` only when the command may be played.
+    message : str
+        Why, in one sentence.
+    solver, solver_status : str
+        Backend name and its own raw status.
+    solver_result_status : Status
+        The raw status mapped onto :class:`~lsss_opt.solvers.Status`.
+    time, command : ndarray
+        Sample times and the displacement command :math:`x_c` the controller plays.
+    predicted : dict of ndarray
+        The design model's ``x_sa``, ``stroke``, ``force``, ``flow`` at the samples
+        (perfect actuation when CSI is off).
+    displacement, acceleration : ndarray
+        Floor responses relative to the base under the command, from the
+        verification (N+1, n).
+    reference_displacement, reference_acceleration : ndarray
+        Base-excitation responses to the record (N+1, n).
+    nrms : dict
+        Normalised RMS errors (Eq. 28) ``x1..xn``, ``a1..an`` of the verified responses.
+    nrms_predicted : dict
+        The same from the design model (for the paper's objective, its Newmark model).
+    limits, design_limits : dict
+        Capacities and the limits the QP used (times 1 - margin), keys
+        ``stroke_m``, ``force_n``, ``flow_m3_s``.
+    peaks, peak_times, utilization : dict
+        From the verification's fine grid.
+    active : tuple of ActiveInterval
+        Where the design sits on a limit.
+    objective : float
+        Weighted sum of squared normalised errors plus regularisation.
+    build_time, solve_time, verify_time : float
+        [s]; solve_time sums every refinement round.
+    iterations : int or None
+        Solver iterations, summed over rounds.
+    refinements : int
+        Rounds that added inter-sample constraints.
+    intersample_constraints : int
+        Inter-sample points constrained.
+    residuals : dict
+        ``primal`` (largest scaled constraint violation), ``stationarity``
+        (relative KKT residual, when the solver gives duals).
+    solver_settings : dict
+        The settings the last solve was given (defaults merged with the user's).
+    model : str
+        ``coupled``, ``perfect`` or ``paper``.
+    notes : tuple of str
+        Modelling choices.
+    verification : Verification or None
+        The full verification record.
+    """
+
+    status: DesignStatus
+    message: str
+    solver: str
+    solver_status: str
+    solver_result_status: Status
+    time: NDArray[np.float64]
+    command: NDArray[np.float64]
+    predicted: dict[str, NDArray[np.float64]]
+    displacement: NDArray[np.float64]
+    acceleration: NDArray[np.float64]
+    reference_displacement: NDArray[np.float64]
+    reference_acceleration: NDArray[np.float64]
+    nrms: dict[str, float]
+    nrms_predicted: dict[str, float]
+    limits: dict[str, float]
+    design_limits: dict[str, float]
+    peaks: dict[str, float]
+    peak_times: dict[str, float]
+    utilization: dict[str, float]
+    active: tuple[ActiveInterval, ...]
+    objective: float
+    build_time: float
+    solve_time: float
+    verify_time: float
+    iterations: int | None
+    refinements: int
+    intersample_constraints: int
+    residuals: dict[str, float]
+    solver_settings: dict[str, Any]
+    model: str
+    notes: tuple[str, ...] = field(default=())
+    verification: Verification | None = None
+
+    @property
+    def verified(self) -> bool:
+        """Whether the command may be played."""
+        return self.status is DesignStatus.VERIFIED
