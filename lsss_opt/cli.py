@@ -105,6 +105,53 @@ def _design(args: argparse.Namespace) -> int:
     return 0 if design.verified else EXIT_FAILED
 
 
+def _read_command(path: Path) -> list[float]:
+    import csv
+
+    if not path.is_file():
+        raise InputError("--command", f"file {str(path)!r} not found")
+    with path.open(newline="", encoding="utf-8") as stream:
+        rows = list(csv.DictReader(stream))
+    if not rows or "xc_m" not in rows[0]:
+        raise InputError("--command", f"{path} has no 'xc_m' column; expected a command.csv from 'lsss-opt design'")
+    try:
+        return [float(row["xc_m"]) for row in rows]
+    except (TypeError, ValueError):
+        raise InputError("--command", f"{path} has a non-numeric xc_m value") from None
+
+
+def _check(args: argparse.Namespace) -> int:
+    from .capacity import capacity_json, check_capacity
+
+    scales = None
+    if args.scales:
+        try:
+            scales = [float(text) for text in args.scales.split(",")]
+        except ValueError:
+            raise InputError("--scales", f"got {args.scales!r}; expected numbers separated by commas") from None
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    problem = load_problem(args.problem)
+    command = _read_command(Path(args.command)) if args.command else None
+    if command is not None and len(command) != problem.ground_motion.n_samples:
+        raise InputError(
+            "--command", f"has {len(command)} samples; the problem's design has {problem.ground_motion.n_samples}"
+        )
+
+    def progress(line: str) -> None:
+        print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
+
+    report = check_capacity(
+        problem, command=command, scales=scales, nrms_threshold=args.threshold, solver=args.solver, progress=progress
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    _write_atomic(out / "capacity.json", json.dumps(capacity_json(report), indent=2) + "\n")
+    print("\n".join(report.summary))
+    print(f"wrote {out / 'capacity.json'}")
+    return 0
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="lsss-opt", description="Shaker commands for LSSS testing (Yu et al. 2005).")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -123,6 +170,14 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     design.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     design.set_defaults(run=_design)
+    check = commands.add_parser("check", help="capacity check: what fits, up to what scale, which limit stops it")
+    check.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
+    check.add_argument("--out", required=True, metavar="DIR", help="folder for capacity.json")
+    check.add_argument("--command", metavar="command.csv", help="check this command instead of designing one")
+    check.add_argument("--scales", metavar="S1,S2,...", help="record scales for the capacity curve")
+    check.add_argument("--threshold", type=float, default=0.15, help="largest displacement NRMS (default 0.15)")
+    check.add_argument("--solver", default="clarabel", help="QP solver (default: clarabel)")
+    check.set_defaults(run=_check)
     return parser
 
 

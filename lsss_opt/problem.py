@@ -158,6 +158,9 @@ class Problem:
         Design settings.
     source : Path or None
         The problem file.
+    scale : float
+        The factor the record is multiplied by in all [-] (the file's
+        ``ground_motion.scale``, times any :meth:`scaled` since).
     """
 
     title: str
@@ -168,11 +171,22 @@ class Problem:
     shaker_floor: int
     design: DesignSettings
     source: Path | None = None
+    scale: float = 1.0
 
     def scaled(self, factor: float) -> Problem:
         """The same problem with the ground motion multiplied by ``factor`` [-]
         (on top of the file's own scale; recorded in the record's history)."""
-        return replace(self, record=self.record.scaled(factor), ground_motion=self.ground_motion.scaled(factor))
+        return replace(
+            self,
+            record=self.record.scaled(factor),
+            ground_motion=self.ground_motion.scaled(factor),
+            scale=self.scale * factor,
+        )
+
+    def at_scale(self, scale: float) -> Problem:
+        """The same problem with the record multiplied by ``scale`` in all [-]
+        (the file's ``ground_motion.scale`` replaced)."""
+        return self.scaled(scale / self.scale)
 
 
 def load_problem(path: str | Path) -> Problem:
@@ -215,6 +229,7 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         shaker_floor=floor,
         design=design,
         source=source,
+        scale=float(data["ground_motion"].get("scale", 1.0)),
     )
 
 

@@ -132,3 +132,24 @@ def test_design_bad_problem_exit_2_nothing_written(tmp_path):
     assert result.returncode == 2 and "design.margin" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_check_writes_capacity_json(tmp_path):
+    out = tmp_path / "check"
+    result = _run("check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--scales", "0.15")
+    assert result.returncode == 0, result.stderr
+    data = json.loads((out / "capacity.json").read_text())
+    assert data["methods"]["least_squares"]["utilization"]["stroke_m"] > 1.5
+    assert data["max_reproducible_scale"] == pytest.approx(0.15)
+    assert "may go further" in result.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "field"), [(("--scales", "0.1,abc"), "--scales"), (("--threshold", "-1"), "--threshold")]
+)
+def test_check_bad_input_exit_2(tmp_path, args, field):
+    out = tmp_path / "check"
+    result = _run("check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), *args)
+    assert result.returncode == 2 and field in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()

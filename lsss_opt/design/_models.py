@@ -26,7 +26,7 @@ from ..csi import coupled_model
 from ..discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
 from ..problem import Problem
 
-__all__ = ["DesignModel", "base_response", "build_design_model", "reference_outputs"]
+__all__ = ["DesignModel", "base_response", "build_design_model", "perfect_actuation_model", "reference_outputs"]
 
 LIMIT_OUTPUTS = ("stroke", "force", "flow")
 
@@ -105,7 +105,7 @@ def build_design_model(problem: Problem) -> DesignModel:
         return _paper_model(problem)
     if settings.csi:
         return _coupled_model(problem)
-    return _perfect_model(problem)
+    return perfect_actuation_model(problem)
 
 
 def _coupled_model(problem: Problem) -> DesignModel:
@@ -136,7 +136,9 @@ def _coupled_model(problem: Problem) -> DesignModel:
     )
 
 
-def _perfect_model(problem: Problem) -> DesignModel:
+def perfect_actuation_model(problem: Problem) -> DesignModel:
+    """The building and an ideal moving mass driven by its absolute acceleration
+    (first-order hold): what the paper's motion transformations assume."""
     building, shaker, dt = problem.building, problem.shaker, problem.design.time_step
     n = building.n_floors
     p = problem.shaker_floor - 1

@@ -1,0 +1,159 @@
+"""What the paper's own commands demand of the shaker.
+
+The least-squares (Eq. 23) and transfer-function (Eq. 12, matching the shaker's
+floor) motion transformations give a moving-mass acceleration under perfect
+actuation. From it:
+
+- the uncorrected command is the stroke that acceleration implies,
+  :math:`x_c = x_s = x_{sa} - x_p` (the paper's displacement control), from the
+  perfect-actuation model with the acceleration linearly interpolated;
+- the CSI-corrected command is :math:`X_c = X_{sa} / H_{CSI}` (Eq. 37) with the
+  low-pass of :func:`~lsss_opt.csi.default_lowpass_frequency`, on a zero-padded
+  DFT. :math:`x_{sa}` usually ends off centre (low-frequency content costs the
+  fit nothing); before the transform it is held and brought back to zero over
+  a 2 s half-cosine, which is then part of the command.
+
+Each command is played through the continuous coupled model by
+:func:`~lsss_opt.design.verify_command`; the response is linear in the record's
+scale, so the largest scale at which a command fits every limit is exact:
+(scale of the problem) / (largest utilisation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+from numpy.typing import NDArray
+
+from ..csi import coupled_model, csi_corrected_filter, default_lowpass_frequency, h_csi
+from ..design import Verification, verify_command
+from ..design._models import perfect_actuation_model
+from ..discretize import newmark_explicit, simulate
+from ..least_squares import solve_sparse
+from ..problem import Problem
+from ..transfer_function import padded_length, transfer_function_method
+
+__all__ = ["MethodDemand", "paper_method_demands"]
+
+#: Seconds over which an off-centre x_sa is brought back to zero before Eq. 37.
+RETURN_TIME = 2.0
+
+
+@dataclass(frozen=True)
+class MethodDemand:
+    """A command's peaks against the shaker's limits.
+
+    Attributes
+    ----------
+    method : str
+        ``least_squares``, ``least_squares_csi``, ``tfm``, ``tfm_csi`` or ``qp``.
+    command : ndarray
+        :math:`x_c` [m] at the design samples.
+    verification : Verification
+        The coupled model's response (peaks on the fine grid).
+    binding : str
+        The limit with the largest utilisation.
+    max_scale : float or None
+        Largest record scale at which the command fits every limit [-]; None for
+        the constrained design (not linear in the scale).
+    notes : tuple of str
+        How the command was made.
+    """
+
+    method: str
+    command: NDArray[np.float64]
+    verification: Verification
+    binding: str
+    max_scale: float | None
+    notes: tuple[str, ...]
+
+
+def _play(
+    problem: Problem, method: str, command: NDArray[np.float64], notes: tuple[str, ...], linear: bool
+) -> MethodDemand:
+    verification = verify_command(
+        problem.building,
+        problem.shaker,
+        command,
+        problem.design.time_step,
+        shaker_floor=problem.shaker_floor,
+        fine_factor=problem.design.fine_factor,
+        post_roll=problem.design.post_roll,
+        pade_order=problem.design.pade_order,
+    )
+    binding = max(verification.utilization, key=verification.utilization.get)
+    largest = verification.utilization[binding]
+    max_scale = problem.scale / largest if linear and largest > 0 else None
+    return MethodDemand(method, command, verification, binding, max_scale, notes)
+
+
+def _perfect_actuation(problem: Problem, acceleration: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    model = perfect_actuation_model(problem)
+    states = simulate(model.system, acceleration)
+    outputs = states @ model.output_matrix.T + acceleration[:, None] * model.feedthrough[:, 0][None, :]
+    return outputs[:, model.output_names.index("x_sa")], outputs[:, model.output_names.index("stroke")]
+
+
+def _csi_corrected(problem: Problem, shaker_displacement: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    dt = problem.design.time_step
+    ramp = round(RETURN_TIME / dt)
+    back = shaker_displacement[-1] * 0.5 * (1 + np.cos(np.pi * np.arange(1, ramp + 1) / ramp))
+    target = np.concatenate([shaker_displacement, back])
+    model = coupled_model(problem.building, problem.shaker, shaker_floor=problem.shaker_floor)
+    n_fft = padded_length(target.size, dt, np.linalg.eigvals(model.a))
+    frequencies = scipy.fft.rfftfreq(n_fft, dt)
+    frequencies[0] = 1e-6 * frequencies[1]  # H_CSI(0) = 1: the DC term passes unchanged
+    cutoff = default_lowpass_frequency(problem.building, problem.shaker, shaker_floor=problem.shaker_floor)
+    csi = h_csi(problem.building, problem.shaker, shaker_floor=problem.shaker_floor, frequencies=frequencies)
+    spectrum = csi_corrected_filter(scipy.fft.rfft(target, n_fft), csi, frequencies, lowpass_frequency=cutoff)
+    return scipy.fft.irfft(spectrum, n_fft)[: target.size], cutoff
+
+
+def paper_method_demands(problem: Problem) -> dict[str, MethodDemand]:
+    """Demand of the paper's least-squares and transfer-function commands, each
+    without and with the CSI pre-correction of Eq. 37."""
+    building, shaker, dt = problem.building, problem.shaker, problem.design.time_step
+    ground = problem.ground_motion.acceleration
+    n = building.n_floors
+    base = newmark_explicit(building, -building.mass @ np.ones(n), dt)
+    load = np.zeros(n)
+    load[problem.shaker_floor - 1] = -shaker.moving_mass
+    top = newmark_explicit(building, load, dt)
+    reference = simulate(base, np.concatenate([[0.0], ground]))[1:]
+    # The paper's sample j drives step j + 1; on the playback timeline it is at j dt.
+    least_squares = solve_sparse(top, reference).shaker_input
+    tfm = transfer_function_method(
+        building,
+        ground,
+        dt,
+        floor=problem.shaker_floor,
+        shaker_floor=problem.shaker_floor,
+        shaker_mass=shaker.moving_mass,
+    )
+    demands: dict[str, MethodDemand] = {}
+    for name, acceleration, origin in (
+        ("least_squares", least_squares, "least squares (Eq. 23, Newmark explicit, Eq. 19 unweighted)"),
+        ("tfm", tfm.shaker_acceleration, f"transfer-function filter T{problem.shaker_floor} (Eq. 12)"),
+    ):
+        shaker_displacement, stroke = _perfect_actuation(problem, acceleration)
+        demands[name] = _play(
+            problem, name, stroke, (f"{origin}; command = the stroke it implies (x_c = x_s)",), linear=True
+        )
+        corrected, cutoff = _csi_corrected(problem, shaker_displacement)
+        demands[f"{name}_csi"] = _play(
+            problem,
+            f"{name}_csi",
+            corrected,
+            (
+                f"{origin}; CSI pre-corrected X_c = X_sa / H_CSI (Eq. 37), low-pass {cutoff:.1f} Hz (order 8);"
+                f" x_sa ends at {shaker_displacement[-1]:+.3f} m and is brought back to zero over {RETURN_TIME:g} s",
+            ),
+            linear=True,
+        )
+    if tfm.noncausal_energy_fraction > 1e-6:
+        note = f"{100 * tfm.noncausal_energy_fraction:.2g} % of the filtered command's energy precedes the record"
+        for name in ("tfm", "tfm_csi"):
+            demands[name] = MethodDemand(**{**demands[name].__dict__, "notes": (*demands[name].notes, note)})
+    return demands

@@ -1,0 +1,130 @@
+"""Capacity checks: the paper's commands against the limits, and the
+constrained design's reach, against independent computations."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.fft
+import scipy.signal as signal
+
+from lsss_opt import newmark_explicit, simulate, solve_sparse
+from lsss_opt.capacity import capacity_json, check_capacity, paper_method_demands
+from lsss_opt.csi import h_building, h_csi
+from lsss_opt.errors import InputError
+
+
+@pytest.fixture(scope="module")
+def demands(paper_problem):
+    return paper_method_demands(paper_problem)
+
+
+def _independent_least_squares_stroke(problem):
+    """The paper's LS acceleration, its stroke under perfect actuation by lsim, and
+    that command played through the closed-form H_CSI (Eq. 34) on a DFT."""
+    building, shaker, dt = problem.building, problem.shaker, problem.design.time_step
+    ground = problem.ground_motion.acceleration
+    base = newmark_explicit(building, -building.mass @ np.ones(3), dt)
+    top = newmark_explicit(building, [0.0, 0.0, -shaker.moving_mass], dt)
+    reference = simulate(base, np.concatenate([[0.0], ground]))[1:]
+    acceleration = solve_sparse(top, reference).shaker_input
+    time = np.arange(acceleration.size) * dt
+    # Building + moving mass written out here: states [x (3), v (3), x_sa, v_sa], input xdd_sa.
+    m_inv = np.linalg.inv(building.mass)
+    a = np.zeros((8, 8))
+    a[:3, 3:6] = np.eye(3)
+    a[3:6, :3] = -m_inv @ building.stiffness
+    a[3:6, 3:6] = -m_inv @ building.damping
+    a[6, 7] = 1.0
+    b = np.zeros((8, 1))
+    b[3:6, 0] = m_inv @ np.array([0.0, 0.0, -shaker.moving_mass])
+    b[7, 0] = 1.0
+    c = np.zeros((1, 8))
+    c[0, 6], c[0, 2] = 1.0, -1.0
+    _, command, _ = signal.lsim(signal.StateSpace(a, b, c, np.zeros((1, 1))), acceleration, time)
+    n_fft = scipy.fft.next_fast_len(4 * command.size)
+    frequencies = scipy.fft.rfftfreq(n_fft, dt)
+    frequencies[0] = 1e-9
+    shaker_motion = h_csi(building, shaker, shaker_floor=3, frequencies=frequencies) * scipy.fft.rfft(command, n_fft)
+    stroke = scipy.fft.irfft(
+        (1 - h_building(building, shaker, shaker_floor=3, frequencies=frequencies)) * shaker_motion, n_fft
+    )
+    return command, float(np.max(np.abs(stroke)))
+
+
+def test_least_squares_command_needs_twice_the_stroke(paper_problem, demands):
+    least = demands["least_squares"]
+    command, peak = _independent_least_squares_stroke(paper_problem)
+    assert np.max(np.abs(least.command - command)) < 1e-6 * np.max(np.abs(command))
+    assert least.verification.peaks["stroke_m"] == pytest.approx(peak, rel=0.01)
+    assert least.binding == "stroke_m"
+    assert 1.7 < least.verification.utilization["stroke_m"] < 2.4  # NOTES.md: about 0.75 m on +/-0.381 m
+    assert least.max_scale == pytest.approx(0.15 * 0.381 / peak, rel=0.01)
+    # It ends off centre: low-frequency content costs the fit nothing (NOTES.md: about 9 cm).
+    assert 0.05 < abs(least.command[-1]) < 0.15
+
+
+@pytest.mark.parametrize("method", ["least_squares", "least_squares_csi", "tfm", "tfm_csi"])
+def test_max_scale_is_scale_over_largest_utilisation(paper_problem, demands, method):
+    demand = demands[method]
+    largest = max(demand.verification.utilization.values())
+    assert demand.max_scale == pytest.approx(paper_problem.scale / largest, rel=1e-6)
+    # Linear in the scale: the command scaled to max_scale just fits.
+    scaled = paper_method_demands(paper_problem.at_scale(demand.max_scale))[method] if method == "tfm" else None
+    if scaled is not None:
+        assert max(scaled.verification.utilization.values()) == pytest.approx(1.0, rel=1e-6)
+
+
+def test_csi_correction_reduces_force_demand(demands):
+    # 1/H_CSI undoes the shaker's resonance near 11 Hz, where the uncorrected command overshoots.
+    assert (
+        demands["least_squares_csi"].verification.peaks["force_n"]
+        < demands["least_squares"].verification.peaks["force_n"]
+    )
+    assert abs(demands["least_squares_csi"].command[-1]) < 1e-3  # brought back to centre
+
+
+@pytest.fixture(scope="module")
+def report(paper_problem):
+    return check_capacity(paper_problem, scales=[0.15, 0.6])
+
+
+def test_constrained_design_reaches_a_larger_scale(report):
+    least = report.methods["least_squares"]
+    assert report.max_reproducible_scale is not None
+    assert report.max_reproducible_scale > 5 * least.max_scale
+    assert 0.15 <= report.max_reproducible_scale < 0.6
+    # Bisected to 1 %: the next scale up (within 1 %) is on the curve and fails.
+    above = [p for p in report.capacity_curve if p.scale > report.max_reproducible_scale]
+    assert min(p.scale for p in above) <= report.max_reproducible_scale * 1.01
+    assert not min(above, key=lambda p: p.scale).reproducible(report.nrms_threshold)
+    assert "exceeds the shaker's stroke limit" in report.summary[0]
+
+
+def test_capacity_json_keys(report):
+    data = capacity_json(report)
+    assert set(data["limits"]) == {"stroke_m", "force_n", "flow_m3_s"}
+    assert set(data["methods"]) == {"least_squares", "least_squares_csi", "tfm", "tfm_csi", "qp"}
+    for name in ("least_squares", "least_squares_csi", "tfm", "tfm_csi"):
+        assert "max_scale" in data["methods"][name]
+        assert set(data["methods"][name]["utilization"]) == set(data["limits"])
+    assert data["max_reproducible_scale"] == report.max_reproducible_scale
+    assert data["nrms_threshold"] == 0.15
+    assert all(set(p) == {"scale", "nrms_max", "status"} for p in data["capacity_curve"])
+
+
+def test_nothing_fits_is_said_plainly(paper_problem):
+    tiny = dataclasses.replace(paper_problem, shaker=paper_problem.shaker.with_values(stroke=0.001))
+    result = check_capacity(tiny, scales=[0.15])
+    assert result.max_reproducible_scale is None
+    assert any("Nothing fits" in line for line in result.summary)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"), [({"nrms_threshold": 0.0}, "--threshold"), ({"scales": [-1.0]}, "--scales")]
+)
+def test_bad_arguments(paper_problem, kwargs, field):
+    with pytest.raises(InputError, match=field):
+        check_capacity(paper_problem, **kwargs)
