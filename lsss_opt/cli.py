@@ -65,12 +65,16 @@ def _setting(text: str) -> tuple[str, Any]:
     return name, value
 
 
-def _write_atomic(path: Path, text: str) -> None:
+def _write_atomic(path: Path, content: str | bytes) -> None:
     # A reader never sees half a file, and an interrupted run leaves none.
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="") as stream:
-            stream.write(text)
+        data = content.encode("utf-8") if isinstance(content, str) else content
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes files private; outputs are for sharing
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
@@ -121,7 +125,7 @@ def _read_command(path: Path) -> list[float]:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from .capacity import capacity_json, check_capacity
+    from .capacity import capacity_json, check_capacity, report_figures, report_html
 
     scales = None
     if args.scales:
@@ -145,10 +149,16 @@ def _check(args: argparse.Namespace) -> int:
     report = check_capacity(
         problem, command=command, scales=scales, nrms_threshold=args.threshold, solver=args.solver, progress=progress
     )
+    progress("drawing the figures...")
+    figures = report_figures(report)
+    page = report_html(report, figures)
     out.mkdir(parents=True, exist_ok=True)
+    for name, data in figures.items():
+        _write_atomic(out / name, data)
     _write_atomic(out / "capacity.json", json.dumps(capacity_json(report), indent=2) + "\n")
+    _write_atomic(out / "report.html", page)
     print("\n".join(report.summary))
-    print(f"wrote {out / 'capacity.json'}")
+    print(f"wrote {out / 'report.html'}, {out / 'capacity.json'} and {len(figures)} figures")
     return 0
 
 

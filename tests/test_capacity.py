@@ -128,3 +128,51 @@ def test_nothing_fits_is_said_plainly(paper_problem):
 def test_bad_arguments(paper_problem, kwargs, field):
     with pytest.raises(InputError, match=field):
         check_capacity(paper_problem, **kwargs)
+
+
+def _chromium() -> str | None:
+    import shutil
+
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def test_report_html_first_screen_shows_the_summary(report, tmp_path):
+    import subprocess
+
+    import matplotlib.image
+
+    from lsss_opt.capacity import report_figures, report_html
+
+    figures = report_figures(report)
+    page = report_html(report, figures)
+    assert "http://" not in page and "https://" not in page  # self-contained
+    assert page.index('id="summary"') < page.index("<img")
+    for name, data in figures.items():
+        path = tmp_path / name
+        path.write_bytes(data)
+        height, width = matplotlib.image.imread(path).shape[:2]
+        assert width > 600 and height > 300, name
+    browser = _chromium()
+    if browser is None:
+        pytest.skip("chromium is not installed here (CI installs it): the browser check did not run")
+    html_path = tmp_path / "report.html"
+    html_path.write_text(page, encoding="utf-8")
+    shot = tmp_path / "shot.png"
+    flags = [
+        "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1280,800",
+    ]  # fmt: skip
+    done = subprocess.run(
+        [browser, *flags, f"--screenshot={shot}", html_path.as_uri()], capture_output=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr[-500:]
+    pixels = matplotlib.image.imread(shot)[:, :, :3]
+    # The summary box's background, #f2f6fa, fills a band of the first screen.
+    summary = np.all(np.abs(pixels - np.array([0xF2, 0xF6, 0xFA]) / 255.0) < 0.01, axis=2)
+    rows = np.flatnonzero(summary.mean(axis=1) > 0.3)
+    assert rows.size > 50 and rows.max() < 800
+    dom = subprocess.run(
+        [browser, *flags, "--dump-dom", html_path.as_uri()], capture_output=True, timeout=120, text=True
+    )
+    assert report.summary[0].split(";")[0] in dom.stdout.replace("&#x27;", "'").replace("&#39;", "'")

@@ -142,6 +142,12 @@ def test_check_writes_capacity_json(tmp_path):
     assert data["methods"]["least_squares"]["utilization"]["stroke_m"] > 1.5
     assert data["max_reproducible_scale"] == pytest.approx(0.15)
     assert "may go further" in result.stdout
+    page = (out / "report.html").read_text()
+    assert data["summary"][0].split(" at scale")[0].replace("'", "&#x27;") in page
+    assert page.count("data:image/png;base64,") == 6
+    assert sorted(p.name for p in out.glob("*.png")) == [
+        "capacity_curve.png", "command.png", "envelope.png", "filters.png", "h_csi.png", "responses.png",
+    ]  # fmt: skip
 
 
 @pytest.mark.parametrize(
