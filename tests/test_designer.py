@@ -258,3 +258,15 @@ def test_fast_first_try_falls_back_to_solver_defaults(paper_problem, monkeypatch
     assert design.status is DesignStatus.VERIFIED
     assert any("own defaults" in line for line in lines)
     assert design.solver_settings.get("max_iter") != 2
+
+
+def test_warm_start_from_another_scale_saves_osqp_iterations(paper_problem):
+    short = _with_design(paper_problem, quiet_tail=1.0)
+    motion = from_array(short.ground_motion.acceleration[:400], time_step=0.01, unit="m/s**2")
+    short = dataclasses.replace(short, ground_motion=motion)
+    first = design_command(short.scaled(2.0), solver="osqp")
+    cold = design_command(short.scaled(2.2), solver="osqp")
+    warm = design_command(short.scaled(2.2), solver="osqp", warm_start=first.solution)
+    assert cold.verified and warm.verified
+    assert warm.iterations < cold.iterations
+    assert np.max(np.abs(warm.command - cold.command)) < 1e-3 * np.max(np.abs(cold.command))

@@ -148,11 +148,14 @@ def check_capacity(
         )
     unconstrained = design_command(problem, solver="scipy", enforce_limits=False)
     cache: dict[float, CurvePoint] = {}
+    # Each design of the curve starts from the last one's point where the backend takes a warm start.
+    warm = [design.solution]
 
     def point(scale: float) -> CurvePoint:
         scale = _rounded(scale)
         if scale not in cache:
-            result = design_command(problem.at_scale(scale), solver=solver)
+            result = design_command(problem.at_scale(scale), solver=solver, warm_start=warm[0])
+            warm[0] = result.solution or warm[0]
             cache[scale] = CurvePoint(scale, _nrms_max(result), result.status.value)
             shown = "none" if cache[scale].nrms_max is None else f"{cache[scale].nrms_max:.3f}"
             say(f"  scale {scale:.4g}: {result.status.value}, largest displacement NRMS {shown}")

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..solvers import Status
+from ..solvers import Status, WarmStart
 from .verify import Verification
 
 __all__ = ["ActiveInterval", "CommandDesign", "DesignStatus"]
@@ -103,6 +103,9 @@ class CommandDesign:
         (relative KKT residual, when the solver gives duals).
     solver_settings : dict
         The settings the last solve was given (defaults merged with the user's).
+    solution : WarmStart or None
+        The solver's scaled primal (and dual, for the rows every design of this
+        problem has) point: a warm start for a design at another scale.
     model : str
         ``coupled``, ``perfect`` or ``paper``.
     notes : tuple of str
@@ -140,6 +143,7 @@ class CommandDesign:
     intersample_constraints: int
     residuals: dict[str, float]
     solver_settings: dict[str, Any]
+    solution: WarmStart | None
     model: str
     notes: tuple[str, ...] = field(default=())
     verification: Verification | None = None

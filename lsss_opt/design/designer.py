@@ -47,6 +47,7 @@ def design_command(
     *,
     solver: str = "clarabel",
     enforce_limits: bool = True,
+    warm_start: WarmStart | None = None,
     progress: Callable[[str], None] | None = None,
     **settings: Any,
 ) -> CommandDesign:
@@ -62,6 +63,10 @@ def design_command(
         False drops the stroke, force and flow constraints: the unconstrained
         optimum of the same objective, for comparison (it is verified like any
         other command, and usually exceeds a limit).
+    warm_start
+        Start for the first solve, e.g. ``previous.solution`` of a design of the
+        same problem at another scale; used by backends that take one (OSQP),
+        ignored by the others; dropped if its size does not fit.
     progress
         Called with a line of text at each stage (e.g. ``print``).
     **settings
@@ -89,7 +94,7 @@ def design_command(
     solve_time = 0.0
     iterations = 0
     refinements = 0
-    warm: WarmStart | None = None
+    warm = _fitting(warm_start, qp)
     fast = {key: value for key, value in _FAST_SETTINGS.get(solver, {}).items() if key not in settings}
     while True:
         say(f"solving with {solver} (round {refinements + 1})...")
@@ -118,6 +123,13 @@ def design_command(
         qp = design_qp.program()
         warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
     return _finish(problem, model, design_qp, result, reference, build_time, solve_time, iterations, refinements, say)
+
+
+def _fitting(warm_start: WarmStart | None, qp: Any) -> WarmStart | None:
+    if warm_start is None or warm_start.x is None or np.size(warm_start.x) != qp.n_variables:
+        return None
+    y = warm_start.y if warm_start.y is not None and np.size(warm_start.y) == qp.n_constraints else None
+    return WarmStart(x=warm_start.x, y=y)
 
 
 def _capacities(problem: Problem) -> dict[str, float]:
@@ -251,6 +263,9 @@ def _finish(
         "refinements": refinements,
         "intersample_constraints": len(design_qp.intersample),
         "solver_settings": dict(result.settings),
+        "solution": None
+        if result.x is None
+        else WarmStart(x=result.x, y=None if result.y is None else result.y[: design_qp.base_rows.shape[0]]),
         "model": model.kind,
         "notes": model.notes,
     }
