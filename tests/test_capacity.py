@@ -176,3 +176,14 @@ def test_report_html_first_screen_shows_the_summary(report, tmp_path):
         [browser, *flags, "--dump-dom", html_path.as_uri()], capture_output=True, timeout=120, text=True
     )
     assert report.summary[0].split(";")[0] in dom.stdout.replace("&#x27;", "'").replace("&#39;", "'")
+
+
+def test_given_command_is_checked_not_designed(paper_problem, report):
+    # The constrained design's own command, given back, checks the same; scaled by 1.1 it exceeds the stroke.
+    command = report.design.command
+    same = check_capacity(paper_problem, command=command, scales=[0.15])
+    assert same.methods["qp"].verification.peaks["stroke_m"] == pytest.approx(report.design.peaks["stroke_m"], rel=1e-9)
+    assert same.command_nrms["x3"] == pytest.approx(report.design.nrms["x3"], rel=1e-6)
+    bigger = check_capacity(paper_problem, command=1.1 * command, scales=[0.15])
+    assert bigger.methods["qp"].verification.utilization["stroke_m"] > 1.0
+    assert capacity_json(bigger)["methods"]["qp"]["binding"] == "stroke_m"

@@ -10,7 +10,9 @@ from typing import Any
 import numpy as np
 
 from ..design import CommandDesign, DesignStatus, design_command
+from ..design._models import base_response
 from ..errors import InputError
+from ..metrics import normalized_rms_error
 from ..problem import Problem
 from ..solvers import check_solver
 from ._demand import MethodDemand, _play, paper_method_demands
@@ -63,6 +65,9 @@ class CapacityReport:
         The constrained design at the problem's scale (or the given command's check).
     unconstrained_nrms : dict
         Normalised RMS errors of the unconstrained optimum of the same objective.
+    command_nrms : dict
+        Normalised RMS errors of the checked command: the constrained design's,
+        or those of the given command played through the coupled model.
     capacity_curve : tuple of CurvePoint
         Constrained designs over a grid of scales, then the bisection's.
     max_reproducible_scale : float or None
@@ -79,10 +84,22 @@ class CapacityReport:
     methods: dict[str, MethodDemand]
     design: CommandDesign
     unconstrained_nrms: dict[str, float]
+    command_nrms: dict[str, float]
     capacity_curve: tuple[CurvePoint, ...]
     max_reproducible_scale: float | None
     nrms_threshold: float
     summary: tuple[str, ...]
+
+
+def _command_nrms(problem: Problem, demand: MethodDemand) -> dict[str, float]:
+    states, acceleration = base_response(problem, problem.ground_motion.acceleration)
+    n = problem.building.n_floors
+    steps = min(states.shape[0], demand.verification.displacement.shape[0])
+    displacement = normalized_rms_error(states[1:steps, :n], demand.verification.displacement[1:steps])
+    accelerations = normalized_rms_error(acceleration[1:steps], demand.verification.acceleration[1:steps])
+    return {f"x{i + 1}": float(displacement[i]) for i in range(n)} | {
+        f"a{i + 1}": float(accelerations[i]) for i in range(n)
+    }
 
 
 def _rounded(scale: float) -> float:
@@ -134,9 +151,11 @@ def check_capacity(
     methods = paper_method_demands(problem)
     say("constrained design at the problem's scale...")
     design = design_command(problem, solver=solver)
+    command_nrms = design.nrms
     if command is not None:
         samples = np.asarray(command, dtype=float)
         methods["qp"] = _play(problem, "qp", samples, ("the given command",), linear=False)
+        command_nrms = _command_nrms(problem, methods["qp"])
     elif design.verification is not None:
         methods["qp"] = MethodDemand(
             "qp",
@@ -205,6 +224,7 @@ def check_capacity(
         methods=methods,
         design=design,
         unconstrained_nrms=unconstrained.nrms,
+        command_nrms=command_nrms,
         capacity_curve=curve,
         max_reproducible_scale=best,
         nrms_threshold=nrms_threshold,
@@ -281,7 +301,7 @@ def capacity_json(report: CapacityReport) -> dict[str, Any]:
         "qp_active_limits": [
             {"limit": a.limit, "start_s": a.start, "end_s": a.end, "side": a.side} for a in report.design.active
         ],
-        "qp_nrms": report.design.nrms,
+        "qp_nrms": report.command_nrms,
         "unconstrained_nrms": report.unconstrained_nrms,
         "capacity_curve": [
             {"scale": p.scale, "nrms_max": p.nrms_max, "status": p.status} for p in report.capacity_curve

@@ -65,7 +65,7 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
         for a in report.design.active
     )
     nrms = "".join(
-        f"<tr><td>{key}</td><td>{report.design.nrms.get(key, float('nan')):.3f}</td>"
+        f"<tr><td>{key}</td><td>{report.command_nrms.get(key, float('nan')):.3f}</td>"
         f"<td>{report.unconstrained_nrms.get(key, float('nan')):.3f}</td></tr>"
         for key in report.unconstrained_nrms
     )
@@ -79,6 +79,8 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
         for name, demand in report.methods.items()
     )
     summary = "".join(f"<li>{html.escape(line)}</li>" for line in report.summary)
+    given = "qp" in report.methods and report.methods["qp"].notes == ("the given command",)
+    checked = "the given command" if given else _METHOD_NAMES["qp"]
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>Capacity check: {html.escape(problem.title)}</title>
 <style>{_STYLE}</style></head><body>
@@ -95,7 +97,7 @@ every limit (exact: the response is linear in the scale). Force F = m_s xdd_sa.<
 <table><tr><th>command</th><th>stroke [m]</th><th>use</th><th>force [kN]</th><th>use</th><th>flow [lpm]</th>
 <th>use</th><th>binding</th><th>max scale</th></tr>{"".join(rows)}</table>
 <h2>Fidelity of the constrained design</h2>
-<table><tr><th>response</th><th>constrained (verified)</th><th>unconstrained optimum</th></tr>{nrms}</table>
+<table><tr><th>response</th><th>{html.escape(checked)}</th><th>unconstrained optimum</th></tr>{nrms}</table>
 <h3>Where the design sits on a limit</h3>
 <table><tr><th>limit</th><th>from [s]</th><th>to [s]</th><th>side</th></tr>{active}</table>
 <h2>Capacity curve</h2>
