@@ -7,7 +7,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError
 
-__all__ = ["normalized_rms_error"]
+__all__ = ["floor_errors", "normalized_rms_error"]
 
 
 def normalized_rms_error(reference: ArrayLike, response: ArrayLike) -> NDArray[np.float64] | float:
@@ -42,3 +42,23 @@ def normalized_rms_error(reference: ArrayLike, response: ArrayLike) -> NDArray[n
         raise InputError("reference", "a reference response is identically zero; its normalised error is undefined")
     error = np.sqrt(np.sum((y - y_top) ** 2, axis=0)) / norm
     return float(error) if np.ndim(error) == 0 else error
+
+
+def floor_errors(
+    reference_displacement: ArrayLike,
+    displacement: ArrayLike,
+    reference_acceleration: ArrayLike,
+    acceleration: ArrayLike,
+) -> dict[str, float]:
+    """Eq. 28 for every floor: ``{"x1": .., "xn": .., "a1": .., "an": ..}``.
+
+    Parameters
+    ----------
+    reference_displacement, displacement
+        Base- and top-excitation floor displacements, (N, n) [m].
+    reference_acceleration, acceleration
+        The same for floor accelerations relative to the base, (N, n) [m/s^2].
+    """
+    x = np.atleast_1d(normalized_rms_error(reference_displacement, displacement))
+    a = np.atleast_1d(normalized_rms_error(reference_acceleration, acceleration))
+    return {f"x{i + 1}": float(v) for i, v in enumerate(x)} | {f"a{i + 1}": float(v) for i, v in enumerate(a)}

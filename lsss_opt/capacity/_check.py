@@ -12,7 +12,7 @@ import numpy as np
 from ..design import CommandDesign, DesignStatus, design_command
 from ..design._models import base_response
 from ..errors import InputError
-from ..metrics import normalized_rms_error
+from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import check_solver
 from ._demand import MethodDemand, _play, paper_method_demands
@@ -95,11 +95,12 @@ def _command_nrms(problem: Problem, demand: MethodDemand) -> dict[str, float]:
     states, acceleration = base_response(problem, problem.ground_motion.acceleration)
     n = problem.building.n_floors
     steps = min(states.shape[0], demand.verification.displacement.shape[0])
-    displacement = normalized_rms_error(states[1:steps, :n], demand.verification.displacement[1:steps])
-    accelerations = normalized_rms_error(acceleration[1:steps], demand.verification.acceleration[1:steps])
-    return {f"x{i + 1}": float(displacement[i]) for i in range(n)} | {
-        f"a{i + 1}": float(accelerations[i]) for i in range(n)
-    }
+    return floor_errors(
+        states[1:steps, :n],
+        demand.verification.displacement[1:steps],
+        acceleration[1:steps],
+        demand.verification.acceleration[1:steps],
+    )
 
 
 def _rounded(scale: float) -> float:

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..metrics import normalized_rms_error
+from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart, check_solver, solve_qp
 from ._models import LIMIT_OUTPUTS, DesignModel, base_response, build_design_model, reference_outputs
@@ -303,14 +303,16 @@ def _finish(
         predicted_x = states[1:, :n]
         predicted_a = states[1:, 2 * n :] / dt**2
         reference_x, reference_a = reference[:, :n], reference[:, 2 * n :] / dt**2
-        nrms_predicted = _nrms(reference_x, predicted_x, reference_a, predicted_a)
+        nrms_predicted = floor_errors(reference_x, predicted_x, reference_a, predicted_a)
     else:
         outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
         predicted = {name: outputs[:, model.output_names.index(name)] for name in ("x_sa", *LIMIT_OUTPUTS, "command")}
         ground = problem.ground_motion.acceleration
         rows_x = [model.output_names.index(f"x{i + 1}") for i in range(n)]
         rows_a = [model.output_names.index(f"a{i + 1}") for i in range(n)]
-        nrms_predicted = _nrms(reference[1:, :n], outputs[1:, rows_x], reference[1:, 2 * n :], outputs[1:, rows_a])
+        nrms_predicted = floor_errors(
+            reference[1:, :n], outputs[1:, rows_x], reference[1:, 2 * n :], outputs[1:, rows_a]
+        )
     command = predicted.pop("command")
     times = np.arange(command.size) * dt
     say("verifying: playing the command through the continuous coupled model...")
@@ -328,7 +330,7 @@ def _finish(
     base_states, base_a = base_response(problem, ground)
     base_x = base_states[:, :n]
     verify_time = time.perf_counter() - verify_start
-    nrms = _nrms(base_x[1:], verification.displacement[1:], base_a[1:], verification.acceleration[1:])
+    nrms = floor_errors(base_x[1:], verification.displacement[1:], base_a[1:], verification.acceleration[1:])
     active = _active_intervals(design_qp, predicted, times) if design_qp.design_limits else ()
     if not _accurate(residuals):
         status = DesignStatus.INACCURATE
@@ -384,17 +386,3 @@ def _failure(result: SolverResult) -> tuple[DesignStatus, str]:
     if result.status is Status.OPTIMAL_INACCURATE:
         return DesignStatus.INACCURATE, f"{result.solver} stopped at an inaccurate solution ({result.raw_status})"
     return DesignStatus.SOLVER_FAILED, f"{result.solver} failed: {result.raw_status} {result.message}".strip()
-
-
-def _nrms(
-    reference_x: NDArray[np.float64],
-    response_x: NDArray[np.float64],
-    reference_a: NDArray[np.float64],
-    response_a: NDArray[np.float64],
-) -> dict[str, float]:
-    displacement = normalized_rms_error(reference_x, response_x)
-    acceleration = normalized_rms_error(reference_a, response_a)
-    n = reference_x.shape[1]
-    return {f"x{i + 1}": float(displacement[i]) for i in range(n)} | {
-        f"a{i + 1}": float(acceleration[i]) for i in range(n)
-    }
