@@ -8,6 +8,7 @@ Earthquake Engng Struct. Dyn. 34:737-761. SI units throughout.
 from __future__ import annotations
 
 from .building import Building, ModalProperties
+from .capacity import CapacityReport, check_capacity
 from .design import CommandDesign, DesignStatus, design_command
 from .discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
 from .errors import InputError, LsssError
@@ -25,6 +26,7 @@ __all__ = [
     "PAPER_TABLE2",
     "SHAKER_PRESETS",
     "Building",
+    "CapacityReport",
     "CommandDesign",
     "DesignSettings",
     "DesignStatus",
@@ -38,6 +40,7 @@ __all__ = [
     "Shaker",
     "Table2",
     "TransferFunctionResult",
+    "check_capacity",
     "design_command",
     "exact_discretization",
     "example_problem",
