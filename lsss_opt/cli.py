@@ -162,6 +162,60 @@ def _check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from ._resources import problems_dir
+    from .bench import (
+        PROFILES,
+        QUICK_INSTANCES,
+        benchmark_figures,
+        parse_instance,
+        results_csv,
+        results_markdown,
+        run_benchmark,
+        summarize,
+    )
+    from .solvers import available_solvers, check_solver
+
+    solvers = args.solvers.split(",") if args.solvers else (["clarabel", "piqp"] if args.quick else available_solvers())
+    for solver in solvers:
+        check_solver(solver)
+    default_instances = QUICK_INSTANCES if args.quick else FULL_INSTANCES
+    instances = args.instances.split(",") if args.instances else list(default_instances)
+    for name in instances:
+        parse_instance(name)
+    profiles = ["default"] if args.quick else list(PROFILES)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+
+    def progress(line: str) -> None:
+        print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
+
+    rows = run_benchmark(
+        instances, solvers, profiles, problems_dir=problems_dir(), time_limit=args.time_limit, progress=progress
+    )
+    summary = summarize(rows, time_limit=args.time_limit)
+    out.mkdir(parents=True, exist_ok=True)
+    command = "lsss-opt bench " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "lsss-opt bench"
+    for name, data in benchmark_figures(rows, summary).items():
+        _write_atomic(out / name, data)
+    _write_atomic(out / "results.csv", results_csv(rows))
+    _write_atomic(out / "report.md", results_markdown(rows, summary, command=command, shift=1.0))
+    print(f"wrote {out / 'results.csv'} ({len(rows)} runs), {out / 'report.md'} and the plots")
+    return 0
+
+
+#: The full benchmark's instances (``lsss-opt bench`` without ``--quick``).
+FULL_INSTANCES = tuple(
+    f"{building}-n{n}-{csi}-{limits}"
+    for building in ("paper", "shear10", "shear20", "shear40")
+    for n in (1000, 3000, 6000, 20000, 50000)
+    for csi in ("csi", "nocsi")
+    for limits in ("loose", "binding")
+    if not (building == "shear40" and n > 20000)
+)
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="lsss-opt", description="Shaker commands for LSSS testing (Yu et al. 2005).")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -188,6 +242,15 @@ def _build_parser() -> argparse.ArgumentParser:
     check.add_argument("--threshold", type=float, default=0.15, help="largest displacement NRMS (default 0.15)")
     check.add_argument("--solver", default="clarabel", help="QP solver (default: clarabel)")
     check.set_defaults(run=_check)
+    bench = commands.add_parser("bench", help="solver benchmark on the design-problem family")
+    bench.add_argument("--quick", action="store_true", help="two small instances, default profile (under 3 minutes)")
+    bench.add_argument("--out", default="bench-out", metavar="DIR", help="folder for results.csv, report.md, plots")
+    bench.add_argument(
+        "--solvers", metavar="A,B", help="solvers (default: every installed one; --quick: clarabel,piqp)"
+    )
+    bench.add_argument("--instances", metavar="A,B", help="instance names, e.g. shear10-n5000-csi-binding")
+    bench.add_argument("--time-limit", type=float, default=600.0, help="seconds a run (default 600)")
+    bench.set_defaults(run=_bench)
     return parser
 
 
