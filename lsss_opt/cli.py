@@ -165,6 +165,7 @@ def _check(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from ._resources import problems_dir
     from .bench import (
+        DENSE,
         PROFILES,
         QUICK_INSTANCES,
         benchmark_figures,
@@ -178,7 +179,8 @@ def _bench(args: argparse.Namespace) -> int:
 
     solvers = args.solvers.split(",") if args.solvers else (["clarabel", "piqp"] if args.quick else available_solvers())
     for solver in solvers:
-        check_solver(solver)
+        if solver != DENSE:
+            check_solver(solver)
     default_instances = QUICK_INSTANCES if args.quick else FULL_INSTANCES
     instances = args.instances.split(",") if args.instances else list(default_instances)
     for name in instances:

@@ -45,9 +45,11 @@ def test_quick_run_writes_columns_and_verified_successes(tmp_path):
 
 def test_shifted_geometric_mean_and_exponent():
     rows = [
-        {"solver": "s", "profile": "default", "success": True, "solve_time_s": t, "n_steps": n}
+        {"solver": "s", "profile": "default", "success": True, "solve_time_s": t, "n_steps": n,
+         "instance": f"paper-n{n}-csi-loose"}
         for t, n in ((1.0, 1000), (4.0, 2000), (16.0, 4000))
-    ] + [{"solver": "s", "profile": "default", "success": False, "solve_time_s": 0.5, "n_steps": 8000}]
+    ] + [{"solver": "s", "profile": "default", "success": False, "solve_time_s": 0.5, "n_steps": 8000,
+          "instance": "paper-n8000-csi-loose"}]  # fmt: skip
     (item,) = summarize(rows, shift=1.0, time_limit=100.0)
     expected = math.exp((math.log(2) + math.log(5) + math.log(17) + math.log(101)) / 4) - 1
     assert item["shifted_geometric_mean_s"] == pytest.approx(expected)

@@ -12,10 +12,11 @@ from importlib import metadata
 from typing import Any
 
 from ._instances import Instance, build_instance, parse_instance
-from ._runner import COLUMNS, PROFILES, TOLERANCES, run_benchmark, summarize
+from ._runner import COLUMNS, DENSE, PROFILES, TOLERANCES, run_benchmark, summarize
 
 __all__ = [
     "COLUMNS",
+    "DENSE",
     "PROFILES",
     "QUICK_INSTANCES",
     "TOLERANCES",
@@ -62,16 +63,33 @@ def _number(value: Any, spec: str) -> str:
     return "" if math.isnan(number) else format(number, spec)
 
 
+def _speedups(rows: list[dict[str, Any]]) -> list[str]:
+    dense = {r["instance"]: r for r in rows if r["solver"] == DENSE and r["status"] == "solved"}
+    lines = []
+    for row in rows:
+        baseline = dense.get(row["instance"])
+        if baseline is None or row["solver"] == DENSE or row["profile"] != "default" or not row["success"]:
+            continue
+        dense_time = float(baseline["build_time_s"]) + float(baseline["solve_time_s"])
+        design_time = float(row["total_time_s"])
+        lines.append(
+            f"| {row['instance']} | {row['n_steps']} | {dense_time:.2f} | {row['solver']} | {design_time:.2f} |"
+            f" {dense_time / design_time:.1f}x |"
+        )
+    return lines
+
+
 def results_markdown(rows: list[dict[str, Any]], summary: list[dict[str, Any]], *, command: str, shift: float) -> str:
     """report.md: machine, versions, the summary, then every run (failures included)."""
+    tolerances = ", ".join(f"{profile} {value:g}" for profile, value in TOLERANCES.items())
     lines = [
         "# Solver benchmark",
         "",
         f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; {_versions()}.",
         f"Command: `{command}`",
         "",
-        f"Success = optimum reported AND verified within every limit (fine grid) AND objective gap to the best verified"
-        f" objective on the instance <= {TOLERANCES} by profile. Shifted geometric mean of solve time with shift"
+        "Success = optimum reported AND verified within every limit (fine grid) AND objective gap to the best verified"
+        f" objective on the instance <= {tolerances} by profile. Shifted geometric mean of solve time with shift"
         f" {shift:g} s, failures counted at the time limit.",
         "",
         "| solver | profile | runs | success rate | shifted geometric mean [s] | time ~ N^k, k |",
@@ -83,6 +101,11 @@ def results_markdown(rows: list[dict[str, Any]], summary: list[dict[str, Any]], 
             f"| {item['solver']} | {item['profile']} | {item['runs']} | {item['success_rate']:.0%} |"
             f" {item['shifted_geometric_mean_s']:.3f} | {exponent} |"
         )
+    speedups = _speedups(rows)
+    if speedups:
+        lines += ["", "Dense Eq. 23 baseline beside the QP design (default profile), same instance and N:", ""]
+        lines += ["| instance | N | dense [s] | solver | QP design [s] | speed-up |", "|---|---:|---:|---|---:|---:|"]
+        lines += speedups
     lines += [
         "",
         "| instance | solver | profile | status | success | solve [s] | gap | max violation | message |",

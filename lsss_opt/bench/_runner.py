@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import resource
 import subprocess
 import sys
@@ -15,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["COLUMNS", "PROFILES", "TOLERANCES", "run_benchmark", "summarize"]
+__all__ = ["COLUMNS", "DENSE", "PROFILES", "TOLERANCES", "run_benchmark", "summarize"]
 
 #: Tolerance profiles, mapped onto each solver's own setting names.
 PROFILES: dict[str, dict[str, dict[str, Any]]] = {
@@ -41,19 +42,45 @@ COLUMNS = (
 )  # fmt: skip
 
 
+#: Name of the paper's dense Eq. 23 baseline among the benchmark's "solvers".
+DENSE = "dense"
+
+
+def _dense_baseline(problem: Any) -> dict[str, Any]:
+    """The paper's least squares (Eq. 23) with the dense G at the instance's N:
+    perfect actuation, no limits, so less than the QP does; timed beside it."""
+    from ..discretize import newmark_explicit, simulate
+    from ..least_squares import dense_memory_bytes, solve_dense
+
+    building, dt = problem.building, problem.design.time_step
+    base = newmark_explicit(building, -building.mass @ np.ones(building.n_floors), dt)
+    load = np.zeros(building.n_floors)
+    load[problem.shaker_floor - 1] = -problem.shaker.moving_mass
+    top = newmark_explicit(building, load, dt)
+    n_steps = problem.ground_motion.n_samples - 1
+    if dense_memory_bytes(top, n_steps) > 12 * 2**30:
+        return {
+            "status": "too_large",
+            "message": f"dense G would need {dense_memory_bytes(top, n_steps) / 2**30:.0f} GiB",
+        }
+    reference = simulate(base, np.concatenate([[0.0], problem.ground_motion.acceleration[:n_steps]]))[1:]
+    solution = solve_dense(top, reference, max_bytes=12 * 2**30)
+    return {
+        "status": "solved",
+        "solver_status": "lstsq",
+        "build_time_s": solution.build_time,
+        "solve_time_s": solution.solve_time,
+        "message": "baseline: the paper's dense Eq. 23 (perfect actuation, no limits)",
+    }
+
+
 def _worker(instance: str, solver: str, profile: str, problems_dir: str) -> dict[str, Any]:
     from ..design import design_command
     from ._instances import build_instance, parse_instance
 
     parsed = parse_instance(instance)
     problem = build_instance(instance, Path(problems_dir))
-    settings = PROFILES[profile].get(solver, {})
-    start = time.perf_counter()
-    # scipy's direct KKT solve takes no inequalities: it solves the loose instances without their (inactive) limits.
-    design = design_command(problem, solver=solver, enforce_limits=solver != "scipy", **settings)
-    total = time.perf_counter() - start
-    violation = max(0.0, max(design.utilization.values()) - 1.0) if design.utilization else math.nan
-    return {
+    common = {
         "instance": instance,
         "solver": solver,
         "profile": profile,
@@ -61,6 +88,25 @@ def _worker(instance: str, solver: str, profile: str, problems_dir: str) -> dict
         "n_stories": parsed.n_stories,
         "csi": parsed.csi,
         "limits": parsed.limits,
+    }
+    if solver == DENSE:
+        start = time.perf_counter()
+        row = _dense_baseline(problem)
+        return {
+            **common,
+            **row,
+            "verified": False,
+            "total_time_s": time.perf_counter() - start,
+            "peak_memory_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        }
+    settings = PROFILES[profile].get(solver, {})
+    start = time.perf_counter()
+    # scipy's direct KKT solve takes no inequalities: it solves the loose instances without their (inactive) limits.
+    design = design_command(problem, solver=solver, enforce_limits=solver != "scipy", **settings)
+    total = time.perf_counter() - start
+    violation = max(0.0, max(design.utilization.values()) - 1.0) if design.utilization else math.nan
+    return {
+        **common,
         "status": design.status.value,
         "solver_status": design.solver_status,
         "verified": design.verified,
@@ -119,10 +165,12 @@ def run_benchmark(
         parse_instance(name)
     say = progress or (lambda _line: None)
     rows = []
-    total = len(instances) * len(solvers) * len(profiles)
+    total = len(instances) * sum(1 if solver == DENSE else len(profiles) for solver in solvers)
     for instance in instances:
         for solver in solvers:
             for profile in profiles:
+                if solver == DENSE and profile != "default":
+                    continue
                 row = _run_one(instance, solver, profile, problems_dir, time_limit, memory_mib)
                 rows.append(row)
                 seconds = row.get("total_time_s", math.nan)
@@ -152,24 +200,31 @@ def _judge(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def summarize(rows: list[dict[str, Any]], *, shift: float = 1.0, time_limit: float = 600.0) -> list[dict[str, Any]]:
     """Per solver and profile: success rate, shifted geometric mean of solve time
     (qpbenchmark's: failures count at the time limit; shift stated), and the
-    exponent of solve time against N fitted on the successful runs."""
+    exponent of solve time against N: fitted on the successful runs of each
+    instance family (same building, CSI and limits), the median over families."""
     summary = []
     keys = sorted({(row["solver"], row["profile"]) for row in rows})
     for solver, profile in keys:
+        if solver == DENSE:
+            continue  # a baseline of a smaller problem: timed, not judged
         runs = [row for row in rows if row["solver"] == solver and row["profile"] == profile]
         times = [float(row["solve_time_s"]) if row["success"] else time_limit for row in runs]
         mean = math.exp(sum(math.log(t + shift) for t in times) / len(times)) - shift
         good = [row for row in runs if row["success"] and float(row["solve_time_s"]) > 0]
-        sizes = {int(row["n_steps"]) for row in good}
-        exponent = (
+        # Fit within each family (the instance name less its -n<N>): only N varies there.
+        families: dict[str, list[dict[str, Any]]] = {}
+        for row in good:
+            families.setdefault(re.sub(r"-n\d+", "", str(row["instance"])), []).append(row)
+        slopes = [
             float(
                 np.polyfit(
-                    np.log([int(r["n_steps"]) for r in good]), np.log([float(r["solve_time_s"]) for r in good]), 1
+                    np.log([int(r["n_steps"]) for r in family]), np.log([float(r["solve_time_s"]) for r in family]), 1
                 )[0]
             )
-            if len(sizes) >= 2
-            else math.nan
-        )
+            for family in families.values()
+            if len({int(r["n_steps"]) for r in family}) >= 2
+        ]
+        exponent = float(np.median(slopes)) if slopes else math.nan
         summary.append(
             {
                 "solver": solver,
