@@ -138,13 +138,15 @@ def exception_result(
     solve_time: float,
     settings: Mapping[str, Any],
     messages: Iterable[str],
+    status: Status = Status.SOLVER_ERROR,
+    raw_status: str = "exception",
 ) -> SolverResult:
-    """The result of a solver that raised: ``SOLVER_ERROR``, no x or y, the text kept."""
+    """The result of a solver that raised: no x or y, the text kept (``SOLVER_ERROR`` unless told)."""
     return make_result(
         qp,
         solver=solver,
-        status=Status.SOLVER_ERROR,
-        raw_status="exception",
+        status=status,
+        raw_status=raw_status,
         x=None,
         y=None,
         iterations=None,

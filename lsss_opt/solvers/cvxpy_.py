@@ -24,7 +24,15 @@ from typing import Any
 import numpy as np
 
 from . import clarabel_, osqp_
-from ._common import RowSplit, describe_exception, make_result, merge_settings, not_installed, split_rows
+from ._common import (
+    RowSplit,
+    describe_exception,
+    exception_result,
+    make_result,
+    merge_settings,
+    not_installed,
+    split_rows,
+)
 from ._types import QuadraticProgram, SolverNotInstalledError, SolverResult, Status, WarmStart
 
 __all__ = [
@@ -207,14 +215,10 @@ def solve(solver: str, qp: QuadraticProgram, warm_start: WarmStart | None, setti
     except (cp.error.SolverError, ValueError, RuntimeError, ArithmeticError) as error:
         elapsed = time.perf_counter() - start
         compilation = problem.compilation_time or 0.0
-        return make_result(
+        return exception_result(
             qp,
             solver=name,
-            status=Status.SOLVER_ERROR,
             raw_status="solver_error",
-            x=None,
-            y=None,
-            iterations=None,
             setup_time=build_time + compilation,
             solve_time=max(elapsed - compilation, 0.0),
             settings=settings,

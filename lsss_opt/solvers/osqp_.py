@@ -169,14 +169,11 @@ def solve(qp: QuadraticProgram, warm_start: WarmStart | None, settings: Mapping[
         name = _error_name(osqp, error)
         status = Status.NUMERICAL_ERROR if name == "OSQP_NONCVX_ERROR" else Status.SOLVER_ERROR
         messages.append(f"osqp setup failed: {name}")
-        return make_result(
+        return exception_result(
             qp,
             solver=NAME,
             status=status,
             raw_status=name,
-            x=None,
-            y=None,
-            iterations=None,
             setup_time=time.perf_counter() - start,
             solve_time=0.0,
             settings=settings,
