@@ -168,7 +168,9 @@ def _bench(args: argparse.Namespace) -> int:
         DENSE,
         PROFILES,
         QUICK_INSTANCES,
+        Run,
         benchmark_figures,
+        full_plan,
         parse_instance,
         results_csv,
         results_markdown,
@@ -181,41 +183,44 @@ def _bench(args: argparse.Namespace) -> int:
     for solver in solvers:
         if solver != DENSE:
             check_solver(solver)
-    default_instances = QUICK_INSTANCES if args.quick else FULL_INSTANCES
-    instances = args.instances.split(",") if args.instances else list(default_instances)
-    for name in instances:
+    if args.time_limit <= 0:
+        raise InputError("--time-limit", f"got {args.time_limit:g}; expected a positive number of seconds")
+    instances = args.instances.split(",") if args.instances else None
+    for name in instances or ():
         parse_instance(name)
-    profiles = ["default"] if args.quick else list(PROFILES)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    if (out / "runs.jsonl").exists() and not args.resume:
+        raise InputError(
+            "--out", f"{str(out)!r} holds an earlier benchmark's runs.jsonl; pass --resume or another --out"
+        )
+    if args.quick or instances or args.solvers:
+        profiles = ["default"] if args.quick else list(PROFILES)
+        runs = [
+            Run(name, solver, profile, args.time_limit)
+            for name in instances or QUICK_INSTANCES
+            for solver in solvers
+            for profile in profiles
+            if solver != DENSE or profile == "default"
+        ]
+    else:
+        runs = full_plan(solvers)
 
     def progress(line: str) -> None:
         print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
 
-    rows = run_benchmark(
-        instances, solvers, profiles, problems_dir=problems_dir(), time_limit=args.time_limit, progress=progress
-    )
-    summary = summarize(rows, time_limit=args.time_limit)
     out.mkdir(parents=True, exist_ok=True)
+    rows = run_benchmark(runs, problems_dir=problems_dir(), log=out, progress=progress)
+    summary = summarize(rows, time_limit=args.time_limit)
     command = "lsss-opt bench " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "lsss-opt bench"
     for name, data in benchmark_figures(rows, summary).items():
         _write_atomic(out / name, data)
     _write_atomic(out / "results.csv", results_csv(rows))
-    _write_atomic(out / "report.md", results_markdown(rows, summary, command=command, shift=1.0))
+    scales = json.loads((out / "instances.json").read_text()) if (out / "instances.json").exists() else None
+    _write_atomic(out / "report.md", results_markdown(rows, summary, command=command, shift=1.0, scales=scales))
     print(f"wrote {out / 'results.csv'} ({len(rows)} runs), {out / 'report.md'} and the plots")
     return 0
-
-
-#: The full benchmark's instances (``lsss-opt bench`` without ``--quick``).
-FULL_INSTANCES = tuple(
-    f"{building}-n{n}-{csi}-{limits}"
-    for building in ("paper", "shear10", "shear20", "shear40")
-    for n in (1000, 3000, 6000, 20000, 50000)
-    for csi in ("csi", "nocsi")
-    for limits in ("loose", "binding")
-    if not (building == "shear40" and n > 20000)
-)
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -251,7 +256,10 @@ def _build_parser() -> argparse.ArgumentParser:
         "--solvers", metavar="A,B", help="solvers (default: every installed one; --quick: clarabel,piqp)"
     )
     bench.add_argument("--instances", metavar="A,B", help="instance names, e.g. shear10-n5000-csi-binding")
-    bench.add_argument("--time-limit", type=float, default=600.0, help="seconds a run (default 600)")
+    bench.add_argument(
+        "--time-limit", type=float, default=600.0, help="seconds a run with --instances/--solvers/--quick (default 600)"
+    )
+    bench.add_argument("--resume", action="store_true", help="continue the benchmark whose runs.jsonl is in --out")
     bench.set_defaults(run=_bench)
     return parser
 

@@ -24,7 +24,7 @@ Keys and their meanings (paths are relative to the file)::
     margin = 0.02                 # design limits = capacities x (1 - margin)
     regularization = 1e-6         # weight of mean (x_c / stroke)^2
     fine_factor = 4               # verification grid points a design step (>= 4)
-    end_at_rest = true            # command, stroke and all states zero at the end
+    end_at_rest = true            # shaker at rest at the end: command, stroke, actuator states zero
     pade_order = 4                # Padé order for a servovalve delay
     max_refinements = 10          # rounds of inter-sample constraints
     post_roll = "2 s"             # verification keeps simulating after the end
@@ -107,7 +107,9 @@ class DesignSettings:
     fine_factor : int
         Points a design step on the verification grid (>= 4).
     end_at_rest : bool
-        Require the command, stroke and every state to be zero at the end.
+        Require the shaker to be at rest at the end: command, stroke, stroke
+        velocity and every actuator state zero (the building is left to its
+        free vibration, which the post-roll verification covers).
     pade_order : int
         Order of the Padé approximation of a servovalve delay.
     max_refinements : int

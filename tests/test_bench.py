@@ -6,11 +6,18 @@ import csv
 import math
 import subprocess
 import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
-from lsss_opt.bench import COLUMNS, QUICK_INSTANCES, parse_instance, summarize
+from lsss_opt.bench import COLUMNS, FAMILY, QUICK_INSTANCES, Run, build_instance, full_plan, parse_instance, summarize
+from lsss_opt.bench._check import judge, model_check
+from lsss_opt.bench._runner import _judge
+from lsss_opt.design import DesignStatus, design_command
 from lsss_opt.errors import InputError
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
 
 def test_instance_names_round_trip():
@@ -39,8 +46,16 @@ def test_quick_run_writes_columns_and_verified_successes(tmp_path):
         if row["success"] == "True":
             assert row["verified"] == "True" and row["status"] == "verified"
             assert float(row["max_violation"]) == 0.0
-            assert float(row["gap"]) <= 1e-4
+            assert abs(float(row["gap"])) <= 1e-4
+    binding = next(row for row in rows if row["instance"] == "paper-n1000-csi-binding")
+    assert len(binding["binding_limits"].split("+")) >= 2, binding["binding_limits"]
     assert "shifted geometric mean" in (out / "report.md").read_text()
+    # The journal holds every run: a second call without --resume refuses before any work.
+    again = subprocess.run(
+        [sys.executable, "-m", "lsss_opt.cli", "bench", "--quick", "--out", str(out), "--solvers", "clarabel"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert again.returncode == 2 and "--resume" in again.stderr and "Traceback" not in again.stderr
 
 
 def test_shifted_geometric_mean_and_exponent():
@@ -55,3 +70,75 @@ def test_shifted_geometric_mean_and_exponent():
     assert item["shifted_geometric_mean_s"] == pytest.approx(expected)
     assert item["success_rate"] == 0.75
     assert item["time_exponent"] == pytest.approx(2.0)
+
+
+def test_full_plan_covers_the_family():
+    runs = full_plan(["clarabel", "piqp", "scipy", "osqp", "dense"])
+    stories = {parse_instance(name).n_stories for name in FAMILY}
+    steps = {parse_instance(name).n_steps for name in FAMILY}
+    assert stories == {3, 10, 20, 40} and min(steps) == 1000 and max(steps) == 100000
+    default_clarabel = {run.instance for run in runs if run.solver == "clarabel" and run.profile == "default"}
+    assert default_clarabel == set(FAMILY)
+    assert {parse_instance(r.instance).n_steps for r in runs if r.solver == "dense"} == {1000, 3000, 6000}
+    assert all(parse_instance(r.instance).limits == "loose" for r in runs if r.solver == "scipy")
+    assert len({(r.instance, r.solver, r.profile) for r in runs}) == len(runs)
+
+
+def test_reference_objective_ignores_points_that_bend_the_dynamics():
+    """A looser point may undercut the optimum; it neither sets the reference nor passes."""
+    rows = [
+        {"instance": "i", "solver": "ipm", "profile": "default", "verified": True, "objective": 1.0,
+         "primal_residual": 1e-12},
+        {"instance": "i", "solver": "admm", "profile": "default", "verified": True, "objective": 0.999,
+         "primal_residual": 1e-7},
+        {"instance": "i", "solver": "admm", "profile": "low", "verified": True, "objective": 0.999,
+         "primal_residual": 1e-7},
+    ]  # fmt: skip
+    ipm, admm, admm_low = _judge(rows)
+    assert ipm["gap"] == 0.0 and ipm["success"]
+    assert admm["gap"] == pytest.approx(-1e-3) and not admm["success"]
+    assert admm_low["success"]  # within the low profile's 1e-2
+
+
+def test_binding_instance_binds_two_limits_and_csi_off_is_judged_on_its_own_model():
+    problem = build_instance("paper-n1000-nocsi-binding", PROBLEMS)
+    design = design_command(problem, solver="clarabel")
+    verified, utilization = judge(problem, design)
+    assert verified
+    assert sorted(utilization.values())[-2] >= 0.97
+    # The independent lsim of the perfect-actuation model agrees with the QP's own prediction at the samples.
+    within, fine = model_check(problem, design)
+    assert within
+    for name, key, limit in (("stroke", "stroke_m", problem.shaker.stroke), ("force", "force_n", problem.shaker.force)):
+        predicted = float(np.max(np.abs(design.predicted[name]))) / limit
+        assert fine[key] == pytest.approx(predicted, abs=2e-3)
+    # CSI off is judged on that model, not on the coupled plant (reported beside it as plant_verified).
+    assert utilization == fine
+
+
+def test_weak_record_on_a_tall_building_is_solved_not_almost():
+    """A record the shaker can barely reproduce (20 stories, binding at x0.004) once left
+    Clarabel at AlmostSolved: floor states are now scaled by their own response peaks."""
+    problem = build_instance("shear20-n1000-csi-binding", PROBLEMS, scale_factor=0.004)
+    design = design_command(problem, solver="clarabel")
+    assert design.status is DesignStatus.VERIFIED and design.solver_status == "Solved"
+    assert design.residuals["primal"] < 1e-8
+
+
+def test_run_rejects_unknown_instance_before_work():
+    from lsss_opt.bench import run_benchmark
+
+    with pytest.raises(InputError, match="--instances"):
+        run_benchmark([Run("paper-n10-csi-loose", "clarabel")], problems_dir=PROBLEMS)
+
+
+@pytest.mark.parametrize("solver", ["clarabel", "piqp"])
+def test_forty_stories_with_loose_limits_solve(solver):
+    """Stopping every mode of a 40-story building at the end stalled both interior-point
+    solvers (NumericalError / primal infeasible); the design now ends with the shaker at rest."""
+    problem = build_instance("shear40-n1000-csi-loose", PROBLEMS)
+    design = design_command(problem, solver=solver)
+    assert design.status is DesignStatus.VERIFIED
+    assert max(design.utilization.values()) < 0.5  # loose: inactive limits
+    assert design.command[-1] == 0.0
+    assert design.verification.residual_motion["stroke_m"] < 1e-5

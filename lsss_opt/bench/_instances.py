@@ -8,9 +8,11 @@ Names read ``<building>-n<N>-<csi|nocsi>-<loose|binding>``:
 - N: design steps at 0.01 s; El Centro 1940 N-S is repeated to fill them, the
   last 5 s (or a tenth of the horizon, if shorter) quiet;
 - csi / nocsi: the coupled model or perfect actuation;
-- loose: the preset's limits times 100 (inactive); binding: the record scaled so
-  that the unconstrained optimum uses 1.25 of the second-most-used limit, so at
-  least two limits bind.
+- loose: the record scaled so that the unconstrained optimum uses a tenth of
+  its most-used limit (the limits are in the QP, inactive; :func:`loose_scale`);
+  binding: scaled until two limits bind in the *constrained* design
+  (:func:`binding_scale`). Both scales are found on the family's first 1,000
+  steps, so every horizon of a family plays the same record at the same scale.
 """
 
 from __future__ import annotations
@@ -18,20 +20,38 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..building import Building
-from ..errors import InputError
+from ..errors import InputError, LsssError
 from ..ground_motion import from_array
 from ..problem import Problem, TrackingWeights, load_problem
 
-__all__ = ["Instance", "build_instance", "parse_instance", "shear_building"]
+__all__ = [
+    "BINDING_HORIZON",
+    "Instance",
+    "binding_limits",
+    "binding_scale",
+    "build_instance",
+    "family_key",
+    "instance_scale",
+    "loose_scale",
+    "parse_instance",
+    "shear_building",
+]
 
 _PATTERN = re.compile(r"^(paper|shear(\d+))-n(\d+)-(csi|nocsi)-(loose|binding)$")
 _TIME_STEP = 0.01
+#: Steps of the horizon on which the binding scale is found (the record's first 10 s, its strongest part).
+BINDING_HORIZON = 1000
+#: A limit binds when the verified design uses at least this fraction of it (the design margin keeps it at 0.98).
+BINDING_FRACTION = 0.97
+#: Loose limits: the record scaled so that the unconstrained optimum uses this fraction of its most-used limit.
+LOOSE_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -71,19 +91,20 @@ def shear_building(n_stories: int) -> Building:
     return Building.from_shear([mass] * n_stories, [stiffness] * n_stories, 0.05)
 
 
-def build_instance(name: str, problems_dir: Path) -> Problem:
-    """The :class:`~lsss_opt.Problem` an instance name stands for.
+def family_key(name: str) -> str:
+    """The part of an instance name its record scale depends on: building, CSI and limits."""
+    building, _steps, csi, limits = name.split("-")
+    parse_instance(name)
+    return f"{building}-{csi}-{limits}"
 
-    Parameters
-    ----------
-    name
-        Instance name.
-    problems_dir
-        The project's ``problems/`` folder (for the paper's file and the record).
-    """
-    from ..design import design_command
 
-    instance = parse_instance(name)
+def _reference(name: str) -> Instance:
+    building, _steps, csi, limits = name.split("-")
+    return parse_instance(f"{building}-n{BINDING_HORIZON}-{csi}-{limits}")
+
+
+def _problem(instance: Instance, problems_dir: Path) -> Problem:
+    """The instance at the file's scale (0.15) with loose-or-preset limits not yet applied."""
     paper = load_problem(problems_dir / "yu2005_elcentro.toml")
     base = paper
     if instance.building == "shear":
@@ -100,12 +121,80 @@ def build_instance(name: str, problems_dir: Path) -> Problem:
     design = dataclasses.replace(
         base.design, time_step=_TIME_STEP, quiet_tail=quiet * _TIME_STEP, csi=instance.csi, weights=weights
     )
-    problem = dataclasses.replace(base, title=name, ground_motion=motion, design=design, scale=0.15)
-    if instance.limits == "loose":
-        shaker = problem.shaker.with_values(
-            stroke=100 * problem.shaker.stroke, force=100 * problem.shaker.force, flow=100 * problem.shaker.flow
-        )
-        return dataclasses.replace(problem, shaker=shaker)
+    return dataclasses.replace(base, title=instance.name, ground_motion=motion, design=design, scale=0.15)
+
+
+def loose_scale(name: str, problems_dir: Path) -> float:
+    """Factor on the record (over the file's 0.15) at which the unconstrained
+    optimum uses :data:`LOOSE_FRACTION` of its most-used limit, on the family's
+    first :data:`BINDING_HORIZON` steps: the limits are in the QP but inactive."""
+    from ..design import design_command
+    from ._check import judge
+
+    problem = _problem(_reference(name), problems_dir)
     unconstrained = design_command(problem, solver="scipy", enforce_limits=False)
-    second = sorted(unconstrained.utilization.values())[-2]
-    return problem.scaled(1.25 / second)
+    return LOOSE_FRACTION / max(judge(problem, unconstrained)[1].values())
+
+
+def binding_scale(name: str, problems_dir: Path, *, progress: Callable[[str], None] | None = None) -> float:
+    """Factor on the record (over the file's 0.15) at which two limits bind.
+
+    Found on the instance's family (building, CSI) over its first
+    :data:`BINDING_HORIZON` steps: start where the unconstrained optimum uses
+    1.25 of its second-most-used limit, then design *with* the limits and raise
+    the scale by :math:`(0.98/u_2)^{1.5}` until the second-most-used limit
+    :math:`u_2` of the verified design reaches :data:`BINDING_FRACTION`
+    (at most six designs; if it never does, the last scale is kept and the
+    benchmark's ``binding_limits`` column shows what binds).
+    """
+    from ..design import design_command
+    from ._check import judge
+
+    say = progress or (lambda _line: None)
+    family = family_key(name)
+    problem = _problem(_reference(name), problems_dir)
+    unconstrained = design_command(problem, solver="scipy", enforce_limits=False)
+    factor = 1.25 / sorted(judge(problem, unconstrained)[1].values())[-2]
+    for attempt in range(6):
+        scaled = problem.scaled(factor)
+        design = design_command(scaled, solver="clarabel")
+        verified, utilization = judge(scaled, design)
+        if not verified:
+            raise LsssError(f"binding scale of {family}: the design at x{factor:.3f} is {design.status.value}")
+        second = sorted(utilization.values())[-2]
+        say(f"binding scale of {family}: x{factor:.4g} -> second limit at {second:.3f} ({attempt + 1}/6)")
+        if second >= BINDING_FRACTION:
+            break
+        factor *= min(4.0, (0.98 / second) ** 1.5)
+    return factor
+
+
+def instance_scale(name: str, problems_dir: Path, *, progress: Callable[[str], None] | None = None) -> float:
+    """:func:`loose_scale` or :func:`binding_scale`, as the name asks."""
+    if parse_instance(name).limits == "loose":
+        return loose_scale(name, problems_dir)
+    return binding_scale(name, problems_dir, progress=progress)
+
+
+def binding_limits(utilization: dict[str, float]) -> str:
+    """The limits a verified design binds, joined by ``+`` (e.g. ``stroke+force``)."""
+    names = [key.split("_")[0] for key, value in utilization.items() if value >= BINDING_FRACTION]
+    return "+".join(names)
+
+
+def build_instance(name: str, problems_dir: Path, *, scale_factor: float | None = None) -> Problem:
+    """The :class:`~lsss_opt.Problem` an instance name stands for.
+
+    Parameters
+    ----------
+    name
+        Instance name.
+    problems_dir
+        The project's ``problems/`` folder (for the paper's file and the record).
+    scale_factor
+        :func:`instance_scale` of its family if already known [-] (found here otherwise).
+    """
+    problem = _problem(parse_instance(name), problems_dir)
+    if scale_factor is None:
+        scale_factor = instance_scale(name, problems_dir)
+    return problem.scaled(scale_factor)

@@ -11,12 +11,15 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["COLUMNS", "DENSE", "PROFILES", "TOLERANCES", "run_benchmark", "summarize"]
+from ._instances import parse_instance
+
+__all__ = ["COLUMNS", "DENSE", "PROFILES", "REFERENCE_PRIMAL", "TOLERANCES", "Run", "run_benchmark", "summarize"]
 
 #: Tolerance profiles, mapped onto each solver's own setting names.
 PROFILES: dict[str, dict[str, dict[str, Any]]] = {
@@ -25,20 +28,29 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
         "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
         "piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10},
         "osqp": {"eps_abs": 1e-8, "eps_rel": 1e-8},
+        "cvxpy:CLARABEL": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+        "cvxpy:OSQP": {"eps_abs": 1e-8, "eps_rel": 1e-8},
+        "cvxpy:SCS": {"eps_abs": 1e-8, "eps_rel": 1e-8},
     },
     "low": {
         "clarabel": {"tol_gap_abs": 1e-5, "tol_gap_rel": 1e-5, "tol_feas": 1e-6},
         "piqp": {"eps_abs": 1e-5, "eps_rel": 1e-5},
         "osqp": {"eps_abs": 1e-4, "eps_rel": 1e-4},
+        "cvxpy:CLARABEL": {"tol_gap_abs": 1e-5, "tol_gap_rel": 1e-5, "tol_feas": 1e-6},
+        "cvxpy:OSQP": {"eps_abs": 1e-4, "eps_rel": 1e-4},
+        "cvxpy:SCS": {"eps_abs": 1e-4, "eps_rel": 1e-4},
     },
 }
 #: Largest relative objective gap to the best verified objective that counts as a success.
 TOLERANCES = {"default": 1e-4, "high": 1e-6, "low": 1e-2}
+#: A run's point is accurate enough to set an instance's reference objective when its
+#: largest scaled constraint violation (dynamics included) is below this.
+REFERENCE_PRIMAL = 1e-8
 #: Columns of results.csv, in order.
 COLUMNS = (
     "instance", "solver", "profile", "n_steps", "n_stories", "csi", "limits", "status", "solver_status", "success",
-    "verified", "build_time_s", "solve_time_s", "total_time_s", "iterations", "objective", "gap", "max_violation",
-    "primal_residual", "peak_memory_mib", "message",
+    "verified", "binding_limits", "plant_verified", "build_time_s", "solve_time_s", "total_time_s", "iterations",
+    "objective", "gap", "max_violation", "primal_residual", "peak_memory_mib", "time_limit_s", "message",
 )  # fmt: skip
 
 
@@ -74,12 +86,13 @@ def _dense_baseline(problem: Any) -> dict[str, Any]:
     }
 
 
-def _worker(instance: str, solver: str, profile: str, problems_dir: str) -> dict[str, Any]:
-    from ..design import design_command
-    from ._instances import build_instance, parse_instance
+def _worker(instance: str, solver: str, profile: str, problems_dir: str, scale_factor: str) -> dict[str, Any]:
+    from ..design import DesignStatus, design_command
+    from ._check import judge
+    from ._instances import binding_limits, build_instance, parse_instance
 
     parsed = parse_instance(instance)
-    problem = build_instance(instance, Path(problems_dir))
+    problem = build_instance(instance, Path(problems_dir), scale_factor=float(scale_factor) if scale_factor else None)
     common = {
         "instance": instance,
         "solver": solver,
@@ -104,12 +117,15 @@ def _worker(instance: str, solver: str, profile: str, problems_dir: str) -> dict
     # scipy's direct KKT solve takes no inequalities: it solves the loose instances without their (inactive) limits.
     design = design_command(problem, solver=solver, enforce_limits=solver != "scipy", **settings)
     total = time.perf_counter() - start
-    violation = max(0.0, max(design.utilization.values()) - 1.0) if design.utilization else math.nan
+    verified, utilization = judge(problem, design)
+    violation = max(0.0, max(utilization.values()) - 1.0) if utilization else math.nan
     return {
         **common,
         "status": design.status.value,
         "solver_status": design.solver_status,
-        "verified": design.verified,
+        "verified": verified,
+        "binding_limits": binding_limits(utilization) if verified else "",
+        "plant_verified": design.status is DesignStatus.VERIFIED,
         "build_time_s": design.build_time,
         "solve_time_s": design.solve_time,
         "total_time_s": total,
@@ -130,71 +146,161 @@ def _limit_memory(megabytes: int) -> Callable[[], None]:
     return apply
 
 
-def _run_one(
-    instance: str, solver: str, profile: str, problems_dir: Path, time_limit: float, memory_mib: int
-) -> dict[str, Any]:
-    command = [sys.executable, "-m", "lsss_opt.bench._runner", instance, solver, profile, str(problems_dir)]
-    base = {"instance": instance, "solver": solver, "profile": profile}
+@dataclass(frozen=True)
+class Run:
+    """One benchmark run: an instance, a solver (or :data:`DENSE`), a profile and its time limit [s]."""
+
+    instance: str
+    solver: str
+    profile: str = "default"
+    time_limit: float = 600.0
+
+
+def _run_one(run: Run, problems_dir: Path, scale_factor: float, memory_mib: int) -> dict[str, Any]:
+    factor = repr(scale_factor)
+    command = [sys.executable, "-m", "lsss_opt.bench._runner", run.instance, run.solver, run.profile]
+    command += [str(problems_dir), factor]
+    parsed = parse_instance(run.instance)
+    base = {
+        "instance": run.instance,
+        "solver": run.solver,
+        "profile": run.profile,
+        "n_steps": parsed.n_steps,
+        "n_stories": parsed.n_stories,
+        "csi": parsed.csi,
+        "limits": parsed.limits,
+    }
+    start = time.perf_counter()
     try:
         done = subprocess.run(
-            command, capture_output=True, text=True, timeout=time_limit, preexec_fn=_limit_memory(memory_mib)
+            command, capture_output=True, text=True, timeout=run.time_limit, preexec_fn=_limit_memory(memory_mib)
         )
     except subprocess.TimeoutExpired:
-        return {**base, "status": "time_limit", "message": f"killed after {time_limit:g} s"}
+        return {
+            **base,
+            "status": "time_limit",
+            "total_time_s": run.time_limit,
+            "message": f"killed after {run.time_limit:g} s",
+        }
     if done.returncode != 0:
         last = done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit code {done.returncode}"
-        status = "memory_limit" if "MemoryError" in done.stderr else "crashed"
-        return {**base, "status": status, "message": last[:300]}
+        status = "memory_limit" if "MemoryError" in done.stderr or "bad_alloc" in done.stderr else "crashed"
+        return {**base, "status": status, "total_time_s": time.perf_counter() - start, "message": last[:300]}
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def _instance_scales(
+    runs: Sequence[Run], problems_dir: Path, cache: Path | None, say: Callable[[str], None]
+) -> dict[str, float]:
+    """The record scale of every family the runs need, from ``cache`` where known (and kept there)."""
+    from ._instances import family_key, instance_scale
+
+    known: dict[str, float] = json.loads(cache.read_text()) if cache is not None and cache.exists() else {}
+    for run in runs:
+        key = family_key(run.instance)
+        if key not in known:
+            say(f"finding the record scale of {key} (designs on its first 1,000 steps)...")
+            known[key] = instance_scale(run.instance, problems_dir, progress=say)
+            if cache is not None:
+                cache.write_text(json.dumps(known, indent=1) + "\n")
+    return known
+
+
 def run_benchmark(
-    instances: Sequence[str],
-    solvers: Sequence[str],
-    profiles: Sequence[str],
+    runs: Sequence[Run],
     *,
     problems_dir: Path,
-    time_limit: float = 600.0,
     memory_mib: int = 8192,
+    log: Path | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Every (instance, solver, profile), each in its own subprocess; rows of results.csv."""
-    from ._instances import parse_instance
+    """Every run in its own subprocess, time and memory limit; the judged rows of results.csv.
 
-    for name in instances:
-        parse_instance(name)
+    Parameters
+    ----------
+    runs
+        What to run, in order.
+    problems_dir
+        The project's ``problems/`` folder.
+    memory_mib
+        Address-space limit of each run [MiB].
+    log
+        A folder: each finished row is appended to ``runs.jsonl`` there and the
+        record scales kept in ``instances.json``, so an interrupted benchmark
+        resumes where it stopped (rows already there are not run again).
+    progress
+        Called with one line a run.
+    """
+    for run in runs:
+        parse_instance(run.instance)
     say = progress or (lambda _line: None)
+    journal = log / "runs.jsonl" if log is not None else None
+    done: dict[tuple[str, str, str], dict[str, Any]] = {}
+    if journal is not None and journal.exists():
+        for line in journal.read_text().splitlines():
+            row = json.loads(line)
+            done[(row["instance"], row["solver"], row["profile"])] = row
+        say(f"resuming: {len(done)} runs already in {journal}")
+    scales = _instance_scales(runs, problems_dir, log / "instances.json" if log is not None else None, say)
     rows = []
-    total = len(instances) * sum(1 if solver == DENSE else len(profiles) for solver in solvers)
-    for instance in instances:
-        for solver in solvers:
-            for profile in profiles:
-                if solver == DENSE and profile != "default":
-                    continue
-                row = _run_one(instance, solver, profile, problems_dir, time_limit, memory_mib)
-                rows.append(row)
-                seconds = row.get("total_time_s", math.nan)
-                say(f"[{len(rows)}/{total}] {instance} {solver} {profile}: {row['status']} {seconds:.2f} s")
+    for number, run in enumerate(runs, start=1):
+        key = (run.instance, run.solver, run.profile)
+        if key in done:
+            rows.append(done[key])
+            continue
+        row = {**_run_one(run, problems_dir, scales[_family(run.instance)], memory_mib), "time_limit_s": run.time_limit}
+        rows.append(row)
+        if journal is not None:
+            with journal.open("a") as stream:
+                stream.write(json.dumps(row) + "\n")
+        seconds = float(row.get("total_time_s", math.nan) or math.nan)
+        say(f"[{number}/{len(runs)}] {run.instance} {run.solver} {run.profile}: {row['status']} {seconds:.2f} s")
     return _judge(rows)
 
 
+def _family(name: str) -> str:
+    from ._instances import family_key
+
+    return family_key(name)
+
+
 def _judge(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Gap to each instance's reference objective and success.
+
+    The reference is the lowest objective among verified runs whose point
+    satisfies every constraint (dynamics included) to :data:`REFERENCE_PRIMAL`;
+    a looser point can undercut the true optimum by bending the dynamics, so
+    success asks :math:`|\\text{gap}|` within the profile's tolerance.
+    """
     best: dict[str, float] = {}
+    fallback: dict[str, float] = {}
     for row in rows:
-        if row.get("verified") and np.isfinite(row.get("objective", math.nan)):
-            best[row["instance"]] = min(best.get(row["instance"], math.inf), row["objective"])
+        objective = _float(row.get("objective"))
+        if not (row.get("verified") and np.isfinite(objective)):
+            continue
+        instance = row["instance"]
+        fallback[instance] = min(fallback.get(instance, math.inf), objective)
+        if _float(row.get("primal_residual")) <= REFERENCE_PRIMAL:
+            best[instance] = min(best.get(instance, math.inf), objective)
     judged = []
     for row in rows:
-        reference = best.get(row["instance"])
-        objective = row.get("objective", math.nan)
+        reference = best.get(row["instance"], fallback.get(row["instance"]))
+        objective = _float(row.get("objective"))
         gap = (
             (objective - reference) / max(abs(reference), 1e-300)
             if reference is not None and np.isfinite(objective)
             else math.nan
         )
-        success = bool(row.get("verified")) and np.isfinite(gap) and gap <= TOLERANCES[row["profile"]]
+        success = bool(row.get("verified")) and np.isfinite(gap) and abs(gap) <= TOLERANCES[row["profile"]]
         judged.append({**{column: row.get(column, "") for column in COLUMNS}, "gap": gap, "success": success})
     return judged
+
+
+def _float(value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def summarize(rows: list[dict[str, Any]], *, shift: float = 1.0, time_limit: float = 600.0) -> list[dict[str, Any]]:
@@ -208,7 +314,11 @@ def summarize(rows: list[dict[str, Any]], *, shift: float = 1.0, time_limit: flo
         if solver == DENSE:
             continue  # a baseline of a smaller problem: timed, not judged
         runs = [row for row in rows if row["solver"] == solver and row["profile"] == profile]
-        times = [float(row["solve_time_s"]) if row["success"] else time_limit for row in runs]
+        times = [
+            float(row["solve_time_s"]) if row["success"] else _float(row.get("time_limit_s")) or time_limit
+            for row in runs
+        ]
+        times = [time_limit if math.isnan(t) else t for t in times]
         mean = math.exp(sum(math.log(t + shift) for t in times) / len(times)) - shift
         good = [row for row in runs if row["success"] and float(row["solve_time_s"]) > 0]
         # Fit within each family (the instance name less its -n<N>): only N varies there.
@@ -230,6 +340,7 @@ def summarize(rows: list[dict[str, Any]], *, shift: float = 1.0, time_limit: flo
                 "solver": solver,
                 "profile": profile,
                 "runs": len(runs),
+                "largest_n": max(int(r["n_steps"]) for r in runs),
                 "success_rate": sum(bool(r["success"]) for r in runs) / len(runs),
                 "shifted_geometric_mean_s": mean,
                 "time_exponent": exponent,
@@ -239,4 +350,4 @@ def summarize(rows: list[dict[str, Any]], *, shift: float = 1.0, time_limit: flo
 
 
 if __name__ == "__main__":
-    print(json.dumps(_worker(*sys.argv[1:5])))
+    print(json.dumps(_worker(*sys.argv[1:6])))

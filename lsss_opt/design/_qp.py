@@ -13,7 +13,8 @@ its own scale, so that every number the solver sees is of order one.
 subject to the dynamics :math:`z_k = A z_{k-1} + B_0 u_{k-1} + B_1 u_k` (sparse
 equalities), :math:`|y_\\ell(k)| \\le (1 - m) L_\\ell` for the stroke, force and
 flow at every sample and at the inter-sample points added by refinement, and
-:math:`z_N = 0, u_N = 0` when the design must end at rest. :math:`\\sigma_j` is
+the shaker at rest at the end when asked (stroke, stroke velocity, actuator
+states and :math:`u_N` zero; the building left free). :math:`\\sigma_j` is
 the RMS of the base-excitation response :math:`r_j` (Eq. 28's normaliser), so
 the objective is a weighted sum of squared normalised RMS errors.
 """
@@ -240,7 +241,8 @@ class DesignQP:
         states, inputs = self.lifting.reconstruct(solution * self.variable_scale)
         states[0], inputs[0] = 0.0, 0.0
         if self.end_at_rest:
-            states[-1], inputs[-1] = 0.0, 0.0
+            inputs[-1] = 0.0
+            states[-1, 2 * _n_floors(self.model) + 2 :] = 0.0  # the actuator's states (see _terminal_rows)
         return states, inputs
 
     def _fraction(self, fraction: float) -> tuple[NDArray[np.float64], ...]:
@@ -298,6 +300,58 @@ def auto_segment(n_states: int) -> int:
     return max(4, round(n_states / 3))
 
 
+def _state_scales(model: DesignModel, building_response: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """The model's shaker-based state scales, the building's lowered to its response peaks.
+
+    With a weak record (a tall building the shaker can barely move) the floor
+    responses are orders below the stroke, and stroke-scaled states put entries
+    of 1e7 in the Hessian: Clarabel then stalls just short of its feasibility
+    tolerance. Scaling a floor by its own peak keeps the objective of order one.
+    """
+    scales = np.array(model.state_scales, dtype=float)
+    if building_response is None or model.kind == "paper":
+        return scales
+    n_building = 2 * (building_response.shape[1] // 3)
+    peaks = np.max(np.abs(building_response[:, :n_building]), axis=0)
+    building = scales[:n_building]
+    scales[:n_building] = np.clip(peaks, 1e-6 * building, building)
+    return scales
+
+
+def _terminal_rows(
+    model: DesignModel, shaker_index: int, state_scale: NDArray[np.float64]
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
+    """The shaker at rest at the end, on the scaled last block (rows, columns, values).
+
+    Stroke and stroke velocity zero (the moving mass centred and still on its
+    floor), every actuator state and the input zero. The building is left free:
+    stopping every mode of a tall building through one roof actuator is nearly
+    rank-deficient (interior-point solvers stall on it), and the base-excitation
+    response it tracks is not at rest either; the verification's post-roll
+    checks what follows the last sample.
+    """
+    nz = model.system.n_states
+    n = _n_floors(model)
+    x_sa, v_sa = 2 * n, 2 * n + 1
+    rows: list[int] = []
+    columns: list[int] = []
+    values: list[float] = []
+    for row, (shaker_state, floor_state) in enumerate(((x_sa, shaker_index), (v_sa, n + shaker_index))):
+        size = max(state_scale[shaker_state], state_scale[floor_state])
+        rows += [row, row]
+        columns += [shaker_state, floor_state]
+        values += [state_scale[shaker_state] / size, -state_scale[floor_state] / size]
+    for row, column in enumerate([*range(v_sa + 1, nz), nz], start=2):  # actuator states, then the input
+        rows.append(row)
+        columns.append(column)
+        values.append(1.0)
+    return np.array(rows), np.array(columns), np.array(values)
+
+
+def _n_floors(model: DesignModel) -> int:
+    return sum(1 for name in model.output_names if name[0] == "x" and name[1:].isdigit())
+
+
 def _block_scales(lifting: Lifting, state_scale: NDArray[np.float64], input_scale: float) -> NDArray[np.float64]:
     scale = np.full(lifting.n_variables, input_scale)
     for start in lifting.block_start:
@@ -311,6 +365,7 @@ def build_qp(
     tracked: TrackedOutputs,
     *,
     limits: dict[str, float] | None,
+    building_response: NDArray[np.float64] | None = None,
 ) -> DesignQP:
     """Assemble the scaled sparse QP.
 
@@ -325,13 +380,18 @@ def build_qp(
     limits
         Capacity of each limited output (``stroke`` [m], ``force`` [N], ``flow``
         [m^3/s]) or None for no inequality limits (the paper's objective).
+    building_response
+        Base-excitation response [x, v, ...] of every floor, (N + 1, >= 2n)
+        [m, m/s]: scales the building's states by their peaks where those are
+        below the shaker-based scales (coupled and perfect-actuation models).
     """
     settings = problem.design
     system = model.system
     nz = system.n_states
     n_steps = tracked.reference.shape[0]
     lifting = Lifting(system, n_steps, settings.segment or auto_segment(nz))
-    scale = _block_scales(lifting, model.state_scales, model.input_scale)
+    state_scale = _state_scales(model, building_response)
+    scale = _block_scales(lifting, state_scale, model.input_scale)
     n_vars = lifting.n_variables
 
     # Every step's state as map @ block columns: (steps, block starts, local columns, map, input position).
@@ -373,7 +433,8 @@ def build_qp(
     n_rows = 0
     equalities.add(np.arange(nz + 1), np.arange(nz + 1), np.ones(nz + 1))
     n_rows += nz + 1
-    inverse_state = 1.0 / model.state_scales
+    # Each dynamics row in units of its own state's scale: unit coefficient on z(k+1).
+    inverse_state = 1.0 / state_scale
     for segment in range(lifting.n_segments):
         length = int(lifting.lengths[segment])
         start, following = lifting.block_start[segment], lifting.block_start[segment + 1]
@@ -392,9 +453,9 @@ def build_qp(
         )
         n_rows += nz
     if settings.end_at_rest and model.kind != "paper":
-        last = lifting.block_start[-1] + np.arange(nz + 1)
-        equalities.add(n_rows + np.arange(nz + 1), last, np.ones(nz + 1))
-        n_rows += nz + 1
+        rows, columns, values = _terminal_rows(model, problem.shaker_floor - 1, state_scale)
+        equalities.add(n_rows + rows, lifting.block_start[-1] + columns, values)
+        n_rows += int(rows.max()) + 1
     blocks = [equalities.matrix((n_rows, n_vars))]
     lower = [np.zeros(n_rows)]
     upper = [np.zeros(n_rows)]

@@ -84,7 +84,7 @@ def design_command(
     reference = reference_outputs(problem)
     tracked = build_tracked_outputs(problem, model, reference)
     limits = None if model.kind == "paper" or not enforce_limits else _capacities(problem)
-    design_qp = build_qp(problem, model, tracked, limits=limits)
+    design_qp = build_qp(problem, model, tracked, limits=limits, building_response=reference)
     build_time = time.perf_counter() - start
     qp = design_qp.program()
     say(

@@ -1,0 +1,68 @@
+"""What the full benchmark runs: the instance family and which solver at which profile on which instance."""
+
+from __future__ import annotations
+
+from ._instances import parse_instance
+from ._runner import DENSE, PROFILES, Run
+
+__all__ = ["FAMILY", "QUICK_INSTANCES", "full_plan"]
+
+#: ``--quick``: small instances, under 3 minutes with the default solvers on 2 cores.
+QUICK_INSTANCES = ("paper-n1000-csi-binding", "shear10-n1000-nocsi-loose")
+
+_ALL = ("csi-loose", "csi-binding", "nocsi-loose", "nocsi-binding")
+#: Horizons of each building, each with CSI on and off and limits loose and binding.
+_HORIZONS: dict[str, tuple[int, ...]] = {
+    "paper": (1000, 3000, 6000, 20000, 50000, 100000),
+    "shear3": (1000, 6000, 50000),
+    "shear10": (1000, 6000, 20000),
+    "shear20": (1000, 6000),
+    "shear40": (1000, 3000),
+}
+#: The full benchmark's instances, smallest horizon first.
+FAMILY = tuple(
+    sorted(
+        (
+            f"{building}-n{n}-{variant}"
+            for building, horizons in _HORIZONS.items()
+            for n in horizons
+            for variant in _ALL
+        ),
+        key=lambda name: (parse_instance(name).n_steps, parse_instance(name).n_stories),
+    )
+)
+#: Solvers too slow on these QPs for the large horizons: run on the 1,000-step paper and 3-story instances.
+_GENERIC = ("osqp", "cvxpy:CLARABEL", "cvxpy:OSQP", "cvxpy:SCS")
+
+
+def full_plan(solvers: list[str]) -> list[Run]:
+    """The full benchmark over :data:`FAMILY` for the installed ``solvers``.
+
+    Default profile: Clarabel and PIQP on every instance, SciPy's KKT solve on the
+    loose ones (it takes no inequalities), the dense Eq. 23 baseline up to 6,000
+    steps. High and low profiles for Clarabel and PIQP up to 6,000 steps (not the
+    40-story building). OSQP and the cvxpy backends at all three profiles (cvxpy:HIGHS at its
+    defaults) on the 1,000-step paper and 3-story instances, 120 s a run.
+    """
+    runs: list[Run] = []
+    for name in FAMILY:
+        instance = parse_instance(name)
+        for solver in ("clarabel", "piqp"):
+            if solver in solvers:
+                runs.append(Run(name, solver))
+        if "scipy" in solvers and instance.limits == "loose":
+            runs.append(Run(name, "scipy"))
+        dense_variant = name.endswith("-csi-binding") or (name.startswith("paper") and name.endswith("-nocsi-loose"))
+        if instance.n_steps <= 6000 and dense_variant and instance.n_stories <= 20:
+            runs.append(Run(name, DENSE, time_limit=900.0))
+    for name in FAMILY:
+        instance = parse_instance(name)
+        if instance.n_steps <= 6000 and instance.n_stories <= 20:
+            runs += [Run(name, s, p) for p in ("high", "low") for s in ("clarabel", "piqp") if s in solvers]
+    for name in FAMILY:
+        instance = parse_instance(name)
+        if instance.n_steps == 1000 and instance.n_stories == 3:
+            runs += [Run(name, s, p, 120.0) for s in _GENERIC if s in solvers for p in PROFILES]
+            if "cvxpy:HIGHS" in solvers:  # no profile mapping: HiGHS's QP solver at its defaults
+                runs.append(Run(name, "cvxpy:HIGHS", "default", 120.0))
+    return runs
