@@ -136,6 +136,13 @@ def loose_scale(name: str, problems_dir: Path) -> float:
     return LOOSE_FRACTION / max(judge(problem, unconstrained)[1].values())
 
 
+def _piqp_installed() -> bool:
+    """Whether PIQP is installed (the binding-scale search's second solver)."""
+    from ..solvers import available_solvers
+
+    return "piqp" in available_solvers()
+
+
 def binding_scale(name: str, problems_dir: Path, *, progress: Callable[[str], None] | None = None) -> float:
     """Factor on the record (over the file's 0.15) at which two limits bind.
 
@@ -143,7 +150,8 @@ def binding_scale(name: str, problems_dir: Path, *, progress: Callable[[str], No
     :data:`BINDING_HORIZON` steps: start where the unconstrained optimum uses
     1.25 of its second-most-used limit, then design *with* the limits and raise
     the scale by :math:`(0.98/u_2)^{1.5}` until the second-most-used limit
-    :math:`u_2` of the verified design reaches :data:`BINDING_FRACTION`
+    :math:`u_2` of the verified design (Clarabel's, or PIQP's where Clarabel
+    stops short) reaches :data:`BINDING_FRACTION`
     (at most six designs; if it never does, the last scale is kept and the
     benchmark's ``binding_limits`` column shows what binds).
     """
@@ -157,8 +165,12 @@ def binding_scale(name: str, problems_dir: Path, *, progress: Callable[[str], No
     factor = 1.25 / sorted(judge(problem, unconstrained)[1].values())[-2]
     for attempt in range(6):
         scaled = problem.scaled(factor)
-        design = design_command(scaled, solver="clarabel")
-        verified, utilization = judge(scaled, design)
+        # Any verified design defines the instance; PIQP steps in where Clarabel stops short.
+        for solver in ("clarabel", "piqp") if _piqp_installed() else ("clarabel",):
+            design = design_command(scaled, solver=solver)
+            verified, utilization = judge(scaled, design)
+            if verified:
+                break
         if not verified:
             raise LsssError(f"binding scale of {family}: the design at x{factor:.3f} is {design.status.value}")
         second = sorted(utilization.values())[-2]
