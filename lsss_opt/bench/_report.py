@@ -11,6 +11,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ._runner import COLUMNS, DENSE, TOLERANCES
 
 __all__ = ["benchmark_figures", "results_csv", "results_markdown"]
@@ -153,6 +155,8 @@ def results_markdown(
         f"- Shifted geometric mean of solve time, shift {shift:g} s, failures counted at their time limit"
         " (qpbenchmark's definition). Time exponent k of solve time ~ N^k: fitted on each instance family (building,"
         " CSI, limits), the median over families.",
+        "- Loose: the record scaled so that the unconstrained optimum uses 0.1 of its most-used limit (limits in the"
+        " QP, inactive). SciPy's direct KKT solve takes no inequalities: it runs on the loose instances only.",
         "- Binding: the record scaled until the second-most-used limit of the constrained design reaches 0.97 on the"
         " family's first 1,000 steps; `binding_limits` in results.csv shows what binds on each run.",
     ]
@@ -199,6 +203,10 @@ def results_markdown(
     return "\n".join(lines) + "\n"
 
 
+def _building_order(building: str) -> tuple[int, int]:
+    return (0, 3) if building == "paper" else (1, int(building.removeprefix("shear") or 0))
+
+
 def benchmark_figures(rows: list[dict[str, Any]], summary: list[dict[str, Any]]) -> dict[str, bytes]:
     """Solve time against N (log-log, one line a solver) and success-rate bars, as PNG bytes."""
     import matplotlib
@@ -207,22 +215,43 @@ def benchmark_figures(rows: list[dict[str, Any]], summary: list[dict[str, Any]])
     import matplotlib.pyplot as plt
 
     figures = {}
-    figure, axis = plt.subplots(figsize=(8, 5))
-    for solver in sorted({row["solver"] for row in rows}):
-        good = sorted(
-            (int(r["n_steps"]), float(r["solve_time_s"]))
-            for r in rows
-            if r["solver"] == solver and r["success"] and r["profile"] == "default"
-        )
-        if good:
-            axis.loglog(*zip(*good, strict=True), "o-", label=solver)
-    axis.set_xlabel("design steps N [-]")
-    axis.set_ylabel("solve time [s]")
-    axis.set_title("Solve time against horizon (default profile, successful runs)")
-    axis.grid(True, which="both", alpha=0.3)
-    axis.legend(fontsize=8)
+    buildings = sorted({str(r["instance"]).split("-")[0] for r in rows}, key=_building_order)
+    figure, axes = plt.subplots(1, len(buildings), figsize=(3.6 * len(buildings), 4.2), squeeze=False, sharey=True)
+    solvers = sorted({row["solver"] for row in rows})
+    for axis, building in zip(axes[0], buildings, strict=True):
+        for index, solver in enumerate(solvers):
+            by_n: dict[int, list[float]] = {}
+            for r in rows:
+                if (
+                    r["solver"] != solver
+                    or r["profile"] != "default"
+                    or not str(r["instance"]).startswith(building + "-")
+                ):
+                    continue
+                if solver == DENSE and r["status"] == "solved":
+                    seconds = float(r["build_time_s"]) + float(r["solve_time_s"])
+                elif r["success"]:
+                    seconds = float(r["solve_time_s"])
+                else:
+                    continue
+                by_n.setdefault(int(r["n_steps"]), []).append(seconds)
+            if by_n:
+                steps = sorted(by_n)
+                medians = [float(np.median(by_n[n])) for n in steps]
+                style = "--s" if solver == DENSE else "o-"
+                axis.loglog(steps, medians, style, label=solver, color="k" if solver == DENSE else f"C{index}")
+        axis.set_title(building, fontsize=10)
+        axis.set_xlabel("design steps N [-]")
+        axis.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("solve time [s] (median over CSI on/off, loose/binding)")
+    handles: dict[str, Any] = {}
+    for axis in axes[0]:
+        for handle, label in zip(*axis.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, handle)
+    figure.legend(list(handles.values()), list(handles), loc="lower center", ncol=min(len(handles), 6), fontsize=8)
+    figure.suptitle("Solve time against horizon, default profile, successful runs (dense: build + solve)", fontsize=10)
     buffer = io.BytesIO()
-    figure.tight_layout()
+    figure.tight_layout(rect=(0, 0.08, 1, 1))
     figure.savefig(buffer, format="png", dpi=110)
     plt.close(figure)
     figures["solve_time_vs_n.png"] = buffer.getvalue()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import resource
 import subprocess
@@ -156,7 +157,11 @@ class Run:
     time_limit: float = 600.0
 
 
-def _run_one(run: Run, problems_dir: Path, scale_factor: float, memory_mib: int) -> dict[str, Any]:
+#: Environment variables that cap a run's threads (BLAS, OpenMP, and Rayon for Clarabel's faer).
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "RAYON_NUM_THREADS")
+
+
+def _run_one(run: Run, problems_dir: Path, scale_factor: float, memory_mib: int, threads: int) -> dict[str, Any]:
     factor = repr(scale_factor)
     command = [sys.executable, "-m", "lsss_opt.bench._runner", run.instance, run.solver, run.profile]
     command += [str(problems_dir), factor]
@@ -173,7 +178,12 @@ def _run_one(run: Run, problems_dir: Path, scale_factor: float, memory_mib: int)
     start = time.perf_counter()
     try:
         done = subprocess.run(
-            command, capture_output=True, text=True, timeout=run.time_limit, preexec_fn=_limit_memory(memory_mib)
+            command,
+            capture_output=True,
+            text=True,
+            timeout=run.time_limit,
+            preexec_fn=_limit_memory(memory_mib),
+            env=os.environ | {name: str(threads) for name in _THREAD_VARIABLES},
         )
     except subprocess.TimeoutExpired:
         return {
@@ -211,6 +221,7 @@ def run_benchmark(
     *,
     problems_dir: Path,
     memory_mib: int = 8192,
+    threads: int = 1,
     log: Path | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
@@ -224,6 +235,9 @@ def run_benchmark(
         The project's ``problems/`` folder.
     memory_mib
         Address-space limit of each run [MiB].
+    threads
+        Threads a run may use (BLAS, OpenMP, Rayon): 1 gives every solver and the
+        dense baseline the same single core.
     log
         A folder: each finished row is appended to ``runs.jsonl`` there and the
         record scales kept in ``instances.json``, so an interrupted benchmark
@@ -248,7 +262,8 @@ def run_benchmark(
         if key in done:
             rows.append(done[key])
             continue
-        row = {**_run_one(run, problems_dir, scales[_family(run.instance)], memory_mib), "time_limit_s": run.time_limit}
+        row = _run_one(run, problems_dir, scales[_family(run.instance)], memory_mib, threads)
+        row["time_limit_s"] = run.time_limit
         rows.append(row)
         if journal is not None:
             with journal.open("a") as stream:
