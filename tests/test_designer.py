@@ -258,7 +258,7 @@ def test_fast_first_try_falls_back_to_solver_defaults(paper_problem, monkeypatch
     lines: list[str] = []
     design = design_command(_with_design(paper_problem, quiet_tail=2.0), progress=lines.append)
     assert design.status is DesignStatus.VERIFIED
-    assert any("own defaults" in line for line in lines)
+    assert any("solving again with its defaults" in line for line in lines)
     assert design.solver_settings.get("max_iter") != 2
 
 
@@ -272,3 +272,35 @@ def test_warm_start_from_another_scale_saves_osqp_iterations(paper_problem):
     assert cold.verified and warm.verified
     assert warm.iterations < cold.iterations
     assert np.max(np.abs(warm.command - cold.command)) < 1e-3 * np.max(np.abs(cold.command))
+
+
+def test_tries_respect_the_users_settings():
+    import lsss_opt.design.designer as designer
+
+    assert designer._attempts("osqp", {}) == [{}]
+    assert designer._attempts("clarabel", {}) == [
+        {"iterative_refinement_enable": False},
+        {},
+        {"static_regularization_constant": 1e-7},
+    ]
+    # A setting the user chose is never overridden by a try of ours.
+    chosen = {"static_regularization_constant": 1e-8, "iterative_refinement_enable": True}
+    assert designer._attempts("clarabel", chosen) == [{}]
+
+
+def test_rescue_try_solves_what_piqp_defaults_leave_at_the_iteration_limit():
+    """A 10-story building with CSI off: PIQP's defaults stop at 250 iterations;
+    scaling the cost too (the designer's last try) solves it in a few."""
+    pytest.importorskip("piqp")
+    from pathlib import Path
+
+    from lsss_opt.bench import build_instance
+
+    problem = build_instance("shear10-n1000-nocsi-loose", Path(__file__).resolve().parents[1] / "problems")
+    lines: list[str] = []
+    design = design_command(problem, solver="piqp", progress=lines.append)
+    assert any("PIQP_MAX_ITER_REACHED" in line for line in lines)
+    assert any("preconditioner_scale_cost" in line for line in lines)
+    assert design.solver_status == "PIQP_SOLVED"
+    assert design.status in (DesignStatus.VERIFIED, DesignStatus.LIMITS_EXCEEDED)  # CSI off: the plant may disagree
+    assert design.residuals["primal"] < 1e-6

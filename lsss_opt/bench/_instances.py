@@ -9,10 +9,10 @@ Names read ``<building>-n<N>-<csi|nocsi>-<loose|binding>``:
   last 5 s (or a tenth of the horizon, if shorter) quiet;
 - csi / nocsi: the coupled model or perfect actuation;
 - loose: the record scaled so that the unconstrained optimum uses a tenth of
-  its most-used limit (the limits are in the QP, inactive; :func:`loose_scale`);
-  binding: scaled until two limits bind in the *constrained* design
-  (:func:`binding_scale`). Both scales are found on the family's first 1,000
-  steps, so every horizon of a family plays the same record at the same scale.
+  its most-used limit over the whole horizon (the limits are in the QP,
+  inactive; :func:`loose_scale`); binding: scaled until two limits bind in the
+  *constrained* design (:func:`binding_scale`), found on the family's first
+  1,000 steps, so every horizon of a binding family plays the same record.
 """
 
 from __future__ import annotations
@@ -92,9 +92,12 @@ def shear_building(n_stories: int) -> Building:
 
 
 def family_key(name: str) -> str:
-    """The part of an instance name its record scale depends on: building, CSI and limits."""
+    """The part of an instance name its record scale depends on: the whole name
+    for loose limits (found at the instance's own horizon); building and CSI for
+    binding ones (found on the family's first 1,000 steps)."""
     building, _steps, csi, limits = name.split("-")
-    parse_instance(name)
+    if parse_instance(name).limits == "loose":
+        return name
     return f"{building}-{csi}-{limits}"
 
 
@@ -126,12 +129,14 @@ def _problem(instance: Instance, problems_dir: Path) -> Problem:
 
 def loose_scale(name: str, problems_dir: Path) -> float:
     """Factor on the record (over the file's 0.15) at which the unconstrained
-    optimum uses :data:`LOOSE_FRACTION` of its most-used limit, on the family's
-    first :data:`BINDING_HORIZON` steps: the limits are in the QP but inactive."""
+    optimum uses :data:`LOOSE_FRACTION` of its most-used limit over the
+    instance's whole horizon: the limits are in the QP but inactive. (Over a
+    long repeated record the stroke drifts: 0.1 of the force on the first
+    1,000 steps of the 10-story building became twice the stroke at 20,000.)"""
     from ..design import design_command
     from ._check import judge
 
-    problem = _problem(_reference(name), problems_dir)
+    problem = _problem(parse_instance(name), problems_dir)
     unconstrained = design_command(problem, solver="scipy", enforce_limits=False)
     return LOOSE_FRACTION / max(judge(problem, unconstrained)[1].values())
 

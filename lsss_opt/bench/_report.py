@@ -155,14 +155,15 @@ def results_markdown(
         f"- Shifted geometric mean of solve time, shift {shift:g} s, failures counted at their time limit"
         " (qpbenchmark's definition). Time exponent k of solve time ~ N^k: fitted on each instance family (building,"
         " CSI, limits), the median over families.",
-        "- Loose: the record scaled so that the unconstrained optimum uses 0.1 of its most-used limit (limits in the"
-        " QP, inactive). SciPy's direct KKT solve takes no inequalities: it runs on the loose instances only.",
+        "- Loose: the record scaled so that the unconstrained optimum uses 0.1 of its most-used limit over the"
+        " instance's horizon (limits in the QP, inactive). SciPy's direct KKT solve takes no inequalities: it runs"
+        " on the loose instances only.",
         "- Binding: the record scaled until the second-most-used limit of the constrained design reaches 0.97 on the"
         " family's first 1,000 steps; `binding_limits` in results.csv shows what binds on each run.",
     ]
     if scales:
         lines.append(
-            "- Record scale factors of each family (over the file's 0.15): "
+            "- Record scale factors (over the file's 0.15), by binding family and loose instance: "
             + ", ".join(f"{key} x{value:.4g}" for key, value in sorted(scales.items()))
             + "."
         )

@@ -209,7 +209,7 @@ def _instance_scales(
     for run in runs:
         key = family_key(run.instance)
         if key not in known:
-            say(f"finding the record scale of {key} (designs on its first 1,000 steps)...")
+            say(f"finding the record scale of {key}...")
             known[key] = instance_scale(run.instance, problems_dir, progress=say)
             if cache is not None:
                 cache.write_text(json.dumps(known, indent=1) + "\n")

@@ -38,6 +38,15 @@ ACTIVE_FRACTION = 1e-3
 #: changing the optimum (3e-8); the residual check below guards the result, and a
 #: solve that fails it is repeated with the solver's own defaults.
 _FAST_SETTINGS: dict[str, dict[str, Any]] = {"clarabel": {"iterative_refinement_enable": False}}
+#: Settings the designer tries last, where the user has not set them, when the
+#: solver's defaults give no confirmed optimum. Seen in the solver benchmark:
+#: Clarabel at AlmostSolved on a 40-story building (a larger static
+#: regularisation solved it in 29 iterations), PIQP at its iteration limit on
+#: tall buildings with CSI off (Ruiz scaling of the cost too: 7 to 38 iterations).
+_RESCUE_SETTINGS: dict[str, dict[str, Any]] = {
+    "clarabel": {"static_regularization_constant": 1e-7},
+    "piqp": {"preconditioner_scale_cost": True},
+}
 #: Steps either side of an inter-sample violation constrained with it.
 _NEIGHBOURS = 3
 
@@ -95,19 +104,26 @@ def design_command(
     iterations = 0
     refinements = 0
     warm = _fitting(warm_start, qp)
-    fast = {key: value for key, value in _FAST_SETTINGS.get(solver, {}).items() if key not in settings}
+    attempts = _attempts(solver, settings)
     while True:
         say(f"solving with {solver} (round {refinements + 1})...")
-        result = solve_qp(qp, solver=solver, warm_start=warm, **settings, **fast)
-        solve_time += result.setup_time + result.solve_time
-        iterations += result.iterations or 0
-        say(
-            f"  {result.raw_status} after {result.iterations} iterations, {result.setup_time + result.solve_time:.2f} s"
-        )
-        if fast and not (result.status is Status.OPTIMAL and _accurate(_residuals(design_qp, result))):
-            say(f"  not confirmed with {fast}: solving again with {solver}'s own defaults")
-            fast = {}
-            continue
+        fast_failed = False
+        for index, extra in enumerate(attempts):
+            result = solve_qp(qp, solver=solver, warm_start=warm, **settings, **extra)
+            solve_time += result.setup_time + result.solve_time
+            iterations += result.iterations or 0
+            say(
+                f"  {result.raw_status} after {result.iterations} iterations,"
+                f" {result.setup_time + result.solve_time:.2f} s"
+            )
+            confirmed = result.status is Status.OPTIMAL and _accurate(_residuals(design_qp, result))
+            if confirmed or index == len(attempts) - 1:
+                break
+            fast_failed = fast_failed or (index == 0 and extra is not _DEFAULTS)
+            following = attempts[index + 1]
+            say(f"  not confirmed with {extra or 'its defaults'}: solving again with {following or 'its defaults'}")
+        if fast_failed:
+            attempts = attempts[1:]  # the fast try failed once: not tried again in later rounds
         if result.status is not Status.OPTIMAL or result.x is None or model.continuous is None or limits is None:
             break
         states, inputs = design_qp.unscale(result.x)
@@ -123,6 +139,16 @@ def design_command(
         qp = design_qp.program()
         warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
     return _finish(problem, model, design_qp, result, reference, build_time, solve_time, iterations, refinements, say)
+
+
+_DEFAULTS: dict[str, Any] = {}
+
+
+def _attempts(solver: str, settings: dict[str, Any]) -> list[dict[str, Any]]:
+    """Extra settings for each try of a round: the fast one, the solver's defaults, the rescue."""
+    fast = {key: value for key, value in _FAST_SETTINGS.get(solver, {}).items() if key not in settings}
+    rescue = {key: value for key, value in _RESCUE_SETTINGS.get(solver, {}).items() if key not in settings}
+    return [attempt for attempt in (fast, _DEFAULTS, rescue) if attempt or attempt is _DEFAULTS]
 
 
 def _fitting(warm_start: WarmStart | None, qp: Any) -> WarmStart | None:
