@@ -278,6 +278,7 @@ def test_tries_respect_the_users_settings():
     import lsss_opt.design.designer as designer
 
     assert designer._attempts("osqp", {}) == [{}]
+    assert designer._attempts("piqp", {}) == [{"preconditioner_scale_cost": True}, {}]
     assert designer._attempts("clarabel", {}) == [
         {"iterative_refinement_enable": False},
         {},
@@ -288,9 +289,9 @@ def test_tries_respect_the_users_settings():
     assert designer._attempts("clarabel", chosen) == [{}]
 
 
-def test_rescue_try_solves_what_piqp_defaults_leave_at_the_iteration_limit():
+def test_piqp_first_try_scales_the_cost_where_its_defaults_stall():
     """A 10-story building with CSI off: PIQP's defaults stop at 250 iterations;
-    scaling the cost too (the designer's last try) solves it in a few."""
+    scaling the cost too (the designer's first try for PIQP) solves it in a few."""
     pytest.importorskip("piqp")
     from pathlib import Path
 
@@ -299,8 +300,18 @@ def test_rescue_try_solves_what_piqp_defaults_leave_at_the_iteration_limit():
     problem = build_instance("shear10-n1000-nocsi-loose", Path(__file__).resolve().parents[1] / "problems")
     lines: list[str] = []
     design = design_command(problem, solver="piqp", progress=lines.append)
-    assert any("PIQP_MAX_ITER_REACHED" in line for line in lines)
-    assert any("preconditioner_scale_cost" in line for line in lines)
-    assert design.solver_status == "PIQP_SOLVED"
-    assert design.status in (DesignStatus.VERIFIED, DesignStatus.LIMITS_EXCEEDED)  # CSI off: the plant may disagree
+    assert design.solver_status == "PIQP_SOLVED" and not any("not confirmed" in line for line in lines)
     assert design.residuals["primal"] < 1e-6
+    stalled = design_command(problem, solver="piqp", preconditioner_scale_cost=False)
+    assert stalled.status is DesignStatus.SOLVER_FAILED and stalled.solver_status == "PIQP_MAX_ITER_REACHED"
+
+
+def test_forty_story_building_with_binding_limits_verified_by_clarabel():
+    from pathlib import Path
+
+    from lsss_opt.bench import build_instance
+
+    problem = build_instance("shear40-n1000-csi-binding", Path(__file__).resolve().parents[1] / "problems")
+    design = design_command(problem, solver="clarabel")
+    assert design.status is DesignStatus.VERIFIED
+    assert sorted(design.utilization.values())[-2] >= 0.97  # two limits bind

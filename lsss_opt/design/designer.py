@@ -33,20 +33,21 @@ PRIMAL_TOLERANCE = 1e-5
 STATIONARITY_TOLERANCE = 1e-4
 #: A sample counts as on its limit within this fraction of the design limit.
 ACTIVE_FRACTION = 1e-3
-#: Settings the designer tries first, where the user has not set them. Clarabel's
-#: iterative refinement took about 40 % of its time on these problems without
-#: changing the optimum (3e-8); the residual check below guards the result, and a
-#: solve that fails it is repeated with the solver's own defaults.
-_FAST_SETTINGS: dict[str, dict[str, Any]] = {"clarabel": {"iterative_refinement_enable": False}}
-#: Settings the designer tries last, where the user has not set them, when the
-#: solver's defaults give no confirmed optimum. Seen in the solver benchmark:
-#: Clarabel at AlmostSolved on a 40-story building (a larger static
-#: regularisation solved it in 29 iterations), PIQP at its iteration limit on
-#: tall buildings with CSI off (Ruiz scaling of the cost too: 7 to 38 iterations).
-_RESCUE_SETTINGS: dict[str, dict[str, Any]] = {
-    "clarabel": {"static_regularization_constant": 1e-7},
+#: Settings the designer tries first, where the user has not set them; a solve the
+#: residual check below does not confirm is repeated with the solver's own
+#: defaults. Clarabel's iterative refinement took about 40 % of its time on these
+#: problems without changing the optimum (3e-8). PIQP's Ruiz scaling of the cost
+#: as well as the constraints: its defaults stopped at 250 iterations on the
+#: paper's example and on tall buildings with CSI off, where this takes 20-40.
+_FAST_SETTINGS: dict[str, dict[str, Any]] = {
+    "clarabel": {"iterative_refinement_enable": False},
     "piqp": {"preconditioner_scale_cost": True},
 }
+#: Settings the designer tries last, where the user has not set them, when the
+#: solver's defaults give no confirmed optimum either: Clarabel stopped at
+#: AlmostSolved on a 40-story building, which a larger static regularisation
+#: solved in 29 iterations.
+_RESCUE_SETTINGS: dict[str, dict[str, Any]] = {"clarabel": {"static_regularization_constant": 1e-7}}
 #: Steps either side of an inter-sample violation constrained with it.
 _NEIGHBOURS = 3
 
