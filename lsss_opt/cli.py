@@ -179,7 +179,9 @@ def _bench(args: argparse.Namespace) -> int:
     )
     from .solvers import available_solvers, check_solver
 
-    solvers = args.solvers.split(",") if args.solvers else (["clarabel", "piqp"] if args.quick else available_solvers())
+    installed = available_solvers()
+    quick = [solver for solver in ("clarabel", "piqp") if solver in installed]
+    solvers = args.solvers.split(",") if args.solvers else (quick if args.quick else installed)
     for solver in solvers:
         if solver != DENSE:
             check_solver(solver)
@@ -253,7 +255,9 @@ def _build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--quick", action="store_true", help="two small instances, default profile (under 3 minutes)")
     bench.add_argument("--out", default="bench-out", metavar="DIR", help="folder for results.csv, report.md, plots")
     bench.add_argument(
-        "--solvers", metavar="A,B", help="solvers (default: every installed one; --quick: clarabel,piqp)"
+        "--solvers",
+        metavar="A,B",
+        help="solvers (default: every installed one; --quick: clarabel and, if installed, piqp)",
     )
     bench.add_argument("--instances", metavar="A,B", help="instance names, e.g. shear10-n5000-csi-binding")
     bench.add_argument(
