@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from ..design import CommandDesign
+from ..design import CommandDesign, DesignStatus
 from ..design._models import perfect_actuation_model
 from ..design.verify import LIMIT_KEYS, PEAK_TOLERANCE
 from ..problem import Problem
@@ -62,8 +62,6 @@ def judge(problem: Problem, design: CommandDesign) -> tuple[bool, dict[str, floa
     within every limit on the perfect-actuation model (:func:`model_check`);
     the coupled plant's verdict is reported beside it, not judged.
     """
-    from ..design import DesignStatus
-
     if problem.design.csi:
         return design.status is DesignStatus.VERIFIED, dict(design.utilization)
     if design.status not in (DesignStatus.VERIFIED, DesignStatus.LIMITS_EXCEEDED) or not design.predicted:

@@ -107,7 +107,7 @@ def _reference(name: str) -> Instance:
 
 
 def _problem(instance: Instance, problems_dir: Path) -> Problem:
-    """The instance at the file's scale (0.15) with loose-or-preset limits not yet applied."""
+    """The instance at the file's scale (0.15), the preset's limits, before its record scale factor."""
     paper = load_problem(problems_dir / "yu2005_elcentro.toml")
     base = paper
     if instance.building == "shear":

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ._instances import parse_instance
+from ._instances import family_key, instance_scale, parse_instance
 
 __all__ = ["COLUMNS", "DENSE", "PROFILES", "REFERENCE_PRIMAL", "TOLERANCES", "Run", "run_benchmark", "summarize"]
 
@@ -203,8 +203,6 @@ def _instance_scales(
     runs: Sequence[Run], problems_dir: Path, cache: Path | None, say: Callable[[str], None]
 ) -> dict[str, float]:
     """The record scale of every family the runs need, from ``cache`` where known (and kept there)."""
-    from ._instances import family_key, instance_scale
-
     known: dict[str, float] = json.loads(cache.read_text()) if cache is not None and cache.exists() else {}
     for run in runs:
         key = family_key(run.instance)
@@ -262,7 +260,7 @@ def run_benchmark(
         if key in done:
             rows.append(done[key])
             continue
-        row = _run_one(run, problems_dir, scales[_family(run.instance)], memory_mib, threads)
+        row = _run_one(run, problems_dir, scales[family_key(run.instance)], memory_mib, threads)
         row["time_limit_s"] = run.time_limit
         rows.append(row)
         if journal is not None:
@@ -271,12 +269,6 @@ def run_benchmark(
         seconds = float(row.get("total_time_s", math.nan) or math.nan)
         say(f"[{number}/{len(runs)}] {run.instance} {run.solver} {run.profile}: {row['status']} {seconds:.2f} s")
     return _judge(rows)
-
-
-def _family(name: str) -> str:
-    from ._instances import family_key
-
-    return family_key(name)
 
 
 def _judge(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
