@@ -141,13 +141,6 @@ def loose_scale(name: str, problems_dir: Path) -> float:
     return LOOSE_FRACTION / max(judge(problem, unconstrained)[1].values())
 
 
-def _piqp_installed() -> bool:
-    """Whether PIQP is installed (the binding-scale search's second solver)."""
-    from ..solvers import available_solvers
-
-    return "piqp" in available_solvers()
-
-
 def binding_scale(name: str, problems_dir: Path, *, progress: Callable[[str], None] | None = None) -> float:
     """Factor on the record (over the file's 0.15) at which two limits bind.
 
@@ -161,9 +154,11 @@ def binding_scale(name: str, problems_dir: Path, *, progress: Callable[[str], No
     benchmark's ``binding_limits`` column shows what binds).
     """
     from ..design import design_command
+    from ..solvers import available_solvers
     from ._check import judge
 
     say = progress or (lambda _line: None)
+    solvers = ("clarabel", "piqp") if "piqp" in available_solvers() else ("clarabel",)
     family = family_key(name)
     problem = _problem(_reference(name), problems_dir)
     unconstrained = design_command(problem, solver="scipy", enforce_limits=False)
@@ -171,7 +166,7 @@ def binding_scale(name: str, problems_dir: Path, *, progress: Callable[[str], No
     for attempt in range(6):
         scaled = problem.scaled(factor)
         # Any verified design defines the instance; PIQP steps in where Clarabel stops short.
-        for solver in ("clarabel", "piqp") if _piqp_installed() else ("clarabel",):
+        for solver in solvers:
             design = design_command(scaled, solver=solver)
             verified, utilization = judge(scaled, design)
             if verified:

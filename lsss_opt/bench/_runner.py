@@ -87,14 +87,10 @@ def _dense_baseline(problem: Any) -> dict[str, Any]:
     }
 
 
-def _worker(instance: str, solver: str, profile: str, problems_dir: str, scale_factor: str) -> dict[str, Any]:
-    from ..design import DesignStatus, design_command
-    from ._check import judge
-    from ._instances import binding_limits, build_instance, parse_instance
-
+def _identity(instance: str, solver: str, profile: str) -> dict[str, Any]:
+    """The columns that name a run, read off the instance name."""
     parsed = parse_instance(instance)
-    problem = build_instance(instance, Path(problems_dir), scale_factor=float(scale_factor) if scale_factor else None)
-    common = {
+    return {
         "instance": instance,
         "solver": solver,
         "profile": profile,
@@ -103,6 +99,15 @@ def _worker(instance: str, solver: str, profile: str, problems_dir: str, scale_f
         "csi": parsed.csi,
         "limits": parsed.limits,
     }
+
+
+def _worker(instance: str, solver: str, profile: str, problems_dir: str, scale_factor: str) -> dict[str, Any]:
+    from ..design import DesignStatus, design_command
+    from ._check import judge
+    from ._instances import binding_limits, build_instance
+
+    problem = build_instance(instance, Path(problems_dir), scale_factor=float(scale_factor) if scale_factor else None)
+    common = _identity(instance, solver, profile)
     if solver == DENSE:
         start = time.perf_counter()
         row = _dense_baseline(problem)
@@ -165,16 +170,7 @@ def _run_one(run: Run, problems_dir: Path, scale_factor: float, memory_mib: int,
     factor = repr(scale_factor)
     command = [sys.executable, "-m", "lsss_opt.bench._runner", run.instance, run.solver, run.profile]
     command += [str(problems_dir), factor]
-    parsed = parse_instance(run.instance)
-    base = {
-        "instance": run.instance,
-        "solver": run.solver,
-        "profile": run.profile,
-        "n_steps": parsed.n_steps,
-        "n_stories": parsed.n_stories,
-        "csi": parsed.csi,
-        "limits": parsed.limits,
-    }
+    base = _identity(run.instance, run.solver, run.profile)
     start = time.perf_counter()
     try:
         done = subprocess.run(
