@@ -17,6 +17,7 @@ from typing import Any, NoReturn
 
 from ._resources import example_problem
 from .errors import InputError, LsssError
+from .lab.cli import add_parser as add_simulate_parser
 from .problem import load_problem
 from .table2 import PAPER_TABLE2, format_table2, reproduce_table2
 
@@ -265,6 +266,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--resume", action="store_true", help="continue the benchmark whose runs.jsonl is in --out")
     bench.set_defaults(run=_bench)
+    add_simulate_parser(commands)
     return parser
 
 

@@ -5,6 +5,8 @@ Keys and their meanings (paths are relative to the file)::
     title = "..."
     [building]
     model = "modal" | "matrices" | "shear"
+    # or, alone:  from = "identified/building.toml"   (a file holding a complete
+    #             [building] table, e.g. written by identification)
     # modal:    frequencies [Hz], mode_shapes (row a floor, bottom to roof),
     #           damping, and mass_normalized_unit = "kip*s**2/in"
     #           or masses = [...] with mass_unit = "t" (normalize = true to scale shapes)
@@ -54,7 +56,15 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["DesignSettings", "Problem", "TrackingWeights", "load_problem", "problem_from_mapping"]
+__all__ = [
+    "DesignSettings",
+    "Problem",
+    "TrackingWeights",
+    "building_from_mapping",
+    "load_problem",
+    "problem_from_mapping",
+    "read_toml",
+]
 
 
 @dataclass(frozen=True)
@@ -198,15 +208,21 @@ def load_problem(path: str | Path) -> Problem:
     is raised before any work is done.
     """
     file = Path(path)
+    return problem_from_mapping(read_toml(file, field="problem"), base_dir=file.parent, source=file)
+
+
+def read_toml(path: str | Path, *, field: str) -> dict[str, Any]:
+    """A TOML file as a dict; a missing, non-UTF-8 or invalid file is an
+    :class:`InputError` on ``field``."""
+    file = Path(path)
     if not file.is_file():
-        raise InputError("problem", f"file {str(file)!r} not found")
+        raise InputError(field, f"file {str(file)!r} not found")
     try:
-        data = tomllib.loads(file.read_text(encoding="utf-8"))
+        return tomllib.loads(file.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
-        raise InputError("problem", f"{file} is not valid TOML: {exc}") from None
+        raise InputError(field, f"{file} is not valid TOML: {exc}") from None
     except UnicodeDecodeError:
-        raise InputError("problem", f"{file} is not UTF-8 text") from None
-    return problem_from_mapping(data, base_dir=file.parent, source=file)
+        raise InputError(field, f"{file} is not UTF-8 text") from None
 
 
 def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Path | None = None) -> Problem:
@@ -215,7 +231,7 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
     for section in ("building", "ground_motion", "shaker", "design"):
         if not isinstance(data.get(section), Mapping):
             raise InputError(section, f"missing [{section}] table")
-    building = _building(data["building"])
+    building = building_from_mapping(data["building"], base_dir=base_dir)
     design = _design(data["design"], building.n_floors)
     shaker = Shaker.from_mapping(data["shaker"])
     floor = building.n_floors if shaker.floor is None else shaker.floor
@@ -341,6 +357,45 @@ def _weights(table: Any, n_floors: int) -> TrackingWeights:
 
 def _unit(table: Mapping[str, Any], section: str, key: str, target: str) -> float:
     return unit_factor(_required(table, section, key), target, field=f"{section}.{key}")
+
+
+def building_from_mapping(table: Mapping[str, Any], *, base_dir: str | Path = ".") -> Building:
+    """A :class:`Building` from a ``[building]`` table (keys in the module docstring).
+
+    ``from = "PATH"``, alone in the table, takes the table from the ``[building]``
+    table of another TOML file (PATH relative to ``base_dir``, the problem
+    file's folder), e.g. the ``building.toml`` that identification writes.
+    Errors inside that file name it: ``building.from (identified/building.toml):
+    building.frequencies[1]: ...``.
+    """
+    if not isinstance(table, Mapping):
+        raise InputError("building", f"got {table!r}; expected a [building] table")
+    if "from" not in table:
+        return _building(table)
+    reference = table["from"]
+    others = sorted(key for key in table if key != "from")
+    if others:
+        raise InputError(
+            "building.from",
+            f'given together with {", ".join(others)}; expected either from = "FILE" alone'
+            " or a complete [building] table",
+        )
+    if not isinstance(reference, str) or not reference.strip():
+        raise InputError("building.from", f"got {reference!r}; expected the path of a TOML file")
+    path = Path(reference) if Path(reference).is_absolute() else Path(base_dir) / reference
+    data = read_toml(path, field="building.from")
+    inner = data.get("building")
+    if not isinstance(inner, Mapping):
+        raise InputError("building.from", f"{path} has no [building] table; expected one, as identification writes")
+    if "from" in inner:
+        raise InputError(
+            "building.from", f"{path}'s [building] table uses 'from' itself; expected a complete [building] table"
+        )
+    try:
+        building = _building(inner)
+    except InputError as exc:
+        raise InputError(f"building.from ({reference}): {exc.field}", exc.message) from None
+    return replace(building, description=f"{building.description} (from {path})".strip())
 
 
 def _building(table: Mapping[str, Any]) -> Building:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._report import COMMAND_COLUMNS, design_report, write_command_csv
+from ._report import COMMAND_COLUMNS, design_report, read_command_csv, write_command_csv
 from ._result import ActiveInterval, CommandDesign, DesignStatus
 from .designer import design_command
 from .verify import Verification, verify_command
@@ -15,6 +15,7 @@ __all__ = [
     "Verification",
     "design_command",
     "design_report",
+    "read_command_csv",
     "verify_command",
     "write_command_csv",
 ]

@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import io
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import InputError
 from ..problem import Problem
 from ._result import CommandDesign
 
-__all__ = ["COMMAND_COLUMNS", "design_report", "write_command_csv"]
+if TYPE_CHECKING:
+    from ..recording import Recording
+
+__all__ = ["COMMAND_COLUMNS", "design_report", "read_command_csv", "write_command_csv"]
 
 #: Columns of command.csv, in order, all SI.
 COMMAND_COLUMNS = ("time_s", "xc_m", "xsa_m", "xs_m", "force_n", "flow_m3_s")
@@ -36,6 +41,23 @@ def write_command_csv(design: CommandDesign) -> str:
     buffer.write(",".join(COMMAND_COLUMNS) + "\n")
     np.savetxt(buffer, table, delimiter=",", fmt="%.10g")
     return buffer.getvalue()
+
+
+def read_command_csv(path: str | Path) -> Recording:
+    """Read a ``command.csv`` (from :func:`write_command_csv`) back.
+
+    Returns
+    -------
+    Recording
+        Channels ``xc`` (the command) [m] and, when present, ``xsa``, ``xs`` [m],
+        ``force`` [N], ``flow`` [m^3/s], at the design time step.
+    """
+    from ..recording import read_recording
+
+    recording = read_recording(path, format="csv")
+    if "xc" not in recording.names:
+        raise InputError(f"command {path}", "has no 'xc_m' column; expected a command.csv written by 'lsss-opt design'")
+    return recording
 
 
 def design_report(design: CommandDesign, problem: Problem) -> dict[str, Any]:

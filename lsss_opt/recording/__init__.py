@@ -17,6 +17,6 @@ from __future__ import annotations
 
 from ._io import FORMATS, read_recording, write_recording
 from ._recording import Recording
-from ._units import SUFFIX_UNITS
+from ._units import SUFFIX_UNITS, unit_kind
 
-__all__ = ["FORMATS", "SUFFIX_UNITS", "Recording", "read_recording", "write_recording"]
+__all__ = ["FORMATS", "SUFFIX_UNITS", "Recording", "read_recording", "unit_kind", "write_recording"]

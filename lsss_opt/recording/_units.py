@@ -63,13 +63,14 @@ def _pint_text(unit: str) -> str:
     return "standard_gravity" if unit == "g" else unit
 
 
-def unit_kind(unit: str, *, where: str) -> tuple[str, float]:
+def unit_kind(unit: str, *, where: str = "unit") -> tuple[str, float]:
     """The kind of quantity a channel unit measures and its factor to SI.
 
     Parameters
     ----------
     unit
-        Canonical unit text (see :func:`canonical_unit`).
+        Unit text (``"g"`` is standard gravity; ``"m/s**2"``, ``"kip"`` and any
+        pint unit of these kinds are accepted).
     where
         ``"recording FILE: channel 'NAME'"``, for the error message.
 
@@ -79,6 +80,7 @@ def unit_kind(unit: str, *, where: str) -> tuple[str, float]:
         ``(kind, factor)``: kind one of ``acceleration``, ``displacement``,
         ``force``, ``flow``; ``value_si = factor * value``.
     """
+    unit = canonical_unit(unit)
     if not unit:
         raise InputError(where, "has no unit; expected one of acceleration, displacement, force or flow units")
     for kind, target in _TARGETS.items():

@@ -1,0 +1,74 @@
+"""The plant of the virtual lab: the true building and shaker."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..building import Building
+from ..errors import InputError
+from ..problem import building_from_mapping, read_toml
+from ..shaker import Shaker
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The truth a virtual test is run on.
+
+    Attributes
+    ----------
+    building : Building
+        The building as it really is (it may differ from any design model).
+    shaker : Shaker or None
+        The shaker on it; None for a building without one (ambient tests only).
+    shaker_floor : int
+        Floor the shaker stands on, 1-based (the roof unless set).
+    source : str
+        Where it came from.
+    """
+
+    building: Building
+    shaker: Shaker | None = None
+    shaker_floor: int | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.building, Building):
+            raise InputError("plant.building", f"got {type(self.building).__name__}; expected a Building")
+        if self.shaker is not None and not isinstance(self.shaker, Shaker):
+            raise InputError("plant.shaker", f"got {type(self.shaker).__name__}; expected a Shaker or None")
+        floor = self.shaker_floor
+        if self.shaker is not None:
+            if floor is None:
+                floor = self.shaker.floor if self.shaker.floor is not None else self.building.n_floors
+            self.building.floor_index(floor, field_name="shaker.floor")
+        object.__setattr__(self, "shaker_floor", floor)
+
+    def require_shaker(self, what: str) -> Shaker:
+        """The shaker, or an error saying that ``what`` needs one."""
+        if self.shaker is None:
+            raise InputError("plant", f"{self.source or 'the plant'} has no [shaker] table; {what} needs one")
+        return self.shaker
+
+
+def load_plant(path: str | Path) -> Plant:
+    """A plant from a TOML file's ``[building]`` and ``[shaker]`` tables.
+
+    The file is in the problem schema (:mod:`lsss_opt.problem`), so any problem
+    file is a plant; ``[ground_motion]`` and ``[design]`` are not needed and,
+    when present, not read. ``[shaker]`` may be left out for ambient tests of
+    the building alone. ``[building] from = "..."`` works as in problems.
+    """
+    file = Path(path)
+    data = read_toml(file, field="plant")
+    table = data.get("building")
+    if not isinstance(table, Mapping):
+        raise InputError("building", f"{file} has no [building] table; expected the plant's building")
+    building = building_from_mapping(table, base_dir=file.parent)
+    shaker = None
+    if "shaker" in data:
+        if not isinstance(data["shaker"], Mapping):
+            raise InputError("shaker", f"got {data['shaker']!r}; expected a [shaker] table")
+        shaker = Shaker.from_mapping(data["shaker"])
+    return Plant(building=building, shaker=shaker, source=str(file))
