@@ -212,9 +212,14 @@ def _play(
             states[k + 1] = state
         return outputs + states @ output.T
     inverse = np.linalg.inv(vectors)
-    to_modes_start = (inverse @ input_start).T
-    to_modes_end = (inverse @ input_end).T
-    from_modes = (output @ vectors).T
+    # Of a conjugate pair only one mode is run, counted twice: the outputs are real.
+    scale = np.abs(eigenvalues).clip(min=1e-300)
+    kept = eigenvalues.imag >= -1e-12 * scale
+    weights = np.where(eigenvalues.imag > 1e-12 * scale, 2.0, 1.0)[kept]
+    eigenvalues = eigenvalues[kept]
+    to_modes_start = (inverse[kept] @ input_start).T
+    to_modes_end = (inverse[kept] @ input_end).T
+    from_modes = (output @ vectors[:, kept] * weights).T
     modal = np.zeros(eigenvalues.size, dtype=complex)  # w at the start of the chunk
     for first in range(0, inputs.shape[0] - 1, _CHUNK):
         last = min(first + _CHUNK, inputs.shape[0] - 1)
