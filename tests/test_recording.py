@@ -220,3 +220,13 @@ def test_recording_checks_its_own_fields() -> None:
         rec.channel("a9")
     assert rec.select(["f"]).names == ("f",) and rec.kind("f") == "force"
     assert np.allclose(rec.time, [0.0, 0.1]) and rec.duration == pytest.approx(0.2)
+
+
+def test_rpc_names_must_fit_the_header(tmp_path: Path) -> None:
+    long_name = Recording(time_step=0.1, names=("x" * 97,), units=("g",), data=np.ones((3, 1)))
+    with pytest.raises(InputError, match="96 Latin-1"):
+        write_recording(long_name, tmp_path / "x.rsp")
+    chinese = Recording(time_step=0.1, names=("\u4e001",), units=("g",), data=np.ones((3, 1)))
+    with pytest.raises(InputError, match="channel .\u4e001.*Latin-1"):
+        write_recording(chinese, tmp_path / "x.drv")
+    assert not list(tmp_path.iterdir())

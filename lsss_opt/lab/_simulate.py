@@ -336,7 +336,8 @@ def simulate_test(
     -------
     Recording
         ``a1..an`` absolute floor accelerations [m/s^2], and with the shaker
-        ``stroke`` [m], ``force`` (:math:`F = m_s \\ddot x_{sa}`, absolute) [N],
+        ``stroke`` [m], ``force`` (:math:`F = m_s \\ddot x_{sa}`, absolute; the shaker's
+        floor receives :math:`-F`) [N],
         ``flow`` [m^3/s] (and ``command`` [m]); start time 0.
     """
     if not isinstance(plant, Plant):

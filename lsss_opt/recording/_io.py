@@ -34,6 +34,18 @@ def _format(path: Path, format: str | None, field: str) -> str:
     raise InputError(field, f"cannot tell the format from {found!r}; expected {known} (or give the format)")
 
 
+def _check_rpc_text(name: str, file: Path, text: str) -> None:
+    # RPC III header values are 96 Latin-1 bytes.
+    try:
+        size = len(text.encode("latin-1"))
+    except UnicodeEncodeError:
+        size = -1
+    if not 0 <= size <= 96:
+        raise InputError(
+            f"recording {file}: channel {name!r}", f"{text!r} is not up to 96 Latin-1 characters, as RPC III needs"
+        )
+
+
 def read_recording(
     path: str | Path,
     *,
@@ -106,6 +118,9 @@ def write_recording(recording: Recording, path: str | Path, *, format: str | Non
             raise InputError(
                 f"recording {file}: channel {name!r}", "is not a MATLAB variable name; expected letters, digits and _"
             )
+        if kind == "rpc":
+            _check_rpc_text(name, file, name)
+            _check_rpc_text(name, file, recording.units[recording.names.index(name)])
         if kind == "csv" and any(character in name for character in ',"\n\r'):
             raise InputError(f"recording {file}: channel {name!r}", "holds a comma, quote or line break")
     if kind == "rpc":

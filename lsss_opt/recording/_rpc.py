@@ -37,7 +37,14 @@ def read_rpc(path: Path, where: str) -> RawRecording:
             # Duplicate names are reported by our own checks, with the file and channel.
             warnings.simplefilter("ignore")
             channels, params = rpc3.read(str(path))
-    except (rpc3.FileFormatError, KeyError, ValueError, TypeError, UnicodeDecodeError) as exc:
+    except (
+        OSError,
+        KeyError,
+        IndexError,
+        ValueError,
+        TypeError,
+        AssertionError,
+    ) as exc:  # FileFormatError is an OSError
         raise InputError(where, f"is not a readable RPC III time history ({exc})") from None
     raw = RawRecording(where=where)
     raw.time_step = float(params["DELTA_T"])
