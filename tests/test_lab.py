@@ -278,3 +278,26 @@ def test_cli_simulate(tmp_path: Path) -> None:
     assert not (tmp_path / "bad.csv").exists()
     assert main(["simulate", str(plant), "--random", "5 mm", "--duration", "20", "--out", str(tmp_path / "x.mat")]) == 3
     assert not (tmp_path / "x.mat").exists()
+
+
+def test_forced_test_frf_matches_the_buildings_accelerance() -> None:
+    # What identification relies on: the building feels -force at the shaker floor, so a_i / force = w^2 R_ip.
+    building = Building.from_matrices(
+        np.diag([35e3, 30e3, 25e3]),
+        np.array([[110e6, -50e6, 5e6], [-50e6, 90e6, -40e6], [5e6, -40e6, 38e6]]),  # a frame, not a shear building
+        damping_ratios=[0.02, 0.03, 0.025],
+    )
+    plant = Plant(building, SHAKER, shaker_floor=2)
+    recording = simulate_test(plant, ShakerRandom(2e-4, band=(0.5, 30.0)), duration=240.0, rate=200, seed=6)
+    force = recording.channel("force")
+    frequencies, cross = signal.csd(force, recording.data[:, :3].T, fs=200, nperseg=8192)
+    _, auto = signal.welch(force, fs=200, nperseg=8192)
+    measured = cross.T / auto[:, None]  # H1, (n_freq, floors)
+    band = (frequencies > 1.0) & (frequencies < 25.0)
+    accelerance = (2 * np.pi * frequencies[band, None]) ** 2 * building.receptance(frequencies[band])[:, :, 1]
+    error = np.abs(measured[band] - accelerance) / np.abs(accelerance)
+    assert np.median(error) < 0.02
+    for natural in building.modal_properties().frequencies:
+        nearest = np.argmin(np.abs(frequencies[band] - natural))
+        # Welch's H1 leaks at a peak: mode 1 decays over 1/(zeta w) = 2.4 s against 41 s segments.
+        assert np.all(error[nearest] < 0.15)
