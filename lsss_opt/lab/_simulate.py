@@ -294,12 +294,15 @@ def simulate_test(
         M \\ddot x + C \\dot x + K x = -F e_p - M 1 \\ddot x_g + f, \\qquad
         m_s (\\ddot x_{sa} + \\ddot x_g) = F,
 
-    and played with :func:`scipy.signal.lsim` on a fine grid (every input
-    linearly interpolated between its points, as the controller plays a
-    command). A servovalve delay :math:`Q(t) = k_q V_c(t - \\tau)` is simulated
-    as a true delay of the valve signal on that grid, not by a Padé
-    approximation as the design models do. Nothing here shares code with the
-    QP's discrete models.
+    and played on a fine grid by the exact solution for inputs linear between
+    its points (the command interpolated as the controller plays it): what
+    :func:`scipy.signal.lsim` with ``interp=True`` computes, run mode by mode
+    with :func:`scipy.signal.lfilter` for speed (the tests check it against
+    lsim). The fine grid divides the recorder's step so that it resolves the
+    excitation's band twentyfold and the command's samples fourfold. A
+    servovalve delay :math:`Q(t) = k_q V_c(t - \\tau)` is simulated as a true
+    delay of the valve signal on that grid, not by a Padé approximation
+    as the design models do. Nothing here shares code with the QP's discrete models.
 
     Parameters
     ----------
