@@ -13,7 +13,7 @@ import scipy.signal as signal
 from numpy.typing import NDArray
 
 from ..csi import coupled_model
-from ..discretize import exact_discretization, structural_state_space
+from ..discretize import structural_state_space
 from ..errors import InputError, LsssError
 from ..recording import Recording
 from ._plant import Plant
@@ -114,68 +114,61 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool) -> _LabModel:
 
 
 def _run(model: _LabModel, inputs: NDArray[np.float64], time_step: float) -> NDArray[np.float64]:
-    """Outputs on the fine grid from rest; inputs linearly interpolated between its points
-    (the exact first-order-hold solution, what ``scipy.signal.lsim(..., interp=True)`` computes)."""
+    """Outputs on the fine grid from rest; inputs linearly interpolated between its points.
+
+    The exact first-order-hold solution, what ``scipy.signal.lsim(..., interp=True)``
+    computes, from :func:`scipy.signal.cont2discrete` (``method="foh"``): none of the
+    package's own discretisations, which the design models use, is involved.
+    """
+    # One zero sample first: the system is at rest before the first input.
+    padded = np.vstack([np.zeros((1, inputs.shape[1])), inputs])
     if model.delay == 0:
-        discrete = exact_discretization(model.a, model.b, time_step, hold="foh")
-        return _play(
-            discrete.state_matrix, discrete.input_matrix_start, discrete.input_matrix_end, model.c, model.d, inputs
-        )
-    return _play(*_with_delay_register(model, time_step), inputs[:, :-1])
+        discrete = signal.cont2discrete((model.a, model.b, model.c, model.d), time_step, method="foh")
+        return _play(*discrete[:4], padded)[1:]
+    return _play(*_with_delay_register(model, time_step), padded[:, :-1])[1:]
 
 
 def _with_delay_register(model: _LabModel, time_step: float) -> tuple[NDArray[np.float64], ...]:
     """The plant with its valve delay as a discrete system on the fine grid.
 
-    The valve sees :math:`q(t - \\tau)`, :math:`\\tau = (m + \\alpha) h`: the undelayed
-    flow's past values :math:`q_{k-1} .. q_{k-m-1}` are kept in a shift register (extra
-    states) and :math:`q(t_k - \\tau) = (1 - \\alpha) q_{k-m} + \\alpha q_{k-m-1}`, linear between
-    fine points like every other input. Returns (transition, input_start, input_end,
-    output, feedthrough) over the inputs without ``q_delayed``.
+    The valve sees :math:`q(t - \\tau)`, :math:`\\tau = (m + \\alpha) h`, m >= 1: the
+    undelayed flow's past values :math:`q_{k-1} .. q_{k-m-1}` are kept in a shift
+    register (extra states) and :math:`q(t_k - \\tau) = (1 - \\alpha) q_{k-m} + \\alpha
+    q_{k-m-1}`, linear between fine points like every other input. Returns
+    (transition, input, output, feedthrough) over the inputs without ``q_delayed``.
     """
     lag = model.delay / time_step
     whole = math.floor(lag + 1e-9)
     fraction = min(max(lag - whole, 0.0), 1.0)
     if whole < 1:
         raise InputError("plant.shaker.delay", f"{model.delay:g} s is shorter than the fine step {time_step:g} s")
-    discrete = exact_discretization(model.a, model.b, time_step, hold="foh")
-    n_states, n_inputs = model.a.shape[0], model.b.shape[1] - 1
+    # The undelayed flow q = flow_c s + flow_d x_c as one more output, so the discretisation's
+    # change of state (it absorbs the end-of-step input) is applied to it too.
+    flow_d = np.zeros((1, model.b.shape[1]))
+    flow_d[0, 0] = model.flow_d
+    c = np.vstack([model.c, model.flow_c])
+    d = np.vstack([model.d, flow_d])
+    phi, gamma, c_discrete, d_discrete, _ = signal.cont2discrete((model.a, model.b, c, d), time_step, method="foh")
+    n_states, n_inputs = phi.shape[0], model.b.shape[1] - 1
     n_register = whole + 1
     size = n_states + n_register
-
-    def past_flow(lag_steps: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        # q_{k - lag_steps} = row_z @ z_k + row_u @ u_k
-        row_z, row_u = np.zeros(size), np.zeros(n_inputs)
-        if lag_steps == 0:
-            row_z[:n_states] = model.flow_c
-            row_u[0] = model.flow_d
-        else:
-            row_z[n_states + lag_steps - 1] = 1.0
-        return row_z, row_u
-
-    def mix(first: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        (z1, u1), (z2, u2) = past_flow(first), past_flow(first + 1)
-        return (1 - fraction) * z1 + fraction * z2, (1 - fraction) * u1 + fraction * u2
-
-    now_z, now_u = mix(whole)  # q(t_k - tau)
-    next_z, next_u = mix(whole - 1)  # q(t_{k+1} - tau)
-    start_q, end_q = discrete.input_matrix_start[:, -1], discrete.input_matrix_end[:, -1]
+    mix = np.zeros(size)  # q(t_k - tau) as a combination of the register
+    mix[n_states + whole - 1] = 1.0 - fraction
+    mix[n_states + whole] = fraction
     transition = np.zeros((size, size))
-    input_start = np.zeros((size, n_inputs))
-    input_end = np.zeros((size, n_inputs))
-    transition[:n_states, :n_states] = discrete.state_matrix
-    transition[:n_states] += np.outer(start_q, now_z) + np.outer(end_q, next_z)
-    input_start[:n_states] = discrete.input_matrix_start[:, :-1] + np.outer(start_q, now_u) + np.outer(end_q, next_u)
-    input_end[:n_states] = discrete.input_matrix_end[:, :-1]
-    transition[n_states, :n_states] = model.flow_c  # the register takes q_k ...
-    input_start[n_states, 0] = model.flow_d
+    transition[:n_states, :n_states] = phi
+    transition[:n_states] += np.outer(gamma[:, -1], mix)
+    transition[n_states, :n_states] = c_discrete[-1]  # the register takes q_k ...
+    transition[n_states] += d_discrete[-1, -1] * mix
     for i in range(1, n_register):  # ... and shifts the older values on
         transition[n_states + i, n_states + i - 1] = 1.0
+    inputs = np.zeros((size, n_inputs))
+    inputs[:n_states] = gamma[:, :-1]
+    inputs[n_states] = d_discrete[-1, :-1]
     output = np.zeros((model.c.shape[0], size))
-    output[:, :n_states] = model.c
-    output += np.outer(model.d[:, -1], now_z)
-    feedthrough = model.d[:, :-1] + np.outer(model.d[:, -1], now_u)
-    return transition, input_start, input_end, output, feedthrough
+    output[:, :n_states] = c_discrete[:-1]
+    output += np.outer(d_discrete[:-1, -1], mix)
+    return transition, inputs, output, d_discrete[:-1, :-1]
 
 
 #: Samples a chunk of the modal recursion (bounds the memory of long records).
@@ -184,13 +177,12 @@ _CHUNK = 65536
 
 def _play(
     transition: NDArray[np.float64],
-    input_start: NDArray[np.float64],
-    input_end: NDArray[np.float64],
+    input_matrix: NDArray[np.float64],
     output: NDArray[np.float64],
     feedthrough: NDArray[np.float64],
     inputs: NDArray[np.float64],
 ) -> NDArray[np.float64]:
-    """Run :math:`z_{k+1} = \\Phi z_k + B_0 u_k + B_1 u_{k+1}`, :math:`y_k = C z_k + D u_k` from rest.
+    """Run :math:`z_{k+1} = \\Phi z_k + \\Gamma u_k`, :math:`y_k = C z_k + D u_k` from :math:`z_0 = 0`.
 
     Mode by mode: with :math:`\\Phi = V \\Lambda V^{-1}` each modal coordinate obeys
     :math:`w_{k+1} = \\lambda w_k + g_k`, a one-pole filter run by
@@ -199,12 +191,12 @@ def _play(
     # Balance first: the states' units (m, N, Pa s) differ by orders of magnitude.
     _, (scales, _) = scipy.linalg.matrix_balance(transition, permute=False, separate=True)
     transition = transition / scales[:, None] * scales[None, :]
-    input_start, input_end = input_start / scales[:, None], input_end / scales[:, None]
+    input_matrix = input_matrix / scales[:, None]
     output = output * scales[None, :]
     outputs = inputs @ feedthrough.T
     eigenvalues, vectors = np.linalg.eig(transition)
     if np.linalg.cond(vectors) > 1e8:  # (nearly) defective: no reliable modal basis, step it
-        forcing = inputs[:-1] @ input_start.T + inputs[1:] @ input_end.T
+        forcing = inputs[:-1] @ input_matrix.T
         state = np.zeros(transition.shape[0])
         states = np.zeros((inputs.shape[0], transition.shape[0]))
         for k in range(inputs.shape[0] - 1):
@@ -217,13 +209,12 @@ def _play(
     kept = eigenvalues.imag >= -1e-12 * scale
     weights = np.where(eigenvalues.imag > 1e-12 * scale, 2.0, 1.0)[kept]
     eigenvalues = eigenvalues[kept]
-    to_modes_start = (inverse[kept] @ input_start).T
-    to_modes_end = (inverse[kept] @ input_end).T
+    to_modes = (inverse[kept] @ input_matrix).T
     from_modes = (output @ vectors[:, kept] * weights).T
     modal = np.zeros(eigenvalues.size, dtype=complex)  # w at the start of the chunk
     for first in range(0, inputs.shape[0] - 1, _CHUNK):
         last = min(first + _CHUNK, inputs.shape[0] - 1)
-        forcing = inputs[first:last] @ to_modes_start + inputs[first + 1 : last + 1] @ to_modes_end
+        forcing = inputs[first:last] @ to_modes
         forcing[0] += eigenvalues * modal  # w[first] as the initial state
         filtered = np.empty_like(forcing)
         for mode, value in enumerate(eigenvalues):
