@@ -301,3 +301,9 @@ def test_forced_test_frf_matches_the_buildings_accelerance() -> None:
         nearest = np.argmin(np.abs(frequencies[band] - natural))
         # Welch's H1 leaks at a peak: mode 1 decays over 1/(zeta w) = 2.4 s against 41 s segments.
         assert np.all(error[nearest] < 0.15)
+
+
+def test_plant_from_problem(paper_problem) -> None:
+    plant = Plant.from_problem(paper_problem)
+    assert plant.shaker_floor == 3 and plant.shaker == paper_problem.shaker
+    assert np.array_equal(plant.building.mass, paper_problem.building.mass)

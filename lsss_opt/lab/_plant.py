@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..building import Building
 from ..errors import InputError
-from ..problem import building_from_mapping, read_toml
+from ..problem import Problem, building_from_mapping, read_toml
 from ..shaker import Shaker
 
 
@@ -44,6 +44,16 @@ class Plant:
                 floor = self.shaker.floor if self.shaker.floor is not None else self.building.n_floors
             self.building.floor_index(floor, field_name="shaker.floor")
         object.__setattr__(self, "shaker_floor", floor)
+
+    @classmethod
+    def from_problem(cls, problem: Problem) -> Plant:
+        """The plant a :class:`~lsss_opt.Problem` describes (its building, shaker and shaker floor)."""
+        return cls(
+            building=problem.building,
+            shaker=problem.shaker,
+            shaker_floor=problem.shaker_floor,
+            source=str(problem.source) if problem.source else problem.title,
+        )
 
     def require_shaker(self, what: str) -> Shaker:
         """The shaker, or an error saying that ``what`` needs one."""
