@@ -18,7 +18,7 @@ from typing import Any, NoReturn
 from ._resources import example_problem
 from .errors import InputError, LsssError
 from .problem import load_problem
-from .table2 import PAPER_TABLE2, format_table2, reproduce_table2
+from .table2 import VARIANTS, format_table2, reproduce_table2, table2_json
 
 __all__ = ["main"]
 
@@ -38,11 +38,11 @@ def _table2(args: argparse.Namespace) -> int:
     if json_path is not None and not json_path.parent.is_dir():
         raise InputError("--json", f"folder {str(json_path.parent)!r} does not exist")
     problem = load_problem(path)
-    table = reproduce_table2(problem)
+    table = reproduce_table2(problem, variant=args.variant)
     print(f"problem: {path}")
-    print(format_table2(table, paper=PAPER_TABLE2))
+    print(format_table2(table))
     if json_path is not None:
-        json_path.write_text(json.dumps(table.as_dict(), indent=2) + "\n", encoding="utf-8")
+        _write_atomic(json_path, json.dumps(table2_json(table), indent=2) + "\n")
         print(f"\nwrote {json_path}")
     return 0
 
@@ -232,7 +232,12 @@ def _build_parser() -> argparse.ArgumentParser:
     table2.add_argument(
         "--problem", metavar="PROBLEM.toml", help="problem file (default: the bundled yu2005_elcentro example)"
     )
-    table2.add_argument("--json", metavar="FILE", help="also write the computed errors as JSON")
+    table2.add_argument(
+        "--json", metavar="FILE", help="also write errors, the paper's values and the reasons of cells not reproduced"
+    )
+    table2.add_argument(
+        "--variant", choices=VARIANTS, default=VARIANTS[0], help="transfer-function computation (default: %(default)s)"
+    )
     table2.set_defaults(run=_table2)
     design = commands.add_parser("design", help="design a verified shaker command for a problem")
     design.add_argument("problem", metavar="PROBLEM.toml", help="problem file")

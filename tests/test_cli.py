@@ -25,13 +25,18 @@ def test_table2_json(tmp_path):
     result = _run("table2", "--json", str(out))
     assert result.returncode == 0, result.stderr
     assert "least_squares" in result.stdout and "paper" in result.stdout
+    assert "variant: newmark (the default)" in result.stdout and "tfm_x1.x1 (ours" in result.stdout
     data = json.loads(out.read_text())
-    assert set(data) == {"tfm_x1", "tfm_x2", "tfm_x3", "tfm_drift32", "least_squares"}
+    errors = data["errors"]
+    assert set(errors) == {"tfm_x1", "tfm_x2", "tfm_x3", "tfm_drift32", "least_squares"}
     for floor in (1, 2, 3):
-        assert data["least_squares"][f"x{floor}"] == pytest.approx(
+        assert errors["least_squares"][f"x{floor}"] == pytest.approx(
             PAPER_TABLE2["least_squares"][f"x{floor}"], abs=0.005
         )
-    assert data["tfm_x3"]["x3"] < 0.01
+    assert errors["tfm_x3"]["x3"] < 0.01
+    assert data["variant"] == "newmark" and len(data["reproduced"]) == 36
+    assert set(data["reasons"]) == {key for key, ok in data["reproduced"].items() if not ok}
+    assert "tfm_x1.a3" in data["reasons"] and "25 Hz" in data["reasons"]["tfm_x1.a3"]
 
 
 def _bad_problem(tmp_path: Path, replace: tuple[str, str]) -> Path:
