@@ -3,24 +3,81 @@
 After Yu, Whang, Conte, Stewart and Wallace (2005), "Forced vibration testing of
 buildings using the linear shaker seismic simulation (LSSS) testing method",
 Earthquake Engng Struct. Dyn. 34:737-761. SI units throughout.
+
+Importing the package imports none of its modules: each name below is imported
+on first use (PEP 562), so ``import lsss_opt`` and ``lsss-opt --help`` start in
+a fraction of a second, and cvxpy, matplotlib and pint load only for the work
+that needs them. ``from lsss_opt import X`` works as usual.
 """
 
 from __future__ import annotations
 
-from .building import Building, ModalProperties
-from .capacity import CapacityReport, check_capacity
-from .design import CommandDesign, DesignStatus, design_command
-from .discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
-from .errors import InputError, LsssError
-from .ground_motion import GroundMotion, from_array, load_record
-from .least_squares import LeastSquaresSolution, solve_dense, solve_sparse
-from .metrics import normalized_rms_error
-from .problem import DesignSettings, Problem, load_problem
-from .shaker import SHAKER_PRESETS, Shaker
-from .table2 import PAPER_TABLE2, Table2, format_table2, reproduce_table2
-from .transfer_function import TransferFunctionResult, transfer_function_filter, transfer_function_method
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+#: Public name -> the module that defines it.
+_EXPORTS: dict[str, str] = {
+    "PAPER_TABLE2": "table2",
+    "SHAKER_PRESETS": "shaker",
+    "Building": "building",
+    "CapacityReport": "capacity",
+    "CommandDesign": "design",
+    "DesignSettings": "problem",
+    "DesignStatus": "design",
+    "DiscreteSystem": "discretize",
+    "GroundMotion": "ground_motion",
+    "InputError": "errors",
+    "LeastSquaresSolution": "least_squares",
+    "LsssError": "errors",
+    "ModalProperties": "building",
+    "Problem": "problem",
+    "Shaker": "shaker",
+    "Table2": "table2",
+    "TransferFunctionResult": "transfer_function",
+    "check_capacity": "capacity",
+    "design_command": "design",
+    "exact_discretization": "discretize",
+    "example_problem": "_resources",
+    "format_table2": "table2",
+    "from_array": "ground_motion",
+    "load_problem": "problem",
+    "load_record": "ground_motion",
+    "newmark_explicit": "discretize",
+    "normalized_rms_error": "metrics",
+    "reproduce_table2": "table2",
+    "simulate": "discretize",
+    "solve_dense": "least_squares",
+    "solve_sparse": "least_squares",
+    "structural_state_space": "discretize",
+    "transfer_function_filter": "transfer_function",
+    "transfer_function_method": "transfer_function",
+}
+
+#: Modules and subpackages reachable as attributes (``lsss_opt.design``) without importing them first.
+_MODULES = frozenset(
+    {
+        "bench",
+        "building",
+        "capacity",
+        "cli",
+        "csi",
+        "design",
+        "discretize",
+        "errors",
+        "ground_motion",
+        "least_squares",
+        "lifted",
+        "metrics",
+        "problem",
+        "shaker",
+        "solvers",
+        "table2",
+        "transfer_function",
+        "units",
+    }
+)
 
 __all__ = [
     "PAPER_TABLE2",
@@ -59,4 +116,32 @@ __all__ = [
     "transfer_function_method",
 ]
 
-from ._resources import example_problem
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value  # later look-ups skip this hook
+        return value
+    if name in _MODULES:
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_EXPORTS, *_MODULES})
+
+
+if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from __getattr__
+    from ._resources import example_problem
+    from .building import Building, ModalProperties
+    from .capacity import CapacityReport, check_capacity
+    from .design import CommandDesign, DesignStatus, design_command
+    from .discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
+    from .errors import InputError, LsssError
+    from .ground_motion import GroundMotion, from_array, load_record
+    from .least_squares import LeastSquaresSolution, solve_dense, solve_sparse
+    from .metrics import normalized_rms_error
+    from .problem import DesignSettings, Problem, load_problem
+    from .shaker import SHAKER_PRESETS, Shaker
+    from .table2 import PAPER_TABLE2, Table2, format_table2, reproduce_table2
+    from .transfer_function import TransferFunctionResult, transfer_function_filter, transfer_function_method

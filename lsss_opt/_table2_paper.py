@@ -34,6 +34,9 @@ PAPER_TABLE2: dict[str, dict[str, float]] = {
     "least_squares": {"x3": 0.043, "x2": 0.040, "x1": 0.116, "a3": 0.232, "a2": 0.138, "a1": 0.292},
 }
 
+#: How the transfer-function columns are computed, the default first (see :func:`lsss_opt.table2.reproduce_table2`).
+VARIANTS: tuple[str, ...] = ("newmark", "frequency-domain")
+
 #: A computed cell within this of the paper's value counts as reproduced [-].
 TOLERANCE = 0.02
 

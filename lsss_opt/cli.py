@@ -11,14 +11,16 @@ import json
 import os
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+# Only light imports here: `lsss-opt --help` must not pay for numpy, scipy, pint or matplotlib. Each handler
+# imports what its job needs.
+from . import __version__
 from ._resources import example_problem
+from ._table2_paper import VARIANTS
 from .errors import InputError, LsssError
-from .problem import load_problem
-from .table2 import VARIANTS, format_table2, reproduce_table2, table2_json
 
 __all__ = ["main"]
 
@@ -32,12 +34,26 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_INPUT, f"lsss-opt: error: {message} (see lsss-opt --help)\n")
 
 
+def _progress(args: argparse.Namespace) -> Callable[[str], None]:
+    """Progress lines on stderr, none with --quiet."""
+
+    def progress(line: str) -> None:
+        if not getattr(args, "quiet", False):
+            print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
+
+    return progress
+
+
 def _table2(args: argparse.Namespace) -> int:
+    from .problem import load_problem
+    from .table2 import format_table2, reproduce_table2, table2_json
+
     path = Path(args.problem) if args.problem else example_problem("yu2005_elcentro")
     json_path = Path(args.json) if args.json else None
     if json_path is not None and not json_path.parent.is_dir():
         raise InputError("--json", f"folder {str(json_path.parent)!r} does not exist")
     problem = load_problem(path)
+    _progress(args)(f"computing Table II ({args.variant} variant)...")
     table = reproduce_table2(problem, variant=args.variant)
     print(f"problem: {path}")
     print(format_table2(table))
@@ -83,6 +99,7 @@ def _write_atomic(path: Path, content: str | bytes) -> None:
 
 def _design(args: argparse.Namespace) -> int:
     from .design import design_command, design_report, write_command_csv
+    from .problem import load_problem
     from .solvers import check_solver
 
     settings = dict(_setting(text) for text in args.setting or [])
@@ -91,12 +108,7 @@ def _design(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise InputError("--out", f"{str(out)!r} exists and is not a folder")
     problem = load_problem(args.problem)
-
-    def progress(line: str) -> None:
-        if not args.quiet:
-            print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
-
-    design = design_command(problem, solver=args.solver, progress=progress, **settings)
+    design = design_command(problem, solver=args.solver, progress=_progress(args), **settings)
     out.mkdir(parents=True, exist_ok=True)
     stale = out / "command.csv"
     if design.verified:
@@ -126,6 +138,7 @@ def _read_command(path: Path) -> list[float]:
 
 def _check(args: argparse.Namespace) -> int:
     from .capacity import capacity_json, check_capacity, report_figures, report_html
+    from .problem import load_problem
 
     scales = None
     if args.scales:
@@ -143,9 +156,7 @@ def _check(args: argparse.Namespace) -> int:
             "--command", f"has {len(command)} samples; the problem's design has {problem.ground_motion.n_samples}"
         )
 
-    def progress(line: str) -> None:
-        print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
-
+    progress = _progress(args)
     report = check_capacity(
         problem, command=command, scales=scales, nrms_threshold=args.threshold, solver=args.solver, progress=progress
     )
@@ -209,11 +220,8 @@ def _bench(args: argparse.Namespace) -> int:
     else:
         runs = full_plan(solvers)
 
-    def progress(line: str) -> None:
-        print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
-
     out.mkdir(parents=True, exist_ok=True)
-    rows = run_benchmark(runs, problems_dir=problems_dir(), log=out, progress=progress)
+    rows = run_benchmark(runs, problems_dir=problems_dir(), log=out, progress=_progress(args))
     summary = summarize(rows, time_limit=args.time_limit)
     command = "lsss-opt bench " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "lsss-opt bench"
     for name, data in benchmark_figures(rows, summary).items():
@@ -227,6 +235,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="lsss-opt", description="Shaker commands for LSSS testing (Yu et al. 2005).")
+    parser.add_argument("--version", action="version", version=f"lsss-opt {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     table2 = commands.add_parser("table2", help="reproduce the paper's Table II beside the published values")
     table2.add_argument(
@@ -246,11 +255,19 @@ def _build_parser() -> argparse.ArgumentParser:
     design.add_argument(
         "--setting", action="append", metavar="NAME=VALUE", help="solver setting, repeatable (e.g. max_iter=500)"
     )
-    design.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     design.set_defaults(run=_design)
-    check = commands.add_parser("check", help="capacity check: what fits, up to what scale, which limit stops it")
+    check = commands.add_parser(
+        "check",
+        help="capacity check: what fits, up to what scale, which limit stops it",
+        description="Capacity check: can this shaker play this record on this building, up to what scale, and"
+        " which limit stops it? Writes, in --out: report.html (the answers, tables and figures on one page),"
+        " capacity.json (every number), and the figures as PNG files: envelope.png, h_csi.png, filters.png,"
+        " capacity_curve.png, and, when the design is verified, responses.png and command.png.",
+    )
     check.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
-    check.add_argument("--out", required=True, metavar="DIR", help="folder for capacity.json")
+    check.add_argument(
+        "--out", required=True, metavar="DIR", help="folder for report.html, capacity.json and the PNG figures"
+    )
     check.add_argument("--command", metavar="command.csv", help="check this command instead of designing one")
     check.add_argument("--scales", metavar="S1,S2,...", help="record scales for the capacity curve")
     check.add_argument("--threshold", type=float, default=0.15, help="largest displacement NRMS (default 0.15)")
@@ -258,7 +275,13 @@ def _build_parser() -> argparse.ArgumentParser:
     check.set_defaults(run=_check)
     bench = commands.add_parser("bench", help="solver benchmark on the design-problem family")
     bench.add_argument("--quick", action="store_true", help="two small instances, default profile (under 3 minutes)")
-    bench.add_argument("--out", default="bench-out", metavar="DIR", help="folder for results.csv, report.md, plots")
+    bench.add_argument(
+        "--out",
+        default="bench-out",
+        metavar="DIR",
+        help="folder for results.csv, report.md, runs.jsonl (each finished run), instances.json (record scales),"
+        " solve_time_vs_n.png and success_rate.png (default: bench-out)",
+    )
     bench.add_argument(
         "--solvers",
         metavar="A,B",
@@ -270,6 +293,9 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--resume", action="store_true", help="continue the benchmark whose runs.jsonl is in --out")
     bench.set_defaults(run=_bench)
+    for subcommand in commands.choices.values():  # every subcommand, also ones registered above by others
+        if "--quiet" not in subcommand._option_string_actions:
+            subcommand.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     return parser
 
 

@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._table2_paper import PAPER_TABLE2, REASONS, TOLERANCE
+from ._table2_paper import PAPER_TABLE2, REASONS, TOLERANCE, VARIANTS
 from .discretize import DiscreteSystem, newmark_explicit, simulate
 from .errors import InputError
 from .ground_motion import GroundMotion
@@ -37,8 +37,6 @@ __all__ = [
 ]
 
 Variant = Literal["newmark", "frequency-domain"]
-#: How the transfer-function columns are computed (see :func:`reproduce_table2`).
-VARIANTS: tuple[str, ...] = ("newmark", "frequency-domain")
 
 
 @dataclass(frozen=True)

@@ -141,8 +141,11 @@ def test_design_bad_problem_exit_2_nothing_written(tmp_path):
 
 def test_check_writes_capacity_json(tmp_path):
     out = tmp_path / "check"
-    result = _run("check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--scales", "0.15")
+    result = _run("check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--scales", "0.15", "--quiet")
     assert result.returncode == 0, result.stderr
+    assert result.stderr == ""  # --quiet: no progress lines
+    help_text = " ".join(_run("check", "--help").stdout.split())
+    assert all(path.name in help_text for path in out.iterdir())  # --help names every file check writes
     data = json.loads((out / "capacity.json").read_text())
     assert data["methods"]["least_squares"]["utilization"]["stroke_m"] > 1.5
     assert data["max_reproducible_scale"] == pytest.approx(0.15)
@@ -164,3 +167,28 @@ def test_check_bad_input_exit_2(tmp_path, args, field):
     assert result.returncode == 2 and field in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_version():
+    import lsss_opt
+
+    result = _run("--version")
+    assert result.returncode == 0 and result.stdout.strip() == f"lsss-opt {lsss_opt.__version__}"
+
+
+def test_every_subcommand_takes_quiet():
+    from lsss_opt.cli import _build_parser
+
+    parser = _build_parser()
+    subcommands = next(action for action in parser._actions if action.dest == "command").choices
+    assert {"table2", "design", "check", "bench"} <= set(subcommands)
+    for name, subparser in subcommands.items():
+        assert "--quiet" in subparser._option_string_actions, name
+
+
+def test_table2_quiet_prints_the_table_and_nothing_on_stderr():
+    loud = _run("table2")
+    quiet = _run("table2", "--quiet")
+    assert loud.returncode == quiet.returncode == 0
+    assert "computing Table II" in loud.stderr and quiet.stderr == ""
+    assert quiet.stdout == loud.stdout

@@ -1,12 +1,26 @@
 """Capacity checks: which records this shaker can play on this building, up to
-what scale, and which limit stops it."""
+what scale, and which limit stops it.
+
+Names are imported on first use (PEP 562): the checks load without matplotlib,
+which only :func:`report_figures` needs.
+"""
 
 from __future__ import annotations
 
-from ._check import CapacityReport, CurvePoint, capacity_json, check_capacity
-from ._demand import MethodDemand, paper_method_demands
-from ._figures import report_figures
-from ._html import report_html
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: Public name -> the private module that defines it.
+_EXPORTS: dict[str, str] = {
+    "CapacityReport": "_check",
+    "CurvePoint": "_check",
+    "MethodDemand": "_demand",
+    "capacity_json": "_check",
+    "check_capacity": "_check",
+    "paper_method_demands": "_demand",
+    "report_figures": "_figures",
+    "report_html": "_html",
+}
 
 __all__ = [
     "CapacityReport",
@@ -18,3 +32,22 @@ __all__ = [
     "report_figures",
     "report_html",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_EXPORTS})
+
+
+if TYPE_CHECKING:
+    from ._check import CapacityReport, CurvePoint, capacity_json, check_capacity
+    from ._demand import MethodDemand, paper_method_demands
+    from ._figures import report_figures
+    from ._html import report_html
