@@ -53,8 +53,7 @@ def _table2(args: argparse.Namespace) -> int:
     if json_path is not None and not json_path.parent.is_dir():
         raise InputError("--json", f"folder {str(json_path.parent)!r} does not exist")
     problem = load_problem(path)
-    _progress(args)(f"computing Table II ({args.variant} variant)...")
-    table = reproduce_table2(problem, variant=args.variant)
+    table = reproduce_table2(problem, variant=args.variant, progress=_progress(args))
     print(f"problem: {path}")
     print(format_table2(table))
     if json_path is not None:

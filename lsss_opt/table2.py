@@ -3,12 +3,16 @@ transformations, computed and set beside the published values.
 
 Columns: the transfer-function method matching each floor's displacement
 (Eq. 12) and the drift between the two top floors (Eq. 25), and the least
-squares method (Eq. 23), all assuming perfect actuation.
+squares method (Eq. 23), all assuming perfect actuation. Every published cell
+is either reproduced within 0.02 or carries a written reason
+(:func:`compare_with_paper`; the published values and the reasons are in
+``_table2_paper.py``).
 """
 
 from __future__ import annotations
 
 import textwrap
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -74,7 +78,12 @@ class MethodErrors:
 
 @dataclass(frozen=True)
 class Table2:
-    """Computed Table II, one :class:`MethodErrors` a column."""
+    """Computed Table II, one :class:`MethodErrors` a column.
+
+    ``variant`` names how the transfer-function columns were computed (see
+    :func:`reproduce_table2`); :func:`compare_with_paper` sets every cell beside
+    the published one.
+    """
 
     title: str
     n_floors: int
@@ -142,6 +151,7 @@ def reproduce_table2(
     *,
     variant: Variant = "newmark",
     least_squares_solver: Literal["sparse", "dense"] = "sparse",
+    progress: Callable[[str], None] | None = None,
 ) -> Table2:
     """Compute Table II for a problem (the paper's: ``problems/yu2005_elcentro.toml``).
 
@@ -173,6 +183,9 @@ def reproduce_table2(
         ``"newmark"`` or ``"frequency-domain"``, as above.
     least_squares_solver
         ``"sparse"`` (lifted KKT) or ``"dense"`` (the paper's G).
+    progress
+        Called with a line as each column starts (e.g. ``print``), after the
+        inputs have been checked.
     """
     if variant not in VARIANTS:
         raise InputError("variant", f"got {variant!r}; expected one of {', '.join(map(repr, VARIANTS))}")
@@ -188,6 +201,8 @@ def reproduce_table2(
     shaker_load = np.zeros(n)
     shaker_load[problem.shaker_floor - 1] = -shaker.moving_mass
     top = newmark_explicit(building, shaker_load, dt)
+    say = progress or (lambda _line: None)
+    say(f"Table II, {variant} variant: base-excitation responses at {dt:g} s")
     reference = _newmark_states(base, motion.acceleration)
     reference_x, reference_a = reference[:, :n], reference[:, 2 * n :] / dt**2
     tfm_motion = motion if variant == "newmark" else problem.record
@@ -195,6 +210,7 @@ def reproduce_table2(
     if n >= 2:
         targets.append((f"tfm_drift{n}{n - 1}", n, n - 1, f"d{n}"))
     for method, floor, lower, target in targets:
+        say(f"Table II: {method}")
         result = transfer_function_method(
             building,
             tfm_motion.acceleration,
@@ -215,6 +231,7 @@ def reproduce_table2(
             )
             how = f"{filtered}; responses X = H(s) F(s) on the same grid"
         columns.append(_column(method, errors, target, tfm_motion, how))
+    say(f"Table II: least_squares ({least_squares_solver} solve of Eq. 23)")
     solve = solve_sparse if least_squares_solver == "sparse" else solve_dense
     solution = solve(top, reference)
     errors = _errors(reference_x, solution.states[:, :n], reference_a, solution.states[:, 2 * n :] / dt**2)

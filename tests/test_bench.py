@@ -29,6 +29,7 @@ def test_instance_names_round_trip():
             parse_instance(bad)
 
 
+@pytest.mark.slow
 def test_quick_run_writes_columns_and_verified_successes(tmp_path):
     out = tmp_path / "bench"
     done = subprocess.run(
@@ -100,6 +101,7 @@ def test_reference_objective_ignores_points_that_bend_the_dynamics():
     assert admm_low["success"]  # within the low profile's 1e-2
 
 
+@pytest.mark.slow
 def test_binding_instance_binds_two_limits_and_csi_off_is_judged_on_its_own_model():
     problem = build_instance("paper-n1000-nocsi-binding", PROBLEMS)
     design = design_command(problem, solver="clarabel")
@@ -132,11 +134,14 @@ def test_run_rejects_unknown_instance_before_work():
         run_benchmark([Run("paper-n10-csi-loose", "clarabel")], problems_dir=PROBLEMS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["clarabel", "piqp"])
 def test_forty_stories_with_loose_limits_solve(solver):
     """Stopping every mode of a 40-story building at the end stalled both interior-point
     solvers (NumericalError / primal infeasible); the design now ends with the shaker at rest."""
-    problem = build_instance("shear40-n1000-csi-loose", PROBLEMS)
+    # The record scale is given, not searched for (loose_scale's unconstrained design): the value the solver
+    # benchmark found, benchmarks/results/solvers/instances.json. The asserts below would catch a wrong one.
+    problem = build_instance("shear40-n1000-csi-loose", PROBLEMS, scale_factor=1.8048526803923542e-04)
     design = design_command(problem, solver=solver)
     assert design.status is DesignStatus.VERIFIED
     assert max(design.utilization.values()) < 0.5  # loose: inactive limits

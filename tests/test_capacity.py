@@ -91,6 +91,7 @@ def report(paper_problem):
     return check_capacity(paper_problem, scales=[0.15, 0.6])
 
 
+@pytest.mark.slow
 def test_constrained_design_reaches_a_larger_scale(report):
     least = report.methods["least_squares"]
     assert report.max_reproducible_scale is not None
@@ -103,6 +104,7 @@ def test_constrained_design_reaches_a_larger_scale(report):
     assert "exceeds the shaker's stroke limit" in report.summary[0]
 
 
+@pytest.mark.slow
 def test_capacity_json_keys(report):
     data = capacity_json(report)
     assert set(data["limits"]) == {"stroke_m", "force_n", "flow_m3_s"}
@@ -115,6 +117,7 @@ def test_capacity_json_keys(report):
     assert all(set(p) == {"scale", "nrms_max", "status"} for p in data["capacity_curve"])
 
 
+@pytest.mark.slow
 def test_nothing_fits_is_said_plainly(paper_problem):
     tiny = dataclasses.replace(paper_problem, shaker=paper_problem.shaker.with_values(stroke=0.001))
     result = check_capacity(tiny, scales=[0.15])
@@ -136,6 +139,7 @@ def _chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+@pytest.mark.slow
 def test_report_html_first_screen_shows_the_summary(report, tmp_path):
     import subprocess
 
@@ -178,6 +182,7 @@ def test_report_html_first_screen_shows_the_summary(report, tmp_path):
     assert report.summary[0].split(";")[0] in dom.stdout.replace("&#x27;", "'").replace("&#39;", "'")
 
 
+@pytest.mark.slow
 def test_given_command_is_checked_not_designed(paper_problem, report):
     # The constrained design's own command, given back, checks the same; scaled by 1.1 it exceeds the stroke.
     command = report.design.command

@@ -77,6 +77,7 @@ def test_unknown_command_and_missing_folder(tmp_path):
     assert result.returncode == 2 and "--json" in result.stderr
 
 
+@pytest.mark.slow
 def test_design_writes_verified_command_and_report(tmp_path):
     out = tmp_path / "out"
     result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out))
@@ -101,6 +102,7 @@ def test_design_writes_verified_command_and_report(tmp_path):
     assert set(report["nrms"]) == {"x1", "x2", "x3", "a1", "a2", "a3"}
 
 
+@pytest.mark.slow
 def test_design_that_cannot_be_verified_exits_3_without_command(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
@@ -139,6 +141,7 @@ def test_design_bad_problem_exit_2_nothing_written(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_check_writes_capacity_json(tmp_path):
     out = tmp_path / "check"
     result = _run("check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--scales", "0.15", "--quiet")
@@ -158,6 +161,7 @@ def test_check_writes_capacity_json(tmp_path):
     ]  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "field"), [(("--scales", "0.1,abc"), "--scales"), (("--threshold", "-1"), "--threshold")]
 )
@@ -186,9 +190,10 @@ def test_every_subcommand_takes_quiet():
         assert "--quiet" in subparser._option_string_actions, name
 
 
+@pytest.mark.slow
 def test_table2_quiet_prints_the_table_and_nothing_on_stderr():
     loud = _run("table2")
     quiet = _run("table2", "--quiet")
     assert loud.returncode == quiet.returncode == 0
-    assert "computing Table II" in loud.stderr and quiet.stderr == ""
+    assert "Table II: least_squares" in loud.stderr and quiet.stderr == ""
     assert quiet.stdout == loud.stdout

@@ -141,6 +141,7 @@ def test_design_model_prediction_matches_the_verification(paper_design):
         assert paper_design.nrms[key] == pytest.approx(paper_design.nrms_predicted[key], abs=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scale", [2.0, 8.0 / 3.0])  # 0.3 and 0.4 of El Centro
 def test_binding_limits_still_verified_between_samples(paper_problem, scale):
     design = design_command(paper_problem.scaled(scale))
@@ -151,6 +152,7 @@ def test_binding_limits_still_verified_between_samples(paper_problem, scale):
     assert {interval.limit for interval in design.active} == {"stroke_m", "force_n", "flow_m3_s"}
 
 
+@pytest.mark.slow
 def test_tiny_stroke_is_a_plain_answer_not_a_crash(paper_problem):
     shaker = paper_problem.shaker.with_values(stroke=0.001)
     design = design_command(dataclasses.replace(paper_problem, shaker=shaker))
@@ -159,6 +161,7 @@ def test_tiny_stroke_is_a_plain_answer_not_a_crash(paper_problem):
     assert design.nrms["x3"] > 0.7  # little of the earthquake fits in 1 mm
 
 
+@pytest.mark.slow
 def test_segment_length_does_not_change_the_optimum(paper_problem):
     short = _with_design(paper_problem, segment=1, quiet_tail=2.0)
     long = _with_design(paper_problem, segment=9, quiet_tail=2.0)
@@ -249,6 +252,7 @@ def test_design_that_ignores_csi_is_checked_against_the_coupled_model(paper_prob
         assert max(design.utilization.values()) > 1.0
 
 
+@pytest.mark.slow
 def test_fast_first_try_falls_back_to_solver_defaults(paper_problem, monkeypatch):
     # A first try that cannot be confirmed (here: stopped after 2 iterations) is
     # solved again with the solver's own defaults, never returned as it is.
@@ -262,15 +266,19 @@ def test_fast_first_try_falls_back_to_solver_defaults(paper_problem, monkeypatch
     assert design.solver_settings.get("max_iter") != 2
 
 
+@pytest.mark.slow
 def test_warm_start_from_another_scale_saves_osqp_iterations(paper_problem):
-    short = _with_design(paper_problem, quiet_tail=1.0)
+    # One QP a design (max_refinements=0): the inter-sample points each design would search for over several
+    # rounds (about 220,000 OSQP iterations for the cold design at x2.2) are not what a warm start is about.
+    short = _with_design(paper_problem, quiet_tail=1.0, max_refinements=0)
     motion = from_array(short.ground_motion.acceleration[:400], time_step=0.01, unit="m/s**2")
     short = dataclasses.replace(short, ground_motion=motion)
     first = design_command(short.scaled(2.0), solver="osqp")
     cold = design_command(short.scaled(2.2), solver="osqp")
     warm = design_command(short.scaled(2.2), solver="osqp", warm_start=first.solution)
-    assert cold.verified and warm.verified
-    assert warm.iterations < cold.iterations
+    assert cold.solver_status == warm.solver_status == "solved"
+    assert cold.status is warm.status
+    assert warm.iterations < 0.5 * cold.iterations
     assert np.max(np.abs(warm.command - cold.command)) < 1e-3 * np.max(np.abs(cold.command))
 
 
@@ -289,6 +297,7 @@ def test_tries_respect_the_users_settings():
     assert designer._attempts("clarabel", chosen) == [{}]
 
 
+@pytest.mark.slow
 def test_piqp_first_try_scales_the_cost_where_its_defaults_stall():
     """A 10-story building with CSI off: PIQP's defaults stop at 250 iterations;
     scaling the cost too (the designer's first try for PIQP) solves it in a few."""
@@ -306,12 +315,16 @@ def test_piqp_first_try_scales_the_cost_where_its_defaults_stall():
     assert stalled.status is DesignStatus.SOLVER_FAILED and stalled.solver_status == "PIQP_MAX_ITER_REACHED"
 
 
+@pytest.mark.slow
 def test_forty_story_building_with_binding_limits_verified_by_clarabel():
     from pathlib import Path
 
     from lsss_opt.bench import build_instance
 
-    problem = build_instance("shear40-n1000-csi-binding", Path(__file__).resolve().parents[1] / "problems")
+    # The scale at which two limits bind is given, not searched for (binding_scale runs up to six 40-story designs):
+    # the solver benchmark's, benchmarks/results/solvers/instances.json. The assert on two binding limits checks it.
+    problems = Path(__file__).resolve().parents[1] / "problems"
+    problem = build_instance("shear40-n1000-csi-binding", problems, scale_factor=0.03125057584305915)
     design = design_command(problem, solver="clarabel")
     assert design.status is DesignStatus.VERIFIED
     assert sorted(design.utilization.values())[-2] >= 0.97  # two limits bind

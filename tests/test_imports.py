@@ -10,6 +10,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 import lsss_opt
 
 HEAVY = ("numpy", "scipy", "pint", "matplotlib", "cvxpy", "dask")
@@ -65,6 +67,7 @@ def test_design_and_capacity_check_load_neither_cvxpy_nor_matplotlib():
     assert loaded["numpy"] and not loaded["cvxpy"] and not loaded["matplotlib"], loaded
 
 
+@pytest.mark.slow
 def test_cvxpy_and_matplotlib_load_when_asked_for():
     loaded = _loaded_after(
         """
