@@ -25,13 +25,18 @@ def test_table2_json(tmp_path):
     result = _run("table2", "--json", str(out))
     assert result.returncode == 0, result.stderr
     assert "least_squares" in result.stdout and "paper" in result.stdout
+    assert "variant: newmark (the default)" in result.stdout and "tfm_x1.x1 (ours" in result.stdout
     data = json.loads(out.read_text())
-    assert set(data) == {"tfm_x1", "tfm_x2", "tfm_x3", "tfm_drift32", "least_squares"}
+    errors = data["errors"]
+    assert set(errors) == {"tfm_x1", "tfm_x2", "tfm_x3", "tfm_drift32", "least_squares"}
     for floor in (1, 2, 3):
-        assert data["least_squares"][f"x{floor}"] == pytest.approx(
+        assert errors["least_squares"][f"x{floor}"] == pytest.approx(
             PAPER_TABLE2["least_squares"][f"x{floor}"], abs=0.005
         )
-    assert data["tfm_x3"]["x3"] < 0.01
+    assert errors["tfm_x3"]["x3"] < 0.01
+    assert data["variant"] == "newmark" and len(data["reproduced"]) == 36
+    assert set(data["reasons"]) == {key for key, ok in data["reproduced"].items() if not ok}
+    assert "tfm_x1.a3" in data["reasons"] and "25 Hz" in data["reasons"]["tfm_x1.a3"]
 
 
 def _bad_problem(tmp_path: Path, replace: tuple[str, str]) -> Path:
@@ -72,6 +77,7 @@ def test_unknown_command_and_missing_folder(tmp_path):
     assert result.returncode == 2 and "--json" in result.stderr
 
 
+@pytest.mark.slow
 def test_design_writes_verified_command_and_report(tmp_path):
     out = tmp_path / "out"
     result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out))
@@ -96,6 +102,7 @@ def test_design_writes_verified_command_and_report(tmp_path):
     assert set(report["nrms"]) == {"x1", "x2", "x3", "a1", "a2", "a3"}
 
 
+@pytest.mark.slow
 def test_design_that_cannot_be_verified_exits_3_without_command(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
@@ -134,10 +141,14 @@ def test_design_bad_problem_exit_2_nothing_written(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_check_writes_capacity_json(tmp_path):
     out = tmp_path / "check"
-    result = _run("check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--scales", "0.15")
+    result = _run("check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--scales", "0.15", "--quiet")
     assert result.returncode == 0, result.stderr
+    assert result.stderr == ""  # --quiet: no progress lines
+    help_text = " ".join(_run("check", "--help").stdout.split())
+    assert all(path.name in help_text for path in out.iterdir())  # --help names every file check writes
     data = json.loads((out / "capacity.json").read_text())
     assert data["methods"]["least_squares"]["utilization"]["stroke_m"] > 1.5
     assert data["max_reproducible_scale"] == pytest.approx(0.15)
@@ -150,6 +161,7 @@ def test_check_writes_capacity_json(tmp_path):
     ]  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "field"), [(("--scales", "0.1,abc"), "--scales"), (("--threshold", "-1"), "--threshold")]
 )
@@ -159,3 +171,29 @@ def test_check_bad_input_exit_2(tmp_path, args, field):
     assert result.returncode == 2 and field in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_version():
+    import lsss_opt
+
+    result = _run("--version")
+    assert result.returncode == 0 and result.stdout.strip() == f"lsss-opt {lsss_opt.__version__}"
+
+
+def test_every_subcommand_takes_quiet():
+    from lsss_opt.cli import _build_parser
+
+    parser = _build_parser()
+    subcommands = next(action for action in parser._actions if action.dest == "command").choices
+    assert {"table2", "design", "check", "bench"} <= set(subcommands)
+    for name, subparser in subcommands.items():
+        assert "--quiet" in subparser._option_string_actions, name
+
+
+@pytest.mark.slow
+def test_table2_quiet_prints_the_table_and_nothing_on_stderr():
+    loud = _run("table2")
+    quiet = _run("table2", "--quiet")
+    assert loud.returncode == quiet.returncode == 0
+    assert "Table II: least_squares" in loud.stderr and quiet.stderr == ""
+    assert quiet.stdout == loud.stdout

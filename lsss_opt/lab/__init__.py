@@ -10,13 +10,27 @@ recorder's own rate, a start delay)::
     plant = load_plant("plant.toml")
     recording = simulate_test(plant, ShakerRandom(level=0.002, band=(0.5, 30)), duration=180, noise=0.03, seed=1)
     recording.to_csv("forced.csv")
+
+Names are imported on first use (PEP 562), so ``lsss-opt --help`` does not load the simulation.
 """
 
 from __future__ import annotations
 
-from ._plant import Plant, load_plant
-from ._signals import Ambient, Command, Excitation, ShakerRandom, ShakerSweep
-from ._simulate import CapacityExceeded, simulate_test
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_attributes
+
+_EXPORTS: dict[str, str] = {
+    "Ambient": "_signals",
+    "CapacityExceeded": "_simulate",
+    "Command": "_signals",
+    "Excitation": "_signals",
+    "Plant": "_plant",
+    "ShakerRandom": "_signals",
+    "ShakerSweep": "_signals",
+    "load_plant": "_plant",
+    "simulate_test": "_simulate",
+}
 
 __all__ = [
     "Ambient",
@@ -29,3 +43,10 @@ __all__ = [
     "load_plant",
     "simulate_test",
 ]
+
+__getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS)
+
+if TYPE_CHECKING:
+    from ._plant import Plant, load_plant
+    from ._signals import Ambient, Command, Excitation, ShakerRandom, ShakerSweep
+    from ._simulate import CapacityExceeded, simulate_test

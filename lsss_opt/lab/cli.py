@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ..units import to_si
 
 __all__ = ["add_parser", "run"]
 
@@ -101,6 +100,8 @@ def _quantity(text: str, kind: str, field: str) -> float:
 
 def _si(text: str, field: str, unit: str) -> float:
     """A number in ``unit`` or a quantity with its own unit ("10 min")."""
+    from ..units import to_si  # pint: only when a quantity is given
+
     try:
         return float(text)
     except ValueError:
