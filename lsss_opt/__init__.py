@@ -13,7 +13,10 @@ that needs them. ``from lsss_opt import X`` works as usual.
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
+
+# Not `from typing import TYPE_CHECKING`: typing alone costs a good part of this module's import time. Type
+# checkers treat a constant of this name the same way.
+TYPE_CHECKING = False
 
 __version__ = "0.1.0"
 
@@ -132,6 +135,8 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from __getattr__
+    from typing import Any
+
     from ._resources import example_problem
     from .building import Building, ModalProperties
     from .capacity import CapacityReport, check_capacity
