@@ -18,22 +18,29 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Runs start here, not in a checkout: `python -c` puts the working folder first on sys.path.
+NEUTRAL = tempfile.gettempdir()
 
 
 def _wall(command: list[str], env: dict[str, str]) -> float:
     start = time.perf_counter()
-    subprocess.run(command, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(command, env=env, cwd=NEUTRAL, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return time.perf_counter() - start
 
 
 def _import_time(root: Path) -> float:
     env = {**os.environ, "PYTHONPATH": str(root)}
     result = subprocess.run(
-        [sys.executable, "-X", "importtime", "-c", "import lsss_opt"], env=env, capture_output=True, text=True
+        [sys.executable, "-X", "importtime", "-c", "import lsss_opt"],
+        env=env,
+        cwd=NEUTRAL,
+        capture_output=True,
+        text=True,
     )
     total = 0
     for line in result.stderr.splitlines():

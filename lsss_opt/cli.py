@@ -10,7 +10,6 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -82,6 +81,8 @@ def _setting(text: str) -> tuple[str, Any]:
 
 def _write_atomic(path: Path, content: str | bytes) -> None:
     # A reader never sees half a file, and an interrupted run leaves none.
+    import tempfile  # here, not at the top: it costs --help a good share of its start-up
+
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
         data = content.encode("utf-8") if isinstance(content, str) else content
