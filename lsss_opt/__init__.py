@@ -12,9 +12,11 @@ that needs them. ``from lsss_opt import X`` works as usual.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from ._lazy import lazy_attributes
+
+# Not `from typing import TYPE_CHECKING`: typing alone costs a good part of this module's import time. Type
+# checkers treat a constant of this name the same way.
+TYPE_CHECKING = False
 
 __version__ = "0.1.0"
 

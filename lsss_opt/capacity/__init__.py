@@ -7,9 +7,9 @@ which only :func:`report_figures` needs.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from .._lazy import lazy_attributes
+
+TYPE_CHECKING = False  # typing's costs import time; type checkers read this constant alike
 
 #: Public name -> the private module that defines it.
 _EXPORTS: dict[str, str] = {

@@ -16,9 +16,9 @@ Names are imported on first use (PEP 562), so ``lsss-opt --help`` does not load 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from .._lazy import lazy_attributes
+
+TYPE_CHECKING = False  # typing's costs import time; type checkers read this constant alike
 
 _EXPORTS: dict[str, str] = {
     "Ambient": "_signals",
