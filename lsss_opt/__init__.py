@@ -35,6 +35,7 @@ _EXPORTS: dict[str, str] = {
     "LeastSquaresSolution": "least_squares",
     "LsssError": "errors",
     "ModalProperties": "building",
+    "Recording": "recording",
     "Problem": "problem",
     "Shaker": "shaker",
     "Table2": "table2",
@@ -49,13 +50,16 @@ _EXPORTS: dict[str, str] = {
     "load_record": "ground_motion",
     "newmark_explicit": "discretize",
     "normalized_rms_error": "metrics",
+    "read_recording": "recording",
     "reproduce_table2": "table2",
     "simulate": "discretize",
+    "simulate_test": "lab",
     "solve_dense": "least_squares",
     "solve_sparse": "least_squares",
     "structural_state_space": "discretize",
     "transfer_function_filter": "transfer_function",
     "transfer_function_method": "transfer_function",
+    "write_recording": "recording",
 }
 
 #: Modules and subpackages reachable as attributes (``lsss_opt.design``) without importing them first.
@@ -70,10 +74,12 @@ _MODULES = frozenset(
         "discretize",
         "errors",
         "ground_motion",
+        "lab",
         "least_squares",
         "lifted",
         "metrics",
         "problem",
+        "recording",
         "shaker",
         "solvers",
         "table2",
@@ -97,6 +103,7 @@ __all__ = [
     "LsssError",
     "ModalProperties",
     "Problem",
+    "Recording",
     "Shaker",
     "Table2",
     "TransferFunctionResult",
@@ -110,13 +117,16 @@ __all__ = [
     "load_record",
     "newmark_explicit",
     "normalized_rms_error",
+    "read_recording",
     "reproduce_table2",
     "simulate",
+    "simulate_test",
     "solve_dense",
     "solve_sparse",
     "structural_state_space",
     "transfer_function_filter",
     "transfer_function_method",
+    "write_recording",
 ]
 
 
@@ -131,9 +141,11 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from
     from .discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
     from .errors import InputError, LsssError
     from .ground_motion import GroundMotion, from_array, load_record
+    from .lab import simulate_test
     from .least_squares import LeastSquaresSolution, solve_dense, solve_sparse
     from .metrics import normalized_rms_error
     from .problem import DesignSettings, Problem, load_problem
+    from .recording import Recording, read_recording, write_recording
     from .shaker import SHAKER_PRESETS, Shaker
     from .table2 import PAPER_TABLE2, Table2, format_table2, reproduce_table2
     from .transfer_function import TransferFunctionResult, transfer_function_filter, transfer_function_method
