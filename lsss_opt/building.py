@@ -112,6 +112,7 @@ class Building:
         stiffness_matrix = _square_symmetric(stiffness, "building.stiffness", size=n)
         _check_positive_definite(mass_matrix, "building.mass")
         _check_positive_semidefinite(stiffness_matrix, "building.stiffness")
+        _check_grounded(mass_matrix, stiffness_matrix)
         if (damping is None) == (damping_ratios is None):
             raise InputError(
                 "building.damping",
@@ -171,12 +172,12 @@ class Building:
         n = freqs.size
         if np.any(freqs <= 0.0):
             bad = int(np.argmax(freqs <= 0.0))
-            raise InputError(f"building.frequencies[{bad}]", f"got {freqs[bad]!r} Hz; expected > 0")
+            raise InputError(f"building.frequencies[{bad}]", f"got {freqs[bad]:g} Hz; expected > 0")
         if np.any(np.diff(freqs) <= 0.0):
             bad = int(np.argmax(np.diff(freqs) <= 0.0)) + 1
             raise InputError(
                 f"building.frequencies[{bad}]",
-                f"got {freqs[bad]!r} Hz after {freqs[bad - 1]!r} Hz; expected strictly ascending",
+                f"got {freqs[bad]:g} Hz after {freqs[bad - 1]:g} Hz; expected strictly ascending",
             )
         shapes = _matrix(mode_shapes, "building.mode_shapes")
         if shapes.shape != (n, n):
@@ -217,7 +218,7 @@ class Building:
                 raise InputError("building.masses", f"got {floor_masses.size} values; expected {n}, one a floor")
             if np.any(floor_masses <= 0):
                 bad = int(np.argmax(floor_masses <= 0))
-                raise InputError(f"building.masses[{bad}]", f"got {floor_masses[bad]!r}; expected > 0")
+                raise InputError(f"building.masses[{bad}]", f"got {floor_masses[bad]:g}; expected > 0")
             mass_matrix = np.diag(floor_masses)
             modal_masses = np.einsum("ij,i,ij->j", shapes, floor_masses, shapes)
             scaled = shapes / np.sqrt(modal_masses)
@@ -291,7 +292,7 @@ class Building:
         for name, values in (("story_masses", masses), ("story_stiffnesses", stiffnesses)):
             if np.any(values <= 0):
                 bad = int(np.argmax(values <= 0))
-                raise InputError(f"building.{name}[{bad}]", f"got {values[bad]!r}; expected > 0")
+                raise InputError(f"building.{name}[{bad}]", f"got {values[bad]:g}; expected > 0")
         n = masses.size
         stiffness_matrix = np.zeros((n, n))
         for story, k in enumerate(stiffnesses):
@@ -400,6 +401,20 @@ def _check_positive_semidefinite(matrix: NDArray[np.float64], field_name: str) -
         )
 
 
+def _check_grounded(mass: NDArray[np.float64], stiffness: NDArray[np.float64]) -> None:
+    # Base excitation drives the structure through its springs to the ground; a free
+    # rigid-body mode (K Phi = 0) would not follow the ground and has no rest position.
+    from scipy.linalg import eigh
+
+    eigenvalues = eigh(stiffness, mass, eigvals_only=True)
+    if eigenvalues[0] <= 1e-10 * max(float(eigenvalues[-1]), np.finfo(float).tiny):
+        raise InputError(
+            "building.stiffness",
+            f"has a free rigid-body mode (smallest omega^2 {max(float(eigenvalues[0]), 0.0):.3g} rad^2/s^2):"
+            " base excitation needs a grounded structure; expected a spring from the first floor to the ground",
+        )
+
+
 def _vector(value: ArrayLike | None, field_name: str) -> NDArray[np.float64]:
     try:
         vector = np.array(value, dtype=float)
@@ -409,7 +424,7 @@ def _vector(value: ArrayLike | None, field_name: str) -> NDArray[np.float64]:
         raise InputError(field_name, f"got {value!r}; expected a non-empty list of numbers")
     if not np.all(np.isfinite(vector)):
         bad = int(np.argmax(~np.isfinite(vector)))
-        raise InputError(f"{field_name}[{bad}]", f"got {vector[bad]!r}; expected a finite number")
+        raise InputError(f"{field_name}[{bad}]", f"got {vector[bad]:g}; expected a finite number")
     return vector
 
 
@@ -422,7 +437,7 @@ def _damping_ratios(value: float | Sequence[float] | None, n: int, field_name: s
             raise InputError(field_name, f"got {ratios.size} ratios; expected 1 or {n}, one a mode")
     bad = np.flatnonzero(~((ratios >= 0.0) & (ratios < 1.0)))
     if bad.size:
-        raise InputError(field_name, f"got damping ratio {ratios[bad[0]]!r}; expected a ratio in [0, 1)")
+        raise InputError(field_name, f"got damping ratio {ratios[bad[0]]:g}; expected a ratio in [0, 1)")
     return ratios
 
 

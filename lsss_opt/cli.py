@@ -81,6 +81,29 @@ def _write_atomic(path: Path, content: str | bytes) -> None:
         raise
 
 
+def _check_out(out: Path, field: str = "--out") -> None:
+    """Refuse a folder that cannot be created or written, before any work: a probe
+    file is made in the deepest folder that exists, and removed."""
+    if out.exists() and not out.is_dir():
+        raise InputError(field, f"{str(out)!r} exists and is not a folder")
+    existing = out.absolute()
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(field, f"{str(out)!r} cannot be created: {str(existing)!r} is a file, not a folder")
+    if hasattr(os, "statvfs") and os.statvfs(existing).f_flag & os.ST_RDONLY:
+        raise InputError(field, f"{str(out)!r} cannot be created: {str(existing)!r} is on a read-only filesystem")
+    try:
+        handle, probe = tempfile.mkstemp(dir=existing, prefix=".lsss-opt-probe.")
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise InputError(
+            field, f"{str(out)!r} cannot be created: {str(existing)!r} is not writable ({reason})"
+        ) from None
+    os.close(handle)
+    os.unlink(probe)
+
+
 def _design(args: argparse.Namespace) -> int:
     from .design import design_command, design_report, write_command_csv
     from .solvers import check_solver
@@ -88,8 +111,7 @@ def _design(args: argparse.Namespace) -> int:
     settings = dict(_setting(text) for text in args.setting or [])
     check_solver(args.solver, settings)
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    _check_out(out)
     problem = load_problem(args.problem)
 
     def progress(line: str) -> None:
@@ -134,8 +156,7 @@ def _check(args: argparse.Namespace) -> int:
         except ValueError:
             raise InputError("--scales", f"got {args.scales!r}; expected numbers separated by commas") from None
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    _check_out(out)
     problem = load_problem(args.problem)
     command = _read_command(Path(args.command)) if args.command else None
     if command is not None and len(command) != problem.ground_motion.n_samples:

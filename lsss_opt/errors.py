@@ -7,6 +7,8 @@ offending field, the value found and what was expected.
 
 from __future__ import annotations
 
+import re
+
 __all__ = ["InputError", "LsssError"]
 
 
@@ -27,5 +29,13 @@ class InputError(LsssError, ValueError):
 
     def __init__(self, field: str, message: str) -> None:
         self.field = field
-        self.message = message
-        super().__init__(f"{field}: {message}")
+        self.message = _plain(message)
+        super().__init__(f"{field}: {self.message}")
+
+
+# numpy >= 2 writes a scalar's repr as np.float64(0.0); a message shows the number.
+_NUMPY_SCALAR = re.compile(r"np\.(?:float|int|uint|complex)(?:16|32|64|128)?\(([^()]*)\)")
+
+
+def _plain(message: str) -> str:
+    return _NUMPY_SCALAR.sub(r"\1", message)

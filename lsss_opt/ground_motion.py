@@ -264,6 +264,10 @@ def _read_at2(lines: list[str], path: Path, unit: str | None) -> tuple[Any, ...]
         )
     index, match = header[0]
     npts, step = int(match.group(1)), _number(match.group(2), index + 1)
+    if not (math.isfinite(step) and step > 0):
+        raise InputError(
+            _FILE, f"the header of {path} (line {index + 1}) gives DT={match.group(2)}; expected a positive step [s]"
+        )
     found = re.search(r"UNITS\s+OF\s+(\S+)", " ".join(lines[:index]), re.IGNORECASE)
     word = found[1].rstrip(".,;:") if found else ""
     declared = "g" if word.upper() == "G" else word.lower().replace("^", "**")
@@ -423,6 +427,10 @@ def _build(
     _check_finite(values, field_name, where)
     factor = _factor(unit)
     peak = float(np.max(np.abs(values)))
+    if peak == 0.0:
+        raise InputError(
+            field_name, f"every one of the {values.size} samples of {source} is zero; a record needs motion"
+        )
     if peak * factor > _MAX_PEAK:
         raise InputError(
             "ground_motion.unit",

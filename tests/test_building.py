@@ -107,12 +107,17 @@ def test_stiffness_must_be_positive_semidefinite(stiffness):
     assert "semi-definite" in str(info.value)
 
 
-def test_singular_stiffness_is_accepted():
-    # A free-free model (rigid-body mode) is positive semi-definite.
-    building = Building.from_matrices(np.eye(2), [[1.0, -1.0], [-1.0, 1.0]], damping=np.zeros((2, 2)))
-    frequencies = building.modal_properties().frequencies
-    assert frequencies[0] == pytest.approx(0.0, abs=1e-7)
-    assert frequencies[1] == pytest.approx(np.sqrt(2.0) / (2 * np.pi), rel=1e-12)
+def test_free_rigid_body_mode_is_refused():
+    # A free-free model (no spring to the ground) is positive semi-definite, but base
+    # excitation needs a grounded structure.
+    with _raises("building.stiffness") as info:
+        Building.from_matrices(np.eye(2), [[1.0, -1.0], [-1.0, 1.0]], damping=np.zeros((2, 2)))
+    _check_error(info, "building.stiffness")
+    assert "rigid-body" in str(info.value) and "ground" in str(info.value)
+    # The same chain with a spring to the ground is accepted, with the closed-form frequencies.
+    building = Building.from_matrices(np.eye(2), [[2.0, -1.0], [-1.0, 1.0]], damping=np.zeros((2, 2)))
+    omega_squared = np.array([(3.0 - np.sqrt(5.0)) / 2.0, (3.0 + np.sqrt(5.0)) / 2.0])
+    assert building.modal_properties().frequencies == pytest.approx(np.sqrt(omega_squared) / (2 * np.pi), rel=1e-10)
 
 
 def test_damping_matrix_must_be_positive_semidefinite():
