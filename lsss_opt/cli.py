@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import tempfile
@@ -105,11 +106,13 @@ def _check_out(out: Path, field: str = "--out") -> None:
 
 
 def _design(args: argparse.Namespace) -> int:
-    from .design import design_command, design_report, write_command_csv
+    from .design import design_command, design_report, fidelity_line, write_command_csv
     from .solvers import check_solver
 
     settings = dict(_setting(text) for text in args.setting or [])
     check_solver(args.solver, settings)
+    if not (math.isfinite(args.threshold) and args.threshold > 0):
+        raise InputError("--threshold", f"got {args.threshold:g}; expected a positive NRMS, e.g. 0.15")
     out = Path(args.out)
     _check_out(out)
     problem = load_problem(args.problem)
@@ -125,25 +128,49 @@ def _design(args: argparse.Namespace) -> int:
         _write_atomic(stale, write_command_csv(design))
     elif stale.exists():
         stale.unlink()  # an old command next to a failed design's report would be mistaken for its result
-    _write_atomic(out / "design.json", json.dumps(design_report(design, problem), indent=2) + "\n")
+    report = design_report(design, problem, nrms_threshold=args.threshold)
+    _write_atomic(out / "design.json", json.dumps(report, indent=2) + "\n")
+    written = [out / "design.json"] + ([out / "command.csv"] if design.verified else [])
+    if args.report:
+        progress("drawing the design report...")
+        _write_atomic(out / "report.html", design.report_html(problem, nrms_threshold=args.threshold))
+        written.append(out / "report.html")
     print(design.message if design.verified else f"{design.status.value}: {design.message}")
-    print(f"wrote {out / 'design.json'}" + (f" and {out / 'command.csv'}" if design.verified else ""))
+    print("wrote " + ", ".join(str(path) for path in written))
+    print(fidelity_line(design, args.threshold))  # last: safe to play is not the same as reproducing the record
     return 0 if design.verified else EXIT_FAILED
 
 
-def _read_command(path: Path) -> list[float]:
+def _read_command(path: Path, time_step: float) -> list[float]:
+    """The ``xc_m`` column of a command file, its ``time_s`` column checked
+    against the problem's design step."""
     import csv
+    import itertools
 
     if not path.is_file():
         raise InputError("--command", f"file {str(path)!r} not found")
     with path.open(newline="", encoding="utf-8") as stream:
         rows = list(csv.DictReader(stream))
-    if not rows or "xc_m" not in rows[0]:
-        raise InputError("--command", f"{path} has no 'xc_m' column; expected a command.csv from 'lsss-opt design'")
+    if not rows or "xc_m" not in rows[0] or "time_s" not in rows[0]:
+        raise InputError(
+            "--command", f"{path} has no 'time_s' and 'xc_m' columns; expected a command.csv from 'lsss-opt design'"
+        )
     try:
-        return [float(row["xc_m"]) for row in rows]
+        times = [float(row["time_s"]) for row in rows]
+        command = [float(row["xc_m"]) for row in rows]
     except (TypeError, ValueError):
-        raise InputError("--command", f"{path} has a non-numeric xc_m value") from None
+        raise InputError("--command", f"{path} has a non-numeric time_s or xc_m value") from None
+    if len(times) < 2:
+        raise InputError("--command", f"{path} has {len(times)} sample; expected the problem's design samples")
+    step = (times[-1] - times[0]) / (len(times) - 1)
+    uneven = max(abs(b - a - step) for a, b in itertools.pairwise(times))
+    if not math.isclose(step, time_step, rel_tol=1e-6) or uneven > 1e-6 * time_step or abs(times[0]) > 1e-9:
+        raise InputError(
+            "--command",
+            f"{path} has time step {step:g} s (time_s from {times[0]:g} s); the problem's design.time_step is"
+            f" {time_step:g} s from 0 s: design the command for this problem or resample it",
+        )
+    return command
 
 
 def _check(args: argparse.Namespace) -> int:
@@ -158,17 +185,27 @@ def _check(args: argparse.Namespace) -> int:
     out = Path(args.out)
     _check_out(out)
     problem = load_problem(args.problem)
-    command = _read_command(Path(args.command)) if args.command else None
-    if command is not None and len(command) != problem.ground_motion.n_samples:
+    step = problem.design.time_step
+    command = _read_command(Path(args.command), step) if args.command else None
+    expected = problem.ground_motion.n_samples
+    if command is not None and len(command) != expected:
         raise InputError(
-            "--command", f"has {len(command)} samples; the problem's design has {problem.ground_motion.n_samples}"
+            "--command",
+            f"{args.command} has {len(command)} samples ({(len(command) - 1) * step:g} s); the problem's design has"
+            f" {expected} ({(expected - 1) * step:g} s at {step:g} s)",
         )
 
     def progress(line: str) -> None:
         print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
 
     report = check_capacity(
-        problem, command=command, scales=scales, nrms_threshold=args.threshold, solver=args.solver, progress=progress
+        problem,
+        command=command,
+        command_label=f"given command ({Path(args.command).name})" if args.command else "given command",
+        scales=scales,
+        nrms_threshold=args.threshold,
+        solver=args.solver,
+        progress=progress,
     )
     progress("drawing the figures...")
     figures = report_figures(report)
@@ -257,12 +294,18 @@ def _build_parser() -> argparse.ArgumentParser:
     table2.set_defaults(run=_table2)
     design = commands.add_parser("design", help="design a verified shaker command for a problem")
     design.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
-    design.add_argument("--out", required=True, metavar="DIR", help="folder for command.csv and design.json")
+    design.add_argument(
+        "--out", required=True, metavar="DIR", help="folder for command.csv, design.json (and report.html)"
+    )
     design.add_argument("--solver", default="clarabel", help="QP solver (default: clarabel)")
     design.add_argument(
         "--setting", action="append", metavar="NAME=VALUE", help="solver setting, repeatable (e.g. max_iter=500)"
     )
     design.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    design.add_argument("--report", action="store_true", help="also write report.html (figures embedded)")
+    design.add_argument(
+        "--threshold", type=float, default=0.15, help="largest displacement NRMS that reproduces the record (0.15)"
+    )
     design.set_defaults(run=_design)
     check = commands.add_parser("check", help="capacity check: what fits, up to what scale, which limit stops it")
     check.add_argument("problem", metavar="PROBLEM.toml", help="problem file")

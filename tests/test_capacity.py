@@ -101,6 +101,19 @@ def test_constrained_design_reaches_a_larger_scale(report):
     assert min(p.scale for p in above) <= report.max_reproducible_scale * 1.01
     assert not min(above, key=lambda p: p.scale).reproducible(report.nrms_threshold)
     assert "exceeds the shaker's stroke limit" in report.summary[0]
+    # What stops it: at the first failing scale the design is verified (within every limit) but misses the
+    # threshold, so fidelity stops it; the summary says so and names the limits the design sits on.
+    first = min(above, key=lambda p: p.scale)
+    assert first.status == "verified" and first.nrms_max > report.nrms_threshold
+    assert report.stopped_by == "fidelity" and report.summary[3].startswith("Fidelity stops it, not a capacity")
+    at_best = next(p for p in report.capacity_curve if p.scale == report.max_reproducible_scale)
+    assert "stroke_m" in at_best.binding
+    assert f"stroke {at_best.peaks['stroke_m']:.3f} m at {at_best.peak_times['stroke_m']:.2f} s" in report.summary[3]
+    for point in report.capacity_curve:  # every scale: the binding limits, each peak within its limit, and when
+        assert set(point.peak_times) == {"stroke_m", "force_n", "flow_m3_s"}
+        assert all(point.peaks[k] <= report.limits[k] * (1 + 1e-6) for k in point.peaks)
+        margin = report.problem.design.margin
+        assert set(point.binding) == {k for k, v in point.utilization.items() if v >= 1 - margin - 1e-3}
 
 
 def test_capacity_json_keys(report):
@@ -112,7 +125,9 @@ def test_capacity_json_keys(report):
         assert set(data["methods"][name]["utilization"]) == set(data["limits"])
     assert data["max_reproducible_scale"] == report.max_reproducible_scale
     assert data["nrms_threshold"] == 0.15
-    assert all(set(p) == {"scale", "nrms_max", "status"} for p in data["capacity_curve"])
+    keys = {"scale", "nrms_max", "status", "binding", "peaks", "peak_times_s", "utilization"}
+    assert all(set(p) == keys for p in data["capacity_curve"])
+    assert data["stopped_by"] == "fidelity" and data["given_command"] is False
 
 
 def test_nothing_fits_is_said_plainly(paper_problem):
@@ -182,8 +197,12 @@ def test_given_command_is_checked_not_designed(paper_problem, report):
     # The constrained design's own command, given back, checks the same; scaled by 1.1 it exceeds the stroke.
     command = report.design.command
     same = check_capacity(paper_problem, command=command, scales=[0.15])
-    assert same.methods["qp"].verification.peaks["stroke_m"] == pytest.approx(report.design.peaks["stroke_m"], rel=1e-9)
+    assert same.design is None and "qp" not in same.methods
+    assert same.methods["given"].verification.peaks["stroke_m"] == pytest.approx(
+        report.design.peaks["stroke_m"], rel=1e-9
+    )
     assert same.command_nrms["x3"] == pytest.approx(report.design.nrms["x3"], rel=1e-6)
     bigger = check_capacity(paper_problem, command=1.1 * command, scales=[0.15])
-    assert bigger.methods["qp"].verification.utilization["stroke_m"] > 1.0
-    assert capacity_json(bigger)["methods"]["qp"]["binding"] == "stroke_m"
+    assert bigger.methods["given"].verification.utilization["stroke_m"] > 1.0
+    assert capacity_json(bigger)["methods"]["given"]["binding"] == "stroke_m"
+    assert "exceeds the stroke limit" in bigger.summary[1]

@@ -4,30 +4,36 @@ to what scale, and which limit stops it?"""
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..design import CommandDesign, DesignStatus, design_command
+from ..design import ActiveInterval, CommandDesign, DesignStatus, Verification, design_command
 from ..design._models import base_response
 from ..errors import InputError
 from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import check_solver
 from ._demand import MethodDemand, _play, paper_method_demands
+from ._summary import summary_lines
 
-__all__ = ["CapacityReport", "CurvePoint", "check_capacity"]
+__all__ = ["CapacityReport", "CheckedCommand", "CurvePoint", "check_capacity"]
 
 #: Relative width the largest reproducible scale is bisected to.
 BISECTION_TOLERANCE = 0.01
 #: Doublings of the scale tried when looking for where fidelity passes the threshold.
 MAX_DOUBLINGS = 8
+#: A given command counts as on a limit from this fraction of the capacity.
+ON_LIMIT_FRACTION = 0.999
+#: Label of the constrained design in tables and figures.
+DESIGN_LABEL = "constrained design (QP, verified)"
 
 
 @dataclass(frozen=True)
 class CurvePoint:
-    """One constrained design on the capacity curve.
+    """One record scale on the capacity curve.
 
     Attributes
     ----------
@@ -37,16 +43,70 @@ class CurvePoint:
         Largest per-floor displacement NRMS (Eq. 28) of the verified command [-];
         None when no verified command was made.
     status : str
-        The design's status.
+        The design's status (for a given command: ``verified`` when it fits every
+        limit at that scale, else ``limits_exceeded``).
+    binding : tuple of str
+        Limits the command sits on (a design: within 0.1 % of its design limit;
+        a given command: its largest utilisation), e.g. ``("stroke_m",)``.
+    peaks, peak_times, utilization : dict
+        Of the command at this scale, keys ``stroke_m``, ``force_n``,
+        ``flow_m3_s``: [m], [N], [m^3/s]; [s]; [-]. Empty without a command.
     """
 
     scale: float
     nrms_max: float | None
     status: str
+    binding: tuple[str, ...] = ()
+    peaks: dict[str, float] = field(default_factory=dict)
+    peak_times: dict[str, float] = field(default_factory=dict)
+    utilization: dict[str, float] = field(default_factory=dict)
 
     def reproducible(self, threshold: float) -> bool:
         """Verified and within the fidelity threshold."""
         return self.status == DesignStatus.VERIFIED.value and self.nrms_max is not None and self.nrms_max <= threshold
+
+
+@dataclass(frozen=True)
+class CheckedCommand:
+    """The command the report is about: the constrained design at the problem's
+    scale, or the command given to check.
+
+    Attributes
+    ----------
+    label : str
+        How tables and figures name it.
+    given : bool
+        True for a given command.
+    time, command : ndarray
+        Sample times [s] and :math:`x_c` [m].
+    verification : Verification
+        The command played through the continuous coupled model.
+    nrms : dict
+        ``x1..xn``, ``a1..an`` (Eq. 28) of the verified responses [-].
+    active : tuple of ActiveInterval
+        Where it sits on a limit (a given command: at 99.9 % of the capacity or over).
+    reference_displacement, reference_acceleration : ndarray
+        Base-excitation responses (N+1, n) [m], [m/s^2].
+    max_scale : float or None
+        A given command: the largest record scale at which it, scaled with the
+        record, fits every limit (exact: linear) [-]; None for the design.
+    """
+
+    label: str
+    given: bool
+    time: NDArray[np.float64]
+    command: NDArray[np.float64]
+    verification: Verification
+    nrms: dict[str, float]
+    active: tuple[ActiveInterval, ...]
+    reference_displacement: NDArray[np.float64]
+    reference_acceleration: NDArray[np.float64]
+    max_scale: float | None = None
+
+    @property
+    def nrms_max(self) -> float:
+        """Largest displacement NRMS [-]."""
+        return max(value for key, value in self.nrms.items() if key.startswith("x"))
 
 
 @dataclass(frozen=True)
@@ -60,21 +120,29 @@ class CapacityReport:
     limits : dict
         ``stroke_m`` [m], ``force_n`` [N], ``flow_m3_s`` [m^3/s].
     methods : dict of MethodDemand
-        ``least_squares``, ``least_squares_csi``, ``tfm``, ``tfm_csi`` and ``qp``.
-    design : CommandDesign
-        The constrained design at the problem's scale (or the given command's check).
+        ``least_squares``, ``least_squares_csi``, ``tfm``, ``tfm_csi``, then
+        ``qp`` (the constrained design) or ``given`` (the given command).
+    checked : CheckedCommand
+        The command the report describes.
+    design : CommandDesign or None
+        The constrained design at the problem's scale; None when a command was
+        given (nothing is designed then but the unconstrained reference).
     unconstrained_nrms : dict
         Normalised RMS errors of the unconstrained optimum of the same objective.
     command_nrms : dict
-        Normalised RMS errors of the checked command: the constrained design's,
-        or those of the given command played through the coupled model.
+        Normalised RMS errors of the checked command (``checked.nrms``).
     capacity_curve : tuple of CurvePoint
-        Constrained designs over a grid of scales, then the bisection's.
+        Constrained designs over a grid of scales, then the bisection's; for a
+        given command, that command scaled with the record.
     max_reproducible_scale : float or None
         Largest scale whose verified command keeps every floor's displacement
         NRMS at or below the threshold, to 1 %; None when none does.
     nrms_threshold : float
         The threshold [-].
+    stopped_by : str
+        What stops it above the largest reproducible scale: ``"fidelity"``,
+        ``"capacity"`` (with the limit in the summary), ``"solver"`` or ``""``
+        (nothing within the scales tried).
     summary : tuple of str
         The answers in sentences, first the three questions.
     """
@@ -82,25 +150,41 @@ class CapacityReport:
     problem: Problem
     limits: dict[str, float]
     methods: dict[str, MethodDemand]
-    design: CommandDesign
+    checked: CheckedCommand
+    design: CommandDesign | None
     unconstrained_nrms: dict[str, float]
     command_nrms: dict[str, float]
     capacity_curve: tuple[CurvePoint, ...]
     max_reproducible_scale: float | None
     nrms_threshold: float
+    stopped_by: str
     summary: tuple[str, ...]
 
 
-def _command_nrms(problem: Problem, demand: MethodDemand) -> dict[str, float]:
+def _command_nrms(problem: Problem, verification: Verification) -> tuple[dict[str, float], NDArray, NDArray]:
     states, acceleration = base_response(problem, problem.ground_motion.acceleration)
     n = problem.building.n_floors
-    steps = min(states.shape[0], demand.verification.displacement.shape[0])
-    return floor_errors(
+    steps = min(states.shape[0], verification.displacement.shape[0])
+    nrms = floor_errors(
         states[1:steps, :n],
-        demand.verification.displacement[1:steps],
+        verification.displacement[1:steps],
         acceleration[1:steps],
-        demand.verification.acceleration[1:steps],
+        verification.acceleration[1:steps],
     )
+    return nrms, states[:steps, :n], acceleration[:steps]
+
+
+def _on_limit(verification: Verification) -> tuple[ActiveInterval, ...]:
+    traces = {"stroke_m": verification.stroke, "force_n": verification.force, "flow_m3_s": verification.flow}
+    intervals = []
+    for key, trace in traces.items():
+        for side, sign in (("upper", 1.0), ("lower", -1.0)):
+            on = sign * trace >= ON_LIMIT_FRACTION * verification.limits[key]
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))
+            for first, past in zip(edges[::2], edges[1::2], strict=True):
+                times = verification.time
+                intervals.append(ActiveInterval(key, float(times[first]), float(times[past - 1]), side))
+    return tuple(sorted(intervals, key=lambda interval: interval.start))
 
 
 def _rounded(scale: float) -> float:
@@ -113,10 +197,41 @@ def _nrms_max(design: CommandDesign) -> float | None:
     return max(values) if values and design.verified else None
 
 
+def _design_point(scale: float, design: CommandDesign, margin: float) -> CurvePoint:
+    binding = tuple(k for k, v in design.utilization.items() if v >= 1 - margin - 1e-3) if design.verified else ()
+    return CurvePoint(
+        scale,
+        _nrms_max(design),
+        design.status.value,
+        binding,
+        dict(design.peaks),
+        dict(design.peak_times),
+        dict(design.utilization),
+    )
+
+
+def _scaled_point(scale: float, reference: float, demand: MethodDemand, nrms_max: float) -> CurvePoint:
+    # The coupled model is linear: the command scaled with the record scales every peak.
+    factor = scale / reference
+    verification = demand.verification
+    utilization = {key: value * factor for key, value in verification.utilization.items()}
+    fits = all(value <= 1 + 1e-6 for value in utilization.values())
+    return CurvePoint(
+        scale,
+        nrms_max,
+        (DesignStatus.VERIFIED if fits else DesignStatus.LIMITS_EXCEEDED).value,
+        (max(utilization, key=utilization.get),),
+        {key: value * factor for key, value in verification.peaks.items()},
+        dict(verification.peak_times),
+        utilization,
+    )
+
+
 def check_capacity(
     problem: Problem,
     *,
     command: Sequence[float] | None = None,
+    command_label: str = "given command",
     scales: Sequence[float] | None = None,
     nrms_threshold: float = 0.15,
     solver: str = "clarabel",
@@ -129,10 +244,16 @@ def check_capacity(
     problem
         The problem; its scale is the starting point.
     command
-        A command to check instead of designing one [m], at the design samples.
+        A command to check instead of designing one [m], at the design samples
+        (k = 0..N, one design step apart). Every part of the report is then about
+        it; nothing is designed but the unconstrained optimum, the reference of
+        the fidelity table.
+    command_label
+        How the report names the given command (e.g. its file).
     scales
         Record scales for the capacity curve [-]; default: 10 scales up to where
-        the constrained design's fidelity passes ``nrms_threshold``.
+        the constrained design's fidelity passes ``nrms_threshold`` (a given
+        command: up to twice the scale at which it fits every limit).
     nrms_threshold
         Largest acceptable per-floor displacement NRMS [-], > 0.
     solver
@@ -141,33 +262,112 @@ def check_capacity(
         Called with a line of text at each stage.
     """
     if not (np.isfinite(nrms_threshold) and nrms_threshold > 0):
-        raise InputError("--threshold", f"got {nrms_threshold!r}; expected a positive NRMS")
+        raise InputError("--threshold", f"got {nrms_threshold:g}; expected a positive NRMS")
     if scales is not None:
         scales = [float(s) for s in scales]
         if not scales or any(not (np.isfinite(s) and s > 0) for s in scales):
-            raise InputError("--scales", f"got {scales!r}; expected positive scales")
+            raise InputError("--scales", f"got {', '.join(f'{s:g}' for s in scales)}; expected positive scales")
+    samples = None
+    if command is not None:
+        samples = np.asarray(command, dtype=float)
+        expected = problem.ground_motion.n_samples
+        if samples.ndim != 1 or samples.size != expected or not np.all(np.isfinite(samples)):
+            raise InputError(
+                "command", f"got {samples.size} samples; expected {expected} finite samples at the design steps [m]"
+            )
     check_solver(solver)
     say = progress or (lambda _line: None)
     say("demand of the paper's least-squares and transfer-function commands...")
     methods = paper_method_demands(problem)
-    say("constrained design at the problem's scale...")
-    design = design_command(problem, solver=solver)
-    command_nrms = design.nrms
-    if command is not None:
-        samples = np.asarray(command, dtype=float)
-        methods["qp"] = _play(problem, "qp", samples, ("the given command",), linear=False)
-        command_nrms = _command_nrms(problem, methods["qp"])
-    elif design.verification is not None:
-        methods["qp"] = MethodDemand(
-            "qp",
-            design.command,
-            design.verification,
-            max(design.utilization, key=design.utilization.get),
-            None,
-            ("constrained design (the QP)",),
-        )
+    say("unconstrained optimum (the fidelity reference)...")
     unconstrained = design_command(problem, solver="scipy", enforce_limits=False)
-    cache: dict[float, CurvePoint] = {}
+    unconstrained_max = max(v for k, v in unconstrained.nrms.items() if k.startswith("x"))
+    if samples is not None:
+        say(f"playing the {command_label} through the coupled model...")
+        demand = _play(problem, "given", samples, (command_label,), linear=True)
+        methods["given"] = demand
+        nrms, reference_x, reference_a = _command_nrms(problem, demand.verification)
+        checked = CheckedCommand(
+            command_label,
+            True,
+            demand.verification.time,
+            samples,
+            demand.verification,
+            nrms,
+            _on_limit(demand.verification),
+            reference_x,
+            reference_a,
+            demand.max_scale,
+        )
+        design = None
+        curve, best = _given_curve(problem, demand, checked.nrms_max, scales, nrms_threshold)
+    else:
+        say("constrained design at the problem's scale...")
+        design = design_command(problem, solver=solver)
+        if design.verification is not None:
+            methods["qp"] = MethodDemand(
+                "qp",
+                design.command,
+                design.verification,
+                max(design.utilization, key=design.utilization.get),
+                None,
+                ("constrained design (the QP)",),
+            )
+        checked = CheckedCommand(
+            DESIGN_LABEL,
+            False,
+            design.time,
+            design.command,
+            design.verification,  # type: ignore[arg-type]  # None only when not verified
+            design.nrms,
+            design.active,
+            design.reference_displacement,
+            design.reference_acceleration,
+        )
+        curve, best = _design_curve(problem, design, unconstrained_max, scales, nrms_threshold, solver, say)
+    limits = {"stroke_m": problem.shaker.stroke, "force_n": problem.shaker.force, "flow_m3_s": problem.shaker.flow}
+    stopped_by, summary = summary_lines(
+        problem, methods, checked, design, unconstrained_max, best, nrms_threshold, curve
+    )
+    for line in summary:
+        say(line)
+    return CapacityReport(
+        problem=problem,
+        limits=limits,
+        methods=methods,
+        checked=checked,
+        design=design,
+        unconstrained_nrms=unconstrained.nrms,
+        command_nrms=checked.nrms,
+        capacity_curve=curve,
+        max_reproducible_scale=best,
+        nrms_threshold=nrms_threshold,
+        stopped_by=stopped_by,
+        summary=summary,
+    )
+
+
+def _given_curve(
+    problem: Problem, demand: MethodDemand, nrms_max: float, scales: Sequence[float] | None, threshold: float
+) -> tuple[tuple[CurvePoint, ...], float | None]:
+    fits = demand.max_scale or problem.scale
+    grid = set(scales) if scales is not None else {_rounded(s) for s in np.linspace(0.2 * fits, 2 * fits, 10)}
+    grid |= {_rounded(problem.scale), _rounded(fits)}
+    curve = tuple(_scaled_point(s, problem.scale, demand, nrms_max) for s in sorted(grid))
+    return curve, (fits if nrms_max <= threshold else None)
+
+
+def _design_curve(
+    problem: Problem,
+    design: CommandDesign,
+    unconstrained_max: float,
+    scales: Sequence[float] | None,
+    threshold: float,
+    solver: str,
+    say: Callable[[str], None],
+) -> tuple[tuple[CurvePoint, ...], float | None]:
+    margin = problem.design.margin
+    cache: dict[float, CurvePoint] = {_rounded(problem.scale): _design_point(_rounded(problem.scale), design, margin)}
     # Each design of the curve starts from the last one's point where the backend takes a warm start.
     warm = [design.solution]
 
@@ -176,24 +376,22 @@ def check_capacity(
         if scale not in cache:
             result = design_command(problem.at_scale(scale), solver=solver, warm_start=warm[0])
             warm[0] = result.solution or warm[0]
-            cache[scale] = CurvePoint(scale, _nrms_max(result), result.status.value)
+            cache[scale] = _design_point(scale, result, margin)
             shown = "none" if cache[scale].nrms_max is None else f"{cache[scale].nrms_max:.3f}"
             say(f"  scale {scale:.4g}: {result.status.value}, largest displacement NRMS {shown}")
         return cache[scale]
 
-    unconstrained_max = max(v for k, v in unconstrained.nrms.items() if k.startswith("x"))
     best: float | None = None
-    if unconstrained_max > nrms_threshold:
-        say(f"the unconstrained optimum already misses the threshold ({unconstrained_max:.3f} > {nrms_threshold})")
-        grid = scales or [problem.scale]
-        for scale in grid:
+    if unconstrained_max > threshold:
+        say(f"the unconstrained optimum already misses the threshold ({unconstrained_max:.3f} > {threshold})")
+        for scale in scales or [problem.scale]:
             point(scale)
     else:
         say("capacity curve...")
         if scales is None:
             top = problem.scale
             for _ in range(MAX_DOUBLINGS):
-                if not point(top).reproducible(nrms_threshold):
+                if not point(top).reproducible(threshold):
                     break
                 top *= 2.0
             grid = [_rounded(s) for s in np.linspace(top / 10, top, 10)]
@@ -201,83 +399,26 @@ def check_capacity(
             grid = sorted(_rounded(s) for s in scales)
         for scale in grid:
             point(scale)
-        passing = [s for s in grid if point(s).reproducible(nrms_threshold)]
-        failing = [s for s in grid if not point(s).reproducible(nrms_threshold) and (not passing or s > max(passing))]
+        passing = [s for s in grid if point(s).reproducible(threshold)]
+        failing = [s for s in grid if not point(s).reproducible(threshold) and (not passing or s > max(passing))]
         if passing:
             low = max(passing)
             high = min(failing) if failing else None
             if high is not None:
                 while (high - low) > BISECTION_TOLERANCE * low:
                     middle = _rounded(0.5 * (low + high))
-                    if point(middle).reproducible(nrms_threshold):
+                    if point(middle).reproducible(threshold):
                         low = middle
                     else:
                         high = middle
             best = low
-    curve = tuple(sorted(cache.values(), key=lambda p: p.scale))
-    limits = {"stroke_m": problem.shaker.stroke, "force_n": problem.shaker.force, "flow_m3_s": problem.shaker.flow}
-    summary = _summary(problem, methods, design, unconstrained_max, best, nrms_threshold, curve)
-    for line in summary:
-        say(line)
-    return CapacityReport(
-        problem=problem,
-        limits=limits,
-        methods=methods,
-        design=design,
-        unconstrained_nrms=unconstrained.nrms,
-        command_nrms=command_nrms,
-        capacity_curve=curve,
-        max_reproducible_scale=best,
-        nrms_threshold=nrms_threshold,
-        summary=summary,
-    )
-
-
-_LIMIT_WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "oil flow"}
-
-
-def _summary(
-    problem: Problem,
-    methods: dict[str, MethodDemand],
-    design: CommandDesign,
-    unconstrained_max: float,
-    best: float | None,
-    threshold: float,
-    curve: tuple[CurvePoint, ...],
-) -> tuple[str, ...]:
-    lines = []
-    least = methods["least_squares"]
-    use = least.verification.utilization[least.binding]
-    verdict = "exceeds" if use > 1 else "fits"
-    lines.append(
-        f"The paper's least-squares command {verdict} the shaker's {_LIMIT_WORDS[least.binding]} limit at scale"
-        f" {problem.scale:g} ({use:.2f} of capacity); it fits every limit up to scale {least.max_scale:.4g}."
-    )
-    if design.verified:
-        binding = [k for k, v in design.utilization.items() if v >= 1 - problem.design.margin - 1e-3]
-        stops = ", ".join(_LIMIT_WORDS[k] for k in binding) or "no limit"
-        nrms = _nrms_max(design)
-        lines.append(
-            f"The constrained design plays scale {problem.scale:g} within every limit (largest displacement NRMS"
-            f" {nrms:.3f}, unconstrained optimum {unconstrained_max:.3f}); binding: {stops}."
-        )
+    if scales is not None:
+        # The problem's own scale was designed first; on a user's grid it is shown only if asked for.
+        asked = {_rounded(s) for s in scales}
+        keep = {scale: p for scale, p in cache.items() if scale in asked or scale != _rounded(problem.scale)}
     else:
-        lines.append(f"No verified constrained command at scale {problem.scale:g}: {design.message}.")
-    if unconstrained_max > threshold:
-        lines.append(
-            f"Even the unconstrained optimum misses the fidelity threshold ({unconstrained_max:.3f} > {threshold}):"
-            " no scale is reproducible with this objective."
-        )
-    elif best is None:
-        lines.append(f"Nothing fits: no scale tried gives a verified command with displacement NRMS <= {threshold}.")
-    else:
-        tried = max(p.scale for p in curve)
-        capped = " (the largest tried; it may go further)" if best >= tried else ""
-        lines.append(
-            f"Largest reproducible scale (displacement NRMS <= {threshold}): {best:.4g}{capped},"
-            f" {best / least.max_scale:.1f}x the least-squares command's {least.max_scale:.4g}."
-        )
-    return tuple(lines)
+        keep = cache
+    return tuple(sorted(keep.values(), key=lambda p: p.scale)), best
 
 
 def capacity_json(report: CapacityReport) -> dict[str, Any]:
@@ -294,20 +435,33 @@ def capacity_json(report: CapacityReport) -> dict[str, Any]:
             "notes": list(demand.notes),
         }
 
+    checked = report.checked
     return {
         "problem": report.problem.title,
         "scale": report.problem.scale,
         "limits": report.limits,
+        "checked_command": checked.label,
+        "given_command": checked.given,
         "methods": {name: method(demand) for name, demand in report.methods.items()},
-        "qp_active_limits": [
-            {"limit": a.limit, "start_s": a.start, "end_s": a.end, "side": a.side} for a in report.design.active
+        "active_limits": [
+            {"limit": a.limit, "start_s": a.start, "end_s": a.end, "side": a.side} for a in checked.active
         ],
-        "qp_nrms": report.command_nrms,
+        "command_nrms": report.command_nrms,
         "unconstrained_nrms": report.unconstrained_nrms,
         "capacity_curve": [
-            {"scale": p.scale, "nrms_max": p.nrms_max, "status": p.status} for p in report.capacity_curve
+            {
+                "scale": p.scale,
+                "nrms_max": p.nrms_max,
+                "status": p.status,
+                "binding": list(p.binding),
+                "peaks": p.peaks,
+                "peak_times_s": p.peak_times,
+                "utilization": p.utilization,
+            }
+            for p in report.capacity_curve
         ],
         "max_reproducible_scale": report.max_reproducible_scale,
+        "stopped_by": report.stopped_by,
         "nrms_threshold": report.nrms_threshold,
         "summary": list(report.summary),
     }

@@ -1,96 +1,159 @@
-"""Figures of a capacity report, as PNG bytes (matplotlib, Agg backend)."""
+"""Figures of a capacity report, as PNG bytes (matplotlib, Agg backend,
+imported when a figure is drawn)."""
 
 from __future__ import annotations
 
-import io
+import textwrap
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
-from numpy.typing import NDArray
 
+from .._figures import limits_figure, nrms_figure, png, pyplot, response_figures
+from .._html import LIMIT_NAMES
 from ..csi import csi_corrected_filter, default_lowpass_frequency, h_csi
 from ..transfer_function import transfer_function_filter
 from ._check import CapacityReport
+from ._envelope import MEASURED, EnvelopeDemand, capacity_lines, envelope_demand
 
-__all__ = ["report_figures"]
+__all__ = ["FIGURE_TITLES", "envelope_demands", "report_figures"]
+
+#: File name -> (heading, caption) in the report.
+FIGURE_TITLES = {
+    "envelope.png": (
+        "Performance envelope: each command's demand against the shaker's limits",
+        "Dashed: the moving-mass acceleration amplitude a sinusoid may have under each limit; solid: the command's"
+        " peaks drawn the same way (above the dashed line of its colour = over that limit); dots: third-octave bands.",
+    ),
+    "command.png": (
+        "The command and what it asks of the shaker",
+        "Stroke, force and flow on the continuous coupled model against their limits (dashed); shaded where the"
+        " command sits on a limit; the marker is each peak.",
+    ),
+    "responses.png": (
+        "Every floor's displacement and acceleration: top against base excitation",
+        "Orange: the building under the command (coupled model); black: under the record at its base.",
+    ),
+    "responses_displacement.png": (
+        "Every floor's displacement: top against base excitation",
+        "Orange: under the command (coupled model); black: under the record at its base. Roof first.",
+    ),
+    "responses_acceleration.png": (
+        "Every floor's acceleration: top against base excitation",
+        "Orange: under the command (coupled model); black: under the record at its base. Roof first.",
+    ),
+    "nrms.png": ("Tracking error by floor", "Normalised RMS error (Eq. 28) of each floor's response."),
+    "capacity_curve.png": (
+        "Capacity curve: fidelity against record scale, and the binding limit",
+        "Largest floor-displacement NRMS at each scale; the marker says which limit the command sits on.",
+    ),
+    "h_csi.png": (
+        "Shaker-structure interaction: H_CSI (Eq. 34)",
+        "Moving-mass displacement over command; dotted lines: the building's natural frequencies.",
+    ),
+    "filters.png": (
+        "Motion-transformation filters (Eqs. 12, 25, 37)",
+        "Magnitude and unwrapped phase of the transfer-function filters and the CSI-corrected one.",
+    ),
+}
+
+_COLOURS = {"stroke_m": "C0", "flow_m3_s": "C1", "force_n": "C2"}
 
 
-def _png(figure: plt.Figure) -> bytes:
-    buffer = io.BytesIO()
-    figure.tight_layout()
-    figure.savefig(buffer, format="png", dpi=110)
-    plt.close(figure)
-    return buffer.getvalue()
-
-
-def _acceleration_spectrum(displacement: NDArray[np.float64], time_step: float) -> tuple[NDArray[np.float64], ...]:
-    """Sinusoid-equivalent amplitude of the moving mass's acceleration [m/s^2] by frequency [Hz]."""
-    acceleration = np.gradient(np.gradient(displacement, time_step), time_step)
-    spectrum = np.abs(np.fft.rfft(acceleration)) * 2.0 / acceleration.size
-    return np.fft.rfftfreq(acceleration.size, time_step), spectrum
+def envelope_demands(report: CapacityReport) -> dict[str, EnvelopeDemand]:
+    """The envelope figure's demand data: the checked command's, then the paper's
+    least-squares command's, by label."""
+    dt = report.problem.design.time_step
+    shaker = report.problem.shaker
+    demands = {}
+    if report.checked.verification is not None:
+        demands[report.checked.label] = envelope_demand(
+            report.checked.verification, shaker, dt, label=report.checked.label
+        )
+    least = report.methods["least_squares"]
+    demands["least squares (Eq. 23)"] = envelope_demand(least.verification, shaker, dt, label="least squares (Eq. 23)")
+    return demands
 
 
 def _envelope(report: CapacityReport) -> bytes:
+    plt = pyplot()
     shaker = report.problem.shaker
-    frequencies = np.geomspace(0.05, 50.0, 400)
-    omega = 2 * np.pi * frequencies
-    stroke = omega**2 * shaker.stroke
-    velocity = omega * shaker.flow / shaker.piston_area
-    force = np.full_like(omega, shaker.force / shaker.moving_mass)
-    figure, axis = plt.subplots(figsize=(8, 4.8))
-    axis.loglog(frequencies, stroke, "--", label=f"stroke +/-{shaker.stroke:.3f} m")
-    axis.loglog(frequencies, velocity, "--", label=f"flow {shaker.flow * 60000:.1f} lpm (velocity Q/A)")
-    axis.loglog(frequencies, force, "--", label=f"force {shaker.force / 1000:.2f} kN")
-    axis.loglog(frequencies, np.minimum(np.minimum(stroke, velocity), force), "k", lw=2, label="envelope")
-    dt = report.problem.design.time_step
-    for name, style in (("least_squares", "C3"), ("qp", "C2")):
-        if name in report.methods:
-            f, amplitude = _acceleration_spectrum(report.methods[name].verification.shaker_displacement, dt)
-            keep = (f > 0.05) & (f < 50)
-            axis.loglog(f[keep], amplitude[keep], style, lw=0.7, alpha=0.8, label=f"demand: {name} command")
-    axis.set_xlabel("frequency [Hz]")
-    axis.set_ylabel("moving-mass acceleration amplitude [m/s^2]")
-    axis.set_title("Shaker performance envelope and command demand spectra")
-    axis.set_ylim(1e-4, 1e3)
-    axis.grid(True, which="both", alpha=0.3)
-    axis.legend(fontsize=8)
-    return _png(figure)
+    frequencies = np.geomspace(0.04, 50.0, 400)
+    capacity = capacity_lines(shaker, frequencies)
+    demands = envelope_demands(report)
+    figure, axes = plt.subplots(
+        1, len(demands), figsize=(6.2 * len(demands), 5.6), sharey=True, squeeze=False, layout="constrained"
+    )
+    names = {
+        "stroke_m": f"stroke +/-{shaker.stroke:.3f} m",
+        "flow_m3_s": f"flow {shaker.flow * 60000:.1f} lpm (velocity Q/A)",
+        "force_n": f"force {shaker.force / 1000:.2f} kN (F/m_s)",
+    }
+    for axis, demand in zip(axes[0], demands.values(), strict=True):
+        lines = demand.lines(frequencies)
+        axis.loglog(frequencies, capacity["envelope"], color="k", lw=2.2, label="shaker envelope")
+        for key in ("stroke_m", "flow_m3_s", "force_n"):
+            colour = _COLOURS[key]
+            axis.loglog(frequencies, capacity[key], "--", color=colour, lw=1.0, label=f"limit: {names[key]}")
+            use = demand.utilization[key]
+            axis.loglog(
+                frequencies,
+                lines[key],
+                "-",
+                color=colour,
+                lw=1.8,
+                label=f"demand: {LIMIT_NAMES[key][0]} peak, {use:.2f} of the limit" + (" - OVER" if use > 1 else ""),
+            )
+            axis.loglog(demand.band_frequencies, demand.band_lines[key], "o", color=colour, ms=3, alpha=0.7)
+        over = lines["envelope"] > capacity["envelope"] * (1 + 1e-6)
+        axis.fill_between(
+            frequencies, capacity["envelope"], lines["envelope"], where=over, color="C3", alpha=0.25, lw=0,
+            label="demand over the envelope",
+        )  # fmt: skip
+        axis.set_title(demand.label, fontsize=10)
+        axis.set_xlabel("frequency [Hz]")
+        axis.set_ylim(1e-3, 1e3)
+        axis.grid(True, which="both", alpha=0.3)
+        axis.legend(fontsize=7, loc="lower right")
+    axes[0, 0].set_ylabel("moving-mass acceleration amplitude [m/s^2]")
+    figure.suptitle("Shaker performance envelope and each command's demand, measured the way the lines are defined")
+    figure.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
+    figure.text(0.5, 0.005, "\n".join(textwrap.wrap(MEASURED, 190)), ha="center", va="bottom", fontsize=7.5)
+    return png(figure)
 
 
 def _csi(report: CapacityReport) -> bytes:
+    plt = pyplot()
     problem = report.problem
     frequencies = np.linspace(0.05, 40.0, 2000)
     values = h_csi(problem.building, problem.shaker, shaker_floor=problem.shaker_floor, frequencies=frequencies)
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True, layout="constrained")
     top.plot(frequencies, np.abs(values))
     top.set_ylabel("|H_CSI| = |X_sa / X_c| [-]")
-    top.set_title("Shaker-structure transfer function H_CSI (Eq. 34; the paper's Fig. 10)")
     bottom.plot(frequencies, np.degrees(np.unwrap(np.angle(values))))
-    bottom.set_ylabel("phase [deg]")
+    bottom.set_ylabel("phase, unwrapped [deg]")
     bottom.set_xlabel("frequency [Hz]")
+    modes = problem.building.modal_properties().frequencies
     for axis in (top, bottom):
         axis.grid(True, alpha=0.3)
-        for mode in problem.building.modal_properties().frequencies:
+        for mode in modes[modes <= frequencies[-1]][:12]:
             axis.axvline(mode, color="0.7", lw=0.8, ls=":")
-    return _png(figure)
+    figure.suptitle("Shaker-structure transfer function H_CSI (Eq. 34; the paper's Fig. 10)")
+    return png(figure)
 
 
 def _filters(report: CapacityReport) -> bytes:
+    plt = pyplot()
     problem = report.problem
     building, shaker = problem.building, problem.shaker
     n, floor = building.n_floors, problem.shaker_floor
     frequencies = np.linspace(0.05, 30.0, 1500)
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, layout="constrained")
     targets = [(1, None, "T1"), (n, None, f"T{n}")] + ([(n, n - 1, f"T{n}{n - 1}")] if n > 1 else [])
     for matched, lower, label in targets:
         values = transfer_function_filter(
             building, frequencies, floor=matched, lower_floor=lower, shaker_floor=floor, shaker_mass=shaker.moving_mass
         )
         top.semilogy(frequencies, np.abs(values), label=label)
-        bottom.plot(frequencies, np.degrees(np.angle(values)), label=label)
+        bottom.plot(frequencies, np.degrees(np.unwrap(np.angle(values))), label=label)
     csi = h_csi(building, shaker, shaker_floor=floor, frequencies=frequencies)
     cutoff = default_lowpass_frequency(building, shaker, shaker_floor=floor)
     roof = transfer_function_filter(
@@ -100,62 +163,40 @@ def _filters(report: CapacityReport) -> bytes:
     top.semilogy(
         frequencies, np.abs(corrected), "k--", label=f"T{floor}' = T{floor} / H_CSI (low-pass {cutoff:.1f} Hz)"
     )
-    bottom.plot(frequencies, np.degrees(np.angle(corrected)), "k--", label=f"T{floor}'")
+    bottom.plot(frequencies, np.degrees(np.unwrap(np.angle(corrected))), "k--", label=f"T{floor}'")
     top.set_ylabel("|T| (shaker / ground acceleration) [-]")
-    top.set_title("Motion-transformation filters (Eqs. 12, 25) and the CSI-corrected one (Eq. 37; Figs. 4, 11)")
-    bottom.set_ylabel("phase [deg]")
+    bottom.set_ylabel("phase, unwrapped [deg]")
     bottom.set_xlabel("frequency [Hz]")
     for axis in (top, bottom):
         axis.grid(True, alpha=0.3)
         axis.legend(fontsize=8)
-    return _png(figure)
-
-
-def _responses(report: CapacityReport) -> bytes:
-    design = report.design
-    n = report.problem.building.n_floors
-    figure, axes = plt.subplots(n, 1, figsize=(8, 1.8 * n + 1), sharex=True, squeeze=False)
-    for row, floor in enumerate(range(n, 0, -1)):
-        axis = axes[row, 0]
-        axis.plot(
-            design.time, 1000 * design.reference_displacement[:, floor - 1], "k--", lw=0.8, label="base excitation"
-        )
-        axis.plot(design.time, 1000 * design.displacement[:, floor - 1], "C0", lw=0.8, label="shaker (verified)")
-        axis.set_ylabel(f"floor {floor} [mm]")
-        axis.set_title(f"floor {floor}: NRMS {design.nrms[f'x{floor}']:.3f}", fontsize=9)
-        axis.grid(True, alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
-    axes[-1, 0].set_xlabel("time [s]")
-    figure.suptitle("Floor displacements: base against top excitation (constrained design; Figs. 5-8, 14-15)")
-    return _png(figure)
-
-
-def _command(report: CapacityReport) -> bytes:
-    design = report.design
-    verification = design.verification
-    figure, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
-    series = [
-        (1000 * design.command, "command x_c [mm]", None),
-        (1000 * verification.stroke, "stroke x_s [mm]", 1000 * report.limits["stroke_m"]),
-        (verification.force / 1000, "force F [kN]", report.limits["force_n"] / 1000),
-        (verification.flow * 60000, "oil flow Q [lpm]", report.limits["flow_m3_s"] * 60000),
-    ]
-    for axis, (values, label, limit) in zip(axes, series, strict=True):
-        axis.plot(design.time, values, lw=0.7)
-        if limit is not None:
-            for sign in (1, -1):
-                axis.axhline(sign * limit, color="C3", ls="--", lw=0.8)
-        axis.set_ylabel(label)
-        axis.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("time [s]")
-    figure.suptitle("The constrained command and what it asks of the shaker (limits dashed)")
-    return _png(figure)
+    figure.suptitle("Motion-transformation filters (Eqs. 12, 25) and the CSI-corrected one (Eq. 37; Figs. 4, 11)")
+    return png(figure)
 
 
 def _curve(report: CapacityReport) -> bytes:
-    figure, axis = plt.subplots(figsize=(8, 4.5))
+    plt = pyplot()
+    figure, axis = plt.subplots(figsize=(9, 4.8), layout="constrained")
     points = [p for p in report.capacity_curve if p.nrms_max is not None]
-    axis.plot([p.scale for p in points], [p.nrms_max for p in points], "o-", label="constrained design (verified)")
+    label = "the given command, scaled with the record" if report.checked.given else "constrained design (verified)"
+    axis.plot([p.scale for p in points], [p.nrms_max for p in points], "-", color="0.5", lw=1, label=label)
+    markers = {"stroke_m": "o", "force_n": "s", "flow_m3_s": "^"}
+    for key, marker in markers.items():
+        on = [p for p in points if key in p.binding]
+        if on:
+            axis.plot(
+                [p.scale for p in on], [p.nrms_max for p in on], marker, color=_COLOURS[key], ls="none",
+                label=f"{LIMIT_NAMES[key][0]} on its limit",
+            )  # fmt: skip
+    free = [p for p in points if not p.binding]
+    if free:
+        axis.plot([p.scale for p in free], [p.nrms_max for p in free], "o", mfc="white", color="0.3", ls="none",
+                  label="no limit binding")  # fmt: skip
+    failed = [p for p in report.capacity_curve if p.nrms_max is None or p.status != "verified"]
+    if failed:
+        top = max([p.nrms_max for p in points] + [report.nrms_threshold]) * 1.05
+        axis.plot([p.scale for p in failed], [top] * len(failed), "x", color="C3", ls="none",
+                  label="no verified command (infeasible, over a limit or solver)")  # fmt: skip
     axis.axhline(report.nrms_threshold, color="C3", ls="--", label=f"threshold {report.nrms_threshold}")
     if report.max_reproducible_scale is not None:
         axis.axvline(
@@ -168,21 +209,39 @@ def _curve(report: CapacityReport) -> bytes:
     axis.axvline(least, color="C1", ls=":", label=f"least-squares command fits up to {least:.4g}")
     axis.set_xlabel("ground-motion scale [-]")
     axis.set_ylabel("largest floor displacement NRMS [-]")
-    axis.set_title("Capacity curve: fidelity against scale")
+    axis.set_title("Capacity curve: fidelity against scale, marked by the limit that binds")
+    axis.set_ylim(bottom=0)
     axis.grid(True, alpha=0.3)
     axis.legend(fontsize=8)
-    return _png(figure)
+    return png(figure)
 
 
 def report_figures(report: CapacityReport) -> dict[str, bytes]:
-    """Every figure of the report, by file name."""
-    figures = {
-        "envelope.png": _envelope(report),
-        "h_csi.png": _csi(report),
-        "filters.png": _filters(report),
-        "capacity_curve.png": _curve(report),
-    }
-    if report.design.verification is not None:
-        figures["responses.png"] = _responses(report)
-        figures["command.png"] = _command(report)
+    """Every figure of the report, by file name (headings in :data:`FIGURE_TITLES`)."""
+    figures = {"envelope.png": _envelope(report)}
+    checked = report.checked
+    if checked.verification is not None:
+        verification = checked.verification
+        figures["command.png"] = limits_figure(
+            checked.time,
+            checked.command,
+            {"stroke_m": verification.stroke, "force_n": verification.force, "flow_m3_s": verification.flow},
+            report.limits,
+            active=[(a.limit, a.start, a.end) for a in checked.active],
+            title=f"The {checked.label} and what it asks of the shaker (limits dashed)",
+        )
+        figures.update(
+            response_figures(
+                checked.time,
+                {"x": verification.displacement, "a": verification.acceleration},
+                {"x": checked.reference_displacement, "a": checked.reference_acceleration},
+                checked.nrms,
+                label=checked.label,
+            )
+        )
+        if report.problem.building.n_floors > 3:
+            figures["nrms.png"] = nrms_figure(checked.nrms, label=checked.label, threshold=report.nrms_threshold)
+    figures["capacity_curve.png"] = _curve(report)
+    figures["h_csi.png"] = _csi(report)
+    figures["filters.png"] = _filters(report)
     return figures

@@ -2,106 +2,123 @@
 
 from __future__ import annotations
 
-import base64
 import html
 
+from .._html import STYLE, figure_html, limit_header, limit_value, response_name, table_html
 from ._check import CapacityReport
+from ._figures import FIGURE_TITLES
+from ._summary import LIMIT_WORDS
 
 __all__ = ["report_html"]
 
-_STYLE = """
-body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 62em; color: #222; }
-h1 { font-size: 1.5em; margin-bottom: 0.2em; }
-#summary { background: #f2f6fa; border-left: 5px solid #2a6fb0; padding: 0.6em 1em; font-size: 1.05em; }
-#summary li { margin: 0.35em 0; }
-table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.92em; }
-th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
-th:first-child, td:first-child { text-align: left; }
-.over { color: #b00; font-weight: bold; }
-img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; }
-.note { color: #555; font-size: 0.88em; }
-"""
-
-_METHOD_NAMES = {
+METHOD_NAMES = {
     "least_squares": "least squares (Eq. 23)",
     "least_squares_csi": "least squares, CSI pre-corrected (Eq. 37)",
     "tfm": "transfer function (Eq. 12, shaker's floor)",
     "tfm_csi": "transfer function, CSI pre-corrected (Eq. 37)",
     "qp": "constrained design (QP, verified)",
 }
+_KEYS = ("stroke_m", "force_n", "flow_m3_s")
 
 
-def _optional(value: float | None) -> str:
-    return "" if value is None else f"{value:.3f}"
-
-
-def _cell(value: float) -> str:
-    css = ' class="over"' if value > 1.0 else ""
+def _use(value: float) -> str:
+    css = ' class="over"' if value > 1.0 + 1e-6 else ""
     return f"<td{css}>{value:.3f}</td>"
+
+
+def _optional(value: float | None, digits: str = ".3f") -> str:
+    return "" if value is None else format(value, digits)
 
 
 def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
     """The page: the summary first (the three questions), then tables and figures."""
     problem = report.problem
     limits = report.limits
+    checked = report.checked
+    names = {**METHOD_NAMES, "given": checked.label}
     rows = []
     for name, demand in report.methods.items():
-        use = demand.verification.utilization
-        peaks = demand.verification.peaks
-        scale = "" if demand.max_scale is None else f"{demand.max_scale:.4g}"
-        rows.append(
-            f"<tr><td>{html.escape(_METHOD_NAMES.get(name, name))}</td>"
-            f"<td>{peaks['stroke_m']:.3f}</td>{_cell(use['stroke_m'])}"
-            f"<td>{peaks['force_n'] / 1000:.1f}</td>{_cell(use['force_n'])}"
-            f"<td>{peaks['flow_m3_s'] * 60000:.1f}</td>{_cell(use['flow_m3_s'])}"
-            f"<td>{html.escape(demand.binding)}</td><td>{scale}</td></tr>"
-        )
-    curve = "".join(
-        f"<tr><td>{p.scale:.4g}</td><td>{_optional(p.nrms_max)}</td><td>{p.status}</td></tr>"
-        for p in report.capacity_curve
+        verification = demand.verification
+        cells = [html.escape(names.get(name, name))]
+        for key in _KEYS:
+            cells += [
+                f"{limit_value(key, verification.peaks[key]):.3f}",
+                f"{verification.peak_times[key]:.2f}",
+                _use(verification.utilization[key]),
+            ]
+        cells += [html.escape(LIMIT_WORDS[demand.binding]), _optional(demand.max_scale, ".4g")]
+        rows.append(cells)
+    header = ["command"]
+    for key in _KEYS:
+        header += [f"peak {limit_header(key)}", "at [s]", "of capacity"]
+    demand_table = table_html([*header, "largest use", "fits up to scale"], rows)
+    curve_rows = []
+    for p in report.capacity_curve:
+        cells = [f"{p.scale:.4g}", _optional(p.nrms_max), html.escape(p.status.replace("_", " "))]
+        cells.append(html.escape(", ".join(LIMIT_WORDS[k] for k in p.binding) or "none"))
+        for key in _KEYS:
+            if p.peaks:
+                cells += [f"{limit_value(key, p.peaks[key]):.3f}", f"{p.peak_times[key]:.2f}"]
+            else:
+                cells += ["", ""]
+        curve_rows.append(cells)
+    curve_header = ["scale", "largest displacement NRMS", "status", "binding limit"]
+    for key in _KEYS:
+        curve_header += [f"peak {limit_header(key)}", "at [s]"]
+    curve_table = table_html(curve_header, curve_rows)
+    active_rows = [
+        [html.escape(limit_header(a.limit)), f"{a.start:.2f}", f"{a.end:.2f}", a.side] for a in checked.active
+    ]
+    active_table = (
+        table_html(["limit", "from [s]", "to [s]", "side"], active_rows)
+        if active_rows
+        else "<p>It does not reach any limit.</p>"
     )
-    active = "".join(
-        f"<tr><td>{a.limit}</td><td>{a.start:.2f}</td><td>{a.end:.2f}</td><td>{a.side}</td></tr>"
-        for a in report.design.active
-    )
-    nrms = "".join(
-        f"<tr><td>{key}</td><td>{report.command_nrms.get(key, float('nan')):.3f}</td>"
-        f"<td>{report.unconstrained_nrms.get(key, float('nan')):.3f}</td></tr>"
-        for key in report.unconstrained_nrms
+    nrms_rows = [
+        [html.escape(response_name(key)), f"{checked.nrms.get(key, float('nan')):.3f}", f"{value:.3f}"]
+        for key, value in report.unconstrained_nrms.items()
+    ]
+    nrms_table = table_html(
+        ["response", f"{checked.label}", "unconstrained optimum (limits ignored; the best this objective allows)"],
+        nrms_rows,
     )
     images = "".join(
-        f'<h3>{html.escape(name)}</h3><img alt="{html.escape(name)}" src="data:image/png;base64,'
-        f'{base64.b64encode(data).decode("ascii")}">'
+        figure_html(*FIGURE_TITLES.get(name, (name, "")), data, alt=FIGURE_TITLES.get(name, (name,))[0])
         for name, data in figures.items()
     )
     notes = "".join(
-        f"<li><b>{html.escape(name)}</b>: {html.escape('; '.join(demand.notes))}</li>"
+        f"<li><b>{html.escape(names.get(name, name))}</b>: {html.escape('; '.join(demand.notes))}</li>"
         for name, demand in report.methods.items()
     )
     summary = "".join(f"<li>{html.escape(line)}</li>" for line in report.summary)
-    given = "qp" in report.methods and report.methods["qp"].notes == ("the given command",)
-    checked = "the given command" if given else _METHOD_NAMES["qp"]
+    about = (
+        f"the given command, {html.escape(checked.label)}: nothing is designed here"
+        if checked.given
+        else "the package's constrained design at the problem's scale"
+    )
+    reach = "the given command scaled with the record" if checked.given else "constrained designs, one a scale"
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>Capacity check: {html.escape(problem.title)}</title>
-<style>{_STYLE}</style></head><body>
+<style>{STYLE}</style></head><body>
 <h1>Capacity check</h1>
 <p class="note">{html.escape(problem.title)} &mdash; shaker {html.escape(problem.shaker.name)} on floor
 {problem.shaker_floor}; record scale {problem.scale:g}; design step {problem.design.time_step:g} s; limits
 stroke &plusmn;{limits["stroke_m"]:.3f} m, force {limits["force_n"] / 1000:.2f} kN,
-flow {limits["flow_m3_s"] * 60000:.1f} lpm.</p>
+flow {limits["flow_m3_s"] * 60000:.1f} lpm. This report is about {about}.</p>
 <div id="summary"><ul>{summary}</ul></div>
 <h2>Demand against the limits</h2>
 <p class="note">Peaks from the continuous coupled model on a grid {problem.design.fine_factor}x finer than the design
-step; utilisation = peak / capacity (red above 1); max scale = the largest record scale at which the command fits
-every limit (exact: the response is linear in the scale). Force F = m_s xdd_sa.</p>
-<table><tr><th>command</th><th>stroke [m]</th><th>use</th><th>force [kN]</th><th>use</th><th>flow [lpm]</th>
-<th>use</th><th>binding</th><th>max scale</th></tr>{"".join(rows)}</table>
-<h2>Fidelity of the constrained design</h2>
-<table><tr><th>response</th><th>{html.escape(checked)}</th><th>unconstrained optimum</th></tr>{nrms}</table>
-<h3>Where the design sits on a limit</h3>
-<table><tr><th>limit</th><th>from [s]</th><th>to [s]</th><th>side</th></tr>{active}</table>
+step, with the time of each peak; "of capacity" = peak / capacity (red above 1); "fits up to scale" = the largest
+record scale at which the command fits every limit (exact: the response is linear in the scale). Force
+F = m_s xdd_sa.</p>
+{demand_table}
+<h2>Fidelity of the {html.escape(checked.label)}</h2>
+{nrms_table}
+<h3>Where the {html.escape(checked.label)} sits on a limit</h3>
+{active_table}
 <h2>Capacity curve</h2>
-<table><tr><th>scale</th><th>largest displacement NRMS</th><th>status</th></tr>{curve}</table>
+<p class="note">{reach}; at each scale, the limit the command sits on and every peak with its time.</p>
+{curve_table}
 <h2>Figures</h2>{images}
 <h2>How each command was made</h2><ul class="note">{notes}</ul>
 </body></html>

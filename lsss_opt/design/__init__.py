@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ._html import design_figures, design_report_html, fidelity_line
 from ._report import COMMAND_COLUMNS, design_report, write_command_csv
 from ._result import ActiveInterval, CommandDesign, DesignStatus
 from .designer import design_command
@@ -14,7 +15,10 @@ __all__ = [
     "DesignStatus",
     "Verification",
     "design_command",
+    "design_figures",
     "design_report",
+    "design_report_html",
+    "fidelity_line",
     "verify_command",
     "write_command_csv",
 ]

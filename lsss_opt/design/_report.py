@@ -38,11 +38,14 @@ def write_command_csv(design: CommandDesign) -> str:
     return buffer.getvalue()
 
 
-def design_report(design: CommandDesign, problem: Problem) -> dict[str, Any]:
-    """Everything ``design.json`` holds, as plain JSON types."""
+def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: float = 0.15) -> dict[str, Any]:
+    """Everything ``design.json`` holds, as plain JSON types; ``fidelity_ok``
+    says whether every floor's displacement NRMS is at most ``nrms_threshold``."""
     return {
         "status": design.status.value,
         "verified": design.verified,
+        "fidelity_ok": design.fidelity_ok(nrms_threshold),
+        "nrms_threshold": nrms_threshold,
         "message": design.message,
         "solver": design.solver,
         "solver_status": design.solver_status,

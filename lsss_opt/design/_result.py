@@ -4,13 +4,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..solvers import Status, WarmStart
 from .verify import Verification
+
+if TYPE_CHECKING:
+    from ..problem import Problem
 
 __all__ = ["ActiveInterval", "CommandDesign", "DesignStatus"]
 
@@ -152,3 +156,40 @@ class CommandDesign:
     def verified(self) -> bool:
         """Whether the command may be played."""
         return self.status is DesignStatus.VERIFIED
+
+    def fidelity_ok(self, nrms_threshold: float = 0.15) -> bool:
+        """Whether the command reproduces the record: every floor's displacement
+        NRMS (Eq. 28) on the coupled model at most ``nrms_threshold`` [-].
+
+        Separate from :attr:`verified` (safe to play): a verified command may
+        still track the record poorly where a limit holds it back.
+        """
+        from ._html import nrms_max
+
+        worst = nrms_max(self)
+        return worst is not None and worst <= nrms_threshold
+
+    def to_csv(self) -> str:
+        """``command.csv``: the command and the coupled model's x_sa, stroke, force and flow (SI, header row)."""
+        from ._report import write_command_csv
+
+        return write_command_csv(self)
+
+    def figures(self, *, nrms_threshold: float = 0.15) -> dict[str, bytes]:
+        """The design report's figures as PNG bytes, by file name."""
+        from ._html import design_figures
+
+        return design_figures(self, nrms_threshold=nrms_threshold)
+
+    def report_html(self, problem: Problem, *, nrms_threshold: float = 0.15) -> str:
+        """The design report (``report.html``): one self-contained page, figures embedded."""
+        from ._html import design_report_html
+
+        return design_report_html(self, problem, nrms_threshold=nrms_threshold)
+
+    def write_report(self, folder: str | Path, problem: Problem, *, nrms_threshold: float = 0.15) -> Path:
+        """Write ``report.html`` into ``folder`` (created if needed); returns its path."""
+        path = Path(folder) / "report.html"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(self.report_html(problem, nrms_threshold=nrms_threshold), encoding="utf-8")
+        return path

@@ -1,0 +1,82 @@
+"""What the HTML reports share: the style, human names and units of the limits
+and responses, tables, and figures embedded as PNG (no network at view time)."""
+
+from __future__ import annotations
+
+import base64
+import html
+from collections.abc import Iterable, Sequence
+
+__all__ = [
+    "LIMIT_NAMES",
+    "STYLE",
+    "figure_html",
+    "limit_header",
+    "limit_value",
+    "response_name",
+    "table_html",
+]
+
+STYLE = """
+body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 68em; color: #222; padding: 0 1em; }
+h1 { font-size: 1.5em; margin-bottom: 0.2em; }
+h2 { margin-top: 1.4em; border-bottom: 1px solid #ddd; }
+#summary { background: #f2f6fa; border-left: 5px solid #2a6fb0; padding: 0.6em 1em; font-size: 1.05em; }
+#summary li { margin: 0.35em 0; }
+table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.92em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
+th:first-child, td:first-child { text-align: left; }
+.over { color: #b00; font-weight: bold; }
+.ok { color: #176b2c; font-weight: bold; }
+figure { margin: 1em 0; }
+figure img { max-width: 100%; border: 1px solid #ddd; }
+figcaption { color: #555; font-size: 0.88em; }
+.note { color: #555; font-size: 0.88em; }
+"""
+
+#: Limit key -> (name, display unit, factor from SI to that unit).
+LIMIT_NAMES: dict[str, tuple[str, str, float]] = {
+    "stroke_m": ("stroke", "m", 1.0),
+    "force_n": ("force", "kN", 1e-3),
+    "flow_m3_s": ("flow", "lpm", 60000.0),
+}
+
+
+def limit_header(key: str) -> str:
+    """``"stroke [m]"`` for ``"stroke_m"``."""
+    name, unit, _ = LIMIT_NAMES[key]
+    return f"{name} [{unit}]"
+
+
+def limit_value(key: str, value: float) -> float:
+    """An SI value of a limit quantity in its display unit (kN, lpm)."""
+    return value * LIMIT_NAMES[key][2]
+
+
+def response_name(key: str) -> str:
+    """``"floor 3 displacement"`` for ``"x3"``, ``"floor 1 acceleration"`` for ``"a1"``."""
+    kinds = {"x": "displacement", "a": "acceleration", "v": "velocity"}
+    if key[:1] in kinds and key[1:].isdigit():
+        return f"floor {key[1:]} {kinds[key[0]]}"
+    if key.startswith("drift") and key[5:].isdigit():
+        return f"story {key[5:]} drift"
+    return key.replace("_", " ")
+
+
+def table_html(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
+    """A table; header cells are escaped, row cells are given as HTML (``<td>`` added)."""
+    head = "".join(f"<th>{html.escape(cell)}</th>" for cell in header)
+    body = "".join(
+        "<tr>" + "".join(cell if cell.startswith("<td") else f"<td>{cell}</td>" for cell in row) + "</tr>"
+        for row in rows
+    )
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def figure_html(heading: str, caption: str, data: bytes, *, alt: str) -> str:
+    """A figure with its heading and caption, the PNG embedded."""
+    encoded = base64.b64encode(data).decode("ascii")
+    return (
+        f'<h3>{html.escape(heading)}</h3><figure><img alt="{html.escape(alt)}" src="data:image/png;base64,'
+        f'{encoded}"><figcaption>{html.escape(caption)}</figcaption></figure>'
+    )

@@ -1,0 +1,156 @@
+"""The capacity report's answers in sentences: can it play, up to what scale,
+and which limit (or fidelity) stops it."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .._html import limit_value
+from ..design import CommandDesign
+from ..problem import Problem
+from ._demand import MethodDemand
+
+if TYPE_CHECKING:
+    from ._check import CheckedCommand, CurvePoint
+
+__all__ = ["LIMIT_WORDS", "peak_text", "summary_lines"]
+
+LIMIT_WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "oil flow"}
+_UNITS = {"stroke_m": "m", "force_n": "kN", "flow_m3_s": "lpm"}
+
+
+def peak_text(key: str, peak: float, time: float, use: float | None = None) -> str:
+    """``"stroke 0.362 m at 5.32 s (0.95 of capacity)"``."""
+    share = "" if use is None else f" ({use:.2f} of capacity)"
+    digits = {"stroke_m": ".3f", "force_n": ".1f", "flow_m3_s": ".0f"}[key]
+    return f"{LIMIT_WORDS[key]} {limit_value(key, peak):{digits}} {_UNITS[key]} at {time:.2f} s{share}"
+
+
+def _words(keys: tuple[str, ...] | list[str]) -> str:
+    words = [LIMIT_WORDS[key] for key in keys]
+    return ", ".join(words[:-1]) + " and " + words[-1] if len(words) > 1 else (words[0] if words else "no limit")
+
+
+def _limits(keys: tuple[str, ...] | list[str]) -> str:
+    """``"the stroke limit"``, ``"the stroke and force limits"``."""
+    return f"the {_words(keys)} limit{'s' if len(keys) > 1 else ''}"
+
+
+def _stops(best: float, curve: tuple[CurvePoint, ...], threshold: float) -> tuple[str, str]:
+    """What stops it just above the largest reproducible scale."""
+    above = [p for p in curve if p.scale > best]
+    at_best = max((p for p in curve if p.scale == best), key=lambda p: p.scale, default=None)
+    binding = at_best.binding if at_best is not None else ()
+    where = ""
+    if at_best is not None and binding:
+        where = "; at {:.4g} {} {} on {} limit{} ({})".format(
+            best,
+            _words(binding),
+            "are" if len(binding) > 1 else "is",
+            "their" if len(binding) > 1 else "its",
+            "s" if len(binding) > 1 else "",
+            ", ".join(peak_text(k, at_best.peaks[k], at_best.peak_times[k]) for k in binding),
+        )
+    if not above:
+        return "", f"Nothing stops it within the scales tried (the largest is {best:.4g}){where}."
+    first = min(above, key=lambda p: p.scale)
+    if first.status == "verified" and first.nrms_max is not None:
+        cause = f", {_limits(first.binding)} holding it back" if first.binding else ""
+        return "fidelity", (
+            f"Fidelity stops it, not a capacity: at scale {first.scale:.4g} the command is verified within every limit"
+            f" but its largest displacement NRMS is {first.nrms_max:.3f} > {threshold}{cause}{where}."
+        )
+    if first.status == "limits_exceeded" and first.utilization:
+        over = [k for k, v in first.utilization.items() if v > 1 + 1e-6]
+        return "capacity", (
+            f"The {_words(over)} capacit{'ies stop' if len(over) > 1 else 'y stops'} it: above scale {best:.4g}"
+            " the command exceeds it"
+            f" ({', '.join(f'{first.utilization[k]:.2f} of capacity at {first.scale:.4g}' for k in over)}){where}."
+        )
+    if first.status == "infeasible":
+        return "capacity", (
+            f"Capacity stops it: at scale {first.scale:.4g} no command keeps within the limits and starts and"
+            f" ends at rest (the QP is infeasible){where}."
+        )
+    return "solver", f"The solver stops it: at scale {first.scale:.4g} the design ended {first.status}{where}."
+
+
+def summary_lines(
+    problem: Problem,
+    methods: dict[str, MethodDemand],
+    checked: CheckedCommand,
+    design: CommandDesign | None,
+    unconstrained_max: float,
+    best: float | None,
+    threshold: float,
+    curve: tuple[CurvePoint, ...],
+) -> tuple[str, tuple[str, ...]]:
+    """``(stopped_by, lines)``: what stops it above the largest reproducible scale,
+    and the summary's sentences."""
+    lines = []
+    least = methods["least_squares"]
+    use = least.verification.utilization[least.binding]
+    verdict = "exceeds" if use > 1 else "fits"
+    lines.append(
+        f"The paper's least-squares command {verdict} the shaker's {LIMIT_WORDS[least.binding]} limit at scale"
+        f" {problem.scale:g} ({use:.2f} of capacity); it fits every limit up to scale {least.max_scale:.4g}."
+    )
+    verification = checked.verification
+    if checked.given:
+        over = [k for k, v in verification.utilization.items() if v > 1 + 1e-6]
+        peaks = ", ".join(
+            peak_text(k, verification.peaks[k], verification.peak_times[k], verification.utilization[k])
+            for k in ("stroke_m", "force_n", "flow_m3_s")
+        )
+        fits = f"exceeds {_limits(over)}" if over else "fits every limit"
+        lines.append(
+            f"The {checked.label} at scale {problem.scale:g} {fits}: {peaks}. Largest displacement NRMS"
+            f" {checked.nrms_max:.3f} (unconstrained optimum {unconstrained_max:.3f})."
+        )
+    elif design is not None and design.verified:
+        binding = [k for k, v in design.utilization.items() if v >= 1 - problem.design.margin - 1e-3]
+        peaks = ", ".join(peak_text(k, design.peaks[k], design.peak_times[k]) for k in binding)
+        lines.append(
+            f"The constrained design plays scale {problem.scale:g} within every limit (largest displacement NRMS"
+            f" {checked.nrms_max:.3f}, unconstrained optimum {unconstrained_max:.3f}); binding: {_words(binding)}"
+            + (f" ({peaks})." if peaks else ".")
+        )
+    elif design is not None:
+        lines.append(f"No verified constrained command at scale {problem.scale:g}: {design.message}.")
+    stopped_by = ""
+    if checked.given:
+        scale_fits = checked.max_scale or problem.scale
+        binding = max(verification.utilization, key=verification.utilization.get)
+        if best is None:
+            stopped_by = "fidelity"
+            lines.append(
+                f"Fidelity stops it at every scale: scaled with the record, its NRMS stays {checked.nrms_max:.3f}"
+                f" > {threshold}; it would fit every limit up to scale {scale_fits:.4g}."
+            )
+        else:
+            stopped_by = "capacity"
+            lines.append(
+                f"Largest reproducible scale (displacement NRMS <= {threshold}): {best:.4g}, the command scaled with"
+                f" the record; the {LIMIT_WORDS[binding]} capacity stops it there (the response is linear in the"
+                " scale and its NRMS does not change)."
+            )
+    elif unconstrained_max > threshold:
+        stopped_by = "fidelity"
+        lines.append(
+            f"Even the unconstrained optimum misses the fidelity threshold ({unconstrained_max:.3f} > {threshold}):"
+            " no scale is reproducible with this objective."
+        )
+    elif best is None:
+        lines.append(f"Nothing fits: no scale tried gives a verified command with displacement NRMS <= {threshold}.")
+        stopped_by, sentence = _stops(0.0, curve, threshold)
+        lines.append(sentence)
+    else:
+        tried = max(p.scale for p in curve)
+        capped = " (the largest tried; it may go further)" if best >= tried else ""
+        lines.append(
+            f"Largest reproducible scale (displacement NRMS <= {threshold}): {best:.4g}{capped},"
+            f" {best / least.max_scale:.1f}x the least-squares command's {least.max_scale:.4g}."
+        )
+        stopped_by, sentence = _stops(best, curve, threshold)
+        lines.append(sentence)
+    return stopped_by, tuple(lines)

@@ -1,0 +1,147 @@
+"""The design report: ``lsss-opt design --report`` and the CommandDesign helpers
+(issue 14, item 4)."""
+
+from __future__ import annotations
+
+import dataclasses
+import html
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lsss_opt.design import design_report_html, fidelity_line
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "lsss_opt.cli", *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def designed(tmp_path_factory):
+    """The paper's example designed from the command line with a strict fidelity threshold."""
+    out = tmp_path_factory.mktemp("design") / "out"
+    result = _run(
+        "design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--report", "--threshold", "0.05"
+    )
+    return out, result
+
+
+def test_design_report_beside_command_and_fidelity_stated(designed):
+    out, result = designed
+    assert result.returncode == 0, result.stderr  # verified: safe to play ...
+    assert sorted(p.name for p in out.iterdir()) == ["command.csv", "design.json", "report.html"]
+    report = json.loads((out / "design.json").read_text())
+    worst = max(v for k, v in report["nrms"].items() if k.startswith("x"))
+    assert 0.05 < worst < 0.15  # ... and it reproduces the record to 0.15 but not to 0.05
+    assert report["verified"] is True and report["fidelity_ok"] is False and report["nrms_threshold"] == 0.05
+    last = result.stdout.strip().splitlines()[-1]
+    assert last.startswith("fidelity:") and f"{worst:.3f}" in last and "> threshold 0.05" in last
+    assert "safe to play, but it does not reproduce the record" in last
+    page = (out / "report.html").read_text()
+    assert "http://" not in page and "https://" not in page  # self-contained
+    text = html.unescape(re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", page))
+    # The limits table shows design.json's peaks and times in display units; every active stretch is listed.
+    for key, factor, digits in (("stroke_m", 1.0, ".3f"), ("force_n", 1e-3, ".1f"), ("flow_m3_s", 60000.0, ".0f")):
+        assert f"<td>{report['peaks'][key] * factor:{digits}}</td><td>{report['peak_times_s'][key]:.2f}</td>" in text
+    assert text.count("<td>stroke [m]</td>") >= 1 + sum(a["limit"] == "stroke_m" for a in report["active_limits"])
+    for key, value in report["nrms"].items():
+        name = f"floor {key[1:]} {'displacement' if key[0] == 'x' else 'acceleration'}"
+        assert f"<td>{name}</td><td>{value:.3f}</td>" in text
+    assert f"<td>{report['solver']}</td>" in text and "solve time [s]" in text
+    assert "does not reproduce the record to the threshold 0.05" in text
+    assert page.count("data:image/png;base64,") == 2  # command against limits, every floor's responses
+
+
+@pytest.fixture(scope="module")
+def short_design(paper_problem):
+    """The paper's example on the record's first 8 s and a 3 s quiet tail (a fast verified design)."""
+    from lsss_opt.design import design_command
+
+    motion = paper_problem.ground_motion
+    keep = round(8.0 / motion.time_step)
+    acceleration = np.concatenate([motion.acceleration[:keep], np.zeros(round(3.0 / motion.time_step))])
+    short = dataclasses.replace(
+        paper_problem, ground_motion=dataclasses.replace(motion, acceleration=acceleration, history=("first 8 s",))
+    )
+    return short, design_command(short)
+
+
+def test_command_design_helpers(short_design, tmp_path):
+    from lsss_opt.design import write_command_csv
+
+    problem, design = short_design
+    assert design.verified
+    worst = max(v for k, v in design.nrms.items() if k.startswith("x"))
+    assert design.fidelity_ok(worst * 1.01) and not design.fidelity_ok(worst * 0.99)
+    assert design.fidelity_ok() is (worst <= 0.15)
+    assert design.to_csv() == write_command_csv(design)
+    figures = design.figures()
+    assert sorted(figures) == ["command.png", "responses.png"]
+    path = design.write_report(tmp_path / "new" / "folder", problem, nrms_threshold=worst * 0.99)
+    assert path == tmp_path / "new" / "folder" / "report.html"
+    text = html.unescape(path.read_text())
+    assert "does not reproduce the record" in text and f"NRMS {worst:.3f}" in text
+    assert fidelity_line(design, worst * 1.01).endswith("it reproduces the record")
+
+
+def test_bad_threshold_is_refused_before_work(tmp_path):
+    out = tmp_path / "out"
+    result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--threshold", "0")
+    assert result.returncode == 2 and "--threshold" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def _chromium() -> str | None:
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def test_design_report_first_screen_shows_the_summary(designed, tmp_path):
+    import matplotlib.image
+
+    out, _ = designed
+    browser = _chromium()
+    if browser is None:
+        pytest.skip("chromium is not installed here (CI installs it): the browser check did not run")
+    html_path = out / "report.html"
+    shot = tmp_path / "shot.png"
+    flags = [
+        "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1280,800",
+    ]  # fmt: skip
+    done = subprocess.run(
+        [browser, *flags, f"--screenshot={shot}", html_path.as_uri()], capture_output=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr[-500:]
+    pixels = matplotlib.image.imread(shot)[:, :, :3]
+    # The summary box's background, #f2f6fa, fills a band of the first screen.
+    summary = np.all(np.abs(pixels - np.array([0xF2, 0xF6, 0xFA]) / 255.0) < 0.01, axis=2)
+    rows = np.flatnonzero(summary.mean(axis=1) > 0.3)
+    assert rows.size > 50 and rows.max() < 800
+    dom = subprocess.run(
+        [browser, *flags, "--dump-dom", html_path.as_uri()], capture_output=True, timeout=120, text=True
+    )
+    text = html.unescape(dom.stdout)
+    assert "Verified: safe to play." in text and "Fidelity, separately:" in text
+    # Both figures decode and render at a readable size in the browser's DOM.
+    assert text.count("<img") == 2
+
+
+def test_unverified_design_report_says_do_not_play(paper_problem):
+    from lsss_opt.design import design_command
+
+    failed = design_command(paper_problem, solver="clarabel", max_iter=2)
+    assert not failed.verified
+    page = design_report_html(failed, paper_problem)
+    assert "do not play it" in html.unescape(page)
+    assert fidelity_line(failed).startswith("fidelity:")
+    assert failed.fidelity_ok() is (failed.verification is not None and max(
+        v for k, v in failed.nrms.items() if k.startswith("x")) <= 0.15)  # fmt: skip
