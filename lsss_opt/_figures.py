@@ -200,7 +200,7 @@ def response_figures(
             axes[0, column].set_title(f"{word} relative to the base [{unit}]", fontsize=10)
             axes[-1, column].set_xlabel("time [s]")
         axes[0, 0].legend(fontsize=8, loc="upper right")
-        figure.suptitle(f"Every floor, roof first: {label} (orange) against base excitation (black)")
+        figure.suptitle(f"Every floor, roof first. Orange: {label}; black: base excitation")
         return {f"{name}.png": png(figure)}
     figures = {}
     rows = -(-n // GRID_COLUMNS)
@@ -225,7 +225,7 @@ def response_figures(
             axis.set_xlabel("time [s]", fontsize=8)
         axes[0, 0].legend(fontsize=7, loc="lower right")
         figure.suptitle(
-            f"Floor {word} relative to the base [{unit}], roof first: {label} (orange) against base excitation (black)"
+            f"Floor {word} relative to the base [{unit}], roof first. Orange: {label}; black: base excitation"
         )
         figures[f"{name}_{word}.png"] = png(figure)
     return figures

@@ -11,7 +11,9 @@ __all__ = [
     "LIMIT_NAMES",
     "STYLE",
     "figure_html",
+    "floor_nrms_table",
     "limit_header",
+    "limit_text",
     "limit_value",
     "response_name",
     "table_html",
@@ -53,6 +55,15 @@ def limit_value(key: str, value: float) -> float:
     return value * LIMIT_NAMES[key][2]
 
 
+#: Digits a limit quantity is shown with in its display unit: mm, 0.1 kN, 1 lpm.
+LIMIT_DIGITS = {"stroke_m": ".3f", "force_n": ".1f", "flow_m3_s": ".0f"}
+
+
+def limit_text(key: str, value: float) -> str:
+    """An SI value of a limit quantity as shown in tables: ``0.373``, ``65.4``, ``222``."""
+    return format(limit_value(key, value), LIMIT_DIGITS[key])
+
+
 def response_name(key: str) -> str:
     """``"floor 3 displacement"`` for ``"x3"``, ``"floor 1 acceleration"`` for ``"a1"``."""
     kinds = {"x": "displacement", "a": "acceleration", "v": "velocity"}
@@ -80,3 +91,27 @@ def figure_html(heading: str, caption: str, data: bytes, *, alt: str) -> str:
         f'<h3>{html.escape(heading)}</h3><figure><img alt="{html.escape(alt)}" src="data:image/png;base64,'
         f'{encoded}"><figcaption>{html.escape(caption)}</figcaption></figure>'
     )
+
+
+def floor_nrms_table(columns: dict[str, dict[str, float]], *, threshold: float | None = None) -> str:
+    """Normalised RMS errors (Eq. 28) one row a floor, roof first: displacement
+    then acceleration, one column each of ``columns`` (label -> ``x1..xn``,
+    ``a1..an``); a displacement above ``threshold`` is marked."""
+    floors = sorted(
+        {int(key[1:]) for values in columns.values() for key in values if key[:1] in "xa" and key[1:].isdigit()},
+        reverse=True,
+    )
+    header = ["floor"]
+    for word in ("displacement", "acceleration"):
+        header += [f"{word}: {label}" for label in columns]
+    rows = []
+    for floor in floors:
+        cells = [f"floor {floor}" + (" (roof)" if floor == floors[0] and len(floors) > 1 else "")]
+        for kind in "xa":
+            for values in columns.values():
+                value = values.get(f"{kind}{floor}")
+                over = kind == "x" and threshold is not None and value is not None and value > threshold
+                css = ' class="over"' if over else ""
+                cells.append("<td></td>" if value is None else f"<td{css}>{value:.3f}</td>")
+        rows.append(cells)
+    return table_html(header, rows)

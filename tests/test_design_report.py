@@ -34,6 +34,7 @@ def designed(tmp_path_factory):
     return out, result
 
 
+@pytest.mark.slow
 def test_design_report_beside_command_and_fidelity_stated(designed):
     out, result = designed
     assert result.returncode == 0, result.stderr  # verified: safe to play ...
@@ -52,9 +53,14 @@ def test_design_report_beside_command_and_fidelity_stated(designed):
     for key, factor, digits in (("stroke_m", 1.0, ".3f"), ("force_n", 1e-3, ".1f"), ("flow_m3_s", 60000.0, ".0f")):
         assert f"<td>{report['peaks'][key] * factor:{digits}}</td><td>{report['peak_times_s'][key]:.2f}</td>" in text
     assert text.count("<td>stroke [m]</td>") >= 1 + sum(a["limit"] == "stroke_m" for a in report["active_limits"])
-    for key, value in report["nrms"].items():
-        name = f"floor {key[1:]} {'displacement' if key[0] == 'x' else 'acceleration'}"
-        assert f"<td>{name}</td><td>{value:.3f}</td>" in text
+    # NRMS one row a floor, roof first: displacement (verified, design model), then acceleration.
+    nrms, predicted = report["nrms"], report["nrms_predicted"]
+    plain = text.replace(' class="over"', "")
+    for floor in (3, 2, 1):
+        name = "floor 3 (roof)" if floor == 3 else f"floor {floor}"
+        cells = [nrms[f"x{floor}"], predicted[f"x{floor}"], nrms[f"a{floor}"], predicted[f"a{floor}"]]
+        assert f"<td>{name}</td>" + "".join(f"<td>{v:.3f}</td>" for v in cells) in plain
+    assert text.count('<td class="over">') == sum(v[f"x{f}"] > 0.05 for v in (nrms, predicted) for f in (1, 2, 3))
     assert f"<td>{report['solver']}</td>" in text and "solve time [s]" in text
     assert "does not reproduce the record to the threshold 0.05" in text
     assert page.count("data:image/png;base64,") == 2  # command against limits, every floor's responses
@@ -74,6 +80,7 @@ def short_design(paper_problem):
     return short, design_command(short)
 
 
+@pytest.mark.slow
 def test_command_design_helpers(short_design, tmp_path):
     from lsss_opt.design import write_command_csv
 
@@ -103,6 +110,7 @@ def _chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+@pytest.mark.slow
 def test_design_report_first_screen_shows_the_summary(designed, tmp_path):
     import matplotlib.image
 
@@ -135,6 +143,7 @@ def test_design_report_first_screen_shows_the_summary(designed, tmp_path):
     assert text.count("<img") == 2
 
 
+@pytest.mark.slow
 def test_unverified_design_report_says_do_not_play(paper_problem):
     from lsss_opt.design import design_command
 

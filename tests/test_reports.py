@@ -62,6 +62,7 @@ def _independent_base_response(problem):
     return outputs[:, :n], outputs[:, n:]
 
 
+@pytest.mark.slow
 def test_given_command_report_is_about_that_command(paper_problem, fitted_least_squares, given_report):
     report = given_report
     assert report.design is None and "qp" not in report.methods and report.checked.given
@@ -121,6 +122,7 @@ def test_given_command_over_a_limit_is_said_so(paper_problem, demands):
     assert all(s == "verified" for scale, s in statuses.items() if scale <= least.max_scale * (1 + 1e-9))
 
 
+@pytest.mark.slow
 def test_envelope_demand_of_least_squares_crosses_the_stroke_line(paper_problem, demands, given_report):
     shaker = paper_problem.shaker
     frequencies = np.geomspace(0.04, 50, 300)
@@ -179,22 +181,26 @@ def test_command_time_base_mismatch_names_both_steps(tmp_path, paper_problem, fi
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_tables_use_human_names(given_report):
     page = report_html(given_report, {})
-    for name in ("stroke [m]", "force [kN]", "flow [lpm]", "floor 3 displacement", "floor 1 acceleration"):
+    for name in ("stroke [m]", "force [kN]", "flow [lpm]", "floor 3 (roof)", "displacement: ", "acceleration: "):
         assert name in page
     for key in ("stroke_m", "force_n", "flow_m3_s", "<td>x3</td>", "<td>a1</td>"):
         assert key not in page
     assert "at [s]" in page  # peak times in the HTML
 
 
+@pytest.mark.slow
 def test_curve_names_binding_limit_and_peak_times(given_report):
     for point in given_report.capacity_curve:
         assert point.binding == ("stroke_m",)  # the fitted least-squares command's largest use is stroke
         assert set(point.peak_times) == {"stroke_m", "force_n", "flow_m3_s"}
 
 
-@pytest.mark.parametrize("floors", [3, 20, pytest.param(40, marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "floors", [3, pytest.param(20, marks=pytest.mark.slow), pytest.param(40, marks=pytest.mark.slow)]
+)
 def test_response_figures_stay_a_page_high(tmp_path, floors):
     import matplotlib.image
 

@@ -112,7 +112,7 @@ def _envelope(report: CapacityReport) -> bytes:
         axis.set_xlabel("frequency [Hz]")
         axis.set_ylim(1e-3, 1e3)
         axis.grid(True, which="both", alpha=0.3)
-        axis.legend(fontsize=7, loc="lower right")
+        axis.legend(fontsize=7, loc="upper left")
     axes[0, 0].set_ylabel("moving-mass acceleration amplitude [m/s^2]")
     figure.suptitle("Shaker performance envelope and each command's demand, measured the way the lines are defined")
     figure.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
@@ -180,13 +180,14 @@ def _curve(report: CapacityReport) -> bytes:
     points = [p for p in report.capacity_curve if p.nrms_max is not None]
     label = "the given command, scaled with the record" if report.checked.given else "constrained design (verified)"
     axis.plot([p.scale for p in points], [p.nrms_max for p in points], "-", color="0.5", lw=1, label=label)
-    markers = {"stroke_m": "o", "force_n": "s", "flow_m3_s": "^"}
-    for key, marker in markers.items():
+    # Nested markers: a scale where several limits bind shows each.
+    markers = {"stroke_m": ("o", 12), "force_n": ("s", 7), "flow_m3_s": ("^", 4)}
+    for key, (marker, size) in markers.items():
         on = [p for p in points if key in p.binding]
         if on:
             axis.plot(
-                [p.scale for p in on], [p.nrms_max for p in on], marker, color=_COLOURS[key], ls="none",
-                label=f"{LIMIT_NAMES[key][0]} on its limit",
+                [p.scale for p in on], [p.nrms_max for p in on], marker, ms=size, mfc="none", mew=1.6,
+                color=_COLOURS[key], ls="none", label=f"{LIMIT_NAMES[key][0]} on its limit",
             )  # fmt: skip
     free = [p for p in points if not p.binding]
     if free:
@@ -210,7 +211,8 @@ def _curve(report: CapacityReport) -> bytes:
     axis.set_xlabel("ground-motion scale [-]")
     axis.set_ylabel("largest floor displacement NRMS [-]")
     axis.set_title("Capacity curve: fidelity against scale, marked by the limit that binds")
-    axis.set_ylim(bottom=0)
+    values = [p.nrms_max for p in points] + [report.nrms_threshold]
+    axis.set_ylim(0, 1.18 * max(values))
     axis.grid(True, alpha=0.3)
     axis.legend(fontsize=8)
     return png(figure)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import html
 
-from .._html import STYLE, figure_html, limit_header, limit_value, response_name, table_html
+from .._html import STYLE, figure_html, floor_nrms_table, limit_header, limit_text, table_html
 from ._check import CapacityReport
 from ._figures import FIGURE_TITLES
 from ._summary import LIMIT_WORDS
@@ -42,7 +42,7 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
         cells = [html.escape(names.get(name, name))]
         for key in _KEYS:
             cells += [
-                f"{limit_value(key, verification.peaks[key]):.3f}",
+                limit_text(key, verification.peaks[key]),
                 f"{verification.peak_times[key]:.2f}",
                 _use(verification.utilization[key]),
             ]
@@ -58,7 +58,7 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
         cells.append(html.escape(", ".join(LIMIT_WORDS[k] for k in p.binding) or "none"))
         for key in _KEYS:
             if p.peaks:
-                cells += [f"{limit_value(key, p.peaks[key]):.3f}", f"{p.peak_times[key]:.2f}"]
+                cells += [limit_text(key, p.peaks[key]), f"{p.peak_times[key]:.2f}"]
             else:
                 cells += ["", ""]
         curve_rows.append(cells)
@@ -74,13 +74,9 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
         if active_rows
         else "<p>It does not reach any limit.</p>"
     )
-    nrms_rows = [
-        [html.escape(response_name(key)), f"{checked.nrms.get(key, float('nan')):.3f}", f"{value:.3f}"]
-        for key, value in report.unconstrained_nrms.items()
-    ]
-    nrms_table = table_html(
-        ["response", f"{checked.label}", "unconstrained optimum (limits ignored; the best this objective allows)"],
-        nrms_rows,
+    nrms_table = floor_nrms_table(
+        {checked.label: checked.nrms, "unconstrained optimum": report.unconstrained_nrms},
+        threshold=report.nrms_threshold,
     )
     images = "".join(
         figure_html(*FIGURE_TITLES.get(name, (name, "")), data, alt=FIGURE_TITLES.get(name, (name,))[0])
@@ -113,6 +109,9 @@ record scale at which the command fits every limit (exact: the response is linea
 F = m_s xdd_sa.</p>
 {demand_table}
 <h2>Fidelity of the {html.escape(checked.label)}</h2>
+<p class="note">Normalised RMS errors (Eq. 28) of each floor's response against base excitation; red: a floor
+displacement above the threshold {report.nrms_threshold:g}. The unconstrained optimum ignores the limits: the best
+this objective allows.</p>
 {nrms_table}
 <h3>Where the {html.escape(checked.label)} sits on a limit</h3>
 {active_table}

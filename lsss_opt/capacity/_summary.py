@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .._html import limit_value
+from .._html import limit_text
 from ..design import CommandDesign
 from ..problem import Problem
 from ._demand import MethodDemand
@@ -22,8 +22,7 @@ _UNITS = {"stroke_m": "m", "force_n": "kN", "flow_m3_s": "lpm"}
 def peak_text(key: str, peak: float, time: float, use: float | None = None) -> str:
     """``"stroke 0.362 m at 5.32 s (0.95 of capacity)"``."""
     share = "" if use is None else f" ({use:.2f} of capacity)"
-    digits = {"stroke_m": ".3f", "force_n": ".1f", "flow_m3_s": ".0f"}[key]
-    return f"{LIMIT_WORDS[key]} {limit_value(key, peak):{digits}} {_UNITS[key]} at {time:.2f} s{share}"
+    return f"{LIMIT_WORDS[key]} {limit_text(key, peak)} {_UNITS[key]} at {time:.2f} s{share}"
 
 
 def _words(keys: tuple[str, ...] | list[str]) -> str:
@@ -58,7 +57,7 @@ def _stops(best: float, curve: tuple[CurvePoint, ...], threshold: float) -> tupl
         cause = f", {_limits(first.binding)} holding it back" if first.binding else ""
         return "fidelity", (
             f"Fidelity stops it, not a capacity: at scale {first.scale:.4g} the command is verified within every limit"
-            f" but its largest displacement NRMS is {first.nrms_max:.3f} > {threshold}{cause}{where}."
+            f" but its largest displacement NRMS is {first.nrms_max:.4f} > {threshold}{cause}{where}."
         )
     if first.status == "limits_exceeded" and first.utilization:
         over = [k for k, v in first.utilization.items() if v > 1 + 1e-6]

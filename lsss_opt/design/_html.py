@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._html import STYLE, figure_html, limit_header, limit_value, response_name, table_html
+from .._html import LIMIT_NAMES, STYLE, figure_html, floor_nrms_table, limit_header, limit_text, table_html
 
 if TYPE_CHECKING:
     from ..problem import Problem
@@ -23,7 +23,6 @@ DEFAULT_NRMS_THRESHOLD = 0.15
 
 _KEYS = ("stroke_m", "force_n", "flow_m3_s")
 _WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "oil flow"}
-_DIGITS = {"stroke_m": ".3f", "force_n": ".1f", "flow_m3_s": ".0f"}
 
 _TITLES = {
     "command.png": (
@@ -47,7 +46,7 @@ _TITLES = {
     "nrms.png": ("Tracking error by floor", "Normalised RMS error (Eq. 28) of each floor's response."),
 }
 
-LABEL = "shaker command (verified)"
+LABEL = "the designed command"
 
 
 def nrms_max(design: CommandDesign) -> float | None:
@@ -129,7 +128,7 @@ def _summary(design: CommandDesign, problem: Problem, nrms_threshold: float) -> 
         )
     if design.peaks:
         peaks = "; ".join(
-            f"{_WORDS[k]} {limit_value(k, design.peaks[k]):{_DIGITS[k]}} {limit_header(k).split('[')[1][:-1]}"
+            f"{_WORDS[k]} {limit_text(k, design.peaks[k])} {LIMIT_NAMES[k][1]}"
             f" at {design.peak_times[k]:.2f} s ({design.utilization[k]:.2f} of capacity)"
             for k in _KEYS
         )
@@ -174,16 +173,15 @@ def design_report_html(
     summary = "".join(f"<li>{html.escape(line)}</li>" for line in _summary(design, problem, nrms_threshold))
     limit_rows = []
     for key in _KEYS:
-        digits = _DIGITS[key]
         peak = design.peaks.get(key)
         use = design.utilization.get(key)
         css = ' class="over"' if use is not None and use > 1 + 1e-6 else ""
         limit_rows.append(
             [
                 html.escape(limit_header(key)),
-                f"{limit_value(key, design.limits[key]):{digits}}",
-                f"{limit_value(key, design.design_limits[key]):{digits}}" if key in design.design_limits else "",
-                "" if peak is None else f"{limit_value(key, peak):{digits}}",
+                limit_text(key, design.limits[key]),
+                limit_text(key, design.design_limits[key]) if key in design.design_limits else "",
+                "" if peak is None else limit_text(key, peak),
                 "" if peak is None else f"{design.peak_times[key]:.2f}",
                 "<td></td>" if use is None else f"<td{css}>{use:.3f}</td>",
             ]
@@ -199,16 +197,9 @@ def design_report_html(
         if active_rows
         else "<p>The design does not reach any design limit.</p>"
     )
-    nrms_rows = [
-        [
-            html.escape(response_name(key)),
-            f"{value:.3f}",
-            f"{design.nrms_predicted.get(key, float('nan')):.3f}",
-        ]
-        for key, value in design.nrms.items()
-    ]
-    nrms_table = table_html(
-        ["response", "verified (continuous coupled model)", f"design model ({design.model})"], nrms_rows
+    nrms_table = floor_nrms_table(
+        {"verified (coupled model)": design.nrms, f"design model ({design.model})": design.nrms_predicted},
+        threshold=nrms_threshold,
     )
     solver_rows = [
         ["solver", html.escape(design.solver)],
