@@ -52,6 +52,8 @@ def limits_figure(
     active: Sequence[tuple[str, float, float]] = (),
     title: str,
     active_label: str = "on the limit",
+    peaks: dict[str, float] | None = None,
+    peak_times: dict[str, float] | None = None,
 ) -> bytes:
     """The command x_c [mm] and its stroke, force and flow against their limits.
 
@@ -69,6 +71,11 @@ def limits_figure(
         ``(key, start [s], end [s])`` stretches shaded on that quantity's panel.
     title
         The figure's heading.
+    active_label
+        Legend entry of the shading.
+    peaks, peak_times
+        The verification's peaks (same keys and units) and their times [s] on its
+        fine grid, stated above each panel; default: the largest sample.
     """
     plt = pyplot()
     figure, axes = plt.subplots(4, 1, figsize=(10, 8.5), sharex=True, layout="constrained")
@@ -92,19 +99,21 @@ def limits_figure(
                 width = max(end - start, 0.004 * (time[-1] - time[0]))  # a one-sample stretch stays visible
                 axis.axvspan(start, start + width, color="C1", alpha=0.35, lw=0, label=None if shaded else active_label)
                 shaded = True
-        peak = int(np.argmax(np.abs(values)))
-        axis.plot(time[peak], values[peak], "v" if values[peak] > 0 else "^", color="k", ms=6)
+        index = int(np.argmax(np.abs(values)))
+        peak = scale * peaks[key] if peaks else abs(values[index])
+        when = peak_times[key] if peak_times else time[index]
+        if peak_times:
+            index = int(np.argmin(np.abs(time - when)))
+        sign = 1.0 if values[index] >= 0 else -1.0
+        axis.plot(when, sign * peak, "v" if sign > 0 else "^", color="k", ms=6, zorder=5)
         axis.set_ylabel(f"{name} [{shown_unit}]")
-        axis.set_ylim(-1.25 * max(limit, np.max(np.abs(values))), 1.25 * max(limit, np.max(np.abs(values))))
-        axis.text(
-            0.005,
-            0.96,
-            f"peak {np.abs(values[peak]):.4g} {shown_unit} at {time[peak]:.2f} s"
-            f" ({np.abs(values[peak]) / limit:.2f} of the limit {limit:.4g} {shown_unit}, dashed)",
-            transform=axis.transAxes,
-            va="top",
-            fontsize=8,
-            bbox={"facecolor": "white", "alpha": 0.85, "lw": 0},
+        top = 1.15 * max(limit, peak, float(np.max(np.abs(values))))
+        axis.set_ylim(-top, top)
+        axis.set_title(
+            f"peak {peak:.4g} {shown_unit} at {when:.2f} s: {peak / limit:.2f} of the capacity {limit:.4g} {shown_unit}"
+            " (dashed)",
+            loc="left",
+            fontsize=8.5,
         )
         if shaded or np.any(over):
             axis.legend(fontsize=8, loc="upper right")

@@ -109,6 +109,7 @@ def test_given_command_report_is_about_that_command(paper_problem, fitted_least_
         assert point.nrms_max == pytest.approx(np.max(nrms), rel=1e-3)
 
 
+@pytest.mark.slow
 def test_given_command_over_a_limit_is_said_so(paper_problem, demands):
     least = demands["least_squares"]
     report = check_capacity(paper_problem, command=least.command, command_label="least-squares command")

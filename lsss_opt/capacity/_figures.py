@@ -231,6 +231,8 @@ def report_figures(report: CapacityReport) -> dict[str, bytes]:
             report.limits,
             active=[(a.limit, a.start, a.end) for a in checked.active],
             title=f"The {checked.label} and what it asks of the shaker (limits dashed)",
+            peaks=verification.peaks,
+            peak_times=verification.peak_times,
         )
         figures.update(
             response_figures(

@@ -92,6 +92,11 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
         if checked.given
         else "the package's constrained design at the problem's scale"
     )
+    on_limit = (
+        "Stretches at 99.9 % of the capacity or over."
+        if checked.given
+        else "Stretches on the design limit (capacity x (1 - margin))."
+    )
     reach = "the given command scaled with the record" if checked.given else "constrained designs, one a scale"
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>Capacity check: {html.escape(problem.title)}</title>
@@ -114,6 +119,7 @@ displacement above the threshold {report.nrms_threshold:g}. The unconstrained op
 this objective allows.</p>
 {nrms_table}
 <h3>Where the {html.escape(checked.label)} sits on a limit</h3>
+<p class="note">{on_limit}</p>
 {active_table}
 <h2>Capacity curve</h2>
 <p class="note">{reach}; at each scale, the limit the command sits on and every peak with its time.</p>

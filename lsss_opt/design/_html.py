@@ -89,6 +89,8 @@ def design_figures(design: CommandDesign, *, nrms_threshold: float = DEFAULT_NRM
             active=[(a.limit, a.start, a.end) for a in design.active],
             title="The designed command and what it asks of the shaker (capacities dashed)",
             active_label="on its design limit",
+            peaks=verification.peaks,
+            peak_times=verification.peak_times,
         )
     }
     figures.update(
