@@ -126,7 +126,8 @@ def limits_figure(
 
 def _thin(time: NDArray[np.float64], values: NDArray[np.float64], buckets: int) -> tuple[NDArray, NDArray]:
     """Each bucket's minimum and maximum, in time order: what a panel a few hundred
-    pixels wide can show of thousands of samples, peaks kept (and 10x faster to draw)."""
+    pixels wide can show of thousands of samples, peaks kept (about 10 % faster to
+    draw: the axes, not the lines, take the time; benchmarks/bench_reports.py)."""
     if values.size <= 4 * buckets:
         return time, values
     size = values.size // buckets
