@@ -11,8 +11,8 @@ from .._figures import limits_figure, nrms_figure, png, pyplot, response_figures
 from .._html import LIMIT_NAMES
 from ..csi import csi_corrected_filter, default_lowpass_frequency, h_csi
 from ..transfer_function import transfer_function_filter
-from ._check import CapacityReport
 from ._envelope import MEASURED, EnvelopeDemand, capacity_lines, envelope_demand
+from ._types import CapacityReport
 
 __all__ = ["FIGURE_TITLES", "envelope_demands", "report_figures"]
 

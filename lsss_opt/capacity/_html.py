@@ -5,9 +5,9 @@ from __future__ import annotations
 import html
 
 from .._html import STYLE, figure_html, floor_nrms_table, limit_header, limit_text, table_html
-from ._check import CapacityReport
 from ._figures import FIGURE_TITLES
 from ._summary import LIMIT_WORDS
+from ._types import CapacityReport
 
 __all__ = ["report_html"]
 

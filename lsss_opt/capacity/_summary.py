@@ -11,7 +11,7 @@ from ..problem import Problem
 from ._demand import MethodDemand
 
 if TYPE_CHECKING:
-    from ._check import CheckedCommand, CurvePoint
+    from ._types import CheckedCommand, CurvePoint
 
 __all__ = ["LIMIT_WORDS", "peak_text", "summary_lines"]
 
