@@ -2,7 +2,7 @@
 what scale, and which limit stops it.
 
 Names are imported on first use (PEP 562): the checks load without matplotlib,
-which only :func:`report_figures` needs.
+which only the figures need.
 """
 
 from __future__ import annotations
@@ -13,11 +13,16 @@ TYPE_CHECKING = False  # typing's costs import time; type checkers read this con
 
 #: Public name -> the private module that defines it.
 _EXPORTS: dict[str, str] = {
-    "CapacityReport": "_check",
-    "CurvePoint": "_check",
+    "CapacityReport": "_types",
+    "CheckedCommand": "_types",
+    "CurvePoint": "_types",
+    "EnvelopeDemand": "_envelope",
     "MethodDemand": "_demand",
     "capacity_json": "_check",
+    "capacity_lines": "_envelope",
     "check_capacity": "_check",
+    "envelope_demand": "_envelope",
+    "envelope_demands": "_figures",
     "paper_method_demands": "_demand",
     "report_figures": "_figures",
     "report_html": "_html",
@@ -25,21 +30,26 @@ _EXPORTS: dict[str, str] = {
 
 __all__ = [
     "CapacityReport",
+    "CheckedCommand",
     "CurvePoint",
+    "EnvelopeDemand",
     "MethodDemand",
     "capacity_json",
+    "capacity_lines",
     "check_capacity",
+    "envelope_demand",
+    "envelope_demands",
     "paper_method_demands",
     "report_figures",
     "report_html",
 ]
 
-
 __getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS)
 
-
 if TYPE_CHECKING:
-    from ._check import CapacityReport, CurvePoint, capacity_json, check_capacity
+    from ._check import capacity_json, check_capacity
     from ._demand import MethodDemand, paper_method_demands
-    from ._figures import report_figures
+    from ._envelope import EnvelopeDemand, capacity_lines, envelope_demand
+    from ._figures import envelope_demands, report_figures
     from ._html import report_html
+    from ._types import CapacityReport, CheckedCommand, CurvePoint
