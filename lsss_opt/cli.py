@@ -265,6 +265,10 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--resume", action="store_true", help="continue the benchmark whose runs.jsonl is in --out")
     bench.set_defaults(run=_bench)
+    from . import _campaign_cli, _export_cli  # light: they import their subpackages when run
+
+    _campaign_cli.add_parser(commands)
+    _export_cli.add_parser(commands)
     return parser
 
 

@@ -1,0 +1,56 @@
+"""``lsss-opt campaign``: parser set-up and handler."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+__all__ = ["add_parser"]
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .campaign import load_campaign, run_campaign
+
+    campaign = load_campaign(args.campaign)
+
+    def progress(line: str) -> None:
+        print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
+
+    unreadable = sum(case.problem is None for case in campaign.cases)
+    where = f"the scheduler at {args.scheduler}" if args.scheduler else "a LocalCluster of worker processes"
+    progress(f"{len(campaign.cases)} cases ({unreadable} with an unreadable record) on {where}")
+    result = run_campaign(
+        campaign,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        resume=args.resume,
+        retries=args.retries,
+        progress=progress,
+    )
+    print(
+        f"{len(result.rows)} cases ({result.ran} run now), {result.failed} failed;"
+        f" wrote {result.csv_path}, {result.html_path} and cases/*/capacity.json"
+    )
+    return 0
+
+
+def add_parser(commands: Any) -> None:
+    """Register ``campaign`` on the CLI's subparsers."""
+    parser = commands.add_parser(
+        "campaign", help="capacity checks of buildings x records x placements on a Dask cluster"
+    )
+    parser.add_argument("campaign", metavar="CAMPAIGN.toml", help="campaign file")
+    parser.add_argument("--out", required=True, metavar="DIR", help="folder for campaign.csv, campaign.html, cases/")
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: local)"
+    )
+    parser.add_argument(
+        "--workers", type=int, metavar="N", help="worker processes of the local cluster (default: the cores)"
+    )
+    parser.add_argument("--resume", action="store_true", help="keep the rows in DIR/campaign.csv, run the rest")
+    parser.add_argument(
+        "--retries", type=int, default=2, help="Dask retries of a case whose task raised unexpectedly (default 2)"
+    )
+    parser.set_defaults(run=_run)

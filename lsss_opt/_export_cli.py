@@ -1,0 +1,51 @@
+"""``lsss-opt export``: parser set-up and handler."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+__all__ = ["add_parser"]
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .export import export_drive
+
+    drive = export_drive(
+        args.command,
+        args.out,
+        format=args.format,
+        rate=args.rate,
+        unit=args.unit,
+        precision=args.precision,
+        ramp=args.ramp,
+        channels=args.channel,
+    )
+    print(f"wrote {drive.describe()}")
+    for note in drive.signal.notes:
+        print(f"  {note}")
+    return 0
+
+
+def add_parser(commands: Any) -> None:
+    """Register ``export`` on the CLI's subparsers."""
+    parser = commands.add_parser("export", help="a designed command.csv as a drive file (RPC III, MAT, CSV)")
+    parser.add_argument("command", metavar="command.csv", help="command.csv from 'lsss-opt design'")
+    parser.add_argument("--format", required=True, help="rpc3 (MTS RPC III time history), mat or csv")
+    parser.add_argument("--rate", required=True, type=float, metavar="HZ", help="controller sample rate [Hz]")
+    parser.add_argument("--unit", default="m", help="m (default), mm or in")
+    parser.add_argument(
+        "--precision", help="rpc3: int16 (default) or float32; mat: float64 (default), float32 or int16"
+    )
+    parser.add_argument(
+        "--ramp",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="cosine ramp [s] to and from rest, added only where the command is not at rest (a design is)",
+    )
+    parser.add_argument(
+        "--channel", action="append", metavar="NAME", help="channel name, one a shaker (default: shaker)"
+    )
+    parser.add_argument("--out", required=True, metavar="FILE", help="the drive file")
+    parser.set_defaults(run=_run)

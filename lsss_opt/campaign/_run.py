@@ -1,0 +1,323 @@
+"""Running a campaign on Dask: an embedded LocalCluster or the user's scheduler."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+from ._file import Campaign, CampaignCase
+from ._html import campaign_html
+from ._task import COLUMNS, ERROR, error_row, run_case
+
+__all__ = ["CONNECT_TIMEOUT", "RETRIES", "CampaignResult", "read_rows", "run_campaign"]
+
+#: Seconds to wait for a scheduler to answer before giving up.
+CONNECT_TIMEOUT = 5.0
+#: Dask retries of a case whose task raised an unexpected error (a deterministic
+#: failure is a row, not an exception, and is not retried).
+RETRIES = 2
+#: Times a case may be on a worker that dies before it is given up (Dask's
+#: ``distributed.scheduler.allowed-failures``; set so on the embedded cluster).
+ALLOWED_FAILURES = 3
+
+_SETTINGS_FILE = "campaign.json"
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """What a campaign run produced.
+
+    Attributes
+    ----------
+    rows : tuple of dict
+        Every case's row (columns of :data:`COLUMNS`), in the campaign's case order.
+    ran : int
+        Cases run by this invocation (the others were already in ``campaign.csv``).
+    csv_path, html_path : Path
+        ``DIR/campaign.csv`` and ``DIR/campaign.html``.
+    """
+
+    rows: tuple[dict[str, Any], ...]
+    ran: int
+    csv_path: Path
+    html_path: Path
+
+    @property
+    def failed(self) -> int:
+        """Rows with status ``error``."""
+        return sum(row["status"] == ERROR for row in self.rows)
+
+
+def _text(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)  # round-trips exactly
+    return str(value)
+
+
+def _csv_line(row: dict[str, Any]) -> str:
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow([_text(row.get(column)) for column in COLUMNS])
+    return buffer.getvalue()
+
+
+_NUMERIC = {"max_reproducible_scale", "ls_max_scale", "nrms_at_max", "max_scale_tried", "seconds"}
+
+
+def read_rows(path: str | Path) -> list[dict[str, Any]]:
+    """The complete rows of a ``campaign.csv`` (numbers as floats, blanks as None);
+    a line cut short by an interrupted run is left out."""
+    rows = []
+    with Path(path).open(newline="", encoding="utf-8") as stream:
+        reader = csv.reader(stream)
+        header = next(reader, None)
+        if header is None:
+            return []
+        if tuple(header) != COLUMNS:
+            raise InputError("--out", f"{path} is not a campaign.csv (header {','.join(header)!r})")
+        for values in reader:
+            if len(values) != len(COLUMNS):
+                continue
+            row: dict[str, Any] = dict(zip(COLUMNS, values, strict=True))
+            try:
+                for key in _NUMERIC:
+                    row[key] = float(row[key]) if row[key] != "" else None
+            except ValueError:
+                continue
+            rows.append(row)
+    return rows
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8", newline="") as stream:
+            stream.write(text)
+        os.chmod(temporary, 0o644)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _settings(campaign: Campaign) -> dict[str, Any]:
+    return {"design": campaign.design, "check": campaign.check.as_dict()}
+
+
+def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
+    """A Dask client (and the LocalCluster it owns, if any)."""
+    import logging
+
+    import dask
+    from dask.distributed import Client, LocalCluster
+
+    timeout = f"{CONNECT_TIMEOUT:g}s"
+    if scheduler is not None:
+        address = scheduler if "://" in scheduler else f"tcp://{scheduler}"
+        with dask.config.set({"distributed.comm.timeouts.connect": timeout}):
+            try:
+                return Client(address, timeout=timeout, set_as_default=False), None
+            except (OSError, TimeoutError, ValueError) as exc:
+                reason = " ".join(str(exc).split())[:200]
+                raise InputError(
+                    "--scheduler",
+                    f"no Dask scheduler answered at {address!r} within {CONNECT_TIMEOUT:g} s ({reason}); start one"
+                    " with 'dask scheduler' and workers with 'dask worker ADDRESS', or leave --scheduler out",
+                ) from None
+    n_workers = workers or os.cpu_count() or 1
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        cluster = LocalCluster(
+            n_workers=n_workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            scheduler_port=0,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    return Client(cluster, set_as_default=False), cluster
+
+
+def run_campaign(
+    campaign: Campaign,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    retries: int = RETRIES,
+    progress: Callable[[str], None] | None = None,
+) -> CampaignResult:
+    """Run every case of a campaign on Dask and write ``DIR/campaign.csv``,
+    ``DIR/cases/<case>/capacity.json`` and ``DIR/campaign.html``.
+
+    Parameters
+    ----------
+    campaign
+        From :func:`load_campaign`.
+    out
+        Folder for the results.
+    scheduler
+        Address of a running Dask scheduler (``tcp://host:8786``); None starts a
+        ``LocalCluster`` of worker processes on this machine.
+    workers
+        Worker processes of the LocalCluster (default: the machine's cores).
+    resume
+        Keep the rows already in ``DIR/campaign.csv`` and run only the other cases.
+    retries
+        Dask retries of a task that raised unexpectedly.
+    progress
+        Called with a line: cases done, running and failed, as they change.
+
+    Rows are appended to ``campaign.csv`` as cases finish (so an interrupted run
+    loses none) and the file is rewritten in the campaign's case order at the end.
+    """
+    say = progress or (lambda _line: None)
+    out = Path(out)
+    if scheduler is not None and workers is not None:
+        raise InputError("--workers", "applies to the embedded LocalCluster only; the scheduler's workers are its own")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InputError("--workers", f"got {workers!r}; expected a whole number >= 1")
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise InputError("--retries", f"got {retries!r}; expected a whole number >= 0")
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    csv_path, settings_path = out / "campaign.csv", out / _SETTINGS_FILE
+    done: dict[tuple[str, str, str], dict[str, Any]] = {}
+    if csv_path.exists():
+        if not resume:
+            raise InputError("--out", f"{str(out)!r} holds an earlier campaign.csv; pass --resume or another --out")
+        if settings_path.exists():
+            earlier = json.loads(settings_path.read_text(encoding="utf-8"))
+            if earlier != json.loads(json.dumps(_settings(campaign))):
+                raise InputError(
+                    "--resume",
+                    f"the campaign's [design]/[check] differ from those of the rows in {csv_path}; use another --out",
+                )
+        keys = {case.key for case in campaign.cases}
+        for row in read_rows(csv_path):
+            key = (row["building"], row["record"], row["placement"])
+            if key in keys:
+                done[key] = row
+    todo = [case for case in campaign.cases if case.key not in done]
+    client, cluster = _connect(scheduler, workers) if any(c.problem is not None for c in todo) else (None, None)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "cases").mkdir(exist_ok=True)
+        _write_atomic(settings_path, json.dumps(_settings(campaign), indent=2) + "\n")
+        # Rewritten with the complete rows only: a line cut short by an interruption goes.
+        _write_atomic(
+            csv_path,
+            ",".join(COLUMNS) + "\n" + "".join(_csv_line(done[c.key]) for c in campaign.cases if c.key in done),
+        )
+        if done:
+            say(f"resuming: {len(done)} of {len(campaign.cases)} cases already in {csv_path}")
+        with csv_path.open("a", encoding="utf-8", newline="") as stream:
+
+            def record(row: dict[str, Any], capacity: dict[str, Any] | None, case: CampaignCase) -> None:
+                done[case.key] = row
+                stream.write(_csv_line(row))
+                stream.flush()
+                os.fsync(stream.fileno())
+                if capacity is not None:
+                    folder = out / "cases" / case.slug
+                    folder.mkdir(exist_ok=True)
+                    _write_atomic(folder / "capacity.json", json.dumps(capacity, indent=2) + "\n")
+
+            for case in todo:
+                if case.problem is None:
+                    record(error_row(case, case.error), None, case)
+            runnable = [case for case in todo if case.problem is not None]
+            if runnable:
+                already_failed = sum(row["status"] == ERROR for row in done.values())
+                _run_on_dask(
+                    client,
+                    runnable,
+                    campaign,
+                    retries,
+                    record,
+                    say,
+                    len(campaign.cases) - len(runnable),
+                    already_failed,
+                )
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    rows = tuple(done[case.key] for case in campaign.cases if case.key in done)
+    _write_atomic(csv_path, ",".join(COLUMNS) + "\n" + "".join(_csv_line(row) for row in rows))
+    html_path = out / "campaign.html"
+    _write_atomic(html_path, campaign_html(campaign, rows))
+    return CampaignResult(rows=rows, ran=len(todo), csv_path=csv_path, html_path=html_path)
+
+
+def _run_on_dask(
+    client: Any,
+    cases: Iterable[CampaignCase],
+    campaign: Campaign,
+    retries: int,
+    record: Callable[[dict[str, Any], dict[str, Any] | None, CampaignCase], None],
+    say: Callable[[str], None],
+    already: int,
+    already_failed: int,
+) -> None:
+    total = len(campaign.cases)
+    futures = {
+        client.submit(
+            run_case, case, campaign.check, pure=False, retries=retries, key=f"lsss-case-{case.slug}-{i}"
+        ): case
+        for i, case in enumerate(cases)
+    }
+    pending = set(futures)
+    failed = already_failed
+    shown = ""
+    start = time.monotonic()
+    if not client.scheduler_info().get("workers"):
+        say("waiting for the scheduler's first worker (start one with 'dask worker ADDRESS')...")
+    while pending:
+        finished = {future for future in pending if future.done()}
+        if not finished:
+            time.sleep(0.25)
+        pending -= finished
+        for future in finished:
+            case = futures[future]
+            if future.status == "finished":
+                result = future.result()
+                row, capacity = result["row"], result["capacity"]
+            else:
+                exc = future.exception() if future.status == "error" else None
+                row, capacity = error_row(case, _failure(exc, future.status, retries)), None
+            failed += row["status"] == ERROR
+            record(row, capacity, case)
+        keys = {future.key for future in pending}
+        try:
+            # A worker may hold a queued task beside the one it runs: at most a thread each runs.
+            assigned = sum(key in keys for tasks in client.processing().values() for key in tasks)
+            running = min(assigned, sum(client.nthreads().values()))
+        except (OSError, TimeoutError):
+            running = 0
+        line = (
+            f"campaign: {already + len(futures) - len(pending)}/{total} cases done, {running} running, {failed} failed"
+        )
+        if line != shown:
+            say(f"{line} ({time.monotonic() - start:.0f} s)")
+            shown = line
+
+
+def _failure(exc: BaseException | None, status: str, retries: int) -> str:
+    if exc is None:
+        return f"the task was {status}"
+    if type(exc).__name__ == "KilledWorker":
+        return f"the case's worker died {ALLOWED_FAILURES} times (Dask's allowed-failures): {exc}"
+    return f"{type(exc).__name__} after {retries} Dask retries: {exc}"

@@ -1,0 +1,102 @@
+"""One case on a worker: a pure function of the case, which carries its data."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from ..errors import LsssError
+from ._file import CampaignCase, CheckSettings
+
+__all__ = ["COLUMNS", "error_row", "run_case"]
+
+#: Columns of ``campaign.csv``, in order.
+COLUMNS = (
+    "building",
+    "record",
+    "placement",
+    "status",
+    "max_reproducible_scale",
+    "binding_limit",
+    "ls_max_scale",
+    "nrms_at_max",
+    "max_scale_tried",
+    "seconds",
+    "error",
+)
+
+#: Row statuses.
+REPRODUCIBLE, NOT_REPRODUCIBLE, ERROR = "reproducible", "not reproducible", "error"
+
+_LIMIT_WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "flow"}
+
+# A deterministic failure (bad numbers, a solver's refusal) is the case's result: retrying cannot
+# change it. Anything else (a worker out of memory, a lost file handle) propagates, so that Dask
+# retries the task.
+_CASE_ERRORS = (LsssError, ValueError, ArithmeticError, np.linalg.LinAlgError)
+
+
+def error_row(case: CampaignCase, message: str, seconds: float | None = None) -> dict[str, Any]:
+    """The row of a case that produced no result."""
+    return {
+        "building": case.building,
+        "record": case.record,
+        "placement": case.placement,
+        "status": ERROR,
+        "max_reproducible_scale": None,
+        "binding_limit": "",
+        "ls_max_scale": None,
+        "nrms_at_max": None,
+        "max_scale_tried": None,
+        "seconds": seconds,
+        "error": " ".join(message.split()),
+    }
+
+
+def run_case(case: CampaignCase, check: CheckSettings) -> dict[str, Any]:
+    """Run the capacity check of one case.
+
+    Returns ``{"row": ..., "capacity": ...}``: the ``campaign.csv`` row and the
+    case's ``capacity.json`` (None when the check failed). The binding limit is
+    the largest-utilised of the limits active (within 0.1 % of the design limit)
+    in the verified design at the largest reproducible scale: the one that stops
+    the record going further; ``none`` when no limit is active there.
+    """
+    from ..capacity import capacity_json, check_capacity
+    from ..design import design_command
+
+    start = time.perf_counter()
+    if case.problem is None:
+        return {"row": error_row(case, case.error), "capacity": None}
+    problem = case.problem
+    try:
+        report = check_capacity(problem, scales=check.scales, nrms_threshold=check.threshold, solver=check.solver)
+        best = report.max_reproducible_scale
+        binding, nrms = "", None
+        if best is not None:
+            design = design_command(problem.at_scale(best), solver=check.solver)
+            margin = problem.design.margin
+            active = {k: v for k, v in design.utilization.items() if v >= 1 - margin - 1e-3}
+            binding = _LIMIT_WORDS[max(active, key=active.__getitem__)] if active else "none"
+            nrms = next(p.nrms_max for p in report.capacity_curve if p.scale == best)
+    except _CASE_ERRORS as exc:
+        return {"row": error_row(case, f"{type(exc).__name__}: {exc}", time.perf_counter() - start), "capacity": None}
+    capacity = capacity_json(report)
+    capacity["case"] = {"building": case.building, "record": case.record, "placement": case.placement}
+    capacity["binding_limit"] = binding
+    row = {
+        "building": case.building,
+        "record": case.record,
+        "placement": case.placement,
+        "status": REPRODUCIBLE if best is not None else NOT_REPRODUCIBLE,
+        "max_reproducible_scale": best,
+        "binding_limit": binding,
+        "ls_max_scale": report.methods["least_squares"].max_scale,
+        "nrms_at_max": nrms,
+        "max_scale_tried": max(p.scale for p in report.capacity_curve),
+        "seconds": time.perf_counter() - start,
+        "error": "",
+    }
+    return {"row": row, "capacity": capacity}

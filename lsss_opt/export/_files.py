@@ -1,0 +1,198 @@
+"""Drive files a controller loads: RPC III (MTS), MAT, CSV."""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ._signal import DriveSignal, drive_signal, read_command_csv
+
+__all__ = ["FORMATS", "INT16_FULL_SCALE", "DriveFile", "export_drive", "write_drive"]
+
+#: Formats and the precisions each takes, the default first.
+FORMATS = {"rpc3": ("int16", "float32"), "mat": ("float64", "float32", "int16"), "csv": ("float64",)}
+
+#: Largest count of a 16-bit channel, as RPC III files write it (``INT_FULL_SCALE``).
+INT16_FULL_SCALE = 2**15 - 16
+
+
+@dataclass(frozen=True)
+class DriveFile:
+    """A written drive file.
+
+    Attributes
+    ----------
+    path : Path
+        The file.
+    format : str
+        ``rpc3``, ``mat`` or ``csv``.
+    precision : str
+        ``int16``, ``float32`` or ``float64``.
+    signal : DriveSignal
+        What it holds (before quantisation).
+    count_size : tuple of float or None
+        For int16, one count of each channel [signal unit] (the file's
+        resolution; samples are within half of it); None for floating point.
+    """
+
+    path: Path
+    format: str
+    precision: str
+    signal: DriveSignal
+    count_size: tuple[float, ...] | None
+
+    def describe(self) -> str:
+        """One sentence for the command line."""
+        signal = self.signal
+        names = ", ".join(repr(name) for name in signal.channels)
+        resolution = (
+            "16-bit counts of " + ", ".join(f"{c:.3g}" for c in self.count_size) + f" {signal.unit}"
+            if self.count_size
+            else self.precision
+        )
+        return (
+            f"{self.path}: {self.format}, {len(signal.channels)} channel(s) {names} in {signal.unit},"
+            f" {signal.samples.shape[0]} samples at {signal.rate:g} Hz ({resolution})"
+        )
+
+
+def _count_sizes(signal: DriveSignal) -> tuple[float, ...]:
+    # As rpc3-file and RPC III do: the channel's largest magnitude is the full-scale count.
+    peaks = np.max(np.abs(signal.samples), axis=0)
+    return tuple(float(p / INT16_FULL_SCALE) if p > 0 else 1.0 for p in peaks)
+
+
+def _replace_into(path: Path, write: object, suffix: str) -> None:
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    os.close(handle)
+    try:
+        write(Path(temporary))  # type: ignore[operator]
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _rpc3(signal: DriveSignal, path: Path, precision: str) -> None:
+    try:
+        import rpc3
+        import rpc3.rpc3 as rpc3_module
+    except ImportError:
+        raise InputError("--format", "rpc3 needs the rpc3-file package: pip install 'lsss-opt[drive]'") from None
+    channels = [
+        rpc3.Channel(name=name, unit=signal.unit, dt=1.0 / signal.rate, data=signal.samples[:, i])
+        for i, name in enumerate(signal.channels)
+    ]
+    rpc3_module.progressbar = False  # its tqdm bar would write to our stderr
+    _replace_into(
+        path,
+        lambda temporary: rpc3.write(
+            str(temporary), channels, datatype=int if precision == "int16" else float, overwrite=True
+        ),
+        ".rpc",
+    )
+
+
+def _mat(signal: DriveSignal, path: Path, precision: str, count_size: tuple[float, ...] | None) -> None:
+    import scipy.io
+
+    if precision == "int16":
+        scales = np.asarray(count_size)
+        drive = np.clip(np.round(signal.samples / scales), -INT16_FULL_SCALE, INT16_FULL_SCALE).astype(np.int16)
+    else:
+        scales = np.ones(len(signal.channels))
+        drive = signal.samples.astype(precision)
+    content = {
+        "drive": drive,
+        "scale": scales,
+        "channels": np.array(signal.channels, dtype=object),
+        "unit": signal.unit,
+        "units": np.array([signal.unit] * len(signal.channels), dtype=object),
+        "rate_hz": float(signal.rate),
+        "time_step_s": 1.0 / signal.rate,
+        "description": "drive = command (one column a channel) at t = k / rate_hz; value = drive * scale [unit]",
+    }
+    _replace_into(path, lambda temporary: scipy.io.savemat(str(temporary), content, oned_as="column"), ".mat")
+
+
+def _csv(signal: DriveSignal, path: Path) -> None:
+    buffer = io.StringIO()
+    buffer.write(",".join(["time_s", *(f"{name}_{signal.unit}" for name in signal.channels)]) + "\n")
+    np.savetxt(buffer, np.column_stack([signal.time, signal.samples]), delimiter=",", fmt="%.10g")
+    _replace_into(path, lambda temporary: temporary.write_text(buffer.getvalue(), encoding="utf-8"), ".csv")
+
+
+def _check_format(format: str, precision: str | None) -> str:
+    if format not in FORMATS:
+        raise InputError("--format", f"got {format!r}; expected one of {', '.join(FORMATS)}")
+    precision = precision or FORMATS[format][0]
+    if precision not in FORMATS[format]:
+        raise InputError("--precision", f"got {precision!r} for {format}; expected one of {', '.join(FORMATS[format])}")
+    return precision
+
+
+def write_drive(signal: DriveSignal, path: str | Path, *, format: str, precision: str | None = None) -> DriveFile:
+    """Write a drive signal as an RPC III, MAT or CSV file.
+
+    Parameters
+    ----------
+    signal
+        From :func:`drive_signal`.
+    path
+        The file (replaced if it exists; written whole or not at all).
+    format
+        ``rpc3`` (MTS time history: channel names in ``DESC.CHAN_i``, units in
+        ``UNITS.CHAN_i``, ``DELTA_T`` = 1 / rate), ``mat`` (variables ``drive``,
+        ``scale``, ``channels``, ``unit``, ``rate_hz``) or ``csv`` (``time_s`` and
+        one column a channel, named ``<channel>_<unit>``).
+    precision
+        rpc3: ``int16`` (default, RPC III's 16-bit counts, one count = the
+        channel's peak / 32752) or ``float32``; mat: ``float64`` (default),
+        ``float32`` or ``int16`` (counts, times ``scale``); csv: ``float64``.
+    """
+    precision = _check_format(format, precision)
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise InputError("--out", f"folder {str(path.parent)!r} does not exist")
+    if path.is_dir():
+        raise InputError("--out", f"{str(path)!r} is a folder; expected a file name")
+    count_size = _count_sizes(signal) if precision == "int16" else None
+    if format == "rpc3":
+        _rpc3(signal, path, precision)
+    elif format == "mat":
+        _mat(signal, path, precision, count_size)
+    else:
+        _csv(signal, path)
+    return DriveFile(path=path, format=format, precision=precision, signal=signal, count_size=count_size)
+
+
+def export_drive(
+    command_csv: str | Path,
+    out: str | Path,
+    *,
+    format: str,
+    rate: float,
+    unit: str = "m",
+    precision: str | None = None,
+    ramp: float = 0.0,
+    channels: Sequence[str] | None = None,
+) -> DriveFile:
+    """A designed ``command.csv`` as a drive file at a controller's rate.
+
+    See :func:`drive_signal` (resampling, unit, ramp) and :func:`write_drive`
+    (formats, precisions). Every input is checked before the file is written.
+    """
+    _check_format(format, precision)
+    time_step, commands = read_command_csv(command_csv)
+    signal = drive_signal(commands, time_step, rate=rate, unit=unit, ramp=ramp, channels=channels)
+    return write_drive(signal, out, format=format, precision=precision)

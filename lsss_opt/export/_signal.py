@@ -1,0 +1,216 @@
+"""The drive signal: a designed command at the controller's rate, in its unit.
+
+The design assumes the controller plays the command samples with linear
+interpolation between them (:mod:`lsss_opt.design.verify` plays them so). A
+controller running at its own rate therefore gets that same piecewise-linear
+function sampled at its rate: ``x(j / rate) = interp(j / rate, t_k, x_k)``,
+holding the last value past the end, as the verification does.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InputError
+
+__all__ = ["UNITS", "DriveSignal", "drive_signal", "read_command_csv"]
+
+#: Units a drive file may carry, as metres per unit.
+UNITS = {"m": 1.0, "mm": 1e-3, "in": 0.0254}
+
+#: A command end within this of zero [m] is at rest (the design ends at zero to solver precision).
+REST_TOLERANCE = 1e-9
+
+_COMMAND_COLUMN = re.compile(r"^xc(?:_?(?P<name>.+?))?_m$")
+
+
+@dataclass(frozen=True)
+class DriveSignal:
+    """A command as a controller plays it.
+
+    Attributes
+    ----------
+    channels : tuple of str
+        Channel names, one a shaker.
+    unit : str
+        Unit of :attr:`samples` (``m``, ``mm`` or ``in``).
+    rate : float
+        Sample rate [Hz].
+    samples : ndarray
+        (n, channels) command at ``j / rate`` [unit].
+    design_time_step : float
+        Time step of the designed command [s].
+    ramp_in, ramp_out : float
+        Cosine ramps added before and after the designed command [s]; zero
+        where the command is at rest there (by design it is at both ends).
+    notes : tuple of str
+        What was done, in sentences.
+    """
+
+    channels: tuple[str, ...]
+    unit: str
+    rate: float
+    samples: NDArray[np.float64]
+    design_time_step: float
+    ramp_in: float
+    ramp_out: float
+    notes: tuple[str, ...]
+
+    @property
+    def time(self) -> NDArray[np.float64]:
+        """Sample times [s], the designed command's start at ``ramp_in``."""
+        return np.arange(self.samples.shape[0]) / self.rate
+
+    @property
+    def metres(self) -> NDArray[np.float64]:
+        """:attr:`samples` in metres [m]."""
+        return self.samples * UNITS[self.unit]
+
+
+def read_command_csv(path: str | Path) -> tuple[float, dict[str, NDArray[np.float64]]]:
+    """The design time step [s] and the command columns [m] of a ``command.csv``.
+
+    The shaker columns are ``xc_m`` (one shaker, channel ``shaker``) or
+    ``xc_<name>_m`` (one a shaker, channel ``<name>``).
+    """
+    file = Path(path)
+    if not file.is_file():
+        raise InputError("command", f"file {str(file)!r} not found")
+    with file.open(newline="", encoding="utf-8") as stream:
+        reader = csv.reader(stream)
+        header = next(reader, [])
+        rows = [row for row in reader if row]
+    names = {}
+    for index, column in enumerate(header):
+        match = _COMMAND_COLUMN.match(column.strip())
+        if match:
+            names[match.group("name") or "shaker"] = index
+    if "time_s" not in header or not names:
+        raise InputError(
+            "command", f"{file} has no time_s and xc_m columns; expected a command.csv from 'lsss-opt design'"
+        )
+    try:
+        table = np.array([[float(row[i]) for i in (header.index("time_s"), *names.values())] for row in rows])
+    except (ValueError, IndexError):
+        raise InputError(
+            "command", f"{file} has a short or non-numeric row; expected numbers in every column"
+        ) from None
+    if table.shape[0] < 2 or not np.all(np.isfinite(table)):
+        raise InputError("command", f"{file} needs at least two rows of finite numbers")
+    steps = np.diff(table[:, 0])
+    step = float(table[-1, 0] - table[0, 0]) / (table.shape[0] - 1)
+    if step <= 0 or np.max(np.abs(steps - step)) > 1e-6 * step:
+        raise InputError("command", f"{file}: time_s is not evenly spaced; expected the design's uniform time step")
+    return step, {name: table[:, 1 + i] for i, name in enumerate(names)}
+
+
+def _ramp(duration: float, rate: float) -> NDArray[np.float64]:
+    # 0 -> 1 as (1 - cos(pi t / T)) / 2: zero slope at both ends.
+    count = max(1, math.ceil(duration * rate - 1e-9))
+    return 0.5 * (1.0 - np.cos(np.pi * np.arange(count) / count))
+
+
+def drive_signal(
+    commands: Mapping[str, ArrayLike] | ArrayLike,
+    design_time_step: float,
+    *,
+    rate: float,
+    unit: str = "m",
+    ramp: float = 0.0,
+    channels: Sequence[str] | None = None,
+) -> DriveSignal:
+    """Resample designed commands to a controller's rate, as the design plays them.
+
+    Parameters
+    ----------
+    commands
+        Command samples at ``k * design_time_step`` [m]: a mapping channel name
+        -> samples, or an array (one column a shaker).
+    design_time_step
+        Time step of the designed command [s].
+    rate
+        Controller sample rate [Hz], at least the design's ``1 / design_time_step``.
+    unit
+        ``m``, ``mm`` or ``in``.
+    ramp
+        Length of a cosine ramp [s] from rest to the command's first value and
+        from its last value back to rest, added only at an end where the command
+        is not at rest (a design with ``end_at_rest`` starts and ends there, so
+        it gets none).
+    channels
+        Channel names (default: the mapping's keys, or ``shaker``, ``shaker2``...).
+
+    Notes
+    -----
+    ``x(t_j) = x_k + (x_{k+1} - x_k) (t_j - t_k) / dt`` for ``t_k <= t_j <= t_{k+1}``,
+    ``t_j = j / rate`` up to the first ``t_j >= t_N`` (held past ``t_N``).
+    """
+    if isinstance(commands, Mapping):
+        names = list(commands)
+        columns = np.column_stack([np.asarray(commands[name], dtype=float) for name in names])
+    else:
+        columns = np.asarray(commands, dtype=float)
+        columns = columns[:, None] if columns.ndim == 1 else columns
+        names = ["shaker"] + [f"shaker{i + 2}" for i in range(columns.shape[1] - 1)]
+    if channels is not None:
+        if len(channels) != columns.shape[1] or any(not isinstance(c, str) or not c.strip() for c in channels):
+            raise InputError("--channel", f"got {list(channels)!r}; expected {columns.shape[1]} non-empty name(s)")
+        names = list(channels)
+    if columns.ndim != 2 or columns.shape[0] < 2 or not np.all(np.isfinite(columns)):
+        raise InputError("command", "expected at least two finite samples a channel [m]")
+    if unit not in UNITS:
+        raise InputError("--unit", f"got {unit!r}; expected one of {', '.join(UNITS)}")
+    if not (isinstance(design_time_step, (int, float)) and design_time_step > 0):
+        raise InputError("design_time_step", f"got {design_time_step!r}; expected a positive step [s]")
+    design_rate = 1.0 / design_time_step
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate) or rate <= 0:
+        raise InputError("--rate", f"got {rate!r}; expected a positive sample rate in Hz")
+    if rate < design_rate * (1 - 1e-9):
+        raise InputError(
+            "--rate",
+            f"got {rate:g} Hz; the command was designed at {design_rate:g} Hz (time step {design_time_step:g} s):"
+            " a slower controller cannot play it as designed; expected at least that rate",
+        )
+    if not (isinstance(ramp, (int, float)) and math.isfinite(ramp) and ramp >= 0):
+        raise InputError("--ramp", f"got {ramp!r}; expected a ramp length >= 0 s")
+    end = design_time_step * (columns.shape[0] - 1)
+    count = math.ceil(end * rate - 1e-9) + 1
+    times = np.arange(count) / rate
+    design_times = np.arange(columns.shape[0]) * design_time_step
+    played = np.column_stack([np.interp(times, design_times, columns[:, i]) for i in range(columns.shape[1])])
+    notes = [
+        f"resampled from {design_rate:g} Hz to {rate:g} Hz by linear interpolation between the design's samples,"
+        " as the design assumes the controller plays them"
+    ]
+    first, last = played[0], played[-1]
+    ramp_in = ramp_out = 0.0
+    if ramp > 0:
+        up = _ramp(ramp, rate)
+        if np.any(np.abs(first) > REST_TOLERANCE):
+            played = np.vstack([np.outer(up, first), played])
+            ramp_in = up.size / rate
+            notes.append(f"the command starts off rest: a {ramp_in:g} s cosine ramp leads to its first value")
+        if np.any(np.abs(last) > REST_TOLERANCE):
+            played = np.vstack([played, np.outer(up[::-1], last)])  # ends on exactly zero
+            ramp_out = up.size / rate
+            notes.append(f"the command ends off rest: a {ramp_out:g} s cosine ramp brings it back to zero")
+        if not ramp_in and not ramp_out:
+            notes.append("no ramp added: the command already starts and ends at rest (the design holds it there)")
+    return DriveSignal(
+        channels=tuple(names),
+        unit=unit,
+        rate=float(rate),
+        samples=played / UNITS[unit],
+        design_time_step=float(design_time_step),
+        ramp_in=ramp_in,
+        ramp_out=ramp_out,
+        notes=tuple(notes),
+    )

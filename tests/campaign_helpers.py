@@ -1,0 +1,58 @@
+"""A small campaign for the tests: short El Centro pieces, two small buildings, coarse scales."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+EL_CENTRO = PROBLEMS / "data" / "elcentro_1940_ns_g_dt0.02.txt"
+
+BUILDINGS = {
+    "soft": 'model = "shear"\nstory_masses = [50, 50]\nmass_unit = "t"\nstory_stiffnesses = [40, 40]\n'
+    'stiffness_unit = "MN/m"\ndamping = 0.03\n',
+    "stiff": 'model = "shear"\nstory_masses = [40, 60]\nmass_unit = "t"\nstory_stiffnesses = [90, 70]\n'
+    'stiffness_unit = "MN/m"\ndamping = 0.04\n',
+}
+DESIGN = 'time_step = "0.02 s"\nquiet_tail = "1 s"\n'
+SCALES = [0.1, 0.2, 0.4]
+PLACEMENT = '{ preset = "nees-ucla" }'
+
+
+def write_records(folder: Path) -> None:
+    """Two 2-s pieces of El Centro (0-2 s and 2-4 s, restarted at 0) and one unreadable file."""
+    table = np.loadtxt(EL_CENTRO)
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, start in (("elcentro-a", 0), ("elcentro-b", 100)):
+        piece = table[start : start + 100].copy()
+        piece[:, 0] -= piece[0, 0]
+        np.savetxt(folder / f"{name}.txt", piece, fmt="%.6f")
+    (folder / "broken.txt").write_text("0.00 0.01\n0.02 0.0x3\n", encoding="utf-8")
+
+
+def write_campaign(folder: Path, *, records: str = 'glob = "records/*.txt"') -> Path:
+    """campaign.toml in ``folder`` (records under folder/records)."""
+    write_records(folder / "records")
+    parts = ['title = "test campaign"\n']
+    for name, table in BUILDINGS.items():
+        parts.append(f'[[buildings]]\nname = "{name}"\n{table}')
+    parts.append(f'[[records]]\n{records}\nformat = "two-column"\nunit = "g"\nscale = 0.1\n')
+    parts.append(f'[[placements]]\nname = "roof"\nshakers = [{PLACEMENT}]\n')
+    parts.append(f"[design]\n{DESIGN}")
+    parts.append(f"[check]\nthreshold = 0.15\nscales = {SCALES}\n")
+    path = folder / "campaign.toml"
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path
+
+
+def write_problem(folder: Path, building: str, record: str) -> Path:
+    """The single problem file of one case, as a user would write it for ``lsss-opt check``."""
+    path = folder / f"{building}__{record}.toml"
+    path.write_text(
+        f'title = "{building} x {record}"\n[building]\n{BUILDINGS[building]}\n[ground_motion]\n'
+        f'file = "records/{record}.txt"\nformat = "two-column"\nunit = "g"\nscale = 0.1\n'
+        f'\n[shaker]\npreset = "nees-ucla"\n\n[design]\n{DESIGN}',
+        encoding="utf-8",
+    )
+    return path

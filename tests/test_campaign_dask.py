@@ -1,0 +1,175 @@
+"""Campaigns on Dask: the embedded LocalCluster and an external scheduler, a lost
+worker, --resume; every result against single capacity checks run here."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from campaign_helpers import SCALES, write_campaign, write_problem
+
+from lsss_opt.campaign import COLUMNS, load_campaign, read_rows, run_campaign
+from lsss_opt.capacity import check_capacity
+from lsss_opt.problem import load_problem
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULT_COLUMNS = [column for column in COLUMNS if column != "seconds"]
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    return tmp_path_factory.mktemp("campaign")
+
+
+@pytest.fixture(scope="module")
+def campaign_file(folder):
+    return write_campaign(folder)
+
+
+@pytest.fixture(scope="module")
+def single_checks(folder):
+    """max_reproducible_scale of each case by its own problem file, as ``lsss-opt check`` reads it."""
+    scales = {}
+    for building in ("soft", "stiff"):
+        for record in ("elcentro-a", "elcentro-b"):
+            problem = load_problem(write_problem(folder, building, record))
+            report = check_capacity(problem, scales=SCALES, nrms_threshold=0.15)
+            scales[(building, record)] = report.max_reproducible_scale
+    return scales
+
+
+@pytest.fixture(scope="module")
+def local_run(campaign_file, folder):
+    lines = []
+    result = run_campaign(load_campaign(campaign_file), folder / "local", workers=2, progress=lines.append)
+    return result, lines
+
+
+def _key(row):
+    return (row["building"], row["record"], row["placement"])
+
+
+def test_local_cluster_matches_single_checks(local_run, single_checks, folder):
+    result, lines = local_run
+    rows = {(r["building"], r["record"]): r for r in read_rows(folder / "local" / "campaign.csv")}
+    assert len(rows) == 6 and result.ran == 6
+    for key, scale in single_checks.items():
+        assert rows[key]["status"] == ("reproducible" if scale is not None else "not reproducible")
+        assert rows[key]["max_reproducible_scale"] == scale  # same problem, same solver: identical
+        assert rows[key]["error"] == ""
+    # At least one case bisects between the grid's scales and one stops at a binding limit.
+    assert any(scale is not None and scale not in SCALES for scale in single_checks.values())
+    assert {rows[key]["binding_limit"] for key in single_checks} <= {"stroke", "force", "flow", "none"}
+    for building in ("soft", "stiff"):
+        broken = rows[(building, "broken")]
+        assert broken["status"] == "error" and "broken.txt" in broken["error"] and "line 2" in broken["error"]
+    # Per case, its capacity.json, with the same answer as the row.
+    for key, scale in single_checks.items():
+        data = json.loads((folder / "local" / "cases" / f"{key[0]}__{key[1]}__roof" / "capacity.json").read_text())
+        assert data["max_reproducible_scale"] == scale and data["case"]["building"] == key[0]
+    assert any("6/6 cases done, 0 running, 2 failed" in line for line in lines)
+    assert any(" running" in line and "/6 cases done" in line and "6/6" not in line for line in lines)
+
+
+def test_resume_repeats_no_finished_case(local_run, campaign_file, folder):
+    result, _ = local_run
+    out = folder / "resumed"
+    shutil.copytree(folder / "local", out)
+    csv_path = out / "campaign.csv"
+    lines = csv_path.read_text().splitlines(keepends=True)
+    kept = lines[:4]  # header + three finished cases
+    csv_path.write_text("".join(kept) + lines[4][:20])  # and a line cut short by the interruption
+    again = run_campaign(load_campaign(campaign_file), out, workers=2, resume=True)
+    assert again.ran == 3
+    after = csv_path.read_text().splitlines(keepends=True)
+    # The finished cases are kept as they were (their seconds too: not run again).
+    assert all(line in after for line in kept[1:])
+    assert [{c: r[c] for c in RESULT_COLUMNS} for r in again.rows] == [
+        {c: r[c] for c in RESULT_COLUMNS} for r in read_rows(folder / "local" / "campaign.csv")
+    ]
+    # Resuming a finished campaign runs nothing and starts no cluster.
+    start = time.monotonic()
+    assert run_campaign(load_campaign(campaign_file), out, resume=True).ran == 0
+    assert time.monotonic() - start < 5.0
+    # Without --resume an earlier campaign is not overwritten.
+    with pytest.raises(ValueError, match="--resume"):
+        run_campaign(load_campaign(campaign_file), out)
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _dask(*args, log):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    return subprocess.Popen(
+        [str(Path(sys.executable).parent / "dask"), *args],
+        stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+    )  # fmt: skip
+
+
+def _stop(process):
+    if process.poll() is None:
+        os.killpg(process.pid, signal.SIGKILL)
+    process.wait(timeout=30)
+
+
+def _wait_for_workers(address, count, deadline=60.0):
+    from dask.distributed import Client
+
+    with Client(address, timeout="20s", set_as_default=False) as client:
+        client.wait_for_workers(count, timeout=deadline)
+
+
+def test_external_scheduler_survives_a_lost_worker(local_run, campaign_file, folder):
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    log = (folder / "dask.log").open("w")
+    processes = []
+    try:
+        processes.append(_dask("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard", log=log))
+        for _ in range(2):
+            processes.append(
+                _dask("worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard", log=log)
+            )
+        _wait_for_workers(address, 2)
+        out = folder / "external"
+        campaign = subprocess.Popen(
+            [sys.executable, "-m", "lsss_opt.cli", "campaign", str(campaign_file), "--out", str(out),
+             "--scheduler", address],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        )  # fmt: skip
+        processes.append(campaign)
+        # Kill a worker as soon as the first case computed on the cluster is in (the two
+        # broken-record rows are written before anything runs): the rest are still running.
+        csv_path = out / "campaign.csv"
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and campaign.poll() is None:
+            if csv_path.exists() and len(read_rows(csv_path)) >= 3:
+                break
+            time.sleep(0.05)
+        rows_at_kill = len(read_rows(csv_path))
+        assert 3 <= rows_at_kill < 6
+        _stop(processes[1])
+        stdout, stderr = campaign.communicate(timeout=240)
+        assert campaign.returncode == 0, stderr
+        assert "6 cases (6 run now), 2 failed" in stdout
+        local = [{c: r[c] for c in RESULT_COLUMNS} for r in read_rows(folder / "local" / "campaign.csv")]
+        external = [{c: r[c] for c in RESULT_COLUMNS} for r in read_rows(csv_path)]
+        assert external == local  # every row, identical to the LocalCluster's
+    finally:
+        for process in processes:
+            _stop(process)
+        log.close()

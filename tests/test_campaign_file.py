@@ -1,0 +1,134 @@
+"""Campaign files: cases, their problems, and one-line errors before any work."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from campaign_helpers import write_campaign, write_problem
+
+from lsss_opt.campaign import COLUMNS, campaign_html, load_campaign, read_rows
+from lsss_opt.errors import InputError
+from lsss_opt.problem import load_problem
+
+
+def test_cases_are_buildings_x_records_x_placements(tmp_path):
+    campaign = load_campaign(write_campaign(tmp_path))
+    assert campaign.buildings == ("soft", "stiff")
+    assert campaign.records == ("broken", "elcentro-a", "elcentro-b")  # the glob's files, sorted, named by stem
+    assert len(campaign.cases) == 6
+    assert campaign.check.scales == (0.1, 0.2, 0.4) and campaign.check.threshold == 0.15
+    # The unreadable record is its cases' error, not the campaign's.
+    broken = [case for case in campaign.cases if case.record == "broken"]
+    assert [case.problem for case in broken] == [None, None]
+    assert all("broken.txt" in case.error and "line 2" in case.error for case in broken)
+    # Every other case carries the same problem a single problem file makes.
+    for case in campaign.cases:
+        if case.problem is None:
+            continue
+        single = load_problem(write_problem(tmp_path, case.building, case.record))
+        assert np.array_equal(case.problem.ground_motion.acceleration, single.ground_motion.acceleration)
+        assert np.array_equal(case.problem.building.stiffness, single.building.stiffness)
+        assert case.problem.shaker == single.shaker
+        assert case.problem.design == single.design
+        assert case.problem.scale == single.scale == 0.1
+
+
+def _with(tmp_path, old, new):
+    path = write_campaign(tmp_path)
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field", "words"),
+    [
+        ('glob = "records/*.txt"', 'glob = "records/*.AT2"', "records[0].glob", "matched no file"),
+        ('shakers = [{ preset = "nees-ucla" }]', 'shakers = [{ preset = "nees-ucla" }, { preset = "nees-ucla" }]',
+         "placements[0] 'roof'.shakers", "not supported yet"),
+        ('name = "stiff"', 'name = "soft"', "buildings[1].name", "used twice"),
+        ("story_stiffnesses = [90, 70]", "story_stiffnesses = [90]", "buildings[1] 'stiff'.story_stiffnesses", ""),
+        ("threshold = 0.15", "threshold = -1", "check.threshold", "positive"),
+        ('unit = "g"', 'unit = "furlong"', "records[0] 'elcentro-a'.unit", "'furlong'"),
+        ('[[placements]]', 'stray = 1\n[[placements]]', "records[0].stray", "unknown key"),
+    ],
+)  # fmt: skip
+def test_bad_campaign_names_the_field(tmp_path, old, new, field, words):
+    with pytest.raises(InputError) as caught:
+        load_campaign(_with(tmp_path, old, new))
+    assert caught.value.field == field, str(caught.value)
+    assert words in caught.value.message
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_unreachable_scheduler_fails_in_seconds_writing_nothing(tmp_path):
+    path = write_campaign(tmp_path)
+    out = tmp_path / "out"
+    start = time.monotonic()
+    result = subprocess.run(
+        [sys.executable, "-m", "lsss_opt.cli", "campaign", str(path), "--out", str(out),
+         "--scheduler", f"tcp://127.0.0.1:{_free_port()}"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    elapsed = time.monotonic() - start
+    assert result.returncode == 2, result.stderr
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("lsss-opt: error: --scheduler: no Dask scheduler answered at 'tcp://127.0.0.1:")
+    assert "Traceback" not in result.stderr
+    assert elapsed < 60  # the connect timeout is 5 s; the rest is Python starting on a shared machine
+    assert not out.exists()
+
+
+def test_no_record_matched_exits_2(tmp_path):
+    path = _with(tmp_path, 'glob = "records/*.txt"', 'glob = "nowhere/*.AT2"')
+    result = subprocess.run(
+        [sys.executable, "-m", "lsss_opt.cli", "campaign", str(path), "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 2
+    assert result.stderr.strip() == (
+        f"lsss-opt: error: records[0].glob: 'nowhere/*.AT2' matched no file under {str(tmp_path)!r}"
+    )
+    assert not (tmp_path / "out").exists()
+
+
+def test_html_heat_map_and_table(tmp_path):
+    campaign = load_campaign(write_campaign(tmp_path))
+    rows = []
+    for index, case in enumerate(campaign.cases):
+        broken = case.problem is None
+        rows.append({
+            "building": case.building, "record": case.record, "placement": case.placement,
+            "status": "error" if broken else "reproducible", "max_reproducible_scale": None if broken else 0.1 * index,
+            "binding_limit": "" if broken else "stroke", "ls_max_scale": None, "nrms_at_max": None,
+            "max_scale_tried": None, "seconds": 1.0, "error": case.error,
+        })  # fmt: skip
+    page = campaign_html(campaign, rows)
+    assert page.count("<h2>Placement roof</h2>") == 1
+    # Heat map: one row a record, one cell a building, the scale printed in it.
+    heat = page.split('<table class="heat">')[1].split("</table>")[0]
+    assert heat.count("<tr>") == 1 + len(campaign.records)
+    assert ">0.5<" in heat and heat.count(">error<") == 2
+    table = page.split('<table id="rows">')[1].split("</table>")[0]
+    assert table.count("<tr>") == 1 + len(rows)
+    assert all(f"<th>{column}</th>" in table for column in COLUMNS)
+    assert "addEventListener('click'" in page and "<script src" not in page and "http" not in page
+
+
+def test_read_rows_drops_a_line_cut_short(tmp_path):
+    path = tmp_path / "campaign.csv"
+    full = "soft,a,roof,reproducible,0.25,stroke,0.04,0.149,0.4,1.5,\n"
+    path.write_text(",".join(COLUMNS) + "\n" + full + "stiff,a,roof,reprodu", encoding="utf-8")
+    rows = read_rows(path)
+    assert len(rows) == 1 and rows[0]["max_reproducible_scale"] == 0.25 and rows[0]["error"] == ""
