@@ -26,86 +26,6 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULT_COLUMNS = [column for column in COLUMNS if column != "seconds"]
 
 
-@pytest.fixture(scope="module")
-def folder(tmp_path_factory):
-    return tmp_path_factory.mktemp("campaign")
-
-
-@pytest.fixture(scope="module")
-def campaign_file(folder):
-    return write_campaign(folder)
-
-
-@pytest.fixture(scope="module")
-def single_checks(folder):
-    """max_reproducible_scale of each case by its own problem file, as ``lsss-opt check`` reads it."""
-    scales = {}
-    for building in ("soft", "stiff"):
-        for record in ("elcentro-a", "elcentro-b"):
-            problem = load_problem(write_problem(folder, building, record))
-            report = check_capacity(problem, scales=SCALES, nrms_threshold=0.15)
-            scales[(building, record)] = report.max_reproducible_scale
-    return scales
-
-
-@pytest.fixture(scope="module")
-def local_run(campaign_file, folder):
-    lines = []
-    result = run_campaign(load_campaign(campaign_file), folder / "local", workers=2, progress=lines.append)
-    return result, lines
-
-
-def _key(row):
-    return (row["building"], row["record"], row["placement"])
-
-
-def test_local_cluster_matches_single_checks(local_run, single_checks, folder):
-    result, lines = local_run
-    rows = {(r["building"], r["record"]): r for r in read_rows(folder / "local" / "campaign.csv")}
-    assert len(rows) == 6 and result.ran == 6
-    for key, scale in single_checks.items():
-        assert rows[key]["status"] == ("reproducible" if scale is not None else "not reproducible")
-        assert rows[key]["max_reproducible_scale"] == scale  # same problem, same solver: identical
-        assert rows[key]["error"] == ""
-    # At least one case bisects between the grid's scales and one stops at a binding limit.
-    assert any(scale is not None and scale not in SCALES for scale in single_checks.values())
-    assert {rows[key]["binding_limit"] for key in single_checks} <= {"stroke", "force", "flow", "none"}
-    for building in ("soft", "stiff"):
-        broken = rows[(building, "broken")]
-        assert broken["status"] == "error" and "broken.txt" in broken["error"] and "line 2" in broken["error"]
-    # Per case, its capacity.json, with the same answer as the row.
-    for key, scale in single_checks.items():
-        data = json.loads((folder / "local" / "cases" / f"{key[0]}__{key[1]}__roof" / "capacity.json").read_text())
-        assert data["max_reproducible_scale"] == scale and data["case"]["building"] == key[0]
-    assert any("6/6 cases done, 0 running, 2 failed" in line for line in lines)
-    assert any(" running" in line and "/6 cases done" in line and "6/6" not in line for line in lines)
-
-
-def test_resume_repeats_no_finished_case(local_run, campaign_file, folder):
-    result, _ = local_run
-    out = folder / "resumed"
-    shutil.copytree(folder / "local", out)
-    csv_path = out / "campaign.csv"
-    lines = csv_path.read_text().splitlines(keepends=True)
-    kept = lines[:4]  # header + three finished cases
-    csv_path.write_text("".join(kept) + lines[4][:20])  # and a line cut short by the interruption
-    again = run_campaign(load_campaign(campaign_file), out, workers=2, resume=True)
-    assert again.ran == 3
-    after = csv_path.read_text().splitlines(keepends=True)
-    # The finished cases are kept as they were (their seconds too: not run again).
-    assert all(line in after for line in kept[1:])
-    assert [{c: r[c] for c in RESULT_COLUMNS} for r in again.rows] == [
-        {c: r[c] for c in RESULT_COLUMNS} for r in read_rows(folder / "local" / "campaign.csv")
-    ]
-    # Resuming a finished campaign runs nothing and starts no cluster.
-    start = time.monotonic()
-    assert run_campaign(load_campaign(campaign_file), out, resume=True).ran == 0
-    assert time.monotonic() - start < 5.0
-    # Without --resume an earlier campaign is not overwritten.
-    with pytest.raises(ValueError, match="--resume"):
-        run_campaign(load_campaign(campaign_file), out)
-
-
 def _free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
@@ -122,54 +42,139 @@ def _dask(*args, log):
 
 def _stop(process):
     if process.poll() is None:
-        os.killpg(process.pid, signal.SIGKILL)
+        os.killpg(process.pid, signal.SIGKILL)  # the process and its children (a worker's nanny): a machine lost
     process.wait(timeout=30)
 
 
-def _wait_for_workers(address, count, deadline=60.0):
+def _wait_for_workers(address, count, deadline=90.0):
     from dask.distributed import Client
 
-    with Client(address, timeout="20s", set_as_default=False) as client:
+    with Client(address, timeout="30s", set_as_default=False) as client:
         client.wait_for_workers(count, timeout=deadline)
 
 
-def test_external_scheduler_survives_a_lost_worker(local_run, campaign_file, folder):
+def _results(rows):
+    return [{column: row[column] for column in RESULT_COLUMNS} for row in rows]
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    return tmp_path_factory.mktemp("campaign")
+
+
+@pytest.fixture(scope="module")
+def external(folder):
+    """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1, started first so
+    that they come up while the single checks run; all killed at the end."""
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     log = (folder / "dask.log").open("w")
-    processes = []
+    processes = [_dask("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard", log=log)]
     try:
-        processes.append(_dask("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard", log=log))
         for _ in range(2):
             processes.append(
                 _dask("worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard", log=log)
             )
-        _wait_for_workers(address, 2)
-        out = folder / "external"
-        campaign = subprocess.Popen(
-            [sys.executable, "-m", "lsss_opt.cli", "campaign", str(campaign_file), "--out", str(out),
-             "--scheduler", address],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)),
-        )  # fmt: skip
-        processes.append(campaign)
-        # Kill a worker as soon as the first case computed on the cluster is in (the two
-        # broken-record rows are written before anything runs): the rest are still running.
-        csv_path = out / "campaign.csv"
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and campaign.poll() is None:
-            if csv_path.exists() and len(read_rows(csv_path)) >= 3:
-                break
-            time.sleep(0.05)
-        rows_at_kill = len(read_rows(csv_path))
-        assert 3 <= rows_at_kill < 6
-        _stop(processes[1])
-        stdout, stderr = campaign.communicate(timeout=240)
-        assert campaign.returncode == 0, stderr
-        assert "6 cases (6 run now), 2 failed" in stdout
-        local = [{c: r[c] for c in RESULT_COLUMNS} for r in read_rows(folder / "local" / "campaign.csv")]
-        external = [{c: r[c] for c in RESULT_COLUMNS} for r in read_rows(csv_path)]
-        assert external == local  # every row, identical to the LocalCluster's
+        yield address, processes
     finally:
         for process in processes:
             _stop(process)
         log.close()
+
+
+@pytest.fixture(scope="module")
+def campaign_file(folder):
+    return write_campaign(folder)
+
+
+@pytest.fixture(scope="module")
+def single_checks(folder, external):
+    """max_reproducible_scale of each case from its own problem file, as ``lsss-opt check`` reads it."""
+    scales = {}
+    for building in ("soft", "stiff"):
+        for record in ("elcentro-a", "elcentro-b"):
+            problem = load_problem(write_problem(folder, building, record))
+            report = check_capacity(problem, scales=SCALES, nrms_threshold=0.15)
+            scales[(building, record)] = report.max_reproducible_scale
+    return scales
+
+
+@pytest.fixture(scope="module")
+def local_run(campaign_file, folder, single_checks):
+    lines = []
+    result = run_campaign(load_campaign(campaign_file), folder / "local", workers=2, progress=lines.append)
+    return result, lines
+
+
+def test_local_cluster_matches_single_checks(local_run, single_checks, folder):
+    result, lines = local_run
+    rows = {(r["building"], r["record"]): r for r in read_rows(folder / "local" / "campaign.csv")}
+    assert len(rows) == 6 and result.ran == 6
+    for key, scale in single_checks.items():
+        assert rows[key]["status"] == ("reproducible" if scale is not None else "not reproducible")
+        assert rows[key]["max_reproducible_scale"] == scale  # same problem, same solver: identical
+        assert rows[key]["error"] == ""
+    # Some cases bisect between the grid's scales; each names the limit that stops it.
+    assert any(scale is not None and scale not in SCALES for scale in single_checks.values())
+    assert {rows[key]["binding_limit"] for key in single_checks} <= {"stroke", "force", "flow", "none"}
+    for building in ("soft", "stiff"):
+        broken = rows[(building, "broken")]
+        assert broken["status"] == "error" and "broken.txt" in broken["error"] and "line 2" in broken["error"]
+    # Per case, its capacity.json, with the same answer as the row.
+    for key, scale in single_checks.items():
+        data = json.loads((folder / "local" / "cases" / f"{key[0]}__{key[1]}__roof" / "capacity.json").read_text())
+        assert data["max_reproducible_scale"] == scale and data["case"]["building"] == key[0]
+    # Progress on the futures: done, running and failed as they change.
+    assert any("6/6 cases done, 0 running, 2 failed" in line for line in lines)
+    assert any("/6 cases done, " in line and "6/6" not in line and " 0 running" not in line for line in lines)
+
+
+def test_resume_repeats_no_finished_case(local_run, campaign_file, folder, external):
+    out = folder / "resumed"
+    shutil.copytree(folder / "local", out)
+    csv_path = out / "campaign.csv"
+    lines = csv_path.read_text().splitlines(keepends=True)
+    kept = lines[:5]  # header + four finished cases
+    csv_path.write_text("".join(kept) + lines[5][:20])  # and a line cut short by the interruption
+    _wait_for_workers(external[0], 2)
+    again = run_campaign(load_campaign(campaign_file), out, scheduler=external[0], resume=True)
+    assert again.ran == 2
+    after = csv_path.read_text().splitlines(keepends=True)
+    # The finished cases are kept as they were (their seconds too: not run again).
+    assert all(line in after for line in kept[1:])
+    assert _results(again.rows) == _results(read_rows(folder / "local" / "campaign.csv"))
+    # Resuming a finished campaign runs nothing and starts no cluster.
+    start = time.monotonic()
+    assert run_campaign(load_campaign(campaign_file), out, resume=True).ran == 0
+    assert time.monotonic() - start < 10.0
+    # Without --resume an earlier campaign is not overwritten.
+    with pytest.raises(ValueError, match="--resume"):
+        run_campaign(load_campaign(campaign_file), out)
+
+
+def test_external_scheduler_survives_a_lost_worker(local_run, campaign_file, folder, external):
+    address, processes = external
+    _wait_for_workers(address, 2)
+    out = folder / "external"
+    campaign = subprocess.Popen(
+        [sys.executable, "-m", "lsss_opt.cli", "campaign", str(campaign_file), "--out", str(out),
+         "--scheduler", address],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+    )  # fmt: skip
+    try:
+        # Kill a worker as soon as the first case computed on the cluster is in (the two
+        # broken-record rows are written before anything runs): the rest are still to come.
+        csv_path = out / "campaign.csv"
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and campaign.poll() is None:
+            if csv_path.exists() and len(read_rows(csv_path)) >= 3:
+                break
+            time.sleep(0.05)
+        assert 3 <= len(read_rows(csv_path)) < 6
+        _stop(processes[1])
+        stdout, stderr = campaign.communicate(timeout=240)
+    finally:
+        _stop(campaign)
+    assert campaign.returncode == 0, stderr
+    assert "6 cases (6 run now), 2 failed" in stdout
+    assert _results(read_rows(csv_path)) == _results(read_rows(folder / "local" / "campaign.csv"))

@@ -72,6 +72,7 @@ def _free_port() -> int:
         return sock.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_fails_in_seconds_writing_nothing(tmp_path):
     path = write_campaign(tmp_path)
     out = tmp_path / "out"

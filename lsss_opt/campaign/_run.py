@@ -142,7 +142,7 @@ def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
             processes=True,
             host="127.0.0.1",
             scheduler_port=0,
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0",  # no fixed port to collide with another cluster
             silence_logs=logging.ERROR,
         )
     return Client(cluster, set_as_default=False), cluster

@@ -190,6 +190,19 @@ def drive_signal(
         f"resampled from {design_rate:g} Hz to {rate:g} Hz by linear interpolation between the design's samples,"
         " as the design assumes the controller plays them"
     ]
+    ratio = rate * design_time_step
+    if abs(ratio - round(ratio)) > 1e-9 * ratio:
+        # Between whole-multiple samples the two piecewise-linear functions are one; otherwise the
+        # design's knots (where the command's slope changes) fall between samples and are cut.
+        cut = max(
+            float(np.max(np.abs(np.interp(design_times, times, played[:, i]) - columns[:, i])))
+            for i in range(columns.shape[1])
+        )
+        notes.append(
+            f"{rate:g} Hz is not a whole multiple of the design's {design_rate:g} Hz: the design's samples fall"
+            f" between the drive's, which round them off by up to {cut / UNITS[unit]:.3g} {unit}; the force, which"
+            " follows the command's changes of slope, can differ by several per cent: prefer a whole multiple"
+        )
     first, last = played[0], played[-1]
     ramp_in = ramp_out = 0.0
     if ramp > 0:
