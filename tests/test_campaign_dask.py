@@ -71,10 +71,11 @@ def external(folder):
     log = (folder / "dask.log").open("w")
     processes = [_dask("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard", log=log)]
     try:
-        for _ in range(2):
+        for index in range(2):
             processes.append(
-                _dask("worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard", log=log)
-            )
+                _dask("worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard",
+                      "--name", f"worker-{index}", log=log)
+            )  # fmt: skip
         yield address, processes
     finally:
         for process in processes:
@@ -161,17 +162,25 @@ def test_external_scheduler_survives_a_lost_worker(local_run, campaign_file, fol
          "--scheduler", address],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)),
     )  # fmt: skip
+    from dask.distributed import Client
+
     try:
-        # Kill a worker as soon as the first case computed on the cluster is in (the two
-        # broken-record rows are written before anything runs): the rest are still to come.
+        # Kill a worker while it runs a case, once the first case computed on the cluster is in
+        # (the two broken-record rows are written before anything runs).
         csv_path = out / "campaign.csv"
-        deadline = time.monotonic() + 180
-        while time.monotonic() < deadline and campaign.poll() is None:
-            if csv_path.exists() and len(read_rows(csv_path)) >= 3:
-                break
-            time.sleep(0.05)
-        assert 3 <= len(read_rows(csv_path)) < 6
-        _stop(processes[1])
+        busy = None
+        with Client(address, timeout="30s", set_as_default=False) as client:
+            deadline = time.monotonic() + 180
+            while time.monotonic() < deadline and campaign.poll() is None and busy is None:
+                if csv_path.exists() and len(read_rows(csv_path)) >= 3:
+                    workers = client.scheduler_info()["workers"]
+                    running = [
+                        a for a, tasks in client.processing().items() if any("lsss-case" in str(t) for t in tasks)
+                    ]
+                    busy = workers[running[0]]["name"] if running else None
+                time.sleep(0.05)
+        assert busy is not None and len(read_rows(csv_path)) < 6
+        _stop(processes[1 + int(str(busy).rsplit("-", 1)[1])])
         stdout, stderr = campaign.communicate(timeout=240)
     finally:
         _stop(campaign)

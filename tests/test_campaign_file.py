@@ -133,3 +133,31 @@ def test_read_rows_drops_a_line_cut_short(tmp_path):
     path.write_text(",".join(COLUMNS) + "\n" + full + "stiff,a,roof,reprodu", encoding="utf-8")
     rows = read_rows(path)
     assert len(rows) == 1 and rows[0]["max_reproducible_scale"] == 0.25 and rows[0]["error"] == ""
+
+
+def test_fingerprints_follow_what_a_case_depends_on(tmp_path):
+    path = write_campaign(tmp_path)
+    before = {case.key: case.fingerprint for case in load_campaign(path).cases}
+    path.write_text(path.read_text().replace("story_stiffnesses = [90, 70]", "story_stiffnesses = [90, 71]"))
+    record = tmp_path / "records" / "elcentro-a.txt"
+    record.write_text(record.read_text().replace("0.006300", "0.006301"))
+    after = {case.key: case.fingerprint for case in load_campaign(path).cases}
+    changed = {key for key in before if before[key] != after[key]}
+    assert changed == {key for key in before if key[0] == "stiff" or key[1] == "elcentro-a"}
+
+
+def test_resume_refuses_rows_of_another_campaign(tmp_path):
+    from lsss_opt.campaign import run_campaign
+
+    campaign = load_campaign(write_campaign(tmp_path))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "campaign.json").write_text(
+        '{"design": {"time_step": "0.02 s", "quiet_tail": "1 s"}, "check": '
+        + f'{{"threshold": 0.15, "scales": {[0.1, 0.2, 0.4]}, "solver": "clarabel"}}}}'
+    )
+    (out / "campaign.csv").write_text(",".join(COLUMNS) + "\nother,elcentro-a,roof,reproducible,0.2,force,,,,1.0,\n")
+    with pytest.raises(InputError, match="other x elcentro-a x roof, which is not in this campaign") as caught:
+        run_campaign(campaign, out, resume=True)
+    assert caught.value.field == "--resume"
+    assert sorted(p.name for p in out.iterdir()) == ["campaign.csv", "campaign.json"]

@@ -31,6 +31,8 @@ disk: a case travels to a worker with its data and needs no shared filesystem.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import re
 import sys
 from collections.abc import Mapping
@@ -95,6 +97,10 @@ class CampaignCase:
         The problem they make, record data included; None when it could not be built.
     error : str
         Why the problem could not be built (an unreadable record); empty otherwise.
+    fingerprint : str
+        SHA-256 of everything the case's result depends on (its tables, the
+        record file's bytes, ``[design]`` and ``[check]``): a resumed campaign
+        runs a case again when it changed.
     """
 
     building: str
@@ -102,6 +108,7 @@ class CampaignCase:
     placement: str
     problem: Problem | None
     error: str = ""
+    fingerprint: str = ""
 
     @property
     def key(self) -> tuple[str, str, str]:
@@ -183,10 +190,11 @@ def campaign_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pa
     check = _check(data.get("check", {}))
     cases = []
     for b_label, b_name, b_table in buildings:
-        for r_label, r_name, r_table, record_error, record_step in records:
+        for r_label, r_name, r_table, record_error, record_step, record_digest in records:
             for p_label, p_name, _ in placements:
+                fingerprint = _fingerprint(b_table, r_table, record_digest, shakers[p_name], design, check.as_dict())
                 if record_error:
-                    cases.append(CampaignCase(b_name, r_name, p_name, None, record_error))
+                    cases.append(CampaignCase(b_name, r_name, p_name, None, record_error, fingerprint))
                     continue
                 mapping = {
                     "title": f"{b_name} x {r_name} x {p_name}",
@@ -196,7 +204,7 @@ def campaign_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pa
                     "design": {"time_step": record_step, **design},
                 }
                 problem = _problem(mapping, base_dir, source, b_label, r_label, p_label)
-                cases.append(CampaignCase(b_name, r_name, p_name, problem))
+                cases.append(CampaignCase(b_name, r_name, p_name, problem, "", fingerprint))
     return Campaign(
         title=str(data.get("title", source.stem if source else "campaign")),
         source=source,
@@ -207,6 +215,11 @@ def campaign_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pa
         check=check,
         cases=tuple(cases),
     )
+
+
+def _fingerprint(*parts: Any) -> str:
+    text = json.dumps([dict(p) if isinstance(p, Mapping) else p for p in parts], sort_keys=True, default=str)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def _named_tables(data: Mapping[str, Any], key: str) -> list[tuple[str, str, dict[str, Any]]]:
@@ -248,11 +261,11 @@ def _shaker(table: Mapping[str, Any], label: str) -> dict[str, Any]:
     return dict(shakers[0])
 
 
-def _records(data: Mapping[str, Any], base_dir: Path) -> list[tuple[str, str, dict[str, Any], str, float]]:
+def _records(data: Mapping[str, Any], base_dir: Path) -> list[tuple[str, str, dict[str, Any], str, float, str]]:
     entries = data.get("records")
     if not isinstance(entries, list) or not entries:
         raise InputError("records", "missing; expected one or more [[records]] tables")
-    out: list[tuple[str, str, dict[str, Any], str, float]] = []
+    out: list[tuple[str, str, dict[str, Any], str, float, str]] = []
     seen: set[str] = set()
     for index, entry in enumerate(entries):
         label = f"records[{index}]"
@@ -284,8 +297,8 @@ def _records(data: Mapping[str, Any], base_dir: Path) -> list[tuple[str, str, di
         for name, path in files:
             _unique(name, seen, f"{label}.name" if "glob" not in entry else f"{label}.glob")
             record_table = {**table, "file": path, "name": name}
-            error, step = _read_record(record_table, base_dir, f"{label} {name!r}")
-            out.append((f"{label} {name!r}", name, record_table, error, step))
+            error, step, digest = _read_record(record_table, base_dir, f"{label} {name!r}")
+            out.append((f"{label} {name!r}", name, record_table, error, step, digest))
     return out
 
 
@@ -296,10 +309,15 @@ def _glob(base_dir: Path, pattern: str) -> list[Path]:
     return list(base_dir.glob(pattern))
 
 
-def _read_record(table: Mapping[str, Any], base_dir: Path, label: str) -> tuple[str, float]:
+def _read_record(table: Mapping[str, Any], base_dir: Path, label: str) -> tuple[str, float, str]:
     """Read the record once: an unreadable file is its cases' error, anything
-    else wrong with the entry is the campaign file's."""
+    else wrong with the entry is the campaign file's. Returns the error, the
+    record's time step [s] and the SHA-256 of the file's bytes."""
     path = Path(table["file"]) if Path(table["file"]).is_absolute() else base_dir / table["file"]
+    try:
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        digest = ""
     try:
         record = load_record(
             path,
@@ -310,9 +328,9 @@ def _read_record(table: Mapping[str, Any], base_dir: Path, label: str) -> tuple[
         )
     except InputError as exc:
         if exc.field == "ground_motion.file":
-            return f"record {str(path)!r} unreadable: {exc.message}", float("nan")
+            return f"record {str(path)!r} unreadable: {exc.message}", float("nan"), digest
         raise InputError(_rename(exc.field, label, "ground_motion"), exc.message) from None
-    return "", record.time_step
+    return "", record.time_step, digest
 
 
 def _rename(field_name: str, label: str, section: str) -> str:

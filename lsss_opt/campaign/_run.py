@@ -114,6 +114,10 @@ def _settings(campaign: Campaign) -> dict[str, Any]:
     return {"design": campaign.design, "check": campaign.check.as_dict()}
 
 
+def _fingerprints(campaign: Campaign) -> dict[str, str]:
+    return {case.slug: case.fingerprint for case in campaign.cases}
+
+
 def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     """A Dask client (and the LocalCluster it owns, if any)."""
     import logging
@@ -197,24 +201,35 @@ def run_campaign(
     if csv_path.exists():
         if not resume:
             raise InputError("--out", f"{str(out)!r} holds an earlier campaign.csv; pass --resume or another --out")
-        if settings_path.exists():
-            earlier = json.loads(settings_path.read_text(encoding="utf-8"))
-            if earlier != json.loads(json.dumps(_settings(campaign))):
-                raise InputError(
-                    "--resume",
-                    f"the campaign's [design]/[check] differ from those of the rows in {csv_path}; use another --out",
-                )
-        keys = {case.key for case in campaign.cases}
+        earlier = json.loads(settings_path.read_text(encoding="utf-8")) if settings_path.exists() else {}
+        if {k: earlier.get(k) for k in ("design", "check")} != json.loads(json.dumps(_settings(campaign))):
+            raise InputError(
+                "--resume",
+                f"the campaign's [design]/[check] differ from those of the rows in {csv_path}; use another --out",
+            )
+        cases = {case.key: case for case in campaign.cases}
+        stored = earlier.get("cases", {})
+        changed = []
         for row in read_rows(csv_path):
             key = (row["building"], row["record"], row["placement"])
-            if key in keys:
-                done[key] = row
+            if key not in cases:
+                raise InputError(
+                    "--resume",
+                    f"{csv_path} has a row for {' x '.join(key)}, which is not in this campaign; use another --out",
+                )
+            if stored.get(cases[key].slug) != cases[key].fingerprint:
+                changed.append(" x ".join(key))  # its building, record (file), shaker or settings changed
+                continue
+            done[key] = row
+        if changed:
+            say(f"running again {len(changed)} case(s) whose inputs changed since: {', '.join(changed[:3])}...")
     todo = [case for case in campaign.cases if case.key not in done]
     client, cluster = _connect(scheduler, workers) if any(c.problem is not None for c in todo) else (None, None)
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "cases").mkdir(exist_ok=True)
-        _write_atomic(settings_path, json.dumps(_settings(campaign), indent=2) + "\n")
+        settings = {**_settings(campaign), "cases": _fingerprints(campaign)}
+        _write_atomic(settings_path, json.dumps(settings, indent=2) + "\n")
         # Rewritten with the complete rows only: a line cut short by an interruption goes.
         _write_atomic(
             csv_path,
@@ -281,7 +296,7 @@ def _run_on_dask(
     }
     pending = set(futures)
     failed = already_failed
-    shown = ""
+    shown = last = ""
     start = time.monotonic()
     if not client.scheduler_info().get("workers"):
         say("waiting for the scheduler's first worker (start one with 'dask worker ADDRESS')...")
@@ -300,6 +315,9 @@ def _run_on_dask(
                 row, capacity = error_row(case, _failure(exc, future.status, retries)), None
             failed += row["status"] == ERROR
             record(row, capacity, case)
+            last = f"; last: {' x '.join(case.key)}: " + (
+                "error" if row["status"] == ERROR else _number(row["max_reproducible_scale"], row["binding_limit"])
+            )
         keys = {future.key for future in pending}
         try:
             # A worker may hold a queued task beside the one it runs: at most a thread each runs.
@@ -311,8 +329,12 @@ def _run_on_dask(
             f"campaign: {already + len(futures) - len(pending)}/{total} cases done, {running} running, {failed} failed"
         )
         if line != shown:
-            say(f"{line} ({time.monotonic() - start:.0f} s)")
-            shown = line
+            say(f"{line} ({time.monotonic() - start:.0f} s{last})")
+            shown, last = line, ""
+
+
+def _number(scale: float | None, binding: str) -> str:
+    return "no reproducible scale" if scale is None else f"scale {scale:.4g} ({binding})"
 
 
 def _failure(exc: BaseException | None, status: str, retries: int) -> str:
