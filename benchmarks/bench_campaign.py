@@ -23,9 +23,14 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# Single-threaded BLAS in this process too (the in-process serial run), before numpy loads.
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "RAYON_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's lsss_opt, as the subprocesses get it
 DATA = ROOT / "problems" / "data"
 
 BUILDINGS = {

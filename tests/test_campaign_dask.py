@@ -3,6 +3,7 @@ worker, --resume; every result against single capacity checks run here."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -151,6 +152,19 @@ def test_resume_repeats_no_finished_case(local_run, campaign_file, folder, exter
     # Without --resume an earlier campaign is not overwritten.
     with pytest.raises(ValueError, match="--resume"):
         run_campaign(load_campaign(campaign_file), out)
+
+
+def test_unexpected_error_is_retried_then_a_row_resume_runs_again(campaign_file, folder, external):
+    campaign = load_campaign(campaign_file)
+    # Not a Problem: check_capacity fails with AttributeError, which is no input error of the case.
+    odd = dataclasses.replace(campaign.cases[1], problem="not a problem")
+    campaign = dataclasses.replace(campaign, cases=(odd,))
+    _wait_for_workers(external[0], 2)
+    result = run_campaign(campaign, folder / "odd", scheduler=external[0], retries=1)
+    (row,) = result.rows
+    assert row["status"] == "error" and row["error"].startswith("AttributeError after 1 Dask retries")
+    assert row["error"].endswith("(not final: --resume runs it again)")
+    assert run_campaign(campaign, folder / "odd", scheduler=external[0], retries=0, resume=True).ran == 1
 
 
 def test_external_scheduler_survives_a_lost_worker(local_run, campaign_file, folder, external):

@@ -91,6 +91,7 @@ def test_unreachable_scheduler_fails_in_seconds_writing_nothing(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_no_record_matched_exits_2(tmp_path):
     path = _with(tmp_path, 'glob = "records/*.txt"', 'glob = "nowhere/*.AT2"')
     result = subprocess.run(
@@ -161,3 +162,33 @@ def test_resume_refuses_rows_of_another_campaign(tmp_path):
         run_campaign(campaign, out, resume=True)
     assert caught.value.field == "--resume"
     assert sorted(p.name for p in out.iterdir()) == ["campaign.csv", "campaign.json"]
+
+
+@pytest.mark.slow
+def test_html_table_sorts_in_a_browser(tmp_path):
+    import re
+    import shutil
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("chromium is not installed here (CI installs it): the browser check did not run")
+    campaign = load_campaign(write_campaign(tmp_path))
+    scales = [0.3, None, 0.05, 1.2, None, 0.7]
+    rows = [
+        {"building": case.building, "record": case.record, "placement": case.placement,
+         "status": "error" if scale is None else "reproducible", "max_reproducible_scale": scale,
+         "binding_limit": "", "ls_max_scale": None, "nrms_at_max": None, "max_scale_tried": None,
+         "seconds": 1.0, "error": "" if scale else "broken"}
+        for case, scale in zip(campaign.cases, scales, strict=True)
+    ]  # fmt: skip
+    column = COLUMNS.index("max_reproducible_scale")
+    click = f"<script>document.querySelectorAll('#rows th')[{column}].click();</script></body>"
+    page = tmp_path / "campaign.html"
+    page.write_text(campaign_html(campaign, rows).replace("</body>", click), encoding="utf-8")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}"]  # fmt: skip
+    dom = subprocess.run([browser, *flags, "--dump-dom", page.as_uri()], capture_output=True, timeout=120, text=True)
+    assert dom.returncode == 0, dom.stderr[-500:]
+    body = dom.stdout.split('<table id="rows">')[1].split("</tbody>")[0]
+    cells = [re.findall(r"<td>(.*?)</td>", row)[column] for row in body.split("<tr>")[2:]]
+    assert cells == ["0.05", "0.3", "0.7", "1.2", "", ""]  # ascending, the blanks last

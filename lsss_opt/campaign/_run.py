@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
+from ..errors import InputError, LsssError
 from ._file import Campaign, CampaignCase
 from ._html import campaign_html
 from ._task import COLUMNS, ERROR, error_row, run_case
@@ -30,6 +30,9 @@ RETRIES = 2
 ALLOWED_FAILURES = 3
 
 _SETTINGS_FILE = "campaign.json"
+
+#: Ends the error of a row whose case did not fail by itself (a --resume runs it again).
+NOT_FINAL = "(not final: --resume runs it again)"
 
 
 @dataclass(frozen=True)
@@ -201,7 +204,10 @@ def run_campaign(
     if csv_path.exists():
         if not resume:
             raise InputError("--out", f"{str(out)!r} holds an earlier campaign.csv; pass --resume or another --out")
-        earlier = json.loads(settings_path.read_text(encoding="utf-8")) if settings_path.exists() else {}
+        try:
+            earlier = json.loads(settings_path.read_text(encoding="utf-8")) if settings_path.exists() else {}
+        except (ValueError, OSError):
+            raise InputError("--resume", f"{settings_path} is unreadable; use another --out") from None
         if {k: earlier.get(k) for k in ("design", "check")} != json.loads(json.dumps(_settings(campaign))):
             raise InputError(
                 "--resume",
@@ -220,6 +226,8 @@ def run_campaign(
             if stored.get(cases[key].slug) != cases[key].fingerprint:
                 changed.append(" x ".join(key))  # its building, record (file), shaker or settings changed
                 continue
+            if row["status"] == ERROR and row["error"].endswith(NOT_FINAL):
+                continue  # a lost worker or an unexpected error: the case itself did not fail
             done[key] = row
         if changed:
             say(f"running again {len(changed)} case(s) whose inputs changed since: {', '.join(changed[:3])}...")
@@ -240,14 +248,14 @@ def run_campaign(
         with csv_path.open("a", encoding="utf-8", newline="") as stream:
 
             def record(row: dict[str, Any], capacity: dict[str, Any] | None, case: CampaignCase) -> None:
+                if capacity is not None:  # before the row: a row in campaign.csv means the case is complete
+                    folder = out / "cases" / case.slug
+                    folder.mkdir(exist_ok=True)
+                    _write_atomic(folder / "capacity.json", json.dumps(capacity, indent=2) + "\n")
                 done[case.key] = row
                 stream.write(_csv_line(row))
                 stream.flush()
                 os.fsync(stream.fileno())
-                if capacity is not None:
-                    folder = out / "cases" / case.slug
-                    folder.mkdir(exist_ok=True)
-                    _write_atomic(folder / "capacity.json", json.dumps(capacity, indent=2) + "\n")
 
             for case in todo:
                 if case.problem is None:
@@ -296,6 +304,7 @@ def _run_on_dask(
     }
     pending = set(futures)
     failed = already_failed
+    lost = 0
     shown = last = ""
     start = time.monotonic()
     if not client.scheduler_info().get("workers"):
@@ -310,9 +319,11 @@ def _run_on_dask(
             if future.status == "finished":
                 result = future.result()
                 row, capacity = result["row"], result["capacity"]
-            else:
-                exc = future.exception() if future.status == "error" else None
-                row, capacity = error_row(case, _failure(exc, future.status, retries)), None
+            elif future.status == "error":
+                row, capacity = error_row(case, _failure(future.exception(), retries)), None
+            else:  # cancelled: the scheduler or the connection went; nothing to say about the case
+                lost += 1
+                continue
             failed += row["status"] == ERROR
             record(row, capacity, case)
             last = f"; last: {' x '.join(case.key)}: " + (
@@ -331,15 +342,23 @@ def _run_on_dask(
         if line != shown:
             say(f"{line} ({time.monotonic() - start:.0f} s{last})")
             shown, last = line, ""
+        if client.status in ("closing", "closed", "failed"):
+            lost += len(pending)
+            break
+    if lost:
+        raise LsssError(
+            f"lost the Dask scheduler with {lost} case(s) not run; the finished ones are in campaign.csv:"
+            " run again with --resume"
+        )
 
 
 def _number(scale: float | None, binding: str) -> str:
     return "no reproducible scale" if scale is None else f"scale {scale:.4g} ({binding})"
 
 
-def _failure(exc: BaseException | None, status: str, retries: int) -> str:
-    if exc is None:
-        return f"the task was {status}"
+def _failure(exc: BaseException | None, retries: int) -> str:
     if type(exc).__name__ == "KilledWorker":
-        return f"the case's worker died {ALLOWED_FAILURES} times (Dask's allowed-failures): {exc}"
-    return f"{type(exc).__name__} after {retries} Dask retries: {exc}"
+        text = f"the case's workers died {ALLOWED_FAILURES} times (Dask's allowed-failures): {exc}"
+    else:
+        text = f"{type(exc).__name__} after {retries} Dask retries: {exc}"
+    return f"{' '.join(text.split())[:300]} {NOT_FINAL}"
