@@ -104,10 +104,41 @@ def _cli(*args: str) -> float:
     return elapsed
 
 
+def _external(work: Path, workers: int) -> tuple[str, list[subprocess.Popen]]:
+    """A scheduler and workers on 127.0.0.1, each in its own session (so that the kernel's
+    per-session CPU sharing, autogroup, treats them as separate jobs, as separate machines are)."""
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", RAYON_NUM_THREADS="1")
+    dask = str(Path(sys.executable).parent / "dask")
+    log = (work / "dask.log").open("w")
+    processes = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                  stdout=log, stderr=log, env=env, start_new_session=True)]  # fmt: skip
+    for _ in range(workers):
+        processes.append(subprocess.Popen([dask, "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+                                           "--no-dashboard"], stdout=log, stderr=log, env=env,
+                                          start_new_session=True))  # fmt: skip
+    from dask.distributed import Client
+
+    with Client(address, timeout="60s", set_as_default=False) as client:
+        client.wait_for_workers(workers, timeout=120)
+    return address, processes
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", type=Path, required=True, help="scratch folder (emptied)")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=1, help="in-process serial and campaign runs, alternated")
+    parser.add_argument(
+        "--external", action="store_true",
+        help="run the campaign on 'dask scheduler' + N 'dask worker' processes, each in its own session",
+    )  # fmt: skip
+    parser.add_argument("--skip-cli", action="store_true", help="skip the 12 'lsss-opt check' runs")
     args = parser.parse_args()
     shutil.rmtree(args.work, ignore_errors=True)
     args.work.mkdir(parents=True)
@@ -115,24 +146,42 @@ def main() -> None:
 
     singles: dict[tuple[str, str], tuple[float, float | None]] = {}
     start = time.perf_counter()
-    for key, path in problems.items():
+    for key, path in problems.items() if not args.skip_cli else ():
         out = args.work / "checks" / path.stem
         seconds = _cli("check", str(path), "--out", str(out), "--scales", SCALES, "--threshold", "0.15")
         scale = json.loads((out / "capacity.json").read_text())["max_reproducible_scale"]
         singles[key] = (seconds, scale)
         print(f"check {path.stem}: {seconds:.1f} s, max_reproducible_scale {scale}", file=sys.stderr, flush=True)
     serial = time.perf_counter() - start
-    # The same checks in this one process (imports paid once, no figures): the compute alone.
+    # The same checks in this one process (imports paid once, no figures): the compute alone,
+    # alternated with the campaign --repeats times so that both see the same machine load.
     from lsss_opt.capacity import check_capacity
     from lsss_opt.problem import load_problem
 
-    start = time.perf_counter()
-    for key, path in problems.items():
-        report = check_capacity(load_problem(path), scales=[float(s) for s in SCALES.split(",")], nrms_threshold=0.15)
-        assert report.max_reproducible_scale == singles[key][1], key
-    in_process = time.perf_counter() - start
-    campaign_seconds = _cli("campaign", str(campaign), "--out", str(args.work / "campaign"), "--workers",
-                            str(args.workers))  # fmt: skip
+    scales = [float(s) for s in SCALES.split(",")]
+    cluster = _external(args.work, args.workers) if args.external else None
+    in_process_runs, campaign_runs, loads = [], [], []
+    for repeat in range(args.repeats):
+        start = time.perf_counter()
+        for key, path in problems.items():
+            report = check_capacity(load_problem(path), scales=scales, nrms_threshold=0.15)
+            if args.skip_cli:
+                singles[key] = (float("nan"), report.max_reproducible_scale)
+            assert report.max_reproducible_scale == singles[key][1], key
+        in_process_runs.append(time.perf_counter() - start)
+        out = args.work / "campaign"
+        shutil.rmtree(out, ignore_errors=True)
+        where = ["--scheduler", cluster[0]] if args.external else ["--workers", str(args.workers)]
+        campaign_runs.append(_cli("campaign", str(campaign), "--out", str(out), *where))
+        loads.append(os.getloadavg()[0])
+        print(f"repeat {repeat + 1}: in one process {in_process_runs[-1]:.1f} s, campaign {campaign_runs[-1]:.1f} s,"
+              f" load {loads[-1]:.1f}", file=sys.stderr, flush=True)  # fmt: skip
+    if cluster is not None:
+        for process in cluster[1]:
+            os.killpg(process.pid, 9)
+            process.wait()
+    in_process = float(np.median(in_process_runs))
+    campaign_seconds = float(np.median(campaign_runs))
     with (args.work / "campaign" / "campaign.csv").open(newline="") as stream:
         rows = {(r["building"], r["record"]): r for r in csv.DictReader(stream)}
     differences = []
@@ -147,9 +196,13 @@ def main() -> None:
         "cases": len(singles),
         "serial_check_runs_s": serial,
         "campaign_s": campaign_seconds,
-        "ratio": campaign_seconds / serial,
+        "ratio": campaign_seconds / serial if not args.skip_cli else None,
+        "external": args.external,
         "serial_in_process_s": in_process,
         "ratio_to_in_process": campaign_seconds / in_process,
+        "in_process_runs_s": in_process_runs,
+        "campaign_runs_s": campaign_runs,
+        "load_averages": loads,
         "sum_of_case_seconds_in_workers": in_worker,
         "identical_max_reproducible_scale": sum(d == 0.0 for d in differences),
         "largest_difference": max(differences),
@@ -159,10 +212,14 @@ def main() -> None:
     (args.work / "results.json").write_text(json.dumps(result, indent=2) + "\n")
     print(f"Machine: {result['machine']}; load average {os.getloadavg()[0]:.1f} at the end\n")
     print("| run | wall time [s] |\n|---|---:|")
-    print(f"| 12 x `lsss-opt check` one after the other | {serial:.1f} |")
-    print(f"| `lsss-opt campaign --workers {args.workers}` | {campaign_seconds:.1f} |")
-    print(f"| the 12 checks one after the other in one process (no start-up, no figures) | {in_process:.1f} |")
-    print(f"| ratio campaign / `lsss-opt check` runs | {campaign_seconds / serial:.2f} |")
+    if not args.skip_cli:
+        print(f"| 12 x `lsss-opt check` one after the other | {serial:.1f} |")
+    mode = "--scheduler (external, a session a worker)" if args.external else f"--workers {args.workers}"
+    print(f"| `lsss-opt campaign {mode}` (median of {args.repeats}) | {campaign_seconds:.1f} |")
+    print(f"| the 12 checks one after the other in one process, no start-up or figures (median of {args.repeats})"
+          f" | {in_process:.1f} |")  # fmt: skip
+    if not args.skip_cli:
+        print(f"| ratio campaign / `lsss-opt check` runs | {campaign_seconds / serial:.2f} |")
     print(f"| ratio campaign / checks in one process | {campaign_seconds / in_process:.2f} |")
     print(f"\nmax_reproducible_scale identical in {result['identical_max_reproducible_scale']} of {len(singles)} cases"
           f" (largest difference {result['largest_difference']:.3g}); sum of the cases' own seconds in the workers"
