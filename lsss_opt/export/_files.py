@@ -88,7 +88,9 @@ def _rpc3(signal: DriveSignal, path: Path, precision: str) -> None:
         import rpc3
         import rpc3.rpc3 as rpc3_module
     except ImportError:
-        raise InputError("--format", "rpc3 needs the rpc3-file package (a dependency of lsss-opt): pip install rpc3-file") from None
+        raise InputError(
+            "--format", "rpc3 needs the rpc3-file package (a dependency of lsss-opt): pip install rpc3-file"
+        ) from None
     channels = [
         rpc3.Channel(name=name, unit=signal.unit, dt=1.0 / signal.rate, data=signal.samples[:, i])
         for i, name in enumerate(signal.channels)
