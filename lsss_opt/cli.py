@@ -265,6 +265,9 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--resume", action="store_true", help="continue the benchmark whose runs.jsonl is in --out")
     bench.set_defaults(run=_bench)
+    from .identify._cli import add_identify_parser
+
+    add_identify_parser(commands)
     return parser
 
 

@@ -1,0 +1,40 @@
+"""System identification of a building from measured records (issue 9, item 3).
+
+Two tests a lab runs before the earthquake test:
+
+- **ambient** (output only): covariance-driven stochastic subspace identification
+  (SSI-cov) over model orders, stable poles chosen automatically on the
+  stabilisation diagram; shapes mass-normalised with floor masses the user gives;
+- **forced** (shaker force known): H1 FRFs with coherence, a modal fit of the
+  whole record in the frequency domain, shapes mass-normalised from the
+  driving point (no masses needed).
+
+::
+
+    from lsss_opt.identify import identify
+    from lsss_opt.recording import read_recording
+    result = identify(read_recording("forced.csv"), kind="forced", floors=["a1", "a2", "a3"], force="force")
+    result.frequencies, result.damping_ratios, result.mode_shapes   # Hz, -, kg^-1/2
+    write_identification(result, "identified")   # building.toml, identification.json, report.html
+"""
+
+from __future__ import annotations
+
+from ._frf import ForcedFit, FrequencyResponse
+from ._identify import identify, identify_ambient, identify_forced
+from ._output import write_identification
+from ._result import ModalIdentification
+from ._stabilization import StabilityCriteria, StabilizationDiagram, mac_matrix
+
+__all__ = [
+    "ForcedFit",
+    "FrequencyResponse",
+    "ModalIdentification",
+    "StabilityCriteria",
+    "StabilizationDiagram",
+    "identify",
+    "identify_ambient",
+    "identify_forced",
+    "mac_matrix",
+    "write_identification",
+]

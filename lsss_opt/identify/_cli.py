@@ -1,0 +1,100 @@
+"""``lsss-opt identify``: parser set-up and handler."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import InputError
+from ..units import to_si
+
+__all__ = ["add_identify_parser"]
+
+EXIT_MISSING = 3
+
+
+def _list(text: str, option: str) -> list[str]:
+    parts = [part.strip() for part in text.split(",")]
+    if not all(parts):
+        raise InputError(option, f"got {text!r}; expected names separated by commas")
+    return parts
+
+
+def _masses(text: str) -> list[float]:
+    return [to_si(part.strip(), field="--masses", unit="kg") for part in text.split(",")]
+
+
+def _band(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise InputError("--band", f"got {text!r}; expected 'LOW Hz,HIGH Hz', e.g. '0.5 Hz,30 Hz'")
+    low, high = (to_si(part.strip(), field="--band", unit="Hz", default_unit="Hz") for part in parts)
+    return low, high
+
+
+def _run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..recording import read_recording
+    from . import identify, write_identification
+
+    floors = _list(args.floors, "--floors")
+    force = args.force.strip() if args.force else None
+    masses = _masses(args.masses) if args.masses else None
+    if masses is not None and len(masses) != len(floors):
+        raise InputError(
+            "--masses", f"got {len(masses)} masses for {len(floors)} floors in --floors; expected one a floor"
+        )
+    band = _band(args.band) if args.band else None
+    if args.modes is not None and args.modes < 1:
+        raise InputError("--modes", f"got {args.modes}; expected a whole number >= 1")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    channels = floors + ([force] if force else [])
+    recording = read_recording(args.recording, rate=args.rate, channels=channels)
+    result = identify(
+        recording,
+        kind=args.kind,
+        floors=floors,
+        force=force,
+        masses=masses,
+        n_modes=args.modes,
+        band=band,
+        shaker_floor=args.shaker_floor,
+    )
+    written = write_identification(result, out, source=str(args.recording))
+    print(result.message)
+    for note in result.notes:
+        print(f"note: {note}")
+    print("wrote " + ", ".join(str(path) for path in written))
+    if result.missing:
+        print(f"lsss-opt: failed: fewer modes than asked: missing {'; '.join(result.missing)}", file=sys.stderr)
+        return EXIT_MISSING
+    return 0
+
+
+def add_identify_parser(commands) -> None:
+    """Register ``identify`` on the CLI's sub-command parsers."""
+    parser = commands.add_parser("identify", help="identify the building's modes from an ambient or forced test")
+    parser.add_argument("recording", metavar="RECORDING", help="CSV, RPC III (.rsp/.tim/.drv) or MAT recording")
+    parser.add_argument(
+        "--kind", required=True, choices=("ambient", "forced"), help="output only, or shaker force known"
+    )
+    parser.add_argument(
+        "--floors", required=True, metavar="CH1,CH2,...", help="floor acceleration channels, bottom to roof"
+    )
+    parser.add_argument(
+        "--force", metavar="CH", help="force channel (forced): m_s times the moving mass's acceleration"
+    )
+    parser.add_argument(
+        "--shaker-floor", type=int, metavar="N", help="floor of the shaker, 1 = first (default the roof)"
+    )
+    parser.add_argument("--masses", metavar='"30 t,30 t,..."', help="floor masses (ambient: mass-normalise the shapes)")
+    parser.add_argument("--modes", type=int, metavar="K", help="modes expected (exit 3 if fewer are found)")
+    parser.add_argument("--band", metavar='"0.5 Hz,30 Hz"', help="frequencies searched")
+    parser.add_argument("--rate", metavar="HZ", help="sampling rate of a CSV without a time_s column")
+    parser.add_argument(
+        "--out", required=True, metavar="DIR", help="folder for building.toml, identification.json, report.html"
+    )
+    parser.set_defaults(run=_run)

@@ -1,0 +1,512 @@
+"""The front doors: ambient (output-only) and forced (shaker) identification over arrays and recordings."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InputError
+from ._frf import MAX_FIT_DAMPING, fit_forced, h1_estimate, synthesize
+from ._result import ModalIdentification
+from ._ssi import ssi_cov_poles
+from ._stabilization import StabilityCriteria, real_shape, stabilize
+
+if TYPE_CHECKING:
+    from ..recording import Recording
+
+__all__ = ["identify", "identify_ambient", "identify_forced"]
+
+#: A record must hold this many periods of the lowest mode.
+MIN_PERIODS = 200
+#: Largest relative standard error of a driving-point modal constant that still scales a shape.
+MAX_DRIVING_ERROR = 0.1
+#: SSI-cov lags span this many periods of the lowest mode [-] ...
+LAG_PERIODS = 0.75
+#: ... within this many rows of the block Toeplitz matrix.
+MAX_TOEPLITZ = 1200
+#: Lags of the first SSI-cov pass, which finds the lowest mode [samples].
+FIRST_PASS_LAGS = 24
+#: The band's top must stay below this fraction of the sampling rate (anti-alias margin).
+MAX_BAND_FRACTION = 0.4
+
+
+# ------------------------------------------------------------------- checks
+def _accelerations(accelerations: ArrayLike, floors: Sequence[str] | None) -> tuple[NDArray, tuple[str, ...]]:
+    data = np.asarray(accelerations, dtype=float)
+    if data.ndim == 1:
+        data = data[:, None]
+    if data.ndim != 2 or data.shape[0] < 2:
+        raise InputError("accelerations", f"got shape {data.shape}; expected (n_samples, n_floors)")
+    names = tuple(floors) if floors is not None else tuple(f"a{i + 1}" for i in range(data.shape[1]))
+    if len(names) != data.shape[1]:
+        raise InputError("floors", f"got {len(names)} names for {data.shape[1]} acceleration columns")
+    if len(set(names)) != len(names):
+        twice = next(name for name in names if names.count(name) > 1)
+        raise InputError(f"floors: channel {twice!r}", "listed twice; expected each floor once")
+    bad = ~np.isfinite(data)
+    if bad.any():
+        row, column = np.argwhere(bad)[0]
+        raise InputError(f"channel {names[column]!r}", f"sample {int(row)} is {data[row, column]!r}; expected finite")
+    flat = np.flatnonzero(np.ptp(data, axis=0) == 0)
+    if flat.size:
+        raise InputError(f"channel {names[flat[0]]!r}", "is constant; expected a measured acceleration")
+    return data, names
+
+
+def _time_step(time_step: float) -> float:
+    if isinstance(time_step, bool) or not isinstance(time_step, (int, float)) or not np.isfinite(time_step):
+        raise InputError("time_step", f"got {time_step!r}; expected a positive number of seconds")
+    if time_step <= 0:
+        raise InputError("time_step", f"got {time_step!r} s; expected > 0")
+    return float(time_step)
+
+
+def _band(band: tuple[float, float] | None, time_step: float, n_samples: int) -> tuple[float, float]:
+    rate = 1.0 / time_step
+    if band is None:
+        # Down to a quarter of what the record supports: a mode below MIN_PERIODS periods is
+        # then found and named by the length check rather than silently missed.
+        return (0.25 * MIN_PERIODS / (n_samples * time_step), MAX_BAND_FRACTION * rate)
+    try:
+        low, high = (float(value) for value in band)
+    except (TypeError, ValueError):
+        raise InputError("band", f"got {band!r}; expected (low, high) in Hz") from None
+    if not (np.isfinite(low) and np.isfinite(high) and 0 <= low < high):
+        raise InputError("band", f"got {low:g} Hz to {high:g} Hz; expected 0 <= low < high")
+    if high > MAX_BAND_FRACTION * rate:
+        raise InputError(
+            "band",
+            f"top {high:g} Hz needs a sampling rate of at least {high / MAX_BAND_FRACTION:g} Hz;"
+            f" the recording has {rate:g} Hz (lower the band or record faster)",
+        )
+    return low, high
+
+
+def _masses(masses: ArrayLike | None, n_floors: int) -> NDArray | None:
+    if masses is None:
+        return None
+    values = np.asarray(masses, dtype=float).ravel()
+    if values.size != n_floors:
+        raise InputError("masses", f"got {values.size} masses for {n_floors} floors; expected one a floor")
+    bad = np.flatnonzero(~(np.isfinite(values) & (values > 0)))
+    if bad.size:
+        raise InputError(f"masses[{bad[0]}]", f"got {values[bad[0]]!r} kg; expected a positive mass")
+    return values
+
+
+def _n_modes(n_modes: int | None) -> int | None:
+    if n_modes is None:
+        return None
+    if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) or n_modes < 1:
+        raise InputError("modes", f"got {n_modes!r}; expected a whole number >= 1")
+    return int(n_modes)
+
+
+def _check_length(frequencies: NDArray, duration: float, lowest: float | None) -> None:
+    """A record must hold MIN_PERIODS periods of the lowest mode (checked on what was found)."""
+    if lowest is not None and (not frequencies.size or lowest < frequencies[0]):
+        frequencies = np.concatenate([[lowest], frequencies])
+    if frequencies.size and duration * frequencies[0] < MIN_PERIODS:
+        raise InputError(
+            "recording",
+            f"lasts {duration:g} s, {duration * frequencies[0]:.0f} periods of the lowest mode"
+            f" ({frequencies[0]:.3g} Hz); expected at least {MIN_PERIODS} periods"
+            f" ({MIN_PERIODS / frequencies[0]:.0f} s)",
+        )
+
+
+# ------------------------------------------------------------------- SSI-cov
+def _ssi(
+    data: NDArray, time_step: float, band: tuple[float, float], criteria: StabilityCriteria, max_order: int | None
+):
+    """SSI-cov over model orders on the (decimated) outputs.
+
+    Returns the diagram, its clusters, and the lowest pole stable in frequency
+    alone (the record-length check uses it: a record too short for the lowest
+    mode's damping may still show its frequency).
+    """
+    from scipy import signal
+
+    factor = int(np.floor(1.0 / (time_step * 2.5 * band[1])))
+    outputs = data - data.mean(axis=0)
+    if factor >= 2:
+        # Only the band matters: decimating (FIR, zero phase) shrinks every later step.
+        outputs = signal.decimate(outputs, factor, axis=0, ftype="fir", zero_phase=True)
+    step = time_step * max(factor, 1)
+    n_channels = outputs.shape[1]
+    largest = max_order if max_order is not None else 2 * n_channels + 20
+    orders = np.arange(2, largest + 1, 2)
+    fewest = int(np.ceil(largest / n_channels)) + 2
+
+    def run(block_rows: int, rules: StabilityCriteria):
+        poles = ssi_cov_poles(
+            outputs, step, orders=orders, block_rows=block_rows, band=band, max_damping=criteria.max_damping
+        )
+        return stabilize(poles, rules)
+
+    # Lags of LAG_PERIODS periods of the lowest mode: shorter ones blur its damping, longer
+    # ones add estimation noise that turns into spurious stable poles. A first pass with
+    # short lags, stable in frequency only, finds that mode.
+    _, first = run(max(fewest, FIRST_PASS_LAGS), replace(criteria, damping=np.inf, mac=0.0))
+    lowest = first[0].frequency if first else max(band[0], MIN_PERIODS / (data.shape[0] * time_step))
+    wanted = int(np.ceil(LAG_PERIODS / (lowest * step)))
+    block_rows = max(fewest, min(wanted, MAX_TOEPLITZ // n_channels))
+    diagram, clusters = run(block_rows, criteria)
+    return diagram, clusters, (first[0].frequency if first else None)
+
+
+def _choose(clusters, n_modes: int | None) -> tuple[list, tuple[str, ...]]:
+    """The modes kept: every cluster, or the n_modes most stable; what is missing."""
+    chosen = list(clusters)
+    if n_modes is not None and len(chosen) > n_modes:
+        chosen = sorted(chosen, key=lambda cluster: -cluster.n_orders)[:n_modes]
+        chosen.sort(key=lambda cluster: cluster.frequency)
+    missing: tuple[str, ...] = ()
+    if n_modes is not None and len(chosen) < n_modes:
+        missing = tuple(f"mode {k + 1} of {n_modes}" for k in range(len(chosen), n_modes))
+    return chosen, missing
+
+
+def _spectra(data: NDArray, time_step: float, band: tuple[float, float]):
+    from scipy import signal
+
+    segment = int(min(data.shape[0] // 8, 2 ** np.ceil(np.log2(4.0 / (time_step * max(band[0], 0.05))))))
+    segment = max(segment, 64)
+    frequencies, cross = signal.csd(data[:, :, None], data[:, None, :], fs=1.0 / time_step, nperseg=segment, axis=0)
+    first = np.linalg.svd(cross, compute_uv=False)[:, 0]
+    keep = frequencies <= band[1] * 1.1
+    return frequencies[keep], first[keep]
+
+
+# ------------------------------------------------------------------- ambient
+def identify_ambient(
+    accelerations: ArrayLike,
+    time_step: float,
+    *,
+    floors: Sequence[str] | None = None,
+    masses: ArrayLike | None = None,
+    n_modes: int | None = None,
+    band: tuple[float, float] | None = None,
+    criteria: StabilityCriteria | None = None,
+    max_order: int | None = None,
+) -> ModalIdentification:
+    """Output-only identification by covariance-driven SSI with a stabilisation diagram.
+
+    Parameters
+    ----------
+    accelerations
+        Absolute floor accelerations, samples x floors, bottom to roof [m/s^2].
+    time_step
+        Sampling step [s].
+    floors
+        Channel names, bottom to roof (for reports).
+    masses
+        Floor masses [kg]; the shapes are then scaled to :math:`\\phi^T M \\phi = 1`
+        with :math:`M = \\mathrm{diag}(masses)`. Without them, output-only shapes
+        have no scale (largest component 1).
+    n_modes
+        Modes expected; fewer found are reported in :attr:`ModalIdentification.missing`.
+    band
+        Frequencies searched [Hz]; default from a quarter of 200 periods of the record to 0.4 x the rate.
+    criteria
+        Stability tolerances and clustering.
+    max_order
+        Largest model order (default 2 x floors + 40).
+
+    Returns
+    -------
+    ModalIdentification
+        Frequencies, damping, shapes, the spread of the stable poles over model
+        orders as uncertainty, and the stabilisation diagram.
+    """
+    data, names = _accelerations(accelerations, floors)
+    step = _time_step(time_step)
+    searched = _band(band, step, data.shape[0])
+    floor_masses = _masses(masses, data.shape[1])
+    requested = _n_modes(n_modes)
+    rules = criteria or StabilityCriteria()
+    diagram, clusters, lowest = _ssi(data, step, searched, rules, max_order)
+    chosen, missing = _choose(clusters, requested)
+    frequencies = np.array([cluster.frequency for cluster in chosen])
+    duration = data.shape[0] * step
+    _check_length(frequencies, duration, lowest)
+    shapes = np.column_stack([real_shape(c.shape) for c in chosen]) if chosen else np.zeros((data.shape[1], 0))
+    if floor_masses is not None:
+        shapes = shapes / np.sqrt(np.einsum("ij,i,ij->j", shapes, floor_masses, shapes))
+    else:
+        shapes = shapes / np.max(np.abs(shapes), axis=0) if chosen else shapes
+    return ModalIdentification(
+        kind="ambient",
+        floors=names,
+        frequencies=frequencies,
+        damping_ratios=np.array([c.damping for c in chosen]),
+        mode_shapes=shapes,
+        mass_normalized=floor_masses is not None,
+        frequency_std=np.array([c.frequency_std for c in chosen]),
+        damping_std=np.array([c.damping_std for c in chosen]),
+        uncertainty_method="standard deviation of the stable poles over the model orders of the stabilisation diagram",
+        n_requested=requested,
+        missing=missing,
+        time_step=step,
+        duration=duration,
+        band=searched,
+        diagram=_relabel(diagram, clusters, chosen),
+        spectra=_spectra(data, step, searched),
+        masses=floor_masses,
+    )
+
+
+def _relabel(diagram, clusters, chosen):
+    """Cluster labels of the chosen modes only, numbered as the modes."""
+    labels = np.full(diagram.cluster.size, -1)
+    for mode, cluster in enumerate(chosen):
+        labels[cluster.members] = mode
+    return replace(diagram, cluster=labels)
+
+
+# -------------------------------------------------------------------- forced
+def _unexplained_poles(data, load, step, fit, band, rules, max_order) -> list[tuple[float, float]]:
+    """Stable SSI-cov poles of what the fitted model leaves unexplained, away from its modes.
+
+    A mode the shaker barely drives can hide beside strong ones in the first
+    SSI-cov pass; the response minus the fitted model's shows it.
+    """
+    response = np.fft.rfft(data - data.mean(axis=0), axis=0)
+    spectrum = np.fft.rfft(load - load.mean())
+    bins = np.fft.rfftfreq(load.size, step)
+    inside = (bins >= band[0]) & (bins <= band[1])
+    residual = np.where(inside[:, None], response - synthesize(fit, bins) * spectrum[:, None], 0.0)
+    _, clusters, _ = _ssi(np.fft.irfft(residual, n=load.size, axis=0), step, band, rules, max_order)
+    known = fit.frequencies
+    return [
+        (c.frequency, c.damping)
+        for c in clusters
+        if np.min(np.abs(known - c.frequency) / known) > 2 * rules.frequency
+        and band[0] * 1.1 < c.frequency < band[1] * 0.9
+    ]
+
+
+def identify_forced(
+    accelerations: ArrayLike,
+    force: ArrayLike,
+    time_step: float,
+    *,
+    shaker_floor: int | None = None,
+    floors: Sequence[str] | None = None,
+    n_modes: int | None = None,
+    band: tuple[float, float] | None = None,
+    criteria: StabilityCriteria | None = None,
+    max_order: int | None = None,
+    segment: int | None = None,
+) -> ModalIdentification:
+    """Input-output identification of a shaker test: H1 FRFs and a modal fit.
+
+    Parameters
+    ----------
+    accelerations
+        Absolute floor accelerations, samples x floors, bottom to roof [m/s^2].
+    force
+        The shaker's force channel [N]: :math:`m_s` times the moving mass's
+        absolute acceleration. The floor feels its reaction, so the load is
+        :math:`-F`.
+    time_step
+        Sampling step [s].
+    shaker_floor
+        1-based floor the shaker stands on, among ``floors`` (default the roof).
+    floors, n_modes, band, criteria, max_order
+        As in :func:`identify_ambient`.
+    segment
+        Welch segment of the H1 estimate [samples] (default: 8 averages).
+
+    Returns
+    -------
+    ModalIdentification
+        Mass-normalised shapes from the driving point (no masses needed);
+        uncertainty from the fit's Jacobian.
+    """
+    data, names = _accelerations(accelerations, floors)
+    step = _time_step(time_step)
+    load = -np.asarray(force, dtype=float).ravel()
+    if load.size != data.shape[0]:
+        raise InputError("force", f"has {load.size} samples; the accelerations have {data.shape[0]}")
+    if not np.all(np.isfinite(load)):
+        raise InputError("force", f"sample {int(np.argmax(~np.isfinite(load)))} is not finite; expected finite")
+    if not np.any(load != 0):
+        raise InputError("force", "is zero throughout; expected the shaker force of a forced test")
+    searched = _band(band, step, data.shape[0])
+    requested = _n_modes(n_modes)
+    floor = data.shape[1] if shaker_floor is None else shaker_floor
+    if isinstance(floor, bool) or not isinstance(floor, (int, np.integer)) or not 1 <= floor <= data.shape[1]:
+        raise InputError("shaker_floor", f"got {floor!r}; expected a floor number 1..{data.shape[1]}")
+    if segment is None:
+        segment = int(2 ** np.floor(np.log2(data.shape[0] / 4.5)))
+    rules = criteria or StabilityCriteria()
+    duration = data.shape[0] * step
+    diagram, clusters, lowest = _ssi(data, step, searched, rules, max_order)
+    chosen, _ = _choose(clusters, None)
+    frequencies = np.array([c.frequency for c in chosen])
+    damping = np.array([c.damping for c in chosen])
+    notes: list[str] = []
+    fit = None
+    if chosen:
+        fit = fit_forced(data, load, step, frequencies=frequencies, damping_ratios=damping, band=searched)
+        for _ in range(2):
+            extra = _unexplained_poles(data, load, step, fit, searched, rules, max_order)
+            if not extra:
+                break
+            notes.append("pole(s) at " + ", ".join(f"{f:.3f}" for f, _ in extra) + " Hz found in the fit's residual")
+            fit = fit_forced(
+                data,
+                load,
+                step,
+                frequencies=np.concatenate([fit.frequencies, [f for f, _ in extra]]),
+                damping_ratios=np.concatenate([fit.damping_ratios, [z for _, z in extra]]),
+                band=searched,
+            )
+    drive = floor - 1
+    kept = np.arange(0 if fit is None else fit.frequencies.size)
+    if fit is not None:
+        driving = fit.constants[drive]
+        if np.all(driving < 0):
+            raise InputError(
+                "force",
+                "every driving-point modal constant is negative: the channel looks like the force on the floor;"
+                " expected m_s times the moving mass's acceleration (the floor feels minus it)",
+            )
+        physical = fit.damping_ratios < 0.9 * MAX_FIT_DAMPING
+        for index in np.flatnonzero(~physical):
+            notes.append(f"pole at {fit.frequencies[index]:.3f} Hz dropped: its damping ran to the fit's bound")
+        # The driving-point constant scales the shape (phi_s = sqrt(A_ss)); one not known to
+        # MAX_DRIVING_ERROR cannot mass-normalise it.
+        certain = fit.constant_std[drive] <= MAX_DRIVING_ERROR * np.abs(driving)
+        for index in np.flatnonzero(physical & (driving > 0) & ~certain):
+            notes.append(
+                f"mode at {fit.frequencies[index]:.3f} Hz dropped: the shaker's floor barely moves in it"
+                f" (driving-point constant {driving[index]:.3g} +/- {fit.constant_std[drive, index]:.2g} kg^-1),"
+                " so this test cannot scale its shape; an ambient test or another shaker floor can"
+            )
+        kept = np.flatnonzero((driving > 0) & physical & certain)
+        for index in np.flatnonzero((driving <= 0) & physical):
+            notes.append(
+                f"pole at {fit.frequencies[index]:.3f} Hz dropped: its driving-point modal constant is not positive"
+                " (the shaker floor does not move in it, or it is not a structural mode)"
+            )
+    fitted_f = fit.frequencies[kept] if fit is not None else np.zeros(0)
+    order = np.argsort(fitted_f)
+    kept = kept[order]
+    modes = []
+    if fit is not None:
+        for index in kept:
+            constants = fit.constants[:, index]
+            modes.append(constants / np.sqrt(constants[drive]))
+    shapes = np.column_stack(modes) if modes else np.zeros((data.shape[1], 0))
+    if requested is not None and len(kept) > requested:
+        strength = np.array([fit.constants[drive, i] / fit.damping_ratios[i] for i in kept])
+        best = np.sort(np.argsort(-strength)[:requested])
+        kept, shapes = kept[best], shapes[:, best]
+    missing: tuple[str, ...] = ()
+    if requested is not None and len(kept) < requested:
+        missing = tuple(f"mode {k + 1} of {requested}" for k in range(len(kept), requested))
+    if fit is not None:
+        _check_length(np.sort(fit.frequencies[kept]), duration, lowest)
+    frf = h1_estimate(data, load, step, segment=min(segment, data.shape[0]))
+    return ModalIdentification(
+        kind="forced",
+        floors=names,
+        frequencies=fit.frequencies[kept] if fit is not None else np.zeros(0),
+        damping_ratios=fit.damping_ratios[kept] if fit is not None else np.zeros(0),
+        mode_shapes=shapes,
+        mass_normalized=True,
+        frequency_std=fit.frequency_std[kept] if fit is not None else np.zeros(0),
+        damping_std=fit.damping_std[kept] if fit is not None else np.zeros(0),
+        uncertainty_method="standard errors of the frequency-domain fit, s^2 (J^T J)^-1",
+        n_requested=requested,
+        missing=missing,
+        time_step=step,
+        duration=duration,
+        band=searched,
+        diagram=_relabel(diagram, clusters, chosen),
+        spectra=_spectra(data, step, searched),
+        frf=frf,
+        fit=fit,
+        shaker_floor=int(floor),
+        notes=tuple(notes),
+    )
+
+
+# ------------------------------------------------------------------ recording
+def identify(
+    recording: Recording,
+    *,
+    kind: str,
+    floors: Sequence[str],
+    force: str | None = None,
+    masses: ArrayLike | None = None,
+    n_modes: int | None = None,
+    band: tuple[float, float] | None = None,
+    shaker_floor: int | None = None,
+) -> ModalIdentification:
+    """Identify a building's modes from a recording: the one front door.
+
+    Parameters
+    ----------
+    recording
+        A :class:`~lsss_opt.recording.Recording` (see :func:`~lsss_opt.recording.read_recording`).
+    kind
+        ``"ambient"`` (output only) or ``"forced"`` (shaker force known).
+    floors
+        Acceleration channels, bottom to roof.
+    force
+        The force channel (forced): m_s times the moving mass's acceleration [N].
+    masses
+        Floor masses [kg] (ambient: to mass-normalise the shapes; forced: not needed, refused).
+    n_modes
+        Modes expected.
+    band
+        Frequencies searched [Hz].
+    shaker_floor
+        1-based floor of the shaker among ``floors`` (forced; default the roof).
+    """
+    if kind not in ("ambient", "forced"):
+        raise InputError("kind", f"got {kind!r}; expected 'ambient' or 'forced'")
+    if isinstance(floors, str):
+        floors = [part.strip() for part in floors.split(",")]
+    floors = list(floors)
+    if not floors:
+        raise InputError("floors", "empty; expected the floor channels, bottom to roof")
+    if len(set(floors)) != len(floors):
+        twice = next(name for name in floors if floors.count(name) > 1)
+        raise InputError(f"floors: channel {twice!r}", "listed twice; expected each floor once")
+    for name in floors:
+        if recording.kind(name) != "acceleration":
+            raise InputError(f"floors: channel {name!r}", f"is a {recording.kind(name)}; expected an acceleration")
+    accelerations = np.column_stack([recording.channel(name) for name in floors])
+    if kind == "ambient":
+        if force is not None:
+            raise InputError("force", "given for an ambient identification; expected it only with kind 'forced'")
+        return identify_ambient(
+            accelerations, recording.time_step, floors=floors, masses=masses, n_modes=n_modes, band=band
+        )
+    if force is None:
+        raise InputError("force", "missing; a forced identification needs the shaker's force channel")
+    if force in floors:
+        raise InputError(f"force: channel {force!r}", "is also a floor channel; expected the shaker's force")
+    if recording.kind(force) != "force":
+        raise InputError(f"force: channel {force!r}", f"is a {recording.kind(force)}; expected a force")
+    if masses is not None:
+        raise InputError(
+            "masses", "given for a forced identification; the driving point scales the shapes, expected none"
+        )
+    return identify_forced(
+        accelerations,
+        recording.channel(force),
+        recording.time_step,
+        shaker_floor=shaker_floor,
+        floors=floors,
+        n_modes=n_modes,
+        band=band,
+    )

@@ -1,0 +1,69 @@
+"""The files of an identification: building.toml, identification.json, report.html."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from ..errors import InputError
+from ._report import identification_figures, identification_html
+from ._result import ModalIdentification
+
+__all__ = ["write_identification"]
+
+
+def _write(path: Path, text: str) -> None:
+    # Whole files only: a reader never sees half of one, an interrupted run leaves none.
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def write_identification(result: ModalIdentification, out: str | Path, *, source: str = "") -> list[Path]:
+    """Write DIR/identification.json, DIR/report.html and, where a model exists, DIR/building.toml.
+
+    building.toml needs mass-normalised shapes and one mode a floor; otherwise
+    it is not written (and a stale one removed), and the JSON's notes say why.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise InputError("out", f"{str(folder)!r} exists and is not a folder")
+    toml = result.building_toml()
+    data = result.to_dict()
+    if toml is None:
+        reason = (
+            "no building.toml: the shapes are not mass-normalised (give the floor masses)"
+            if not result.mass_normalized
+            else f"no building.toml: {result.n_modes} mode(s) for {len(result.floors)} floors; a modal model"
+            " needs one mode a floor"
+        )
+        data["notes"].append(reason)
+    figures = identification_figures(result)
+    page = identification_html(result, figures, source=source)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    building = folder / "building.toml"
+    if toml is not None:
+        _write(building, toml)
+        written.append(building)
+    elif building.exists():
+        building.unlink()  # an old model next to this identification would be mistaken for its result
+    _write(folder / "identification.json", json.dumps(data, indent=2) + "\n")
+    _write(folder / "report.html", page)
+    written += [folder / "identification.json", folder / "report.html"]
+    return written
