@@ -8,7 +8,7 @@ import sys
 from ..errors import InputError
 from ..units import to_si
 
-__all__ = ["add_identify_parser"]
+__all__ = ["add_parser"]
 
 EXIT_MISSING = 3
 
@@ -74,7 +74,7 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_identify_parser(commands) -> None:
+def add_parser(commands) -> None:
     """Register ``identify`` on the CLI's sub-command parsers."""
     parser = commands.add_parser("identify", help="identify the building's modes from an ambient or forced test")
     parser.add_argument("recording", metavar="RECORDING", help="CSV, RPC III (.rsp/.tim/.drv) or MAT recording")
