@@ -36,6 +36,8 @@ from numpy.typing import NDArray
 
 #: Largest damping ratio a fitted pole may reach [-]; one that ends there is no mode.
 MAX_FIT_DAMPING = 0.5
+#: Sensor noise is measured between these multiples of the band's top and of the rate.
+NOISE_BAND = (1.25, 0.45)
 #: Away from the resonances the fit keeps one DFT bin in this many.
 SPARSE_STRIDE = 4
 
@@ -144,6 +146,46 @@ def _solve(design: NDArray[np.complex128], response: NDArray[np.complex128]) -> 
     return coefficients, target - matrix @ coefficients
 
 
+def _compensated(
+    design: NDArray[np.complex128],
+    load: NDArray[np.complex128],
+    response: NDArray[np.complex128],
+    load_noise: float,
+    n_modes: int,
+) -> NDArray[np.float64]:
+    """Bias-compensated least squares for the linear coefficients (poles held).
+
+    The columns that multiply the measured load carry its sensor noise
+    :math:`N_u` (power :math:`\\sigma_u^2` a bin), so the normal matrix is
+    biased by :math:`\\sigma_u^2 \\mathrm{Re}\\sum_k \\psi_k^H \\psi_k`, with
+    :math:`\\psi_k` the columns divided by the load. Subtracting it makes the
+    modal constants consistent where the load's own level is low (below the
+    first mode of a displacement-driven shaker, whose force grows as
+    :math:`\\omega^2`), which plain least squares (like H1) underestimates.
+    """
+    columns = n_modes + 2
+    shapes = np.zeros_like(design)
+    shapes[:, :columns] = design[:, :columns] / load[:, None]
+    normal = np.real(design.conj().T @ design) - load_noise * np.real(shapes.conj().T @ shapes)
+    right = np.real(design.conj().T @ response)
+    scale = np.sqrt(np.clip(np.diag(np.real(design.conj().T @ design)), 1e-300, None))
+    return np.linalg.solve(normal / np.outer(scale, scale), right / scale[:, None]) / scale[:, None]
+
+
+def _noise_levels(
+    response: NDArray[np.complex128], load: NDArray[np.complex128], bins: NDArray[np.float64], band, rate: float
+) -> tuple[float, NDArray[np.float64]] | None:
+    """Sensor-noise power a DFT bin of the load and of each floor, from the bins above the band.
+
+    The test excites only the band, so above it the records hold the sensors'
+    (white) noise; None where the rate leaves no such bins.
+    """
+    above = (bins > NOISE_BAND[0] * band[1]) & (bins < NOISE_BAND[1] * rate)
+    if np.count_nonzero(above) < 50:
+        return None
+    return float(np.mean(np.abs(load[above]) ** 2)), np.mean(np.abs(response[above]) ** 2, axis=0)
+
+
 def fit_forced(
     accelerations: NDArray[np.float64],
     load: NDArray[np.float64],
@@ -173,6 +215,7 @@ def fit_forced(
     response = np.fft.rfft(accelerations - accelerations.mean(axis=0), axis=0)
     load_spectrum = np.fft.rfft(load - load.mean())
     bins = np.fft.rfftfreq(load.size, time_step)
+    noise = _noise_levels(response, load_spectrum, bins, band, 1.0 / time_step)
     keep = (bins >= band[0]) & (bins <= band[1])
     # Every bin near a resonance, one in SPARSE_STRIDE elsewhere: the poles are decided
     # near the peaks, and the fit's cost scales with the bins.
@@ -191,22 +234,24 @@ def fit_forced(
     def unpack(theta: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
         return 2.0 * np.pi * np.exp(theta[:n]), np.exp(theta[n:])
 
-    def residual(theta: NDArray[np.float64]) -> NDArray[np.float64]:
-        return _solve(_design(omega, load_spectrum, *unpack(theta)), response)[1].ravel()
+    def fitted(theta: NDArray[np.float64]):
+        return _solve(_design(omega, load_spectrum, *unpack(theta)), response)
 
     start = np.concatenate([np.log(frequencies), np.log(np.clip(damping_ratios, 2e-4, 0.4))])
     # Each pole stays near its start (+/-10 % in frequency) and physically damped.
     lower = np.concatenate([start[:n] - 0.1, np.full(n, np.log(1e-4))])
     upper = np.concatenate([start[:n] + 0.1, np.full(n, np.log(MAX_FIT_DAMPING))])
     solution = least_squares(
-        residual,
+        lambda t: fitted(t)[1].ravel(),
         start,
         bounds=(lower, upper),
         method="trf",
         x_scale=np.concatenate([np.full(n, 1e-3), np.full(n, 0.05)]),
     )
     theta = solution.x
-    coefficients, errors = _solve(_design(omega, load_spectrum, *unpack(theta)), response)
+    coefficients, errors = fitted(theta)
+    if noise is not None:
+        coefficients = _compensated(_design(omega, load_spectrum, *unpack(theta)), load_spectrum, response, noise[0], n)
     coefficients *= norm
     # Standard errors: s^2 (J^T J)^-1, in the log parameters, then relative.
     dof = max(errors.size - theta.size - coefficients.size, 1)

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InputError
 from ._frf import MAX_FIT_DAMPING, fit_forced, h1_estimate, synthesize
 from ._result import ModalIdentification
-from ._ssi import ssi_cov_poles
+from ._ssi import output_correlations, ssi_cov_poles
 from ._stabilization import StabilityCriteria, real_shape, stabilize
 
 if TYPE_CHECKING:
@@ -142,9 +142,12 @@ def _ssi(
     orders = np.arange(2, largest + 1, 2)
     fewest = int(np.ceil(largest / n_channels)) + 2
 
+    most = max(fewest, FIRST_PASS_LAGS, MAX_TOEPLITZ // n_channels)
+    correlations = output_correlations(outputs, 2 * most)
+
     def run(block_rows: int, rules: StabilityCriteria):
         poles = ssi_cov_poles(
-            outputs, step, orders=orders, block_rows=block_rows, band=band, max_damping=criteria.max_damping
+            correlations, step, orders=orders, block_rows=block_rows, band=band, max_damping=criteria.max_damping
         )
         return stabilize(poles, rules)
 
@@ -172,14 +175,21 @@ def _choose(clusters, n_modes: int | None) -> tuple[list, tuple[str, ...]]:
 
 
 def _spectra(data: NDArray, time_step: float, band: tuple[float, float]):
-    from scipy import signal
-
+    """First singular value of the output PSD matrix (Welch, Hann, half overlap) up to the band's top."""
     segment = int(min(data.shape[0] // 8, 2 ** np.ceil(np.log2(4.0 / (time_step * max(band[0], 0.05))))))
     segment = max(segment, 64)
-    frequencies, cross = signal.csd(data[:, :, None], data[:, None, :], fs=1.0 / time_step, nperseg=segment, axis=0)
-    first = np.linalg.svd(cross, compute_uv=False)[:, 0]
+    hop = segment // 2
+    window = np.hanning(segment)
+    starts = np.arange(0, data.shape[0] - segment + 1, hop)
+    frequencies = np.fft.rfftfreq(segment, time_step)
     keep = frequencies <= band[1] * 1.1
-    return frequencies[keep], first[keep]
+    cross = np.zeros((int(keep.sum()), data.shape[1], data.shape[1]), dtype=complex)
+    centred = data - data.mean(axis=0)
+    for start in starts:
+        spectrum = np.fft.rfft(centred[start : start + segment] * window[:, None], axis=0)[keep]
+        cross += np.einsum("fi,fj->fij", spectrum, np.conj(spectrum))
+    cross *= 2.0 * time_step / (np.sum(window**2) * starts.size)
+    return frequencies[keep], np.linalg.svd(cross, compute_uv=False)[:, 0]
 
 
 # ------------------------------------------------------------------- ambient

@@ -27,7 +27,7 @@ def _png(figure) -> bytes:
 def _stabilization(result: ModalIdentification, plt) -> bytes:
     diagram = result.diagram
     figure, axis = plt.subplots(figsize=(9, 5))
-    frequency, damping, shape = diagram.stable_frequency, diagram.stable_damping, diagram.stable_shape
+    frequency = diagram.stable_frequency
     stable = diagram.stable
     unstable = ~(frequency | stable)
     axis.plot(diagram.frequencies[unstable], diagram.orders[unstable], ".", color="0.75", ms=3, label="new or unstable")
@@ -37,8 +37,9 @@ def _stabilization(result: ModalIdentification, plt) -> bytes:
     axis.plot(diagram.frequencies[stable], diagram.orders[stable], "o", mfc="none", color="C0", ms=4,
               label="stable frequency, damping, shape")  # fmt: skip
     chosen = diagram.cluster >= 0
-    axis.plot(diagram.frequencies[chosen], diagram.orders[chosen], "o", color="C2", ms=4, label="chosen mode's poles")
-    for f in result.frequencies:
+    label = "chosen modes' poles" if result.kind == "ambient" else "modes that start the forced fit"
+    axis.plot(diagram.frequencies[chosen], diagram.orders[chosen], "o", color="C2", ms=4, label=label)
+    for f in result.frequencies:  # the identified modes
         axis.axvline(f, color="C2", lw=0.8, alpha=0.6)
     if result.spectra:
         twin = axis.twinx()
@@ -49,7 +50,6 @@ def _stabilization(result: ModalIdentification, plt) -> bytes:
     axis.set_ylabel("model order")
     axis.set_title("SSI-cov stabilisation diagram")
     axis.legend(loc="upper left", fontsize=8)
-    del damping, shape
     return _png(figure)
 
 

@@ -51,8 +51,21 @@ def output_correlations(outputs: NDArray[np.float64], max_lag: int) -> NDArray[n
     return correlations / (n_samples - np.arange(max_lag + 1))[:, None, None]
 
 
+def _leading_singular(matrix: NDArray[np.float64], count: int) -> tuple[NDArray, NDArray]:
+    """The leading left singular vectors and values (all of them for a small matrix)."""
+    if count >= matrix.shape[0] // 4:
+        left, values, _ = np.linalg.svd(matrix, full_matrices=False)
+        return left, values
+    from scipy.sparse.linalg import svds
+
+    # Only the leading `count` are used; a Krylov solver finds them in a fraction of a full SVD.
+    left, values, _ = svds(matrix, k=count + 1, v0=np.ones(matrix.shape[1]), solver="arpack")
+    order = np.argsort(values)[::-1]
+    return left[:, order], values[order]
+
+
 def ssi_cov_poles(
-    outputs: NDArray[np.float64],
+    correlations: NDArray[np.float64],
     time_step: float,
     *,
     orders: NDArray[np.int64],
@@ -64,8 +77,8 @@ def ssi_cov_poles(
 
     Parameters
     ----------
-    outputs
-        Samples x channels, zero mean.
+    correlations
+        :func:`output_correlations` up to lag 2 * block_rows or more.
     time_step
         Sampling step [s].
     orders
@@ -77,8 +90,7 @@ def ssi_cov_poles(
     max_damping
         Poles more damped are dropped [-].
     """
-    n_channels = outputs.shape[1]
-    correlations = output_correlations(outputs, 2 * block_rows)
+    n_channels = correlations.shape[1]
     p = block_rows
     toeplitz = np.empty((p * n_channels, p * n_channels))
     for row in range(p):
@@ -86,7 +98,7 @@ def ssi_cov_poles(
             toeplitz[row * n_channels : (row + 1) * n_channels, col * n_channels : (col + 1) * n_channels] = (
                 correlations[p + row - col]
             )
-    left, values, _ = np.linalg.svd(toeplitz, full_matrices=False)
+    left, values = _leading_singular(toeplitz, int(max(orders)))
     poles = []
     for order in orders:
         observability = left[:, :order] * np.sqrt(values[:order])
