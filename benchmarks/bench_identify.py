@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import platform
 import statistics
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -189,6 +190,20 @@ def main() -> None:
     found, total, worst = _errors(result.frequencies, result.damping_ratios, result.mode_shapes, building, mass=True)
     rows.append(_row("ambient: lsss_opt identify (SSI-cov, automatic)", found, total, worst, seconds,
                      "automatic pole choice, uncertainty", mass=True))  # fmt: skip
+    # The command line end to end: read the CSV, identify, write building.toml, JSON and report.html.
+    with tempfile.TemporaryDirectory() as folder:
+        from lsss_opt.cli import main as cli
+        from lsss_opt.recording import Recording
+
+        csv = Path(folder) / "ambient.csv"
+        Recording(time_step=step, names=tuple(floors), units=("m/s^2",) * 12, data=data).to_csv(csv)
+        masses_text = ",".join(f"{m:.1f} kg" for m in masses)
+        argv = ["identify", str(csv), "--kind", "ambient", "--floors", ",".join(floors), "--masses", masses_text,
+                "--out", str(Path(folder) / "out")]  # fmt: skip
+        code, seconds = _timed(lambda: cli(argv))
+        rows.append(
+            f"| ambient: `lsss-opt identify`, CSV in, 3 files out (exit {code}) | | | | | | {seconds:.2f} | |"
+        )
     for name, method in (("ambient: strid SSI-cov", strid_ambient), ("ambient: pyOMA-2 SSIcov", pyoma_ambient)):
         try:
             (f, z, v), seconds = _timed(lambda method=method: method(data, step, targets))
