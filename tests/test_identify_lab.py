@@ -86,3 +86,27 @@ def test_paper_building_identified_then_designed(tmp_path, duration, seed):
     nrms_played = normalized_rms_error(on_true_model.reference_displacement[1:], played.displacement[1:])
     nrms_true = np.array([on_true_model.nrms[f"x{i + 1}"] for i in range(3)])
     assert np.all(np.abs(nrms_played - nrms_true) <= 0.01), (nrms_played, nrms_true)
+
+
+@pytest.mark.slow
+def test_ambient_virtual_lab_frame_building():
+    # A frame (flexural coupling) the method was not tuned on, recorded by the lab at 100 Hz.
+    from _modal_data import frame_building
+
+    from lsss_opt.identify import identify_ambient
+    from lsss_opt.lab import Ambient, Plant
+
+    building = frame_building(6, seed=77, damping=0.025)
+    record = simulate_test(
+        Plant(building), Ambient(ground_rms=0.01, force_rms=200.0, band=(0.2, 30.0)), duration=600.0, rate=100.0,
+        noise=0.03, seed=78,
+    )  # fmt: skip
+    floors = [f"a{i + 1}" for i in range(6)]
+    data = np.column_stack([record.channel(name) for name in floors])
+    result = identify_ambient(data, record.time_step, floors=floors, masses=np.diag(building.mass), band=(0.2, 25.0))
+    truth = building.modal_properties()
+    for r in np.flatnonzero(truth.frequencies < 25.0):
+        k = int(np.argmin(np.abs(result.frequencies - truth.frequencies[r])))
+        assert abs(result.frequencies[k] / truth.frequencies[r] - 1) <= 0.01
+        assert abs(result.damping_ratios[k] / truth.damping_ratios[r] - 1) <= 0.30
+        assert mac_matrix(result.mode_shapes[:, [k]], truth.shapes[:, [r]])[0, 0] >= 0.98
