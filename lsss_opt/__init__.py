@@ -74,6 +74,7 @@ _MODULES = frozenset(
         "discretize",
         "errors",
         "ground_motion",
+        "identify",
         "lab",
         "least_squares",
         "lifted",

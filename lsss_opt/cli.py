@@ -21,6 +21,7 @@ from . import __version__, _campaign_cli, _export_cli  # light: they import thei
 from ._resources import example_problem
 from ._table2_paper import VARIANTS
 from .errors import InputError, LsssError
+from .identify.cli import add_parser as add_identify_parser
 from .lab.cli import add_parser as add_simulate_parser
 
 __all__ = ["main"]
@@ -362,6 +363,7 @@ def _build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--resume", action="store_true", help="continue the benchmark whose runs.jsonl is in --out")
     bench.set_defaults(run=_bench)
     add_simulate_parser(commands)
+    add_identify_parser(commands)
     _campaign_cli.add_parser(commands)
     _export_cli.add_parser(commands)
     for subcommand in commands.choices.values():  # every subcommand, also ones registered above by others
