@@ -82,11 +82,12 @@ def _write_atomic(path: Path, content: str | bytes) -> None:
 
 
 def _design(args: argparse.Namespace) -> int:
-    from .design import design_command, design_report, write_command_csv
+    from .design import DEFAULT_CHAIN, design_command, design_report, write_command_csv
     from .solvers import check_solver
 
     settings = dict(_setting(text) for text in args.setting or [])
-    check_solver(args.solver, settings)
+    if args.solver is not None or settings:
+        check_solver(args.solver or DEFAULT_CHAIN[0], settings)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", f"{str(out)!r} exists and is not a folder")
@@ -237,7 +238,12 @@ def _build_parser() -> argparse.ArgumentParser:
     design = commands.add_parser("design", help="design a verified shaker command for a problem")
     design.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
     design.add_argument("--out", required=True, metavar="DIR", help="folder for command.csv and design.json")
-    design.add_argument("--solver", default="clarabel", help="QP solver (default: clarabel)")
+    design.add_argument(
+        "--solver",
+        default=None,
+        help="QP solver, tried alone (default: clarabel, then piqp, then osqp if one gives up;"
+        " with --setting: clarabel alone)",
+    )
     design.add_argument(
         "--setting", action="append", metavar="NAME=VALUE", help="solver setting, repeatable (e.g. max_iter=500)"
     )

@@ -22,12 +22,16 @@ Keys and their meanings (paths are relative to the file)::
     csi = true                    # design through the coupled shaker-building model
     objective = "tracking"        # or "paper": Newmark explicit + Eq. 19 (needs csi = false)
     margin = 0.02                 # design limits = capacities x (1 - margin)
-    regularization = 1e-6         # weight of mean (x_c / stroke)^2
+    regularization = 1e-6         # weight of mean (x_c / (a * stroke))^2 [-], a <= 1 the record's
+                                  # amplitude factor (see DesignSettings.regularization)
+    smoothing = 0.01              # weight of mean (command acceleration / a_ref)^2 [-]: keeps the
+                                  # command smooth (see DesignSettings.smoothing); 0 = off
+    command_rate_limit = "none"   # optional hard bound on |x_c(k) - x_c(k-1)| / time_step ("0.5 m/s")
     fine_factor = 4               # verification grid points a design step (>= 4)
     end_at_rest = true            # shaker at rest at the end: command, stroke, actuator states zero
     pade_order = 4                # Padé order for a servovalve delay
     max_refinements = 10          # rounds of inter-sample constraints
-    post_roll = "2 s"             # verification keeps simulating after the end
+    post_roll = "2 s"             # verification keeps simulating after the end; the QP holds the limits there
     segment = "auto"              # steps a multiple-shooting segment of the QP (speed only)
     [design.weights]              # dimensionless, one value or one a floor
     displacement = 1.0, velocity = 0.0, acceleration = 0.0, drift = 0.0, base_shear = 0.0
@@ -103,7 +107,34 @@ class DesignSettings:
     weights : TrackingWeights
         Objective weights.
     regularization : float
-        Weight of the mean squared command over its scale (stroke for x_c) [-].
+        Weight :math:`\\varepsilon` of the mean squared command,
+        :math:`\\varepsilon\\, \\overline{(x_c / (a\\, x_{s,max}))^2}` [-] (for the
+        perfect-actuation model its input over :math:`a F_{max} / m_s`), where
+        :math:`a \\le 1` is the record's amplitude factor
+        (:attr:`~lsss_opt.design.CommandDesign.record_amplitude`, proportional to the
+        record's scale below the shaker's capacity): the same at any record scale.
+    smoothing : float
+        Weight :math:`\\lambda` of the command's smoothness penalty [-], default 0.01:
+
+        .. math::
+
+            \\frac{\\lambda}{N + 1} \\sum_{k=0}^{N} \\left( \\frac{x_c(k+1) - 2 x_c(k) + x_c(k-1)}
+            {\\Delta t^2 \\, a_{ref}} \\right)^2, \\qquad a_{ref} = \\mathrm{RMS}(V_{ref}) / m_s,
+
+        the command's acceleration [m/s^2] over :math:`a_{ref}` [m/s^2], the
+        moving-mass acceleration whose force equals the RMS base shear
+        :math:`V_{ref} = \\sum_i m_i \\ddot u_i` (absolute floor accelerations) of the
+        base-excitation response (:math:`x_c(-1) = 0`, at rest before the start;
+        :math:`x_c(N+1) = x_c(N)`, held). With CSI off (perfect actuation) the
+        command is the stroke and its continuous acceleration at the samples is
+        penalised. Without it the optimum plays a Nyquist-rate sawtooth at the
+        start (high-frequency motion costs nothing until the force limit); 0.01
+        removes it and moves the bundled example's displacement NRMS by under
+        0.001. Not used by the paper's objective.
+    command_rate_limit : float or None
+        Hard bound on the command's rate between samples,
+        :math:`|x_c(k) - x_c(k-1)| / \\Delta t \\le (1 - m)` this [m/s]; None
+        (``"none"``) for no bound. Needs CSI on (the command is the QP's input there).
     fine_factor : int
         Points a design step on the verification grid (>= 4).
     end_at_rest : bool
@@ -115,7 +146,9 @@ class DesignSettings:
     max_refinements : int
         Rounds of adding inter-sample limit constraints.
     post_roll : float
-        Time after the command ends that verification keeps simulating [s].
+        Time after the command ends that verification keeps simulating [s]; the
+        QP holds the limits over it too (the command held, the building's free
+        vibration driving the shaker).
     segment : int or None
         Steps a multiple-shooting segment of the lifted QP (1 = every state a
         variable; None = chosen from the model's size); the optimum does not
@@ -129,6 +162,8 @@ class DesignSettings:
     margin: float = 0.02
     weights: TrackingWeights | None = None
     regularization: float = 1e-6
+    smoothing: float = 0.01
+    command_rate_limit: float | None = None
     fine_factor: int = 4
     end_at_rest: bool = True
     pade_order: int = 4
@@ -251,6 +286,7 @@ def _required(table: Mapping[str, Any], section: str, key: str) -> Any:
 _DESIGN_KEYS = {
     "time_step", "quiet_tail", "csi", "objective", "margin", "weights", "regularization",
     "fine_factor", "end_at_rest", "pade_order", "max_refinements", "post_roll", "segment",
+    "smoothing", "command_rate_limit",
 }  # fmt: skip
 
 
@@ -286,6 +322,20 @@ def _design(table: Mapping[str, Any], n_floors: int) -> DesignSettings:
     regularization = _number(table.get("regularization", defaults.regularization), "design.regularization")
     if regularization < 0:
         raise InputError("design.regularization", f"got {regularization!r}; expected >= 0")
+    smoothing = _number(table.get("smoothing", defaults.smoothing), "design.smoothing")
+    if smoothing < 0:
+        raise InputError("design.smoothing", f"got {smoothing!r}; expected a weight >= 0")
+    rate = table.get("command_rate_limit", "none")
+    command_rate_limit = None
+    if rate != "none":
+        command_rate_limit = to_si(rate, field="design.command_rate_limit", unit="m/s")
+        if not command_rate_limit > 0:
+            raise InputError("design.command_rate_limit", f"got {rate!r}; expected a rate > 0 such as '0.5 m/s'")
+        if not flags["csi"]:
+            raise InputError(
+                "design.command_rate_limit",
+                f"got {rate!r} with csi = false; the rate bound needs the coupled model (csi = true)",
+            )
     integers = {}
     for key, smallest in (("fine_factor", 4), ("pade_order", 1), ("max_refinements", 0), ("segment", 1)):
         value = table.get(key, getattr(defaults, key))
@@ -301,6 +351,8 @@ def _design(table: Mapping[str, Any], n_floors: int) -> DesignSettings:
         margin=margin,
         weights=_weights(table.get("weights", {}), n_floors),
         regularization=regularization,
+        smoothing=smoothing,
+        command_rate_limit=command_rate_limit,
         **durations,
         **flags,
         **integers,

@@ -24,7 +24,9 @@ def test_instance_names_round_trip():
     instance = parse_instance("shear20-n5000-csi-binding")
     assert (instance.n_stories, instance.n_steps, instance.csi, instance.limits) == (20, 5000, True, "binding")
     assert parse_instance("paper-n3618-nocsi-loose").n_stories == 3
-    for bad in ("shear-n100-csi-loose", "paper-n10-csi-loose", "paper-n1000-csi-tight"):
+    weak = parse_instance("shear6-n2000-csi-weak-dt5ms")
+    assert (weak.n_stories, weak.limits, weak.time_step) == (6, "weak", 0.005)
+    for bad in ("shear-n100-csi-loose", "paper-n10-csi-loose", "paper-n1000-csi-tight", "paper-n1000-csi-weak-dt0ms"):
         with pytest.raises(InputError, match="--instances"):
             parse_instance(bad)
 
@@ -76,7 +78,10 @@ def test_full_plan_covers_the_family():
     runs = full_plan(["clarabel", "piqp", "scipy", "osqp", "dense"])
     stories = {parse_instance(name).n_stories for name in FAMILY}
     steps = {parse_instance(name).n_steps for name in FAMILY}
-    assert stories == {3, 10, 20, 40} and min(steps) == 1000 and max(steps) == 100000
+    # The fuzz family's kinds (issue 12): 1-12 stories, 5 and 20 ms steps, weak records.
+    assert stories == {1, 3, 6, 10, 12, 20, 40} and min(steps) == 1000 and max(steps) == 100000
+    assert {parse_instance(name).time_step for name in FAMILY} == {0.005, 0.01, 0.02}
+    assert {parse_instance(name).limits for name in FAMILY} == {"loose", "binding", "weak"}
     default_clarabel = {run.instance for run in runs if run.solver == "clarabel" and run.profile == "default"}
     assert default_clarabel == set(FAMILY)
     assert {parse_instance(r.instance).n_steps for r in runs if r.solver == "dense"} == {1000, 3000, 6000}
@@ -123,6 +128,19 @@ def test_weak_record_on_a_tall_building_is_solved_not_almost():
     design = design_command(problem, solver="clarabel")
     assert design.status is DesignStatus.VERIFIED and design.solver_status == "Solved"
     assert design.residuals["primal"] < 1e-8
+
+
+def test_weak_instance_at_a_small_step_is_a_thousandth_of_the_loose_scale():
+    from lsss_opt.bench._instances import instance_scale, loose_scale
+
+    name = "shear6-n1000-csi-weak-dt5ms"
+    scale = instance_scale(name, PROBLEMS)
+    assert scale == pytest.approx(1e-3 * loose_scale("shear6-n1000-csi-loose-dt5ms", PROBLEMS), rel=1e-12)
+    problem = build_instance(name, PROBLEMS, scale_factor=scale)
+    assert problem.design.time_step == 0.005 and problem.ground_motion.n_samples == 1001
+    design = design_command(problem)
+    assert design.verified, design.message
+    assert max(design.utilization.values()) < 1e-3
 
 
 def test_run_rejects_unknown_instance_before_work():

@@ -146,9 +146,10 @@ def test_binding_limits_still_verified_between_samples(paper_problem, scale):
     design = design_command(paper_problem.scaled(scale))
     assert design.status is DesignStatus.VERIFIED, design.message
     assert all(value <= 1 + 1e-6 for value in design.utilization.values())
-    # At these scales every limit binds (at 1 - margin).
-    assert min(design.utilization.values()) > 0.97
-    assert {interval.limit for interval in design.active} == {"stroke_m", "force_n", "flow_m3_s"}
+    # At these scales the stroke and the flow bind (at 1 - margin). (Before the default smoothing term the
+    # force bound too, but only through the high-frequency start it no longer plays: issue 12.)
+    assert design.utilization["stroke_m"] > 0.97 and design.utilization["flow_m3_s"] > 0.97
+    assert {"stroke_m", "flow_m3_s"} <= {interval.limit for interval in design.active}
 
 
 def test_tiny_stroke_is_a_plain_answer_not_a_crash(paper_problem):
@@ -227,7 +228,9 @@ def test_acceleration_weights_trade_displacement_for_acceleration(paper_problem,
     from lsss_opt.problem import TrackingWeights
 
     weights = TrackingWeights(displacement=(0.0,) * 3, velocity=(0.0,) * 3, acceleration=(1.0,) * 3, drift=(0.0,) * 3)
-    design = design_command(_with_design(paper_problem, weights=weights), solver="scipy", enforce_limits=False)
+    # Without the smoothness term, which the objective would otherwise include.
+    problem = _with_design(paper_problem, weights=weights, smoothing=0.0)
+    design = design_command(problem, solver="scipy", enforce_limits=False)
 
     def squares(result, kind):
         return sum(result.nrms[f"{kind}{i}"] ** 2 for i in (1, 2, 3))
@@ -290,8 +293,9 @@ def test_tries_respect_the_users_settings():
 
 
 def test_piqp_first_try_scales_the_cost_where_its_defaults_stall():
-    """A 10-story building with CSI off: PIQP's defaults stop at 250 iterations;
-    scaling the cost too (the designer's first try for PIQP) solves it in a few."""
+    """A 10-story building with CSI off: PIQP's defaults stopped at 250 iterations
+    before the QP was solved at unit record amplitude; scaling the cost too (the
+    designer's first try for PIQP) solves it in a few, and now its defaults do too."""
     pytest.importorskip("piqp")
     from pathlib import Path
 
@@ -302,8 +306,9 @@ def test_piqp_first_try_scales_the_cost_where_its_defaults_stall():
     design = design_command(problem, solver="piqp", progress=lines.append)
     assert design.solver_status == "PIQP_SOLVED" and not any("not confirmed" in line for line in lines)
     assert design.residuals["primal"] < 1e-6
-    stalled = design_command(problem, solver="piqp", preconditioner_scale_cost=False)
-    assert stalled.status is DesignStatus.SOLVER_FAILED and stalled.solver_status == "PIQP_MAX_ITER_REACHED"
+    defaults = design_command(problem, solver="piqp", preconditioner_scale_cost=False)
+    assert defaults.verified
+    assert np.max(np.abs(defaults.command - design.command)) < 1e-4 * np.max(np.abs(design.command))
 
 
 def test_forty_story_building_with_binding_limits_verified_by_clarabel():

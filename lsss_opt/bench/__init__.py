@@ -4,6 +4,7 @@ verification (qpbenchmark's way: not by the solver's word)."""
 
 from __future__ import annotations
 
+from ._fuzz import FuzzCase, capacity_scale, fuzz_case, fuzz_family
 from ._instances import Instance, build_instance, parse_instance
 from ._plan import FAMILY, QUICK_INSTANCES, full_plan
 from ._report import benchmark_figures, results_csv, results_markdown
@@ -17,11 +18,15 @@ __all__ = [
     "QUICK_INSTANCES",
     "REFERENCE_PRIMAL",
     "TOLERANCES",
+    "FuzzCase",
     "Instance",
     "Run",
     "benchmark_figures",
     "build_instance",
+    "capacity_scale",
     "full_plan",
+    "fuzz_case",
+    "fuzz_family",
     "parse_instance",
     "results_csv",
     "results_markdown",

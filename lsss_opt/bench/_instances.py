@@ -1,18 +1,22 @@
 """The benchmark's problem family, each instance reproducible from its name.
 
-Names read ``<building>-n<N>-<csi|nocsi>-<loose|binding>``:
+Names read ``<building>-n<N>-<csi|nocsi>-<loose|binding|weak>[-dt<ms>ms]``:
 
 - building: ``paper`` (the seed paper's three-story frame) or ``shear<n>`` (a
   uniform shear building of n stories, 50 t and a stiffness giving
   :math:`T_1 = 0.1\\,n` s, 5 % damping);
-- N: design steps at 0.01 s; El Centro 1940 N-S is repeated to fill them, the
-  last 5 s (or a tenth of the horizon, if shorter) quiet;
+- N: design steps at 0.01 s (or the ``-dt`` suffix's step, e.g. ``-dt5ms``,
+  0.005-0.02 s as the fuzz family of :mod:`._fuzz` has them); El Centro 1940 N-S
+  is repeated to fill them, the last 5 s (or a tenth of the horizon, if
+  shorter) quiet;
 - csi / nocsi: the coupled model or perfect actuation;
 - loose: the record scaled so that the unconstrained optimum uses a tenth of
   its most-used limit over the whole horizon (the limits are in the QP,
   inactive; :func:`loose_scale`); binding: scaled until two limits bind in the
   *constrained* design (:func:`binding_scale`), found on the family's first
-  1,000 steps, so every horizon of a binding family plays the same record.
+  1,000 steps, so every horizon of a binding family plays the same record;
+  weak: a thousandth of the loose scale (a record the shaker reproduces with
+  a 1e-4 of its limits: the small scales on which the designer once gave up).
 """
 
 from __future__ import annotations
@@ -44,8 +48,10 @@ __all__ = [
     "shear_building",
 ]
 
-_PATTERN = re.compile(r"^(paper|shear(\d+))-n(\d+)-(csi|nocsi)-(loose|binding)$")
+_PATTERN = re.compile(r"^(paper|shear(\d+))-n(\d+)-(csi|nocsi)-(loose|binding|weak)(?:-dt(\d+(?:\.\d+)?)ms)?$")
 _TIME_STEP = 0.01
+#: A weak instance's record scale over its loose scale.
+WEAK_FACTOR = 1e-3
 #: Steps of the horizon on which the binding scale is found (the record's first 10 s, its strongest part).
 BINDING_HORIZON = 1000
 #: A limit binds when the verified design uses at least this fraction of it (the design margin keeps it at 0.98).
@@ -64,6 +70,7 @@ class Instance:
     n_steps: int
     csi: bool
     limits: str
+    time_step: float = _TIME_STEP
 
 
 def parse_instance(name: str) -> Instance:
@@ -72,14 +79,23 @@ def parse_instance(name: str) -> Instance:
     if not match:
         raise InputError(
             "--instances",
-            f"got {name!r}; expected <paper|shear<n>>-n<N>-<csi|nocsi>-<loose|binding>, e.g. shear10-n5000-csi-binding",
+            f"got {name!r}; expected <paper|shear<n>>-n<N>-<csi|nocsi>-<loose|binding|weak>[-dt<ms>ms],"
+            " e.g. shear10-n5000-csi-binding or shear6-n2000-csi-weak-dt5ms",
         )
-    building, stories, steps, csi, limits = match.groups()
+    building, stories, steps, csi, limits, step_ms = match.groups()
     n_stories = 3 if building == "paper" else int(stories)
     n_steps = int(steps)
-    if n_stories < 1 or n_steps < 100:
-        raise InputError("--instances", f"got {name!r}; expected at least one story and 100 steps")
-    return Instance(name, "paper" if building == "paper" else "shear", n_stories, n_steps, csi == "csi", limits)
+    time_step = _TIME_STEP if step_ms is None else float(step_ms) / 1000.0
+    if n_stories < 1 or n_steps < 100 or not 0.001 <= time_step <= 0.05:
+        raise InputError("--instances", f"got {name!r}; expected at least one story, 100 steps and a step of 1-50 ms")
+    kind = "paper" if building == "paper" else "shear"
+    return Instance(name, kind, n_stories, n_steps, csi == "csi", limits, time_step)
+
+
+def _suffix(name: str) -> tuple[list[str], str]:
+    """The four dash-separated parts of a name, and its ``-dt..ms`` suffix (or "")."""
+    parts = name.split("-")
+    return parts[:4], ("-" + parts[4] if len(parts) > 4 else "")
 
 
 def shear_building(n_stories: int) -> Building:
@@ -95,15 +111,15 @@ def family_key(name: str) -> str:
     """The part of an instance name its record scale depends on: the whole name
     for loose limits (found at the instance's own horizon); building and CSI for
     binding ones (found on the family's first 1,000 steps)."""
-    building, _steps, csi, limits = name.split("-")
-    if parse_instance(name).limits == "loose":
+    (building, _steps, csi, limits), suffix = _suffix(name)
+    if parse_instance(name).limits in ("loose", "weak"):
         return name
-    return f"{building}-{csi}-{limits}"
+    return f"{building}-{csi}-{limits}{suffix}"
 
 
 def _reference(name: str) -> Instance:
-    building, _steps, csi, limits = name.split("-")
-    return parse_instance(f"{building}-n{BINDING_HORIZON}-{csi}-{limits}")
+    (building, _steps, csi, limits), suffix = _suffix(name)
+    return parse_instance(f"{building}-n{BINDING_HORIZON}-{csi}-{limits}{suffix}")
 
 
 def _problem(instance: Instance, problems_dir: Path) -> Problem:
@@ -112,18 +128,17 @@ def _problem(instance: Instance, problems_dir: Path) -> Problem:
     base = paper
     if instance.building == "shear":
         base = dataclasses.replace(paper, building=shear_building(instance.n_stories), shaker_floor=instance.n_stories)
-    record = paper.record.resampled(_TIME_STEP).acceleration
-    quiet = min(int(5.0 / _TIME_STEP), instance.n_steps // 10)
+    dt = instance.time_step
+    record = paper.record.resampled(dt).acceleration
+    quiet = min(int(5.0 / dt), instance.n_steps // 10)
     active = instance.n_steps + 1 - quiet
     samples = np.concatenate([np.tile(record, int(np.ceil(active / record.size)))[:active], np.zeros(quiet)])
     motion = from_array(
-        samples, time_step=_TIME_STEP, unit="m/s**2", name=f"El Centro 1940 N-S x 0.15, {instance.n_steps} steps"
+        samples, time_step=dt, unit="m/s**2", name=f"El Centro 1940 N-S x 0.15, {instance.n_steps} steps"
     )
     n = instance.n_stories
     weights = TrackingWeights(displacement=(1.0,) * n, velocity=(0.0,) * n, acceleration=(0.0,) * n, drift=(0.0,) * n)
-    design = dataclasses.replace(
-        base.design, time_step=_TIME_STEP, quiet_tail=quiet * _TIME_STEP, csi=instance.csi, weights=weights
-    )
+    design = dataclasses.replace(base.design, time_step=dt, quiet_tail=quiet * dt, csi=instance.csi, weights=weights)
     return dataclasses.replace(base, title=instance.name, ground_motion=motion, design=design, scale=0.15)
 
 
@@ -182,8 +197,13 @@ def binding_scale(name: str, problems_dir: Path, *, progress: Callable[[str], No
 
 
 def instance_scale(name: str, problems_dir: Path, *, progress: Callable[[str], None] | None = None) -> float:
-    """:func:`loose_scale` or :func:`binding_scale`, as the name asks."""
-    if parse_instance(name).limits == "loose":
+    """:func:`loose_scale`, :data:`WEAK_FACTOR` times it, or :func:`binding_scale`, as the name asks."""
+    limits = parse_instance(name).limits
+    if limits == "weak":
+        _parts, suffix = _suffix(name)
+        building, steps, csi, _limits = name.split("-")[:4]
+        return WEAK_FACTOR * loose_scale(f"{building}-{steps}-{csi}-loose{suffix}", problems_dir)
+    if limits == "loose":
         return loose_scale(name, problems_dir)
     return binding_scale(name, problems_dir, progress=progress)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from ._instances import parse_instance
 from ._runner import DENSE, PROFILES, Run
 
-__all__ = ["FAMILY", "QUICK_INSTANCES", "full_plan"]
+__all__ = ["FAMILY", "FUZZ_KINDS", "QUICK_INSTANCES", "full_plan"]
 
 #: ``--quick``: small instances, under 3 minutes with the default solvers on 2 cores.
 QUICK_INSTANCES = ("paper-n1000-csi-binding", "shear10-n1000-nocsi-loose")
@@ -19,16 +19,28 @@ _HORIZONS: dict[str, tuple[int, ...]] = {
     "shear20": (1000, 6000),
     "shear40": (1000, 3000),
 }
+#: The fuzz family's kinds of cases (issue 12): 1-12 stories, steps of 5 and 20 ms, weak records
+#: (1e-3 of the loose scale) and binding ones, CSI on as the designer's default.
+FUZZ_KINDS = tuple(
+    f"shear{stories}-n{n}-csi-{limits}-dt{step}ms"
+    for stories in (1, 6, 12)
+    for n in (1000, 3000)
+    for limits in ("weak", "binding")
+    for step in (5, 20)
+)
 #: The full benchmark's instances, smallest horizon first.
 FAMILY = tuple(
     sorted(
         (
-            f"{building}-n{n}-{variant}"
-            for building, horizons in _HORIZONS.items()
-            for n in horizons
-            for variant in _ALL
+            *(
+                f"{building}-n{n}-{variant}"
+                for building, horizons in _HORIZONS.items()
+                for n in horizons
+                for variant in _ALL
+            ),
+            *FUZZ_KINDS,
         ),
-        key=lambda name: (parse_instance(name).n_steps, parse_instance(name).n_stories),
+        key=lambda name: (parse_instance(name).n_steps, parse_instance(name).n_stories, name),
     )
 )
 #: Solvers too slow on these QPs for the large horizons: run on the 1,000-step paper and 3-story instances.
@@ -42,7 +54,8 @@ def full_plan(solvers: list[str]) -> list[Run]:
     loose ones (it takes no inequalities), the dense Eq. 23 baseline up to 6,000
     steps. High and low profiles for Clarabel and PIQP up to 6,000 steps (not the
     40-story building). OSQP and the cvxpy backends at all three profiles (cvxpy:HIGHS at its
-    defaults) on the 1,000-step paper and 3-story instances, 120 s a run.
+    defaults) on the 1,000-step paper and 3-story instances, 120 s a run. The
+    fuzz kinds (:data:`FUZZ_KINDS`) at the default profile only.
     """
     runs: list[Run] = []
     for name in FAMILY:
@@ -57,7 +70,7 @@ def full_plan(solvers: list[str]) -> list[Run]:
             runs.append(Run(name, DENSE, time_limit=900.0))
     for name in FAMILY:
         instance = parse_instance(name)
-        if instance.n_steps <= 6000 and instance.n_stories <= 20:
+        if instance.n_steps <= 6000 and instance.n_stories <= 20 and name not in FUZZ_KINDS:
             runs += [Run(name, s, p) for p in ("high", "low") for s in ("clarabel", "piqp") if s in solvers]
     for name in FAMILY:
         instance = parse_instance(name)

@@ -3,18 +3,21 @@
 from __future__ import annotations
 
 from ._report import COMMAND_COLUMNS, design_report, write_command_csv
-from ._result import ActiveInterval, CommandDesign, DesignStatus
-from .designer import design_command
+from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
+from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
 from .verify import Verification, verify_command
 
 __all__ = [
     "COMMAND_COLUMNS",
+    "DEFAULT_CHAIN",
     "ActiveInterval",
     "CommandDesign",
     "DesignStatus",
+    "SolveTry",
     "Verification",
     "design_command",
     "design_report",
+    "estimated_utilization",
     "verify_command",
     "write_command_csv",
 ]

@@ -10,13 +10,21 @@ its own scale, so that every number the solver sees is of order one.
     \\min_{\\hat w}\\; \\sum_j \\frac{w_j}{N \\sigma_j^2} \\sum_{k=1}^{N} (y_j(k) - r_j(k))^2
     + \\frac{\\varepsilon}{N} \\sum_k \\hat u_k^2
 
-subject to the dynamics :math:`z_k = A z_{k-1} + B_0 u_{k-1} + B_1 u_k` (sparse
-equalities), :math:`|y_\\ell(k)| \\le (1 - m) L_\\ell` for the stroke, force and
-flow at every sample and at the inter-sample points added by refinement, and
-the shaker at rest at the end when asked (stroke, stroke velocity, actuator
-states and :math:`u_N` zero; the building left free). :math:`\\sigma_j` is
-the RMS of the base-excitation response :math:`r_j` (Eq. 28's normaliser), so
-the objective is a weighted sum of squared normalised RMS errors.
+plus the smoothness penalty (:class:`~lsss_opt.problem.DesignSettings`
+``smoothing``) subject to the dynamics :math:`z_k = A z_{k-1} + B_0 u_{k-1} + B_1 u_k`
+(sparse equalities), :math:`|y_\\ell(k)| \\le (1 - m) L_\\ell` for the stroke, force and
+flow at every sample k = 1..N, over the post-roll k = N+1..N+P that the
+verification plays (the command held at :math:`u_N`, so those rows act on the
+last block only) and at the inter-sample points added by refinement, an
+optional bound on the command's rate, and the shaker at rest at the end when
+asked (stroke, stroke velocity, actuator states and :math:`u_N` zero; the
+building left free). :math:`\\sigma_j` is the RMS of the base-excitation
+response :math:`r_j` (Eq. 28's normaliser), so the objective is a weighted sum
+of squared normalised RMS errors.
+
+The designer builds this QP at unit record amplitude (the record and the limits
+divided by the same factor, :mod:`.designer`): every matrix is then the same at
+any record scale and only the limit rows' bounds change.
 """
 
 from __future__ import annotations
@@ -34,7 +42,15 @@ from ..solvers import QuadraticProgram
 from ._lifting import Lifting
 from ._models import LIMIT_OUTPUTS, DesignModel
 
-__all__ = ["DesignQP", "TrackedOutputs", "build_qp", "build_tracked_outputs", "intersample_matrices"]
+__all__ = [
+    "DesignQP",
+    "TrackedOutputs",
+    "build_qp",
+    "build_tracked_outputs",
+    "estimate_memory",
+    "intersample_matrices",
+    "post_roll_maps",
+]
 
 
 @dataclass(frozen=True)
@@ -193,9 +209,15 @@ class DesignQP:
         :math:`x = \\text{variable\\_scale} \\cdot \\hat x`.
     design_limits : dict
         Limit of each constrained output after the margin [SI].
+    limit_scales : dict
+        Divisor of each limited output's rows [SI]: their bounds are
+        :math:`\\pm` design limit / divisor.
+    post_maps : ndarray
+        :math:`z(N + j) = M_j [z_N; u_N]` for j = 0..P, the command held after
+        the end (P + 1, nz, nz + 1); P = 0 without post-roll rows.
     intersample : list of tuple
         ``(output, step k, fraction)`` of each inter-sample row added so far:
-        the point :math:`(k - 1 + \\theta) \\Delta t`.
+        the point :math:`(k - 1 + \\theta) \\Delta t`, k = 1..N+P.
     objective_constant : float
         With it, 2 x (QP objective) + constant is the weighted sum of squared
         normalised errors plus the regularisation.
@@ -212,25 +234,53 @@ class DesignQP:
     base_rows: sp.csc_array
     base_lower: NDArray[np.float64]
     base_upper: NDArray[np.float64]
+    limit_scales: dict[str, float] = field(default_factory=dict)
+    post_maps: NDArray[np.float64] = field(default_factory=lambda: np.zeros((1, 0, 0)))
     intersample: list[tuple[str, int, float]] = field(default_factory=list)
     _intersample_cache: dict[float, tuple[NDArray[np.float64], ...]] = field(default_factory=dict)
     _extra_rows: list[sp.csc_array] = field(default_factory=list)
+    _extra_bounds: list[NDArray[np.float64]] = field(default_factory=list)
 
     @property
     def n_steps(self) -> int:
         """N."""
         return self.lifting.n_steps
 
+    @property
+    def post_steps(self) -> int:
+        """P: post-roll samples whose limits the QP holds."""
+        return int(self.post_maps.shape[0] - 1)
+
     def program(self) -> QuadraticProgram:
         """The QP with every inter-sample row added so far."""
         if self._extra_rows:
             rows = sp.vstack([self.base_rows, *self._extra_rows], format="csc")
-            bounds = np.ones(rows.shape[0] - self.base_rows.shape[0])
+            bounds = np.concatenate(self._extra_bounds)
             lower = np.concatenate([self.base_lower, -bounds])
             upper = np.concatenate([self.base_upper, bounds])
         else:
             rows, lower, upper = self.base_rows, self.base_lower, self.base_upper
         return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper)
+
+    def extended(
+        self, states: NDArray[np.float64], inputs: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """States z(0..N+P) and inputs u(0..N+P): the post-roll appended, the command held at u_N."""
+        if self.post_steps == 0:
+            return states, inputs
+        last = np.concatenate([states[-1], [inputs[-1]]])
+        after = self.post_maps[1:] @ last
+        return np.vstack([states, after]), np.concatenate([inputs, np.full(self.post_steps, inputs[-1])])
+
+    def _state_columns(self, step: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """:math:`z_k = \\text{map} \\; x[\\text{columns}]`, k = 0..N+P (unscaled variables)."""
+        if step <= self.n_steps:
+            return self.lifting.state(step)
+        start = self.lifting.block_start[-1]
+        return np.arange(start, start + self.lifting.n_states + 1), self.post_maps[step - self.n_steps]
+
+    def _input_column(self, step: int) -> int:
+        return self.lifting.input_column(min(step, self.n_steps))
 
     def unscale(self, solution: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """States z(0..N) (N+1, nz) and inputs u(0..N) (N+1,) in SI from a scaled solution.
@@ -254,7 +304,8 @@ class DesignQP:
     def intersample_outputs(
         self, states: NDArray[np.float64], inputs: NDArray[np.float64], name: str, fraction: float
     ) -> NDArray[np.float64]:
-        """An output at :math:`t = (k - 1 + \\theta) \\Delta t` for k = 1..N (N,)."""
+        """An output at :math:`t = (k - 1 + \\theta) \\Delta t` for k = 1..K (K,), from
+        states and inputs at samples 0..K (:meth:`extended` for the post-roll)."""
         phi, gamma0, gamma1 = self._fraction(fraction)
         row, d = self.model.row(name)
         previous_u, current_u = inputs[:-1], inputs[1:]
@@ -267,16 +318,17 @@ class DesignQP:
         )
 
     def add_intersample(self, points: list[tuple[str, int, float]]) -> None:
-        """Constrain these (output, step k in 1..N, fraction) points to the design limit."""
+        """Constrain these (output, step k in 1..N+P, fraction) points to the design limit."""
         if not points:
             return
         lifting = self.lifting
         triplets = _Triplets()
+        bounds = np.empty(len(points))
         for index, (name, step, fraction) in enumerate(points):
             phi, gamma0, gamma1 = self._fraction(fraction)
             row, d = self.model.row(name)
-            columns, state_map = lifting.state(step - 1)
-            previous, current = lifting.input_column(step - 1), lifting.input_column(step)
+            columns, state_map = self._state_columns(step - 1)
+            previous, current = self._input_column(step - 1), self._input_column(step)
             coefficients = np.concatenate(
                 [
                     (row @ phi) @ state_map,
@@ -287,9 +339,12 @@ class DesignQP:
                 ]
             )
             all_columns = np.concatenate([columns, [previous, current]])
-            scaled = coefficients * self.variable_scale[all_columns] / self.design_limits[name]
+            divisor = self.limit_scales.get(name, self.design_limits[name])
+            scaled = coefficients * self.variable_scale[all_columns] / divisor
             triplets.add(np.full(all_columns.size, index), all_columns, scaled)
+            bounds[index] = self.design_limits[name] / divisor
         self._extra_rows.append(triplets.matrix((len(points), lifting.n_variables)))
+        self._extra_bounds.append(bounds)
         self.intersample.extend(points)
 
 
@@ -359,6 +414,46 @@ def _block_scales(lifting: Lifting, state_scale: NDArray[np.float64], input_scal
     return scale
 
 
+def post_roll_maps(system, post_steps: int) -> NDArray[np.float64]:
+    """:math:`M_j` with :math:`z(N + j) = M_j [z_N; u_N]`, j = 0..P, the input held at
+    :math:`u_N` (a first-order hold of a constant is a zero-order hold: :math:`B_0 + B_1`)."""
+    nz = system.n_states
+    maps = np.zeros((post_steps + 1, nz, nz + 1))
+    maps[0, :, :nz] = np.eye(nz)
+    hold = (system.input_matrix_start + system.input_matrix_end)[:, 0]
+    for j in range(1, post_steps + 1):
+        maps[j, :, :nz] = system.state_matrix @ maps[j - 1, :, :nz]
+        maps[j, :, nz] = system.state_matrix @ maps[j - 1, :, nz] + hold
+    return maps
+
+
+def estimate_memory(n_steps: int, n_states: int, *, segment: int | None = None, post_steps: int = 0) -> int:
+    """Peak memory of a design [bytes], estimated from the QP's size before it is built.
+
+    The QP's non-zeros (dynamics, limit rows, Hessian blocks) times the bytes
+    each costs across our assembly, the solver's copy and its factorisation
+    (:data:`BYTES_PER_NONZERO`, measured here on the paper's example and 20
+    stories at N = 5,000 and 50,000), plus the per-step arrays (responses,
+    verification on the fine grid) and the interpreter.
+    """
+    length = segment or auto_segment(n_states)
+    width = n_states + length / 2.0 + 1.0
+    nonzeros = n_steps * (
+        n_states * (2.0 * n_states + length + 1.0) / length  # dynamics rows, one block a segment
+        + 3.0 * width  # stroke, force and flow rows
+        + (n_states + length + 1.0) ** 2 / (2.0 * length)  # the Hessian's upper triangle, one block a segment
+    )
+    nonzeros += post_steps * 3.0 * (n_states + 1.0)
+    per_step = 8.0 * (12.0 * n_states + 40.0)
+    return int(BYTES_PER_NONZERO * nonzeros + per_step * n_steps + BASE_MEMORY)
+
+
+#: Bytes a QP non-zero costs at the peak of a design (assembly, solver copy, factorisation).
+BYTES_PER_NONZERO = 60.0
+#: The interpreter and the imported packages [bytes].
+BASE_MEMORY = 250 * 2**20
+
+
 def build_qp(
     problem: Problem,
     model: DesignModel,
@@ -366,13 +461,18 @@ def build_qp(
     *,
     limits: dict[str, float] | None,
     building_response: NDArray[np.float64] | None = None,
+    limit_scales: dict[str, float] | None = None,
+    post_steps: int = 0,
+    smoothing_scale: float | None = None,
+    rate_limit: float | None = None,
+    rate_scale: float | None = None,
 ) -> DesignQP:
     """Assemble the scaled sparse QP.
 
     Parameters
     ----------
     problem
-        For the margin, regularisation, end conditions and segment length.
+        For the margin, regularisation, smoothing, end conditions and segment length.
     model
         The design model.
     tracked
@@ -384,15 +484,35 @@ def build_qp(
         Base-excitation response [x, v, ...] of every floor, (N + 1, >= 2n)
         [m, m/s]: scales the building's states by their peaks where those are
         below the shaker-based scales (coupled and perfect-actuation models).
+    limit_scales
+        Divisor of each limited output's rows, same keys and units as ``limits``
+        (default: the design limits, so the bounds are :math:`\\pm 1`); the
+        designer passes the capacities at unit record amplitude so that the
+        matrices do not depend on the record's scale.
+    post_steps
+        P: the limits are also held at samples N+1..N+P, the command held at
+        :math:`u_N` (the verification's post-roll); coupled model only.
+    smoothing_scale
+        :math:`a_{ref}` [m/s^2] of the smoothness penalty (see
+        :class:`~lsss_opt.problem.DesignSettings`); None for no penalty.
+    rate_limit
+        Bound on :math:`|u_k - u_{k-1}| / \\Delta t` [input unit/s] (times 1 - margin),
+        coupled model only; None for none.
+    rate_scale
+        Divisor of the rate rows (default: the bound).
     """
     settings = problem.design
     system = model.system
     nz = system.n_states
+    dt = system.time_step
     n_steps = tracked.reference.shape[0]
     lifting = Lifting(system, n_steps, settings.segment or auto_segment(nz))
     state_scale = _state_scales(model, building_response)
     scale = _block_scales(lifting, state_scale, model.input_scale)
     n_vars = lifting.n_variables
+    coupled = model.kind == "coupled"
+    if smoothing_scale is not None and settings.smoothing > 0 and model.kind == "perfect":
+        tracked = _with_stroke_acceleration(model, tracked, settings.smoothing / (n_steps * smoothing_scale**2))
 
     # Every step's state as map @ block columns: (steps, block starts, local columns, map, input position).
     groups = []
@@ -407,6 +527,7 @@ def build_qp(
     linear = np.zeros(n_vars)
     limit_rows = {name: _Triplets() for name in (LIMIT_OUTPUTS if limits is not None else ())}
     design_limits = {name: limits[name] * (1.0 - settings.margin) for name in limit_rows} if limits else {}
+    divisors = {name: (limit_scales or design_limits)[name] for name in limit_rows}
     for steps, starts, local, state_map, input_position in groups:
         columns = starts[:, None] + local[None, :]  # (m, w)
         local_scale = scale[columns[0]]  # identical in every block
@@ -421,11 +542,20 @@ def build_qp(
             row, d = model.row(name)
             coefficients = row @ state_map
             coefficients[input_position] += d
-            triplets.add((steps - 1)[:, None], columns, (coefficients * local_scale / design_limits[name])[None, :])
+            triplets.add((steps - 1)[:, None], columns, (coefficients * local_scale / divisors[name])[None, :])
+    inputs = np.array([lifting.input_column(k) for k in range(n_steps + 1)])
     regularization = settings.regularization if model.kind != "paper" else 0.0
     if regularization:
-        input_columns = np.setdiff1d(np.arange(n_vars), np.concatenate([lifting.block_start[:, None] + np.arange(nz)]))
-        hessian.add(input_columns, input_columns, np.full(input_columns.size, regularization / n_steps))
+        hessian.add(inputs[1:], inputs[1:], np.full(n_steps, regularization / n_steps))
+    if smoothing_scale is not None and settings.smoothing > 0 and coupled and n_steps >= 2:
+        # lambda / (N + 1) sum_{k=0..N} ((u_{k+1} - 2 u_k + u_{k-1}) / (dt^2 a_ref))^2 on the scaled inputs,
+        # with u_{-1} = 0 (at rest before the start) and u_{N+1} = u_N (held in the post-roll): the kinks at
+        # either end count too.
+        weight = settings.smoothing / (n_steps + 1) * (model.input_scale / (dt**2 * smoothing_scale)) ** 2
+        second = sp.diags([1.0, -2.0, 1.0], [-1, 0, 1], shape=(n_steps + 1, n_steps + 1), format="lil")
+        second[n_steps, n_steps] = -1.0
+        gram = sp.triu(second.T @ second, format="coo")
+        hessian.add(inputs[gram.row], inputs[gram.col], weight * gram.data)
     constant = float(np.sum(tracked.weights * np.sum(tracked.reference**2, axis=0)))
 
     # Equalities: at rest at the start, the node dynamics, at rest at the end.
@@ -459,10 +589,35 @@ def build_qp(
     blocks = [equalities.matrix((n_rows, n_vars))]
     lower = [np.zeros(n_rows)]
     upper = [np.zeros(n_rows)]
-    for triplets in limit_rows.values():
+    post = post_roll_maps(system, post_steps if coupled and limit_rows else 0)
+    last = lifting.block_start[-1] + np.arange(nz + 1)
+    for name, triplets in limit_rows.items():
+        bound = design_limits[name] / divisors[name]
         blocks.append(triplets.matrix((n_steps, n_vars)))
-        lower.append(-np.ones(n_steps))
-        upper.append(np.ones(n_steps))
+        lower.append(np.full(n_steps, -bound))
+        upper.append(np.full(n_steps, bound))
+        if post.shape[0] > 1:
+            row, d = model.row(name)
+            coefficients = np.einsum("i,jik->jk", row, post[1:])
+            coefficients[:, nz] += d
+            blocks.append(sp.csc_array(coefficients * scale[last][None, :] / divisors[name]))
+            blocks[-1] = sp.hstack([sp.csc_array((post.shape[0] - 1, last[0])), blocks[-1]], format="csc")
+            lower.append(np.full(post.shape[0] - 1, -bound))
+            upper.append(np.full(post.shape[0] - 1, bound))
+    if rate_limit is not None and coupled:
+        bound_rate = rate_limit * (1.0 - settings.margin)
+        divisor = rate_scale or bound_rate
+        k = np.arange(1, n_steps + 1)
+        factor = model.input_scale / (dt * divisor)
+        rate_rows = _Triplets()
+        rate_rows.add(
+            np.concatenate([k - 1, k - 1]),
+            np.concatenate([inputs[k], inputs[k - 1]]),
+            np.concatenate([np.full(n_steps, factor), np.full(n_steps, -factor)]),
+        )
+        blocks.append(rate_rows.matrix((n_steps, n_vars)))
+        lower.append(np.full(n_steps, -bound_rate / divisor))
+        upper.append(np.full(n_steps, bound_rate / divisor))
     return DesignQP(
         model=model,
         lifting=lifting,
@@ -475,4 +630,22 @@ def build_qp(
         base_rows=sp.vstack(blocks, format="csc"),
         base_lower=np.concatenate(lower),
         base_upper=np.concatenate(upper),
+        limit_scales=divisors,
+        post_maps=post,
+    )
+
+
+def _with_stroke_acceleration(model: DesignModel, tracked: TrackedOutputs, weight: float) -> TrackedOutputs:
+    """The perfect-actuation model's smoothness term: the stroke's acceleration
+    :math:`\\ddot x_{sa} - \\ddot x_p` (the command there is the stroke) tracked to zero."""
+    stroke, _ = model.row("stroke")
+    n = _n_floors(model)
+    floor = int(np.flatnonzero(stroke[:n])[0])
+    row, d = model.row(f"a{floor + 1}")
+    return TrackedOutputs(
+        names=(*tracked.names, "stroke_acceleration"),
+        rows=np.vstack([tracked.rows, -row]),
+        feedthrough=np.concatenate([tracked.feedthrough, [1.0 - d]]),
+        reference=np.hstack([tracked.reference, np.zeros((tracked.reference.shape[0], 1))]),
+        weights=np.concatenate([tracked.weights, [weight]]),
     )

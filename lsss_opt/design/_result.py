@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from ..solvers import Status, WarmStart
 from .verify import Verification
 
-__all__ = ["ActiveInterval", "CommandDesign", "DesignStatus"]
+__all__ = ["ActiveInterval", "CommandDesign", "DesignStatus", "SolveTry"]
 
 
 class DesignStatus(str, Enum):
@@ -48,6 +48,63 @@ class ActiveInterval:
     start: float
     end: float
     side: str
+
+
+@dataclass(frozen=True)
+class SolveTry:
+    """One solve of the design QP.
+
+    Attributes
+    ----------
+    round : int
+        Refinement round, from 1.
+    solver : str
+        Backend name.
+    settings : dict
+        The designer's own settings for this try, on top of the user's (empty:
+        the backend's defaults).
+    raw_status : str
+        The backend's own status.
+    status : Status
+        Mapped onto :class:`~lsss_opt.solvers.Status`.
+    iterations : int or None
+        Solver iterations.
+    setup_time, solve_time : float
+        [s].
+    confirmed : bool
+        Optimal and confirmed by our residual check.
+    residuals : dict
+        ``primal``, ``stationarity`` of this try (see :attr:`CommandDesign.residuals`).
+    """
+
+    round: int
+    solver: str
+    settings: dict[str, Any]
+    raw_status: str
+    status: Status
+    iterations: int | None
+    setup_time: float
+    solve_time: float
+    confirmed: bool
+    residuals: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types."""
+        return {
+            "round": self.round,
+            "solver": self.solver,
+            "settings": {
+                key: value if isinstance(value, (bool, int, float, str)) else str(value)
+                for key, value in self.settings.items()
+            },
+            "raw_status": self.raw_status,
+            "status": self.status.value,
+            "iterations": self.iterations,
+            "setup_time_s": self.setup_time,
+            "solve_time_s": self.solve_time,
+            "confirmed": self.confirmed,
+            "residuals": {key: value if np.isfinite(value) else None for key, value in self.residuals.items()},
+        }
 
 
 @dataclass(frozen=True)
@@ -112,6 +169,21 @@ class CommandDesign:
         Modelling choices.
     verification : Verification or None
         The full verification record.
+    tries : tuple of SolveTry
+        Every solve, in order, across backends and rounds.
+    solver_chain : tuple of str
+        The backends that were in play, in the order they are tried (the user's
+        solver alone when one was named).
+    record_amplitude : float
+        The factor the record and the limits were divided by for the QP (an
+        estimate of the unconstrained command's utilisation, at most 1) [-].
+    force_content : dict
+        The actuator force's content above ``frequency_hz`` (root energy fraction
+        of its spectrum) over the design horizon (``record``) and the largest
+        over 1 s windows (``worst_window``, at ``worst_window_start_s``), and
+        the largest force in the first second and after it [N].
+    memory_estimate : int
+        Bytes the design was estimated to need before it was built.
     """
 
     status: DesignStatus
@@ -147,6 +219,11 @@ class CommandDesign:
     model: str
     notes: tuple[str, ...] = field(default=())
     verification: Verification | None = None
+    tries: tuple[SolveTry, ...] = ()
+    solver_chain: tuple[str, ...] = ()
+    record_amplitude: float = 1.0
+    force_content: dict[str, float] = field(default_factory=dict)
+    memory_estimate: int = 0
 
     @property
     def verified(self) -> bool:

@@ -1,15 +1,18 @@
 """The command designer: one front door, :func:`design_command`.
 
-It builds the design model and the scaled sparse QP, solves it with the chosen
-backend, adds inter-sample limit constraints where the solution exceeds a
-limit between samples and solves again, then plays the command through the
-continuous coupled model (:mod:`.verify`) and returns it as ``verified`` only
-if the solver reported an optimum, our own optimality residuals confirm it,
-and every verified peak is within its limit.
+It estimates the QP's memory (refusing a problem that will not fit), builds the
+design model and the scaled sparse QP at unit record amplitude, solves it with
+the first backend of the chain that confirms an optimum (:mod:`._solve`), adds
+inter-sample limit constraints where the solution exceeds a limit between
+samples and solves again, then plays the command through the continuous
+coupled model (:mod:`.verify`) and returns it as ``verified`` only if a solver
+reported an optimum, our own optimality residuals confirm it, and every
+verified peak is within its limit.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from typing import Any
@@ -17,45 +20,35 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import InputError
 from ..metrics import floor_errors
 from ..problem import Problem
-from ..solvers import SolverResult, Status, WarmStart, check_solver, solve_qp
+from ..solvers import SolverResult, Status, WarmStart, check_solver
+from ._content import force_content
 from ._models import LIMIT_OUTPUTS, DesignModel, base_response, build_design_model, reference_outputs
-from ._qp import DesignQP, build_qp, build_tracked_outputs
-from ._result import ActiveInterval, CommandDesign, DesignStatus
-from .verify import LIMIT_KEYS, verify_command
+from ._qp import DesignQP, auto_segment, build_qp, build_tracked_outputs, estimate_memory
+from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
+from ._solve import DEFAULT_CHAIN, FAST_SETTINGS, RESCUE_SETTINGS, Chain, accurate, attempts, installed_chain, residuals
+from .verify import LIMIT_KEYS, PEAK_TOLERANCE, verify_command
 
-__all__ = ["design_command"]
+__all__ = ["DEFAULT_CHAIN", "design_command", "estimated_utilization"]
 
-#: Largest scaled equality residual and relative stationarity residual accepted
-#: as an optimum, whatever the solver says.
-PRIMAL_TOLERANCE = 1e-5
-STATIONARITY_TOLERANCE = 1e-4
 #: A sample counts as on its limit within this fraction of the design limit.
 ACTIVE_FRACTION = 1e-3
-#: Settings the designer tries first, where the user has not set them; a solve the
-#: residual check below does not confirm is repeated with the solver's own
-#: defaults. Clarabel's iterative refinement took about 40 % of its time on these
-#: problems without changing the optimum (3e-8). PIQP's Ruiz scaling of the cost
-#: as well as the constraints: its defaults stopped at 250 iterations on the
-#: paper's example and on tall buildings with CSI off, where this takes 20-40.
-_FAST_SETTINGS: dict[str, dict[str, Any]] = {
-    "clarabel": {"iterative_refinement_enable": False},
-    "piqp": {"preconditioner_scale_cost": True},
-}
-#: Settings the designer tries last, where the user has not set them, when the
-#: solver's defaults give no confirmed optimum either: Clarabel stopped at
-#: AlmostSolved on a 40-story building, which a larger static regularisation
-#: solved in 29 iterations.
-_RESCUE_SETTINGS: dict[str, dict[str, Any]] = {"clarabel": {"static_regularization_constant": 1e-7}}
+# The per-backend settings and tries, under the names the tests patch.
+_FAST_SETTINGS = FAST_SETTINGS
+_RESCUE_SETTINGS = RESCUE_SETTINGS
+_attempts = attempts
 #: Steps either side of an inter-sample violation constrained with it.
 _NEIGHBOURS = 3
+#: Share of the available memory a design may be estimated to take.
+MEMORY_SHARE = 0.8
 
 
 def design_command(
     problem: Problem,
     *,
-    solver: str = "clarabel",
+    solver: str | None = None,
     enforce_limits: bool = True,
     warm_start: WarmStart | None = None,
     progress: Callable[[str], None] | None = None,
@@ -63,12 +56,21 @@ def design_command(
 ) -> CommandDesign:
     """Design the displacement command :math:`x_c(t)` for a problem.
 
+    The QP is solved at unit record amplitude: the record and the limits are
+    divided by the same factor :math:`a \\le 1` (:func:`_record_amplitude`, an
+    estimate of the command's utilisation, proportional to the record's scale),
+    so its numbers are of order one at any record scale, and where no limit is
+    active the command at scale :math:`s` is :math:`s` times the command at scale 1.
+
     Parameters
     ----------
     problem
         From :func:`~lsss_opt.load_problem`.
     solver
-        A name from :func:`~lsss_opt.solvers.available_solvers`.
+        A name from :func:`~lsss_opt.solvers.available_solvers`, tried alone; None
+        (the default) tries the installed backends of :data:`DEFAULT_CHAIN` in
+        order (``clarabel``, ``piqp``, ``osqp``), moving to the next whenever one
+        stops without a confirmed optimum. Every try is in ``.tries``.
     enforce_limits
         False drops the stroke, force and flow constraints: the unconstrained
         optimum of the same objective, for comparison (it is verified like any
@@ -80,54 +82,79 @@ def design_command(
     progress
         Called with a line of text at each stage (e.g. ``print``).
     **settings
-        Passed to the solver; unknown names are rejected before any work.
+        Passed to the solver; unknown names are rejected before any work. With
+        no ``solver`` they are for the chain's first installed backend, which is
+        then tried alone.
 
     Returns
     -------
     CommandDesign
         Check ``.verified`` before playing ``.command``.
+
+    Raises
+    ------
+    InputError
+        An unknown solver or setting, or a problem
+        whose QP would not fit in memory (naming ``design.time_step``, with the
+        estimate and the step that would fit), before any work.
     """
-    check_solver(solver, settings)
+    if solver is None:
+        chain_names = installed_chain()
+        if not chain_names:
+            raise InputError("solver", f"none of the default solvers ({', '.join(DEFAULT_CHAIN)}) is installed")
+        if settings:  # settings are one backend's options: they name the chain's first, tried alone
+            chain_names = chain_names[:1]
+            check_solver(chain_names[0], settings)
+    else:
+        check_solver(solver, settings)
+        chain_names = [solver]
     say = progress or (lambda _line: None)
     start = time.perf_counter()
     model = build_design_model(problem)
+    post_steps = _post_steps(problem, model, enforce_limits)
+    memory = _check_memory(problem, model, post_steps)
     reference = reference_outputs(problem)
-    tracked = build_tracked_outputs(problem, model, reference)
-    limits = None if model.kind == "paper" or not enforce_limits else _capacities(problem)
-    design_qp = build_qp(problem, model, tracked, limits=limits, building_response=reference)
+    shear = _base_shear(problem, reference, model.kind)
+    amplitude = _record_amplitude(problem, shear)
+    unit = problem.scaled(1.0 / amplitude) if amplitude != 1.0 else problem
+    if model.kind == "paper" and amplitude != 1.0:
+        model = build_design_model(unit)  # its state scales come from the record
+    reference = reference / amplitude
+    tracked = build_tracked_outputs(unit, model, reference)
+    capacities = None if model.kind == "paper" or not enforce_limits else _capacities(problem)
+    rate = problem.design.command_rate_limit if enforce_limits else None
+    design_qp = build_qp(
+        unit,
+        model,
+        tracked,
+        limits=None if capacities is None else {key: value / amplitude for key, value in capacities.items()},
+        building_response=reference,
+        limit_scales=None
+        if capacities is None
+        else {key: value * (1 - problem.design.margin) for key, value in capacities.items()},
+        post_steps=post_steps,
+        smoothing_scale=None if model.kind == "paper" else _smoothing_scale(problem, shear, amplitude),
+        rate_limit=None if rate is None else rate / amplitude,
+        rate_scale=None if rate is None else rate * (1 - problem.design.margin),
+    )
     build_time = time.perf_counter() - start
     qp = design_qp.program()
     say(
         f"built the {model.kind} model QP: N = {design_qp.n_steps:,} steps, {qp.n_variables:,} variables,"
-        f" {qp.n_constraints:,} constraints, {qp.A.nnz:,} non-zeros ({build_time:.2f} s)"
+        f" {qp.n_constraints:,} constraints, {qp.A.nnz:,} non-zeros ({build_time:.2f} s,"
+        f" estimated {memory / 2**20:,.0f} MiB)"
     )
-    solve_time = 0.0
-    iterations = 0
+    chain = Chain(chain_names, settings)
+    tries: list[SolveTry] = []
     refinements = 0
     warm = _fitting(warm_start, qp)
-    attempts = _attempts(solver, settings)
     while True:
-        say(f"solving with {solver} (round {refinements + 1})...")
-        fast_failed = False
-        for index, extra in enumerate(attempts):
-            result = solve_qp(qp, solver=solver, warm_start=warm, **settings, **extra)
-            solve_time += result.setup_time + result.solve_time
-            iterations += result.iterations or 0
-            say(
-                f"  {result.raw_status} after {result.iterations} iterations,"
-                f" {result.setup_time + result.solve_time:.2f} s"
-            )
-            confirmed = result.status is Status.OPTIMAL and _accurate(_residuals(design_qp, result))
-            if confirmed or index == len(attempts) - 1:
-                break
-            fast_failed = fast_failed or (index == 0 and extra is not _DEFAULTS)
-            following = attempts[index + 1]
-            say(f"  not confirmed with {extra or 'its defaults'}: solving again with {following or 'its defaults'}")
-        if fast_failed:
-            attempts = attempts[1:]  # the fast try failed once: not tried again in later rounds
-        if result.status is not Status.OPTIMAL or result.x is None or model.continuous is None or limits is None:
+        outcome = chain.solve_round(design_qp, refinements + 1, warm, say)
+        tries += outcome.tries
+        result = outcome.result
+        if not outcome.confirmed or result.x is None or model.continuous is None or capacities is None:
             break
-        states, inputs = design_qp.unscale(result.x)
+        states, inputs = design_qp.extended(*design_qp.unscale(result.x))
         points = _intersample_violations(design_qp, states, inputs, problem.design.fine_factor)
         if not points or refinements >= problem.design.max_refinements:
             break
@@ -137,19 +164,130 @@ def design_command(
             " there and solving again"
         )
         design_qp.add_intersample(points)
-        qp = design_qp.program()
         warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
-    return _finish(problem, model, design_qp, result, reference, build_time, solve_time, iterations, refinements, say)
+    solve_time = sum(entry.setup_time + entry.solve_time for entry in tries)
+    iterations = sum(entry.iterations or 0 for entry in tries)
+    return _finish(
+        problem,
+        model,
+        design_qp,
+        result,
+        reference,
+        build_time,
+        solve_time,
+        iterations,
+        refinements,
+        say,
+        extra={
+            "tries": tuple(tries),
+            "solver_chain": tuple(chain_names),
+            "record_amplitude": amplitude,
+            "memory_estimate": memory,
+        },
+    )
 
 
-_DEFAULTS: dict[str, Any] = {}
+def _post_steps(problem: Problem, model: DesignModel, enforce_limits: bool) -> int:
+    """Post-roll samples whose limits the QP holds: the verification's, with the coupled model."""
+    if model.kind != "coupled" or not enforce_limits:
+        return 0
+    return int(np.ceil(problem.design.post_roll / problem.design.time_step))  # as verify_command
 
 
-def _attempts(solver: str, settings: dict[str, Any]) -> list[dict[str, Any]]:
-    """Extra settings for each try of a round: the fast one, the solver's defaults, the rescue."""
-    fast = {key: value for key, value in _FAST_SETTINGS.get(solver, {}).items() if key not in settings}
-    rescue = {key: value for key, value in _RESCUE_SETTINGS.get(solver, {}).items() if key not in settings}
-    return [attempt for attempt in (fast, _DEFAULTS, rescue) if attempt or attempt is _DEFAULTS]
+def _base_shear(problem: Problem, reference: NDArray[np.float64], kind: str) -> NDArray[np.float64]:
+    """:math:`V_{ref} = 1^T M (\\ddot x + 1 \\ddot x_g)` [N] of the base-excitation response, one a sample."""
+    building = problem.building
+    n = building.n_floors
+    relative = reference[:, 2 * n :]
+    if kind == "paper":  # Newmark states [x; dt v; dt^2 a]
+        relative = relative / problem.design.time_step**2
+    ground = problem.ground_motion.acceleration[: relative.shape[0]]
+    return (relative + ground[:, None]) @ (building.mass @ np.ones(n))
+
+
+def estimated_utilization(problem: Problem) -> float:
+    """A cheap estimate of the unconstrained command's largest utilisation [-]:
+    :math:`\\hat u` of :func:`_record_amplitude` (no QP is solved). Proportional to the
+    record's scale; the shaker's capacity is reached near 1."""
+    model_kind = "paper" if problem.design.objective == "paper" else "coupled"
+    return _utilization_estimate(problem, _base_shear(problem, reference_outputs(problem), model_kind))
+
+
+def _utilization_estimate(problem: Problem, shear: NDArray[np.float64]) -> float:
+    shaker = problem.shaker
+    peak = float(np.max(np.abs(shear))) if shear.size else 0.0
+    from scipy.linalg import eigh
+
+    building = problem.building
+    lowest = eigh(building.stiffness, building.mass, eigvals_only=True, subset_by_index=[0, 0])
+    omega = float(np.sqrt(max(float(lowest[0]), 1e-12)))
+    return max(
+        peak / shaker.force,
+        peak / (shaker.moving_mass * omega**2 * shaker.stroke),
+        peak * shaker.piston_area / (shaker.moving_mass * omega * shaker.flow),
+    )
+
+
+def _record_amplitude(problem: Problem, shear: NDArray[np.float64]) -> float:
+    """The factor :math:`a` the record and the limits are divided by for the QP.
+
+    .. math::
+
+        a = \\min(\\hat u, 1), \\qquad \\hat u = \\max\\left(\\frac{\\hat V}{F_{max}},
+        \\frac{\\hat V}{m_s \\omega_1^2 x_{s,max}}, \\frac{\\hat V A}{m_s \\omega_1 Q_{max}}\\right)
+
+    :math:`\\hat u` estimates the unconstrained command's largest utilisation: the
+    moving mass carrying the peak base shear :math:`\\hat V` at the first mode's
+    frequency :math:`\\omega_1` (within a factor of 2 of the optimum's on the paper's
+    example and 1-20-story shear buildings). The QP's variables are scaled for a
+    command near the limits; a weaker record is brought there, exactly in
+    proportion. A stronger one is solved as it is: its command is set by the
+    limits, not by the record.
+    """
+    estimate = _utilization_estimate(problem, shear)
+    if not np.isfinite(estimate) or estimate <= 0.0:
+        return 1.0
+    return min(estimate, 1.0)
+
+
+def _smoothing_scale(problem: Problem, shear: NDArray[np.float64], amplitude: float) -> float | None:
+    """:math:`a_{ref} = \\mathrm{RMS}(V_{ref}) / m_s` [m/s^2] at unit record amplitude."""
+    value = float(np.sqrt(np.mean(shear**2))) / problem.shaker.moving_mass / amplitude if shear.size else 0.0
+    return value if value > 0 and np.isfinite(value) else None
+
+
+def _available_memory() -> int:
+    try:
+        with open("/proc/meminfo", encoding="ascii") as stream:
+            for line in stream:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return 2**62
+
+
+def _check_memory(problem: Problem, model: DesignModel, post_steps: int) -> int:
+    """The design's estimated peak memory [bytes]; an InputError if it will not fit."""
+    n_steps = problem.ground_motion.n_samples - (0 if model.kind == "paper" else 1)
+    nz = model.system.n_states
+    segment = problem.design.segment or auto_segment(nz)
+    estimate = estimate_memory(n_steps, nz, segment=segment, post_steps=post_steps)
+    budget = MEMORY_SHARE * _available_memory()
+    if estimate <= budget:
+        return estimate
+    per_step = (estimate - estimate_memory(0, nz, segment=segment)) / max(n_steps, 1)
+    fitting = max(1.0, (budget - estimate_memory(0, nz, segment=segment)) / per_step)
+    dt = problem.design.time_step
+    raise InputError(
+        "design.time_step",
+        f"got {dt:g} s: the design QP would need about {estimate / 2**30:,.1f} GiB (N = {n_steps:,} steps,"
+        f" {nz} states) and {budget / 2**30:,.1f} GiB is available; use a time step of at least"
+        f" {dt * n_steps / fitting:.3g} s or a shorter record and quiet_tail",
+    )
 
 
 def _fitting(warm_start: WarmStart | None, qp: Any) -> WarmStart | None:
@@ -176,9 +314,10 @@ def _intersample_violations(
     known = set(design_qp.intersample)
     fractions = [j / fine_factor for j in range(1, fine_factor)]
     any_over = False
+    total = states.shape[0] - 1  # N, or N + P with the post-roll (see DesignQP.extended)
     for name in LIMIT_OUTPUTS:
         limit = design_qp.design_limits[name]
-        over = np.zeros(design_qp.n_steps, dtype=bool)
+        over = np.zeros(total, dtype=bool)
         for fraction in fractions:
             over |= np.abs(design_qp.intersample_outputs(states, inputs, name, fraction)) > limit * (1 + 1e-7)
         any_over |= bool(over.any())
@@ -188,7 +327,7 @@ def _intersample_violations(
         on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
         steps = set()
         for step in np.flatnonzero(over | on_limit) + 1:
-            steps.update(range(max(1, step - _NEIGHBOURS), min(design_qp.n_steps, step + _NEIGHBOURS) + 1))
+            steps.update(range(max(1, step - _NEIGHBOURS), min(total, step + _NEIGHBOURS) + 1))
         for step in sorted(steps):
             for fraction in fractions:
                 point = (name, step, fraction)
@@ -197,34 +336,12 @@ def _intersample_violations(
     return points if any_over else []
 
 
-def _accurate(residuals: dict[str, float]) -> bool:
-    return residuals["primal"] <= PRIMAL_TOLERANCE and residuals.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
-
-
-def _residuals(design_qp: DesignQP, result: SolverResult) -> dict[str, float]:
-    """Our own check of the solver's point: largest scaled constraint violation
-    and relative KKT stationarity residual (when duals are given)."""
-    qp = design_qp.program()
-    x = result.x
-    if x is None:
-        return {"primal": float("inf")}
-    activity = qp.A @ x
-    primal = float(np.max(np.concatenate([activity - qp.u, qp.l - activity, [0.0]])))
-    residuals = {"primal": primal}
-    if result.y is not None:
-        hessian_x = qp.P @ x + qp.P.T @ x - qp.P.diagonal() * x
-        gradient = hessian_x + qp.q
-        stationarity = gradient + qp.A.T @ result.y
-        scale = max(float(np.max(np.abs(gradient))), float(np.max(np.abs(qp.q))), 1e-12)
-        residuals["stationarity"] = float(np.max(np.abs(stationarity))) / scale
-    return residuals
-
-
 def _active_intervals(
-    design_qp: DesignQP, values: dict[str, NDArray[np.float64]], times: NDArray[np.float64]
+    design_qp: DesignQP, values: dict[str, NDArray[np.float64]], times: NDArray[np.float64], amplitude: float
 ) -> tuple[ActiveInterval, ...]:
     intervals = []
-    for name, limit in design_qp.design_limits.items():
+    for name, unit_limit in design_qp.design_limits.items():
+        limit = unit_limit * amplitude
         trace = values[name]
         for side, sign in (("upper", 1.0), ("lower", -1.0)):
             on = sign * trace >= limit * (1 - ACTIVE_FRACTION)
@@ -269,7 +386,12 @@ def _finish(
     iterations: int,
     refinements: int,
     say: Callable[[str], None],
+    *,
+    extra: dict[str, Any],
 ) -> CommandDesign:
+    """Unscale, verify and judge the last round's solution (the QP's numbers are at
+    unit record amplitude; everything returned is at the problem's own scale)."""
+    amplitude = float(extra["record_amplitude"])
     n = problem.building.n_floors
     dt = problem.design.time_step
     capacities = {
@@ -277,7 +399,7 @@ def _finish(
         "force_n": problem.shaker.force,
         "flow_m3_s": problem.shaker.flow,
     }
-    design_limits = {LIMIT_KEYS[name]: value for name, value in design_qp.design_limits.items()}
+    design_limits = {LIMIT_KEYS[name]: value * amplitude for name, value in design_qp.design_limits.items()}
     common: dict[str, Any] = {
         "solver": result.solver,
         "solver_status": result.raw_status,
@@ -295,6 +417,7 @@ def _finish(
         else WarmStart(x=result.x, y=None if result.y is None else result.y[: design_qp.base_rows.shape[0]]),
         "model": model.kind,
         "notes": model.notes,
+        **extra,
     }
     if result.x is None or result.status is not Status.OPTIMAL:
         status, message = _failure(result)
@@ -322,7 +445,9 @@ def _finish(
             **common,
         )
     states, inputs = design_qp.unscale(result.x)
-    residuals = _residuals(design_qp, result)
+    states, inputs = states * amplitude, inputs * amplitude
+    reference = reference * amplitude
+    checked = residuals(design_qp.program(), result)
     objective = 2.0 * float(result.objective) + design_qp.objective_constant
     if model.kind == "paper":
         predicted = _paper_command(problem, inputs, states)
@@ -358,13 +483,18 @@ def _finish(
     base_x = base_states[:, :n]
     verify_time = time.perf_counter() - verify_start
     nrms = floor_errors(base_x[1:], verification.displacement[1:], base_a[1:], verification.acceleration[1:])
-    active = _active_intervals(design_qp, predicted, times) if design_qp.design_limits else ()
-    if not _accurate(residuals):
+    active = _active_intervals(design_qp, predicted, times, amplitude) if design_qp.design_limits else ()
+    rate = problem.design.command_rate_limit
+    rate_used = float(np.max(np.abs(np.diff(command)))) / dt if rate is not None and command.size > 1 else 0.0
+    if not accurate(checked):
         status = DesignStatus.INACCURATE
         message = (
-            f"{result.solver} reported an optimum but its residuals are too large (primal {residuals['primal']:.2g},"
-            f" stationarity {residuals.get('stationarity', float('nan')):.2g}); not passed off as solved"
+            f"{result.solver} reported an optimum but its residuals are too large (primal {checked['primal']:.2g},"
+            f" stationarity {checked.get('stationarity', float('nan')):.2g}); not passed off as solved"
         )
+    elif rate is not None and rate_used > rate * (1 + PEAK_TOLERANCE):
+        status = DesignStatus.LIMITS_EXCEEDED
+        message = f"the command's rate reaches {rate_used:.4g} m/s, over design.command_rate_limit {rate:.4g} m/s"
     elif not verification.within_limits:
         worst = max(verification.utilization, key=verification.utilization.get)
         status = DesignStatus.LIMITS_EXCEEDED
@@ -398,8 +528,9 @@ def _finish(
         active=active,
         objective=objective,
         verify_time=verify_time,
-        residuals=residuals,
+        residuals=checked,
         verification=verification,
+        force_content=force_content(verification.force, dt),
         **common,
     )
 

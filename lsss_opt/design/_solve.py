@@ -1,0 +1,168 @@
+"""One round of the design QP: the backends and settings tried, in order, each try recorded.
+
+A backend's "solved" is a claim: a try counts only if its status is optimal and
+our own residuals (:func:`residuals`) confirm it. Within a backend the fast
+settings are tried first, then its defaults, then a rescue; when a backend
+gives no confirmed optimum the next one of the chain is tried
+(:data:`DEFAULT_CHAIN`), unless the user named a solver, which is then tried
+alone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..solvers import QuadraticProgram, SolverNotInstalledError, SolverResult, Status, WarmStart, check_solver, solve_qp
+from ._qp import DesignQP
+from ._result import SolveTry
+
+__all__ = ["DEFAULT_CHAIN", "Chain", "RoundOutcome", "accurate", "attempts", "installed_chain", "residuals"]
+
+#: Backends tried in this order when the user names none; those not installed are
+#: skipped. Clarabel (a core dependency) first: fastest of the core ones on these
+#: QPs; PIQP and OSQP solved every problem Clarabel gave up on in the fuzz family
+#: (benchmarks/fuzz_design.py).
+DEFAULT_CHAIN: list[str] = ["clarabel", "piqp", "osqp"]
+
+#: Largest scaled equality residual and relative stationarity residual accepted
+#: as an optimum, whatever the solver says.
+PRIMAL_TOLERANCE = 1e-5
+STATIONARITY_TOLERANCE = 1e-4
+#: Settings the designer tries first, where the user has not set them; a solve the
+#: residual check does not confirm is repeated with the solver's own defaults.
+#: Clarabel's iterative refinement took about 40 % of its time on these problems
+#: without changing the optimum (3e-8). PIQP's Ruiz scaling of the cost as well as
+#: the constraints: its defaults stopped at 250 iterations on the paper's example
+#: and on tall buildings with CSI off, where this takes 20-40.
+FAST_SETTINGS: dict[str, dict[str, Any]] = {
+    "clarabel": {"iterative_refinement_enable": False},
+    "piqp": {"preconditioner_scale_cost": True},
+}
+#: Settings tried last, where the user has not set them, when the solver's defaults
+#: give no confirmed optimum either: Clarabel stopped at AlmostSolved on a 40-story
+#: building, which a larger static regularisation solved in 29 iterations.
+RESCUE_SETTINGS: dict[str, dict[str, Any]] = {"clarabel": {"static_regularization_constant": 1e-7}}
+_DEFAULTS: dict[str, Any] = {}
+
+
+def installed_chain(chain: list[str] | None = None) -> list[str]:
+    """The backends of ``chain`` (default :data:`DEFAULT_CHAIN`) that are
+    registered and installed, in order: :func:`~lsss_opt.solvers.available_solvers`
+    filtered, without importing cvxpy to find out."""
+    names = []
+    for name in DEFAULT_CHAIN if chain is None else chain:
+        try:
+            check_solver(name)
+        except (SolverNotInstalledError, InputError):
+            continue
+        names.append(name)
+    return names
+
+
+def attempts(solver: str, settings: dict[str, Any]) -> list[dict[str, Any]]:
+    """Extra settings for each try of a backend: the fast one, its defaults, the rescue."""
+    fast = {key: value for key, value in FAST_SETTINGS.get(solver, {}).items() if key not in settings}
+    rescue = {key: value for key, value in RESCUE_SETTINGS.get(solver, {}).items() if key not in settings}
+    return [attempt for attempt in (fast, _DEFAULTS, rescue) if attempt or attempt is _DEFAULTS]
+
+
+def accurate(values: dict[str, float]) -> bool:
+    """Whether our residuals confirm an optimum."""
+    return values["primal"] <= PRIMAL_TOLERANCE and values.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
+
+
+def residuals(qp: QuadraticProgram, result: SolverResult) -> dict[str, float]:
+    """Our own check of the solver's point: largest scaled constraint violation
+    and relative KKT stationarity residual (when duals are given)."""
+    x = result.x
+    if x is None:
+        return {"primal": float("inf")}
+    activity = qp.A @ x
+    primal = float(np.max(np.concatenate([activity - qp.u, qp.l - activity, [0.0]])))
+    values = {"primal": primal}
+    if result.y is not None:
+        hessian_x = qp.P @ x + qp.P.T @ x - qp.P.diagonal() * x
+        gradient = hessian_x + qp.q
+        stationarity = gradient + qp.A.T @ result.y
+        scale = max(float(np.max(np.abs(gradient))), float(np.max(np.abs(qp.q))), 1e-12)
+        values["stationarity"] = float(np.max(np.abs(stationarity))) / scale
+    return values
+
+
+class RoundOutcome:
+    """What a round gave: the result kept (the confirmed one, else the last try) and every try."""
+
+    def __init__(self, result: SolverResult, confirmed: bool, tries: list[SolveTry]) -> None:
+        self.result = result
+        self.confirmed = confirmed
+        self.tries = tries
+
+
+class Chain:
+    """The backends still in play and, for each, the settings still worth trying.
+
+    A backend that gave no confirmed optimum in a round is not tried again in
+    later rounds; a fast setting that failed once is dropped for that backend.
+    """
+
+    def __init__(self, solvers: list[str], settings: dict[str, Any]) -> None:
+        self.settings = settings
+        self.solvers = list(solvers)
+        self.tries = {name: attempts(name, settings) for name in solvers}
+
+    def solve_round(
+        self,
+        design_qp: DesignQP,
+        round_number: int,
+        warm: WarmStart | None,
+        say: Callable[[str], None],
+    ) -> RoundOutcome:
+        """Solve the QP as it stands with the first backend that confirms an optimum."""
+        qp = design_qp.program()
+        tries: list[SolveTry] = []
+        result: SolverResult | None = None
+        for solver in list(self.solvers):
+            say(f"solving with {solver} (round {round_number})...")
+            options = self.tries[solver]
+            for index, extra in enumerate(options):
+                result = solve_qp(qp, solver=solver, warm_start=warm, **self.settings, **extra)
+                checked = residuals(qp, result)
+                confirmed = result.status is Status.OPTIMAL and accurate(checked)
+                tries.append(
+                    SolveTry(
+                        round=round_number,
+                        solver=solver,
+                        settings=dict(extra),
+                        raw_status=result.raw_status,
+                        status=result.status,
+                        iterations=result.iterations,
+                        setup_time=result.setup_time,
+                        solve_time=result.solve_time,
+                        confirmed=confirmed,
+                        residuals=checked,
+                    )
+                )
+                say(
+                    f"  {result.raw_status} after {result.iterations} iterations,"
+                    f" {result.setup_time + result.solve_time:.2f} s"
+                )
+                if confirmed:
+                    if index > 0 and options[0] is not _DEFAULTS and options[0]:
+                        self.tries[solver] = options[1:]  # the fast try failed: not tried again
+                    return RoundOutcome(result, True, tries)
+                if index + 1 < len(options):
+                    following = options[index + 1]
+                    say(
+                        f"  not confirmed with {extra or 'its defaults'}:"
+                        f" solving again with {following or 'its defaults'}"
+                    )
+            if len(self.solvers) > 1:
+                self.solvers.remove(solver)
+                if self.solvers:
+                    say(f"  {solver} gave no confirmed optimum: trying {self.solvers[0]}")
+        assert result is not None
+        return RoundOutcome(result, False, tries)
