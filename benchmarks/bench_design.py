@@ -3,6 +3,13 @@
 Usage::
 
     python benchmarks/bench_design.py [--repeats 3] [--solvers clarabel,piqp] [--skip-large] [--out FILE.md]
+                                      [--baseline DIR] [--no-dense]
+
+``--solvers`` takes backend names and ``chain`` (the designer's default,
+``solver=None``). ``--baseline DIR`` also runs each solver with the package
+from another source tree (e.g. ``git worktree add /tmp/before <commit>``),
+alternating with this one in every repetition, and reports the ratio: before
+and after, side by side in one run.
 
 Cases, each run in its own subprocess (peak memory is the subprocess's own):
 
@@ -57,6 +64,8 @@ def _worker(case: str, method: str) -> None:
     from lsss_opt import newmark_explicit, simulate, solve_dense
     from lsss_opt.design import design_command
 
+    method = method.split(":", 1)[1] if method.startswith("before:") else method
+
     problem = _problem(case)
     start = time.perf_counter()
     if method == "dense":
@@ -70,7 +79,7 @@ def _worker(case: str, method: str) -> None:
         solve_dense(top, reference, max_bytes=16 * 2**30)
         summary = {"status": "solved", "n_steps": n_steps}
     else:
-        design = design_command(problem, solver=method)
+        design = design_command(problem, solver=None if method == "chain" else method)
         summary = {
             "status": design.status.value,
             "n_steps": int(design.command.size - 1),
@@ -84,9 +93,13 @@ def _worker(case: str, method: str) -> None:
     print(json.dumps(summary))
 
 
-def _run(case: str, method: str) -> dict:
+def _run(case: str, method: str, baseline: Path | None = None) -> dict:
+    import os
+
     command = [sys.executable, __file__, "--worker", case, method]
-    output = subprocess.run(command, capture_output=True, text=True)
+    tree = baseline if method.startswith("before:") else ROOT
+    environment = {**os.environ, "PYTHONPATH": str(tree)}
+    output = subprocess.run(command, capture_output=True, text=True, env=environment)
     if output.returncode != 0:
         return {"status": f"crashed ({output.stderr.strip().splitlines()[-1] if output.stderr else output.returncode})"}
     return json.loads(output.stdout.strip().splitlines()[-1])
@@ -98,19 +111,29 @@ def main() -> None:
     parser.add_argument("--solvers", default="clarabel,piqp")
     parser.add_argument("--skip-large", action="store_true", help="only the paper's example")
     parser.add_argument("--out", type=Path)
+    parser.add_argument("--baseline", type=Path, help="source tree of the 'before' package")
+    parser.add_argument("--no-dense", action="store_true", help="leave out the dense Eq. 23 baseline")
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         _worker(*args.worker)
         return
     solvers = args.solvers.split(",")
-    cases = [("paper", [*solvers, "dense"], args.repeats)]
+    before = [f"before:{s}" for s in solvers if s != "chain"] if args.baseline else []
+    methods = []
+    for solver in solvers:
+        if before and solver != "chain":
+            methods.append(f"before:{solver}")
+        methods.append(solver)
+    cases = [("paper", [*methods, *([] if args.no_dense else ["dense"])], args.repeats)]
     if not args.skip_large:
-        cases += [("paper-50k", solvers, 1), ("shear20", solvers, args.repeats)]
+        cases += [("shear20", methods, args.repeats), ("paper-50k", methods, 1)]
     lines = [
         f"Machine: {_machine()}",
         f"Command: python benchmarks/bench_design.py --repeats {args.repeats} --solvers {args.solvers}"
-        + (" --skip-large" if args.skip_large else ""),
+        + (" --skip-large" if args.skip_large else "")
+        + (f" --baseline {args.baseline}" if args.baseline else "")
+        + (" --no-dense" if args.no_dense else ""),
         "",
         "| case | method | N | status | rounds | median total [s] | peak RSS [MiB]"
         " | utilisation (stroke, force, flow) |",
@@ -121,7 +144,7 @@ def main() -> None:
         runs: dict[str, list[dict]] = {method: [] for method in methods}
         for repeat in range(repeats):
             for method in methods:
-                result = _run(case, method)
+                result = _run(case, method, args.baseline)
                 runs[method].append(result)
                 print(f"{case} {method} run {repeat + 1}/{repeats}: {result}", file=sys.stderr, flush=True)
         for method in methods:
@@ -144,6 +167,13 @@ def main() -> None:
             if ("paper", solver) in medians:
                 ratio = medians[("paper", "dense")] / medians[("paper", solver)]
                 lines.append(f"Speed-up of {solver} over the dense Eq. 23 baseline at the same N: {ratio:.1f}x")
+    if before:
+        lines += ["", "| case | solver | before [s] | after [s] | after / before |", "|---|---|---:|---:|---:|"]
+        for case, _methods, _repeats in cases:
+            for solver in solvers:
+                old, new = medians.get((case, f"before:{solver}")), medians.get((case, solver))
+                if old and new:
+                    lines.append(f"| {case} | {solver} | {old:.2f} | {new:.2f} | {new / old:.2f} |")
     text = "\n".join(lines)
     print(text)
     if args.out:

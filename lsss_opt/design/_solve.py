@@ -20,7 +20,16 @@ from ..solvers import QuadraticProgram, SolverNotInstalledError, SolverResult, S
 from ._qp import DesignQP
 from ._result import SolveTry
 
-__all__ = ["DEFAULT_CHAIN", "Chain", "RoundOutcome", "accurate", "attempts", "installed_chain", "residuals"]
+__all__ = [
+    "DEFAULT_CHAIN",
+    "Chain",
+    "RoundOutcome",
+    "accurate",
+    "attempts",
+    "installed_chain",
+    "polish_inactive",
+    "residuals",
+]
 
 #: Backends tried in this order when the user names none; those not installed are
 #: skipped. Clarabel (a core dependency) first: fastest of the core ones on these
@@ -166,3 +175,71 @@ class Chain:
                     say(f"  {solver} gave no confirmed optimum: trying {self.solvers[0]}")
         assert result is not None
         return RoundOutcome(result, False, tries)
+
+
+#: No inequality row within this fraction of its bound: the optimum is the equality-constrained one.
+_INACTIVE_FRACTION = 0.99
+
+
+def polish_inactive(
+    qp: QuadraticProgram, result: SolverResult, round_number: int
+) -> tuple[SolverResult, SolveTry] | None:
+    """The exact optimum where no limit is active, or None.
+
+    An interior point stops at a barrier point: with every limit inactive its
+    command differs from the optimum by about its tolerance (7e-6 relative on
+    the paper's example at 0.01 of El Centro). Where every inequality row of the
+    confirmed point is below 0.99 of its bound, the equality-constrained QP
+    (dynamics and end conditions) is solved exactly by one sparse LU of its KKT
+    matrix (the ``scipy`` backend) and kept if it is within every limit and our
+    residuals confirm it: the command is then exactly proportional to the
+    record's scale, as the optimum is.
+    """
+    if result.x is None:
+        return None
+    equal = qp.l == qp.u
+    if np.all(equal):
+        return None
+    activity = qp.A @ result.x
+    inequality = ~equal
+    bound = np.maximum(np.abs(qp.l[inequality]), np.abs(qp.u[inequality]))
+    if np.any(np.abs(activity[inequality]) > _INACTIVE_FRACTION * bound):
+        return None
+    rows = np.flatnonzero(equal)
+    reduced = QuadraticProgram(P=qp.P, q=qp.q, A=qp.A[rows], l=qp.l[rows], u=qp.u[rows])
+    exact = solve_qp(reduced, solver="scipy")
+    if exact.status is not Status.OPTIMAL or exact.x is None:
+        return None
+    y = np.zeros(qp.n_constraints)
+    if exact.y is not None:
+        y[rows] = exact.y
+    full = SolverResult(
+        solver=result.solver,
+        status=exact.status,
+        raw_status=result.raw_status,
+        x=exact.x,
+        y=y,
+        objective=exact.objective,
+        iterations=result.iterations,
+        setup_time=exact.setup_time,
+        solve_time=exact.solve_time,
+        settings=result.settings,
+        message="no limit active: the equality-constrained optimum by a sparse LU (scipy)",
+    )
+    checked = residuals(qp, full)
+    confirmed = accurate(checked)
+    activity = qp.A @ exact.x
+    within = bool(np.all(activity <= qp.u + PRIMAL_TOLERANCE) and np.all(activity >= qp.l - PRIMAL_TOLERANCE))
+    entry = SolveTry(
+        round=round_number,
+        solver="scipy",
+        settings={"polish": True},
+        raw_status=exact.raw_status,
+        status=exact.status,
+        iterations=exact.iterations,
+        setup_time=exact.setup_time,
+        solve_time=exact.solve_time,
+        confirmed=confirmed and within,
+        residuals=checked,
+    )
+    return (full if confirmed and within else None), entry

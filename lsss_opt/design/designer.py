@@ -3,11 +3,11 @@
 It estimates the QP's memory (refusing a problem that will not fit), builds the
 design model and the scaled sparse QP at unit record amplitude, solves it with
 the first backend of the chain that confirms an optimum (:mod:`._solve`), adds
-inter-sample limit constraints where the solution exceeds a limit between
-samples and solves again, then plays the command through the continuous
-coupled model (:mod:`.verify`) and returns it as ``verified`` only if a solver
-reported an optimum, our own optimality residuals confirm it, and every
-verified peak is within its limit.
+inter-sample limit constraints where the solution exceeds a design limit between
+samples by more than a tenth of the margin and solves again, then plays the
+command through the continuous coupled model (:mod:`.verify`) and returns it
+as ``verified`` only if a solver reported an optimum, our own optimality
+residuals confirm it, and every verified peak is within its limit.
 """
 
 from __future__ import annotations
@@ -28,7 +28,17 @@ from ._content import force_content
 from ._models import LIMIT_OUTPUTS, DesignModel, base_response, build_design_model, reference_outputs
 from ._qp import DesignQP, auto_segment, build_qp, build_tracked_outputs, estimate_memory
 from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
-from ._solve import DEFAULT_CHAIN, FAST_SETTINGS, RESCUE_SETTINGS, Chain, accurate, attempts, installed_chain, residuals
+from ._solve import (
+    DEFAULT_CHAIN,
+    FAST_SETTINGS,
+    RESCUE_SETTINGS,
+    Chain,
+    accurate,
+    attempts,
+    installed_chain,
+    polish_inactive,
+    residuals,
+)
 from .verify import LIMIT_KEYS, PEAK_TOLERANCE, verify_command
 
 __all__ = ["DEFAULT_CHAIN", "design_command", "estimated_utilization"]
@@ -41,6 +51,12 @@ _RESCUE_SETTINGS = RESCUE_SETTINGS
 _attempts = attempts
 #: Steps either side of an inter-sample violation constrained with it.
 _NEIGHBOURS = 3
+#: A round's inter-sample excess over a design limit accepted without another round, as a share of the
+#: margin (0.1: 0.2 % of the capacity with the default 2 % margin, still inside it). The paper's example
+#: exceeded its stroke limit between samples by 5e-5 of it after the first round, which cost a second
+#: interior-point solve as long as the first; constraining every step's mid-point up front (a prediction)
+#: also saved the second round at 0.3 of El Centro but made the one round and the build slower.
+INTERSAMPLE_SHARE = 0.1
 #: Share of the available memory a design may be estimated to take.
 MEMORY_SHARE = 0.8
 
@@ -154,8 +170,17 @@ def design_command(
         result = outcome.result
         if not outcome.confirmed or result.x is None or model.continuous is None or capacities is None:
             break
+        polished = polish_inactive(design_qp.program(), result, refinements + 1)
+        if polished is not None:
+            better, entry = polished
+            tries.append(entry)
+            if better is not None:
+                say("  no limit active: polished to the exact equality-constrained optimum")
+                result = better
         states, inputs = design_qp.extended(*design_qp.unscale(result.x))
-        points = _intersample_violations(design_qp, states, inputs, problem.design.fine_factor)
+        points = _intersample_violations(
+            design_qp, states, inputs, problem.design.fine_factor, INTERSAMPLE_SHARE * problem.design.margin
+        )
         if not points or refinements >= problem.design.max_refinements:
             break
         refinements += 1
@@ -303,13 +328,17 @@ def _capacities(problem: Problem) -> dict[str, float]:
 
 
 def _intersample_violations(
-    design_qp: DesignQP, states: NDArray[np.float64], inputs: NDArray[np.float64], fine_factor: int
+    design_qp: DesignQP,
+    states: NDArray[np.float64],
+    inputs: NDArray[np.float64],
+    fine_factor: int,
+    tolerance: float = 1e-7,
 ) -> list[tuple[str, int, float]]:
     """Inter-sample points to constrain next: every fraction of the steps where
     an output exceeds its design limit between samples, and of the steps where
     it sits on the limit at a sample (a peak there may move between samples
     once constrained), each with its neighbours. Empty when nothing between
-    samples exceeds a limit."""
+    samples exceeds a limit by more than ``tolerance`` (a fraction of it)."""
     points = []
     known = set(design_qp.intersample)
     fractions = [j / fine_factor for j in range(1, fine_factor)]
@@ -319,8 +348,9 @@ def _intersample_violations(
         limit = design_qp.design_limits[name]
         over = np.zeros(total, dtype=bool)
         for fraction in fractions:
-            over |= np.abs(design_qp.intersample_outputs(states, inputs, name, fraction)) > limit * (1 + 1e-7)
-        any_over |= bool(over.any())
+            values = np.abs(design_qp.intersample_outputs(states, inputs, name, fraction))
+            over |= values > limit * (1 + 1e-7)
+            any_over |= bool(np.any(values > limit * (1 + tolerance)))
         row, d = design_qp.model.row(name)
         at_samples = np.abs(states @ row + d * inputs)
         # Step k's interval ends at sample k; a sample on the limit touches the intervals either side.
