@@ -113,6 +113,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     parser.add_argument("--baseline", type=Path, help="source tree of the 'before' package")
     parser.add_argument("--no-dense", action="store_true", help="leave out the dense Eq. 23 baseline")
+    parser.add_argument("--cases", help="only these cases, e.g. paper-50k (default: all)")
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
@@ -128,12 +129,15 @@ def main() -> None:
     cases = [("paper", [*methods, *([] if args.no_dense else ["dense"])], args.repeats)]
     if not args.skip_large:
         cases += [("shear20", methods, args.repeats), ("paper-50k", methods, 1)]
+    if args.cases:
+        cases = [case for case in cases if case[0] in args.cases.split(",")]
     lines = [
         f"Machine: {_machine()}",
         f"Command: python benchmarks/bench_design.py --repeats {args.repeats} --solvers {args.solvers}"
         + (" --skip-large" if args.skip_large else "")
         + (f" --baseline {args.baseline}" if args.baseline else "")
-        + (" --no-dense" if args.no_dense else ""),
+        + (" --no-dense" if args.no_dense else "")
+        + (f" --cases {args.cases}" if args.cases else ""),
         "",
         "| case | method | N | status | rounds | median total [s] | peak RSS [MiB]"
         " | utilisation (stroke, force, flow) |",

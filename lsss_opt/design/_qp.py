@@ -432,8 +432,8 @@ def estimate_memory(n_steps: int, n_states: int, *, segment: int | None = None, 
 
     The QP's non-zeros (dynamics, limit rows, Hessian blocks) times the bytes
     each costs across our assembly, the solver's copy and its factorisation
-    (:data:`BYTES_PER_NONZERO`, measured here on the paper's example and 20
-    stories at N = 5,000 and 50,000), plus the per-step arrays (responses,
+    (:data:`BYTES_PER_NONZERO`, measured here on the paper's example at
+    N = 3,618 and 50,000 and on 20 stories at N = 5,000), plus the per-step arrays (responses,
     verification on the fine grid) and the interpreter.
     """
     length = segment or auto_segment(n_states)
@@ -448,8 +448,10 @@ def estimate_memory(n_steps: int, n_states: int, *, segment: int | None = None, 
     return int(BYTES_PER_NONZERO * nonzeros + per_step * n_steps + BASE_MEMORY)
 
 
-#: Bytes a QP non-zero costs at the peak of a design (assembly, solver copy, factorisation).
-BYTES_PER_NONZERO = 60.0
+#: Bytes a QP non-zero costs at the peak of a design (assembly, solver copy, factorisation): with 140 the
+#: estimate was 678 MiB for 20 stories at N = 5,000 (Clarabel's peak RSS 668 MiB, PIQP's 667) and 1,309 MiB
+#: for the paper's example at N = 50,000 (1,291 and 906 MiB); 328 MiB at N = 3,618 (240 MiB).
+BYTES_PER_NONZERO = 140.0
 #: The interpreter and the imported packages [bytes].
 BASE_MEMORY = 250 * 2**20
 
