@@ -126,12 +126,13 @@ def _check_out(out: Path, field: str = "--out") -> None:
 
 
 def _design(args: argparse.Namespace) -> int:
-    from .design import design_command, design_report, fidelity_line, write_command_csv
+    from .design import DEFAULT_CHAIN, design_command, design_report, fidelity_line, write_command_csv
     from .problem import load_problem
     from .solvers import check_solver
 
     settings = dict(_setting(text) for text in args.setting or [])
-    check_solver(args.solver, settings)
+    if args.solver is not None or settings:
+        check_solver(args.solver or DEFAULT_CHAIN[0], settings)
     if not (math.isfinite(args.threshold) and args.threshold > 0):
         raise InputError("--threshold", f"got {args.threshold:g}; expected a positive NRMS, e.g. 0.15")
     out = Path(args.out)
@@ -316,7 +317,12 @@ def _build_parser() -> argparse.ArgumentParser:
     design.add_argument(
         "--out", required=True, metavar="DIR", help="folder for command.csv, design.json (and report.html)"
     )
-    design.add_argument("--solver", default="clarabel", help="QP solver (default: clarabel)")
+    design.add_argument(
+        "--solver",
+        default=None,
+        help="QP solver, tried alone (default: clarabel, then piqp, then osqp if one gives up;"
+        " with --setting: clarabel alone)",
+    )
     design.add_argument(
         "--setting", action="append", metavar="NAME=VALUE", help="solver setting, repeatable (e.g. max_iter=500)"
     )

@@ -4,20 +4,23 @@ from __future__ import annotations
 
 from ._html import design_figures, design_report_html, fidelity_line
 from ._report import COMMAND_COLUMNS, design_report, read_command_csv, write_command_csv
-from ._result import ActiveInterval, CommandDesign, DesignStatus
-from .designer import design_command
+from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
+from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
 from .verify import Verification, verify_command
 
 __all__ = [
     "COMMAND_COLUMNS",
+    "DEFAULT_CHAIN",
     "ActiveInterval",
     "CommandDesign",
     "DesignStatus",
+    "SolveTry",
     "Verification",
     "design_command",
     "design_figures",
     "design_report",
     "design_report_html",
+    "estimated_utilization",
     "fidelity_line",
     "read_command_csv",
     "verify_command",
