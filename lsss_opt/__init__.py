@@ -41,17 +41,20 @@ _EXPORTS: dict[str, str] = {
     "Table2": "table2",
     "TransferFunctionResult": "transfer_function",
     "check_capacity": "capacity",
+    "export_drive": "export",
     "design_command": "design",
     "exact_discretization": "discretize",
     "example_problem": "_resources",
     "format_table2": "table2",
     "from_array": "ground_motion",
+    "load_campaign": "campaign",
     "load_problem": "problem",
     "load_record": "ground_motion",
     "newmark_explicit": "discretize",
     "normalized_rms_error": "metrics",
     "read_recording": "recording",
     "reproduce_table2": "table2",
+    "run_campaign": "campaign",
     "simulate": "discretize",
     "simulate_test": "lab",
     "solve_dense": "least_squares",
@@ -67,12 +70,14 @@ _MODULES = frozenset(
     {
         "bench",
         "building",
+        "campaign",
         "capacity",
         "cli",
         "csi",
         "design",
         "discretize",
         "errors",
+        "export",
         "ground_motion",
         "identify",
         "lab",
@@ -112,14 +117,17 @@ __all__ = [
     "design_command",
     "exact_discretization",
     "example_problem",
+    "export_drive",
     "format_table2",
     "from_array",
+    "load_campaign",
     "load_problem",
     "load_record",
     "newmark_explicit",
     "normalized_rms_error",
     "read_recording",
     "reproduce_table2",
+    "run_campaign",
     "simulate",
     "simulate_test",
     "solve_dense",
@@ -137,10 +145,12 @@ __getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS, _MODULES)
 if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from __getattr__
     from ._resources import example_problem
     from .building import Building, ModalProperties
+    from .campaign import load_campaign, run_campaign
     from .capacity import CapacityReport, check_capacity
     from .design import CommandDesign, DesignStatus, design_command
     from .discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
     from .errors import InputError, LsssError
+    from .export import export_drive
     from .ground_motion import GroundMotion, from_array, load_record
     from .lab import simulate_test
     from .least_squares import LeastSquaresSolution, solve_dense, solve_sparse
