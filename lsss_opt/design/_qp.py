@@ -215,6 +215,7 @@ class DesignQP:
     intersample: list[tuple[str, int, float]] = field(default_factory=list)
     _intersample_cache: dict[float, tuple[NDArray[np.float64], ...]] = field(default_factory=dict)
     _extra_rows: list[sp.csc_array] = field(default_factory=list)
+    _extra_offsets: list[NDArray[np.float64]] = field(default_factory=list)
 
     @property
     def n_steps(self) -> int:
@@ -225,9 +226,9 @@ class DesignQP:
         """The QP with every inter-sample row added so far."""
         if self._extra_rows:
             rows = sp.vstack([self.base_rows, *self._extra_rows], format="csc")
-            bounds = np.ones(rows.shape[0] - self.base_rows.shape[0])
-            lower = np.concatenate([self.base_lower, -bounds])
-            upper = np.concatenate([self.base_upper, bounds])
+            offsets = np.concatenate(self._extra_offsets)
+            lower = np.concatenate([self.base_lower, -1.0 - offsets])
+            upper = np.concatenate([self.base_upper, 1.0 - offsets])
         else:
             rows, lower, upper = self.base_rows, self.base_lower, self.base_upper
         return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper)
@@ -266,8 +267,12 @@ class DesignQP:
             + d * (previous_u + fraction * ramp)
         )
 
-    def add_intersample(self, points: list[tuple[str, int, float]]) -> None:
-        """Constrain these (output, step k in 1..N, fraction) points to the design limit."""
+    def add_intersample(self, points: list[tuple[str, int, float]], offsets: NDArray[np.float64] | None = None) -> None:
+        """Constrain these (output, step k in 1..N, fraction) points to the design limit.
+
+        ``offsets`` [SI], one a point, are added to the model's output there
+        before the limit applies (a measured run's model error, see ``build_qp``).
+        """
         if not points:
             return
         lifting = self.lifting
@@ -290,6 +295,11 @@ class DesignQP:
             scaled = coefficients * self.variable_scale[all_columns] / self.design_limits[name]
             triplets.add(np.full(all_columns.size, index), all_columns, scaled)
         self._extra_rows.append(triplets.matrix((len(points), lifting.n_variables)))
+        scaled_offsets = np.zeros(len(points))
+        if offsets is not None:
+            limits = np.array([self.design_limits[name] for name, _, _ in points])
+            scaled_offsets = np.asarray(offsets, dtype=float) / limits
+        self._extra_offsets.append(scaled_offsets)
         self.intersample.extend(points)
 
 
@@ -352,6 +362,45 @@ def _n_floors(model: DesignModel) -> int:
     return sum(1 for name in model.output_names if name[0] == "x" and name[1:].isdigit())
 
 
+def _scaled_offset(
+    offsets: dict[str, NDArray[np.float64]] | None, name: str, n_steps: int, limit: float
+) -> NDArray[np.float64]:
+    if offsets is None or name not in offsets:
+        return np.zeros(n_steps)
+    offset = np.asarray(offsets[name], dtype=float)
+    if offset.shape != (n_steps,) or not np.all(np.isfinite(offset)):
+        raise InputError(f"limit_offsets.{name}", f"got shape {offset.shape}; expected {n_steps} finite values")
+    return offset / limit
+
+
+def _add_change_penalty(
+    hessian: _Triplets,
+    linear: NDArray[np.float64],
+    lifting: Lifting,
+    scale: NDArray[np.float64],
+    weights: tuple[float, float],
+    previous_input: NDArray[np.float64] | None,
+) -> float:
+    """rho/N sum delta^2 + rho_2/N sum (second difference of delta)^2 on the
+    scaled inputs (see build_qp); returns its constant."""
+    n_steps = lifting.n_steps
+    previous = np.asarray(previous_input, dtype=float) if previous_input is not None else None
+    if previous is None or previous.shape != (n_steps + 1,) or not np.all(np.isfinite(previous)):
+        shape = None if previous is None else previous.shape
+        raise InputError("previous_input", f"got shape {shape}; expected {n_steps + 1} finite samples")
+    columns = np.array([lifting.input_column(step) for step in range(n_steps + 1)])
+    target = previous / scale[columns]
+    step_weight, smooth_weight = weights
+    second = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(max(n_steps - 1, 0), n_steps + 1))
+    matrix = sp.csr_array(step_weight * sp.eye(n_steps + 1) + smooth_weight * (second.T @ second)) / n_steps
+    upper = sp.triu(matrix, format="coo")
+    hessian.add(columns[upper.row], columns[upper.col], upper.data)
+    # As for the tracking terms: 2 x (1/2 x'Px + q'x) + constant is the sum.
+    gradient = matrix @ target
+    linear[columns] -= gradient
+    return float(target @ gradient)
+
+
 def _block_scales(lifting: Lifting, state_scale: NDArray[np.float64], input_scale: float) -> NDArray[np.float64]:
     scale = np.full(lifting.n_variables, input_scale)
     for start in lifting.block_start:
@@ -366,6 +415,10 @@ def build_qp(
     *,
     limits: dict[str, float] | None,
     building_response: NDArray[np.float64] | None = None,
+    limit_offsets: dict[str, NDArray[np.float64]] | None = None,
+    change_penalty: float = 0.0,
+    change_smoothing: float = 0.0,
+    previous_input: NDArray[np.float64] | None = None,
 ) -> DesignQP:
     """Assemble the scaled sparse QP.
 
@@ -384,6 +437,17 @@ def build_qp(
         Base-excitation response [x, v, ...] of every floor, (N + 1, >= 2n)
         [m, m/s]: scales the building's states by their peaks where those are
         below the shaker-based scales (coupled and perfect-actuation models).
+    limit_offsets
+        Per limited output, an offset at steps 1..N (N,) [SI] added to the
+        model's output before its limit applies: :math:`|y_\\ell(k) + o_\\ell(k)|
+        \\le (1 - m) L_\\ell` (a measured run's model error, for iterating).
+    change_penalty, change_smoothing, previous_input
+        :math:`\\rho`, :math:`\\rho_2` [-] and :math:`u_{old}(0..N)` [the input's
+        unit]: with :math:`\\delta_k = (u_k - u_{old,k}) / s_u` (:math:`s_u` the
+        input's scale, the stroke for :math:`x_c`), adds
+        :math:`\\frac{\\rho}{N} \\sum_k \\delta_k^2 + \\frac{\\rho_2}{N} \\sum_k
+        (\\delta_{k+1} - 2 \\delta_k + \\delta_{k-1})^2` to the objective: a step
+        penalty and a penalty on the change's roughness (iterating on measured runs).
     """
     settings = problem.design
     system = model.system
@@ -459,10 +523,15 @@ def build_qp(
     blocks = [equalities.matrix((n_rows, n_vars))]
     lower = [np.zeros(n_rows)]
     upper = [np.zeros(n_rows)]
-    for triplets in limit_rows.values():
+    for name, triplets in limit_rows.items():
         blocks.append(triplets.matrix((n_steps, n_vars)))
-        lower.append(-np.ones(n_steps))
-        upper.append(np.ones(n_steps))
+        offset = _scaled_offset(limit_offsets, name, n_steps, design_limits[name])
+        lower.append(-1.0 - offset)
+        upper.append(1.0 - offset)
+    if change_penalty or change_smoothing:
+        constant += _add_change_penalty(
+            hessian, linear, lifting, scale, (change_penalty, change_smoothing), previous_input
+        )
     return DesignQP(
         model=model,
         lifting=lifting,

@@ -11,6 +11,7 @@ QP builder or its discretisation.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,6 +88,7 @@ def verify_command(
     fine_factor: int = 4,
     post_roll: float = 2.0,
     pade_order: int = 4,
+    offsets: Mapping[str, ArrayLike] | None = None,
 ) -> Verification:
     """Play a displacement command through the continuous coupled model.
 
@@ -106,6 +108,12 @@ def verify_command(
         Simulated time after the last sample, command held [s].
     pade_order
         Padé order for a servovalve delay.
+    offsets
+        Optional ``stroke``, ``force``, ``flow`` offsets at the command samples
+        (N+1,) [m, N, m^3/s], added to the model's outputs before the peaks are
+        taken (linearly interpolated between samples, zero in the post-roll),
+        and included in the returned traces: a measured run's model error, so
+        the peaks are those predicted for the plant (iterating on trial runs).
     """
     samples = np.asarray(command, dtype=float)
     if samples.ndim != 1 or samples.size < 2 or not np.all(np.isfinite(samples)):
@@ -125,6 +133,9 @@ def verify_command(
     limits = {"stroke_m": shaker.stroke, "force_n": shaker.force, "flow_m3_s": shaker.flow}
     peaks: dict[str, float] = {}
     peak_times: dict[str, float] = {}
+    added = _fine_offsets(offsets, sample_time, fine_time)
+    for name in added:
+        outputs[:, model.output(name)] += added[name]
     for name, key in LIMIT_KEYS.items():
         trace = np.abs(outputs[:, model.output(name)])
         index = int(np.argmax(trace))
@@ -155,3 +166,19 @@ def verify_command(
         flow=at_samples[:, model.output("flow")],
         residual_motion=residual,
     )
+
+
+def _fine_offsets(
+    offsets: Mapping[str, ArrayLike] | None, sample_time: NDArray[np.float64], fine_time: NDArray[np.float64]
+) -> dict[str, NDArray[np.float64]]:
+    if not offsets:
+        return {}
+    added = {}
+    for name, values in offsets.items():
+        samples = np.asarray(values, dtype=float)
+        if name not in LIMIT_KEYS:
+            raise InputError(f"offsets.{name}", f"unknown output; expected one of {', '.join(LIMIT_KEYS)}")
+        if samples.shape != sample_time.shape or not np.all(np.isfinite(samples)):
+            raise InputError(f"offsets.{name}", f"got shape {samples.shape}; expected {sample_time.size} finite values")
+        added[name] = np.interp(fine_time, sample_time, samples, right=0.0)
+    return added

@@ -1,0 +1,759 @@
+"""Iterating a command on measured runs: the design's QP with the run's model
+error as offsets (one front door, :func:`iterate_command`).
+
+A run of command :math:`u_{old}` measured :math:`y_{meas}`; the design model
+predicts :math:`y_{mod}(u)`. The model error
+:math:`e = y_{meas} - y_{mod}(u_{old})` is carried into the next run's
+prediction, :math:`\\hat y(u) = y_{mod}(u) + e = y_{meas} + G (u - u_{old})`,
+so the next command solves the design's own QP (same model, normalisation,
+limits, end conditions, inter-sample refinement, solver) with
+
+- the reference :math:`r` replaced by :math:`r - e` in every tracking term,
+- each limit row's bounds shifted by :math:`-e_\\ell`:
+  :math:`|y_{mod,\\ell}(u) + e_\\ell| \\le (1 - m) L_\\ell` on the samples and,
+  with :math:`e_\\ell` interpolated linearly, between them,
+- a penalty on the change,
+  :math:`\\frac{\\rho}{N} \\sum_k ((u_k - u_{old,k}) / L_{stroke})^2`.
+
+A run at a reduced level :math:`s` (the command file played at :math:`s`
+times its samples) measures :math:`s` times the full-scale response; its model
+error is carried to full scale as :math:`e / s` (linear plant), and the next
+command is for the problem's own scale.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..discretize import simulate
+from ..errors import InputError
+from ..metrics import floor_errors
+from ..problem import Problem
+from ..solvers import SolverResult, Status, WarmStart, check_solver, solve_qp
+from ._measured import (
+    MeasuredRun,
+    align_delay,
+    channel_map,
+    estimate_flow,
+    integrate_error,
+    lowpass,
+    quiet_noise,
+    resample_channels,
+)
+from ._models import LIMIT_OUTPUTS, DesignModel, base_response, build_design_model, reference_outputs
+from ._qp import DesignQP, build_qp, build_tracked_outputs
+from ._result import CommandDesign, DesignStatus
+from .designer import ACTIVE_FRACTION, _accurate, _active_intervals, _attempts, _residuals
+from .verify import LIMIT_KEYS, Verification, verify_command
+
+__all__ = ["DEFAULT_CHANGE_PENALTY", "IterationResult", "IterationStatus", "iterate_command"]
+
+#: Weight :math:`\rho` of the change penalty (mean squared change over the
+#: stroke limit squared) [-]. The tracking terms are squared normalised RMS
+#: errors of order 1e-2; 1e-3 keeps the step where the model is trusted.
+DEFAULT_CHANGE_PENALTY = 1e-3
+#: Weight :math:`\rho_2` of the penalty on the change's second difference [-]:
+#: a change at the design step's Nyquist frequency costs (4 / 1)^2 x rho_2 / rho
+#: times a slow one, so the update does not add the sample-to-sample wiggles
+#: whose response the model predicts worst (the servovalve, the oil column).
+DEFAULT_CHANGE_SMOOTHING = 1.0
+#: High-pass of the acceleration-error integration, as a fraction of the
+#: model's lowest natural frequency [-].
+HIGHPASS_FRACTION = 0.25
+#: Low-pass of the carried model error [Hz] (zero-phase Butterworth, order 4):
+#: above it the model's phase is not trusted (oil column, servovalve), and
+#: learning there makes the next run worse instead of better (the Q-filter of
+#: iterative learning control).
+DEFAULT_LEARNING_CUTOFF = 20.0
+#: Steps either side of an inter-sample violation constrained with it.
+_NEIGHBOURS = 3
+#: Sensor-noise standard deviations (from the quiet recording before the
+#: command starts) a measured peak may exceed a capacity by before the run
+#: counts as over it: with the stroke on its limit for hundreds of samples,
+#: noise alone reaches 3-4 standard deviations there.
+NOISE_ALLOWANCE = 4.5
+#: A run counts as over a limit when a measured peak exceeds the capacity by this fraction.
+RUN_TOLERANCE = 1e-3
+
+
+class IterationStatus(str, Enum):
+    """Outcome of an iteration."""
+
+    UPDATED = "updated"
+    """A new command, verified: predicted peaks within the limits, predicted error no worse."""
+    RUN_EXCEEDED = "run_exceeded"
+    """The measured run exceeded a limit: no update from it."""
+    WORSE = "worse"
+    """The best update the model predicts is worse than the measured run: refused."""
+    LIMITS_EXCEEDED = "limits_exceeded"
+    """The new command's predicted peaks exceed a limit on the fine grid: refused."""
+    INFEASIBLE = "infeasible"
+    """No command keeps the predicted peaks within the limits."""
+    SOLVER_FAILED = "solver_failed"
+    """The solver gave no confirmed optimum."""
+
+
+@dataclass(frozen=True)
+class IterationResult:
+    """An iteration: what the run measured, the next command and its prediction.
+
+    Units: time [s], displacements [m], accelerations [m/s^2], force [N],
+    flow [m^3/s]; arrays have one entry a design sample k = 0..N, at the
+    problem's full scale (a trial run's measurements divided by its level).
+
+    Attributes
+    ----------
+    status : IterationStatus
+        ``UPDATED`` only when ``command`` may be played.
+    message : str
+        Why, in one sentence.
+    iteration : int
+        Number of the new command (the run measured played iteration - 1).
+    run_scale : float
+        Level the measured run played the command at [-].
+    delay : float
+        Recorder time at which the command started [s].
+    delay_estimated : bool
+        Whether ``delay`` came from the stroke cross-correlation.
+    time : ndarray
+        Design sample times [s].
+    previous_command, command : ndarray
+        :math:`u_{old}` (the file's samples, full scale) and the new command
+        [m] (empty unless updated).
+    target_displacement, target_acceleration : ndarray
+        The base-excitation response (N+1, n).
+    measured_displacement, measured_acceleration : dict
+        Floor number -> the run's response at full scale (displacement from
+        the model plus the integrated acceleration error).
+    predicted_displacement, predicted_acceleration : ndarray
+        The new command's prediction, model plus carried error (N+1, n).
+    measured_nrms, predicted_nrms : dict
+        Eq. 28 per floor, ``x<i>``, ``a<i>`` (measured floors only for the run).
+    measured_peaks, predicted_peaks, utilization : dict
+        ``stroke_m``, ``force_n``, ``flow_m3_s``: the run's peaks at its own
+        level, the new command's predicted peaks (fine grid), predicted / capacity.
+    limits : dict
+        Capacities.
+    objective_measured, objective_predicted : float
+        The design's tracking objective (weighted sum of squared normalised
+        errors) of the run and of the new command's prediction.
+    step_penalty : dict
+        ``weight`` :math:`\\rho`, ``value`` (the penalty at the new command),
+        ``rms_change_m``.
+    flow_source : str
+        Measured channel or the estimate used.
+    highpass_hz : float
+        High-pass of the acceleration-error integration [Hz].
+    model_error : dict of ndarray
+        The carried error at full scale: ``x<i>``, ``a<i>`` (measured floors),
+        ``stroke``, ``force``, ``flow``.
+    design : CommandDesign or None
+        The new command as a design (for :func:`write_command_csv`), its
+        ``verification`` traces the predicted plant (model plus carried error).
+    solve_time, build_time : float
+        [s].
+    """
+
+    status: IterationStatus
+    message: str
+    iteration: int
+    run_scale: float
+    delay: float
+    delay_estimated: bool
+    time: NDArray[np.float64]
+    previous_command: NDArray[np.float64]
+    command: NDArray[np.float64]
+    target_displacement: NDArray[np.float64]
+    target_acceleration: NDArray[np.float64]
+    measured_displacement: dict[int, NDArray[np.float64]]
+    measured_acceleration: dict[int, NDArray[np.float64]]
+    predicted_displacement: NDArray[np.float64]
+    predicted_acceleration: NDArray[np.float64]
+    measured_nrms: dict[str, float]
+    predicted_nrms: dict[str, float]
+    measured_peaks: dict[str, float]
+    predicted_peaks: dict[str, float]
+    utilization: dict[str, float]
+    limits: dict[str, float]
+    objective_measured: float
+    objective_predicted: float
+    step_penalty: dict[str, float]
+    flow_source: str
+    highpass_hz: float
+    model_error: dict[str, NDArray[np.float64]]
+    design: CommandDesign | None
+    build_time: float
+    solve_time: float
+    channels: dict[str, str]
+
+    @property
+    def updated(self) -> bool:
+        """Whether the new command may be played."""
+        return self.status is IterationStatus.UPDATED
+
+
+def iterate_command(
+    problem: Problem,
+    command: ArrayLike,
+    measured: Any,
+    *,
+    floors: Sequence[str] | Mapping[int, str],
+    stroke: str = "stroke",
+    force: str = "force",
+    flow: str | None = None,
+    run_scale: float = 1.0,
+    delay: float | None = None,
+    change_penalty: float = DEFAULT_CHANGE_PENALTY,
+    change_smoothing: float = DEFAULT_CHANGE_SMOOTHING,
+    highpass: float | None = None,
+    learning_cutoff: float = DEFAULT_LEARNING_CUTOFF,
+    iteration: int = 1,
+    solver: str = "clarabel",
+    progress: Callable[[str], None] | None = None,
+    **settings: Any,
+) -> IterationResult:
+    """The next command from a measured run of ``command``.
+
+    Parameters
+    ----------
+    problem
+        The design problem (its model, record, limits and settings; the design
+        model must be the coupled one, ``csi = true``).
+    command
+        The command samples the run played, :math:`x_c(k \\Delta t)`, k = 0..N [m],
+        at the problem's design step (before ``run_scale``).
+    measured
+        A :class:`~lsss_opt.recording.Recording` of the run: absolute floor
+        accelerations, stroke and force (and flow, if measured), SI.
+    floors
+        Floor acceleration channels bottom to roof (one a floor), or
+        ``{floor: channel}`` for a subset of floors (1-based).
+    stroke, force, flow
+        Channel names; without a flow channel the flow is estimated from the
+        measured stroke and force (Eq. 33, :func:`._measured.estimate_flow`).
+    run_scale
+        Level the run played the command at, 0 < s <= 1 [-] (0.25 for a 25 %
+        trial); the next command is for full scale.
+    delay
+        Recorder time at which the command started [s]; estimated from the
+        stroke when None.
+    change_penalty
+        :math:`\\rho` >= 0 [-] of the penalty on the change.
+    highpass
+        High-pass of the acceleration-error integration [Hz]; default
+        ``HIGHPASS_FRACTION`` times the model's lowest natural frequency.
+    iteration
+        Number of the new command (the design is 0) [-].
+    solver, **settings
+        As for :func:`~lsss_opt.design.design_command`.
+    progress
+        Called with a line of text at each stage.
+    """
+    say = progress or (lambda _line: None)
+    check_solver(solver, settings)
+    model_kind = "coupled" if problem.design.csi and problem.design.objective == "tracking" else "other"
+    if model_kind != "coupled":
+        raise InputError(
+            "design.csi", "iterating plays the coupled shaker-building model; expected csi = true, objective tracking"
+        )
+    n_samples = problem.ground_motion.n_samples
+    dt = problem.design.time_step
+    previous = np.asarray(command, dtype=float)
+    if previous.shape != (n_samples,) or not np.all(np.isfinite(previous)):
+        raise InputError(
+            "command", f"got {previous.shape} samples; expected {n_samples} finite samples at {dt:g} s (the problem's)"
+        )
+    for name, value, low in (("run_scale", run_scale, 0.0), ("change_penalty", change_penalty, -1.0)):
+        if not (np.isfinite(value) and value > low) or (name == "change_penalty" and value < 0):
+            raise InputError(name, f"got {value!r}; expected {'0 < s <= 1' if name == 'run_scale' else '>= 0'}")
+    if run_scale > 1.0:
+        raise InputError("run_scale", f"got {run_scale!r}; expected 0 < s <= 1 (a trial below full scale)")
+    if delay is not None and not np.isfinite(delay):
+        raise InputError("delay", f"got {delay!r} s; expected a finite time")
+    if highpass is not None and not (np.isfinite(highpass) and highpass > 0):
+        raise InputError("highpass", f"got {highpass!r} Hz; expected > 0")
+    if isinstance(iteration, bool) or not isinstance(iteration, int) or iteration < 1:
+        raise InputError("iteration", f"got {iteration!r}; expected a whole number >= 1")
+    n = problem.building.n_floors
+    mapping = channel_map(measured, floors, n, stroke=stroke, force=force, flow=flow)
+    if measured.n_samples * measured.time_step < (n_samples - 1) * dt:
+        raise InputError(
+            "measured",
+            f"the recording lasts {measured.n_samples * measured.time_step:.3f} s, the command"
+            f" {(n_samples - 1) * dt:.3f} s; expected a recording that covers the whole command",
+        )
+
+    start = time.perf_counter()
+    model = build_design_model(problem)
+    reference = reference_outputs(problem)
+    played = run_scale * previous
+    outputs = _model_outputs(model, played)
+    delay_estimated = delay is None
+    if delay is None:
+        say("aligning: cross-correlating the measured stroke with the model's...")
+        delay = align_delay(measured, mapping["stroke"], outputs["stroke"], dt)
+    say(f"the command starts at t = {delay:.4f} s of the recording")
+    run = _measured_run(problem, measured, mapping, delay, delay_estimated)
+    highpass_hz = highpass or HIGHPASS_FRACTION * float(np.min(problem.building.modal_properties().frequencies))
+    capacities = {"stroke": problem.shaker.stroke, "force": problem.shaker.force, "flow": problem.shaker.flow}
+    measured_peaks = {LIMIT_KEYS[name]: float(np.max(np.abs(getattr(run, name)))) for name in LIMIT_OUTPUTS}
+    noise = quiet_noise(measured, {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}, delay, dt)
+    allowance = {LIMIT_KEYS[name]: NOISE_ALLOWANCE * noise.get(name, 0.0) for name in LIMIT_OUTPUTS}
+    error = _model_error(run, outputs, n, dt, highpass_hz)
+    error = {key: lowpass(value, dt, learning_cutoff, 4) for key, value in error.items()}
+    full_error = {key: value / run_scale for key, value in error.items()}
+    measured_x = {floor: (outputs[f"x{floor}"] + error[f"x{floor}"]) / run_scale for floor in run.floors}
+    measured_a = {floor: (outputs[f"a{floor}"] + error[f"a{floor}"]) / run_scale for floor in run.floors}
+    base_states, target_a = base_response(problem, problem.ground_motion.acceleration)
+    target_x = base_states[:, :n]
+    measured_nrms = _nrms(target_x, target_a, measured_x, measured_a)
+    common = {
+        "iteration": iteration,
+        "run_scale": float(run_scale),
+        "delay": float(delay),
+        "delay_estimated": delay_estimated,
+        "time": np.arange(n_samples) * dt,
+        "previous_command": previous,
+        "target_displacement": target_x,
+        "target_acceleration": target_a,
+        "measured_displacement": measured_x,
+        "measured_acceleration": measured_a,
+        "measured_nrms": measured_nrms,
+        "measured_peaks": measured_peaks,
+        "limits": {LIMIT_KEYS[name]: value for name, value in capacities.items()},
+        "flow_source": run.flow_source,
+        "highpass_hz": highpass_hz,
+        "model_error": full_error,
+        "channels": run.channels,
+    }
+    over = [
+        key
+        for key, value in measured_peaks.items()
+        if value > common["limits"][key] * (1 + RUN_TOLERANCE) + allowance[key]
+    ]
+    if over:
+        details = ", ".join(f"{key} {measured_peaks[key]:.4g} > {common['limits'][key]:.4g}" for key in over)
+        return _refused(
+            common,
+            IterationStatus.RUN_EXCEEDED,
+            f"the measured run exceeded a limit ({details}): no update is made from it; play a lower level",
+            time.perf_counter() - start,
+        )
+
+    tracked = build_tracked_outputs(problem, model, reference)
+    offsets = _tracking_offsets(tracked.names, full_error, problem)
+    corrected = dataclasses.replace(tracked, reference=tracked.reference - offsets[1:])
+    limit_offsets = {name: full_error[name][1:] for name in LIMIT_OUTPUTS}
+    design_qp = build_qp(
+        problem,
+        model,
+        corrected,
+        limits=capacities,
+        building_response=reference,
+        limit_offsets=limit_offsets,
+        change_penalty=change_penalty,
+        change_smoothing=change_smoothing,
+        previous_input=previous,
+    )
+    build_time = time.perf_counter() - start
+    qp = design_qp.program()
+    say(f"built the iteration QP: {qp.n_variables:,} variables, {qp.n_constraints:,} constraints ({build_time:.2f} s)")
+    result, solve_time = _solve(design_qp, full_error, problem, solver, settings, say)
+    common["build_time"] = build_time
+    common["solve_time"] = solve_time
+    if result.x is None or result.status is not Status.OPTIMAL or not _accurate(_residuals(design_qp, result)):
+        status = (
+            IterationStatus.INFEASIBLE if result.status is Status.PRIMAL_INFEASIBLE else IterationStatus.SOLVER_FAILED
+        )
+        reason = (
+            "no command keeps the predicted stroke, force and flow within the limits"
+            if status is IterationStatus.INFEASIBLE
+            else f"{result.solver} gave no confirmed optimum ({result.raw_status})"
+        )
+        return _refused(common, status, reason, 0.0, keep_times=True)
+    states, inputs = design_qp.unscale(result.x)
+    new_outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
+    new_command = new_outputs[:, model.output_names.index("command")]
+    objective_measured = _tracking_objective(corrected, _terms(corrected, simulate(model.system, previous), previous))
+    objective_predicted = _tracking_objective(corrected, _terms(corrected, states, inputs))
+    change = new_command - previous
+    penalty_value = change_penalty / (n_samples - 1) * float(np.sum((change / model.input_scale) ** 2))
+    verification = verify_command(
+        problem.building,
+        problem.shaker,
+        new_command,
+        dt,
+        shaker_floor=problem.shaker_floor,
+        fine_factor=problem.design.fine_factor,
+        post_roll=problem.design.post_roll,
+        pade_order=problem.design.pade_order,
+        offsets={name: full_error[name] for name in LIMIT_OUTPUTS},
+    )
+    predicted_x = verification.displacement.copy()
+    predicted_a = verification.acceleration.copy()
+    for floor in run.floors:
+        predicted_x[:, floor - 1] += full_error[f"x{floor}"]
+        predicted_a[:, floor - 1] += full_error[f"a{floor}"]
+    predicted_nrms = floor_errors(target_x[1:], predicted_x[1:], target_a[1:], predicted_a[1:])
+    common.update(
+        predicted_displacement=predicted_x,
+        predicted_acceleration=predicted_a,
+        predicted_nrms=predicted_nrms,
+        predicted_peaks=dict(verification.peaks),
+        utilization=dict(verification.utilization),
+        objective_measured=objective_measured,
+        objective_predicted=objective_predicted,
+        step_penalty={
+            "weight": float(change_penalty),
+            "value": penalty_value,
+            "rms_change_m": float(np.sqrt(np.mean(change**2))),
+        },
+    )
+    if not verification.within_limits:
+        worst = max(verification.utilization, key=verification.utilization.get)
+        return _refused(
+            common,
+            IterationStatus.LIMITS_EXCEEDED,
+            f"the new command's predicted {worst} reaches {verification.utilization[worst]:.3f} of its limit"
+            f" (t = {verification.peak_times[worst]:.2f} s); not to be played",
+            solve_time,
+            keep_times=True,
+            keep_prediction=True,
+        )
+    if objective_predicted > objective_measured * (1.0 + 1e-9):
+        return _refused(
+            common,
+            IterationStatus.WORSE,
+            f"the best update within the limits predicts a larger error than the run measured (objective"
+            f" {objective_predicted:.4g} > {objective_measured:.4g}); play the previous command again",
+            solve_time,
+            keep_times=True,
+            keep_prediction=True,
+        )
+    worst_floor = max((key for key in predicted_nrms if key[0] == "x"), key=predicted_nrms.get)
+    message = (
+        f"iteration {iteration}: predicted largest displacement NRMS {predicted_nrms[worst_floor]:.4f} ({worst_floor})"
+        + (
+            f", measured {max(v for k, v in measured_nrms.items() if k[0] == 'x'):.4f}"
+            if any(k[0] == "x" for k in measured_nrms)
+            else ""
+        )
+        + "; predicted peaks "
+        + ", ".join(f"{key} {value:.3f}" for key, value in verification.utilization.items())
+        + " of capacity"
+    )
+    say(message)
+    design = _as_design(
+        problem,
+        model,
+        design_qp,
+        result,
+        verification,
+        new_command,
+        predicted_x,
+        predicted_a,
+        target_x,
+        target_a,
+        predicted_nrms,
+        objective_predicted,
+        build_time,
+        solve_time,
+        message,
+    )
+    return IterationResult(
+        status=IterationStatus.UPDATED, message=message, command=new_command, design=design, **common
+    )
+
+
+def _model_outputs(model: DesignModel, command: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+    """The design model's outputs for a command (the QP's own discretisation)."""
+    states = simulate(model.system, command)
+    values = states @ model.output_matrix.T + command[:, None] * model.feedthrough[:, 0][None, :]
+    return {name: values[:, index] for index, name in enumerate(model.output_names)}
+
+
+def _measured_run(
+    problem: Problem, recording: Any, mapping: dict[str, str], delay: float, estimated: bool
+) -> MeasuredRun:
+    dt = problem.design.time_step
+    n_steps = problem.ground_motion.n_samples - 1
+    sampled = resample_channels(recording, mapping, delay, n_steps, dt)
+    floors = {int(key[1:]): values for key, values in sampled.items() if key[0] == "a"}
+    if "flow" in sampled:
+        flow, source = sampled["flow"], f"measured (channel {mapping['flow']!r})"
+    else:
+        flow = estimate_flow(sampled["stroke"], sampled["force"], problem.shaker, dt)
+        source = (
+            "estimated from the measured stroke and force by Eq. 33 with the model's A, V, beta, k_le"
+            " (Q = A dx_s/dt + k_le F + V/(4 beta A) dF/dt, central differences after a 20 Hz low-pass)"
+        )
+    return MeasuredRun(
+        delay=delay,
+        delay_estimated=estimated,
+        floors=floors,
+        stroke=sampled["stroke"],
+        force=sampled["force"],
+        flow=flow,
+        flow_source=source,
+        channels=dict(mapping),
+    )
+
+
+def _model_error(
+    run: MeasuredRun, outputs: dict[str, NDArray[np.float64]], n: int, dt: float, highpass: float
+) -> dict[str, NDArray[np.float64]]:
+    """Measured minus model, per output, at the run's level; floors integrated
+    from their acceleration error (:func:`._measured.integrate_error`)."""
+    error = {
+        "stroke": run.stroke - outputs["stroke"],
+        "force": run.force - outputs["force"],
+        "flow": run.flow - outputs["flow"],
+    }
+    for floor, acceleration in run.floors.items():
+        difference = acceleration - outputs[f"a{floor}"]
+        velocity, displacement = integrate_error(difference, dt, highpass)
+        error[f"a{floor}"] = difference
+        error[f"v{floor}"] = velocity
+        error[f"x{floor}"] = displacement
+    return error
+
+
+def _tracking_offsets(
+    names: Sequence[str], error: dict[str, NDArray[np.float64]], problem: Problem
+) -> NDArray[np.float64]:
+    """The carried error of each tracking term (N+1, n_t); zero for unmeasured floors."""
+    n_samples = problem.ground_motion.n_samples
+    zero = np.zeros(n_samples)
+
+    def floor(kind: str, index: int) -> NDArray[np.float64]:
+        return error.get(f"{kind}{index}", zero) if index > 0 else zero
+
+    columns = []
+    building = problem.building
+    for name in names:
+        if name == "base_shear":
+            k = np.ones(building.n_floors) @ building.stiffness
+            c = np.ones(building.n_floors) @ building.damping
+            columns.append(sum(k[i] * floor("x", i + 1) + c[i] * floor("v", i + 1) for i in range(building.n_floors)))
+        elif name.startswith("drift"):
+            i = int(name[5:])
+            columns.append(floor("x", i) - floor("x", i - 1))
+        else:
+            columns.append(floor(name[0], int(name[1:])))
+    return np.column_stack(columns)
+
+
+def _nrms(
+    target_x: NDArray[np.float64],
+    target_a: NDArray[np.float64],
+    displacement: dict[int, NDArray[np.float64]],
+    acceleration: dict[int, NDArray[np.float64]],
+) -> dict[str, float]:
+    """Eq. 28 for the measured floors only (``x<i>`` then ``a<i>``)."""
+    floors = sorted(displacement)
+    if not floors:
+        return {}
+    columns = [floor - 1 for floor in floors]
+    errors = floor_errors(
+        target_x[1:, columns],
+        np.column_stack([displacement[f] for f in floors])[1:],
+        target_a[1:, columns],
+        np.column_stack([acceleration[f] for f in floors])[1:],
+    )
+    # floor_errors numbers its columns 1..m: give them their floors back.
+    out = {f"x{floor}": errors[f"x{i + 1}"] for i, floor in enumerate(floors)}
+    out.update({f"a{floor}": errors[f"a{i + 1}"] for i, floor in enumerate(floors)})
+    return out
+
+
+def _terms(tracked: Any, states: NDArray[np.float64], inputs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The tracking terms' model values at steps 1..N (N, n_t)."""
+    return states[1:] @ tracked.rows.T + inputs[1:, None] * tracked.feedthrough[None, :]
+
+
+def _tracking_objective(tracked: Any, terms: NDArray[np.float64]) -> float:
+    """Weighted sum of squared normalised errors, the design's objective without regularisation."""
+    return float(np.sum(tracked.weights * np.sum((terms - tracked.reference) ** 2, axis=0)))
+
+
+def _solve(
+    design_qp: DesignQP,
+    error: dict[str, NDArray[np.float64]],
+    problem: Problem,
+    solver: str,
+    settings: dict[str, Any],
+    say: Callable[[str], None],
+) -> tuple[SolverResult, float]:
+    """The designer's solve: its tries of settings, our residual check, and
+    inter-sample rows where the predicted plant (model plus carried error)
+    exceeds a limit between samples."""
+    qp = design_qp.program()
+    solve_time = 0.0
+    refinements = 0
+    warm: WarmStart | None = None
+    attempts = _attempts(solver, settings)
+    while True:
+        for index, extra in enumerate(attempts):
+            result = solve_qp(qp, solver=solver, warm_start=warm, **settings, **extra)
+            solve_time += result.setup_time + result.solve_time
+            say(
+                f"  {result.raw_status} after {result.iterations} iterations,"
+                f" {result.setup_time + result.solve_time:.2f} s"
+            )
+            if (result.status is Status.OPTIMAL and _accurate(_residuals(design_qp, result))) or index == len(
+                attempts
+            ) - 1:
+                break
+        if result.status is not Status.OPTIMAL or result.x is None:
+            return result, solve_time
+        states, inputs = design_qp.unscale(result.x)
+        points, offsets = _violations(design_qp, states, inputs, error, problem.design.fine_factor)
+        if not points or refinements >= problem.design.max_refinements:
+            return result, solve_time
+        refinements += 1
+        say(f"  a predicted limit is exceeded between samples: constraining {len(points)} inter-sample points")
+        design_qp.add_intersample(points, offsets)
+        qp = design_qp.program()
+        warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
+
+
+def _violations(
+    design_qp: DesignQP,
+    states: NDArray[np.float64],
+    inputs: NDArray[np.float64],
+    error: dict[str, NDArray[np.float64]],
+    fine_factor: int,
+) -> tuple[list[tuple[str, int, float]], NDArray[np.float64]]:
+    """Inter-sample points to constrain next and their offsets, as the designer
+    chooses them, on the predicted plant: the model's output between samples
+    plus the carried error interpolated linearly."""
+    points: list[tuple[str, int, float]] = []
+    offsets: list[float] = []
+    known = set(design_qp.intersample)
+    fractions = [j / fine_factor for j in range(1, fine_factor)]
+    any_over = False
+    for name in LIMIT_OUTPUTS:
+        limit = design_qp.design_limits[name]
+        offset = error[name]
+        over = np.zeros(design_qp.n_steps, dtype=bool)
+        for fraction in fractions:
+            between = (1.0 - fraction) * offset[:-1] + fraction * offset[1:]
+            values = design_qp.intersample_outputs(states, inputs, name, fraction) + between
+            over |= np.abs(values) > limit * (1 + 1e-7)
+        any_over |= bool(over.any())
+        row, d = design_qp.model.row(name)
+        at_samples = np.abs(states @ row + d * inputs + offset)
+        on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
+        steps: set[int] = set()
+        for step in np.flatnonzero(over | on_limit) + 1:
+            steps.update(range(max(1, step - _NEIGHBOURS), min(design_qp.n_steps, step + _NEIGHBOURS) + 1))
+        for step in sorted(steps):
+            for fraction in fractions:
+                point = (name, step, fraction)
+                if point not in known:
+                    points.append(point)
+                    offsets.append((1.0 - fraction) * offset[step - 1] + fraction * offset[step])
+    if not any_over:
+        return [], np.zeros(0)
+    return points, np.array(offsets)
+
+
+_EMPTY_PREDICTION = {
+    "predicted_displacement": np.zeros((0, 0)),
+    "predicted_acceleration": np.zeros((0, 0)),
+    "predicted_nrms": {},
+    "predicted_peaks": {},
+    "utilization": {},
+    "objective_measured": float("nan"),
+    "objective_predicted": float("nan"),
+    "step_penalty": {},
+}
+
+
+def _refused(
+    common: dict[str, Any],
+    status: IterationStatus,
+    reason: str,
+    elapsed: float,
+    *,
+    keep_times: bool = False,
+    keep_prediction: bool = False,
+) -> IterationResult:
+    values = dict(common)
+    if not keep_times:
+        values.update(build_time=elapsed, solve_time=0.0)
+    if not keep_prediction:
+        for key, value in _EMPTY_PREDICTION.items():
+            values.setdefault(key, value)
+    return IterationResult(status=status, message=reason, command=np.zeros(0), design=None, **values)
+
+
+def _as_design(
+    problem: Problem,
+    model: DesignModel,
+    design_qp: DesignQP,
+    result: SolverResult,
+    verification: Verification,
+    command: NDArray[np.float64],
+    predicted_x: NDArray[np.float64],
+    predicted_a: NDArray[np.float64],
+    target_x: NDArray[np.float64],
+    target_a: NDArray[np.float64],
+    predicted_nrms: dict[str, float],
+    objective: float,
+    build_time: float,
+    solve_time: float,
+    message: str,
+) -> CommandDesign:
+    """The new command as a :class:`CommandDesign` whose verification traces
+    are the predicted plant's (the model's playback plus the carried error)."""
+    predicted = {
+        "x_sa": verification.shaker_displacement,
+        "stroke": verification.stroke,
+        "force": verification.force,
+        "flow": verification.flow,
+    }
+    capacities = {"stroke_m": problem.shaker.stroke, "force_n": problem.shaker.force, "flow_m3_s": problem.shaker.flow}
+    return CommandDesign(
+        status=DesignStatus.VERIFIED,
+        message=message,
+        solver=result.solver,
+        solver_status=result.raw_status,
+        solver_result_status=result.status,
+        time=verification.time,
+        command=command,
+        predicted=predicted,
+        displacement=predicted_x,
+        acceleration=predicted_a,
+        reference_displacement=target_x,
+        reference_acceleration=target_a,
+        nrms=predicted_nrms,
+        nrms_predicted=predicted_nrms,
+        limits=capacities,
+        design_limits={LIMIT_KEYS[name]: value for name, value in design_qp.design_limits.items()},
+        peaks=dict(verification.peaks),
+        peak_times=dict(verification.peak_times),
+        utilization=dict(verification.utilization),
+        active=_active_intervals(design_qp, predicted, verification.time),
+        objective=objective,
+        build_time=build_time,
+        solve_time=solve_time,
+        verify_time=0.0,
+        iterations=result.iterations,
+        refinements=0,
+        intersample_constraints=len(design_qp.intersample),
+        residuals=_residuals(design_qp, result),
+        solver_settings=dict(result.settings),
+        solution=None,
+        model=model.kind,
+        notes=(*model.notes, "iterated on a measured run: predictions are the model plus the run's carried error"),
+        verification=verification,
+    )
