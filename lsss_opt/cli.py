@@ -265,6 +265,9 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--resume", action="store_true", help="continue the benchmark whose runs.jsonl is in --out")
     bench.set_defaults(run=_bench)
+    from ._cli_iterate import add_iterate_parser
+
+    add_iterate_parser(commands)
     return parser
 
 

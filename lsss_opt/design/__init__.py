@@ -1,20 +1,36 @@
-"""Command design: the constrained QP with CSI, verified before it is returned."""
+"""Command design: the constrained QP with CSI, verified before it is returned, and
+its iteration on measured runs (:func:`iterate_command`)."""
 
 from __future__ import annotations
 
+from ._iterate_report import iteration_html, iteration_json
 from ._report import COMMAND_COLUMNS, design_report, write_command_csv
 from ._result import ActiveInterval, CommandDesign, DesignStatus
 from .designer import design_command
+from .iterate import (
+    DEFAULT_CHANGE_PENALTY,
+    DEFAULT_CHANGE_SMOOTHING,
+    IterationResult,
+    IterationStatus,
+    iterate_command,
+)
 from .verify import Verification, verify_command
 
 __all__ = [
     "COMMAND_COLUMNS",
+    "DEFAULT_CHANGE_PENALTY",
+    "DEFAULT_CHANGE_SMOOTHING",
     "ActiveInterval",
     "CommandDesign",
     "DesignStatus",
+    "IterationResult",
+    "IterationStatus",
     "Verification",
     "design_command",
     "design_report",
+    "iterate_command",
+    "iteration_html",
+    "iteration_json",
     "verify_command",
     "write_command_csv",
 ]

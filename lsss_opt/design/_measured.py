@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.fft
 import scipy.signal as signal
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
@@ -247,27 +246,35 @@ def integrate_error(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Velocity and displacement of an acceleration error signal (N+1,) [m/s^2].
 
-    Integrated in the frequency domain (zero-padded to twice its length),
-    :math:`V = A / (i\\omega)`, :math:`X = -A / \\omega^2`, each times the
-    zero-phase high-pass :math:`(f/f_h)^4 / (1 + (f/f_h)^4)` that removes the
-    drift sensor noise would otherwise integrate into.
+    Integrated in time from rest (the run starts at rest, so both start at
+    zero exactly) by the trapezoidal rule, each integral then high-passed
+    (zero-phase Butterworth, order 2 forwards and backwards, at ``highpass``
+    [Hz]) to remove the drift that sensor noise integrates into:
+
+    .. math::
+
+        v = H_{hp} \\int_0^t e_a, \\qquad x = H_{hp} \\int_0^t v
+
+    (A frequency-domain division by :math:`-\\omega^2` was tried first: it
+    ignores the known start at rest and, where the record ends with the
+    building still moving, put errors of 4-9 % of the target's RMS below
+    1.5 Hz even without noise.)
 
     Returns
     -------
     tuple of ndarray
         ``(velocity [m/s], displacement [m])``.
     """
-    n = acceleration.size
-    size = scipy.fft.next_fast_len(2 * n)
-    spectrum = scipy.fft.rfft(acceleration, size)
-    frequency = scipy.fft.rfftfreq(size, time_step)
-    omega = 2.0 * np.pi * frequency
-    ratio = (frequency / highpass) ** 4
-    gain = ratio / (1.0 + ratio)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        velocity = np.where(omega > 0, spectrum * gain / (1j * omega), 0.0)
-        displacement = np.where(omega > 0, -spectrum * gain / omega**2, 0.0)
-    return scipy.fft.irfft(velocity, size)[:n], scipy.fft.irfft(displacement, size)[:n]
+    sos = signal.butter(2, highpass / (0.5 / time_step), btype="highpass", output="sos")
+
+    def integral(values: NDArray[np.float64]) -> NDArray[np.float64]:
+        out = np.zeros_like(values)
+        out[1:] = np.cumsum(0.5 * (values[1:] + values[:-1])) * time_step
+        return out
+
+    velocity = signal.sosfiltfilt(sos, integral(acceleration))
+    displacement = signal.sosfiltfilt(sos, integral(velocity))
+    return velocity, displacement
 
 
 def quiet_noise(recording: Any, mapping: Mapping[str, str], delay: float, time_step: float) -> dict[str, float]:

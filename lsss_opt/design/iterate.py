@@ -33,12 +33,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..discretize import simulate
+from ..discretize import exact_discretization, simulate
 from ..errors import InputError
 from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart, check_solver, solve_qp
 from ._measured import (
+    ANTI_ALIAS_FRACTION,
+    ANTI_ALIAS_ORDER,
     MeasuredRun,
     align_delay,
     channel_map,
@@ -54,17 +56,27 @@ from ._result import CommandDesign, DesignStatus
 from .designer import ACTIVE_FRACTION, _accurate, _active_intervals, _attempts, _residuals
 from .verify import LIMIT_KEYS, Verification, verify_command
 
-__all__ = ["DEFAULT_CHANGE_PENALTY", "IterationResult", "IterationStatus", "iterate_command"]
+__all__ = [
+    "DEFAULT_CHANGE_PENALTY",
+    "DEFAULT_CHANGE_SMOOTHING",
+    "IterationResult",
+    "IterationStatus",
+    "iterate_command",
+]
 
-#: Weight :math:`\rho` of the change penalty (mean squared change over the
+#: Weight :math:`\rho` of the step penalty (mean squared change over the
 #: stroke limit squared) [-]. The tracking terms are squared normalised RMS
-#: errors of order 1e-2; 1e-3 keeps the step where the model is trusted.
-DEFAULT_CHANGE_PENALTY = 1e-3
+#: errors of order 1e-2; a change of a tenth of the stroke costs 1e-6 with
+#: 1e-4: it settles what the tracking leaves free without slowing the
+#: learning (1e-3 and 1e-4 gave the same runs on the paper's example).
+DEFAULT_CHANGE_PENALTY = 1e-4
 #: Weight :math:`\rho_2` of the penalty on the change's second difference [-]:
-#: a change at the design step's Nyquist frequency costs (4 / 1)^2 x rho_2 / rho
-#: times a slow one, so the update does not add the sample-to-sample wiggles
-#: whose response the model predicts worst (the servovalve, the oil column).
-DEFAULT_CHANGE_SMOOTHING = 1.0
+#: a change at the design step's Nyquist frequency costs 16 rho_2, one at
+#: 3 Hz (2 pi 3 Hz 0.01 s)^4 rho_2 = 1e-3 rho_2, so the update does not add the
+#: sample-to-sample wiggles whose response the model predicts worst (the
+#: servovalve, the oil column): with 1, the true plant's force peak rose above
+#: its capacity by the second update on the paper's example; with 100 it did not.
+DEFAULT_CHANGE_SMOOTHING = 100.0
 #: High-pass of the acceleration-error integration, as a fraction of the
 #: model's lowest natural frequency [-].
 HIGHPASS_FRACTION = 0.25
@@ -73,6 +85,8 @@ HIGHPASS_FRACTION = 0.25
 #: learning there makes the next run worse instead of better (the Q-filter of
 #: iterative learning control).
 DEFAULT_LEARNING_CUTOFF = 20.0
+#: Grid refinement of the model's playback compared with the recording.
+RECORDED_FACTOR = 4
 #: Steps either side of an inter-sample violation constrained with it.
 _NEIGHBOURS = 3
 #: Sensor-noise standard deviations (from the quiet recording before the
@@ -307,11 +321,11 @@ def iterate_command(
     measured_peaks = {LIMIT_KEYS[name]: float(np.max(np.abs(getattr(run, name)))) for name in LIMIT_OUTPUTS}
     noise = quiet_noise(measured, {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}, delay, dt)
     allowance = {LIMIT_KEYS[name]: NOISE_ALLOWANCE * noise.get(name, 0.0) for name in LIMIT_OUTPUTS}
-    error = _model_error(run, outputs, n, dt, highpass_hz)
+    error = _model_error(run, _as_recorded(model, played, dt), n, dt, highpass_hz)
     error = {key: lowpass(value, dt, learning_cutoff, 4) for key, value in error.items()}
     full_error = {key: value / run_scale for key, value in error.items()}
     measured_x = {floor: (outputs[f"x{floor}"] + error[f"x{floor}"]) / run_scale for floor in run.floors}
-    measured_a = {floor: (outputs[f"a{floor}"] + error[f"a{floor}"]) / run_scale for floor in run.floors}
+    measured_a = {floor: values / run_scale for floor, values in run.floors.items()}
     base_states, target_a = base_response(problem, problem.ground_motion.acceleration)
     target_x = base_states[:, :n]
     measured_nrms = _nrms(target_x, target_a, measured_x, measured_a)
@@ -474,9 +488,33 @@ def iterate_command(
 
 
 def _model_outputs(model: DesignModel, command: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
-    """The design model's outputs for a command (the QP's own discretisation)."""
+    """The design model's outputs for a command at the samples (the QP's own discretisation)."""
     states = simulate(model.system, command)
     values = states @ model.output_matrix.T + command[:, None] * model.feedthrough[:, 0][None, :]
+    return {name: values[:, index] for index, name in enumerate(model.output_names)}
+
+
+def _as_recorded(model: DesignModel, command: NDArray[np.float64], time_step: float) -> dict[str, NDArray[np.float64]]:
+    """The model's outputs as the recording's channels are read: computed on a
+    grid :data:`RECORDED_FACTOR` times finer (first-order hold, exact), low-passed
+    like them, then taken at the samples.
+
+    Compared with a measured channel this way, content above the design band
+    is treated alike in both; compared with the model's samples, the
+    acceleration's content above the design step's Nyquist frequency (the
+    actuator's force steps) aliases into slow errors that integrate into
+    displacement errors of a third of the target (tried on the paper's example).
+    """
+    a, b = model.continuous  # type: ignore[misc]
+    fine_step = time_step / RECORDED_FACTOR
+    fine = exact_discretization(a, b, fine_step, hold="foh")
+    n_steps = command.size - 1
+    fine_command = np.interp(
+        np.arange(n_steps * RECORDED_FACTOR + 1) * fine_step, np.arange(n_steps + 1) * time_step, command
+    )
+    states = simulate(fine, fine_command)
+    values = states @ model.output_matrix.T + fine_command[:, None] * model.feedthrough[:, 0][None, :]
+    values = lowpass(values, fine_step, ANTI_ALIAS_FRACTION * 0.5 / time_step, ANTI_ALIAS_ORDER)[::RECORDED_FACTOR]
     return {name: values[:, index] for index, name in enumerate(model.output_names)}
 
 

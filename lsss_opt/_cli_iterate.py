@@ -1,0 +1,162 @@
+"""``lsss-opt iterate``: the next command from a measured run (issue 10)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["add_iterate_parser", "read_command_file"]
+
+#: Relative tolerance of a command file's time step against the problem's.
+TIME_STEP_TOLERANCE = 1e-6
+
+
+def add_iterate_parser(commands: Any) -> None:
+    """Register the subcommand on ``lsss-opt``'s subparsers."""
+    parser = commands.add_parser("iterate", help="the next command from a measured run (trial-run iteration)")
+    parser.add_argument("problem", metavar="PROBLEM.toml", help="the design's problem file")
+    parser.add_argument("--command", required=True, metavar="RUN_DIR/command.csv", help="the command the run played")
+    parser.add_argument(
+        "--measured", required=True, metavar="RECORDING", help="the run's recording (CSV, RPC III, MAT)"
+    )
+    parser.add_argument(
+        "--floors", required=True, metavar="CH1,...", help="floor acceleration channels bottom to roof, or 1=CH,3=CH"
+    )
+    parser.add_argument("--stroke", default="stroke", metavar="CH", help="stroke channel (default: stroke)")
+    parser.add_argument("--force", default="force", metavar="CH", help="force channel (default: force)")
+    parser.add_argument("--flow", metavar="CH", help="flow channel (default: estimated from stroke and force)")
+    parser.add_argument("--out", required=True, metavar="NEXT_DIR", help="folder for command.csv, iteration.json")
+    parser.add_argument("--run-scale", type=float, default=1.0, help="level the run played the command at (0.25)")
+    parser.add_argument("--delay", type=float, metavar="S", help="recorder time of the command's start [s]")
+    parser.add_argument("--rate", metavar="HZ", help="recording rate, for a CSV without a time_s column")
+    parser.add_argument("--change-penalty", type=float, help="weight of the step penalty (default 1e-4)")
+    parser.add_argument("--history", nargs="+", metavar="DIR", help="earlier iterations' folders, for the history")
+    parser.add_argument("--solver", default="clarabel", help="QP solver (default: clarabel)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    parser.set_defaults(run=run_iterate)
+
+
+def _floors(text: str) -> list[str] | dict[int, str]:
+    items = [item.strip() for item in text.split(",") if item.strip()]
+    if not items:
+        raise InputError("--floors", f"got {text!r}; expected channel names separated by commas")
+    if all("=" in item for item in items):
+        mapping: dict[int, str] = {}
+        for item in items:
+            floor, _, name = item.partition("=")
+            try:
+                mapping[int(floor)] = name.strip()
+            except ValueError:
+                raise InputError("--floors", f"got {item!r}; expected FLOOR=CHANNEL, e.g. 3=a3") from None
+        return mapping
+    if any("=" in item for item in items):
+        raise InputError("--floors", f"got {text!r}; expected all names or all FLOOR=CHANNEL pairs")
+    return items
+
+
+def read_command_file(path: Path, time_step: float, n_samples: int) -> np.ndarray:
+    """The ``xc_m`` samples of a design's or an iteration's ``command.csv``,
+    checked against the problem's time step and length."""
+    if not path.is_file():
+        raise InputError("--command", f"file {str(path)!r} not found")
+    import csv
+
+    with path.open(newline="", encoding="utf-8") as stream:
+        reader = csv.reader(stream)
+        header = next(reader, None)
+        rows = list(reader)
+    if not header or "xc_m" not in header or "time_s" not in header:
+        raise InputError("--command", f"{path} has no time_s and xc_m columns; expected a command.csv of lsss-opt")
+    try:
+        table = np.array([[float(row[header.index(name)]) for name in ("time_s", "xc_m")] for row in rows if row])
+    except (ValueError, IndexError):
+        raise InputError("--command", f"{path} has a non-numeric or missing time_s/xc_m value") from None
+    if table.shape[0] < 2 or not np.all(np.isfinite(table)):
+        raise InputError("--command", f"{path} has {table.shape[0]} finite rows; expected {n_samples}")
+    steps = np.diff(table[:, 0])
+    step = float(np.mean(steps))
+    if np.max(np.abs(steps - time_step)) > TIME_STEP_TOLERANCE * time_step + 1e-9:
+        raise InputError(
+            "--command", f"{path} has time step {step:.6g} s; the problem's design step is {time_step:.6g} s"
+        )
+    if table.shape[0] != n_samples:
+        raise InputError("--command", f"{path} has {table.shape[0]} samples; the problem's design has {n_samples}")
+    return table[:, 1]
+
+
+def _history(folders: list[str] | None) -> list[dict[str, Any]]:
+    rows = []
+    for folder in folders or []:
+        path = Path(folder) / "iteration.json"
+        if not path.is_file():
+            raise InputError("--history", f"{str(path)!r} not found; expected folders written by lsss-opt iterate")
+        try:
+            rows.append(json.loads(path.read_text(encoding="utf-8")))
+        except json.JSONDecodeError:
+            raise InputError("--history", f"{path} is not valid JSON") from None
+    return sorted(rows, key=lambda row: row.get("iteration", 0))
+
+
+def run_iterate(args: argparse.Namespace) -> int:
+    """The handler: every check before any work, nothing written on a refusal."""
+    from .cli import EXIT_FAILED, _write_atomic
+    from .design import DEFAULT_CHANGE_PENALTY, iterate_command, iteration_html, iteration_json, write_command_csv
+    from .problem import load_problem
+    from .recording import read_recording
+    from .solvers import check_solver
+
+    check_solver(args.solver)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    floors = _floors(args.floors)
+    history = _history(args.history)
+    problem = load_problem(args.problem)
+    command_path = Path(args.command)
+    command = read_command_file(command_path, problem.design.time_step, problem.ground_motion.n_samples)
+    recording = read_recording(args.measured, rate=args.rate)
+    previous = command_path.parent / "iteration.json"
+    iteration = 1
+    if previous.is_file():
+        try:
+            iteration = int(json.loads(previous.read_text(encoding="utf-8"))["iteration"]) + 1
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+            raise InputError("--command", f"{previous} is not an iteration.json of lsss-opt iterate") from None
+
+    def progress(line: str) -> None:
+        if not args.quiet:
+            print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
+
+    result = iterate_command(
+        problem,
+        command,
+        recording,
+        floors=floors,
+        stroke=args.stroke,
+        force=args.force,
+        flow=args.flow,
+        run_scale=args.run_scale,
+        delay=args.delay,
+        change_penalty=DEFAULT_CHANGE_PENALTY if args.change_penalty is None else args.change_penalty,
+        iteration=iteration,
+        solver=args.solver,
+        progress=progress,
+    )
+    if not result.updated:
+        print(f"lsss-opt: refused ({result.status.value}): {result.message}", file=sys.stderr)
+        return EXIT_FAILED
+    out.mkdir(parents=True, exist_ok=True)
+    assert result.design is not None
+    _write_atomic(out / "command.csv", write_command_csv(result.design))
+    _write_atomic(out / "iteration.json", json.dumps(iteration_json(result, problem), indent=2) + "\n")
+    _write_atomic(out / "report.html", iteration_html(result, problem, history))
+    print(result.message)
+    print(f"wrote {out / 'command.csv'}, {out / 'iteration.json'} and {out / 'report.html'}")
+    return 0

@@ -1,0 +1,215 @@
+"""Outputs of an iteration: ``iteration.json`` and a self-contained ``report.html``."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..problem import Problem
+from .iterate import IterationResult
+
+__all__ = ["iteration_html", "iteration_json"]
+
+
+def _floats(values: dict[str, float]) -> dict[str, float | None]:
+    return {key: (float(value) if np.isfinite(value) else None) for key, value in values.items()}
+
+
+def iteration_json(result: IterationResult, problem: Problem) -> dict[str, Any]:
+    """Everything ``iteration.json`` holds, as plain JSON types."""
+    return {
+        "iteration": result.iteration,
+        "status": result.status.value,
+        "updated": result.updated,
+        "message": result.message,
+        "run_scale": result.run_scale,
+        "delay_s": result.delay,
+        "delay_estimated": result.delay_estimated,
+        "measured_nrms": _floats(result.measured_nrms),
+        "predicted_nrms": _floats(result.predicted_nrms),
+        "measured_peaks": _floats(result.measured_peaks),
+        "predicted_peaks": _floats(result.predicted_peaks),
+        "limits": _floats(result.limits),
+        "utilization": _floats(result.utilization),
+        "objective_measured": result.objective_measured if np.isfinite(result.objective_measured) else None,
+        "objective_predicted": result.objective_predicted if np.isfinite(result.objective_predicted) else None,
+        "step_penalty": _floats(result.step_penalty),
+        "flow_source": result.flow_source,
+        "highpass_hz": result.highpass_hz,
+        "displacement_from": (
+            "the model's displacement plus the acceleration error (measured - model, both low-passed alike)"
+            f" integrated twice from rest (trapezoidal), each integral high-passed at {result.highpass_hz:.3g} Hz"
+            " (zero-phase Butterworth)"
+        ),
+        "channels": result.channels,
+        "build_time_s": result.build_time,
+        "solve_time_s": result.solve_time,
+        "problem": {
+            "title": problem.title,
+            "file": str(problem.source) if problem.source else None,
+            "time_step_s": problem.design.time_step,
+            "n_samples": problem.ground_motion.n_samples,
+            "scale": problem.scale,
+        },
+    }
+
+
+def _largest(nrms: dict[str, float | None]) -> float:
+    return max((v for k, v in nrms.items() if k[0] == "x" and v is not None), default=float("nan"))
+
+
+def _png(figure: Any) -> str:
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    figure.tight_layout()
+    figure.savefig(buffer, format="png", dpi=100)
+    plt.close(figure)
+    return base64.b64encode(buffer.getvalue()).decode("ascii")
+
+
+def _figures(result: IterationResult, history: Sequence[dict[str, Any]]) -> dict[str, str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figures = {}
+    t = result.time
+    n = result.target_displacement.shape[1]
+    figure, axes = plt.subplots(n, 1, figsize=(10, 2.2 * n), sharex=True, squeeze=False)
+    for i in range(n):
+        axis = axes[n - 1 - i, 0]
+        axis.plot(t, result.target_displacement[:, i] * 1000, "k", lw=1.0, label="target")
+        if i + 1 in result.measured_displacement:
+            axis.plot(t, result.measured_displacement[i + 1] * 1000, "C3", lw=0.8, label="measured (full scale)")
+        if result.predicted_displacement.size:
+            axis.plot(t, result.predicted_displacement[:, i] * 1000, "C0--", lw=0.8, label="predicted, next command")
+        axis.set_ylabel(f"x{i + 1} [mm]")
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("time [s]")
+    figures["Floor displacements relative to the base"] = _png(figure)
+
+    figure, axis = plt.subplots(figsize=(10, 2.8))
+    axis.plot(t, result.previous_command * 1000, "C7", lw=0.9, label="command played (full scale)")
+    if result.command.size:
+        axis.plot(t, result.command * 1000, "C0", lw=0.8, label="next command")
+    stroke = result.limits["stroke_m"] * 1000
+    axis.axhline(stroke, color="C3", ls=":", lw=0.8)
+    axis.axhline(-stroke, color="C3", ls=":", lw=0.8, label="stroke limit")
+    axis.set_xlabel("time [s]")
+    axis.set_ylabel("x_c [mm]")
+    axis.legend(loc="upper right", fontsize=8)
+    figures["Command before and after"] = _png(figure)
+
+    if result.design is not None and result.design.verification is not None:
+        verification = result.design.verification
+        figure, axes = plt.subplots(3, 1, figsize=(10, 6), sharex=True, squeeze=False)
+        for axis, (key, trace, factor, unit) in zip(
+            axes[:, 0],
+            (
+                ("stroke_m", verification.stroke, 1000, "stroke [mm]"),
+                ("force_n", verification.force, 1e-3, "force [kN]"),
+                ("flow_m3_s", verification.flow, 60000, "flow [l/min]"),
+            ),
+            strict=True,
+        ):
+            axis.plot(verification.time, trace * factor, "C0", lw=0.8, label="predicted, next command")
+            limit = result.limits[key] * factor
+            axis.axhline(limit, color="C3", ls=":", lw=0.8, label="limit")
+            axis.axhline(-limit, color="C3", ls=":", lw=0.8)
+            axis.set_ylabel(unit)
+        axes[0, 0].legend(loc="upper right", fontsize=8)
+        axes[-1, 0].set_xlabel("time [s]")
+        figures["Predicted stroke, force and flow against the limits"] = _png(figure)
+
+    rows = [*history, {"iteration": result.iteration, "measured_nrms": result.measured_nrms}]
+    points = [
+        (
+            row["iteration"] - 1,
+            max((v for k, v in row.get("measured_nrms", {}).items() if k[0] == "x" and v is not None), default=None),
+        )
+        for row in rows
+    ]
+    points = [(k, v) for k, v in points if v is not None]
+    if len(points) > 1 or result.predicted_nrms:
+        figure, axis = plt.subplots(figsize=(7, 3))
+        if points:
+            axis.plot([k for k, _ in points], [v for _, v in points], "C3o-", label="measured run (largest floor)")
+        predicted = [v for k, v in result.predicted_nrms.items() if k[0] == "x"]
+        if predicted:
+            axis.plot([result.iteration], [max(predicted)], "C0s", label="predicted, next command")
+        axis.set_xlabel("run (0 = the design)")
+        axis.set_ylabel("displacement NRMS")
+        axis.set_ylim(bottom=0)
+        axis.legend(fontsize=8)
+        figures["NRMS history"] = _png(figure)
+    return figures
+
+
+def iteration_html(result: IterationResult, problem: Problem, history: Sequence[dict[str, Any]] = ()) -> str:
+    """The page: the outcome, a table of NRMS and peaks, and the figures (PNG embedded)."""
+    figures = _figures(result, history)
+    nrms_rows = "".join(
+        f"<tr><td>{html.escape(key)}</td><td>{result.measured_nrms.get(key, float('nan')):.4f}</td>"
+        f"<td>{result.predicted_nrms.get(key, float('nan')):.4f}</td></tr>"
+        for key in sorted(set(result.measured_nrms) | set(result.predicted_nrms), key=lambda k: (k[0] != "x", k))
+    )
+    peak_rows = "".join(
+        f"<tr><td>{key}</td><td>{result.limits[key]:.5g}</td>"
+        f"<td>{result.measured_peaks.get(key, float('nan')):.5g}</td>"
+        f"<td>{result.predicted_peaks.get(key, float('nan')):.5g}</td>"
+        f"<td>{result.utilization.get(key, float('nan')):.3f}</td></tr>"
+        for key in result.limits
+    )
+    history_rows = "".join(
+        f"<tr><td>{row.get('iteration')}</td><td>{html.escape(str(row.get('status')))}</td>"
+        f"<td>{_largest(row.get('measured_nrms', {})):.4f}</td>"
+        f"<td>{_largest(row.get('predicted_nrms', {})):.4f}</td></tr>"
+        for row in history
+    )
+    history_table = (
+        "<h2>Earlier iterations</h2><table><tr><th>iteration</th><th>status</th><th>largest measured x NRMS</th>"
+        f"<th>largest predicted x NRMS</th></tr>{history_rows}</table>"
+        if history
+        else ""
+    )
+    rms_change = result.step_penalty.get("rms_change_m", float("nan")) * 1000
+    images = "".join(
+        f"<h2>{html.escape(title)}</h2><img alt='{html.escape(title)}' src='data:image/png;base64,{data}'>"
+        for title, data in figures.items()
+    )
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>lsss-opt iteration {result.iteration}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 62em; color: #222; }}
+#summary {{ background: #f2f6fa; border-left: 5px solid #2a6fb0; padding: 0.6em 1em; }}
+table {{ border-collapse: collapse; margin: 0.8em 0; font-size: 0.92em; }}
+th, td {{ border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }}
+th:first-child, td:first-child {{ text-align: left; }}
+img {{ max-width: 100%; border: 1px solid #ddd; }}
+.note {{ color: #555; font-size: 0.88em; }}
+</style></head><body>
+<h1>Iteration {result.iteration}: {html.escape(problem.title)}</h1>
+<div id="summary"><p><b>{html.escape(result.status.value)}</b>: {html.escape(result.message)}</p>
+<p>Run played at {result.run_scale:.3g} of full scale; the command starts at {result.delay:.4f} s of the recording
+({"estimated from the stroke" if result.delay_estimated else "given"}). Step penalty: weight
+{result.step_penalty.get("weight", float("nan")):.3g}, RMS change {rms_change:.3g} mm.</p></div>
+<h2>Normalised RMS errors (Eq. 28, against the target)</h2>
+<table><tr><th>response</th><th>measured run</th><th>predicted, next command</th></tr>{nrms_rows}</table>
+<h2>Peaks</h2>
+<table><tr><th>limit</th><th>capacity</th><th>measured run</th><th>predicted, next</th><th>utilization, next</th></tr>
+{peak_rows}</table>
+{history_table}
+{images}
+<p class="note">Measured displacements: the model's displacement plus the acceleration error (measured - model)
+integrated twice from rest, each integral high-passed at {result.highpass_hz:.3g} Hz.
+Flow: {html.escape(result.flow_source)}.
+Predictions: the design model's playback of the next command plus the run's model error carried to full scale.</p>
+</body></html>
+"""
