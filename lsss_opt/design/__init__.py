@@ -4,7 +4,7 @@ its iteration on measured runs (:func:`iterate_command`)."""
 from __future__ import annotations
 
 from ._iterate_report import iteration_html, iteration_json
-from ._report import COMMAND_COLUMNS, design_report, write_command_csv
+from ._report import COMMAND_COLUMNS, design_report, read_command_csv, write_command_csv
 from ._result import ActiveInterval, CommandDesign, DesignStatus
 from .designer import design_command
 from .iterate import (
@@ -31,6 +31,7 @@ __all__ = [
     "iterate_command",
     "iteration_html",
     "iteration_json",
+    "read_command_csv",
     "verify_command",
     "write_command_csv",
 ]
