@@ -41,6 +41,7 @@ from ..solvers import SolverResult, Status, WarmStart, check_solver, solve_qp
 from ._measured import (
     ANTI_ALIAS_FRACTION,
     ANTI_ALIAS_ORDER,
+    FLOW_CUTOFF,
     MeasuredRun,
     align_delay,
     channel_map,
@@ -315,13 +316,14 @@ def iterate_command(
         say("aligning: cross-correlating the measured stroke with the model's...")
         delay = align_delay(measured, mapping["stroke"], outputs["stroke"], dt)
     say(f"the command starts at t = {delay:.4f} s of the recording")
-    run = _measured_run(problem, measured, mapping, delay, delay_estimated)
+    recorded = _as_recorded(model, played, dt)
+    run = _measured_run(problem, measured, mapping, delay, delay_estimated, recorded)
     highpass_hz = highpass or HIGHPASS_FRACTION * float(np.min(problem.building.modal_properties().frequencies))
     capacities = {"stroke": problem.shaker.stroke, "force": problem.shaker.force, "flow": problem.shaker.flow}
     measured_peaks = {LIMIT_KEYS[name]: float(np.max(np.abs(getattr(run, name)))) for name in LIMIT_OUTPUTS}
     noise = quiet_noise(measured, {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}, delay, dt)
     allowance = {LIMIT_KEYS[name]: NOISE_ALLOWANCE * noise.get(name, 0.0) for name in LIMIT_OUTPUTS}
-    error = _model_error(run, _as_recorded(model, played, dt), n, dt, highpass_hz)
+    error = _model_error(run, recorded, n, dt, highpass_hz)
     error = {key: lowpass(value, dt, learning_cutoff, 4) for key, value in error.items()}
     full_error = {key: value / run_scale for key, value in error.items()}
     measured_x = {floor: (outputs[f"x{floor}"] + error[f"x{floor}"]) / run_scale for floor in run.floors}
@@ -519,7 +521,12 @@ def _as_recorded(model: DesignModel, command: NDArray[np.float64], time_step: fl
 
 
 def _measured_run(
-    problem: Problem, recording: Any, mapping: dict[str, str], delay: float, estimated: bool
+    problem: Problem,
+    recording: Any,
+    mapping: dict[str, str],
+    delay: float,
+    estimated: bool,
+    recorded: dict[str, NDArray[np.float64]],
 ) -> MeasuredRun:
     dt = problem.design.time_step
     n_steps = problem.ground_motion.n_samples - 1
@@ -528,10 +535,15 @@ def _measured_run(
     if "flow" in sampled:
         flow, source = sampled["flow"], f"measured (channel {mapping['flow']!r})"
     else:
-        flow = estimate_flow(sampled["stroke"], sampled["force"], problem.shaker, dt)
+        # Eq. 33 is linear: applied to the stroke and force errors it gives the flow
+        # error, so the model keeps its own flow above the estimate's low-pass.
+        stroke_error = sampled["stroke"] - recorded["stroke"]
+        force_error = sampled["force"] - recorded["force"]
+        flow = recorded["flow"] + estimate_flow(stroke_error, force_error, problem.shaker, dt)
         source = (
-            "estimated from the measured stroke and force by Eq. 33 with the model's A, V, beta, k_le"
-            " (Q = A dx_s/dt + k_le F + V/(4 beta A) dF/dt, central differences after a 20 Hz low-pass)"
+            "estimated: the model's flow plus Eq. 33 with the model's A, V, beta, k_le applied to the measured"
+            " stroke and force errors (dQ = A d(dx_s)/dt + k_le dF + V/(4 beta A) d(dF)/dt, central differences"
+            f" after a {FLOW_CUTOFF:g} Hz low-pass)"
         )
     return MeasuredRun(
         delay=delay,

@@ -1,0 +1,309 @@
+"""Iterating a command on measured runs (issue 10): the virtual lab plays every
+run on a plant that differs from the design model; the QP's offsets, the
+alignment, the integration and every refusal are checked against it."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lsss_opt import Building, from_array
+from lsss_opt.cli import main
+from lsss_opt.design import (
+    IterationStatus,
+    design_command,
+    iterate_command,
+    verify_command,
+    write_command_csv,
+)
+from lsss_opt.design._measured import FLOW_CUTOFF, estimate_flow, integrate_error, lowpass
+from lsss_opt.design._models import build_design_model, reference_outputs
+from lsss_opt.design._qp import build_qp, build_tracked_outputs
+from lsss_opt.errors import InputError
+from lsss_opt.lab import Command, Plant, simulate_test
+from lsss_opt.metrics import floor_errors
+from lsss_opt.recording import Recording, write_recording
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+
+def _short(problem, seconds=6.0, tail=2.0):
+    """The paper's problem on the first seconds of its record (fast tests)."""
+    dt = problem.design.time_step
+    motion = from_array(problem.ground_motion.acceleration[: int(seconds / dt)], time_step=dt, unit="m/s**2")
+    return dataclasses.replace(problem, ground_motion=motion.padded(tail))
+
+
+def true_plant(problem, *, stiffness=0.92, damping=1.5, bulk=0.75, flow_gain=0.9, delay=0.002):
+    """The issue's true plant. Its 5 ms servovalve delay makes the paper's
+    position loop unstable (the lab refuses it: a mode at 61 Hz grows at 54 1/s);
+    2 ms is what this loop carries, so the tests use that."""
+    b, s = problem.building, problem.shaker
+    building = Building(b.mass, b.damping * damping, b.stiffness * stiffness, "true plant")
+    shaker = s.with_values(bulk_modulus=s.bulk_modulus * bulk, flow_gain=s.flow_gain * flow_gain, delay=delay)
+    return Plant(building, shaker, problem.shaker_floor)
+
+
+def play(plant, command, dt, *, level=1.0, seed=0, noise=0.02, start_delay=0.3, rate=200.0, check=True):
+    return simulate_test(
+        plant,
+        Command(level * command, dt),
+        noise=noise,
+        start_delay=start_delay,
+        rate=rate,
+        seed=seed,
+        check_limits=check,
+    )
+
+
+def true_nrms(problem, plant, command):
+    """Floor displacement NRMS of the true plant's response (noise-free, true timing)."""
+    played = verify_command(
+        plant.building, plant.shaker, command, problem.design.time_step, shaker_floor=plant.shaker_floor
+    )
+    design_reference = reference_outputs(problem)
+    n = problem.building.n_floors
+    errors = floor_errors(
+        design_reference[1:, :n], played.displacement[1:], design_reference[1:, 2 * n :], played.acceleration[1:]
+    )
+    return {key: value for key, value in errors.items() if key[0] == "x"}
+
+
+@pytest.fixture(scope="module")
+def short_problem(paper_problem):
+    return _short(paper_problem)
+
+
+@pytest.fixture(scope="module")
+def short_design(short_problem):
+    design = design_command(short_problem)
+    assert design.verified
+    return design
+
+
+def test_integration_from_rest_matches_closed_form():
+    dt, duration, omega = 0.01, 20.0, 2 * np.pi * 2.5
+    t = np.arange(int(duration / dt) + 1) * dt
+    envelope = np.sin(np.pi * t / duration) ** 2
+    d_envelope = np.pi / duration * np.sin(2 * np.pi * t / duration)
+    dd_envelope = 2 * (np.pi / duration) ** 2 * np.cos(2 * np.pi * t / duration)
+    x = envelope * np.sin(omega * t)
+    v = d_envelope * np.sin(omega * t) + envelope * omega * np.cos(omega * t)
+    a = (
+        dd_envelope * np.sin(omega * t)
+        + 2 * d_envelope * omega * np.cos(omega * t)
+        - envelope * omega**2 * np.sin(omega * t)
+    )
+    velocity, displacement = integrate_error(a, dt, 0.5)
+    # Trapezoidal error (omega dt)^2 / 12 = 0.2 % a pass, the high-pass 0.16 % a pass.
+    assert np.linalg.norm(displacement - x) / np.linalg.norm(x) < 1e-2
+    assert np.linalg.norm(velocity - v) / np.linalg.norm(v) < 1e-2
+
+
+def test_alignment_finds_the_recorders_start(short_problem, short_design):
+    # The plant is the model: nothing but the recorder's offset (47.5 recorder samples) to find.
+    plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)
+    recording = play(plant, short_design.command, 0.01, start_delay=0.2375, seed=3)
+    result = iterate_command(short_problem, short_design.command, recording, floors=["a1", "a2", "a3"])
+    assert result.delay_estimated
+    assert result.delay == pytest.approx(0.2375, abs=1e-4)
+
+
+def test_on_its_own_model_the_update_keeps_the_design(short_problem, short_design):
+    plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)
+    recording = play(plant, short_design.command, 0.01, noise=0.0, seed=1)
+    result = iterate_command(short_problem, short_design.command, recording, floors=["a1", "a2", "a3"], delay=0.3)
+    assert result.updated, result.message
+    for key, value in short_design.nrms.items():
+        if key[0] == "x":
+            assert result.measured_nrms[key] == pytest.approx(value, abs=5e-3), key
+            assert result.predicted_nrms[key] <= value + 5e-3, key
+    assert result.objective_predicted <= result.objective_measured
+    # The design is already the model's optimum: the step is a small fraction of the stroke.
+    assert result.step_penalty["rms_change_m"] < 0.01 * short_problem.shaker.stroke
+    assert max(result.utilization.values()) <= 1.0
+
+
+def test_flow_estimate_from_stroke_and_force(short_problem, short_design):
+    plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)
+    recording = play(plant, short_design.command, 0.01, noise=0.0, start_delay=0.0, rate=100.0)
+    n = short_design.command.size
+    stroke, force, flow = (recording.channel(name)[:n] for name in ("stroke", "force", "flow"))
+    estimate = estimate_flow(stroke, force, short_problem.shaker, 0.01)
+    # Compared in its band: the estimate is low-passed at FLOW_CUTOFF before differencing.
+    in_band = lowpass(flow, 0.01, FLOW_CUTOFF, 4)
+    assert np.linalg.norm(estimate - in_band) / np.linalg.norm(in_band) < 0.03
+
+
+def test_iteration_qp_without_offsets_is_the_design_qp(short_problem, short_design):
+    model = build_design_model(short_problem)
+    reference = reference_outputs(short_problem)
+    tracked = build_tracked_outputs(short_problem, model, reference)
+    limits = {"stroke": 0.381, "force": 66750.0, "flow": 0.00568}
+    plain = build_qp(short_problem, model, tracked, limits=limits, building_response=reference).program()
+    zero = {name: np.zeros(tracked.reference.shape[0]) for name in limits}
+    offset = build_qp(
+        short_problem, model, tracked, limits=limits, building_response=reference, limit_offsets=zero
+    ).program()
+    assert (plain.P != offset.P).nnz == 0 and np.array_equal(plain.l, offset.l) and np.array_equal(plain.u, offset.u)
+    shifted = build_qp(
+        short_problem,
+        model,
+        tracked,
+        limits=limits,
+        building_response=reference,
+        limit_offsets={"stroke": np.full(tracked.reference.shape[0], 0.01)},
+    ).program()
+    moved = np.flatnonzero(shifted.u != plain.u)
+    assert moved.size == tracked.reference.shape[0]
+    assert np.allclose(plain.u[moved] - shifted.u[moved], 0.01 / (0.381 * (1 - short_problem.design.margin)))
+
+
+def test_a_subset_of_floors_and_a_measured_flow(short_problem, short_design):
+    plant = true_plant(short_problem)
+    recording = play(plant, short_design.command, 0.01, seed=5)
+    result = iterate_command(
+        short_problem, short_design.command, recording, floors={1: "a1", 3: "a3"}, flow="flow", delay=0.3
+    )
+    assert result.updated, result.message
+    assert set(result.measured_nrms) == {"x1", "x3", "a1", "a3"}
+    assert result.flow_source.startswith("measured")
+    assert set(result.predicted_nrms) == {f"{k}{i}" for k in "xa" for i in (1, 2, 3)}
+
+
+# ------------------------------------------------------------------ bad input and refusals
+def test_bad_input_before_any_work(short_problem, short_design):
+    plant = true_plant(short_problem)
+    recording = play(plant, short_design.command, 0.01, seed=2)
+    floors = ["a1", "a2", "a3"]
+    cut = Recording(
+        time_step=recording.time_step,
+        names=recording.names,
+        units=recording.units,
+        data=recording.data[: recording.n_samples // 2],
+    )
+    with pytest.raises(InputError, match="covers the whole command"):
+        iterate_command(short_problem, short_design.command, cut, floors=floors)
+    late = Recording(
+        time_step=recording.time_step,
+        names=recording.names,
+        units=recording.units,
+        data=recording.data[: int(0.3 * 200) + short_design.command.size * 2 - 40],
+    )
+    with pytest.raises(InputError, match="covers the whole command"):
+        iterate_command(short_problem, short_design.command, late, floors=floors, delay=0.3)
+    with pytest.raises(InputError, match="'a9'"):
+        iterate_command(short_problem, short_design.command, recording, floors=["a1", "a2", "a9"])
+    with pytest.raises(InputError, match="expected a displacement channel"):
+        iterate_command(short_problem, short_design.command, recording, floors=floors, stroke="force", force="flow")
+    with pytest.raises(InputError, match="floors"):
+        iterate_command(short_problem, short_design.command, recording, floors=["a1", "a2"])
+    with pytest.raises(InputError, match="command"):
+        iterate_command(short_problem, short_design.command[:-5], recording, floors=floors)
+    with pytest.raises(InputError, match="run_scale"):
+        iterate_command(short_problem, short_design.command, recording, floors=floors, run_scale=1.5)
+
+
+def test_a_run_over_a_limit_is_refused(short_problem, short_design):
+    plant = true_plant(short_problem)
+    recording = play(plant, short_design.command, 0.01, level=1.15, seed=4, check=False)
+    result = iterate_command(short_problem, 1.15 * short_design.command, recording, floors=["a1", "a2", "a3"])
+    assert result.status is IterationStatus.RUN_EXCEEDED
+    assert "stroke_m" in result.message and result.command.size == 0
+
+
+def _write_run(tmp_path, problem, design, recording, name="run0"):
+    folder = tmp_path / name
+    folder.mkdir()
+    (folder / "command.csv").write_text(write_command_csv(design))
+    write_recording(recording, folder / "recording.csv")
+    return folder
+
+
+def _problem_file(tmp_path):
+    source = (PROBLEMS / "yu2005_elcentro.toml").read_text()
+    data = PROBLEMS / "data"
+    source = source.replace('file = "data/', f'file = "{data.as_posix()}/')
+    path = tmp_path / "problem.toml"
+    path.write_text(source)
+    return path
+
+
+def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, paper_problem, capsys):
+    problem_path = _problem_file(tmp_path)
+    design = design_command(paper_problem)
+    plant = true_plant(paper_problem)
+    run = _write_run(tmp_path, paper_problem, design, play(plant, design.command, 0.01, seed=7))
+    out = tmp_path / "iteration1"
+    args = [
+        "iterate",
+        str(problem_path),
+        "--command",
+        str(run / "command.csv"),
+        "--measured",
+        str(run / "recording.csv"),
+        "--floors",
+        "a1,a2,a3",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    assert main(args) == 0
+    report = json.loads((out / "iteration.json").read_text())
+    assert report["iteration"] == 1
+    assert report["delay_s"] == pytest.approx(0.3, abs=2e-3)
+    assert set(report["measured_nrms"]) >= {"x1", "x2", "x3", "a1", "a2", "a3"}
+    assert max(report["predicted_nrms"][f"x{i}"] for i in (1, 2, 3)) < max(
+        report["measured_nrms"][f"x{i}"] for i in (1, 2, 3)
+    )
+    assert all(0 < report["utilization"][key] <= 1.0 for key in ("stroke_m", "force_n", "flow_m3_s"))
+    page = (out / "report.html").read_text()
+    assert "data:image/png;base64," in page and "<script" not in page
+    header = (out / "command.csv").read_text().splitlines()[0]
+    assert header == "time_s,xc_m,xsa_m,xs_m,force_n,flow_m3_s"
+
+    # A command file at another time step: exit 2, nothing written.
+    wrong = tmp_path / "wrong"
+    wrong.mkdir()
+    lines = (run / "command.csv").read_text().splitlines()
+    rows = [lines[0]] + [f"{2 * float(r.split(',')[0]):.10g}," + r.split(",", 1)[1] for r in lines[1:]]
+    (wrong / "command.csv").write_text("\n".join(rows) + "\n")
+    bad_out = tmp_path / "bad"
+    assert main([*args[:3], str(wrong / "command.csv"), *args[4:9], str(bad_out), "--quiet"]) == 2
+    assert "time step" in capsys.readouterr().err
+    assert not bad_out.exists()
+    # A missing channel: exit 2, nothing written.
+    assert main([*args[:7], "a1,a2,roof", "--out", str(bad_out), "--quiet"]) == 2
+    assert "'roof'" in capsys.readouterr().err and not bad_out.exists()
+    # A run over a limit: exit 3 with the reason, nothing written.
+    over = _write_run(
+        tmp_path, paper_problem, design, play(plant, design.command, 0.01, level=1.15, seed=8, check=False), "over"
+    )
+    assert main([*args[:5], str(over / "recording.csv"), *args[6:9], str(bad_out), "--quiet"]) == 3
+    assert "exceeded a limit" in capsys.readouterr().err and not bad_out.exists()
+    # The next iteration numbers itself and draws the history.
+    second = tmp_path / "iteration2"
+    recording = play(plant, np.loadtxt(out / "command.csv", delimiter=",", skiprows=1)[:, 1], 0.01, seed=9)
+    write_recording(recording, out / "recording.csv")
+    assert (
+        main(
+            [
+                *args[:3],
+                str(out / "command.csv"),
+                "--measured",
+                str(out / "recording.csv"),
+                *args[6:9],
+                str(second),
+                "--history",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert json.loads((second / "iteration.json").read_text())["iteration"] == 2
+    assert "NRMS history" in (second / "report.html").read_text()
