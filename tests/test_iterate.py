@@ -5,6 +5,7 @@ alignment, the integration and every refusal are checked against it."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 from pathlib import Path
 
@@ -233,6 +234,7 @@ def _problem_file(tmp_path):
     return path
 
 
+@pytest.mark.slow
 def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, paper_problem, capsys):
     problem_path = _problem_file(tmp_path)
     design = design_command(paper_problem)
@@ -307,3 +309,73 @@ def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, paper_problem
     )
     assert json.loads((second / "iteration.json").read_text())["iteration"] == 2
     assert "NRMS history" in (second / "report.html").read_text()
+
+
+# ------------------------------------------------------------------ the loop on the virtual lab
+def _reference_design(problem, plant):
+    """What a design made on the true plant reaches: its floor displacement
+    NRMS on its own model and target. The designer cannot solve with the valve
+    delay's Padé states (Clarabel and PIQP stop short of an optimum), so this
+    design drops the delay."""
+    truth = dataclasses.replace(problem, building=plant.building, shaker=plant.shaker.with_values(delay=0.0))
+    design = design_command(truth)
+    assert design.verified, design.message
+    return {key: value for key, value in design.nrms.items() if key[0] == "x"}
+
+
+def _loop(problem, plant, command, *, updates, first_level=1.0, delay=None, seed=0):
+    """Play and update ``updates`` times; every run on the lab with its limit
+    check on (a run over a capacity raises). Returns the true largest floor
+    NRMS of every full-scale run and the results."""
+    dt = problem.design.time_step
+    level = first_level
+    history, results = [], []
+    for k in range(updates + 1):
+        recording = play(plant, command, dt, level=level, seed=seed + k)
+        if level == 1.0:
+            history.append(max(true_nrms(problem, plant, command).values()))
+        if k == updates:
+            break
+        result = iterate_command(
+            problem, command, recording, floors=["a1", "a2", "a3"], run_scale=level, delay=delay, iteration=k + 1
+        )
+        assert result.updated, result.message
+        results.append(result)
+        command, level = result.command, 1.0
+    return history, results
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scale, first_level", [(0.15, 1.0), (0.3, 0.5)])
+def test_paper_example_converges_on_a_plant_that_differs(paper_problem, scale, first_level):
+    problem = paper_problem.at_scale(scale)
+    plant = true_plant(problem)
+    design = design_command(problem)
+    assert design.verified
+    best = _reference_design(problem, plant)
+    history, results = _loop(problem, plant, design.command, updates=4, first_level=first_level)
+    final = true_nrms(problem, plant, results[-1].command)
+    print(
+        f"x{scale}: true largest NRMS by run {np.round(history, 4)}; last run {final}; design on the true plant {best}"
+    )
+    print("  delays", [round(r.delay, 5) for r in results])
+    assert all(later < earlier for earlier, later in itertools.pairwise(history))
+    assert max(final.values()) <= max(best.values()) + 0.02
+    for result in results:
+        assert result.delay == pytest.approx(0.3, abs=2e-3)
+        assert max(result.utilization.values()) <= 1.0
+
+
+@pytest.mark.slow
+def test_a_quarter_scale_trial_is_worth_a_full_scale_run(paper_problem):
+    problem = paper_problem
+    plant = true_plant(problem)
+    design = design_command(problem)
+    trial, _ = _loop(problem, plant, design.command, updates=1, first_level=0.25, seed=10)
+    full, _ = _loop(problem, plant, design.command, updates=1, first_level=1.0, seed=20)
+    print(
+        f"after one update: from a 25 % trial {trial[-1]:.4f}, from a full-scale run {full[-1]:.4f}"
+        f" (run 0 {full[0]:.4f})"
+    )
+    assert trial[-1] <= full[-1] + 0.01
+    assert trial[-1] < 0.75 * full[0]

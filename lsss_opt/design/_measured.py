@@ -30,6 +30,7 @@ __all__ = [
     "lowpass",
     "quiet_noise",
     "resample_channels",
+    "window_peaks",
 ]
 
 #: Low-pass of the channels before they are sampled at the design step, as a
@@ -188,10 +189,11 @@ def align_delay(recording: Any, stroke_channel: str, predicted_stroke: NDArray[n
 
 
 def resample_channels(
-    recording: Any, mapping: Mapping[str, str], delay: float, n_steps: int, time_step: float
+    recording: Any, mapping: Mapping[str, str], delay: float, n_steps: int, time_step: float, *, filtered: bool = True
 ) -> dict[str, NDArray[np.float64]]:
-    """Each channel low-passed (zero-phase, below the design step's Nyquist)
-    and sampled at :math:`d + k \\Delta t`, k = 0..N (cubic spline)."""
+    """Each channel low-passed (zero-phase, below the design step's Nyquist;
+    unless ``filtered`` is False) and sampled at :math:`d + k \\Delta t`,
+    k = 0..N (cubic spline)."""
     h = recording.time_step
     first = recording.start_time
     last = first + (recording.n_samples - 1) * h
@@ -207,8 +209,10 @@ def resample_channels(
     cutoff = ANTI_ALIAS_FRACTION * 0.5 / time_step
     out = {}
     for quantity, name in mapping.items():
-        filtered = lowpass(recording.channel(name), h, cutoff, ANTI_ALIAS_ORDER)
-        out[quantity] = CubicSpline(recording.time, filtered)(times)
+        values = recording.channel(name)
+        if filtered:
+            values = lowpass(values, h, cutoff, ANTI_ALIAS_ORDER)
+        out[quantity] = CubicSpline(recording.time, values)(times)
     return out
 
 
@@ -277,7 +281,9 @@ def integrate_error(
     return velocity, displacement
 
 
-def quiet_noise(recording: Any, mapping: Mapping[str, str], delay: float, time_step: float) -> dict[str, float]:
+def quiet_noise(
+    recording: Any, mapping: Mapping[str, str], delay: float, time_step: float, *, filtered: bool = True
+) -> dict[str, float]:
     """Standard deviation of each channel, low-passed as for the design grid,
     over the recording before the command starts (the shaker still at rest):
     the sensor noise the peak check allows for; 0 with less than
@@ -288,6 +294,16 @@ def quiet_noise(recording: Any, mapping: Mapping[str, str], delay: float, time_s
     cutoff = ANTI_ALIAS_FRACTION * 0.5 / time_step
     out = {}
     for quantity, name in mapping.items():
-        filtered = lowpass(recording.channel(name), recording.time_step, cutoff, ANTI_ALIAS_ORDER)
-        out[quantity] = float(np.std(filtered[quiet]))
+        values = recording.channel(name)
+        if filtered:
+            values = lowpass(values, recording.time_step, cutoff, ANTI_ALIAS_ORDER)
+        out[quantity] = float(np.std(values[quiet]))
     return out
+
+
+def window_peaks(recording: Any, mapping: Mapping[str, str], delay: float, duration: float) -> dict[str, float]:
+    """Largest magnitude of each channel as recorded, unfiltered (a peak above
+    the design band is still a peak), while the command plays."""
+    time = recording.time
+    inside = (time >= delay - recording.time_step) & (time <= delay + duration + recording.time_step)
+    return {quantity: float(np.max(np.abs(recording.channel(name)[inside]))) for quantity, name in mapping.items()}

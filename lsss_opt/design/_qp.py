@@ -401,6 +401,15 @@ def _add_change_penalty(
     return float(target @ gradient)
 
 
+def _add_roughness(hessian: _Triplets, lifting: Lifting, weight: float) -> None:
+    """rho_4/N sum (fourth difference of the scaled input)^2 (see build_qp)."""
+    n_steps = lifting.n_steps
+    columns = np.array([lifting.input_column(step) for step in range(n_steps + 1)])
+    fourth = sp.diags([1.0, -4.0, 6.0, -4.0, 1.0], [0, 1, 2, 3, 4], shape=(max(n_steps - 3, 0), n_steps + 1))
+    upper = sp.triu(sp.csr_array(weight / n_steps * (fourth.T @ fourth)), format="coo")
+    hessian.add(columns[upper.row], columns[upper.col], upper.data)
+
+
 def _block_scales(lifting: Lifting, state_scale: NDArray[np.float64], input_scale: float) -> NDArray[np.float64]:
     scale = np.full(lifting.n_variables, input_scale)
     for start in lifting.block_start:
@@ -419,6 +428,7 @@ def build_qp(
     change_penalty: float = 0.0,
     change_smoothing: float = 0.0,
     previous_input: NDArray[np.float64] | None = None,
+    roughness: float = 0.0,
 ) -> DesignQP:
     """Assemble the scaled sparse QP.
 
@@ -448,6 +458,11 @@ def build_qp(
         :math:`\\frac{\\rho}{N} \\sum_k \\delta_k^2 + \\frac{\\rho_2}{N} \\sum_k
         (\\delta_{k+1} - 2 \\delta_k + \\delta_{k-1})^2` to the objective: a step
         penalty and a penalty on the change's roughness (iterating on measured runs).
+    roughness
+        :math:`\\rho_4` [-]: adds :math:`\\frac{\\rho_4}{N} \\sum_k (\\Delta^4 u_k / s_u)^2`,
+        the command's own fourth difference: 16^2 times a slow one's weight at
+        the design step's Nyquist frequency per (omega dt)^8 at frequency omega,
+        so sample-to-sample wiggles go and the record's band is left alone.
     """
     settings = problem.design
     system = model.system
@@ -532,6 +547,8 @@ def build_qp(
         constant += _add_change_penalty(
             hessian, linear, lifting, scale, (change_penalty, change_smoothing), previous_input
         )
+    if roughness:
+        _add_roughness(hessian, lifting, roughness)
     return DesignQP(
         model=model,
         lifting=lifting,

@@ -50,6 +50,7 @@ from ._measured import (
     lowpass,
     quiet_noise,
     resample_channels,
+    window_peaks,
 )
 from ._models import LIMIT_OUTPUTS, DesignModel, base_response, build_design_model, reference_outputs
 from ._qp import DesignQP, build_qp, build_tracked_outputs
@@ -78,6 +79,15 @@ DEFAULT_CHANGE_PENALTY = 1e-4
 #: servovalve, the oil column): with 1, the true plant's force peak rose above
 #: its capacity by the second update on the paper's example; with 100 it did not.
 DEFAULT_CHANGE_SMOOTHING = 100.0
+#: Weight :math:`\rho_4` of the penalty on the new command's own fourth
+#: difference [-]: a 3-sample wiggle at the design step's Nyquist frequency
+#: (which the design may have at the start) costs about 1e-3 x rho_4, content
+#: at 3 Hz 1e-7 x rho_4. The true plant's force under such a wiggle is what the
+#: model predicts worst (20 % low with the paper's example and a 2 ms valve
+#: delay): at El Centro x 0.3 after a 50 % trial, the next command's true force
+#: peak was 0.91 of capacity with 0, 0.70 with 10 and 100, its flow 1.12, 1.01
+#: and 0.998 (the NRMS the same to 3 decimals).
+DEFAULT_ROUGHNESS = 100.0
 #: High-pass of the acceleration-error integration, as a fraction of the
 #: model's lowest natural frequency [-].
 HIGHPASS_FRACTION = 0.25
@@ -228,6 +238,7 @@ def iterate_command(
     delay: float | None = None,
     change_penalty: float = DEFAULT_CHANGE_PENALTY,
     change_smoothing: float = DEFAULT_CHANGE_SMOOTHING,
+    roughness: float = DEFAULT_ROUGHNESS,
     highpass: float | None = None,
     learning_cutoff: float = DEFAULT_LEARNING_CUTOFF,
     iteration: int = 1,
@@ -320,8 +331,12 @@ def iterate_command(
     run = _measured_run(problem, measured, mapping, delay, delay_estimated, recorded)
     highpass_hz = highpass or HIGHPASS_FRACTION * float(np.min(problem.building.modal_properties().frequencies))
     capacities = {"stroke": problem.shaker.stroke, "force": problem.shaker.force, "flow": problem.shaker.flow}
-    measured_peaks = {LIMIT_KEYS[name]: float(np.max(np.abs(getattr(run, name)))) for name in LIMIT_OUTPUTS}
-    noise = quiet_noise(measured, {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}, delay, dt)
+    limited = {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}
+    raw_peaks = window_peaks(measured, limited, delay, (n_samples - 1) * dt)
+    measured_peaks = {
+        LIMIT_KEYS[name]: raw_peaks.get(name, float(np.max(np.abs(getattr(run, name))))) for name in LIMIT_OUTPUTS
+    }
+    noise = quiet_noise(measured, limited, delay, dt, filtered=False)
     allowance = {LIMIT_KEYS[name]: NOISE_ALLOWANCE * noise.get(name, 0.0) for name in LIMIT_OUTPUTS}
     error = _model_error(run, recorded, n, dt, highpass_hz)
     error = {key: lowpass(value, dt, learning_cutoff, 4) for key, value in error.items()}
@@ -367,7 +382,16 @@ def iterate_command(
     tracked = build_tracked_outputs(problem, model, reference)
     offsets = _tracking_offsets(tracked.names, full_error, problem)
     corrected = dataclasses.replace(tracked, reference=tracked.reference - offsets[1:])
-    limit_offsets = {name: full_error[name][1:] for name in LIMIT_OUTPUTS}
+    # The limits take the error as recorded at the samples, unfiltered: content at
+    # the design step's Nyquist frequency (a command's sample-to-sample wiggle)
+    # is a real part of the peaks the filtered error would hide.
+    unfiltered = resample_channels(measured, limited, delay, n_samples - 1, dt, filtered=False)
+    peak_error = {
+        name: (unfiltered[name] - outputs[name]) / run_scale if name in unfiltered else full_error[name]
+        for name in LIMIT_OUTPUTS
+    }
+    full_error.update({f"{name}_limit": values for name, values in peak_error.items()})
+    limit_offsets = {name: peak_error[name][1:] for name in LIMIT_OUTPUTS}
     design_qp = build_qp(
         problem,
         model,
@@ -378,11 +402,12 @@ def iterate_command(
         change_penalty=change_penalty,
         change_smoothing=change_smoothing,
         previous_input=previous,
+        roughness=roughness,
     )
     build_time = time.perf_counter() - start
     qp = design_qp.program()
     say(f"built the iteration QP: {qp.n_variables:,} variables, {qp.n_constraints:,} constraints ({build_time:.2f} s)")
-    result, solve_time = _solve(design_qp, full_error, problem, solver, settings, say)
+    result, solve_time = _solve(design_qp, peak_error, problem, solver, settings, say)
     common["build_time"] = build_time
     common["solve_time"] = solve_time
     if result.x is None or result.status is not Status.OPTIMAL or not _accurate(_residuals(design_qp, result)):
@@ -411,7 +436,7 @@ def iterate_command(
         fine_factor=problem.design.fine_factor,
         post_roll=problem.design.post_roll,
         pade_order=problem.design.pade_order,
-        offsets={name: full_error[name] for name in LIMIT_OUTPUTS},
+        offsets={name: peak_error[name] for name in LIMIT_OUTPUTS},
     )
     predicted_x = verification.displacement.copy()
     predicted_a = verification.acceleration.copy()
