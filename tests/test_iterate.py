@@ -323,7 +323,7 @@ def _reference_design(problem, plant):
     return {key: value for key, value in design.nrms.items() if key[0] == "x"}
 
 
-def _loop(problem, plant, command, *, updates, first_level=1.0, delay=None, seed=0):
+def _loop(problem, plant, command, *, updates, first_level=1.0, delay=None, seed=0, flow=None):
     """Play and update ``updates`` times; every run on the lab with its limit
     check on (a run over a capacity raises). Returns the true largest floor
     NRMS of every full-scale run and the results."""
@@ -337,7 +337,14 @@ def _loop(problem, plant, command, *, updates, first_level=1.0, delay=None, seed
         if k == updates:
             break
         result = iterate_command(
-            problem, command, recording, floors=["a1", "a2", "a3"], run_scale=level, delay=delay, iteration=k + 1
+            problem,
+            command,
+            recording,
+            floors=["a1", "a2", "a3"],
+            flow=flow,
+            run_scale=level,
+            delay=delay,
+            iteration=k + 1,
         )
         assert result.updated, result.message
         results.append(result)
@@ -346,14 +353,18 @@ def _loop(problem, plant, command, *, updates, first_level=1.0, delay=None, seed
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scale, first_level", [(0.15, 1.0), (0.3, 0.5)])
-def test_paper_example_converges_on_a_plant_that_differs(paper_problem, scale, first_level):
+@pytest.mark.parametrize("scale, first_level, flow, margin", [(0.15, 1.0, None, 0.02), (0.3, 0.5, "flow", 0.05)])
+def test_paper_example_converges_on_a_plant_that_differs(paper_problem, scale, first_level, flow, margin):
+    # Where every limit binds (x 0.3), the model's predicted change misses the
+    # true plant's by a few per cent of a peak: 2 % of margin let the true flow
+    # reach 1.012 of capacity, so this case iterates with 5 %.
     problem = paper_problem.at_scale(scale)
+    problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, margin=margin))
     plant = true_plant(problem)
     design = design_command(problem)
     assert design.verified
     best = _reference_design(problem, plant)
-    history, results = _loop(problem, plant, design.command, updates=4, first_level=first_level)
+    history, results = _loop(problem, plant, design.command, updates=4, first_level=first_level, flow=flow)
     final = true_nrms(problem, plant, results[-1].command)
     print(
         f"x{scale}: true largest NRMS by run {np.round(history, 4)}; last run {final}; design on the true plant {best}"

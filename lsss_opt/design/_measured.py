@@ -28,6 +28,7 @@ __all__ = [
     "estimate_flow",
     "integrate_error",
     "lowpass",
+    "quiet_flow_noise",
     "quiet_noise",
     "resample_channels",
     "window_peaks",
@@ -299,6 +300,18 @@ def quiet_noise(
             values = lowpass(values, recording.time_step, cutoff, ANTI_ALIAS_ORDER)
         out[quantity] = float(np.std(values[quiet]))
     return out
+
+
+def quiet_flow_noise(recording: Any, mapping: Mapping[str, str], delay: float, shaker: Shaker) -> float:
+    """Standard deviation of the flow estimate (:func:`estimate_flow`) over the
+    quiet recording before the command starts: the sensor noise of the stroke
+    and force, differentiated; 0 with less than :data:`QUIET_MINIMUM` seconds."""
+    quiet = recording.time < delay - QUIET_GUARD
+    if np.count_nonzero(quiet) * recording.time_step < QUIET_MINIMUM:
+        return 0.0
+    stroke = recording.channel(mapping["stroke"])[quiet]
+    force = recording.channel(mapping["force"])[quiet]
+    return float(np.std(estimate_flow(stroke, force, shaker, recording.time_step)))
 
 
 def window_peaks(recording: Any, mapping: Mapping[str, str], delay: float, duration: float) -> dict[str, float]:

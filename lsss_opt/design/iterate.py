@@ -48,6 +48,7 @@ from ._measured import (
     estimate_flow,
     integrate_error,
     lowpass,
+    quiet_flow_noise,
     quiet_noise,
     resample_channels,
     window_peaks,
@@ -105,6 +106,11 @@ _NEIGHBOURS = 3
 #: counts as over it: with the stroke on its limit for hundreds of samples,
 #: noise alone reaches 3-4 standard deviations there.
 NOISE_ALLOWANCE = 4.5
+#: A run's estimated flow (no flow channel) counts as over the flow capacity
+#: only beyond this fraction of it [-], on top of the estimate's own noise
+#: allowance: the estimate uses the model's oil stiffness, and on the paper's
+#: example with the bulk modulus 25 % low its peak read 2.4 % above the true one.
+ESTIMATED_FLOW_TOLERANCE = 0.03
 #: A run counts as over a limit when a measured peak exceeds the capacity by this fraction.
 RUN_TOLERANCE = 1e-3
 
@@ -338,6 +344,9 @@ def iterate_command(
     }
     noise = quiet_noise(measured, limited, delay, dt, filtered=False)
     allowance = {LIMIT_KEYS[name]: NOISE_ALLOWANCE * noise.get(name, 0.0) for name in LIMIT_OUTPUTS}
+    if "flow" not in mapping:
+        flow_noise = quiet_flow_noise(measured, mapping, delay, problem.shaker)
+        allowance["flow_m3_s"] = NOISE_ALLOWANCE * flow_noise + ESTIMATED_FLOW_TOLERANCE * problem.shaker.flow
     error = _model_error(run, recorded, n, dt, highpass_hz)
     error = {key: lowpass(value, dt, learning_cutoff, 4) for key, value in error.items()}
     full_error = {key: value / run_scale for key, value in error.items()}
