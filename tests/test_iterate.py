@@ -390,3 +390,17 @@ def test_a_quarter_scale_trial_is_worth_a_full_scale_run(paper_problem):
     )
     assert trial[-1] <= full[-1] + 0.01
     assert trial[-1] < 0.75 * full[0]
+
+
+def test_an_update_that_predicts_a_larger_error_is_refused(short_problem):
+    # A command designed with no margin, played on its own model: the run is within
+    # the capacities, but holding the next one to 2 % below them costs fidelity.
+    bare = dataclasses.replace(short_problem, design=dataclasses.replace(short_problem.design, margin=0.0))
+    design = design_command(bare)
+    assert design.verified and max(design.utilization.values()) > 0.995
+    plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)
+    recording = play(plant, design.command, 0.01, noise=0.0, seed=6, check=False)
+    result = iterate_command(short_problem, design.command, recording, floors=["a1", "a2", "a3"], delay=0.3)
+    assert result.status is IterationStatus.WORSE, result.message
+    assert result.objective_predicted > result.objective_measured
+    assert result.command.size == 0 and result.design is None
