@@ -117,7 +117,11 @@ def test_alignment_finds_the_recorders_start(short_problem, short_design):
 def test_on_its_own_model_the_update_keeps_the_design(short_problem, short_design):
     plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)
     recording = play(plant, short_design.command, 0.01, noise=0.0, seed=1)
-    result = iterate_command(short_problem, short_design.command, recording, floors=["a1", "a2", "a3"], delay=0.3)
+    # Without the roughness penalty the iteration's QP is the design's (the default one
+    # also smooths the design's own sample-to-sample wiggle at the start away).
+    result = iterate_command(
+        short_problem, short_design.command, recording, floors=["a1", "a2", "a3"], delay=0.3, roughness=0.0
+    )
     assert result.updated, result.message
     for key, value in short_design.nrms.items():
         if key[0] == "x":

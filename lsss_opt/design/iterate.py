@@ -12,8 +12,14 @@ limits, end conditions, inter-sample refinement, solver) with
 - each limit row's bounds shifted by :math:`-e_\\ell`:
   :math:`|y_{mod,\\ell}(u) + e_\\ell| \\le (1 - m) L_\\ell` on the samples and,
   with :math:`e_\\ell` interpolated linearly, between them,
-- a penalty on the change,
-  :math:`\\frac{\\rho}{N} \\sum_k ((u_k - u_{old,k}) / L_{stroke})^2`.
+- penalties on the change and its roughness,
+  :math:`\\frac{\\rho}{N} \\sum_k \\delta_k^2 + \\frac{\\rho_2}{N} \\sum_k (\\Delta^2 \\delta_k)^2`
+  with :math:`\\delta = (u - u_{old}) / L_{stroke}`, and on the new command's
+  own fourth difference, :math:`\\frac{\\rho_4}{N} \\sum_k (\\Delta^4 u_k / L_{stroke})^2`.
+
+Floor displacements come from the measured accelerations: the error against
+the model's playback (both low-passed alike) integrated twice from rest, each
+integral high-passed (:func:`._measured.integrate_error`).
 
 A run at a reduced level :math:`s` (the command file played at :math:`s`
 times its samples) measures :math:`s` times the full-scale response; its model
@@ -184,8 +190,10 @@ class IterationResult:
     highpass_hz : float
         High-pass of the acceleration-error integration [Hz].
     model_error : dict of ndarray
-        The carried error at full scale: ``x<i>``, ``a<i>`` (measured floors),
-        ``stroke``, ``force``, ``flow``.
+        The carried error at full scale: ``x<i>``, ``v<i>``, ``a<i>`` (measured
+        floors), ``stroke``, ``force``, ``flow`` (low-passed, for tracking) and
+        ``stroke_limit``, ``force_limit``, ``flow_limit`` (unfiltered at the
+        samples, for the limits).
     design : CommandDesign or None
         The new command as a design (for :func:`write_command_csv`), its
         ``verification`` traces the predicted plant (model plus carried error).
@@ -277,11 +285,18 @@ def iterate_command(
     delay
         Recorder time at which the command started [s]; estimated from the
         stroke when None.
-    change_penalty
-        :math:`\\rho` >= 0 [-] of the penalty on the change.
+    change_penalty, change_smoothing
+        :math:`\\rho, \\rho_2` >= 0 [-]: weights of the penalties on the change
+        and on its second difference (see :func:`._qp.build_qp`).
+    roughness
+        :math:`\\rho_4` >= 0 [-]: weight of the penalty on the new command's
+        fourth difference.
     highpass
         High-pass of the acceleration-error integration [Hz]; default
         ``HIGHPASS_FRACTION`` times the model's lowest natural frequency.
+    learning_cutoff
+        Low-pass of the carried error used for tracking [Hz] (the limits take
+        the error unfiltered at the samples).
     iteration
         Number of the new command (the design is 0) [-].
     solver, **settings
@@ -303,9 +318,17 @@ def iterate_command(
         raise InputError(
             "command", f"got {previous.shape} samples; expected {n_samples} finite samples at {dt:g} s (the problem's)"
         )
-    for name, value, low in (("run_scale", run_scale, 0.0), ("change_penalty", change_penalty, -1.0)):
-        if not (np.isfinite(value) and value > low) or (name == "change_penalty" and value < 0):
-            raise InputError(name, f"got {value!r}; expected {'0 < s <= 1' if name == 'run_scale' else '>= 0'}")
+    if not (np.isfinite(run_scale) and run_scale > 0):
+        raise InputError("run_scale", f"got {run_scale!r}; expected 0 < s <= 1")
+    for name, value in (
+        ("change_penalty", change_penalty),
+        ("change_smoothing", change_smoothing),
+        ("roughness", roughness),
+    ):
+        if not (np.isfinite(value) and value >= 0):
+            raise InputError(name, f"got {value!r}; expected a weight >= 0")
+    if not (np.isfinite(learning_cutoff) and learning_cutoff > 0):
+        raise InputError("learning_cutoff", f"got {learning_cutoff!r} Hz; expected > 0")
     if run_scale > 1.0:
         raise InputError("run_scale", f"got {run_scale!r}; expected 0 < s <= 1 (a trial below full scale)")
     if delay is not None and not np.isfinite(delay):
