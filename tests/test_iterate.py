@@ -396,6 +396,7 @@ def test_a_quarter_scale_trial_is_worth_a_full_scale_run(paper_problem):
     assert trial[-1] < 0.75 * full[0]
 
 
+@pytest.mark.slow
 def test_an_update_that_predicts_a_larger_error_is_refused(short_problem):
     # A command designed with no margin, played on its own model: the run is within
     # the capacities, but holding the next one to 2 % below them costs fidelity.
