@@ -1,23 +1,40 @@
-"""Command design: the constrained QP with CSI, verified before it is returned."""
+"""Command design: the constrained QP with CSI, verified before it is returned, and
+its iteration on measured runs (:func:`iterate_command`)."""
 
 from __future__ import annotations
 
-from ._report import COMMAND_COLUMNS, design_report, write_command_csv
+from ._iterate_report import iteration_html, iteration_json
+from ._report import COMMAND_COLUMNS, design_report, read_command_csv, write_command_csv
 from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
 from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
+from .iterate import (
+    DEFAULT_CHANGE_PENALTY,
+    DEFAULT_CHANGE_SMOOTHING,
+    IterationResult,
+    IterationStatus,
+    iterate_command,
+)
 from .verify import Verification, verify_command
 
 __all__ = [
     "COMMAND_COLUMNS",
     "DEFAULT_CHAIN",
+    "DEFAULT_CHANGE_PENALTY",
+    "DEFAULT_CHANGE_SMOOTHING",
     "ActiveInterval",
     "CommandDesign",
     "DesignStatus",
+    "IterationResult",
+    "IterationStatus",
     "SolveTry",
     "Verification",
     "design_command",
     "design_report",
     "estimated_utilization",
+    "iterate_command",
+    "iteration_html",
+    "iteration_json",
+    "read_command_csv",
     "verify_command",
     "write_command_csv",
 ]

@@ -240,6 +240,7 @@ class DesignQP:
     _intersample_cache: dict[float, tuple[NDArray[np.float64], ...]] = field(default_factory=dict)
     _extra_rows: list[sp.csc_array] = field(default_factory=list)
     _extra_bounds: list[NDArray[np.float64]] = field(default_factory=list)
+    _extra_offsets: list[NDArray[np.float64]] = field(default_factory=list)
 
     @property
     def n_steps(self) -> int:
@@ -256,8 +257,9 @@ class DesignQP:
         if self._extra_rows:
             rows = sp.vstack([self.base_rows, *self._extra_rows], format="csc")
             bounds = np.concatenate(self._extra_bounds)
-            lower = np.concatenate([self.base_lower, -bounds])
-            upper = np.concatenate([self.base_upper, bounds])
+            offsets = np.concatenate(self._extra_offsets)
+            lower = np.concatenate([self.base_lower, -bounds - offsets])
+            upper = np.concatenate([self.base_upper, bounds - offsets])
         else:
             rows, lower, upper = self.base_rows, self.base_lower, self.base_upper
         return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper)
@@ -317,8 +319,13 @@ class DesignQP:
             + d * (previous_u + fraction * ramp)
         )
 
-    def add_intersample(self, points: list[tuple[str, int, float]]) -> None:
-        """Constrain these (output, step k in 1..N+P, fraction) points to the design limit."""
+    def add_intersample(self, points: list[tuple[str, int, float]], offsets: NDArray[np.float64] | None = None) -> None:
+        """Constrain these (output, step k in 1..N+P, fraction) points to the design limit.
+
+        ``offsets`` [SI], one a point, are added to the model's output there
+        before the limit applies (a measured run's model error, see ``build_qp``);
+        like the rows, they are divided by the output's ``limit_scales`` divisor.
+        """
         if not points:
             return
         lifting = self.lifting
@@ -345,6 +352,14 @@ class DesignQP:
             bounds[index] = self.design_limits[name] / divisor
         self._extra_rows.append(triplets.matrix((len(points), lifting.n_variables)))
         self._extra_bounds.append(bounds)
+        scaled_offsets = np.zeros(len(points))
+        if offsets is not None:
+            offsets = np.asarray(offsets, dtype=float)
+            if offsets.shape != (len(points),) or not np.all(np.isfinite(offsets)):
+                raise InputError("offsets", f"got shape {offsets.shape}; expected {len(points)} finite values")
+            divisors = np.array([self.limit_scales.get(name, self.design_limits[name]) for name, _, _ in points])
+            scaled_offsets = offsets / divisors
+        self._extra_offsets.append(scaled_offsets)
         self.intersample.extend(points)
 
 
@@ -405,6 +420,59 @@ def _terminal_rows(
 
 def _n_floors(model: DesignModel) -> int:
     return sum(1 for name in model.output_names if name[0] == "x" and name[1:].isdigit())
+
+
+def _scaled_offset(
+    offsets: dict[str, NDArray[np.float64]] | None, name: str, n_steps: int, n_post: int, divisor: float
+) -> NDArray[np.float64]:
+    """An output's offsets at steps 1..N+P over its rows' divisor; with N values, zero in the post-roll
+    (as :func:`~lsss_opt.design.verify_command` takes them, so the QP holds what the verification checks)."""
+    if offsets is None or name not in offsets:
+        return np.zeros(n_steps + n_post)
+    offset = np.asarray(offsets[name], dtype=float)
+    if offset.shape not in ((n_steps,), (n_steps + n_post,)) or not np.all(np.isfinite(offset)):
+        expected = f"{n_steps}" if not n_post else f"{n_steps} or {n_steps + n_post}"
+        raise InputError(f"limit_offsets.{name}", f"got shape {offset.shape}; expected {expected} finite values")
+    if offset.size == n_steps and n_post:
+        offset = np.concatenate([offset, np.zeros(n_post)])
+    return offset / divisor
+
+
+def _add_change_penalty(
+    hessian: _Triplets,
+    linear: NDArray[np.float64],
+    lifting: Lifting,
+    scale: NDArray[np.float64],
+    weights: tuple[float, float],
+    previous_input: NDArray[np.float64] | None,
+) -> float:
+    """rho/N sum delta^2 + rho_2/N sum (second difference of delta)^2 on the
+    scaled inputs (see build_qp); returns its constant."""
+    n_steps = lifting.n_steps
+    previous = np.asarray(previous_input, dtype=float) if previous_input is not None else None
+    if previous is None or previous.shape != (n_steps + 1,) or not np.all(np.isfinite(previous)):
+        shape = None if previous is None else previous.shape
+        raise InputError("previous_input", f"got shape {shape}; expected {n_steps + 1} finite samples")
+    columns = np.array([lifting.input_column(step) for step in range(n_steps + 1)])
+    target = previous / scale[columns]
+    step_weight, smooth_weight = weights
+    second = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(max(n_steps - 1, 0), n_steps + 1))
+    matrix = sp.csr_array(step_weight * sp.eye(n_steps + 1) + smooth_weight * (second.T @ second)) / n_steps
+    upper = sp.triu(matrix, format="coo")
+    hessian.add(columns[upper.row], columns[upper.col], upper.data)
+    # As for the tracking terms: 2 x (1/2 x'Px + q'x) + constant is the sum.
+    gradient = matrix @ target
+    linear[columns] -= gradient
+    return float(target @ gradient)
+
+
+def _add_roughness(hessian: _Triplets, lifting: Lifting, weight: float) -> None:
+    """rho_4/N sum (fourth difference of the scaled input)^2 (see build_qp)."""
+    n_steps = lifting.n_steps
+    columns = np.array([lifting.input_column(step) for step in range(n_steps + 1)])
+    fourth = sp.diags([1.0, -4.0, 6.0, -4.0, 1.0], [0, 1, 2, 3, 4], shape=(max(n_steps - 3, 0), n_steps + 1))
+    upper = sp.triu(sp.csr_array(weight / n_steps * (fourth.T @ fourth)), format="coo")
+    hessian.add(columns[upper.row], columns[upper.col], upper.data)
 
 
 def _block_scales(lifting: Lifting, state_scale: NDArray[np.float64], input_scale: float) -> NDArray[np.float64]:
@@ -468,6 +536,11 @@ def build_qp(
     smoothing_scale: float | None = None,
     rate_limit: float | None = None,
     rate_scale: float | None = None,
+    limit_offsets: dict[str, NDArray[np.float64]] | None = None,
+    change_penalty: float = 0.0,
+    change_smoothing: float = 0.0,
+    previous_input: NDArray[np.float64] | None = None,
+    roughness: float = 0.0,
 ) -> DesignQP:
     """Assemble the scaled sparse QP.
 
@@ -502,6 +575,25 @@ def build_qp(
         coupled model only; None for none.
     rate_scale
         Divisor of the rate rows (default: the bound).
+    limit_offsets
+        Per limited output, an offset at steps 1..N (N,) or 1..N+P (N + P,) [SI]
+        added to the model's output before its limit applies:
+        :math:`|y_\\ell(k) + o_\\ell(k)| \\le (1 - m) L_\\ell` (a measured run's
+        model error, for iterating). Divided by the rows' divisor
+        (``limit_scales``) like the rows; with N values, zero in the post-roll
+        rows, as :func:`~lsss_opt.design.verify_command` takes its offsets.
+    change_penalty, change_smoothing, previous_input
+        :math:`\\rho`, :math:`\\rho_2` [-] and :math:`u_{old}(0..N)` [the input's
+        unit]: with :math:`\\delta_k = (u_k - u_{old,k}) / s_u` (:math:`s_u` the
+        input's scale, the stroke for :math:`x_c`), adds
+        :math:`\\frac{\\rho}{N} \\sum_k \\delta_k^2 + \\frac{\\rho_2}{N} \\sum_k
+        (\\delta_{k+1} - 2 \\delta_k + \\delta_{k-1})^2` to the objective: a step
+        penalty and a penalty on the change's roughness (iterating on measured runs).
+    roughness
+        :math:`\\rho_4` [-]: adds :math:`\\frac{\\rho_4}{N} \\sum_k (\\Delta^4 u_k / s_u)^2`,
+        the command's own fourth difference: 16^2 times a slow one's weight at
+        the design step's Nyquist frequency per (omega dt)^8 at frequency omega,
+        so sample-to-sample wiggles go and the record's band is left alone.
     """
     settings = problem.design
     system = model.system
@@ -592,20 +684,22 @@ def build_qp(
     lower = [np.zeros(n_rows)]
     upper = [np.zeros(n_rows)]
     post = post_roll_maps(system, post_steps if coupled and limit_rows else 0)
+    n_post = post.shape[0] - 1
     last = lifting.block_start[-1] + np.arange(nz + 1)
     for name, triplets in limit_rows.items():
         bound = design_limits[name] / divisors[name]
+        offset = _scaled_offset(limit_offsets, name, n_steps, n_post, divisors[name])
         blocks.append(triplets.matrix((n_steps, n_vars)))
-        lower.append(np.full(n_steps, -bound))
-        upper.append(np.full(n_steps, bound))
-        if post.shape[0] > 1:
+        lower.append(-bound - offset[:n_steps])
+        upper.append(bound - offset[:n_steps])
+        if n_post:
             row, d = model.row(name)
             coefficients = np.einsum("i,jik->jk", row, post[1:])
             coefficients[:, nz] += d
             blocks.append(sp.csc_array(coefficients * scale[last][None, :] / divisors[name]))
-            blocks[-1] = sp.hstack([sp.csc_array((post.shape[0] - 1, last[0])), blocks[-1]], format="csc")
-            lower.append(np.full(post.shape[0] - 1, -bound))
-            upper.append(np.full(post.shape[0] - 1, bound))
+            blocks[-1] = sp.hstack([sp.csc_array((n_post, last[0])), blocks[-1]], format="csc")
+            lower.append(-bound - offset[n_steps:])
+            upper.append(bound - offset[n_steps:])
     if rate_limit is not None and coupled:
         bound_rate = rate_limit * (1.0 - settings.margin)
         divisor = rate_scale or bound_rate
@@ -620,6 +714,12 @@ def build_qp(
         blocks.append(rate_rows.matrix((n_steps, n_vars)))
         lower.append(np.full(n_steps, -bound_rate / divisor))
         upper.append(np.full(n_steps, bound_rate / divisor))
+    if change_penalty or change_smoothing:
+        constant += _add_change_penalty(
+            hessian, linear, lifting, scale, (change_penalty, change_smoothing), previous_input
+        )
+    if roughness:
+        _add_roughness(hessian, lifting, roughness)
     return DesignQP(
         model=model,
         lifting=lifting,
