@@ -168,6 +168,72 @@ def test_iteration_qp_without_offsets_is_the_design_qp(short_problem, short_desi
     assert np.allclose(plain.u[moved] - shifted.u[moved], 0.01 / (0.381 * (1 - short_problem.design.margin)))
 
 
+def test_offsets_share_the_rows_divisor_and_vanish_in_the_post_roll(short_problem):
+    # The designer's unit-amplitude form: limits L / a, rows divided by the capacities
+    # at a = 1. An offset o [SI] moves the bounds by o / divisor (as the rows), and
+    # with N values the post-roll rows keep their bounds (verify_command takes the
+    # offsets as zero there).
+    model = build_design_model(short_problem)
+    reference = reference_outputs(short_problem)
+    tracked = build_tracked_outputs(short_problem, model, reference)
+    capacities = {"stroke": 0.381, "force": 66750.0, "flow": 0.00568}
+    amplitude, margin, post = 0.4, short_problem.design.margin, 7
+    divisors = {name: value * (1 - margin) for name, value in capacities.items()}
+    common = dict(
+        limits={name: value / amplitude for name, value in capacities.items()},
+        building_response=reference,
+        limit_scales=divisors,
+        post_steps=post,
+    )
+    n_steps = tracked.reference.shape[0]
+    plain = build_qp(short_problem, model, tracked, **common)
+    offset = np.linspace(-0.02, 0.03, n_steps)
+    shifted = build_qp(short_problem, model, tracked, limit_offsets={"stroke": offset}, **common)
+    a, b = plain.program(), shifted.program()
+    moved = np.flatnonzero(a.u != b.u)
+    assert moved.size == np.count_nonzero(offset)
+    assert np.allclose(a.u[moved] - b.u[moved], offset[offset != 0] / divisors["stroke"], rtol=0, atol=1e-12)
+    assert np.allclose(a.l[moved] - b.l[moved], offset[offset != 0] / divisors["stroke"], rtol=0, atol=1e-12)
+    assert np.allclose(b.u[moved] + offset[offset != 0] / divisors["stroke"], 1.0 / amplitude)
+    # N + P values: the post-roll rows move too.
+    longer = np.concatenate([offset, np.full(post, 0.01)])
+    held = build_qp(short_problem, model, tracked, limit_offsets={"stroke": longer}, **common).program()
+    assert np.count_nonzero(held.u != a.u) == moved.size + post
+    # Inter-sample rows: the same divisor, and the offset subtracted from the bound.
+    points = [("stroke", 5, 0.5), ("force", n_steps + 3, 0.25)]
+    plain.add_intersample(points)
+    shifted.add_intersample(points, np.array([0.01, 500.0]))
+    a, b = plain.program(), shifted.program()
+    assert np.allclose(a.u[-2:] - b.u[-2:], [0.01 / divisors["stroke"], 500.0 / divisors["force"]])
+    assert np.allclose(a.u[-2:], 1.0 / amplitude)
+    with pytest.raises(InputError, match="limit_offsets.stroke"):
+        build_qp(short_problem, model, tracked, limit_offsets={"stroke": offset[:-2]}, **common)
+
+
+def test_a_weak_record_is_iterated_at_unit_amplitude_in_proportion(short_problem):
+    # x 0.05 and x 0.025: the designer's record amplitude a is below 1 (0.38, 0.19), so
+    # the iteration's QP is built at unit amplitude from the record, the carried error,
+    # the previous command and the limits all divided by a. Noise-free runs of a linear
+    # plant that differs from the model: the two QPs are then the same, and the
+    # updates are in proportion to the scales.
+    results = []
+    for scale in (0.05, 0.025):
+        problem = short_problem.at_scale(scale)
+        design = design_command(problem)
+        assert design.verified and design.record_amplitude < 0.5
+        plant = true_plant(problem)
+        recording = play(plant, design.command, 0.01, noise=0.0, seed=3)
+        result = iterate_command(problem, design.command, recording, floors=["a1", "a2", "a3"], delay=0.3)
+        assert result.updated, result.message
+        assert result.design.record_amplitude == pytest.approx(design.record_amplitude)
+        assert max(result.utilization.values()) <= 1.0
+        before, after = true_nrms(problem, plant, design.command), true_nrms(problem, plant, result.command)
+        assert max(after.values()) < max(before.values())
+        results.append(result)
+    strong, weak = results
+    assert np.max(np.abs(strong.command - 2.0 * weak.command)) < 1e-4 * np.max(np.abs(strong.command))
+
+
 def test_a_subset_of_floors_and_a_measured_flow(short_problem, short_design):
     plant = true_plant(short_problem)
     recording = play(plant, short_design.command, 0.01, seed=5)

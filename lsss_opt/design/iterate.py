@@ -62,7 +62,7 @@ from ._measured import (
 from ._models import LIMIT_OUTPUTS, DesignModel, base_response, build_design_model, reference_outputs
 from ._qp import DesignQP, build_qp, build_tracked_outputs
 from ._result import CommandDesign, DesignStatus, SolveTry
-from ._solve import DEFAULT_CHAIN, Chain, accurate, installed_chain, residuals
+from ._solve import DEFAULT_CHAIN, Chain, accurate, installed_chain, polish_inactive, residuals
 from .designer import (
     ACTIVE_FRACTION,
     _active_intervals,
@@ -446,7 +446,9 @@ def iterate_command(
     shear = _base_shear(problem, reference, model.kind)
     amplitude = _record_amplitude(problem, shear)
     unit = problem.scaled(1.0 / amplitude) if amplitude != 1.0 else problem
-    unit_tracked = dataclasses.replace(corrected, reference=corrected.reference / amplitude)
+    # The weights from the unit record (the objective's normalisation), as design_command.
+    unit_tracked = build_tracked_outputs(unit, model, reference / amplitude)
+    unit_tracked = dataclasses.replace(unit_tracked, reference=unit_tracked.reference - offsets[1:] / amplitude)
     unit_error = {name: peak_error[name] / amplitude for name in LIMIT_OUTPUTS}
     margin = problem.design.margin
     rate = problem.design.command_rate_limit
@@ -747,7 +749,15 @@ def _solve(
         solve_time = sum(entry.setup_time + entry.solve_time for entry in tries)
         if not outcome.confirmed or result.x is None:
             return result, solve_time, tries
-        states, inputs = design_qp.unscale(result.x)
+        polished = polish_inactive(design_qp.program(), result, refinements + 1)
+        if polished is not None:  # as design_command: the exact optimum where no limit is active
+            better, entry = polished
+            tries.append(entry)
+            solve_time += entry.setup_time + entry.solve_time
+            if better is not None:
+                say("  no limit active: polished to the exact equality-constrained optimum")
+                result = better
+        states, inputs = design_qp.extended(*design_qp.unscale(result.x))
         points, offsets = _violations(design_qp, states, inputs, error, problem.design.fine_factor)
         if not points or refinements >= problem.design.max_refinements:
             return result, solve_time, tries
@@ -766,18 +776,23 @@ def _violations(
 ) -> tuple[list[tuple[str, int, float]], NDArray[np.float64]]:
     """Inter-sample points to constrain next and their offsets, as the designer
     chooses them, on the predicted plant: the model's output between samples
-    plus the carried error interpolated linearly."""
+    plus the carried error interpolated linearly. ``states`` and ``inputs`` run
+    over samples 0..N+P (:meth:`DesignQP.extended`); the carried error, known at
+    0..N, is zero after sample N, as :func:`verify_command` takes it."""
     points: list[tuple[str, int, float]] = []
     offsets: list[float] = []
     known = set(design_qp.intersample)
     fractions = [j / fine_factor for j in range(1, fine_factor)]
     any_over = False
+    total = states.shape[0] - 1  # N + P
+    n_steps = design_qp.n_steps
     for name in LIMIT_OUTPUTS:
         limit = design_qp.design_limits[name]
-        offset = error[name]
-        over = np.zeros(design_qp.n_steps, dtype=bool)
+        offset = np.concatenate([error[name], np.zeros(total - n_steps)])
+        over = np.zeros(total, dtype=bool)
         for fraction in fractions:
             between = (1.0 - fraction) * offset[:-1] + fraction * offset[1:]
+            between[n_steps:] = 0.0
             values = design_qp.intersample_outputs(states, inputs, name, fraction) + between
             over |= np.abs(values) > limit * (1 + 1e-7)
         any_over |= bool(over.any())
@@ -786,13 +801,14 @@ def _violations(
         on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
         steps: set[int] = set()
         for step in np.flatnonzero(over | on_limit) + 1:
-            steps.update(range(max(1, step - _NEIGHBOURS), min(design_qp.n_steps, step + _NEIGHBOURS) + 1))
+            steps.update(range(max(1, step - _NEIGHBOURS), min(total, step + _NEIGHBOURS) + 1))
         for step in sorted(steps):
             for fraction in fractions:
                 point = (name, step, fraction)
                 if point not in known:
                     points.append(point)
-                    offsets.append((1.0 - fraction) * offset[step - 1] + fraction * offset[step])
+                    inside = step <= n_steps
+                    offsets.append((1.0 - fraction) * offset[step - 1] + fraction * offset[step] if inside else 0.0)
     if not any_over:
         return [], np.zeros(0)
     return points, np.array(offsets)
