@@ -38,7 +38,11 @@ def add_iterate_parser(commands: Any) -> None:
     parser.add_argument("--rate", metavar="HZ", help="recording rate, for a CSV without a time_s column")
     parser.add_argument("--change-penalty", type=float, help="weight of the step penalty (default 1e-4)")
     parser.add_argument("--history", nargs="+", metavar="DIR", help="earlier iterations' folders, for the history")
-    parser.add_argument("--solver", default="clarabel", help="QP solver (default: clarabel)")
+    parser.add_argument(
+        "--solver",
+        default=None,
+        help="QP solver, tried alone (default: clarabel, then piqp, then osqp if one gives up)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     parser.set_defaults(run=run_iterate)
 
@@ -112,7 +116,8 @@ def run_iterate(args: argparse.Namespace) -> int:
     from .recording import read_recording
     from .solvers import check_solver
 
-    check_solver(args.solver)
+    if args.solver is not None:
+        check_solver(args.solver)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", f"{str(out)!r} exists and is not a folder")
