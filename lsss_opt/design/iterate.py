@@ -101,7 +101,11 @@ DEFAULT_CHANGE_SMOOTHING = 100.0
 #: model predicts worst (20 % low with the paper's example and a 2 ms valve
 #: delay): at El Centro x 0.3 after a 50 % trial, the next command's true force
 #: peak was 0.91 of capacity with 0, 0.70 with 10 and 100, its flow 1.12, 1.01
-#: and 0.998 (the NRMS the same to 3 decimals).
+#: and 0.998 (the NRMS the same to 3 decimals). With the designer's own smoothing
+#: of the command's second difference (issue 12) in the iteration's QP too, rho_4
+#: is mostly redundant there: four updates at x 0.15 and x 0.3 reach the same true
+#: NRMS with 0 and 100 (to 1e-4), the largest true peak of the x 0.3 updates
+#: 0.966 of capacity with 0 and 0.959 with 100; kept for that margin.
 DEFAULT_ROUGHNESS = 100.0
 #: High-pass of the acceleration-error integration, as a fraction of the
 #: model's lowest natural frequency [-].
