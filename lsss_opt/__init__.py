@@ -47,6 +47,7 @@ _EXPORTS: dict[str, str] = {
     "example_problem": "_resources",
     "format_table2": "table2",
     "from_array": "ground_motion",
+    "iterate_command": "design",
     "load_campaign": "campaign",
     "load_problem": "problem",
     "load_record": "ground_motion",
@@ -120,6 +121,7 @@ __all__ = [
     "export_drive",
     "format_table2",
     "from_array",
+    "iterate_command",
     "load_campaign",
     "load_problem",
     "load_record",
@@ -147,7 +149,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from
     from .building import Building, ModalProperties
     from .campaign import load_campaign, run_campaign
     from .capacity import CapacityReport, check_capacity
-    from .design import CommandDesign, DesignStatus, design_command
+    from .design import CommandDesign, DesignStatus, design_command, iterate_command
     from .discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
     from .errors import InputError, LsssError
     from .export import export_drive

@@ -18,6 +18,7 @@ from typing import Any, NoReturn
 # Only light imports here: `lsss-opt --help` must not pay for numpy, scipy, pint or matplotlib. Each handler
 # imports what its job needs.
 from . import __version__, _campaign_cli, _export_cli  # light: they import their subpackages when run
+from ._cli_iterate import add_iterate_parser
 from ._resources import example_problem
 from ._table2_paper import VARIANTS
 from .errors import InputError, LsssError
@@ -369,6 +370,7 @@ def _build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--resume", action="store_true", help="continue the benchmark whose runs.jsonl is in --out")
     bench.set_defaults(run=_bench)
     add_simulate_parser(commands)
+    add_iterate_parser(commands)
     add_identify_parser(commands)
     _campaign_cli.add_parser(commands)
     _export_cli.add_parser(commands)

@@ -1,19 +1,32 @@
-"""Command design: the constrained QP with CSI, verified before it is returned."""
+"""Command design: the constrained QP with CSI, verified before it is returned, and
+its iteration on measured runs (:func:`iterate_command`)."""
 
 from __future__ import annotations
 
 from ._html import design_figures, design_report_html, fidelity_line
+from ._iterate_report import iteration_html, iteration_json
 from ._report import COMMAND_COLUMNS, design_report, read_command_csv, write_command_csv
 from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
 from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
+from .iterate import (
+    DEFAULT_CHANGE_PENALTY,
+    DEFAULT_CHANGE_SMOOTHING,
+    IterationResult,
+    IterationStatus,
+    iterate_command,
+)
 from .verify import Verification, verify_command
 
 __all__ = [
     "COMMAND_COLUMNS",
     "DEFAULT_CHAIN",
+    "DEFAULT_CHANGE_PENALTY",
+    "DEFAULT_CHANGE_SMOOTHING",
     "ActiveInterval",
     "CommandDesign",
     "DesignStatus",
+    "IterationResult",
+    "IterationStatus",
     "SolveTry",
     "Verification",
     "design_command",
@@ -22,6 +35,9 @@ __all__ = [
     "design_report_html",
     "estimated_utilization",
     "fidelity_line",
+    "iterate_command",
+    "iteration_html",
+    "iteration_json",
     "read_command_csv",
     "verify_command",
     "write_command_csv",

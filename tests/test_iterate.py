@@ -1,0 +1,477 @@
+"""Iterating a command on measured runs (issue 10): the virtual lab plays every
+run on a plant that differs from the design model; the QP's offsets, the
+alignment, the integration and every refusal are checked against it."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lsss_opt import Building, from_array
+from lsss_opt.cli import main
+from lsss_opt.design import (
+    IterationStatus,
+    design_command,
+    iterate_command,
+    verify_command,
+    write_command_csv,
+)
+from lsss_opt.design._measured import FLOW_CUTOFF, estimate_flow, integrate_error, lowpass
+from lsss_opt.design._models import build_design_model, reference_outputs
+from lsss_opt.design._qp import build_qp, build_tracked_outputs
+from lsss_opt.errors import InputError
+from lsss_opt.lab import Command, Plant, simulate_test
+from lsss_opt.metrics import floor_errors
+from lsss_opt.recording import Recording, write_recording
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+
+def _short(problem, seconds=6.0, tail=2.0):
+    """The paper's problem on the first seconds of its record (fast tests)."""
+    dt = problem.design.time_step
+    motion = from_array(problem.ground_motion.acceleration[: int(seconds / dt)], time_step=dt, unit="m/s**2")
+    return dataclasses.replace(problem, ground_motion=motion.padded(tail))
+
+
+def true_plant(problem, *, stiffness=0.92, damping=1.5, bulk=0.75, flow_gain=0.9, delay=0.002):
+    """The issue's true plant. Its 5 ms servovalve delay makes the paper's
+    position loop unstable (the lab refuses it: a mode at 61 Hz grows at 54 1/s);
+    2 ms is what this loop carries, so the tests use that."""
+    b, s = problem.building, problem.shaker
+    building = Building(b.mass, b.damping * damping, b.stiffness * stiffness, "true plant")
+    shaker = s.with_values(bulk_modulus=s.bulk_modulus * bulk, flow_gain=s.flow_gain * flow_gain, delay=delay)
+    return Plant(building, shaker, problem.shaker_floor)
+
+
+def play(plant, command, dt, *, level=1.0, seed=0, noise=0.02, start_delay=0.3, rate=200.0, check=True):
+    return simulate_test(
+        plant,
+        Command(level * command, dt),
+        noise=noise,
+        start_delay=start_delay,
+        rate=rate,
+        seed=seed,
+        check_limits=check,
+    )
+
+
+def true_nrms(problem, plant, command):
+    """Floor displacement NRMS of the true plant's response (noise-free, true timing)."""
+    played = verify_command(
+        plant.building, plant.shaker, command, problem.design.time_step, shaker_floor=plant.shaker_floor
+    )
+    design_reference = reference_outputs(problem)
+    n = problem.building.n_floors
+    errors = floor_errors(
+        design_reference[1:, :n], played.displacement[1:], design_reference[1:, 2 * n :], played.acceleration[1:]
+    )
+    return {key: value for key, value in errors.items() if key[0] == "x"}
+
+
+@pytest.fixture(scope="module")
+def short_problem(paper_problem):
+    return _short(paper_problem)
+
+
+@pytest.fixture(scope="module")
+def short_design(short_problem):
+    design = design_command(short_problem)
+    assert design.verified
+    return design
+
+
+def test_integration_from_rest_matches_closed_form():
+    dt, duration, omega = 0.01, 20.0, 2 * np.pi * 2.5
+    t = np.arange(int(duration / dt) + 1) * dt
+    envelope = np.sin(np.pi * t / duration) ** 2
+    d_envelope = np.pi / duration * np.sin(2 * np.pi * t / duration)
+    dd_envelope = 2 * (np.pi / duration) ** 2 * np.cos(2 * np.pi * t / duration)
+    x = envelope * np.sin(omega * t)
+    v = d_envelope * np.sin(omega * t) + envelope * omega * np.cos(omega * t)
+    a = (
+        dd_envelope * np.sin(omega * t)
+        + 2 * d_envelope * omega * np.cos(omega * t)
+        - envelope * omega**2 * np.sin(omega * t)
+    )
+    velocity, displacement = integrate_error(a, dt, 0.5)
+    # Trapezoidal error (omega dt)^2 / 12 = 0.2 % a pass, the high-pass 0.16 % a pass.
+    assert np.linalg.norm(displacement - x) / np.linalg.norm(x) < 1e-2
+    assert np.linalg.norm(velocity - v) / np.linalg.norm(v) < 1e-2
+
+
+def test_alignment_finds_the_recorders_start(short_problem, short_design):
+    # The plant is the model: nothing but the recorder's offset (47.5 recorder samples) to find.
+    plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)
+    recording = play(plant, short_design.command, 0.01, start_delay=0.2375, seed=3)
+    result = iterate_command(short_problem, short_design.command, recording, floors=["a1", "a2", "a3"])
+    assert result.delay_estimated
+    assert result.delay == pytest.approx(0.2375, abs=1e-4)
+
+
+def test_on_its_own_model_the_update_keeps_the_design(short_problem, short_design):
+    plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)
+    recording = play(plant, short_design.command, 0.01, noise=0.0, seed=1)
+    # Without the roughness penalty the iteration's QP is the design's (the default one
+    # also smooths the design's own sample-to-sample wiggle at the start away).
+    result = iterate_command(
+        short_problem, short_design.command, recording, floors=["a1", "a2", "a3"], delay=0.3, roughness=0.0
+    )
+    assert result.updated, result.message
+    for key, value in short_design.nrms.items():
+        if key[0] == "x":
+            assert result.measured_nrms[key] == pytest.approx(value, abs=5e-3), key
+            assert result.predicted_nrms[key] <= value + 5e-3, key
+    assert result.objective_predicted <= result.objective_measured
+    # The design is already the model's optimum: the step is a small fraction of the stroke.
+    assert result.step_penalty["rms_change_m"] < 0.01 * short_problem.shaker.stroke
+    assert max(result.utilization.values()) <= 1.0
+
+
+def test_flow_estimate_from_stroke_and_force(short_problem, short_design):
+    plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)
+    recording = play(plant, short_design.command, 0.01, noise=0.0, start_delay=0.0, rate=100.0)
+    n = short_design.command.size
+    stroke, force, flow = (recording.channel(name)[:n] for name in ("stroke", "force", "flow"))
+    estimate = estimate_flow(stroke, force, short_problem.shaker, 0.01)
+    # Compared in its band: the estimate is low-passed at FLOW_CUTOFF before differencing.
+    in_band = lowpass(flow, 0.01, FLOW_CUTOFF, 4)
+    assert np.linalg.norm(estimate - in_band) / np.linalg.norm(in_band) < 0.03
+
+
+def test_iteration_qp_without_offsets_is_the_design_qp(short_problem, short_design):
+    model = build_design_model(short_problem)
+    reference = reference_outputs(short_problem)
+    tracked = build_tracked_outputs(short_problem, model, reference)
+    limits = {"stroke": 0.381, "force": 66750.0, "flow": 0.00568}
+    plain = build_qp(short_problem, model, tracked, limits=limits, building_response=reference).program()
+    zero = {name: np.zeros(tracked.reference.shape[0]) for name in limits}
+    offset = build_qp(
+        short_problem, model, tracked, limits=limits, building_response=reference, limit_offsets=zero
+    ).program()
+    assert (plain.P != offset.P).nnz == 0 and np.array_equal(plain.l, offset.l) and np.array_equal(plain.u, offset.u)
+    shifted = build_qp(
+        short_problem,
+        model,
+        tracked,
+        limits=limits,
+        building_response=reference,
+        limit_offsets={"stroke": np.full(tracked.reference.shape[0], 0.01)},
+    ).program()
+    moved = np.flatnonzero(shifted.u != plain.u)
+    assert moved.size == tracked.reference.shape[0]
+    assert np.allclose(plain.u[moved] - shifted.u[moved], 0.01 / (0.381 * (1 - short_problem.design.margin)))
+
+
+def test_offsets_share_the_rows_divisor_and_vanish_in_the_post_roll(short_problem):
+    # The designer's unit-amplitude form: limits L / a, rows divided by the capacities
+    # at a = 1. An offset o [SI] moves the bounds by o / divisor (as the rows), and
+    # with N values the post-roll rows keep their bounds (verify_command takes the
+    # offsets as zero there).
+    model = build_design_model(short_problem)
+    reference = reference_outputs(short_problem)
+    tracked = build_tracked_outputs(short_problem, model, reference)
+    capacities = {"stroke": 0.381, "force": 66750.0, "flow": 0.00568}
+    amplitude, margin, post = 0.4, short_problem.design.margin, 7
+    divisors = {name: value * (1 - margin) for name, value in capacities.items()}
+    common = dict(
+        limits={name: value / amplitude for name, value in capacities.items()},
+        building_response=reference,
+        limit_scales=divisors,
+        post_steps=post,
+    )
+    n_steps = tracked.reference.shape[0]
+    plain = build_qp(short_problem, model, tracked, **common)
+    offset = np.linspace(-0.02, 0.03, n_steps)
+    shifted = build_qp(short_problem, model, tracked, limit_offsets={"stroke": offset}, **common)
+    a, b = plain.program(), shifted.program()
+    moved = np.flatnonzero(a.u != b.u)
+    assert moved.size == np.count_nonzero(offset)
+    assert np.allclose(a.u[moved] - b.u[moved], offset[offset != 0] / divisors["stroke"], rtol=0, atol=1e-12)
+    assert np.allclose(a.l[moved] - b.l[moved], offset[offset != 0] / divisors["stroke"], rtol=0, atol=1e-12)
+    assert np.allclose(b.u[moved] + offset[offset != 0] / divisors["stroke"], 1.0 / amplitude)
+    # N + P values: the post-roll rows move too.
+    longer = np.concatenate([offset, np.full(post, 0.01)])
+    held = build_qp(short_problem, model, tracked, limit_offsets={"stroke": longer}, **common).program()
+    assert np.count_nonzero(held.u != a.u) == moved.size + post
+    # Inter-sample rows: the same divisor, and the offset subtracted from the bound.
+    points = [("stroke", 5, 0.5), ("force", n_steps + 3, 0.25)]
+    plain.add_intersample(points)
+    shifted.add_intersample(points, np.array([0.01, 500.0]))
+    a, b = plain.program(), shifted.program()
+    assert np.allclose(a.u[-2:] - b.u[-2:], [0.01 / divisors["stroke"], 500.0 / divisors["force"]])
+    assert np.allclose(a.u[-2:], 1.0 / amplitude)
+    with pytest.raises(InputError, match="limit_offsets.stroke"):
+        build_qp(short_problem, model, tracked, limit_offsets={"stroke": offset[:-2]}, **common)
+
+
+def test_a_weak_record_is_iterated_at_unit_amplitude_in_proportion(short_problem):
+    # x 0.05 and x 0.025: the designer's record amplitude a is below 1 (0.38, 0.19), so
+    # the iteration's QP is built at unit amplitude from the record, the carried error,
+    # the previous command and the limits all divided by a. Noise-free runs of a linear
+    # plant that differs from the model: the two QPs are then the same, and the
+    # updates are in proportion to the scales.
+    results = []
+    for scale in (0.05, 0.025):
+        problem = short_problem.at_scale(scale)
+        design = design_command(problem)
+        assert design.verified and design.record_amplitude < 0.5
+        plant = true_plant(problem)
+        recording = play(plant, design.command, 0.01, noise=0.0, seed=3)
+        result = iterate_command(problem, design.command, recording, floors=["a1", "a2", "a3"], delay=0.3)
+        assert result.updated, result.message
+        assert result.design.record_amplitude == pytest.approx(design.record_amplitude)
+        assert max(result.utilization.values()) <= 1.0
+        before, after = true_nrms(problem, plant, design.command), true_nrms(problem, plant, result.command)
+        assert max(after.values()) < max(before.values())
+        results.append(result)
+    strong, weak = results
+    assert np.max(np.abs(strong.command - 2.0 * weak.command)) < 1e-4 * np.max(np.abs(strong.command))
+
+
+def test_a_subset_of_floors_and_a_measured_flow(short_problem, short_design):
+    plant = true_plant(short_problem)
+    recording = play(plant, short_design.command, 0.01, seed=5)
+    result = iterate_command(
+        short_problem, short_design.command, recording, floors={1: "a1", 3: "a3"}, flow="flow", delay=0.3
+    )
+    assert result.updated, result.message
+    assert set(result.measured_nrms) == {"x1", "x3", "a1", "a3"}
+    assert result.flow_source.startswith("measured")
+    assert set(result.predicted_nrms) == {f"{k}{i}" for k in "xa" for i in (1, 2, 3)}
+
+
+# ------------------------------------------------------------------ bad input and refusals
+def test_bad_input_before_any_work(short_problem, short_design):
+    plant = true_plant(short_problem)
+    recording = play(plant, short_design.command, 0.01, seed=2)
+    floors = ["a1", "a2", "a3"]
+    cut = Recording(
+        time_step=recording.time_step,
+        names=recording.names,
+        units=recording.units,
+        data=recording.data[: recording.n_samples // 2],
+    )
+    with pytest.raises(InputError, match="covers the whole command"):
+        iterate_command(short_problem, short_design.command, cut, floors=floors)
+    late = Recording(
+        time_step=recording.time_step,
+        names=recording.names,
+        units=recording.units,
+        data=recording.data[: int(0.3 * 200) + short_design.command.size * 2 - 40],
+    )
+    with pytest.raises(InputError, match="covers the whole command"):
+        iterate_command(short_problem, short_design.command, late, floors=floors, delay=0.3)
+    with pytest.raises(InputError, match="'a9'"):
+        iterate_command(short_problem, short_design.command, recording, floors=["a1", "a2", "a9"])
+    with pytest.raises(InputError, match="expected a displacement channel"):
+        iterate_command(short_problem, short_design.command, recording, floors=floors, stroke="force", force="flow")
+    with pytest.raises(InputError, match="floors"):
+        iterate_command(short_problem, short_design.command, recording, floors=["a1", "a2"])
+    with pytest.raises(InputError, match="command"):
+        iterate_command(short_problem, short_design.command[:-5], recording, floors=floors)
+    with pytest.raises(InputError, match="run_scale"):
+        iterate_command(short_problem, short_design.command, recording, floors=floors, run_scale=1.5)
+
+
+def test_a_run_over_a_limit_is_refused(short_problem, short_design):
+    plant = true_plant(short_problem)
+    recording = play(plant, short_design.command, 0.01, level=1.15, seed=4, check=False)
+    result = iterate_command(short_problem, 1.15 * short_design.command, recording, floors=["a1", "a2", "a3"])
+    assert result.status is IterationStatus.RUN_EXCEEDED
+    assert "stroke_m" in result.message and result.command.size == 0
+
+
+def _write_run(tmp_path, problem, design, recording, name="run0"):
+    folder = tmp_path / name
+    folder.mkdir()
+    (folder / "command.csv").write_text(write_command_csv(design))
+    write_recording(recording, folder / "recording.csv")
+    return folder
+
+
+def _problem_file(tmp_path):
+    source = (PROBLEMS / "yu2005_elcentro.toml").read_text()
+    data = PROBLEMS / "data"
+    source = source.replace('file = "data/', f'file = "{data.as_posix()}/')
+    path = tmp_path / "problem.toml"
+    path.write_text(source)
+    return path
+
+
+@pytest.mark.slow
+def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, paper_problem, capsys):
+    problem_path = _problem_file(tmp_path)
+    design = design_command(paper_problem)
+    plant = true_plant(paper_problem)
+    run = _write_run(tmp_path, paper_problem, design, play(plant, design.command, 0.01, seed=7))
+    out = tmp_path / "iteration1"
+    args = [
+        "iterate",
+        str(problem_path),
+        "--command",
+        str(run / "command.csv"),
+        "--measured",
+        str(run / "recording.csv"),
+        "--floors",
+        "a1,a2,a3",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    assert main(args) == 0
+    report = json.loads((out / "iteration.json").read_text())
+    assert report["iteration"] == 1
+    assert report["delay_s"] == pytest.approx(0.3, abs=2e-3)
+    assert set(report["measured_nrms"]) >= {"x1", "x2", "x3", "a1", "a2", "a3"}
+    assert max(report["predicted_nrms"][f"x{i}"] for i in (1, 2, 3)) < max(
+        report["measured_nrms"][f"x{i}"] for i in (1, 2, 3)
+    )
+    assert all(0 < report["utilization"][key] <= 1.0 for key in ("stroke_m", "force_n", "flow_m3_s"))
+    page = (out / "report.html").read_text()
+    assert "data:image/png;base64," in page and "<script" not in page
+    header = (out / "command.csv").read_text().splitlines()[0]
+    assert header == "time_s,xc_m,xsa_m,xs_m,force_n,flow_m3_s"
+
+    # A command file at another time step: exit 2, nothing written.
+    wrong = tmp_path / "wrong"
+    wrong.mkdir()
+    lines = (run / "command.csv").read_text().splitlines()
+    rows = [lines[0]] + [f"{2 * float(r.split(',')[0]):.10g}," + r.split(",", 1)[1] for r in lines[1:]]
+    (wrong / "command.csv").write_text("\n".join(rows) + "\n")
+    bad_out = tmp_path / "bad"
+    assert main([*args[:3], str(wrong / "command.csv"), *args[4:9], str(bad_out), "--quiet"]) == 2
+    assert "time step" in capsys.readouterr().err
+    assert not bad_out.exists()
+    # A missing channel: exit 2, nothing written.
+    assert main([*args[:7], "a1,a2,roof", "--out", str(bad_out), "--quiet"]) == 2
+    assert "'roof'" in capsys.readouterr().err and not bad_out.exists()
+    # A run over a limit: exit 3 with the reason, nothing written.
+    over = _write_run(
+        tmp_path, paper_problem, design, play(plant, design.command, 0.01, level=1.15, seed=8, check=False), "over"
+    )
+    assert main([*args[:5], str(over / "recording.csv"), *args[6:9], str(bad_out), "--quiet"]) == 3
+    assert "exceeded a limit" in capsys.readouterr().err and not bad_out.exists()
+    # The next iteration numbers itself and draws the history.
+    second = tmp_path / "iteration2"
+    recording = play(plant, np.loadtxt(out / "command.csv", delimiter=",", skiprows=1)[:, 1], 0.01, seed=9)
+    write_recording(recording, out / "recording.csv")
+    assert (
+        main(
+            [
+                *args[:3],
+                str(out / "command.csv"),
+                "--measured",
+                str(out / "recording.csv"),
+                *args[6:9],
+                str(second),
+                "--history",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert json.loads((second / "iteration.json").read_text())["iteration"] == 2
+    assert "NRMS history" in (second / "report.html").read_text()
+
+
+# ------------------------------------------------------------------ the loop on the virtual lab
+def _reference_design(problem, plant):
+    """What a design made on the true plant reaches: its floor displacement
+    NRMS on its own model and target. The designer cannot solve with the valve
+    delay's Padé states (Clarabel and PIQP stop short of an optimum), so this
+    design drops the delay."""
+    truth = dataclasses.replace(problem, building=plant.building, shaker=plant.shaker.with_values(delay=0.0))
+    design = design_command(truth)
+    assert design.verified, design.message
+    return {key: value for key, value in design.nrms.items() if key[0] == "x"}
+
+
+def _loop(problem, plant, command, *, updates, first_level=1.0, delay=None, seed=0, flow=None):
+    """Play and update ``updates`` times; every run on the lab with its limit
+    check on (a run over a capacity raises). Returns the true largest floor
+    NRMS of every full-scale run and the results."""
+    dt = problem.design.time_step
+    level = first_level
+    history, results = [], []
+    for k in range(updates + 1):
+        recording = play(plant, command, dt, level=level, seed=seed + k)
+        if level == 1.0:
+            history.append(max(true_nrms(problem, plant, command).values()))
+        if k == updates:
+            break
+        result = iterate_command(
+            problem,
+            command,
+            recording,
+            floors=["a1", "a2", "a3"],
+            flow=flow,
+            run_scale=level,
+            delay=delay,
+            iteration=k + 1,
+        )
+        assert result.updated, result.message
+        results.append(result)
+        command, level = result.command, 1.0
+    return history, results
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scale, first_level, flow, margin", [(0.15, 1.0, None, 0.02), (0.3, 0.5, "flow", 0.05)])
+def test_paper_example_converges_on_a_plant_that_differs(paper_problem, scale, first_level, flow, margin):
+    # Where every limit binds (x 0.3), the model's predicted change misses the
+    # true plant's by a few per cent of a peak: 2 % of margin let the true flow
+    # reach 1.012 of capacity, so this case iterates with 5 %.
+    problem = paper_problem.at_scale(scale)
+    problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, margin=margin))
+    plant = true_plant(problem)
+    design = design_command(problem)
+    assert design.verified
+    best = _reference_design(problem, plant)
+    history, results = _loop(problem, plant, design.command, updates=4, first_level=first_level, flow=flow)
+    final = true_nrms(problem, plant, results[-1].command)
+    print(
+        f"x{scale}: true largest NRMS by run {np.round(history, 4)}; last run {final}; design on the true plant {best}"
+    )
+    print("  delays", [round(r.delay, 5) for r in results])
+    assert all(later < earlier for earlier, later in itertools.pairwise(history))
+    assert max(final.values()) <= max(best.values()) + 0.02
+    for result in results:
+        assert result.delay == pytest.approx(0.3, abs=2e-3)
+        assert max(result.utilization.values()) <= 1.0
+
+
+@pytest.mark.slow
+def test_a_quarter_scale_trial_is_worth_a_full_scale_run(paper_problem):
+    problem = paper_problem
+    plant = true_plant(problem)
+    design = design_command(problem)
+    trial, _ = _loop(problem, plant, design.command, updates=1, first_level=0.25, seed=10)
+    full, _ = _loop(problem, plant, design.command, updates=1, first_level=1.0, seed=20)
+    print(
+        f"after one update: from a 25 % trial {trial[-1]:.4f}, from a full-scale run {full[-1]:.4f}"
+        f" (run 0 {full[0]:.4f})"
+    )
+    assert trial[-1] <= full[-1] + 0.01
+    assert trial[-1] < 0.75 * full[0]
+
+
+@pytest.mark.slow
+def test_an_update_that_predicts_a_larger_error_is_refused(short_problem):
+    # A command designed with no margin, played on its own model: the run is within
+    # the capacities, but holding the next one to 2 % below them costs fidelity.
+    bare = dataclasses.replace(short_problem, design=dataclasses.replace(short_problem.design, margin=0.0))
+    design = design_command(bare)
+    assert design.verified and max(design.utilization.values()) > 0.995
+    plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)
+    recording = play(plant, design.command, 0.01, noise=0.0, seed=6, check=False)
+    result = iterate_command(short_problem, design.command, recording, floors=["a1", "a2", "a3"], delay=0.3)
+    assert result.status is IterationStatus.WORSE, result.message
+    assert result.objective_predicted > result.objective_measured
+    assert result.command.size == 0 and result.design is None
