@@ -21,7 +21,8 @@ from lsss_opt.solvers import (
     solve_qp,
 )
 
-AVAILABLE = available_solvers()
+# hpipm takes only QPs written stage-wise, as the designer writes them: tested in tests/test_hpipm.py.
+AVAILABLE = [name for name in available_solvers() if name != "hpipm"]
 # Solvers that take inequality limits (scipy's direct KKT solve does not).
 WITH_LIMITS = [name for name in AVAILABLE if name != "scipy"]
 # cvxpy solvers whose settings are passed through unchecked.

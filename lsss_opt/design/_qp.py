@@ -33,6 +33,7 @@ from ..problem import Problem
 from ..solvers import QuadraticProgram
 from ._lifting import Lifting
 from ._models import LIMIT_OUTPUTS, DesignModel
+from ._stagewise import StageForm
 
 __all__ = ["DesignQP", "TrackedOutputs", "build_qp", "build_tracked_outputs", "intersample_matrices"]
 
@@ -215,6 +216,8 @@ class DesignQP:
     intersample: list[tuple[str, int, float]] = field(default_factory=list)
     _intersample_cache: dict[float, tuple[NDArray[np.float64], ...]] = field(default_factory=dict)
     _extra_rows: list[sp.csc_array] = field(default_factory=list)
+    #: Writes the QP stage-wise for structure-exploiting backends (a :class:`._stagewise.StageForm`).
+    stage_form: StageForm | None = None
 
     @property
     def n_steps(self) -> int:
@@ -230,7 +233,8 @@ class DesignQP:
             upper = np.concatenate([self.base_upper, bounds])
         else:
             rows, lower, upper = self.base_rows, self.base_lower, self.base_upper
-        return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper)
+        stages = None if self.stage_form is None else self.stage_form.structure(self)
+        return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper, stages=stages)
 
     def unscale(self, solution: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """States z(0..N) (N+1, nz) and inputs u(0..N) (N+1,) in SI from a scaled solution.
@@ -475,4 +479,5 @@ def build_qp(
         base_rows=sp.vstack(blocks, format="csc"),
         base_lower=np.concatenate(lower),
         base_upper=np.concatenate(upper),
+        stage_form=StageForm(tracked, regularization),
     )

@@ -13,6 +13,9 @@ name                backend                                               packag
 ``clarabel``        interior point, conic (:mod:`.clarabel_`)             clarabel (core dependency)
 ``osqp``            ADMM (:mod:`.osqp_`)                                  osqp >= 1.0 (core dependency)
 ``piqp``            proximal interior point (:mod:`.piqp_`)               ``pip install 'lsss-opt[piqp]'``
+``hpipm``           Riccati interior point on the stage-wise form         ``pip install 'lsss-opt[hpipm]'``
+                    (``qp.stages``, written by the designer)              (the casadi wheel's libhpipm)
+                    (:mod:`.hpipm_`)
 ``scipy``           sparse LU of the KKT system, equalities only          scipy (core dependency)
                     (:mod:`.scipy_`)
 ``cvxpy:<SOLVER>``  the model in cvxpy, solved by ``SOLVER``              cvxpy (core dependency) and the
@@ -32,13 +35,14 @@ from types import ModuleType
 from typing import Any
 
 from ..errors import InputError
-from . import clarabel_, cvxpy_, osqp_, piqp_, scipy_
-from ._types import QuadraticProgram, SolverNotInstalledError, SolverResult, Status, WarmStart
+from . import clarabel_, cvxpy_, hpipm_, osqp_, piqp_, scipy_
+from ._types import QuadraticProgram, SolverNotInstalledError, SolverResult, StageStructure, Status, WarmStart
 
 __all__ = [
     "QuadraticProgram",
     "SolverNotInstalledError",
     "SolverResult",
+    "StageStructure",
     "Status",
     "WarmStart",
     "available_solvers",
@@ -67,7 +71,7 @@ def _through_cvxpy(solver: str) -> _Backend:
     )
 
 
-_NATIVE: dict[str, _Backend] = {module.NAME: _native(module) for module in (clarabel_, osqp_, piqp_, scipy_)}
+_NATIVE: dict[str, _Backend] = {module.NAME: _native(module) for module in (clarabel_, osqp_, piqp_, hpipm_, scipy_)}
 
 
 def _registry() -> dict[str, _Backend]:

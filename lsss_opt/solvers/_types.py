@@ -11,8 +11,9 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError, LsssError
+from ._stages import StageStructure
 
-__all__ = ["QuadraticProgram", "SolverNotInstalledError", "SolverResult", "Status", "WarmStart"]
+__all__ = ["QuadraticProgram", "SolverNotInstalledError", "SolverResult", "StageStructure", "Status", "WarmStart"]
 
 
 class SolverNotInstalledError(LsssError):
@@ -87,13 +88,17 @@ class QuadraticProgram:
         Lower bounds, shape (m,); ``-inf`` where a row has none.
     u : ndarray
         Upper bounds, shape (m,); ``+inf`` where a row has none.
+    stages : StageStructure or None
+        Optionally, the same problem written stage-wise (an optimal-control
+        problem), for structure-exploiting backends (``hpipm``); the others ignore it.
 
     Raises
     ------
     InputError
         Naming ``qp.<field>`` for a shape mismatch, a non-finite entry in P, q or
         A, a P that is neither symmetric nor upper triangular, a nan bound, an
-        equality at infinity or a row with :math:`l_i > u_i`.
+        equality at infinity or a row with :math:`l_i > u_i`; ``qp.stages`` for a
+        stage-wise description that does not cover every variable and row.
     """
 
     P: sp.csc_array
@@ -101,6 +106,7 @@ class QuadraticProgram:
     A: sp.csc_array
     l: NDArray[np.float64]  # noqa: E741 - OSQP's name for the lower bounds, kept so the form reads as OSQP's
     u: NDArray[np.float64]
+    stages: StageStructure | None = None
 
     def __post_init__(self) -> None:
         hessian = _matrix(self.P, "qp.P")
@@ -151,6 +157,10 @@ class QuadraticProgram:
         object.__setattr__(self, "A", constraints)
         object.__setattr__(self, "l", lower)
         object.__setattr__(self, "u", upper)
+        if self.stages is not None:
+            if not isinstance(self.stages, StageStructure):
+                raise InputError("qp.stages", f"expected a StageStructure or None, got {type(self.stages).__name__}")
+            self.stages.check_rows(n, m)
 
     @property
     def n_variables(self) -> int:

@@ -1,0 +1,185 @@
+"""The optional stage-wise description of a QP: the same problem as a discrete optimal-control problem.
+
+A structure-exploiting backend (a Riccati-based interior point such as HPIPM)
+needs the problem stage by stage; general backends ignore this and see only
+P, q, A, l, u. The description is in the QP's own (scaled) variables, so the
+backend can solve the stage-wise problem and hand back x and y on the QP's
+variables and rows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InputError
+
+__all__ = ["StageStructure"]
+
+
+def _array(value: object, name: str, shape: tuple[int, ...], dtype: type = np.float64) -> NDArray:
+    array = np.array(value, dtype=dtype)
+    if array.shape != shape:
+        raise InputError(f"stages.{name}", f"expected shape {shape}, got {array.shape}")
+    if dtype is np.float64 and not np.all(np.isfinite(array)):
+        raise InputError(f"stages.{name}", "holds a non-finite entry (nan or inf)")
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True)
+class StageStructure:
+    """A :class:`~lsss_opt.solvers.QuadraticProgram` as a linear-quadratic optimal-control problem.
+
+    Stages :math:`k = 0..N`, state :math:`x_k` (nx), input :math:`u_k` (nu, k < N):
+
+    .. math::
+
+        \\min \\sum_{k=0}^{N} \\left(\\tfrac12 x_k^T Q x_k + q_k^T x_k\\right)
+        + \\sum_{k=0}^{N-1} \\left(\\tfrac12 u_k^T R u_k + u_k^T S x_k + r_k^T u_k\\right)
+
+        x_{k+1} = A x_k + B u_k, \\qquad x_0 = \\bar x_0, \\qquad
+        l_i \\le C_i x_{k_i} + D_i u_{k_i} \\le u_i,
+
+    its objective equal to the QP's at corresponding points. With
+    :math:`w = [x_0; u_0; x_1; u_1; \\dots; x_N]` stacked, the QP's variables
+    are a selection of it, ``x_qp = w[variable_index]``, and each QP row is one of
+
+    - an *initial row*: ``c * (x_0)_j = c * (x0bar)_j``, one for each component j;
+    - a *dynamics row*: :math:`c\\,(x_{k+1})_i` minus its expression through the
+      dynamics of stages up to k (a multiple-shooting segment); its multiplier
+      is that of the stage-k dynamics of component i, over c;
+    - a *constraint row* i: :math:`C_i x_{k_i} + D_i u_{k_i}`, bounds the QP row's.
+
+    The scale c of initial and dynamics rows is read from the QP's A, at the
+    column of :math:`(x_0)_j` or :math:`(x_{k+1})_i`, which must be a QP variable.
+
+    Parameters
+    ----------
+    n_stages : int
+        N.
+    state_matrix, input_matrix : ndarray
+        A (nx, nx), B (nx, nu), the same at every stage.
+    initial_state : ndarray
+        :math:`\\bar x_0` (nx,).
+    state_cost, input_cost, cross_cost : ndarray
+        Q (nx, nx), R (nu, nu), S (nu, nx), the same at every stage.
+    state_linear, input_linear : ndarray
+        :math:`q_k` (N + 1, nx) and :math:`r_k` (N, nu).
+    variable_index : ndarray of int
+        (n,): position in w of each QP variable.
+    initial_rows : ndarray of int
+        (nx,): the QP row fixing each component of :math:`x_0`.
+    dynamics_rows, dynamics_stage, dynamics_component : ndarray of int
+        (m_d,) each: a QP row, its stage k and state component i.
+    constraint_rows, constraint_stage : ndarray of int
+        (m_c,) each: a QP row and its stage.
+    constraint_state, constraint_input : ndarray
+        :math:`C_i` (m_c, nx) and :math:`D_i` (m_c, nu).
+    """
+
+    n_stages: int
+    state_matrix: NDArray[np.float64]
+    input_matrix: NDArray[np.float64]
+    initial_state: NDArray[np.float64]
+    state_cost: NDArray[np.float64]
+    input_cost: NDArray[np.float64]
+    cross_cost: NDArray[np.float64]
+    state_linear: NDArray[np.float64]
+    input_linear: NDArray[np.float64]
+    variable_index: NDArray[np.int64]
+    initial_rows: NDArray[np.int64]
+    dynamics_rows: NDArray[np.int64]
+    dynamics_stage: NDArray[np.int64]
+    dynamics_component: NDArray[np.int64]
+    constraint_rows: NDArray[np.int64]
+    constraint_stage: NDArray[np.int64]
+    constraint_state: NDArray[np.float64]
+    constraint_input: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        n = int(self.n_stages)
+        if n < 1:
+            raise InputError("stages.n_stages", f"expected at least 1 stage, got {self.n_stages}")
+        nx, nu = np.shape(self.input_matrix) if np.ndim(self.input_matrix) == 2 else (0, 0)
+        if nx == 0 or nu == 0:
+            raise InputError(
+                "stages.input_matrix", f"expected a (nx, nu) matrix, got shape {np.shape(self.input_matrix)}"
+            )
+        m_d = np.size(self.dynamics_rows)
+        m_c = np.size(self.constraint_rows)
+        fields = {
+            "state_matrix": ((nx, nx), np.float64),
+            "input_matrix": ((nx, nu), np.float64),
+            "initial_state": ((nx,), np.float64),
+            "state_cost": ((nx, nx), np.float64),
+            "input_cost": ((nu, nu), np.float64),
+            "cross_cost": ((nu, nx), np.float64),
+            "state_linear": ((n + 1, nx), np.float64),
+            "input_linear": ((n, nu), np.float64),
+            "initial_rows": ((nx,), np.int64),
+            "dynamics_rows": ((m_d,), np.int64),
+            "dynamics_stage": ((m_d,), np.int64),
+            "dynamics_component": ((m_d,), np.int64),
+            "constraint_rows": ((m_c,), np.int64),
+            "constraint_stage": ((m_c,), np.int64),
+            "constraint_state": ((m_c, nx), np.float64),
+            "constraint_input": ((m_c, nu), np.float64),
+        }
+        object.__setattr__(self, "n_stages", n)
+        for name, (shape, dtype) in fields.items():
+            object.__setattr__(self, name, _array(getattr(self, name), name, shape, dtype))
+        index = np.array(self.variable_index, dtype=np.int64).reshape(-1)
+        index.flags.writeable = False
+        object.__setattr__(self, "variable_index", index)
+        if index.size and (index.min() < 0 or index.max() >= self.n_stacked):
+            raise InputError("stages.variable_index", f"expected positions in 0..{self.n_stacked - 1}")
+        if m_d and (self.dynamics_stage.min() < 0 or self.dynamics_stage.max() >= n):
+            raise InputError("stages.dynamics_stage", f"expected stages in 0..{n - 1}")
+        if m_d and (self.dynamics_component.min() < 0 or self.dynamics_component.max() >= nx):
+            raise InputError("stages.dynamics_component", f"expected components in 0..{nx - 1}")
+        if m_c and (self.constraint_stage.min() < 0 or self.constraint_stage.max() > n):
+            raise InputError("stages.constraint_stage", f"expected stages in 0..{n}")
+        if m_c and np.any(self.constraint_input[self.constraint_stage == n] != 0):
+            raise InputError("stages.constraint_input", f"is non-zero at the last stage {n}, which has no input")
+
+    @property
+    def n_states(self) -> int:
+        """nx."""
+        return int(self.state_matrix.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        """nu."""
+        return int(self.input_matrix.shape[1])
+
+    @property
+    def n_stacked(self) -> int:
+        """Length of w: (N + 1) nx + N nu."""
+        return (self.n_stages + 1) * self.n_states + self.n_stages * self.n_inputs
+
+    def state_position(self, stage: NDArray[np.int64] | int) -> NDArray[np.int64] | int:
+        """Position in w of :math:`(x_k)_0`."""
+        return stage * (self.n_states + self.n_inputs)
+
+    def check_rows(self, n_variables: int, n_rows: int) -> None:
+        """Check that the description covers a QP of this size: every variable, every row exactly once.
+
+        Raises
+        ------
+        InputError
+            Naming ``qp.stages`` for a size that does not match or a row covered twice or not at all.
+        """
+        if self.variable_index.size != n_variables:
+            raise InputError("qp.stages", f"maps {self.variable_index.size} variables, the QP has {n_variables}")
+        rows = np.concatenate([self.initial_rows, self.dynamics_rows, self.constraint_rows])
+        if rows.size and (rows.min() < 0 or rows.max() >= n_rows):
+            raise InputError("qp.stages", f"names rows outside 0..{n_rows - 1}")
+        count = np.bincount(rows, minlength=n_rows)
+        if np.any(count != 1):
+            bad = np.flatnonzero(count != 1)
+            raise InputError(
+                "qp.stages", f"covers {bad.size} of the QP's {n_rows} rows not exactly once (e.g. row {bad[0]})"
+            )
