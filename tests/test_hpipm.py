@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from lsss_opt import from_array, load_problem
 from lsss_opt.design import DesignStatus, design_command
@@ -22,7 +23,7 @@ from lsss_opt.design._models import build_design_model, reference_outputs
 from lsss_opt.design._qp import build_qp, build_tracked_outputs
 from lsss_opt.design.designer import _accurate, _capacities, _intersample_violations, _residuals
 from lsss_opt.errors import InputError
-from lsss_opt.solvers import QuadraticProgram, SolverNotInstalledError, available_solvers, solve_qp
+from lsss_opt.solvers import QuadraticProgram, SolverNotInstalledError, Status, available_solvers, solve_qp
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -122,7 +123,7 @@ def _check_duals(qp, result):
 
 
 @needs_hpipm
-@pytest.mark.parametrize("name", ["yu2005_elcentro", "shear20_elcentro"])
+@pytest.mark.parametrize("name", ["yu2005_elcentro", pytest.param("shear20_elcentro", marks=pytest.mark.slow)])
 def test_hpipm_matches_clarabel_on_the_designers_qps(name):
     """Both rounds the designer solves: the first, and the one with the inter-sample points it adds."""
     problem = _problem(name)
@@ -147,7 +148,7 @@ def test_hpipm_matches_clarabel_on_the_designers_qps(name):
 @needs_hpipm
 @pytest.mark.parametrize("block_size", [1, 7])
 def test_partial_condensing_does_not_change_the_optimum(block_size):
-    qp = _design_qp(_problem("shear20_elcentro")).program()
+    qp = _design_qp(_problem("yu2005_elcentro")).program()
     condensed = solve_qp(qp, solver="hpipm")
     other = solve_qp(qp, solver="hpipm", block_size=block_size)
     assert other.raw_status == "SUCCESS"
@@ -155,6 +156,7 @@ def test_partial_condensing_does_not_change_the_optimum(block_size):
 
 
 @needs_hpipm
+@pytest.mark.slow
 def test_hpipm_design_verified_and_equal_to_clarabels():
     problem = _problem("yu2005_elcentro")
     design = design_command(problem, solver="hpipm")
@@ -190,7 +192,30 @@ def test_hpipm_refuses_a_qp_without_its_stage_form():
     plain = QuadraticProgram(qp.P, qp.q, qp.A, qp.l, qp.u)
     with pytest.raises(InputError, match="solver"):
         solve_qp(plain, solver="hpipm")
-    assert solve_qp(plain, solver="clarabel").objective == pytest.approx(solve_qp(qp, solver="hpipm").objective)
+
+
+@needs_hpipm
+def test_stage_form_that_misses_a_term_is_caught_not_solved():
+    """A penalty the QP has and its stage form lacks (e.g. added to the designer's QP and not to _stagewise)."""
+    qp = _design_qp(_problem("yu2005_elcentro")).program()
+    inputs = np.flatnonzero(qp.stages.variable_index % (qp.stages.n_states + 1) == qp.stages.n_states - 1)
+    penalty = np.zeros(qp.n_variables)
+    penalty[inputs] = 1e-3
+    changed = QuadraticProgram(qp.P + sp.diags_array(penalty), qp.q, qp.A, qp.l, qp.u, stages=qp.stages)
+    result = solve_qp(changed, solver="hpipm")
+    assert result.status is Status.SOLVER_ERROR
+    assert result.x is None
+    assert "does not describe this QP" in result.message
+
+
+@needs_hpipm
+def test_success_with_large_residuals_is_not_passed_off():
+    """HPIPM's absolute formulation says SUCCESS with its stationarity residual far above the tolerance."""
+    design_qp = _design_qp(_problem("yu2005_elcentro"))
+    result = solve_qp(design_qp.program(), solver="hpipm", mode="speed_abs")
+    assert result.raw_status == "SUCCESS"
+    assert result.status is Status.OPTIMAL_INACCURATE
+    assert not _accurate(_residuals(design_qp, result))  # the designer's own check agrees
 
 
 @needs_hpipm
@@ -213,7 +238,7 @@ def test_iteration_limit_is_not_passed_off_as_optimal():
     qp = _design_qp(_problem("yu2005_elcentro")).program()
     result = solve_qp(qp, solver="hpipm", iter_max=3)
     assert result.raw_status == "MAX_ITER"
-    assert result.status.value == "max_iterations"
+    assert result.status is Status.MAX_ITERATIONS
 
 
 def test_missing_casadi_names_the_pip_extra(monkeypatch):

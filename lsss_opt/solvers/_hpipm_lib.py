@@ -59,6 +59,8 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "d_ocp_qp_ipm_arg_set_tol_comp": (None, [_P, _P]),
     "d_ocp_qp_ipm_arg_set_reg_prim": (None, [_P, _P]),
     "d_ocp_qp_ipm_arg_set_mu0": (None, [_P, _P]),
+    "d_ocp_qp_ipm_arg_set_comp_dual_sol_eq": (None, [_P, _P]),
+    "d_ocp_qp_ipm_arg_set_comp_res_exit": (None, [_P, _P]),
     "d_ocp_qp_ipm_ws_strsize": (_S, []),
     "d_ocp_qp_ipm_ws_memsize": (_S, [_P, _P]),
     "d_ocp_qp_ipm_ws_create": (None, [_P, _P, _P, _P]),

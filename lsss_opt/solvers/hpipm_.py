@@ -63,6 +63,8 @@ _DEFAULTS: dict[str, Any] = {
     "cost_scale": None,
     "block_size": 16,
 }
+#: A SUCCESS whose own residuals exceed this many times their tolerances is reported as inaccurate.
+_LOOSE = 100.0
 #: Optional settings with no default here (HPIPM's mode sets them).
 _OPTIONAL = ("reg_prim", "mu0")
 
@@ -230,6 +232,11 @@ def _create_dim(lib: ctypes.CDLL, owner: _Owner, n: int) -> int:
 
 def _set_arg(lib: ctypes.CDLL, arg: int, settings: Mapping[str, Any]) -> None:
     lib.d_ocp_qp_ipm_arg_set_default(MODES[settings["mode"]], arg)
+    one = ctypes.c_int(1)
+    # Duals of the equalities and residuals on exit are computed anyway in the relative formulations; the
+    # absolute one (speed_abs) skips them unless asked, and the designer's KKT check needs every dual.
+    lib.d_ocp_qp_ipm_arg_set_comp_dual_sol_eq(ctypes.addressof(one), arg)
+    lib.d_ocp_qp_ipm_arg_set_comp_res_exit(ctypes.addressof(one), arg)
     iter_max = ctypes.c_int(int(settings["iter_max"]))
     lib.d_ocp_qp_ipm_arg_set_iter_max(ctypes.addressof(iter_max), arg)
     for name in ("tol_stat", "tol_eq", "tol_ineq", "tol_comp", *_OPTIONAL):
@@ -351,6 +358,39 @@ def _on_qp(
     return x, y
 
 
+def _mismatch(qp: QuadraticProgram, stages: StageStructure, problem: _Problem, x: NDArray[np.float64]) -> str:
+    """Why the stage-wise form does not describe ``qp``, judged at the solution; empty if it does.
+
+    The objective and the constraint rows of both forms are compared at the same point: a term the QP has
+    and its stage-wise form lacks (or a row written differently) would otherwise give the optimum of another
+    problem, which the designer's KKT check would refuse only after the fact.
+    """
+    n, nx, nu = problem.n, problem.nx, problem.nu
+    states = problem.x.reshape(n + 1, nx)
+    inputs = problem.u[: n * nu].reshape(n, nu)
+    terms = [
+        0.5 * np.sum((states @ stages.state_cost) * states),
+        np.sum(stages.state_linear * states),
+        0.5 * np.sum((inputs @ stages.input_cost) * inputs),
+        np.sum((inputs @ stages.cross_cost) * states[:-1]),
+        np.sum(stages.input_linear * inputs),
+    ]
+    hessian_x = qp.P @ x + qp.P.T @ x - qp.P.diagonal() * x
+    size = max(abs(0.5 * float(x @ hessian_x)) + abs(float(qp.q @ x)), sum(abs(term) for term in terms), 1e-300)
+    difference = abs(float(sum(terms)) - qp.objective(x))
+    if difference > 1e-9 * size:
+        return f"the objectives differ by {difference / size:.1e} of their size"
+    padded = np.vstack([inputs, np.zeros((1, nu))])
+    stage_rows = np.sum(stages.constraint_state * states[stages.constraint_stage], axis=1) + np.sum(
+        stages.constraint_input * padded[stages.constraint_stage], axis=1
+    )
+    activity = qp.A @ x
+    row_difference = float(np.max(np.abs(activity[stages.constraint_rows] - stage_rows), initial=0.0))
+    if row_difference > 1e-9 * max(1.0, float(np.max(np.abs(activity), initial=0.0))):
+        return f"the constraint rows differ by up to {row_difference:.1e}"
+    return ""
+
+
 def solve(qp: QuadraticProgram, warm_start: WarmStart | None, settings: Mapping[str, Any]) -> SolverResult:
     """Solve ``qp`` stage-wise with HPIPM; ``settings`` from :func:`prepare_settings`.
 
@@ -380,6 +420,7 @@ def solve(qp: QuadraticProgram, warm_start: WarmStart | None, settings: Mapping[
         solve_time = time.perf_counter() - start - build_time - setup_time
         setup_time += build_time
         x, y = _on_qp(qp, stages, problem, cost_scale)
+        mismatch = _mismatch(qp, stages, problem, x) if np.all(np.isfinite(x)) else ""
     except (ValueError, IndexError) as error:
         messages.append(f"hpipm failed: {describe_exception(error)}")
         return exception_result(
@@ -393,10 +434,20 @@ def solve(qp: QuadraticProgram, warm_start: WarmStart | None, settings: Mapping[
     messages.append(
         "HPIPM residuals (scaled cost): " + ", ".join(f"{name} {value:.2g}" for name, value in residuals.items())
     )
+    status = STATUS_MAP.get(raw_status, Status.SOLVER_ERROR)
+    loose = [name for name, value in residuals.items() if not value <= _LOOSE * settings[f"tol_{name}"]]
+    if status is Status.OPTIMAL and loose:
+        # SPEED_ABS stops on the barrier parameter alone: its SUCCESS can come with residuals far above the
+        # tolerances (stationarity 2.7 where 1e-8 was asked, on the paper's example).
+        messages.append(f"HPIPM reported SUCCESS with its {', '.join(loose)} residual(s) above {_LOOSE:g}x tolerance")
+        status = Status.OPTIMAL_INACCURATE
+    if mismatch:
+        messages.append(f"qp.stages does not describe this QP ({mismatch}): HPIPM's point is not the QP's solution")
+        status = Status.SOLVER_ERROR
     return make_result(
         qp,
         solver=NAME,
-        status=STATUS_MAP.get(raw_status, Status.SOLVER_ERROR),
+        status=status,
         raw_status=raw_status,
         x=x,
         y=y,
