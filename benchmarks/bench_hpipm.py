@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/bench_hpipm.py [--repeats 3] [--solvers hpipm,clarabel,piqp] [--cases paper,shear20,paper-50k]
                                      [--out FILE.md]
+    python benchmarks/bench_hpipm.py --agreement [--cases ...] [--out FILE.md]
 
 Cases (as in ``bench_design.py``):
 
@@ -16,7 +17,12 @@ Each run is ``design_command`` (build, every solve round, verification) in its o
 subprocess with BLAS, OpenMP and Rayon on one thread; peak memory is that
 subprocess's. Runs are interleaved (each repetition runs every case and solver
 once) so that a noisy machine slows all alike; medians over repetitions, ratios
-to hpipm. The objective of each design is compared with Clarabel's.
+to hpipm. The objective of each design is compared with Clarabel's (a design's
+second round depends on the first round's answer, so these differ by more than
+the solvers do). ``--agreement`` compares the solvers on identical QPs instead:
+each case's first-round QP and its second round with the inter-sample points
+Clarabel's first answer calls for, Clarabel at tolerances 1e-10 against hpipm's
+defaults, hpipm's point judged by the designer's own residual check.
 """
 
 from __future__ import annotations
@@ -81,6 +87,35 @@ def _worker(case: str, solver: str) -> None:
     print(json.dumps(summary))
 
 
+def _agreement(case: str) -> list[str]:
+    """The designer's own QPs of one case (both rounds), solved by Clarabel at tight tolerances and by hpipm."""
+    from lsss_opt.design._models import build_design_model, reference_outputs
+    from lsss_opt.design._qp import build_qp, build_tracked_outputs
+    from lsss_opt.design.designer import _accurate, _capacities, _intersample_violations, _residuals
+    from lsss_opt.solvers import solve_qp
+
+    problem = _problem(case)
+    model = build_design_model(problem)
+    reference = reference_outputs(problem)
+    tracked = build_tracked_outputs(problem, model, reference)
+    design_qp = build_qp(problem, model, tracked, limits=_capacities(problem), building_response=reference)
+    lines = []
+    for round_ in (1, 2):
+        qp = design_qp.program()
+        tight = solve_qp(qp, solver="clarabel", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+        result = solve_qp(qp, solver="hpipm")
+        residuals = _residuals(design_qp, result)
+        gap = abs(result.objective - tight.objective) / abs(tight.objective)
+        lines.append(
+            f"| {case} | {round_} | {qp.n_variables:,} | {qp.n_constraints:,} | {tight.raw_status}"
+            f" | {result.raw_status} | {gap:.1e} | {residuals['primal']:.1e} | {residuals['stationarity']:.1e} |"
+            f" {'yes' if _accurate(residuals) else 'no'} |"
+        )
+        states, inputs = design_qp.unscale(tight.x)
+        design_qp.add_intersample(_intersample_violations(design_qp, states, inputs, problem.design.fine_factor))
+    return lines
+
+
 def _run(case: str, solver: str) -> dict:
     command = [sys.executable, __file__, "--worker", case, solver]
     output = subprocess.run(command, capture_output=True, text=True, env={**os.environ, **SINGLE_THREAD})
@@ -96,10 +131,31 @@ def main() -> None:
     parser.add_argument("--solvers", default="hpipm,clarabel,piqp")
     parser.add_argument("--cases", default="paper,shear20,paper-50k")
     parser.add_argument("--out", type=Path)
+    parser.add_argument(
+        "--agreement",
+        action="store_true",
+        help="instead of timing: hpipm against Clarabel at tight tolerances on each case's own QPs (both rounds)",
+    )
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         _worker(*args.worker)
+        return
+    if args.agreement:
+        lines = [
+            f"Command: `python benchmarks/bench_hpipm.py --agreement --cases {args.cases}`",
+            "",
+            "| case | round | variables | rows | Clarabel (tol 1e-10) | hpipm | objective rel. difference"
+            " | designer's primal residual | designer's stationarity | confirmed |",
+            "|---|---:|---:|---:|---|---|---:|---:|---:|---|",
+        ]
+        for case in args.cases.split(","):
+            lines += _agreement(case)
+            print(lines[-1], file=sys.stderr, flush=True)
+        text = "\n".join(lines)
+        print(text)
+        if args.out:
+            args.out.write_text(text + "\n", encoding="utf-8")
         return
     solvers = args.solvers.split(",")
     cases = args.cases.split(",")

@@ -116,8 +116,8 @@ def _pointers(base: NDArray[np.float64] | NDArray[np.int32], offsets: NDArray[np
 
 
 def _null_or(pointers: NDArray[np.uint64], keep: NDArray[np.bool_]) -> NDArray[np.uint64]:
-    out = np.where(keep, pointers, 0).astype(np.uint64)
-    return out
+    """The pointers where ``keep``, NULL elsewhere (stages HPIPM reads nothing from)."""
+    return np.where(keep, pointers, 0).astype(np.uint64)
 
 
 class _Problem:
@@ -141,7 +141,7 @@ class _Problem:
         self.ng = np.bincount(stage_of, minlength=n + 1).astype(np.int32)
         first = np.concatenate([[0], np.cumsum(self.ng)[:-1]]).astype(np.int64)
         local = np.arange(self.rows.size) - first[stage_of]
-        self.first, self.stage_of, self.local = first, stage_of, local
+        self.first, self.stage_of = first, stage_of
         lower, upper = qp.l[self.rows], qp.u[self.rows]
         self.equality = lower == upper
         self.nge = np.bincount(stage_of[self.equality], minlength=n + 1).astype(np.int32)
@@ -154,7 +154,10 @@ class _Problem:
         r_vec = keep(np.ascontiguousarray(np.vstack([cost_scale * stages.input_linear, np.zeros((1, nu))])))
         zeros = keep(np.zeros(max(nx, nu, 1)))
         every = np.zeros(n + 1, dtype=np.int64)
-        self.same = lambda array: keep(_pointers(array, every))
+
+        def same(array: NDArray[np.float64]) -> NDArray[np.uint64]:
+            return keep(_pointers(array, every))  # one time-invariant matrix, the same pointer at every stage
+
         # C (ng_k, nx) and D (ng_k, nu) of each stage column-major in one buffer each.
         c_all = np.empty(self.rows.size * nx)
         d_all = np.empty(self.rows.size * nu)
@@ -176,12 +179,12 @@ class _Problem:
         stage_index = np.arange(n + 1, dtype=np.int64)
         only_first = stage_index == 0
         self.set_all_args = [
-            self.same(a),
-            self.same(b),
-            self.same(zeros),
-            self.same(q_mat),
-            self.same(s_mat),
-            self.same(r_mat),
+            same(a),
+            same(b),
+            same(zeros),
+            same(q_mat),
+            same(s_mat),
+            same(r_mat),
             keep(_pointers(q_vec, stage_index * nx)),
             keep(_pointers(r_vec, stage_index * nu)),
             keep(_null_or(_pointers(self.idxbx, every), only_first)),
