@@ -111,6 +111,20 @@ def test_stage_form_that_misses_a_row_is_rejected():
         QuadraticProgram(qp.P, qp.q, qp.A, qp.l, qp.u, stages=broken)
 
 
+@needs_hpipm
+def test_qp_with_rows_the_stage_form_does_not_know_is_left_to_general_backends():
+    """A row added to the design QP by code that does not update _stagewise: no stage form, not a failure."""
+    design_qp = _design_qp(_problem("yu2005_elcentro"))
+    extra = sp.csc_array(([1.0], ([0], [design_qp.lifting.input_column(5)])), shape=(1, design_qp.lifting.n_variables))
+    design_qp.base_rows = sp.vstack([design_qp.base_rows, extra], format="csc")
+    design_qp.base_lower = np.concatenate([design_qp.base_lower, [-1.0]])
+    design_qp.base_upper = np.concatenate([design_qp.base_upper, [1.0]])
+    qp = design_qp.program()
+    assert qp.stages is None
+    with pytest.raises(InputError, match="stage-wise"):
+        solve_qp(qp, solver="hpipm")
+
+
 def _check_duals(qp, result):
     """Complementarity in OSQP's convention: y > 0 only on a row at its upper bound, y < 0 only at its lower."""
     activity = qp.A @ result.x

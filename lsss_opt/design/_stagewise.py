@@ -58,10 +58,17 @@ class StageForm:
     regularization: float
     _base: dict[str, NDArray] | None = field(default=None, repr=False)
 
-    def structure(self, design_qp: DesignQP) -> StageStructure:
-        """The stage-wise description of ``design_qp.program()``, inter-sample rows included."""
+    def structure(self, design_qp: DesignQP) -> StageStructure | None:
+        """The stage-wise description of ``design_qp.program()``, inter-sample rows included.
+
+        None where the QP's layout is not the one written here (rows or columns added by code that does not
+        update this module): the general backends then solve it as before, and ``hpipm`` refuses it.
+        """
         base = self._base if self._base is not None else self._build(design_qp)
         self._base = base
+        n_rows = design_qp.base_rows.shape[0] + sum(extra.shape[0] for extra in design_qp._extra_rows)
+        if not base["layout_known"] or n_rows != design_qp.base_rows.shape[0] + len(design_qp.intersample):
+            return None
         rows, stage, state, inputs = (base[key] for key in ("rows", "stage", "state", "input"))
         if design_qp.intersample:
             extra = self._intersample(design_qp, base["nx"])
@@ -134,6 +141,13 @@ class StageForm:
         dynamics_stage = np.repeat(lifting.node_steps + lifting.lengths - 1, nz)
         dynamics_component = np.tile(np.arange(nz), n_segments)
         terminal = np.arange(nx + n_segments * nz, n_equalities)
+        # The rows taken as terminal must touch the last block only, and the columns be the lifting's.
+        outside = design_qp.base_rows[terminal][:, :last]
+        layout_known = bool(
+            outside.nnz == 0
+            and design_qp.base_rows.shape[1] == lifting.n_variables
+            and n_equalities >= nx + n_segments * nz
+        )
         rows = [terminal]
         stages = [np.full(terminal.size, n_steps)]
         states = [design_qp.base_rows[terminal][:, last : last + nx].toarray()]
@@ -145,6 +159,7 @@ class StageForm:
             states.append(np.broadcast_to(coefficients, (n_steps, nx)))
         constraint_rows = np.concatenate(rows)
         return {
+            "layout_known": layout_known,
             "nx": nx,
             "A": a,
             "B": b,
