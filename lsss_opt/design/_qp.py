@@ -41,6 +41,7 @@ from ..problem import Problem
 from ..solvers import QuadraticProgram
 from ._lifting import Lifting
 from ._models import LIMIT_OUTPUTS, DesignModel
+from ._stagewise import StageForm
 
 __all__ = [
     "DesignQP",
@@ -240,6 +241,8 @@ class DesignQP:
     _intersample_cache: dict[float, tuple[NDArray[np.float64], ...]] = field(default_factory=dict)
     _extra_rows: list[sp.csc_array] = field(default_factory=list)
     _extra_bounds: list[NDArray[np.float64]] = field(default_factory=list)
+    #: Writes the QP stage-wise for structure-exploiting backends (a :class:`._stagewise.StageForm`).
+    stage_form: StageForm | None = None
 
     @property
     def n_steps(self) -> int:
@@ -260,7 +263,8 @@ class DesignQP:
             upper = np.concatenate([self.base_upper, bounds])
         else:
             rows, lower, upper = self.base_rows, self.base_lower, self.base_upper
-        return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper)
+        stages = None if self.stage_form is None else self.stage_form.structure(self)
+        return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper, stages=stages)
 
     def extended(
         self, states: NDArray[np.float64], inputs: NDArray[np.float64]
@@ -632,6 +636,7 @@ def build_qp(
         base_upper=np.concatenate(upper),
         limit_scales=divisors,
         post_maps=post,
+        stage_form=StageForm(tracked, regularization),
     )
 
 
