@@ -87,32 +87,55 @@ def _worker(case: str, solver: str) -> None:
     print(json.dumps(summary))
 
 
+def designer_qp(problem):
+    """The DesignQP ``design_command`` builds for ``problem`` (unit record amplitude, smoothing,
+    post-roll and rate rows as the designer sets them), captured before its first solve."""
+    from lsss_opt.design import design_command
+    from lsss_opt.design._solve import Chain
+
+    class _Built(Exception):
+        pass
+
+    def stop(self, design_qp, *args, **kwargs):
+        raise _Built(design_qp)
+
+    real = Chain.solve_round
+    Chain.solve_round = stop
+    try:
+        design_command(problem, solver="clarabel")
+    except _Built as built:
+        return built.args[0]
+    finally:
+        Chain.solve_round = real
+    raise RuntimeError("the designer built no QP")
+
+
 def _agreement(case: str) -> list[str]:
     """The designer's own QPs of one case (both rounds), solved by Clarabel at tight tolerances and by hpipm."""
-    from lsss_opt.design._models import build_design_model, reference_outputs
-    from lsss_opt.design._qp import build_qp, build_tracked_outputs
-    from lsss_opt.design.designer import _accurate, _capacities, _intersample_violations, _residuals
+    from lsss_opt.design._solve import accurate, residuals
+    from lsss_opt.design.designer import _intersample_violations
     from lsss_opt.solvers import solve_qp
 
     problem = _problem(case)
-    model = build_design_model(problem)
-    reference = reference_outputs(problem)
-    tracked = build_tracked_outputs(problem, model, reference)
-    design_qp = build_qp(problem, model, tracked, limits=_capacities(problem), building_response=reference)
+    design_qp = designer_qp(problem)
     lines = []
     for round_ in (1, 2):
         qp = design_qp.program()
         tight = solve_qp(qp, solver="clarabel", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
         result = solve_qp(qp, solver="hpipm")
-        residuals = _residuals(design_qp, result)
+        checked = residuals(qp, result)
         gap = abs(result.objective - tight.objective) / abs(tight.objective)
         lines.append(
             f"| {case} | {round_} | {qp.n_variables:,} | {qp.n_constraints:,} | {tight.raw_status}"
-            f" | {result.raw_status} | {gap:.1e} | {residuals['primal']:.1e} | {residuals['stationarity']:.1e} |"
-            f" {'yes' if _accurate(residuals) else 'no'} |"
+            f" | {result.raw_status} | {gap:.1e} | {checked['primal']:.1e} | {checked['stationarity']:.1e} |"
+            f" {'yes' if accurate(checked) else 'no'} |"
         )
-        states, inputs = design_qp.unscale(tight.x)
-        design_qp.add_intersample(_intersample_violations(design_qp, states, inputs, problem.design.fine_factor))
+        # Round 2: every inter-sample excess of Clarabel's answer constrained (the designer accepts small ones).
+        states, inputs = design_qp.extended(*design_qp.unscale(tight.x))
+        points = _intersample_violations(design_qp, states, inputs, problem.design.fine_factor)
+        if not points:
+            break
+        design_qp.add_intersample(points)
     return lines
 
 

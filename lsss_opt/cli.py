@@ -82,12 +82,15 @@ def _write_atomic(path: Path, content: str | bytes) -> None:
 
 
 def _design(args: argparse.Namespace) -> int:
-    from .design import DEFAULT_CHAIN, design_command, design_report, write_command_csv
+    from .design import design_command, design_report, write_command_csv
+    from .design.designer import installed_chain, settings_backend
     from .solvers import check_solver
 
     settings = dict(_setting(text) for text in args.setting or [])
-    if args.solver is not None or settings:
-        check_solver(args.solver or DEFAULT_CHAIN[0], settings)
+    if args.solver is not None:
+        check_solver(args.solver, settings)
+    elif settings:
+        settings_backend(installed_chain(), settings)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError("--out", f"{str(out)!r} exists and is not a folder")

@@ -85,7 +85,8 @@ def test_design_writes_verified_command_and_report(tmp_path):
     assert max(abs(row[3]) for row in table) <= 0.381
     report = json.loads((out / "design.json").read_text())
     assert report["status"] == "verified"
-    assert report["solver"] == "clarabel" and report["solver_status"] == "Solved"
+    assert (report["solver"], report["solver_status"]) in {("hpipm", "SUCCESS"), ("clarabel", "Solved")}
+    assert report["solver"] == report["solver_chain"][0]
     for key in ("build_time_s", "solve_time_s"):
         assert report[key] > 0
     for table_name in ("limits", "peaks", "utilization"):

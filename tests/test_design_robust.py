@@ -150,9 +150,9 @@ def test_a_named_solver_is_tried_alone(paper_problem):
 
 
 def test_settings_without_a_solver_are_the_first_backends_alone(paper_problem):
-    design = design_command(_short(paper_problem, 6.0), max_iter=3)
+    design = design_command(_short(paper_problem, 6.0), max_iter=3)  # Clarabel's (and OSQP's) name
     assert not design.verified
-    assert design.solver_chain == (DEFAULT_CHAIN[0],)
+    assert design.solver_chain == ("clarabel",)
 
 
 def test_fuzz_subset_verified_and_safe():

@@ -255,8 +255,10 @@ def test_design_that_ignores_csi_is_checked_against_the_coupled_model(paper_prob
 def test_fast_first_try_falls_back_to_solver_defaults(paper_problem, monkeypatch):
     # A first try that cannot be confirmed (here: stopped after 2 iterations) is
     # solved again with the solver's own defaults, never returned as it is.
+    import lsss_opt.design._solve as solve
     import lsss_opt.design.designer as designer
 
+    monkeypatch.setattr(solve, "DEFAULT_CHAIN", ["clarabel", "piqp", "osqp"])
     monkeypatch.setitem(designer._FAST_SETTINGS, "clarabel", {"max_iter": 2})
     lines: list[str] = []
     design = design_command(_with_design(paper_problem, quiet_tail=2.0), progress=lines.append)

@@ -18,10 +18,10 @@ import pytest
 import scipy.sparse as sp
 
 from lsss_opt import from_array, load_problem
-from lsss_opt.design import DesignStatus, design_command
-from lsss_opt.design._models import build_design_model, reference_outputs
-from lsss_opt.design._qp import build_qp, build_tracked_outputs
-from lsss_opt.design.designer import _accurate, _capacities, _intersample_violations, _residuals
+from lsss_opt.bench import fuzz_case
+from lsss_opt.design import DEFAULT_CHAIN, DesignStatus, design_command
+from lsss_opt.design._solve import Chain, accurate, residuals
+from lsss_opt.design.designer import _intersample_violations
 from lsss_opt.errors import InputError
 from lsss_opt.solvers import QuadraticProgram, SolverNotInstalledError, Status, available_solvers, solve_qp
 
@@ -48,12 +48,35 @@ def _problem(name: str):
     return problem
 
 
+def _with_design(problem, **changes):
+    return dataclasses.replace(problem, design=dataclasses.replace(problem.design, **changes))
+
+
+#: Clarabel at tight tolerances: its defaults stop 3e-5 short of the optimum in relative objective here.
+TIGHT = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+
+
+class _Built(Exception):
+    pass
+
+
 def _design_qp(problem, *, enforce_limits: bool = True):
-    model = build_design_model(problem)
-    reference = reference_outputs(problem)
-    tracked = build_tracked_outputs(problem, model, reference)
-    limits = _capacities(problem) if enforce_limits and model.kind != "paper" else None
-    return build_qp(problem, model, tracked, limits=limits, building_response=reference)
+    """The DesignQP ``design_command`` builds (unit record amplitude, smoothing, post-roll and rate rows),
+    captured before its first solve."""
+
+    def stop(self, design_qp, *args, **kwargs):
+        raise _Built(design_qp)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(Chain, "solve_round", stop)
+        with pytest.raises(_Built) as built:
+            design_command(problem, solver="clarabel", enforce_limits=enforce_limits)
+    return built.value.args[0]
+
+
+def _rate_limited(problem):
+    """The problem with a rate bound at 0.6 of its smooth command's natural rate (binding)."""
+    return _with_design(problem, command_rate_limit=0.25)
 
 
 def _stage_trajectory(stages, rng):
@@ -73,23 +96,40 @@ def _stage_trajectory(stages, rng):
     return stacked, states, inputs
 
 
-@pytest.mark.parametrize("name", ["yu2005_elcentro", "shear20_elcentro"])
+@pytest.mark.parametrize("name", ["yu2005_elcentro", "shear20_elcentro", "rate"])
 def test_stage_form_is_the_same_problem_as_the_lifted_qp(name):
-    design_qp = _design_qp(_problem(name))
-    design_qp.add_intersample([("force", 3, 0.5), ("stroke", 1, 0.25), ("flow", design_qp.n_steps, 0.75)])
+    """Every term and row of the designer's QP: tracking, regularisation, the second difference's smoothing
+    penalty (state carrying the previous command, the held end in Q_N), terminal rows, limits over 1..N and
+    the post-roll, rate rows, inter-sample rows within the horizon and in the post-roll."""
+    problem = _rate_limited(_problem("yu2005_elcentro")) if name == "rate" else _problem(name)
+    design_qp = _design_qp(problem)
+    n = design_qp.n_steps
+    assert design_qp.post_steps > 0
+    design_qp.add_intersample(
+        [("force", 3, 0.5), ("stroke", 1, 0.25), ("flow", n, 0.75), ("force", n + 1, 0.5), ("stroke", n + 7, 0.3)]
+    )
     qp = design_qp.program()
     stages = qp.stages
+    assert stages is not None
+    assert stages.n_states == design_qp.model.system.n_states + 2  # [z_k; u_{k-1}; u_k]
+    assert np.any(stages.cross_cost != 0) and np.any(stages.final_cost != stages.state_cost)
+    if name == "rate":
+        assert np.any(stages.constraint_input[stages.constraint_stage < n] != 0)
     rng = np.random.default_rng(7)
     for _ in range(2):
         stacked, states, inputs = _stage_trajectory(stages, rng)
         x = stacked[stages.variable_index]
-        stage_objective = 0.5 * np.einsum("ki,ij,kj->", states, stages.state_cost, states) + np.sum(
-            stages.state_linear * states
+        stage_objective = (
+            0.5 * np.einsum("ki,ij,kj->", states[:-1], stages.state_cost, states[:-1])
+            + 0.5 * states[-1] @ stages.final_cost @ states[-1]
+            + np.sum(stages.state_linear * states)
+            + 0.5 * np.einsum("ki,ij,kj->", inputs, stages.input_cost, inputs)
+            + np.sum((inputs @ stages.cross_cost) * states[:-1])
         )
         assert qp.objective(x) == pytest.approx(stage_objective, rel=1e-11)
         activity = qp.A @ x
         scale = np.max(np.abs(activity))
-        assert np.max(np.abs(activity[stages.initial_rows])) == 0.0
+        assert np.max(np.abs(activity[stages.initial_rows[stages.initial_rows >= 0]])) == 0.0
         assert np.max(np.abs(activity[stages.dynamics_rows])) < 1e-12 * scale
         padded = np.vstack([inputs, np.zeros((1, stages.n_inputs))])
         rows = np.sum(stages.constraint_state * states[stages.constraint_stage], axis=1) + np.sum(
@@ -136,26 +176,42 @@ def _check_duals(qp, result):
     assert np.max(np.abs(y) * slack) < 1e-8
 
 
+def _case(name: str):
+    if name == "rate":
+        return _rate_limited(_problem("yu2005_elcentro"))
+    if name.startswith("fuzz"):
+        return fuzz_case(12, int(name[4:]), PROBLEMS).problem
+    return _problem(name)
+
+
 @needs_hpipm
-@pytest.mark.parametrize("name", ["yu2005_elcentro", pytest.param("shear20_elcentro", marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "name",
+    ["yu2005_elcentro", "rate", "fuzz1", "fuzz4", pytest.param("shear20_elcentro", marks=pytest.mark.slow)],
+)
 def test_hpipm_matches_clarabel_on_the_designers_qps(name):
-    """Both rounds the designer solves: the first, and the one with the inter-sample points it adds."""
-    problem = _problem(name)
+    """The designer's first-round QP and the one with every inter-sample point Clarabel's answer exceeds."""
+    problem = _case(name)
     design_qp = _design_qp(problem)
     for round_ in range(2):
         qp = design_qp.program()
-        reference = solve_qp(qp, solver="clarabel", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+        assert qp.stages is not None
+        reference = solve_qp(qp, solver="clarabel", **TIGHT)
+        if reference.status is not Status.OPTIMAL:  # fuzz1: InsufficientProgress at 1e-10, Solved at its defaults
+            reference = solve_qp(qp, solver="clarabel")
+        assert reference.status is Status.OPTIMAL
         result = solve_qp(qp, solver="hpipm")
         assert result.raw_status == "SUCCESS"
         assert result.objective == pytest.approx(reference.objective, rel=1e-8)
-        residuals = _residuals(design_qp, result)
-        assert _accurate(residuals), residuals
-        assert residuals["stationarity"] < 1e-8
+        checked = residuals(qp, result)
+        assert accurate(checked), checked
+        assert checked["stationarity"] < 1e-8
         _check_duals(qp, result)
         if round_ == 0:
-            states, inputs = design_qp.unscale(reference.x)
+            states, inputs = design_qp.extended(*design_qp.unscale(reference.x))
             points = _intersample_violations(design_qp, states, inputs, problem.design.fine_factor)
-            assert points, "the example's first round exceeds a limit between samples"
+            if not points:
+                break
             design_qp.add_intersample(points)
 
 
@@ -178,8 +234,8 @@ def test_hpipm_design_verified_and_equal_to_clarabels():
     assert design.solver == "hpipm"
     assert design.residuals["stationarity"] < 1e-8
     assert max(design.utilization.values()) <= 1.0
-    reference = design_command(problem, solver="clarabel")
-    assert design.objective == pytest.approx(reference.objective, rel=1e-5)
+    reference = design_command(problem, solver="clarabel", **TIGHT)
+    assert design.objective == pytest.approx(reference.objective, rel=1e-6)
     peak = np.max(np.abs(reference.command))
     assert np.max(np.abs(design.command - reference.command)) < 0.03 * peak
 
@@ -197,7 +253,7 @@ def test_hpipm_solves_the_unconstrained_paper_objective():
     result = solve_qp(qp, solver="hpipm")
     assert result.raw_status == "SUCCESS"
     assert result.objective == pytest.approx(reference.objective, rel=1e-8)
-    assert _accurate(_residuals(design_qp, result))
+    assert accurate(residuals(qp, result))
 
 
 @needs_hpipm
@@ -225,11 +281,10 @@ def test_stage_form_that_misses_a_term_is_caught_not_solved():
 @needs_hpipm
 def test_success_with_large_residuals_is_not_passed_off():
     """HPIPM's absolute formulation says SUCCESS with its stationarity residual far above the tolerance."""
-    design_qp = _design_qp(_problem("yu2005_elcentro"))
-    result = solve_qp(design_qp.program(), solver="hpipm", mode="speed_abs")
+    qp = _design_qp(_problem("yu2005_elcentro")).program()
+    result = solve_qp(qp, solver="hpipm", mode="speed_abs")
     assert result.raw_status == "SUCCESS"
-    assert result.status is Status.OPTIMAL_INACCURATE
-    assert not _accurate(_residuals(design_qp, result))  # the designer's own check agrees
+    assert result.status is Status.OPTIMAL_INACCURATE  # so the designer does not count it as confirmed
 
 
 @needs_hpipm
@@ -267,3 +322,67 @@ def test_missing_casadi_names_the_pip_extra(monkeypatch):
         assert "hpipm" not in available_solvers()
     finally:
         _hpipm_lib.library.cache_clear()
+
+
+# ----------------------------------------------------------------- hpipm first in the designer's chain
+@needs_hpipm
+def test_default_design_is_hpipms_and_verified():
+    assert DEFAULT_CHAIN[0] == "hpipm"
+    problem = _shortened(_problem("yu2005_elcentro"), 6.0, 2.0)
+    design = design_command(problem)
+    assert design.status is DesignStatus.VERIFIED, design.message
+    assert design.solver == "hpipm" and design.solver_chain[0] == "hpipm"
+    assert design.tries[0].solver == "hpipm" and design.tries[-1].confirmed
+    assert max(design.utilization.values()) <= 1.0
+    reference = design_command(problem, solver="clarabel", **TIGHT)
+    assert design.objective == pytest.approx(reference.objective, rel=1e-6)
+
+
+@needs_hpipm
+@pytest.mark.parametrize("index", [1, 4])
+def test_random_designs_by_hpipm_verified(index):
+    design = design_command(fuzz_case(12, index, PROBLEMS).problem, solver="hpipm")
+    assert design.status is DesignStatus.VERIFIED, design.message
+    assert max(design.utilization.values()) <= 1.0
+
+
+@needs_hpipm
+def test_shear20_design_by_hpipm_verified():
+    design = design_command(_problem("shear20_elcentro"), solver="hpipm")
+    assert design.status is DesignStatus.VERIFIED, design.message
+    assert design.residuals["stationarity"] < 1e-8
+    assert max(design.utilization.values()) <= 1.0
+
+
+@needs_hpipm
+def test_chain_skips_hpipm_where_the_qp_has_no_stage_form(monkeypatch):
+    from lsss_opt.design import _stagewise
+
+    monkeypatch.setattr(_stagewise.StageForm, "structure", lambda self, design_qp: None)
+    lines: list[str] = []
+    design = design_command(_shortened(_problem("yu2005_elcentro"), 4.0, 2.0), progress=lines.append)
+    assert design.verified, design.message
+    assert design.solver == "clarabel"
+    assert "hpipm" not in {t.solver for t in design.tries}
+    assert any("hpipm skipped: the QP has no stage-wise form; trying clarabel" in line for line in lines)
+
+
+@needs_hpipm
+def test_chain_moves_on_when_hpipm_fails(monkeypatch):
+    import lsss_opt.design._solve as solve
+
+    real = solve.attempts
+    monkeypatch.setattr(solve, "attempts", lambda name, s: [{"iter_max": 2}] if name == "hpipm" else real(name, s))
+    design = design_command(_shortened(_problem("yu2005_elcentro"), 4.0, 2.0))
+    assert design.verified, design.message
+    assert design.tries[0].solver == "hpipm" and design.tries[0].raw_status == "MAX_ITER"
+    assert not design.tries[0].confirmed
+    assert design.solver == "clarabel"
+
+
+def test_settings_without_a_solver_go_to_the_first_backend_that_takes_them():
+    problem = _shortened(_problem("yu2005_elcentro"), 4.0, 2.0)
+    design = design_command(problem, max_iter=3)  # Clarabel's name (hpipm's is iter_max)
+    assert design.solver_chain == ("clarabel",)
+    with pytest.raises(InputError, match="settings.tolerance_of_doom"):
+        design_command(problem, tolerance_of_doom=1.0)

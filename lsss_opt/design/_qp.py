@@ -551,6 +551,7 @@ def build_qp(
     regularization = settings.regularization if model.kind != "paper" else 0.0
     if regularization:
         hessian.add(inputs[1:], inputs[1:], np.full(n_steps, regularization / n_steps))
+    smoothing = 0.0
     if smoothing_scale is not None and settings.smoothing > 0 and coupled and n_steps >= 2:
         # lambda / (N + 1) sum_{k=0..N} ((u_{k+1} - 2 u_k + u_{k-1}) / (dt^2 a_ref))^2 on the scaled inputs,
         # with u_{-1} = 0 (at rest before the start) and u_{N+1} = u_N (held in the post-roll): the kinks at
@@ -560,6 +561,7 @@ def build_qp(
         second[n_steps, n_steps] = -1.0
         gram = sp.triu(second.T @ second, format="coo")
         hessian.add(inputs[gram.row], inputs[gram.col], weight * gram.data)
+        smoothing = weight
     constant = float(np.sum(tracked.weights * np.sum(tracked.reference**2, axis=0)))
 
     # Equalities: at rest at the start, the node dynamics, at rest at the end.
@@ -636,7 +638,7 @@ def build_qp(
         base_upper=np.concatenate(upper),
         limit_scales=divisors,
         post_maps=post,
-        stage_form=StageForm(tracked, regularization),
+        stage_form=StageForm(tracked, regularization, smoothing, rate_limit is not None and coupled),
     )
 
 

@@ -22,6 +22,7 @@ from ._result import SolveTry
 
 __all__ = [
     "DEFAULT_CHAIN",
+    "STAGEWISE_ONLY",
     "Chain",
     "RoundOutcome",
     "accurate",
@@ -29,13 +30,19 @@ __all__ = [
     "installed_chain",
     "polish_inactive",
     "residuals",
+    "settings_backend",
 ]
 
 #: Backends tried in this order when the user names none; those not installed are
-#: skipped. Clarabel (a core dependency) first: fastest of the core ones on these
-#: QPs; PIQP and OSQP solved every problem Clarabel gave up on in the fuzz family
+#: skipped. HPIPM (the ``hpipm`` extra: casadi's libhpipm) first where installed:
+#: its Riccati interior point solves the design QP stage-wise, about twice as fast
+#: as Clarabel here (BENCHMARKS.md); it is skipped where the QP has no stage-wise
+#: form. Clarabel (a core dependency) next: fastest of the core ones on these QPs;
+#: PIQP and OSQP solved every problem Clarabel gave up on in the fuzz family
 #: (benchmarks/fuzz_design.py).
-DEFAULT_CHAIN: list[str] = ["clarabel", "piqp", "osqp"]
+DEFAULT_CHAIN: list[str] = ["hpipm", "clarabel", "piqp", "osqp"]
+#: Backends that solve only a QP written stage-wise (``QuadraticProgram.stages``).
+STAGEWISE_ONLY = frozenset({"hpipm"})
 
 #: Largest scaled equality residual and relative stationarity residual accepted
 #: as an optimum, whatever the solver says.
@@ -70,6 +77,31 @@ def installed_chain(chain: list[str] | None = None) -> list[str]:
             continue
         names.append(name)
     return names
+
+
+def settings_backend(chain: list[str], settings: dict[str, Any]) -> str:
+    """The first backend of ``chain`` that takes every one of ``settings``.
+
+    Settings are one backend's options (HPIPM's ``iter_max``, Clarabel's
+    ``max_iter``...): with no solver named they go to the first installed
+    backend of the chain that knows them all, which is then tried alone.
+
+    Raises
+    ------
+    InputError
+        Naming the first backend's offending setting, when no backend takes them all.
+    """
+    first: InputError | None = None
+    for name in chain:
+        try:
+            check_solver(name, settings)
+        except InputError as error:
+            first = first or error
+            continue
+        return name
+    if first is None:
+        raise InputError("solver", f"none of the default solvers ({', '.join(DEFAULT_CHAIN)}) is installed")
+    raise InputError(first.field, f"{first.message} (no default solver, {', '.join(chain)}, takes these settings)")
 
 
 def attempts(solver: str, settings: dict[str, Any]) -> list[dict[str, Any]]:
@@ -135,6 +167,10 @@ class Chain:
         tries: list[SolveTry] = []
         result: SolverResult | None = None
         for solver in list(self.solvers):
+            if solver in STAGEWISE_ONLY and qp.stages is None and len(self.solvers) > 1:
+                self.solvers.remove(solver)
+                say(f"  {solver} skipped: the QP has no stage-wise form; trying {self.solvers[0]}")
+                continue
             say(f"solving with {solver} (round {round_number})...")
             options = self.tries[solver]
             for index, extra in enumerate(options):

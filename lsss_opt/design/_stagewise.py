@@ -6,32 +6,45 @@ optimal-control problem has, at each step k = 0..N, the state and input
 
 .. math::
 
-    x_k = [\\hat z_k;\\ \\hat u_k], \\qquad v_k = \\hat u_{k+1},
+    x_k = [\\hat z_k;\\ \\hat u_{k-1};\\ \\hat u_k], \\qquad v_k = \\hat u_{k+1},
 
-(the scaled model states plus the command, the input being the next command),
-so that the first-order-hold dynamics :math:`z_{k+1} = \\Phi z_k + B_0 u_k + B_1 u_{k+1}`
-become :math:`x_{k+1} = A x_k + B v_k` with
+(the scaled model states, the previous command and the command; the input is
+the next command; :math:`\\hat u_{-1} = 0`), so that the first-order-hold dynamics
+:math:`z_{k+1} = \\Phi z_k + B_0 u_k + B_1 u_{k+1}` become :math:`x_{k+1} = A x_k + B v_k` with
 
 .. math::
 
-    A = \\begin{bmatrix} S^{-1} \\Phi S & S^{-1} B_0 s_u \\\\ 0 & 0 \\end{bmatrix},\\qquad
-    B = \\begin{bmatrix} S^{-1} B_1 s_u \\\\ 1 \\end{bmatrix},
+    A = \\begin{bmatrix} S^{-1} \\Phi S & 0 & S^{-1} B_0 s_u \\\\ 0 & 0 & 1 \\\\ 0 & 0 & 0 \\end{bmatrix},\\qquad
+    B = \\begin{bmatrix} S^{-1} B_1 s_u \\\\ 0 \\\\ 1 \\end{bmatrix},
 
-:math:`S` the state scales and :math:`s_u` the input scale of the lifted QP.
+:math:`S` the state scales and :math:`s_u` the input scale of the lifted QP. The
+previous command is carried only when the QP penalises the command's second
+difference (``smoothing``); without it :math:`x_k = [\\hat z_k; \\hat u_k]`.
+
 Each tracked output is a row of :math:`M = [C_t S,\\ D_t s_u]` on :math:`x_k`, so
-the stage cost is :math:`\\tfrac12 x_k^T M^T W M x_k - (W r_k)^T M x_k` plus the
-regularisation on :math:`\\hat u_k`; a limit at step k is a row on :math:`x_k`,
-an inter-sample point in step k a row on :math:`x_{k-1}` and :math:`v_{k-1}`.
-The QP's own variables are a selection of the stacked stage variables, so a
-backend can solve this form and give back x and y on the QP's columns and rows.
+the stage cost is :math:`\\tfrac12 x_k^T M^T W M x_k - (W r_k)^T M x_k`, plus the
+regularisation on :math:`\\hat u_k`, plus the smoothing term
+:math:`\\tfrac{w}{2} (v_k - 2 \\hat u_k + \\hat u_{k-1})^2` (in Q, S and R); at the last
+stage the command is held (:math:`\\hat u_{N+1} = \\hat u_N`), so its term is
+:math:`\\tfrac{w}{2} (\\hat u_{N-1} - \\hat u_N)^2`, in :math:`Q_N`.
+
+Rows: a limit at step k = 1..N is a row on :math:`x_k`, an inter-sample point in
+step k a row on :math:`x_{k-1}` and :math:`v_{k-1}`, a rate bound
+:math:`\\hat u_k - \\hat u_{k-1}` a row on :math:`x_{k-1}` and :math:`v_{k-1}`; the
+terminal rows, the post-roll limit rows and the post-roll inter-sample rows act
+on the last block :math:`[\\hat z_N; \\hat u_N]` only and are rows on :math:`x_N`, read
+from the QP's own matrix. The QP's own variables are a selection of the stacked
+stage variables, so a backend can solve this form and give back x and y on the
+QP's columns and rows.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from ..solvers import StageStructure
@@ -49,14 +62,22 @@ class StageForm:
     Parameters
     ----------
     tracked
-        The objective's terms, as given to ``build_qp``.
+        The objective's terms, as given to ``build_qp`` (with the perfect-actuation
+        model's stroke-acceleration term, if any).
     regularization
         :math:`\\varepsilon` of the input penalty :math:`\\frac{\\varepsilon}{N} \\sum_k \\hat u_k^2`.
+    smoothing
+        :math:`w` of the penalty :math:`\\tfrac{w}{2} \\sum_{k=0}^{N} (\\hat u_{k+1} - 2 \\hat u_k + \\hat u_{k-1})^2`
+        on the scaled inputs (0: none).
+    rate_rows
+        Whether the QP has the N rows bounding :math:`\\hat u_k - \\hat u_{k-1}` after its limit rows.
     """
 
     tracked: TrackedOutputs
     regularization: float
-    _base: dict[str, NDArray] | None = field(default=None, repr=False)
+    smoothing: float = 0.0
+    rate_rows: bool = False
+    _base: dict[str, Any] | None = field(default=None, repr=False)
 
     def structure(self, design_qp: DesignQP) -> StageStructure | None:
         """The stage-wise description of ``design_qp.program()``, inter-sample rows included.
@@ -64,14 +85,17 @@ class StageForm:
         None where the QP's layout is not the one written here (rows or columns added by code that does not
         update this module): the general backends then solve it as before, and ``hpipm`` refuses it.
         """
-        base = self._base if self._base is not None else self._build(design_qp)
-        self._base = base
+        base = self._base
+        if base is None or base["rows_of"] is not design_qp.base_rows:  # built once for these base rows
+            base = self._base = self._build(design_qp)
         n_rows = design_qp.base_rows.shape[0] + sum(extra.shape[0] for extra in design_qp._extra_rows)
         if not base["layout_known"] or n_rows != design_qp.base_rows.shape[0] + len(design_qp.intersample):
             return None
         rows, stage, state, inputs = (base[key] for key in ("rows", "stage", "state", "input"))
         if design_qp.intersample:
-            extra = self._intersample(design_qp, base["nx"])
+            extra = self._intersample(design_qp, base)
+            if extra is None:
+                return None
             first = design_qp.base_rows.shape[0]
             rows = np.concatenate([rows, first + np.arange(extra[0].size)])
             stage = np.concatenate([stage, extra[0]])
@@ -83,8 +107,8 @@ class StageForm:
             input_matrix=base["B"],
             initial_state=np.zeros(base["nx"]),
             state_cost=base["Q"],
-            input_cost=np.zeros((1, 1)),
-            cross_cost=np.zeros((1, base["nx"])),
+            input_cost=base["R"],
+            cross_cost=base["S"],
             state_linear=base["q"],
             input_linear=np.zeros((design_qp.n_steps, 1)),
             variable_index=base["variable_index"],
@@ -96,102 +120,184 @@ class StageForm:
             constraint_stage=stage,
             constraint_state=state,
             constraint_input=inputs,
+            terminal_cost=base["QN"],
         )
 
-    def _build(self, design_qp: DesignQP) -> dict[str, NDArray]:
+    def _build(self, design_qp: DesignQP) -> dict[str, Any]:
         model, lifting, tracked = design_qp.model, design_qp.lifting, self.tracked
         system = model.system
         nz = system.n_states
-        nx = nz + 1
+        previous = self.smoothing > 0  # carry u_{k-1} in the state
+        nx = nz + 1 + int(previous)
+        u_of = nx - 1  # the command's component; the previous command's is nz when carried
         n_steps = lifting.n_steps
         state_scale = design_qp.variable_scale[:nz]
         input_scale = float(design_qp.variable_scale[nz])
         inverse = 1.0 / state_scale
+        model_part = np.r_[np.arange(nz), u_of]  # the components [z_k; u_k]
 
         a = np.zeros((nx, nx))
         a[:nz, :nz] = inverse[:, None] * system.state_matrix * state_scale[None, :]
-        a[:nz, nz] = inverse * system.input_matrix_start[:, 0] * input_scale
+        a[:nz, u_of] = inverse * system.input_matrix_start[:, 0] * input_scale
+        if previous:
+            a[nz, u_of] = 1.0
         b = np.zeros((nx, 1))
         b[:nz, 0] = inverse * system.input_matrix_end[:, 0] * input_scale
-        b[nz, 0] = 1.0
+        b[u_of, 0] = 1.0
 
-        outputs = np.hstack([tracked.rows * state_scale[None, :], tracked.feedthrough[:, None] * input_scale])
+        outputs = np.zeros((tracked.rows.shape[0], nx))
+        outputs[:, :nz] = tracked.rows * state_scale[None, :]
+        outputs[:, u_of] = tracked.feedthrough * input_scale
         weighted = outputs.T * tracked.weights[None, :]
         cost = weighted @ outputs
-        cost[nz, nz] += self.regularization / n_steps
+        cost[u_of, u_of] += self.regularization / n_steps
+        final = cost.copy()
+        cross = np.zeros((1, nx))
+        input_cost = np.zeros((1, 1))
+        if previous:
+            # w/2 (v_k - 2 u_k + u_{k-1})^2 at k < N; w/2 (u_{N-1} - u_N)^2 at N (u_{N+1} = u_N).
+            second = np.zeros(nx)
+            second[nz], second[u_of] = 1.0, -2.0
+            cost += self.smoothing * np.outer(second, second)
+            cross[0] = self.smoothing * second
+            input_cost[0, 0] = self.smoothing
+            held = np.zeros(nx)
+            held[nz], held[u_of] = 1.0, -1.0
+            final += self.smoothing * np.outer(held, held)
         linear = np.zeros((n_steps + 1, nx))
         linear[1:] = -(tracked.reference @ weighted.T)
 
         # The QP's columns in the stacked stage vector: block s is [z(k_s); u(k_s .. k_s + L_s - 1)], the last
-        # block [z(N); u(N)]; u(k) is the last state component of stage k.
+        # block [z(N); u(N)]; u(k) is the command component of stage k.
         width = nx + 1
         index = np.empty(lifting.n_variables, dtype=np.int64)
         for segment, (node, length) in enumerate(zip(lifting.node_steps, lifting.lengths, strict=True)):
             start = lifting.block_start[segment]
             index[start : start + nz] = node * width + np.arange(nz)
-            index[start + nz : start + nz + length] = (node + np.arange(length)) * width + nz
+            index[start + nz : start + nz + length] = (node + np.arange(length)) * width + u_of
         last = lifting.block_start[-1]
-        index[last : last + nx] = n_steps * width + np.arange(nx)
+        index[last : last + nz + 1] = n_steps * width + model_part
 
-        # Rows in build_qp's order: x(0) fixed, the segment dynamics, the terminal rows, each limit over 1..N.
+        # Rows in build_qp's order: x(0) fixed, the segment dynamics, the terminal rows, each limit over 1..N
+        # then over the post-roll N+1..N+P, then the rate rows.
+        matrix = sp.csr_array(design_qp.base_rows)
         n_limits = len(design_qp.design_limits)
-        n_equalities = design_qp.base_rows.shape[0] - n_limits * n_steps
+        n_post = design_qp.post_steps
+        n_rate = n_steps if self.rate_rows else 0
+        n_equalities = matrix.shape[0] - n_limits * (n_steps + n_post) - n_rate
         n_segments = lifting.n_segments
-        dynamics_rows = nx + np.arange(n_segments * nz)
+        dynamics_rows = nz + 1 + np.arange(n_segments * nz)
         dynamics_stage = np.repeat(lifting.node_steps + lifting.lengths - 1, nz)
         dynamics_component = np.tile(np.arange(nz), n_segments)
-        terminal = np.arange(nx + n_segments * nz, n_equalities)
-        # The rows taken as terminal must touch the last block only, and the columns be the lifting's.
-        outside = design_qp.base_rows[terminal][:, :last]
-        layout_known = bool(
-            outside.nnz == 0
-            and design_qp.base_rows.shape[1] == lifting.n_variables
-            and n_equalities >= nx + n_segments * nz
-        )
-        rows = [terminal]
-        stages = [np.full(terminal.size, n_steps)]
-        states = [design_qp.base_rows[terminal][:, last : last + nx].toarray()]
-        for position, (name, limit) in enumerate(design_qp.design_limits.items()):
+        terminal = np.arange(nz + 1 + n_segments * nz, max(n_equalities, nz + 1 + n_segments * nz))
+        layout_known = matrix.shape[1] == lifting.n_variables and n_equalities >= nz + 1 + n_segments * nz
+        rows, stages, states = [terminal], [np.full(terminal.size, n_steps)], []
+        known, terminal_states = self._on_last_block(matrix, terminal, last, nz, nx, model_part)
+        layout_known &= known
+        states.append(terminal_states)
+        first = n_equalities
+        for name in design_qp.design_limits:
             row, d = model.row(name)
-            coefficients = np.concatenate([row * state_scale, [d * input_scale]]) / limit
-            rows.append(n_equalities + position * n_steps + np.arange(n_steps))
+            divisor = design_qp.limit_scales.get(name, design_qp.design_limits[name])
+            coefficients = np.zeros(nx)
+            coefficients[:nz] = row * state_scale / divisor
+            coefficients[u_of] = d * input_scale / divisor
+            rows.append(first + np.arange(n_steps))
             stages.append(np.arange(1, n_steps + 1))
             states.append(np.broadcast_to(coefficients, (n_steps, nx)))
+            first += n_steps
+            post = first + np.arange(n_post)
+            known, post_states = self._on_last_block(matrix, post, last, nz, nx, model_part)
+            layout_known &= known
+            rows.append(post)
+            stages.append(np.full(n_post, n_steps))
+            states.append(post_states)
+            first += n_post
+        inputs = [np.zeros((sum(r.size for r in rows), 1))]
+        if n_rate:
+            # u_k - u_{k-1} (k = 1..N) on stage k - 1: u_{k-1} is its command, u_k its input.
+            rate = first + np.arange(n_rate)
+            columns = np.array([lifting.input_column(k) for k in range(n_steps + 1)])
+            block = matrix[rate]
+            current = np.asarray(block[np.arange(n_rate), columns[1:]]).ravel()
+            before = np.asarray(block[np.arange(n_rate), columns[:-1]]).ravel()
+            layout_known &= bool(block.nnz == np.count_nonzero(current) + np.count_nonzero(before))
+            rate_states = np.zeros((n_rate, nx))
+            rate_states[:, u_of] = before
+            rows.append(rate)
+            stages.append(np.arange(n_steps))
+            states.append(rate_states)
+            inputs.append(current[:, None])
         constraint_rows = np.concatenate(rows)
+        initial_rows = np.full(nx, -1, dtype=np.int64)
+        initial_rows[model_part] = np.arange(nz + 1)
         return {
-            "layout_known": layout_known,
+            "rows_of": design_qp.base_rows,
+            "layout_known": bool(layout_known),
             "nx": nx,
+            "u_of": u_of,
+            "model_part": model_part,
             "A": a,
             "B": b,
             "Q": cost,
+            "QN": final,
+            "R": input_cost,
+            "S": cross,
             "q": linear,
             "variable_index": index,
-            "initial_rows": np.arange(nx),
+            "initial_rows": initial_rows,
             "dynamics_rows": dynamics_rows,
             "dynamics_stage": dynamics_stage,
             "dynamics_component": dynamics_component,
             "rows": constraint_rows,
             "stage": np.concatenate(stages),
             "state": np.vstack(states),
-            "input": np.zeros((constraint_rows.size, 1)),
+            "input": np.vstack(inputs),
         }
 
     @staticmethod
-    def _intersample(design_qp: DesignQP, nx: int) -> tuple[NDArray, NDArray, NDArray]:
-        """Each inter-sample row in step k as a row on stage k - 1: (stages, C, D)."""
-        nz = nx - 1
+    def _on_last_block(
+        matrix: sp.csr_array, rows: NDArray[np.int64], last: int, nz: int, nx: int, model_part: NDArray[np.int64]
+    ) -> tuple[bool, NDArray[np.float64]]:
+        """QP rows that act on the last block [z_N; u_N] only, as rows on x_N: (whether they do, C)."""
+        block = matrix[rows]
+        states = np.zeros((rows.size, nx))
+        if not rows.size:
+            return True, states
+        inside = block[:, last : last + nz + 1]
+        states[:, model_part] = inside.toarray()
+        return bool(inside.nnz == block.nnz and block.shape[1] == last + nz + 1), states
+
+    def _intersample(self, design_qp: DesignQP, base: dict[str, NDArray]) -> tuple[NDArray, NDArray, NDArray] | None:
+        """Each inter-sample row in step k as a row on stage k - 1 (k <= N) or on stage N: (stages, C, D)."""
+        nx, u_of = int(base["nx"]), int(base["u_of"])
+        nz = design_qp.model.system.n_states
+        n_steps = design_qp.n_steps
         state_scale = design_qp.variable_scale[:nz]
         input_scale = float(design_qp.variable_scale[nz])
         points = design_qp.intersample
         stage = np.empty(len(points), dtype=np.int64)
-        state = np.empty((len(points), nx))
-        inputs = np.empty((len(points), 1))
+        state = np.zeros((len(points), nx))
+        inputs = np.zeros((len(points), 1))
+        post = [index for index, (_, step, _) in enumerate(points) if step > n_steps]
         for index, (name, step, fraction) in enumerate(points):
+            if step > n_steps:
+                continue
             phi, gamma0, gamma1 = design_qp._fraction(fraction)
             row, d = design_qp.model.row(name)
-            limit = design_qp.design_limits[name]
+            divisor = design_qp.limit_scales.get(name, design_qp.design_limits[name])
             stage[index] = step - 1
-            state[index, :nz] = (row @ phi) * state_scale / limit
-            state[index, nz] = (float(row @ (gamma0[:, 0] - gamma1[:, 0])) + d * (1.0 - fraction)) * input_scale / limit
-            inputs[index, 0] = (float(row @ gamma1[:, 0]) + d * fraction) * input_scale / limit
+            state[index, :nz] = (row @ phi) * state_scale / divisor
+            state[index, u_of] = (float(row @ (gamma0[:, 0] - gamma1[:, 0])) + d * (1.0 - fraction)) * input_scale
+            state[index, u_of] /= divisor
+            inputs[index, 0] = (float(row @ gamma1[:, 0]) + d * fraction) * input_scale / divisor
+        if post:
+            # In the post-roll both ends of the step are maps of [z_N; u_N]: read the rows from the QP.
+            extra = sp.vstack(design_qp._extra_rows, format="csr")
+            last = design_qp.lifting.block_start[-1]
+            known, on_last = self._on_last_block(extra, np.array(post), last, nz, nx, np.asarray(base["model_part"]))
+            if not known:
+                return None
+            stage[post] = n_steps
+            state[post] = on_last
         return stage, state, inputs

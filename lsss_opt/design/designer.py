@@ -38,6 +38,7 @@ from ._solve import (
     installed_chain,
     polish_inactive,
     residuals,
+    settings_backend,
 )
 from .verify import LIMIT_KEYS, PEAK_TOLERANCE, verify_command
 
@@ -85,8 +86,9 @@ def design_command(
     solver
         A name from :func:`~lsss_opt.solvers.available_solvers`, tried alone; None
         (the default) tries the installed backends of :data:`DEFAULT_CHAIN` in
-        order (``clarabel``, ``piqp``, ``osqp``), moving to the next whenever one
-        stops without a confirmed optimum. Every try is in ``.tries``.
+        order (``hpipm``, ``clarabel``, ``piqp``, ``osqp``), moving to the next
+        whenever one stops without a confirmed optimum (``hpipm`` is skipped
+        where the QP has no stage-wise form). Every try is in ``.tries``.
     enforce_limits
         False drops the stroke, force and flow constraints: the unconstrained
         optimum of the same objective, for comparison (it is verified like any
@@ -99,8 +101,8 @@ def design_command(
         Called with a line of text at each stage (e.g. ``print``).
     **settings
         Passed to the solver; unknown names are rejected before any work. With
-        no ``solver`` they are for the chain's first installed backend, which is
-        then tried alone.
+        no ``solver`` they are for the chain's first installed backend that
+        takes them all (:func:`~._solve.settings_backend`), which is then tried alone.
 
     Returns
     -------
@@ -118,9 +120,8 @@ def design_command(
         chain_names = installed_chain()
         if not chain_names:
             raise InputError("solver", f"none of the default solvers ({', '.join(DEFAULT_CHAIN)}) is installed")
-        if settings:  # settings are one backend's options: they name the chain's first, tried alone
-            chain_names = chain_names[:1]
-            check_solver(chain_names[0], settings)
+        if settings:  # settings are one backend's options: the chain's first that takes them, tried alone
+            chain_names = [settings_backend(chain_names, settings)]
     else:
         check_solver(solver, settings)
         chain_names = [solver]

@@ -47,7 +47,9 @@ class StageStructure:
     :math:`w = [x_0; u_0; x_1; u_1; \\dots; x_N]` stacked, the QP's variables
     are a selection of it, ``x_qp = w[variable_index]``, and each QP row is one of
 
-    - an *initial row*: ``c * (x_0)_j = c * (x0bar)_j``, one for each component j;
+    - an *initial row*: ``c * (x_0)_j = c * (x0bar)_j``, one for each component j
+      that is a QP variable (a component that is not, such as a copy of an
+      earlier input, is fixed with no QP row: ``initial_rows`` -1 there);
     - a *dynamics row*: :math:`c\\,(x_{k+1})_i` minus its expression through the
       dynamics of stages up to k (a multiple-shooting segment); its multiplier
       is that of the stage-k dynamics of component i, over c;
@@ -65,19 +67,21 @@ class StageStructure:
     initial_state : ndarray
         :math:`\\bar x_0` (nx,).
     state_cost, input_cost, cross_cost : ndarray
-        Q (nx, nx), R (nu, nu), S (nu, nx), the same at every stage.
+        Q (nx, nx), R (nu, nu), S (nu, nx), the same at every stage (Q at k < N).
     state_linear, input_linear : ndarray
         :math:`q_k` (N + 1, nx) and :math:`r_k` (N, nu).
     variable_index : ndarray of int
         (n,): position in w of each QP variable.
     initial_rows : ndarray of int
-        (nx,): the QP row fixing each component of :math:`x_0`.
+        (nx,): the QP row fixing each component of :math:`x_0`, -1 for none.
     dynamics_rows, dynamics_stage, dynamics_component : ndarray of int
         (m_d,) each: a QP row, its stage k and state component i.
     constraint_rows, constraint_stage : ndarray of int
         (m_c,) each: a QP row and its stage.
     constraint_state, constraint_input : ndarray
         :math:`C_i` (m_c, nx) and :math:`D_i` (m_c, nu).
+    terminal_cost : ndarray or None
+        :math:`Q_N` (nx, nx); None: Q.
     """
 
     n_stages: int
@@ -98,6 +102,7 @@ class StageStructure:
     constraint_stage: NDArray[np.int64]
     constraint_state: NDArray[np.float64]
     constraint_input: NDArray[np.float64]
+    terminal_cost: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         n = int(self.n_stages)
@@ -129,8 +134,12 @@ class StageStructure:
             "constraint_input": ((m_c, nu), np.float64),
         }
         object.__setattr__(self, "n_stages", n)
+        if self.terminal_cost is not None:
+            fields["terminal_cost"] = ((nx, nx), np.float64)
         for name, (shape, dtype) in fields.items():
             object.__setattr__(self, name, _array(getattr(self, name), name, shape, dtype))
+        if np.any(self.initial_rows < -1):
+            raise InputError("stages.initial_rows", "expected QP rows, or -1 for a component with none")
         index = np.array(self.variable_index, dtype=np.int64).reshape(-1)
         index.flags.writeable = False
         object.__setattr__(self, "variable_index", index)
@@ -144,6 +153,11 @@ class StageStructure:
             raise InputError("stages.constraint_stage", f"expected stages in 0..{n}")
         if m_c and np.any(self.constraint_input[self.constraint_stage == n] != 0):
             raise InputError("stages.constraint_input", f"is non-zero at the last stage {n}, which has no input")
+
+    @property
+    def final_cost(self) -> NDArray[np.float64]:
+        """:math:`Q_N`."""
+        return self.state_cost if self.terminal_cost is None else self.terminal_cost
 
     @property
     def n_states(self) -> int:
@@ -174,7 +188,7 @@ class StageStructure:
         """
         if self.variable_index.size != n_variables:
             raise InputError("qp.stages", f"maps {self.variable_index.size} variables, the QP has {n_variables}")
-        rows = np.concatenate([self.initial_rows, self.dynamics_rows, self.constraint_rows])
+        rows = np.concatenate([self.initial_rows[self.initial_rows >= 0], self.dynamics_rows, self.constraint_rows])
         if rows.size and (rows.min() < 0 or rows.max() >= n_rows):
             raise InputError("qp.stages", f"names rows outside 0..{n_rows - 1}")
         count = np.bincount(rows, minlength=n_rows)

@@ -148,7 +148,9 @@ class _Problem:
 
         f = lambda array: keep(np.asfortranarray(array, dtype=np.float64))  # noqa: E731 - column-major for HPIPM
         a, b = f(stages.state_matrix), f(stages.input_matrix)
-        q_mat, r_mat = f(cost_scale * stages.state_cost), f(cost_scale * stages.input_cost)
+        # Q at stages 0..N-1 and Q_N at N, one buffer.
+        q_mat = f(cost_scale * np.hstack([stages.state_cost, stages.final_cost]))
+        r_mat = f(cost_scale * stages.input_cost)
         s_mat = f(cost_scale * stages.cross_cost)
         q_vec = keep(np.ascontiguousarray(cost_scale * stages.state_linear))
         r_vec = keep(np.ascontiguousarray(np.vstack([cost_scale * stages.input_linear, np.zeros((1, nu))])))
@@ -182,7 +184,7 @@ class _Problem:
             same(a),
             same(b),
             same(zeros),
-            same(q_mat),
+            keep(_pointers(q_mat, np.where(stage_index < n, 0, nx * nx))),
             same(s_mat),
             same(r_mat),
             keep(_pointers(q_vec, stage_index * nx)),
@@ -352,8 +354,9 @@ def _on_qp(
 
     y = np.zeros(qp.n_constraints)
     y[problem.rows] = (problem.lam_ug[: problem.rows.size] - problem.lam_lg[: problem.rows.size]) / cost_scale
-    initial_scale = row_scale(stages.initial_rows, np.arange(nx))
-    y[stages.initial_rows] = (problem.lam_ubx - problem.lam_lbx) / (cost_scale * initial_scale)
+    fixed = np.flatnonzero(stages.initial_rows >= 0)  # components with a QP row
+    initial_scale = row_scale(stages.initial_rows[fixed], fixed)
+    y[stages.initial_rows[fixed]] = (problem.lam_ubx - problem.lam_lbx)[fixed] / (cost_scale * initial_scale)
     target = (stages.dynamics_stage + 1) * width + stages.dynamics_component
     dynamics_scale = row_scale(stages.dynamics_rows, target)
     pi = problem.pi[: n * nx].reshape(n, nx)[stages.dynamics_stage, stages.dynamics_component]
@@ -372,7 +375,8 @@ def _mismatch(qp: QuadraticProgram, stages: StageStructure, problem: _Problem, x
     states = problem.x.reshape(n + 1, nx)
     inputs = problem.u[: n * nu].reshape(n, nu)
     terms = [
-        0.5 * np.sum((states @ stages.state_cost) * states),
+        0.5 * np.sum((states[:-1] @ stages.state_cost) * states[:-1]),
+        0.5 * float(states[-1] @ stages.final_cost @ states[-1]),
         np.sum(stages.state_linear * states),
         0.5 * np.sum((inputs @ stages.input_cost) * inputs),
         np.sum((inputs @ stages.cross_cost) * states[:-1]),
