@@ -76,7 +76,7 @@ def test_design_writes_verified_command_and_report(tmp_path):
     out = tmp_path / "out"
     result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out))
     assert result.returncode == 0, result.stderr
-    assert "solving with clarabel" in result.stderr  # progress
+    assert "solving with " in result.stderr  # progress (the chain's first installed backend)
     lines = (out / "command.csv").read_text().splitlines()
     assert lines[0] == "time_s,xc_m,xsa_m,xs_m,force_n,flow_m3_s"
     assert len(lines) == 1 + 3119 + 500
