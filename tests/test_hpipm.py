@@ -386,3 +386,19 @@ def test_settings_without_a_solver_go_to_the_first_backend_that_takes_them():
     assert design.solver_chain == ("clarabel",)
     with pytest.raises(InputError, match="settings.tolerance_of_doom"):
         design_command(problem, tolerance_of_doom=1.0)
+
+
+@needs_hpipm
+def test_hpipm_without_condensing_rescues_what_partial_condensing_misses():
+    """Fuzz problem 33 (4 stories): with 16-step blocks HPIPM says SUCCESS 1e-5 above the optimum, which our
+    residual check refuses; the rescue try without condensing is confirmed, before any other backend."""
+    import lsss_opt.design._solve as solve
+
+    assert solve.attempts("hpipm", {}) == [{}, {"block_size": 1}]
+    design = design_command(fuzz_case(12, 33, PROBLEMS).problem)
+    assert design.verified, design.message
+    assert design.solver == "hpipm"
+    first, rescue = design.tries[0], design.tries[1]
+    assert (first.solver, first.raw_status, first.confirmed) == ("hpipm", "SUCCESS", False)
+    assert first.residuals["stationarity"] > 1e-3
+    assert (rescue.settings, rescue.confirmed) == ({"block_size": 1}, True)

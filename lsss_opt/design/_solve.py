@@ -61,7 +61,13 @@ FAST_SETTINGS: dict[str, dict[str, Any]] = {
 #: Settings tried last, where the user has not set them, when the solver's defaults
 #: give no confirmed optimum either: Clarabel stopped at AlmostSolved on a 40-story
 #: building, which a larger static regularisation solved in 29 iterations.
-RESCUE_SETTINGS: dict[str, dict[str, Any]] = {"clarabel": {"static_regularization_constant": 1e-7}}
+#: HPIPM's partial condensing (16-step blocks) stopped at MAX_ITER, or said SUCCESS 2e-5 short of
+#: the optimum (refused by our residual check), on 16 of the 300 fuzz problems; without condensing
+#: (plain Riccati, ``block_size`` 1) it solved every one of them in 5-17 iterations.
+RESCUE_SETTINGS: dict[str, dict[str, Any]] = {
+    "clarabel": {"static_regularization_constant": 1e-7},
+    "hpipm": {"block_size": 1},
+}
 _DEFAULTS: dict[str, Any] = {}
 
 
