@@ -127,13 +127,16 @@ def _check_out(out: Path, field: str = "--out") -> None:
 
 
 def _design(args: argparse.Namespace) -> int:
-    from .design import DEFAULT_CHAIN, design_command, design_report, fidelity_line, write_command_csv
+    from .design import design_command, design_report, fidelity_line, write_command_csv
+    from .design.designer import installed_chain, settings_backend
     from .problem import load_problem
     from .solvers import check_solver
 
     settings = dict(_setting(text) for text in args.setting or [])
-    if args.solver is not None or settings:
-        check_solver(args.solver or DEFAULT_CHAIN[0], settings)
+    if args.solver is not None:
+        check_solver(args.solver, settings)
+    elif settings:
+        settings_backend(installed_chain(), settings)
     if not (math.isfinite(args.threshold) and args.threshold > 0):
         raise InputError("--threshold", f"got {args.threshold:g}; expected a positive NRMS, e.g. 0.15")
     out = Path(args.out)

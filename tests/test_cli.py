@@ -82,7 +82,7 @@ def test_design_writes_verified_command_and_report(tmp_path):
     out = tmp_path / "out"
     result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out))
     assert result.returncode == 0, result.stderr
-    assert "solving with clarabel" in result.stderr  # progress
+    assert "solving with " in result.stderr  # progress (the chain's first installed backend)
     lines = (out / "command.csv").read_text().splitlines()
     assert lines[0] == "time_s,xc_m,xsa_m,xs_m,force_n,flow_m3_s"
     assert len(lines) == 1 + 3119 + 500
@@ -91,7 +91,8 @@ def test_design_writes_verified_command_and_report(tmp_path):
     assert max(abs(row[3]) for row in table) <= 0.381
     report = json.loads((out / "design.json").read_text())
     assert report["status"] == "verified"
-    assert report["solver"] == "clarabel" and report["solver_status"] == "Solved"
+    assert (report["solver"], report["solver_status"]) in {("hpipm", "SUCCESS"), ("clarabel", "Solved")}
+    assert report["solver"] == report["solver_chain"][0]
     for key in ("build_time_s", "solve_time_s"):
         assert report[key] > 0
     for table_name in ("limits", "peaks", "utilization"):

@@ -41,6 +41,7 @@ from ..problem import Problem
 from ..solvers import QuadraticProgram
 from ._lifting import Lifting
 from ._models import LIMIT_OUTPUTS, DesignModel
+from ._stagewise import StageForm
 
 __all__ = [
     "DesignQP",
@@ -241,6 +242,8 @@ class DesignQP:
     _extra_rows: list[sp.csc_array] = field(default_factory=list)
     _extra_bounds: list[NDArray[np.float64]] = field(default_factory=list)
     _extra_offsets: list[NDArray[np.float64]] = field(default_factory=list)
+    #: Writes the QP stage-wise for structure-exploiting backends (a :class:`._stagewise.StageForm`).
+    stage_form: StageForm | None = None
 
     @property
     def n_steps(self) -> int:
@@ -262,7 +265,8 @@ class DesignQP:
             upper = np.concatenate([self.base_upper, bounds - offsets])
         else:
             rows, lower, upper = self.base_rows, self.base_lower, self.base_upper
-        return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper)
+        stages = None if self.stage_form is None else self.stage_form.structure(self)
+        return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper, stages=stages)
 
     def extended(
         self, states: NDArray[np.float64], inputs: NDArray[np.float64]
@@ -641,6 +645,7 @@ def build_qp(
     regularization = settings.regularization if model.kind != "paper" else 0.0
     if regularization:
         hessian.add(inputs[1:], inputs[1:], np.full(n_steps, regularization / n_steps))
+    smoothing = 0.0
     if smoothing_scale is not None and settings.smoothing > 0 and coupled and n_steps >= 2:
         # lambda / (N + 1) sum_{k=0..N} ((u_{k+1} - 2 u_k + u_{k-1}) / (dt^2 a_ref))^2 on the scaled inputs,
         # with u_{-1} = 0 (at rest before the start) and u_{N+1} = u_N (held in the post-roll): the kinks at
@@ -650,6 +655,7 @@ def build_qp(
         second[n_steps, n_steps] = -1.0
         gram = sp.triu(second.T @ second, format="coo")
         hessian.add(inputs[gram.row], inputs[gram.col], weight * gram.data)
+        smoothing = weight
     constant = float(np.sum(tracked.weights * np.sum(tracked.reference**2, axis=0)))
 
     # Equalities: at rest at the start, the node dynamics, at rest at the end.
@@ -734,6 +740,7 @@ def build_qp(
         base_upper=np.concatenate(upper),
         limit_scales=divisors,
         post_maps=post,
+        stage_form=StageForm(tracked, regularization, smoothing, rate_limit is not None and coupled),
     )
 
 
