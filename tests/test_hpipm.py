@@ -75,7 +75,7 @@ def _design_qp(problem, *, enforce_limits: bool = True):
 
 
 def _rate_limited(problem):
-    """The problem with a rate bound at 0.6 of its smooth command's natural rate (binding)."""
+    """The problem with a command-rate bound of 0.25 m/s, which binds (the rate rows reach their bound)."""
     return _with_design(problem, command_rate_limit=0.25)
 
 
