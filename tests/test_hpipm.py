@@ -187,7 +187,13 @@ def _case(name: str):
 @needs_hpipm
 @pytest.mark.parametrize(
     "name",
-    ["yu2005_elcentro", "rate", "fuzz1", "fuzz4", pytest.param("shear20_elcentro", marks=pytest.mark.slow)],
+    [
+        pytest.param("yu2005_elcentro", marks=pytest.mark.slow),  # 6-12 s here; "rate" is the same example, bounded
+        "rate",
+        "fuzz1",
+        "fuzz4",
+        pytest.param("shear20_elcentro", marks=pytest.mark.slow),
+    ],
 )
 def test_hpipm_matches_clarabel_on_the_designers_qps(name):
     """The designer's first-round QP and the one with every inter-sample point Clarabel's answer exceeds."""
