@@ -18,6 +18,7 @@ from typing import Any, NoReturn
 # Only light imports here: `lsss-opt --help` must not pay for numpy, scipy, pint or matplotlib. Each handler
 # imports what its job needs.
 from . import __version__, _campaign_cli, _export_cli  # light: they import their subpackages when run
+from ._atomic import write_atomic as _write_atomic
 from ._cli_iterate import add_iterate_parser
 from ._resources import example_problem
 from ._table2_paper import VARIANTS
@@ -81,24 +82,6 @@ def _setting(text: str) -> tuple[str, Any]:
             except ValueError:
                 continue
     return name, value
-
-
-def _write_atomic(path: Path, content: str | bytes) -> None:
-    # A reader never sees half a file, and an interrupted run leaves none.
-    import tempfile  # here, not at the top: it costs --help a good share of its start-up
-
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        data = content.encode("utf-8") if isinstance(content, str) else content
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes files private; outputs are for sharing
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
 
 
 def _check_out(out: Path, field: str = "--out") -> None:

@@ -6,13 +6,13 @@ import csv
 import io
 import json
 import os
-import tempfile
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .._atomic import write_atomic
 from ..errors import InputError, LsssError
 from ._file import Campaign, CampaignCase
 from ._html import campaign_html
@@ -99,18 +99,6 @@ def read_rows(path: str | Path) -> list[dict[str, Any]]:
                 continue
             rows.append(row)
     return rows
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="") as stream:
-            stream.write(text)
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
 
 
 def _settings(campaign: Campaign) -> dict[str, Any]:
@@ -237,9 +225,9 @@ def run_campaign(
         out.mkdir(parents=True, exist_ok=True)
         (out / "cases").mkdir(exist_ok=True)
         settings = {**_settings(campaign), "cases": _fingerprints(campaign)}
-        _write_atomic(settings_path, json.dumps(settings, indent=2) + "\n")
+        write_atomic(settings_path, json.dumps(settings, indent=2) + "\n")
         # Rewritten with the complete rows only: a line cut short by an interruption goes.
-        _write_atomic(
+        write_atomic(
             csv_path,
             ",".join(COLUMNS) + "\n" + "".join(_csv_line(done[c.key]) for c in campaign.cases if c.key in done),
         )
@@ -251,7 +239,7 @@ def run_campaign(
                 if capacity is not None:  # before the row: a row in campaign.csv means the case is complete
                     folder = out / "cases" / case.slug
                     folder.mkdir(exist_ok=True)
-                    _write_atomic(folder / "capacity.json", json.dumps(capacity, indent=2) + "\n")
+                    write_atomic(folder / "capacity.json", json.dumps(capacity, indent=2) + "\n")
                 done[case.key] = row
                 stream.write(_csv_line(row))
                 stream.flush()
@@ -279,9 +267,9 @@ def run_campaign(
         if cluster is not None:
             cluster.close()
     rows = tuple(done[case.key] for case in campaign.cases if case.key in done)
-    _write_atomic(csv_path, ",".join(COLUMNS) + "\n" + "".join(_csv_line(row) for row in rows))
+    write_atomic(csv_path, ",".join(COLUMNS) + "\n" + "".join(_csv_line(row) for row in rows))
     html_path = out / "campaign.html"
-    _write_atomic(html_path, campaign_html(campaign, rows))
+    write_atomic(html_path, campaign_html(campaign, rows))
     return CampaignResult(rows=rows, ran=len(todo), csv_path=csv_path, html_path=html_path)
 
 

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .._atomic import replace_into
 from ..errors import InputError
 from ._signal import DriveSignal, drive_signal, read_command_csv
 
@@ -69,20 +68,6 @@ def _count_sizes(signal: DriveSignal) -> tuple[float, ...]:
     return tuple(float(p / INT16_FULL_SCALE) if p > 0 else 1.0 for p in peaks)
 
 
-def _replace_into(path: Path, write: object, suffix: str) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
-    os.close(handle)
-    try:
-        write(Path(temporary))  # type: ignore[operator]
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-
-
 def _rpc3(signal: DriveSignal, path: Path, precision: str) -> None:
     try:
         import rpc3
@@ -96,12 +81,12 @@ def _rpc3(signal: DriveSignal, path: Path, precision: str) -> None:
         for i, name in enumerate(signal.channels)
     ]
     rpc3_module.progressbar = False  # its tqdm bar would write to our stderr
-    _replace_into(
+    replace_into(
         path,
         lambda temporary: rpc3.write(
             str(temporary), channels, datatype=int if precision == "int16" else float, overwrite=True
         ),
-        ".rpc",
+        suffix=".rpc",
     )
 
 
@@ -124,14 +109,14 @@ def _mat(signal: DriveSignal, path: Path, precision: str, count_size: tuple[floa
         "time_step_s": 1.0 / signal.rate,
         "description": "drive = command (one column a channel) at t = k / rate_hz; value = drive * scale [unit]",
     }
-    _replace_into(path, lambda temporary: scipy.io.savemat(str(temporary), content, oned_as="column"), ".mat")
+    replace_into(path, lambda temporary: scipy.io.savemat(str(temporary), content, oned_as="column"), suffix=".mat")
 
 
 def _csv(signal: DriveSignal, path: Path) -> None:
     buffer = io.StringIO()
     buffer.write(",".join(["time_s", *(f"{name}_{signal.unit}" for name in signal.channels)]) + "\n")
     np.savetxt(buffer, np.column_stack([signal.time, signal.samples]), delimiter=",", fmt="%.10g")
-    _replace_into(path, lambda temporary: temporary.write_text(buffer.getvalue(), encoding="utf-8"), ".csv")
+    replace_into(path, lambda temporary: temporary.write_text(buffer.getvalue(), encoding="utf-8"), suffix=".csv")
 
 
 def _check_format(format: str, precision: str | None) -> str:

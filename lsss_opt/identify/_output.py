@@ -3,30 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
+from .._atomic import write_atomic
 from ..errors import InputError
 from ._report import identification_figures, identification_html
 from ._result import ModalIdentification
 
 __all__ = ["write_identification"]
-
-
-def _write(path: Path, text: str) -> None:
-    # Whole files only: a reader never sees half of one, an interrupted run leaves none.
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
 
 
 def write_identification(result: ModalIdentification, out: str | Path, *, source: str = "") -> list[Path]:
@@ -59,11 +43,11 @@ def write_identification(result: ModalIdentification, out: str | Path, *, source
     written = []
     building = folder / "building.toml"
     if toml is not None:
-        _write(building, toml)
+        write_atomic(building, toml)
         written.append(building)
     elif building.exists():
         building.unlink()  # an old model next to this identification would be mistaken for its result
-    _write(folder / "identification.json", json.dumps(data, indent=2) + "\n")
-    _write(folder / "report.html", page)
+    write_atomic(folder / "identification.json", json.dumps(data, indent=2) + "\n")
+    write_atomic(folder / "report.html", page)
     written += [folder / "identification.json", folder / "report.html"]
     return written

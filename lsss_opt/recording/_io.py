@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from .._atomic import replace_into, write_atomic
 from ..errors import InputError
 from ._csv import format_csv, read_csv
 from ._mat import read_mat, write_mat
@@ -126,18 +125,6 @@ def write_recording(recording: Recording, path: str | Path, *, format: str | Non
     if kind == "rpc":
         write_rpc(recording, file, in_si=in_si)
         return file
-    handle, temporary = tempfile.mkstemp(dir=file.parent, prefix=f".{file.name}.")
-    os.close(handle)
-    try:
-        if kind == "csv":
-            Path(temporary).write_text(format_csv(recording, in_si=in_si), encoding="utf-8")
-        else:
-            write_mat(recording, Path(temporary), in_si=in_si)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, file)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return file
+    if kind == "csv":
+        return write_atomic(file, format_csv(recording, in_si=in_si))
+    return replace_into(file, lambda temporary: write_mat(recording, temporary, in_si=in_si))

@@ -4,13 +4,12 @@ from ``UNITS.CHAN_i``, the rate from ``DELTA_T``."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
+from .._atomic import replace_into
 from ..errors import InputError
 from ._raw import RawRecording
 from ._recording import Recording
@@ -75,11 +74,8 @@ def write_rpc(recording: Recording, path: Path, *, in_si: bool) -> None:
     if recording.start_time != 0.0:
         extra[_START_KEY] = repr(recording.start_time)
     # rpc3 appends ".rpc" to other extensions: write a temporary .rsp beside the target and rename it.
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".rsp")
-    os.close(handle)
-    try:
-        rpc3.write(temporary, channels, datatype=float, overwrite=True, extra_params=extra)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    replace_into(
+        path,
+        lambda temporary: rpc3.write(str(temporary), channels, datatype=float, overwrite=True, extra_params=extra),
+        suffix=".rsp",
+    )
