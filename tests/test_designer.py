@@ -283,7 +283,9 @@ def test_warm_start_from_another_scale_saves_osqp_iterations(paper_problem):
     warm = design_command(short.scaled(2.2), solver="osqp", warm_start=first.solution)
     assert cold.solver_status == warm.solver_status == "solved"
     assert cold.status is warm.status
-    assert warm.iterations < 0.5 * cold.iterations
+    # With the default smoothing term (issue 12) the cold OSQP solve itself is shorter and the warm start saves
+    # about a quarter of it here (44,025 against 58,000 iterations; OSQP is deterministic), no longer a half.
+    assert warm.iterations < 0.8 * cold.iterations
     assert np.max(np.abs(warm.command - cold.command)) < 1e-3 * np.max(np.abs(cold.command))
 
 
@@ -329,9 +331,11 @@ def test_forty_story_building_with_binding_limits_verified_by_clarabel():
     from lsss_opt.bench import build_instance
 
     # The scale at which two limits bind is given, not searched for (binding_scale runs up to six 40-story designs):
-    # the solver benchmark's, benchmarks/results/solvers/instances.json. The assert on two binding limits checks it.
+    # found once by lsss_opt.bench binding_scale on the smooth default design (issue 12; the solver benchmark's
+    # instances.json value, 0.03125, predates it: there only the sawtooth start's force bound). The assert on two
+    # binding limits checks it.
     problems = Path(__file__).resolve().parents[1] / "problems"
-    problem = build_instance("shear40-n1000-csi-binding", problems, scale_factor=0.03125057584305915)
+    problem = build_instance("shear40-n1000-csi-binding", problems, scale_factor=0.12336331150657419)
     design = design_command(problem, solver="clarabel")
     assert design.status is DesignStatus.VERIFIED
     assert sorted(design.utilization.values())[-2] >= 0.97  # two limits bind

@@ -71,8 +71,9 @@ def test_design_and_capacity_check_load_neither_cvxpy_nor_matplotlib():
 def test_cvxpy_and_matplotlib_load_when_asked_for():
     loaded = _loaded_after(
         """
-        from lsss_opt.capacity import report_figures
+        from lsss_opt._figures import nrms_figure
         from lsss_opt.solvers import check_solver
+        nrms_figure({"x1": 0.1}, label="a figure")  # importing the figure modules alone loads no matplotlib
         check_solver("cvxpy:CLARABEL")
         """
     )
