@@ -12,12 +12,11 @@ from .errors import InputError
 
 TYPE_CHECKING = False  # typing's costs --help start-up; type checkers read this constant alike
 if TYPE_CHECKING:
-    import numpy as np
+    pass
 
-__all__ = ["add_iterate_parser", "read_command_file"]
+__all__ = ["add_iterate_parser"]
 
 #: Relative tolerance of a command file's time step against the problem's.
-TIME_STEP_TOLERANCE = 1e-6
 
 
 def add_iterate_parser(commands: Any) -> None:
@@ -67,38 +66,6 @@ def _floors(text: str) -> list[str] | dict[int, str]:
     return items
 
 
-def read_command_file(path: Path, time_step: float, n_samples: int) -> np.ndarray:
-    """The ``xc_m`` samples of a design's or an iteration's ``command.csv``,
-    checked against the problem's time step and length."""
-    import numpy as np
-
-    if not path.is_file():
-        raise InputError("--command", f"file {str(path)!r} not found")
-    import csv
-
-    with path.open(newline="", encoding="utf-8") as stream:
-        reader = csv.reader(stream)
-        header = next(reader, None)
-        rows = list(reader)
-    if not header or "xc_m" not in header or "time_s" not in header:
-        raise InputError("--command", f"{path} has no time_s and xc_m columns; expected a command.csv of lsss-opt")
-    try:
-        table = np.array([[float(row[header.index(name)]) for name in ("time_s", "xc_m")] for row in rows if row])
-    except (ValueError, IndexError):
-        raise InputError("--command", f"{path} has a non-numeric or missing time_s/xc_m value") from None
-    if table.shape[0] < 2 or not np.all(np.isfinite(table)):
-        raise InputError("--command", f"{path} has {table.shape[0]} finite rows; expected {n_samples}")
-    steps = np.diff(table[:, 0])
-    step = float(np.mean(steps))
-    if np.max(np.abs(steps - time_step)) > TIME_STEP_TOLERANCE * time_step + 1e-9:
-        raise InputError(
-            "--command", f"{path} has time step {step:.6g} s; the problem's design step is {time_step:.6g} s"
-        )
-    if table.shape[0] != n_samples:
-        raise InputError("--command", f"{path} has {table.shape[0]} samples; the problem's design has {n_samples}")
-    return table[:, 1]
-
-
 def _history(folders: list[str] | None) -> list[dict[str, Any]]:
     rows = []
     for folder in folders or []:
@@ -115,7 +82,14 @@ def _history(folders: list[str] | None) -> list[dict[str, Any]]:
 def run_iterate(args: argparse.Namespace) -> int:
     """The handler: every check before any work, nothing written on a refusal."""
     from .cli import EXIT_FAILED, _write_atomic
-    from .design import DEFAULT_CHANGE_PENALTY, iterate_command, iteration_html, iteration_json, write_command_csv
+    from .design import (
+        DEFAULT_CHANGE_PENALTY,
+        iterate_command,
+        iteration_html,
+        iteration_json,
+        read_command_samples,
+        write_command_csv,
+    )
     from .problem import load_problem
     from .recording import read_recording
     from .solvers import check_solver
@@ -129,7 +103,9 @@ def run_iterate(args: argparse.Namespace) -> int:
     history = _history(args.history)
     problem = load_problem(args.problem)
     command_path = Path(args.command)
-    command = read_command_file(command_path, problem.design.time_step, problem.ground_motion.n_samples)
+    command = read_command_samples(
+        command_path, time_step=problem.design.time_step, n_samples=problem.ground_motion.n_samples
+    )
     recording = read_recording(args.measured, rate=args.rate)
     previous = command_path.parent / "iteration.json"
     iteration = 1

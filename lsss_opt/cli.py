@@ -146,40 +146,9 @@ def _design(args: argparse.Namespace) -> int:
     return 0 if design.verified else EXIT_FAILED
 
 
-def _read_command(path: Path, time_step: float) -> list[float]:
-    """The ``xc_m`` column of a command file, its ``time_s`` column checked
-    against the problem's design step."""
-    import csv
-    import itertools
-
-    if not path.is_file():
-        raise InputError("--command", f"file {str(path)!r} not found")
-    with path.open(newline="", encoding="utf-8") as stream:
-        rows = list(csv.DictReader(stream))
-    if not rows or "xc_m" not in rows[0] or "time_s" not in rows[0]:
-        raise InputError(
-            "--command", f"{path} has no 'time_s' and 'xc_m' columns; expected a command.csv from 'lsss-opt design'"
-        )
-    try:
-        times = [float(row["time_s"]) for row in rows]
-        command = [float(row["xc_m"]) for row in rows]
-    except (TypeError, ValueError):
-        raise InputError("--command", f"{path} has a non-numeric time_s or xc_m value") from None
-    if len(times) < 2:
-        raise InputError("--command", f"{path} has {len(times)} sample; expected the problem's design samples")
-    step = (times[-1] - times[0]) / (len(times) - 1)
-    uneven = max(abs(b - a - step) for a, b in itertools.pairwise(times))
-    if not math.isclose(step, time_step, rel_tol=1e-6) or uneven > 1e-6 * time_step or abs(times[0]) > 1e-9:
-        raise InputError(
-            "--command",
-            f"{path} has time step {step:g} s (time_s from {times[0]:g} s); the problem's design.time_step is"
-            f" {time_step:g} s from 0 s: design the command for this problem or resample it",
-        )
-    return command
-
-
 def _check(args: argparse.Namespace) -> int:
     from .capacity import capacity_json, check_capacity, report_figures, report_html
+    from .design import read_command_samples
     from .problem import load_problem
 
     scales = None
@@ -192,7 +161,7 @@ def _check(args: argparse.Namespace) -> int:
     _check_out(out)
     problem = load_problem(args.problem)
     step = problem.design.time_step
-    command = _read_command(Path(args.command), step) if args.command else None
+    command = read_command_samples(args.command, time_step=step) if args.command else None
     expected = problem.ground_motion.n_samples
     if command is not None and len(command) != expected:
         raise InputError(

@@ -15,7 +15,7 @@ from ._result import CommandDesign
 if TYPE_CHECKING:
     from ..recording import Recording
 
-__all__ = ["COMMAND_COLUMNS", "design_report", "read_command_csv", "write_command_csv"]
+__all__ = ["COMMAND_COLUMNS", "design_report", "read_command_csv", "read_command_samples", "write_command_csv"]
 
 #: Columns of command.csv, in order, all SI.
 COMMAND_COLUMNS = ("time_s", "xc_m", "xsa_m", "xs_m", "force_n", "flow_m3_s")
@@ -58,6 +58,45 @@ def read_command_csv(path: str | Path) -> Recording:
     if "xc" not in recording.names:
         raise InputError(f"command {path}", "has no 'xc_m' column; expected a command.csv written by 'lsss-opt design'")
     return recording
+
+
+def read_command_samples(
+    path: str | Path, *, time_step: float, n_samples: int | None = None, field: str = "--command"
+) -> np.ndarray:
+    """The command samples :math:`x_c` [m] (column ``xc_m``) of a design's or an iteration's ``command.csv``.
+
+    Its ``time_s`` column must be ``time_step`` [s] apart from 0 s and, when ``n_samples`` is given, have
+    that many rows: a command for another problem is refused naming both steps, never resampled.
+    """
+    import csv
+
+    file = Path(path)
+    if not file.is_file():
+        raise InputError(field, f"file {str(file)!r} not found")
+    with file.open(newline="", encoding="utf-8") as stream:
+        rows = list(csv.DictReader(stream))
+    if not rows or "xc_m" not in rows[0] or "time_s" not in rows[0]:
+        raise InputError(
+            field, f"{file} has no 'time_s' and 'xc_m' columns; expected a command.csv from 'lsss-opt design'"
+        )
+    try:
+        table = np.array([[float(row["time_s"]), float(row["xc_m"])] for row in rows])
+    except (TypeError, ValueError):
+        raise InputError(field, f"{file} has a non-numeric or missing time_s/xc_m value") from None
+    if table.shape[0] < 2 or not np.all(np.isfinite(table)):
+        raise InputError(field, f"{file} has {table.shape[0]} finite rows; expected the problem's design samples")
+    times = table[:, 0]
+    step = float(times[-1] - times[0]) / (times.size - 1)
+    uneven = float(np.max(np.abs(np.diff(times) - step)))
+    if abs(step - time_step) > 1e-6 * time_step or uneven > 1e-6 * time_step + 1e-9 or abs(times[0]) > 1e-9:
+        raise InputError(
+            field,
+            f"{file} has time step {step:g} s (time_s from {times[0]:g} s); the problem's design.time_step is"
+            f" {time_step:g} s from 0 s: design the command for this problem or resample it",
+        )
+    if n_samples is not None and times.size != n_samples:
+        raise InputError(field, f"{file} has {times.size} samples; the problem's design has {n_samples}")
+    return table[:, 1]
 
 
 def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: float = 0.15) -> dict[str, Any]:
