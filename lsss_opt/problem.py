@@ -37,6 +37,10 @@ Keys and their meanings (paths are relative to the file)::
     segment = "auto"              # steps a multiple-shooting segment of the QP (speed only)
     [design.weights]              # dimensionless, one value or one a floor
     displacement = 1.0, velocity = 0.0, acceleration = 0.0, drift = 0.0, base_shear = 0.0
+    [design.uncertainty]          # optional: a robust design over a set of models (lsss_opt._uncertainty)
+    stiffness = [0.9, 1.1], damping = [0.03, 0.08], bulk_modulus = [0.75, 1.25], flow_gain = [0.9, 1.1],
+    moving_mass = [0.98, 1.02], delay = ["0 ms", "5 ms"], scenarios = "vertices" | 8, seed = 0,
+    robust = "mean" | "worst"; or from_identification = "identification.json" with sigmas = 2
 """
 
 from __future__ import annotations
@@ -45,7 +49,7 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -54,6 +58,9 @@ from .errors import InputError
 from .ground_motion import GroundMotion, load_record
 from .shaker import Shaker
 from .units import to_si, unit_factor
+
+if TYPE_CHECKING:
+    from ._uncertainty import UncertaintySet
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -163,6 +170,9 @@ class DesignSettings:
         Steps a multiple-shooting segment of the lifted QP (1 = every state a
         variable; None = chosen from the model's size); the optimum does not
         depend on it, the solve time does.
+    uncertainty : UncertaintySet or None
+        ``[design.uncertainty]``: design one command for every model of this set
+        (:func:`~lsss_opt.design.design_command` then gives the robust design); None for the nominal only.
     """
 
     time_step: float
@@ -180,6 +190,7 @@ class DesignSettings:
     max_refinements: int = 10
     post_roll: float = 2.0
     segment: int | None = None
+    uncertainty: UncertaintySet | None = None
 
 
 @dataclass(frozen=True)
@@ -271,6 +282,8 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
     shaker = Shaker.from_mapping(data["shaker"])
     floor = building.n_floors if shaker.floor is None else shaker.floor
     building.floor_index(floor, field_name="shaker.floor")
+    if "uncertainty" in data["design"]:
+        design = _with_uncertainty(design, data["design"]["uncertainty"], building, shaker, base_dir)
     record = _record(data["ground_motion"], base_dir)
     ground_motion = record.resampled(design.time_step).padded(design.quiet_tail)
     return Problem(
@@ -284,6 +297,16 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         source=source,
         scale=float(data["ground_motion"].get("scale", 1.0)),
     )
+
+
+def _with_uncertainty(
+    design: DesignSettings, table: Any, building: Building, shaker: Shaker, base_dir: Path
+) -> DesignSettings:
+    from ._uncertainty import parse_uncertainty
+
+    if not design.csi:
+        raise InputError("design.uncertainty", "a robust design plays every model's coupled dynamics; set csi = true")
+    return replace(design, uncertainty=parse_uncertainty(table, building=building, shaker=shaker, base_dir=base_dir))
 
 
 def _known(table: Mapping[str, Any], section: str, allowed: set[str]) -> None:
@@ -302,7 +325,7 @@ def _required(table: Mapping[str, Any], section: str, key: str) -> Any:
 _DESIGN_KEYS = {
     "time_step", "quiet_tail", "csi", "objective", "margin", "weights", "regularization",
     "fine_factor", "end_at_rest", "pade_order", "max_refinements", "post_roll", "segment",
-    "smoothing", "command_rate_limit",
+    "smoothing", "command_rate_limit", "uncertainty",
 }  # fmt: skip
 
 

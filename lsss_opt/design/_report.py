@@ -102,7 +102,7 @@ def read_command_samples(
 def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: float = 0.15) -> dict[str, Any]:
     """Everything ``design.json`` holds, as plain JSON types; ``fidelity_ok``
     says whether every floor's displacement NRMS is at most ``nrms_threshold``."""
-    return {
+    report = {
         "status": design.status.value,
         "verified": design.verified,
         "fidelity_ok": design.fidelity_ok(nrms_threshold),
@@ -154,3 +154,6 @@ def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: fl
             "shaker_floor": problem.shaker_floor,
         },
     }
+    if design.scenarios is not None:
+        report["scenarios"] = design.scenarios.to_dict()
+    return report

@@ -15,6 +15,7 @@ from .verify import Verification
 
 if TYPE_CHECKING:
     from ..problem import Problem
+    from ._robust_result import RobustSummary
 
 __all__ = ["ActiveInterval", "CommandDesign", "DesignStatus", "SolveTry"]
 
@@ -188,6 +189,9 @@ class CommandDesign:
         the largest force in the first second and after it [N].
     memory_estimate : int
         Bytes the design was estimated to need before it was built.
+    scenarios : RobustSummary or None
+        A robust design's scenarios (each one's values, utilisation and NRMS); ``peaks``,
+        ``utilization`` and ``status`` are then the worst over them. None for a nominal design.
     """
 
     status: DesignStatus
@@ -228,6 +232,7 @@ class CommandDesign:
     record_amplitude: float = 1.0
     force_content: dict[str, float] = field(default_factory=dict)
     memory_estimate: int = 0
+    scenarios: RobustSummary | None = None
 
     @property
     def verified(self) -> bool:

@@ -69,6 +69,7 @@ def design_command(
     enforce_limits: bool = True,
     warm_start: WarmStart | None = None,
     progress: Callable[[str], None] | None = None,
+    uncertainty: Any = None,
     **settings: Any,
 ) -> CommandDesign:
     """Design the displacement command :math:`x_c(t)` for a problem.
@@ -99,6 +100,11 @@ def design_command(
         ignored by the others; dropped if its size does not fit.
     progress
         Called with a line of text at each stage (e.g. ``print``).
+    uncertainty
+        An uncertainty set (``UncertaintySet``, or a mapping in the problem file's
+        ``[design.uncertainty]`` form): one command for every model of the set
+        (:mod:`._robust`). None (the default) takes the problem's own table, if any.
+        Ignored with ``enforce_limits=False`` (the nominal unconstrained optimum).
     **settings
         Passed to the solver; unknown names are rejected before any work. With
         no ``solver`` they are for the chain's first installed backend that
@@ -116,6 +122,11 @@ def design_command(
         whose QP would not fit in memory (naming ``design.time_step``, with the
         estimate and the step that would fit), before any work.
     """
+    robust = _uncertainty_of(problem, uncertainty) if enforce_limits else None
+    if robust is not None:
+        from ._robust import design_robust
+
+        return design_robust(problem, robust, solver=solver, progress=progress, **settings)
     if solver is None:
         chain_names = installed_chain()
         if not chain_names:
@@ -211,6 +222,22 @@ def design_command(
             "memory_estimate": memory,
         },
     )
+
+
+def _uncertainty_of(problem: Problem, uncertainty: Any) -> Any:
+    """The uncertainty set to design for: the argument's (parsed if a mapping), else the problem's."""
+    if uncertainty is None:
+        return problem.design.uncertainty
+    from collections.abc import Mapping
+
+    from .._uncertainty import UncertaintySet, parse_uncertainty
+
+    if isinstance(uncertainty, UncertaintySet):
+        return uncertainty
+    if isinstance(uncertainty, Mapping):
+        base = problem.source.parent if problem.source is not None else "."
+        return parse_uncertainty(uncertainty, building=problem.building, shaker=problem.shaker, base_dir=base)
+    raise InputError("uncertainty", f"got {type(uncertainty).__name__}; expected an UncertaintySet or a table")
 
 
 def _post_steps(problem: Problem, model: DesignModel, enforce_limits: bool) -> int:

@@ -1,0 +1,509 @@
+"""The robust design: one command for every model of an uncertainty set.
+
+Each scenario's design QP (:func:`~._qp.build_qp`, its own coupled model,
+reference and limit rows) is kept as it is and the scenarios are stacked
+block-diagonally, their input columns shared: the variables are the command
+:math:`\\hat u_0..\\hat u_N` once and every scenario's own states,
+
+.. math::
+
+    \\min_{u, z^{(1..S)}} \\; \\frac1S \\sum_{s=1}^{S} J_s(z^{(s)}, u) \\quad\\text{(mean)}
+    \\qquad\\text{or}\\qquad \\min_{u, z, t}\\; t + R(u) \\;\\text{ s.t. }\\; E_s(z^{(s)}, u) \\le t
+    \\quad\\text{(worst)},
+
+subject to every scenario's dynamics, end conditions and stroke, force and flow
+limits at the samples, over the post-roll and at the inter-sample points its
+own refinement adds (:func:`~.designer._intersample_violations` on each
+scenario's solution, as the nominal design does). :math:`J_s = E_s + R` is the
+nominal design's objective on scenario s: its weighted squared normalised
+tracking errors :math:`E_s` against its own base-excitation response and the
+command-only regularisation and smoothing :math:`R`. The worst case is a
+second-order-cone program (:mod:`._robust_socp`, Clarabel). The command is then
+played through every scenario's continuous model (:func:`~.verify.verify_command`)
+and is ``verified`` only if every peak on every scenario is within its limit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from .._uncertainty import Scenario, UncertaintySet, build_scenarios, describe
+from ..errors import InputError
+from ..metrics import floor_errors
+from ..problem import Problem
+from ..solvers import QuadraticProgram, SolverResult, WarmStart
+from . import designer as _designer
+from ._models import base_response, build_design_model, reference_outputs
+from ._qp import BASE_MEMORY, DesignQP, auto_segment, build_qp, build_tracked_outputs, estimate_memory
+from ._result import CommandDesign, DesignStatus, SolveTry
+from ._robust_result import RobustSummary, ScenarioOutcome
+from ._solve import Chain, accurate, polish_inactive, residuals
+from .verify import LIMIT_KEYS, Verification, verify_command
+
+__all__ = ["StackedQP", "design_robust", "robust_memory"]
+
+
+class StackedQP:
+    """Every scenario's :class:`~._qp.DesignQP` in one QP, the command's columns shared.
+
+    Global variables: the N + 1 scaled inputs (scenario 0's scaling), then each
+    scenario's other columns in turn. Scenario s's scaled variables are
+    :math:`x_s = E_s x` (:meth:`part`). Rows on the command alone (at rest at the
+    start and end, a rate bound) are kept once, from scenario 0.
+
+    Parameters
+    ----------
+    parts
+        One design QP a scenario, scenario 0 (the nominal) first; same N.
+    """
+
+    def __init__(self, parts: list[DesignQP]) -> None:
+        self.parts = parts
+        n_steps = parts[0].n_steps
+        self.n_inputs = n_steps + 1
+        maps: list[tuple[NDArray[np.float64], NDArray[np.int64]]] = []
+        self.shared: list[NDArray[np.bool_]] = []
+        reference_scale = None
+        offset = self.n_inputs
+        for part in parts:
+            if part.n_steps != n_steps:
+                raise ValueError("every scenario's QP must have the same N")
+            n_vars = part.lifting.n_variables
+            inputs = np.array([part.lifting.input_column(k) for k in range(self.n_inputs)])
+            is_input = np.zeros(n_vars, dtype=bool)
+            is_input[inputs] = True
+            scale = part.variable_scale[inputs]
+            reference_scale = scale if reference_scale is None else reference_scale
+            columns = np.empty(n_vars, dtype=np.int64)
+            values = np.ones(n_vars)
+            columns[inputs] = np.arange(self.n_inputs)
+            values[inputs] = reference_scale / scale  # u = scale_s x_s = scale_0 x
+            own = np.flatnonzero(~is_input)
+            columns[own] = offset + np.arange(own.size)
+            offset += own.size
+            maps.append((values, columns))
+            self.shared.append(is_input)
+        self.n_variables = offset
+        self.selectors = [
+            sp.csr_array((values, (np.arange(values.size), columns)), shape=(values.size, offset))
+            for values, columns in maps
+        ]
+        self._objective: tuple[sp.csc_array, NDArray[np.float64]] | None = None
+        #: A stage-wise form does not exist for the stacked QP (hpipm is skipped).
+        self.stage_form = None
+
+    @property
+    def n_steps(self) -> int:
+        """N."""
+        return self.parts[0].n_steps
+
+    def part(self, x: NDArray[np.float64], index: int) -> NDArray[np.float64]:
+        """Scenario ``index``'s scaled variables from the stacked ones."""
+        return self.selectors[index] @ x[: self.n_variables]
+
+    def objective(self) -> tuple[sp.csc_array, NDArray[np.float64]]:
+        """The mean objective: upper-triangular :math:`P` and :math:`q`."""
+        if self._objective is None:
+            hessian = sp.csc_array((self.n_variables, self.n_variables))
+            linear = np.zeros(self.n_variables)
+            count = len(self.parts)
+            for part, selector in zip(self.parts, self.selectors, strict=True):
+                full = _symmetric(part.hessian)
+                hessian = hessian + selector.T @ full @ selector / count
+                linear += selector.T @ part.linear / count
+            self._objective = (sp.csc_array(sp.triu(hessian, format="csc")), linear)
+        return self._objective
+
+    def rows(self) -> tuple[sp.csc_array, NDArray[np.float64], NDArray[np.float64]]:
+        """Every scenario's rows (inter-sample ones included) on the stacked variables."""
+        blocks, lower, upper = [], [], []
+        for index, (part, selector, shared) in enumerate(zip(self.parts, self.selectors, self.shared, strict=True)):
+            program = part.program()
+            rows = sp.csr_array(program.A)
+            keep = slice(None)
+            if index > 0:
+                on_own = sp.csr_array(rows[:, np.flatnonzero(~shared)])
+                keep = np.flatnonzero(np.diff(on_own.indptr) > 0)  # rows on the command alone are scenario 0's
+                rows = rows[keep]
+            blocks.append(rows @ selector)
+            lower.append(program.l[keep])
+            upper.append(program.u[keep])
+        return sp.csc_array(sp.vstack(blocks, format="csc")), np.concatenate(lower), np.concatenate(upper)
+
+    def program(self) -> QuadraticProgram:
+        """The mean-objective QP as it stands."""
+        hessian, linear = self.objective()
+        rows, lower, upper = self.rows()
+        return QuadraticProgram(P=hessian, q=linear, A=rows, l=lower, u=upper)
+
+
+def _symmetric(upper: sp.csc_array) -> sp.csc_array:
+    """The full symmetric matrix of an upper triangle."""
+    return sp.csc_array(upper + upper.T - sp.diags(upper.diagonal()))
+
+
+def robust_memory(problem: Problem, n_scenarios: int, n_states: int) -> int:
+    """Estimated peak memory of a robust design [bytes]: every scenario's QP, one interpreter."""
+    n_steps = problem.ground_motion.n_samples - 1
+    segment = problem.design.segment or auto_segment(n_states)
+    post_steps = int(np.ceil(problem.design.post_roll / problem.design.time_step))
+    one = estimate_memory(n_steps, n_states, segment=segment, post_steps=post_steps) - BASE_MEMORY
+    return int(n_scenarios * one + BASE_MEMORY)
+
+
+def _check_memory(problem: Problem, uncertainty: UncertaintySet) -> int:
+    nominal = build_design_model(problem)
+    delays = [r for r in uncertainty.ranges if r.name == "delay"]
+    n_states = nominal.system.n_states
+    if delays and problem.shaker.delay == 0 and delays[0].high > 0:
+        n_states += problem.design.pade_order
+    count = uncertainty.n_scenarios
+    estimate = robust_memory(problem, count, n_states)
+    budget = _designer.MEMORY_SHARE * _designer._available_memory()
+    if estimate <= budget:
+        return estimate
+    one = robust_memory(problem, 1, n_states) - BASE_MEMORY
+    fitting = max(0, int((budget - BASE_MEMORY) // max(one, 1)))
+    raise InputError(
+        "design.uncertainty.scenarios",
+        f"got {count:,} scenarios ({uncertainty.sampling}): the robust QP would need about {estimate / 2**30:,.1f} GiB"
+        f" and {budget / 2**30:,.1f} GiB is available; expected at most {fitting:,} scenarios at this time step",
+    )
+
+
+def design_robust(
+    problem: Problem,
+    uncertainty: UncertaintySet,
+    *,
+    solver: str | None = None,
+    progress: Callable[[str], None] | None = None,
+    **settings: Any,
+) -> CommandDesign:
+    """One command for every scenario of ``uncertainty`` (see the module docstring).
+
+    Called by :func:`~lsss_opt.design.design_command` when the problem has a
+    ``[design.uncertainty]`` table or an ``uncertainty`` is passed to it.
+
+    Returns
+    -------
+    CommandDesign
+        The nominal scenario's responses, NRMS and command; ``peaks``,
+        ``utilization`` and ``status`` over every scenario (the worst);
+        ``scenarios`` with each one's values, utilisation and NRMS.
+    """
+    if problem.design.objective != "tracking" or not problem.design.csi:
+        raise InputError("design.uncertainty", "a robust design needs csi = true and the tracking objective")
+    chain_names = _chain(solver, settings, uncertainty.robust)
+    say = progress or (lambda _line: None)
+    start = time.perf_counter()
+    memory = _check_memory(problem, uncertainty)
+    scenarios = build_scenarios(
+        problem.building,
+        problem.shaker,
+        uncertainty,
+        shaker_floor=problem.shaker_floor,
+        pade_order=problem.design.pade_order,
+    )
+    say(
+        f"robust design over {len(scenarios)} scenarios ({uncertainty.sampling}, objective the {uncertainty.robust}"
+        f" of their tracking errors): " + ", ".join(r.name for r in uncertainty.ranges)
+    )
+    nominal_model = build_design_model(problem)
+    nominal_reference = reference_outputs(problem)
+    shear = _designer._base_shear(problem, nominal_reference, nominal_model.kind)
+    amplitude = _designer._record_amplitude(problem, shear)
+    smoothing_scale = _designer._smoothing_scale(problem, shear, amplitude)
+    capacities = _designer._capacities(problem)
+    post_steps = _designer._post_steps(problem, nominal_model, True)
+    rate = problem.design.command_rate_limit
+    parts, problems, references = [], [], []
+    for scenario in scenarios:
+        scenario_problem = _scenario_problem(problem, scenario)
+        unit = scenario_problem.scaled(1.0 / amplitude) if amplitude != 1.0 else scenario_problem
+        model = nominal_model if scenario.index == 0 else build_design_model(scenario_problem)
+        reference = (nominal_reference if scenario.index == 0 else reference_outputs(scenario_problem)) / amplitude
+        tracked = build_tracked_outputs(unit, model, reference)
+        part = build_qp(
+            unit,
+            model,
+            tracked,
+            limits={key: value / amplitude for key, value in capacities.items()},
+            building_response=reference,
+            limit_scales={key: value * (1 - problem.design.margin) for key, value in capacities.items()},
+            post_steps=post_steps,
+            smoothing_scale=smoothing_scale,
+            rate_limit=None if rate is None else rate / amplitude,
+            rate_scale=None if rate is None else rate * (1 - problem.design.margin),
+        )
+        part.stage_form = None  # the stacked QP has no stage-wise form
+        parts.append(part)
+        problems.append(scenario_problem)
+        references.append((reference, tracked))
+    stacked = StackedQP(parts)
+    worst = uncertainty.robust == "worst"
+    if worst:
+        from ._robust_socp import WorstCaseProgram
+
+        program: Any = WorstCaseProgram(stacked, [tracked for _, tracked in references])
+    else:
+        program = stacked
+    build_time = time.perf_counter() - start
+    qp = stacked.program()
+    say(
+        f"built the robust QP: {len(parts)} scenarios, N = {stacked.n_steps:,} steps, {qp.n_variables:,} variables,"
+        f" {qp.n_constraints:,} constraints, {qp.A.nnz:,} non-zeros ({build_time:.2f} s,"
+        f" estimated {memory / 2**20:,.0f} MiB)"
+    )
+    chain = Chain(chain_names, settings)
+    tries: list[SolveTry] = []
+    refinements = 0
+    tolerance = _designer.INTERSAMPLE_SHARE * problem.design.margin
+    while True:
+        if worst:
+            outcome = program.solve_round(refinements + 1, say, settings)
+        else:
+            outcome = chain.solve_round(program, refinements + 1, None, say)
+        tries += outcome.tries
+        result = outcome.result
+        if not outcome.confirmed or result.x is None:
+            break
+        if not worst:
+            polished = polish_inactive(stacked.program(), result, refinements + 1)
+            if polished is not None:
+                better, entry = polished
+                tries.append(entry)
+                if better is not None:
+                    say("  no limit active on any scenario: polished to the exact equality-constrained optimum")
+                    result = better
+        added = 0
+        pending = []
+        for index, part in enumerate(parts):
+            states, inputs = part.extended(*part.unscale(stacked.part(result.x, index)))
+            points = _designer._intersample_violations(part, states, inputs, problem.design.fine_factor, tolerance)
+            pending.append(points)
+            added += len(points)
+        if not added or refinements >= problem.design.max_refinements:
+            break
+        refinements += 1
+        hit = sum(1 for points in pending if points)
+        say(
+            f"  a limit is exceeded between samples on {hit} scenario(s): constraining {added} inter-sample points"
+            " there and solving again"
+        )
+        for part, points in zip(parts, pending, strict=True):
+            part.add_intersample(points)
+    solve_time = sum(entry.setup_time + entry.solve_time for entry in tries)
+    iterations = sum(entry.iterations or 0 for entry in tries)
+    return _finish(
+        problem,
+        problems,
+        scenarios,
+        uncertainty,
+        stacked,
+        program,
+        result,
+        references,
+        nominal_model,
+        amplitude,
+        say,
+        build_time=build_time,
+        solve_time=solve_time,
+        iterations=iterations,
+        refinements=refinements,
+        extra={
+            "tries": tuple(tries),
+            "solver_chain": tuple(chain_names),
+            "record_amplitude": amplitude,
+            "memory_estimate": memory,
+        },
+    )
+
+
+def _chain(solver: str | None, settings: dict[str, Any], robust: str) -> list[str]:
+    from ..solvers import check_solver
+    from ._solve import installed_chain, settings_backend
+
+    if robust == "worst":
+        if solver not in (None, "clarabel"):
+            raise InputError(
+                "solver",
+                f"got {solver!r}; the worst-case robust design is a second-order-cone program, solved by clarabel",
+            )
+        check_solver("clarabel", settings)
+        return ["clarabel"]
+    if solver is not None:
+        check_solver(solver, settings)
+        return [solver]
+    names = [name for name in installed_chain() if name != "hpipm"]  # no stage-wise form
+    if not names:
+        raise InputError("solver", "none of the default solvers is installed")
+    return [settings_backend(names, settings)] if settings else names
+
+
+def _scenario_problem(problem: Problem, scenario: Scenario) -> Problem:
+    if scenario.index == 0:
+        return problem
+    return dataclasses.replace(problem, building=scenario.building, shaker=scenario.shaker)
+
+
+def _scenario_objective(part: DesignQP, x: NDArray[np.float64]) -> float:
+    """:math:`J_s` at scenario s's scaled variables: 2 (1/2 x'Px + q'x) + constant."""
+    full = _symmetric(part.hessian)
+    return float(x @ (full @ x) + 2.0 * part.linear @ x + part.objective_constant)
+
+
+def _finish(
+    problem: Problem,
+    problems: list[Problem],
+    scenarios: tuple[Scenario, ...],
+    uncertainty: UncertaintySet,
+    stacked: StackedQP,
+    program: Any,
+    result: SolverResult,
+    references: list[tuple[NDArray[np.float64], Any]],
+    nominal_model: Any,
+    amplitude: float,
+    say: Callable[[str], None],
+    *,
+    build_time: float,
+    solve_time: float,
+    iterations: int,
+    refinements: int,
+    extra: dict[str, Any],
+) -> CommandDesign:
+    """The nominal scenario's design (:func:`~.designer._finish`), then every other
+    scenario verified; the status, peaks and utilisation are the worst over all."""
+    nominal_part = stacked.parts[0]
+    if result.x is None:
+        nominal_result = result
+    else:
+        x0 = stacked.part(result.x, 0)
+        objective = _scenario_objective(nominal_part, x0)
+        nominal_result = dataclasses.replace(
+            result, x=x0, y=None, objective=0.5 * (objective - nominal_part.objective_constant)
+        )
+    reference0 = references[0][0]
+    design = _designer._finish(
+        problem,
+        nominal_model,
+        nominal_part,
+        nominal_result,
+        reference0,
+        build_time,
+        solve_time,
+        iterations,
+        refinements,
+        lambda _line: None,
+        extra=extra,
+    )
+    intersample = sum(len(part.intersample) for part in stacked.parts)
+    solution = None if result.x is None else WarmStart(x=result.x, y=None)
+    if design.verification is None:  # no solution: the nominal's failure says why
+        say(f"no verified command: {design.message}")
+        return dataclasses.replace(design, intersample_constraints=intersample, solution=solution)
+    checked = program.residuals(result) if hasattr(program, "residuals") else residuals(stacked.program(), result)
+    say(f"verifying: playing the command through {len(scenarios)} scenarios' continuous coupled models...")
+    verify_start = time.perf_counter()
+    outcomes = [_outcome(scenarios[0], design.verification, design.nrms, uncertainty, nominal_part, nominal_result.x)]
+    ground = problem.ground_motion.acceleration
+    n = problem.building.n_floors
+    for scenario, scenario_problem, part in zip(scenarios[1:], problems[1:], stacked.parts[1:], strict=True):
+        verification = verify_command(
+            scenario.building,
+            scenario.shaker,
+            design.command,
+            problem.design.time_step,
+            shaker_floor=problem.shaker_floor,
+            fine_factor=problem.design.fine_factor,
+            post_roll=problem.design.post_roll,
+            pade_order=problem.design.pade_order,
+        )
+        base_states, base_a = base_response(scenario_problem, ground)
+        nrms = floor_errors(
+            base_states[1:, :n], verification.displacement[1:], base_a[1:], verification.acceleration[1:]
+        )
+        outcomes.append(
+            _outcome(scenario, verification, nrms, uncertainty, part, stacked.part(result.x, scenario.index))
+        )
+    verify_time = design.verify_time + time.perf_counter() - verify_start
+    peaks, peak_times, utilization = {}, {}, {}
+    for key in LIMIT_KEYS.values():
+        worst = max(outcomes, key=lambda outcome: outcome.utilization[key])
+        utilization[key] = worst.utilization[key]
+        peaks[key] = worst.peaks[key]
+        peak_times[key] = worst.peak_times[key]
+    exceeded = [outcome for outcome in outcomes if not outcome.within_limits]
+    status, message = design.status, design.message
+    if not accurate(checked):
+        status = DesignStatus.INACCURATE
+        message = (
+            f"{result.solver} reported an optimum of the robust QP but its residuals are too large (primal"
+            f" {checked['primal']:.2g}, stationarity {checked.get('stationarity', float('nan')):.2g});"
+            " not passed off as solved"
+        )
+    elif status is DesignStatus.VERIFIED and exceeded:
+        first = exceeded[0]
+        key = max(first.utilization, key=first.utilization.get)
+        status = DesignStatus.LIMITS_EXCEEDED
+        message = (
+            f"{len(exceeded)} of {len(outcomes)} scenarios exceed a limit: on {first.label}"
+            f" ({first.description}) {key} at {first.utilization[key]:.3f} of its limit; the command must not be played"
+        )
+    elif status is DesignStatus.VERIFIED:
+        message = (
+            f"verified on all {len(outcomes)} scenarios: every peak within its limit on the fine grid (worst "
+            + ", ".join(f"{key} {value:.3f}" for key, value in utilization.items())
+            + " of capacity)"
+        )
+    say(message)
+    objectives = np.array([outcome.objective for outcome in outcomes])
+    summary = RobustSummary(
+        uncertainty=uncertainty,
+        outcomes=tuple(outcomes),
+        objective=float(np.max(objectives) if uncertainty.robust == "worst" else np.mean(objectives)),
+    )
+    return dataclasses.replace(
+        design,
+        status=status,
+        message=message,
+        peaks=peaks,
+        peak_times=peak_times,
+        utilization=utilization,
+        residuals=checked,
+        verify_time=verify_time,
+        intersample_constraints=intersample,
+        solution=solution,
+        objective=summary.objective,
+        scenarios=summary,
+        notes=(*design.notes, f"robust over {len(outcomes)} scenarios ({uncertainty.sampling}, {uncertainty.robust})"),
+    )
+
+
+def _outcome(
+    scenario: Scenario,
+    verification: Verification,
+    nrms: dict[str, float],
+    uncertainty: UncertaintySet,
+    part: DesignQP,
+    x: NDArray[np.float64] | None,
+) -> ScenarioOutcome:
+    return ScenarioOutcome(
+        index=scenario.index,
+        label=scenario.label,
+        values=dict(scenario.values),
+        description=describe(scenario.values, uncertainty.ranges),
+        peaks=dict(verification.peaks),
+        peak_times=dict(verification.peak_times),
+        utilization=dict(verification.utilization),
+        within_limits=verification.within_limits,
+        nrms=dict(nrms),
+        objective=float("nan") if x is None else _scenario_objective(part, x),
+    )
+
