@@ -214,9 +214,7 @@ class Scenario:
     shaker: Shaker = field(repr=False)
 
 
-def parse_uncertainty(
-    table: Any, *, building: Building, shaker: Shaker, base_dir: Path | str = "."
-) -> UncertaintySet:
+def parse_uncertainty(table: Any, *, building: Building, shaker: Shaker, base_dir: Path | str = ".") -> UncertaintySet:
     """Read and check a ``[design.uncertainty]`` table (keys in the module docstring).
 
     Every error names its key and is raised before any work: an empty, inverted or
@@ -277,19 +275,19 @@ def parse_uncertainty(
         count = "vertices" if len(ranges) <= MAX_VERTEX_PARAMETERS else DEFAULT_SAMPLES
     elif count != "vertices" and (isinstance(count, bool) or not isinstance(count, int) or count < 2):
         raise InputError(
-            f"{_FIELD}.scenarios", f"got {count!r}; expected \"vertices\" or a whole number >= 2 (the nominal included)"
+            f"{_FIELD}.scenarios", f'got {count!r}; expected "vertices" or a whole number >= 2 (the nominal included)'
         )
     if count == "vertices" and len(ranges) > 12:
         raise InputError(
             f"{_FIELD}.scenarios",
-            f"\"vertices\" of {len(ranges)} parameters is {2 ** len(ranges):,} models; expected a number of samples",
+            f'"vertices" of {len(ranges)} parameters is {2 ** len(ranges):,} models; expected a number of samples',
         )
     seed = table.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"{_FIELD}.seed", f"got {seed!r}; expected a whole number >= 0")
     robust = table.get("robust", "mean")
     if robust not in ("mean", "worst"):
-        raise InputError(f"{_FIELD}.robust", f"got {robust!r}; expected \"mean\" or \"worst\"")
+        raise InputError(f"{_FIELD}.robust", f'got {robust!r}; expected "mean" or "worst"')
     return UncertaintySet(
         ranges=tuple(ranges),
         scenarios=count,
@@ -327,9 +325,7 @@ def _positive_number(value: Any, field_name: str) -> float:
     return float(value)
 
 
-def _identified_ranges(
-    reference: Any, sigmas: float, building: Building, base_dir: Path | str
-) -> list[ParameterRange]:
+def _identified_ranges(reference: Any, sigmas: float, building: Building, base_dir: Path | str) -> list[ParameterRange]:
     """Per mode: a factor range on its frequency and a range of its damping ratio."""
     field_name = f"{_FIELD}.from_identification"
     if not isinstance(reference, str) or not reference.strip():
@@ -435,7 +431,7 @@ def perturbed_building(building: Building, values: Mapping[str, float]) -> Build
 
 
 def perturbed_shaker(shaker: Shaker, values: Mapping[str, float]) -> Shaker:
-    """The shaker with a scenario's factors on ``bulk_modulus``, ``flow_gain``, ``moving_mass`` and its ``delay`` [s]."""
+    """The shaker with a scenario's factors on ``bulk_modulus``, ``flow_gain``, ``moving_mass``, and ``delay`` [s]."""
     changes = {key: getattr(shaker, key) * float(values[key]) for key in _SHAKER_FACTORS if key in values}
     if "delay" in values:
         changes["delay"] = float(values["delay"])

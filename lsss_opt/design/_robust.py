@@ -506,4 +506,3 @@ def _outcome(
         nrms=dict(nrms),
         objective=float("nan") if x is None else _scenario_objective(part, x),
     )
-
