@@ -13,6 +13,7 @@ absolute value::
     scenarios = "vertices"        # or a count; default: the vertices up to 4 parameters, else 8
     seed = 0                      # of the quasi-random samples
     robust = "mean"               # or "worst": the objective over the scenarios
+    nominal_weight = 0.5          # optional, "mean": the nominal's share of the mean (default 1 / scenarios)
 
 or, for the building's part, the modes an identification found::
 
@@ -63,7 +64,7 @@ IDENTIFICATION_TOLERANCE = 0.05
 _SHAKER_FACTORS = ("bulk_modulus", "flow_gain", "moving_mass")
 _KEYS = {
     "stiffness", "damping", *_SHAKER_FACTORS, "delay", "scenarios", "seed", "robust",
-    "from_identification", "sigmas",
+    "from_identification", "sigmas", "nominal_weight",
 }  # fmt: skip
 _FIELD = "design.uncertainty"
 
@@ -122,6 +123,9 @@ class UncertaintySet:
     robust : str
         ``"mean"``: minimise the mean of the scenarios' tracking errors;
         ``"worst"``: the largest of them (an epigraph, a second-order-cone program).
+    nominal_weight : float or None
+        With ``"mean"``, the nominal scenario's weight in the mean, the others sharing the rest
+        equally [-]; None: every scenario alike (1 / scenarios).
     from_identification : str or None
         The identification file the building's ranges came from.
     sigmas : float or None
@@ -132,6 +136,7 @@ class UncertaintySet:
     scenarios: int | str = "vertices"
     seed: int = 0
     robust: str = "mean"
+    nominal_weight: float | None = None
     from_identification: str | None = None
     sigmas: float | None = None
 
@@ -151,6 +156,13 @@ class UncertaintySet:
         if self.scenarios == "vertices":
             return 1 + 2**self.n_parameters
         return int(self.scenarios)
+
+    def scenario_weights(self) -> np.ndarray:
+        """Each scenario's weight in the mean objective [-], the nominal first; they sum to 1."""
+        count = self.n_scenarios
+        if self.nominal_weight is None:
+            return np.full(count, 1.0 / count)
+        return np.concatenate([[self.nominal_weight], np.full(count - 1, (1.0 - self.nominal_weight) / (count - 1))])
 
     def points(self) -> list[dict[str, float]]:
         """Every scenario's parameter values, the nominal first (values as :class:`ParameterRange` states them)."""
@@ -183,6 +195,7 @@ class UncertaintySet:
             "count": self.n_scenarios,
             "seed": self.seed,
             "robust": self.robust,
+            "weights": self.scenario_weights().tolist() if self.robust == "mean" else None,
             "parameters": [r.to_dict() for r in self.ranges],
             "from_identification": self.from_identification,
             "sigmas": self.sigmas,
@@ -288,8 +301,17 @@ def parse_uncertainty(table: Any, *, building: Building, shaker: Shaker, base_di
     robust = table.get("robust", "mean")
     if robust not in ("mean", "worst"):
         raise InputError(f"{_FIELD}.robust", f'got {robust!r}; expected "mean" or "worst"')
+    nominal_weight = table.get("nominal_weight")
+    if nominal_weight is not None:
+        value = nominal_weight
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1:
+            raise InputError(f"{_FIELD}.nominal_weight", f"got {value!r}; expected a share in (0, 1]")
+        if robust != "mean":
+            raise InputError(f"{_FIELD}.nominal_weight", 'given with robust = "worst"; it weights the mean')
+        nominal_weight = float(value)
     return UncertaintySet(
         ranges=tuple(ranges),
+        nominal_weight=nominal_weight,
         scenarios=count,
         seed=seed,
         robust=robust,

@@ -1,0 +1,199 @@
+"""The worst-case robust design as a second-order-cone program, solved by Clarabel.
+
+.. math::
+
+    \\min_{x, t}\\; t + x^T R x \\quad\\text{s.t.}\\quad \\|F_s E_s x - g_s\\|_2^2 \\le t \\;\\; (s = 1..S),
+    \\qquad l \\le A x \\le u,
+
+with :math:`\\|F_s x_s - g_s\\|^2 = E_s` scenario s's weighted squared normalised tracking
+errors (one row a tracked output and step: :math:`\\sqrt{w_j}\\,(y_j(k) - r_j(k))`), :math:`R`
+the command-only regularisation and smoothing of the design QP, :math:`A` the
+stacked scenarios' rows (:class:`~._robust.StackedQP`). Each epigraph constraint is
+the second-order cone :math:`\\|(2 (F_s x_s - g_s),\\ t - 1)\\|_2 \\le t + 1`, which
+Clarabel takes directly (``SecondOrderConeT``); the QP backends cannot, so
+``robust = "worst"`` is solved by Clarabel alone. Like every backend's answer,
+Clarabel's is checked by our own residuals (:meth:`WorstCaseProgram.residuals`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from ..solvers import SolverResult, Status, check_solver
+from ..solvers.clarabel_ import STATUS_MAP
+from ._result import SolveTry
+from ._solve import PRIMAL_TOLERANCE, STATIONARITY_TOLERANCE, RoundOutcome
+
+if TYPE_CHECKING:
+    from ._qp import DesignQP, TrackedOutputs
+    from ._robust import StackedQP
+
+__all__ = ["WorstCaseProgram", "tracking_factor"]
+
+
+def tracking_factor(part: DesignQP, tracked: TrackedOutputs) -> tuple[sp.csr_array, NDArray[np.float64]]:
+    """:math:`F, g` with :math:`\\|F x - g\\|^2` the scenario's weighted squared tracking errors on its
+    scaled variables x: one row :math:`\\sqrt{w_j}\\,(C_j z_k + D_j u_k - r_j(k))` a term j and step k = 1..N."""
+    lifting = part.lifting
+    scale = part.variable_scale
+    roots = np.sqrt(tracked.weights)
+    n_terms = roots.size
+    rows, columns, values = [], [], []
+    for step in range(1, part.n_steps + 1):
+        state_columns, state_map = lifting.state(step)
+        coefficients = (tracked.rows @ state_map) * scale[state_columns][None, :] * roots[:, None]
+        base = (step - 1) * n_terms
+        rows.append(np.repeat(base + np.arange(n_terms), state_columns.size))
+        columns.append(np.tile(state_columns, n_terms))
+        values.append(coefficients.ravel())
+        input_column = lifting.input_column(step)
+        rows.append(base + np.arange(n_terms))
+        columns.append(np.full(n_terms, input_column))
+        values.append(tracked.feedthrough * scale[input_column] * roots)
+    shape = (part.n_steps * n_terms, lifting.n_variables)
+    factor = sp.csr_array((np.concatenate(values), (np.concatenate(rows), np.concatenate(columns))), shape=shape)
+    target = (tracked.reference * roots[None, :]).ravel()
+    return factor, target
+
+
+class WorstCaseProgram:
+    """The epigraph SOCP of a :class:`~._robust.StackedQP` (see the module docstring)."""
+
+    def __init__(self, stacked: StackedQP, tracked: list[TrackedOutputs]) -> None:
+        from ._robust import _symmetric
+
+        self.stacked = stacked
+        self.factors = []
+        for part, terms, selector in zip(stacked.parts, tracked, stacked.selectors, strict=True):
+            factor, target = tracking_factor(part, terms)
+            self.factors.append((sp.csr_array(factor @ selector), target))
+        first = stacked.parts[0]
+        local_factor, _ = tracking_factor(first, tracked[0])
+        command_only = _symmetric(first.hessian) - local_factor.T @ local_factor
+        selector = stacked.selectors[0]
+        self.command_cost = sp.csc_array(selector.T @ command_only @ selector)
+        stray = np.abs(self.command_cost[stacked.n_inputs :, :]).max() if self.command_cost.nnz else 0.0
+        if stray > 1e-8 * max(float(np.abs(self.command_cost).max()), 1e-300):
+            raise ValueError("the design QP's objective has terms beyond tracking, regularisation and smoothing")
+        self.n_variables = stacked.n_variables + 1  # and t
+
+    def _data(self) -> tuple[Any, ...]:
+        rows, lower, upper, _ = self.stacked.rows()
+        n = self.stacked.n_variables
+        equal = lower == upper
+        finite_upper = ~equal & np.isfinite(upper)
+        finite_lower = ~equal & np.isfinite(lower)
+        pad = sp.csr_array((0, 1))
+        blocks = [
+            sp.hstack([rows[equal], sp.csr_array((int(equal.sum()), 1))]),
+            sp.hstack([rows[finite_upper], sp.csr_array((int(finite_upper.sum()), 1))]),
+            sp.hstack([-rows[finite_lower], sp.csr_array((int(finite_lower.sum()), 1))]),
+        ]
+        vector = [upper[equal], upper[finite_upper], -lower[finite_lower]]
+        from clarabel import NonnegativeConeT, SecondOrderConeT, ZeroConeT
+
+        cones = [ZeroConeT(int(equal.sum())), NonnegativeConeT(int(finite_upper.sum() + finite_lower.sum()))]
+        t_column = sp.csr_array(([-1.0], ([0], [0])), shape=(1, 1))
+        for factor, target in self.factors:
+            m = factor.shape[0]
+            blocks += [
+                sp.hstack([sp.csr_array((1, n)), t_column]),
+                sp.hstack([-2.0 * factor, sp.csr_array((m, 1))]),
+                sp.hstack([sp.csr_array((1, n)), t_column]),
+            ]
+            vector += [np.ones(1), -2.0 * target, -np.ones(1)]
+            cones.append(SecondOrderConeT(m + 2))
+        del pad
+        matrix = sp.csc_matrix(sp.vstack(blocks, format="csc"))
+        hessian = sp.block_diag([2.0 * self.command_cost, sp.csc_array((1, 1))], format="csc")
+        linear = np.zeros(n + 1)
+        linear[-1] = 1.0
+        return sp.csc_matrix(sp.triu(hessian, format="csc")), linear, matrix, np.concatenate(vector), cones
+
+    def solve_round(self, round_number: int, say: Callable[[str], None], settings: dict[str, Any]) -> RoundOutcome:
+        """One Clarabel solve of the SOCP as it stands (inter-sample rows included)."""
+        import clarabel
+
+        check_solver("clarabel", settings)
+        say(f"solving the worst-case SOCP with clarabel (round {round_number})...")
+        start = time.perf_counter()
+        hessian, linear, matrix, vector, cones = self._data()
+        options = clarabel.DefaultSettings()
+        options.verbose = False
+        for name, value in settings.items():
+            setattr(options, name, value)
+        solver = clarabel.DefaultSolver(hessian, linear, matrix, vector, cones, options)
+        setup = time.perf_counter() - start
+        solution = solver.solve()
+        solve_time = time.perf_counter() - start - setup
+        raw = str(solution.status).split(".")[-1]
+        status = STATUS_MAP.get(raw, Status.SOLVER_ERROR)
+        x = np.asarray(solution.x, dtype=float) if status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) else None
+        result = SolverResult(
+            solver="clarabel",
+            status=status,
+            raw_status=raw,
+            x=x,
+            y=None,
+            objective=float(solution.obj_val) if x is not None else float("nan"),
+            iterations=int(solution.iterations),
+            setup_time=setup,
+            solve_time=solve_time,
+            settings=dict(settings),
+            message="worst-case epigraph SOCP",
+        )
+        checked = self._check(result, hessian, linear, matrix, np.asarray(solution.z, dtype=float))
+        self._last = checked
+        confirmed = status is Status.OPTIMAL and checked["primal"] <= PRIMAL_TOLERANCE
+        confirmed &= checked.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
+        say(f"  {raw} after {result.iterations} iterations, {setup + solve_time:.2f} s")
+        entry = SolveTry(
+            round=round_number,
+            solver="clarabel",
+            settings={"cones": "second-order"},
+            raw_status=raw,
+            status=status,
+            iterations=result.iterations,
+            setup_time=setup,
+            solve_time=solve_time,
+            confirmed=bool(confirmed),
+            residuals=checked,
+        )
+        return RoundOutcome(result, bool(confirmed), [entry])
+
+    def _check(
+        self,
+        result: SolverResult,
+        hessian: sp.csc_matrix,
+        linear: NDArray[np.float64],
+        matrix: sp.csc_matrix,
+        duals: NDArray[np.float64],
+    ) -> dict[str, float]:
+        """Our own residuals: the stacked rows' largest violation, the epigraph cones' (relative to t + 1),
+        and the relative stationarity :math:`\\|P x + q + A^T z\\|_\\infty` of Clarabel's point."""
+        x = result.x
+        if x is None:
+            return {"primal": float("inf")}
+        rows, lower, upper, _ = self.stacked.rows()
+        activity = rows @ x[:-1]
+        primal = float(np.max(np.concatenate([activity - upper, lower - activity, [0.0]])))
+        t = float(x[-1])
+        for factor, target in self.factors:
+            error = factor @ x[:-1] - target
+            cone = float(np.hypot(np.linalg.norm(2.0 * error), t - 1.0) - (t + 1.0)) / (abs(t) + 1.0)
+            primal = max(primal, cone)
+        full = hessian + hessian.T - sp.diags(hessian.diagonal())
+        gradient = full @ x + linear
+        stationarity = gradient + matrix.T @ duals
+        scale = max(float(np.max(np.abs(gradient))), 1.0)
+        return {"primal": primal, "stationarity": float(np.max(np.abs(stationarity))) / scale}
+
+    def residuals(self, result: SolverResult) -> dict[str, float]:
+        """The last round's residuals (see :meth:`_check`)."""
+        return getattr(self, "_last", {"primal": float("inf")})
