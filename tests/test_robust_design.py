@@ -94,8 +94,8 @@ def test_vertices_and_seeded_halton_samples(paper):
     # Five parameters: 33 vertices are too many by default; 8 quasi-random samples instead.
     many = _parse(paper, {key: [0.9, 1.1] for key in ("stiffness", "bulk_modulus", "flow_gain", "moving_mass")})
     assert many.sampling == "vertices"
-    many = _parse(paper, {**{k: [0.9, 1.1] for k in ("stiffness", "bulk_modulus", "flow_gain")}, "damping": [0.03, 0.08],
-                          "moving_mass": [0.98, 1.02]})  # fmt: skip
+    five = {k: [0.9, 1.1] for k in ("stiffness", "bulk_modulus", "flow_gain")}
+    many = _parse(paper, {**five, "damping": [0.03, 0.08], "moving_mass": [0.98, 1.02]})
     assert many.sampling == "halton" and many.n_scenarios == 8
 
 
@@ -146,7 +146,7 @@ def _identification(path, frequencies, std=(0.02, 0.08, 0.2), floors=3):
 
 
 def test_identification_ranges_and_another_buildings_file(paper, tmp_path):
-    good = _identification(tmp_path / "good.json", [2.86, 9.2, 16.5])
+    _identification(tmp_path / "good.json", [2.86, 9.2, 16.5])
     box = _parse(paper, {"from_identification": "good.json", "sigmas": 2, "flow_gain": [0.9, 1.1]}, tmp_path)
     names = [r.name for r in box.ranges]
     assert names == ["frequency1", "frequency2", "frequency3", "damping1", "damping2", "damping3", "flow_gain"]
