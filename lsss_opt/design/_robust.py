@@ -38,13 +38,13 @@ from .._uncertainty import Scenario, UncertaintySet, build_scenarios, describe
 from ..errors import InputError
 from ..metrics import floor_errors
 from ..problem import Problem
-from ..solvers import QuadraticProgram, SolverResult, WarmStart
+from ..solvers import QuadraticProgram, SolverResult, Status, WarmStart, solve_qp
 from . import designer as _designer
 from ._models import base_response, build_design_model, reference_outputs
 from ._qp import BASE_MEMORY, DesignQP, auto_segment, build_qp, build_tracked_outputs, estimate_memory
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
-from ._solve import Chain, accurate, polish_inactive, residuals
+from ._solve import RoundOutcome, accurate, polish_inactive, residuals
 from .verify import LIMIT_KEYS, Verification, verify_command
 
 __all__ = ["StackedQP", "design_robust", "robust_memory"]
@@ -268,7 +268,6 @@ def design_robust(
         f" {qp.n_constraints:,} constraints, {qp.A.nnz:,} non-zeros ({build_time:.2f} s,"
         f" estimated {memory / 2**20:,.0f} MiB)"
     )
-    chain = Chain(chain_names, settings)
     tries: list[SolveTry] = []
     refinements = 0
     tolerance = _designer.INTERSAMPLE_SHARE * problem.design.margin
@@ -276,7 +275,7 @@ def design_robust(
         if worst:
             outcome = program.solve_round(refinements + 1, say, settings)
         else:
-            outcome = chain.solve_round(program, refinements + 1, None, say)
+            outcome = _solve_round(program, chain_names, settings, refinements + 1, say)
         tries += outcome.tries
         result = outcome.result
         if not outcome.confirmed or result.x is None:
@@ -331,6 +330,50 @@ def design_robust(
             "memory_estimate": memory,
         },
     )
+
+
+def _solve_round(
+    stacked: StackedQP, names: list[str], settings: dict[str, Any], round_number: int, say: Callable[[str], None]
+) -> RoundOutcome:
+    """Each backend once, in order, until one's point is confirmed by our own residuals.
+
+    The stacked QP is degenerate where a limit binds: every scenario's stroke row is nearly
+    the same function of the command, so several almost parallel rows are active together.
+    Clarabel then often stops at ``AlmostSolved`` (its reduced tolerances) with a point our
+    residual check (:func:`~._solve.residuals`, primal 1e-5, stationarity 1e-4) confirms;
+    such a point is kept, and every scenario's verification decides as for any other.
+    """
+    qp = stacked.program()
+    tries: list[SolveTry] = []
+    result: SolverResult | None = None
+    for name in names:
+        say(f"solving with {name} (round {round_number})...")
+        result = solve_qp(qp, solver=name, **settings)
+        checked = residuals(qp, result)
+        confirmed = result.status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and accurate(checked)
+        seconds = result.setup_time + result.solve_time
+        say(f"  {result.raw_status} after {result.iterations} iterations, {seconds:.2f} s")
+        tries.append(
+            SolveTry(
+                round=round_number,
+                solver=name,
+                settings={},
+                raw_status=result.raw_status,
+                status=result.status,
+                iterations=result.iterations,
+                setup_time=result.setup_time,
+                solve_time=result.solve_time,
+                confirmed=confirmed,
+                residuals=checked,
+            )
+        )
+        if confirmed:
+            if result.status is not Status.OPTIMAL:
+                say(f"  {result.raw_status}: our residuals confirm the point (primal {checked['primal']:.1e})")
+                result = dataclasses.replace(result, status=Status.OPTIMAL)
+            return RoundOutcome(result, True, tries)
+    assert result is not None
+    return RoundOutcome(result, False, tries)
 
 
 def _chain(solver: str | None, settings: dict[str, Any], robust: str) -> list[str]:

@@ -17,6 +17,7 @@ Clarabel's is checked by our own residuals (:meth:`WorstCaseProgram.residuals`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -102,18 +103,14 @@ class WorstCaseProgram:
         t_column = sp.csr_array(([-1.0], ([0], [0])), shape=(1, 1))
         for factor, target in self.factors:
             m = factor.shape[0]
-            blocks += [
-                sp.hstack([sp.csr_array((1, n)), t_column]),
-                sp.hstack([-2.0 * factor, sp.csr_array((m, 1))]),
-                sp.hstack([sp.csr_array((1, n)), t_column]),
-            ]
-            vector += [np.ones(1), -2.0 * target, -np.ones(1)]
-            cones.append(SecondOrderConeT(m + 2))
+            blocks += [sp.hstack([sp.csr_array((1, n)), t_column]), sp.hstack([-factor, sp.csr_array((m, 1))])]
+            vector += [np.zeros(1), -target]
+            cones.append(SecondOrderConeT(m + 1))
         del pad
         matrix = sp.csc_matrix(sp.vstack(blocks, format="csc"))
-        hessian = sp.block_diag([2.0 * self.command_cost, sp.csc_array((1, 1))], format="csc")
+        tau = sp.csc_array(([2.0], ([0], [0])), shape=(1, 1))
+        hessian = sp.block_diag([2.0 * self.command_cost, tau], format="csc")
         linear = np.zeros(n + 1)
-        linear[-1] = 1.0
         return sp.csc_matrix(sp.triu(hessian, format="csc")), linear, matrix, np.concatenate(vector), cones
 
     def solve_round(self, round_number: int, say: Callable[[str], None], settings: dict[str, Any]) -> RoundOutcome:
@@ -150,9 +147,13 @@ class WorstCaseProgram:
         )
         checked = self._check(result, hessian, linear, matrix, np.asarray(solution.z, dtype=float))
         self._last = checked
-        confirmed = status is Status.OPTIMAL and checked["primal"] <= PRIMAL_TOLERANCE
+        # AlmostSolved counts where our own residuals confirm the point (see _robust._solve_round).
+        confirmed = status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and checked["primal"] <= PRIMAL_TOLERANCE
         confirmed &= checked.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
         say(f"  {raw} after {result.iterations} iterations, {setup + solve_time:.2f} s")
+        if confirmed and status is not Status.OPTIMAL:
+            say(f"  {raw}: our residuals confirm the point (primal {checked['primal']:.1e})")
+            result = dataclasses.replace(result, status=Status.OPTIMAL)
         entry = SolveTry(
             round=round_number,
             solver="clarabel",
@@ -175,7 +176,7 @@ class WorstCaseProgram:
         matrix: sp.csc_matrix,
         duals: NDArray[np.float64],
     ) -> dict[str, float]:
-        """Our own residuals: the stacked rows' largest violation, the epigraph cones' (relative to t + 1),
+        """Our own residuals: the stacked rows' largest violation, the epigraph cones' (relative),
         and the relative stationarity :math:`\\|P x + q + A^T z\\|_\\infty` of Clarabel's point."""
         x = result.x
         if x is None:
@@ -183,11 +184,10 @@ class WorstCaseProgram:
         rows, lower, upper, _ = self.stacked.rows()
         activity = rows @ x[:-1]
         primal = float(np.max(np.concatenate([activity - upper, lower - activity, [0.0]])))
-        t = float(x[-1])
+        tau = float(x[-1])
         for factor, target in self.factors:
-            error = factor @ x[:-1] - target
-            cone = float(np.hypot(np.linalg.norm(2.0 * error), t - 1.0) - (t + 1.0)) / (abs(t) + 1.0)
-            primal = max(primal, cone)
+            error = float(np.linalg.norm(factor @ x[:-1] - target))
+            primal = max(primal, (error - tau) / max(error, 1e-12))
         full = hessian + hessian.T - sp.diags(hessian.diagonal())
         gradient = full @ x + linear
         stationarity = gradient + matrix.T @ duals
