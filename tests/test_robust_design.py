@@ -255,3 +255,31 @@ def test_worst_case_lowers_the_largest_scenario_error(short_robust):
     assert max(worst_objectives) <= max(mean_objectives) * (1 + 1e-4)
     assert np.mean(mean_objectives) <= np.mean(worst_objectives) * (1 + 1e-4)
     assert worst.scenarios.objective == pytest.approx(max(worst_objectives))
+
+
+def _lab_utilization(problem, command, values):
+    building = perturbed_building(problem.building, values)
+    shaker = perturbed_shaker(problem.shaker, values)
+    peaks = _lab_peaks(problem, building, shaker, command)
+    return max(peaks["stroke"] / shaker.stroke, peaks["force"] / shaker.force, peaks["flow"] / shaker.flow)
+
+
+@pytest.mark.slow
+def test_paper_example_robust_on_fifty_plants_the_nominal_design_is_not():
+    """The must-show: x 0.3 of El Centro, stiffness +/-10 %, damping 3-8 %, bulk modulus +/-25 %, flow gain
+    +/-10 %; 50 plants drawn uniformly from the set (their own seed), played by the virtual lab."""
+    problem = lsss_opt.load_problem(PROBLEMS / "yu2005_robust.toml")
+    uncertainty = problem.design.uncertainty
+    assert [r.name for r in uncertainty.ranges] == ["stiffness", "damping", "bulk_modulus", "flow_gain"]
+    assert problem.scale == 0.3
+    robust = design_command(problem, solver="clarabel")
+    nominal = design_command(dataclasses.replace(problem, design=dataclasses.replace(problem.design, uncertainty=None)))
+    assert robust.verified, robust.message
+    assert nominal.verified, nominal.message
+    plants = uncertainty.sample_uniform(50, seed=2005)
+    robust_use = np.array([_lab_utilization(problem, robust.command, values) for values in plants])
+    nominal_use = np.array([_lab_utilization(problem, nominal.command, values) for values in plants])
+    assert np.all(robust_use <= 1.0), robust_use.max()
+    assert np.sum(nominal_use > 1.0) >= 1, nominal_use.max()
+    gap = max(abs(robust.nrms[f"x{i}"] - nominal.nrms[f"x{i}"]) for i in (1, 2, 3))
+    assert gap <= 0.03

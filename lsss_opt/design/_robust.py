@@ -44,7 +44,7 @@ from ._models import base_response, build_design_model, reference_outputs
 from ._qp import BASE_MEMORY, DesignQP, auto_segment, build_qp, build_tracked_outputs, estimate_memory
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
-from ._solve import RoundOutcome, accurate, polish_inactive, residuals
+from ._solve import RoundOutcome, accurate, attempts, polish_inactive, residuals
 from .verify import LIMIT_KEYS, Verification, verify_command
 
 __all__ = ["StackedQP", "design_robust", "robust_memory"]
@@ -347,31 +347,32 @@ def _solve_round(
     tries: list[SolveTry] = []
     result: SolverResult | None = None
     for name in names:
-        say(f"solving with {name} (round {round_number})...")
-        result = solve_qp(qp, solver=name, **settings)
-        checked = residuals(qp, result)
-        confirmed = result.status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and accurate(checked)
-        seconds = result.setup_time + result.solve_time
-        say(f"  {result.raw_status} after {result.iterations} iterations, {seconds:.2f} s")
-        tries.append(
-            SolveTry(
-                round=round_number,
-                solver=name,
-                settings={},
-                raw_status=result.raw_status,
-                status=result.status,
-                iterations=result.iterations,
-                setup_time=result.setup_time,
-                solve_time=result.solve_time,
-                confirmed=confirmed,
-                residuals=checked,
+        for extra in attempts(name, settings):  # the designer's fast settings, the defaults, the rescue
+            say(f"solving with {name} {extra or ''}(round {round_number})...")
+            result = solve_qp(qp, solver=name, **settings, **extra)
+            checked = residuals(qp, result)
+            confirmed = result.status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and accurate(checked)
+            seconds = result.setup_time + result.solve_time
+            say(f"  {result.raw_status} after {result.iterations} iterations, {seconds:.2f} s")
+            tries.append(
+                SolveTry(
+                    round=round_number,
+                    solver=name,
+                    settings=dict(extra),
+                    raw_status=result.raw_status,
+                    status=result.status,
+                    iterations=result.iterations,
+                    setup_time=result.setup_time,
+                    solve_time=result.solve_time,
+                    confirmed=confirmed,
+                    residuals=checked,
+                )
             )
-        )
-        if confirmed:
-            if result.status is not Status.OPTIMAL:
-                say(f"  {result.raw_status}: our residuals confirm the point (primal {checked['primal']:.1e})")
-                result = dataclasses.replace(result, status=Status.OPTIMAL)
-            return RoundOutcome(result, True, tries)
+            if confirmed:
+                if result.status is not Status.OPTIMAL:
+                    say(f"  {result.raw_status}: our residuals confirm the point (primal {checked['primal']:.1e})")
+                    result = dataclasses.replace(result, status=Status.OPTIMAL)
+                return RoundOutcome(result, True, tries)
     assert result is not None
     return RoundOutcome(result, False, tries)
 
