@@ -3,10 +3,12 @@ its iteration on measured runs (:func:`iterate_command`)."""
 
 from __future__ import annotations
 
+from .._uncertainty import Scenario, UncertaintySet, build_scenarios, parse_uncertainty
 from ._html import design_figures, design_report_html, fidelity_line
 from ._iterate_report import iteration_html, iteration_json
 from ._report import COMMAND_COLUMNS, design_report, read_command_csv, read_command_samples, write_command_csv
 from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
+from ._robust_result import RobustSummary, ScenarioOutcome
 from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
 from .iterate import (
     DEFAULT_CHANGE_PENALTY,
@@ -27,8 +29,13 @@ __all__ = [
     "DesignStatus",
     "IterationResult",
     "IterationStatus",
+    "RobustSummary",
+    "Scenario",
+    "ScenarioOutcome",
     "SolveTry",
+    "UncertaintySet",
     "Verification",
+    "build_scenarios",
     "design_command",
     "design_figures",
     "design_report",
@@ -38,6 +45,7 @@ __all__ = [
     "iterate_command",
     "iteration_html",
     "iteration_json",
+    "parse_uncertainty",
     "read_command_csv",
     "read_command_samples",
     "verify_command",
