@@ -283,3 +283,13 @@ def test_paper_example_robust_on_fifty_plants_the_nominal_design_is_not():
     assert np.sum(nominal_use > 1.0) >= 1, nominal_use.max()
     gap = max(abs(robust.nrms[f"x{i}"] - nominal.nrms[f"x{i}"]) for i in (1, 2, 3))
     assert gap <= 0.03
+
+
+def test_check_capacity_designs_robustly_when_the_problem_has_a_set(paper):
+    problem = _short(paper.at_scale(0.3), 8.0)
+    box = _parse(problem, {"stiffness": [0.9, 1.1], "scenarios": 2, "seed": 1})
+    problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, uncertainty=box))
+    report = lsss_opt.check_capacity(problem, scales=[0.3])
+    assert report.design is not None and report.design.scenarios is not None
+    assert report.design.verified and all(o.within_limits for o in report.design.scenarios.outcomes)
+    assert report.max_reproducible_scale == pytest.approx(0.3)
