@@ -35,33 +35,17 @@ import statistics
 import subprocess
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 SINGLE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "RAYON_NUM_THREADS": "1"}
 os.environ.update(SINGLE_THREAD)  # before numpy loads BLAS, in this process as in the workers
 
-import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from bench_design import _problem  # noqa: E402  (the cases, defined once)
 from bench_least_squares import _machine  # noqa: E402
-
-
-def _problem(case: str):
-    from lsss_opt import load_problem
-
-    if case == "shear20":
-        return load_problem(ROOT / "problems" / "shear20_elcentro.toml")
-    problem = load_problem(ROOT / "problems" / "yu2005_elcentro.toml")
-    if case == "paper-50k":
-        motion = problem.ground_motion
-        repeats = int(np.ceil(50_001 / motion.n_samples))
-        samples = np.tile(motion.acceleration, repeats)[:50_001]
-        history = (*motion.history, f"repeated {repeats} times and cut to 50,001 samples (benchmark)")
-        problem = replace(problem, ground_motion=replace(motion, acceleration=samples, history=history))
-    return problem
 
 
 def _worker(case: str, solver: str) -> None:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import scipy.fft
 import scipy.signal as signal
+from browser_helpers import render, summary_rows
 
 from lsss_opt import newmark_explicit, simulate, solve_sparse
 from lsss_opt.capacity import capacity_json, check_capacity, paper_method_demands
@@ -148,16 +149,8 @@ def test_bad_arguments(paper_problem, kwargs, field):
         check_capacity(paper_problem, **kwargs)
 
 
-def _chromium() -> str | None:
-    import shutil
-
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 @pytest.mark.slow
 def test_report_html_first_screen_shows_the_summary(report, tmp_path):
-    import subprocess
-
     import matplotlib.image
 
     from lsss_opt.capacity import report_figures, report_html
@@ -171,30 +164,12 @@ def test_report_html_first_screen_shows_the_summary(report, tmp_path):
         path.write_bytes(data)
         height, width = matplotlib.image.imread(path).shape[:2]
         assert width > 600 and height > 300, name
-    browser = _chromium()
-    if browser is None:
-        pytest.skip("chromium is not installed here (CI installs it): the browser check did not run")
     html_path = tmp_path / "report.html"
     html_path.write_text(page, encoding="utf-8")
-    shot = tmp_path / "shot.png"
-    flags = [
-        "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1280,800",
-    ]  # fmt: skip
-    done = subprocess.run(
-        [browser, *flags, f"--screenshot={shot}", html_path.as_uri()], capture_output=True, timeout=120
-    )
-    assert done.returncode == 0, done.stderr[-500:]
-    pixels = matplotlib.image.imread(shot)[:, :, :3]
-    # The summary box's background, #f2f6fa, fills a band of the first screen.
-    summary = np.all(np.abs(pixels - np.array([0xF2, 0xF6, 0xFA]) / 255.0) < 0.01, axis=2)
-    rows = np.flatnonzero(summary.mean(axis=1) > 0.3)
+    pixels, text = render(html_path, tmp_path)
+    rows = summary_rows(pixels)
     assert rows.size > 50 and rows.max() < 800
-    dom = subprocess.run(
-        [browser, *flags, "--dump-dom", html_path.as_uri()], capture_output=True, timeout=120, text=True
-    )
-    assert report.summary[0].split(";")[0] in dom.stdout.replace("&#x27;", "'").replace("&#39;", "'")
+    assert report.summary[0].split(";")[0] in text
 
 
 @pytest.mark.slow

@@ -7,13 +7,13 @@ import dataclasses
 import html
 import json
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from browser_helpers import render, summary_rows
 
 from lsss_opt.design import design_report_html, fidelity_line
 
@@ -106,38 +106,12 @@ def test_bad_threshold_is_refused_before_work(tmp_path):
     assert len(result.stderr.strip().splitlines()) == 1 and not out.exists()
 
 
-def _chromium() -> str | None:
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 @pytest.mark.slow
 def test_design_report_first_screen_shows_the_summary(designed, tmp_path):
-    import matplotlib.image
-
     out, _ = designed
-    browser = _chromium()
-    if browser is None:
-        pytest.skip("chromium is not installed here (CI installs it): the browser check did not run")
-    html_path = out / "report.html"
-    shot = tmp_path / "shot.png"
-    flags = [
-        "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1280,800",
-    ]  # fmt: skip
-    done = subprocess.run(
-        [browser, *flags, f"--screenshot={shot}", html_path.as_uri()], capture_output=True, timeout=120
-    )
-    assert done.returncode == 0, done.stderr[-500:]
-    pixels = matplotlib.image.imread(shot)[:, :, :3]
-    # The summary box's background, #f2f6fa, fills a band of the first screen.
-    summary = np.all(np.abs(pixels - np.array([0xF2, 0xF6, 0xFA]) / 255.0) < 0.01, axis=2)
-    rows = np.flatnonzero(summary.mean(axis=1) > 0.3)
+    pixels, text = render(out / "report.html", tmp_path)
+    rows = summary_rows(pixels)
     assert rows.size > 50 and rows.max() < 800
-    dom = subprocess.run(
-        [browser, *flags, "--dump-dom", html_path.as_uri()], capture_output=True, timeout=120, text=True
-    )
-    text = html.unescape(dom.stdout)
     assert "Verified: safe to play." in text and "Fidelity, separately:" in text
     # Both figures decode and render at a readable size in the browser's DOM.
     assert text.count("<img") == 2

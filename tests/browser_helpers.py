@@ -1,0 +1,46 @@
+"""Headless Chromium for the report tests: a screenshot and the DOM of a page."""
+
+from __future__ import annotations
+
+import html
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+#: The summary box's background (#f2f6fa) in the reports' style sheet.
+SUMMARY_BACKGROUND = np.array([0xF2, 0xF6, 0xFA]) / 255.0
+
+
+def render(html_path: Path, work: Path) -> tuple[np.ndarray, str]:
+    """The first 1280 x 800 screen of ``html_path`` (RGB pixels in 0..1) and its DOM text, unescaped.
+
+    Skips the test where Chromium is not installed (CI installs it).
+    """
+    import matplotlib.image
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("chromium is not installed here (CI installs it): the browser check did not run")
+    shot = work / "shot.png"
+    flags = [
+        "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={work / 'profile'}", "--window-size=1280,800",
+    ]  # fmt: skip
+    done = subprocess.run(
+        [browser, *flags, f"--screenshot={shot}", html_path.as_uri()], capture_output=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr[-500:]
+    dom = subprocess.run(
+        [browser, *flags, "--dump-dom", html_path.as_uri()], capture_output=True, timeout=120, text=True
+    )
+    return matplotlib.image.imread(shot)[:, :, :3], html.unescape(dom.stdout)
+
+
+def summary_rows(pixels: np.ndarray) -> np.ndarray:
+    """Rows of the screen where the summary box's background fills over 30 % of the width."""
+    summary = np.all(np.abs(pixels - SUMMARY_BACKGROUND) < 0.01, axis=2)
+    return np.flatnonzero(summary.mean(axis=1) > 0.3)
