@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -81,7 +82,27 @@ class Ambient:
 
 
 @dataclass(frozen=True)
-class ShakerRandom:
+class _ShakerSignal:
+    """What a shaker-driven test signal has: a level, a band and ramps, checked alike."""
+
+    level: float
+    band: tuple[float, float] = (0.5, 30.0)
+    ramp: float = 1.0
+    _field: ClassVar[str] = "signal"
+
+    def __post_init__(self) -> None:
+        _level(self.level, f"{self._field}.level", "m")
+        band = _band(self.band, f"{self._field}.band")
+        if band[0] <= 0:
+            raise InputError(
+                f"{self._field}.band", f"got {self.band!r} Hz; expected a lowest frequency > 0 (a shaker cannot drift)"
+            )
+        object.__setattr__(self, "band", band)
+        _level(self.ramp, f"{self._field}.ramp", "s", zero=True)
+
+
+@dataclass(frozen=True)
+class ShakerRandom(_ShakerSignal):
     """Band-limited random shaker command: Gaussian, flat spectrum in ``band``,
     with half-cosine ramps in and out so the shaker starts and ends at rest.
 
@@ -95,21 +116,11 @@ class ShakerRandom:
         Length of each ramp [s] (at most a tenth of the signal).
     """
 
-    level: float
-    band: tuple[float, float] = (0.5, 30.0)
-    ramp: float = 1.0
-
-    def __post_init__(self) -> None:
-        _level(self.level, "random.level", "m")
-        band = _band(self.band, "random.band")
-        if band[0] <= 0:
-            raise InputError("random.band", f"got {self.band!r} Hz; expected low > 0 (a shaker cannot drift)")
-        object.__setattr__(self, "band", band)
-        _level(self.ramp, "random.ramp", "s", zero=True)
+    _field: ClassVar[str] = "random"
 
 
 @dataclass(frozen=True)
-class ShakerSweep:
+class ShakerSweep(_ShakerSignal):
     """Logarithmic sine sweep of the shaker command from ``band[0]`` to
     ``band[1]``, with half-cosine ramps of its amplitude in and out.
 
@@ -128,17 +139,7 @@ class ShakerSweep:
         Length of each ramp [s] (at most a tenth of the signal).
     """
 
-    level: float
-    band: tuple[float, float] = (0.5, 30.0)
-    ramp: float = 1.0
-
-    def __post_init__(self) -> None:
-        _level(self.level, "sweep.level", "m")
-        band = _band(self.band, "sweep.band")
-        if band[0] <= 0:
-            raise InputError("sweep.band", f"got {self.band!r} Hz; expected f1 > 0")
-        object.__setattr__(self, "band", band)
-        _level(self.ramp, "sweep.ramp", "s", zero=True)
+    _field: ClassVar[str] = "sweep"
 
 
 @dataclass(frozen=True, eq=False)
