@@ -84,6 +84,7 @@ _MODULES = frozenset(
         "lab",
         "least_squares",
         "lifted",
+        "model",
         "metrics",
         "problem",
         "recording",

@@ -44,15 +44,24 @@ LIMIT_NAMES: dict[str, tuple[str, str, float]] = {
 }
 
 
+def split_shaker(key: str) -> tuple[str, str]:
+    """``("shaker 2 ", "stroke_m")`` for ``"shaker2.stroke_m"`` (several shakers), ``("", key)`` otherwise."""
+    prefix, dot, base = key.partition(".")
+    if dot and prefix.startswith("shaker") and prefix[6:].isdigit():
+        return f"shaker {prefix[6:]} ", base
+    return "", key
+
+
 def limit_header(key: str) -> str:
-    """``"stroke [m]"`` for ``"stroke_m"``."""
-    name, unit, _ = LIMIT_NAMES[key]
-    return f"{name} [{unit}]"
+    """``"stroke [m]"`` for ``"stroke_m"``, ``"shaker 2 stroke [m]"`` for ``"shaker2.stroke_m"``."""
+    prefix, base = split_shaker(key)
+    name, unit, _ = LIMIT_NAMES[base]
+    return f"{prefix}{name} [{unit}]"
 
 
 def limit_value(key: str, value: float) -> float:
     """An SI value of a limit quantity in its display unit (kN, lpm)."""
-    return value * LIMIT_NAMES[key][2]
+    return value * LIMIT_NAMES[split_shaker(key)[1]][2]
 
 
 #: Digits a limit quantity is shown with in its display unit: mm, 0.1 kN, 1 lpm.
@@ -61,7 +70,7 @@ LIMIT_DIGITS = {"stroke_m": ".3f", "force_n": ".1f", "flow_m3_s": ".0f"}
 
 def limit_text(key: str, value: float) -> str:
     """An SI value of a limit quantity as shown in tables: ``0.373``, ``65.4``, ``222``."""
-    return format(limit_value(key, value), LIMIT_DIGITS[key])
+    return format(limit_value(key, value), LIMIT_DIGITS[split_shaker(key)[1]])
 
 
 def response_name(key: str) -> str:

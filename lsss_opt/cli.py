@@ -147,6 +147,10 @@ def _design(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
+    if args.placements:
+        from ._cli_placements import run_placements
+
+        return run_placements(args)
     from .capacity import capacity_json, check_capacity, report_figures, report_html
     from .design import read_command_samples
     from .problem import load_problem
@@ -161,7 +165,7 @@ def _check(args: argparse.Namespace) -> int:
     _check_out(out)
     problem = load_problem(args.problem)
     step = problem.design.time_step
-    command = read_command_samples(args.command, time_step=step) if args.command else None
+    command = read_command_samples(args.command, time_step=step, n_shakers=problem.n_shakers) if args.command else None
     expected = problem.ground_motion.n_samples
     if command is not None and len(command) != expected:
         raise InputError(
@@ -303,6 +307,7 @@ def _build_parser() -> argparse.ArgumentParser:
     check.add_argument("--scales", metavar="S1,S2,...", help="record scales for the capacity curve")
     check.add_argument("--threshold", type=float, default=0.15, help="largest displacement NRMS (default 0.15)")
     check.add_argument("--solver", default="clarabel", help="QP solver (default: clarabel)")
+    check.add_argument("--placements", metavar="3;5;3,5", help="compare shaker placements: floors, ';' between them")
     check.set_defaults(run=_check)
     bench = commands.add_parser("bench", help="solver benchmark on the design-problem family")
     bench.add_argument("--quick", action="store_true", help="two small instances, default profile (under 3 minutes)")

@@ -21,12 +21,14 @@ Eqs. 34-36 for comparison.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.signal as signal
 from numpy.typing import ArrayLike, NDArray
 
+from ._signals import Signals, shaker_suffix
 from .building import Building
 from .errors import InputError
 from .shaker import Shaker
@@ -44,27 +46,39 @@ __all__ = [
 
 @dataclass(frozen=True)
 class CoupledModel:
-    """Continuous state space of the coupled shaker-building system.
+    """Continuous state space of the coupled shaker-building system, with named signals.
 
-    :math:`\\dot s = a s + b x_c`, :math:`y = c s + d x_c`.
+    :math:`\\dot s = a s + b x_c`, :math:`y = c s + d x_c`, one command
+    :math:`x_c` a shaker.
+
+    Consumers ask for indices by name (``model.states["x_sa"]``,
+    ``model.outputs["stroke2"]``, :meth:`output`), never by position.
 
     Attributes
     ----------
     a, b, c, d : ndarray
-        State-space matrices (SI units; input :math:`x_c` [m]).
+        State-space matrices (SI units; inputs :math:`x_c` [m]).
     state_names : tuple of str
-        ``x1..xn`` [m], ``v1..vn`` [m/s] (floors relative to the base), ``x_sa`` [m],
-        ``v_sa`` [m/s] (moving mass, absolute), ``force`` [N], ``lead_state`` [m s],
-        ``pressure_state`` [Pa s], then ``delay_<k>`` for a Padé delay.
+        ``x1..xn`` [m], ``v1..vn`` [m/s] (floors relative to the base), then each
+        shaker's ``x_sa`` [m], ``v_sa`` [m/s] (moving mass, absolute), ``force`` [N],
+        ``lead_state`` [m s], ``pressure_state`` [Pa s] and ``delay_<k>`` for a Padé
+        delay. With several shakers each of these carries the shaker's number
+        (``x_sa1``, ``force2``, ``delay2_0``).
     output_names : tuple of str
-        ``x<i>`` [m], ``v<i>`` [m/s], ``a<i>`` [m/s^2] for every floor, ``x_sa`` [m],
-        ``v_sa`` [m/s], ``a_sa`` [m/s^2], ``stroke`` (:math:`x_s`) [m], ``stroke_velocity`` [m/s],
-        ``force`` (:math:`F = m_s \\ddot x_{sa}`) [N], ``flow`` (:math:`Q`) [m^3/s].
+        ``x<i>`` [m], ``v<i>`` [m/s], ``a<i>`` [m/s^2] for every floor, then each
+        shaker's ``x_sa`` [m], ``v_sa`` [m/s], ``a_sa`` [m/s^2], ``stroke``
+        (:math:`x_s`) [m], ``stroke_velocity`` [m/s], ``force``
+        (:math:`F = m_s \\ddot x_{sa}`) [N], ``flow`` (:math:`Q`) [m^3/s], numbered
+        as the states with several shakers.
     state_scales : ndarray
         A typical magnitude of each state when the stroke is about the stroke
         limit, for nondimensionalising the design problem.
     delay_model : str
         ``"none"`` or the Padé approximation used for :math:`e^{-\\tau s}`.
+    input_names : tuple of str
+        ``x_c`` for one shaker, ``x_c1..x_ck`` for several.
+    shaker_floors : tuple of int
+        Floor of each shaker, 1-based, in input order.
     """
 
     a: NDArray[np.float64]
@@ -75,15 +89,32 @@ class CoupledModel:
     output_names: tuple[str, ...]
     state_scales: NDArray[np.float64]
     delay_model: str
+    input_names: tuple[str, ...] = ("x_c",)
+    shaker_floors: tuple[int, ...] = ()
+
+    @property
+    def states(self) -> Signals:
+        """Index map of the states."""
+        return Signals(self.state_names, kind="state")
+
+    @property
+    def inputs(self) -> Signals:
+        """Index map of the inputs."""
+        return Signals(self.input_names, kind="input")
+
+    @property
+    def outputs(self) -> Signals:
+        """Index map of the outputs."""
+        return Signals(self.output_names, kind="output")
+
+    @property
+    def n_floors(self) -> int:
+        """Floors of the building."""
+        return sum(1 for name in self.state_names if name[0] == "x" and name[1:].isdigit())
 
     def output(self, name: str) -> int:
         """Row of an output by name."""
-        try:
-            return self.output_names.index(name)
-        except ValueError:
-            raise InputError(
-                "output", f"unknown output {name!r}; expected one of {', '.join(self.output_names)}"
-            ) from None
+        return Signals(self.output_names, kind="output").index(name)
 
     def state_space(self) -> signal.StateSpace:
         """The model as a :class:`scipy.signal.StateSpace`."""
@@ -118,126 +149,188 @@ def pade_delay(delay: float, order: int) -> tuple[NDArray[np.float64], ...]:
     return signal.tf2ss(numerator, denominator)
 
 
-def coupled_model(building: Building, shaker: Shaker, *, shaker_floor: int, pade_order: int = 4) -> CoupledModel:
+def coupled_model(
+    building: Building,
+    shaker: Shaker | Sequence[Shaker],
+    *,
+    shaker_floor: int | Sequence[int],
+    pade_order: int = 4,
+) -> CoupledModel:
     """Build the coupled shaker-building state space (Eqs. 2, 30-33).
+
+    Every shaker has its own controller, servovalve, actuator and moving mass,
+    and loads its own floor by its reaction (Eq. 9 sums them):
+    :math:`M \\ddot x + C \\dot x + K x = -\\sum_i F_i e_{p_i}`.
 
     Parameters
     ----------
     building
         The building.
     shaker
-        The shaker (hydraulics, controller, moving mass).
+        The shaker (hydraulics, controller, moving mass), or one a shaker.
     shaker_floor
-        Floor the shaker stands on, 1-based.
+        Floor the shaker stands on, 1-based, or one a shaker (two may share a floor).
     pade_order
-        Order of the Padé approximation of the servovalve delay, used only when
-        ``shaker.delay > 0``.
+        Order of the Padé approximation of a servovalve delay, used only for a
+        shaker with ``delay > 0``.
     """
+    shakers = (shaker,) if isinstance(shaker, Shaker) else tuple(shaker)
+    floors = (shaker_floor,) if isinstance(shaker_floor, (int, np.integer)) else tuple(shaker_floor)
+    if not shakers or len(floors) != len(shakers):
+        raise InputError("shaker_floor", f"got {len(floors)} floors for {len(shakers)} shakers; expected one a shaker")
     n = building.n_floors
-    p = building.floor_index(shaker_floor)
+    count = len(shakers)
     mass_inv = np.linalg.inv(building.mass)
-    ms, area = shaker.moving_mass, shaker.piston_area
-    kp, kd, kdp = shaker.proportional_gain, shaker.derivative_gain, shaker.pressure_gain
-    p1, p2 = shaker.controller_pole, shaker.pressure_pole
-    hydraulic_stiffness = 4.0 * shaker.bulk_modulus * area / shaker.volume  # dF/dt per unit net flow [N/m^3]
-
-    i_x, i_v = slice(0, n), slice(n, 2 * n)
-    i_xsa, i_vsa, i_force, i_lead, i_pressure = 2 * n, 2 * n + 1, 2 * n + 2, 2 * n + 3, 2 * n + 4
-    n_core = 2 * n + 5
-    e_p = np.zeros(n)
-    e_p[p] = 1.0
-
-    # Servovalve command V_c = vc_state @ s + vc_input * x_c.
-    vc_state = np.zeros(n_core)
-    vc_state[i_xsa] = -(kp + kd)  # e = x_c - x_s, x_s = x_sa - x_p
-    vc_state[p] = kp + kd
-    vc_state[i_lead] = -kd * p1
-    vc_state[i_force] = -kdp / area
-    vc_state[i_pressure] = kdp * p2
-    vc_input = kp + kd
-
-    if shaker.delay > 0:
-        delay_a, delay_b, delay_c, delay_d = pade_delay(shaker.delay, pade_order)
-        n_delay = delay_a.shape[0]
-        delay_model = f"Padé ({pade_order},{pade_order}) approximation of exp(-{shaker.delay:g} s * s)"
-    else:
-        delay_a = np.zeros((0, 0))
-        delay_b = np.zeros((0, 1))
-        delay_c = np.zeros((1, 0))
-        delay_d = np.ones((1, 1))
-        n_delay = 0
-        delay_model = "none"
-    n_states = n_core + n_delay
-    a = np.zeros((n_states, n_states))
-    b = np.zeros((n_states, 1))
-    # Flow Q = k_q (delay_c w + delay_d V_c).
-    flow_state = np.zeros(n_states)
-    flow_state[:n_core] = shaker.flow_gain * float(delay_d[0, 0]) * vc_state
-    flow_state[n_core:] = shaker.flow_gain * delay_c[0]
-    flow_input = shaker.flow_gain * float(delay_d[0, 0]) * vc_input
-
-    a[i_x, i_v] = np.eye(n)
-    a[i_v, i_x] = -mass_inv @ building.stiffness
-    a[i_v, i_v] = -mass_inv @ building.damping
-    a[i_v, i_force] = -mass_inv @ e_p  # the actuator's reaction on its floor
-    a[i_xsa, i_vsa] = 1.0
-    a[i_vsa, i_force] = 1.0 / ms
-    # Eq. 33: dF/dt = 4 beta A / V (Q - A (v_sa - v_p) - k_le F).
-    a[i_force] = hydraulic_stiffness * flow_state
-    a[i_force, i_vsa] -= hydraulic_stiffness * area
-    a[i_force, n + p] += hydraulic_stiffness * area
-    a[i_force, i_force] -= hydraulic_stiffness * shaker.leakage
-    b[i_force, 0] = hydraulic_stiffness * flow_input
-    # Lead states: w1' = -p1 w1 + (x_c - x_s); w2' = -p2 w2 + F/A.
-    a[i_lead, i_lead] = -p1
-    a[i_lead, i_xsa] = -1.0
-    a[i_lead, p] = 1.0
-    b[i_lead, 0] = 1.0
-    a[i_pressure, i_pressure] = -p2
-    a[i_pressure, i_force] = 1.0 / area
-    if n_delay:
-        a[n_core:, n_core:] = delay_a
-        a[n_core:, :n_core] = delay_b @ vc_state[None, :]
-        b[n_core:, 0] = delay_b[:, 0] * vc_input
-
-    rows: list[tuple[str, NDArray[np.float64], float]] = []
-    for i in range(n):
-        rows.append((f"x{i + 1}", _unit(n_states, i), 0.0))
-    for i in range(n):
-        rows.append((f"v{i + 1}", _unit(n_states, n + i), 0.0))
-    for i in range(n):
-        rows.append((f"a{i + 1}", a[n + i].copy(), 0.0))
-    stroke = _unit(n_states, i_xsa) - _unit(n_states, p)
-    stroke_velocity = _unit(n_states, i_vsa) - _unit(n_states, n + p)
-    rows += [
-        ("x_sa", _unit(n_states, i_xsa), 0.0),
-        ("v_sa", _unit(n_states, i_vsa), 0.0),
-        ("a_sa", _unit(n_states, i_force) / ms, 0.0),
-        ("stroke", stroke, 0.0),
-        ("stroke_velocity", stroke_velocity, 0.0),
-        ("force", _unit(n_states, i_force), 0.0),
-        ("flow", flow_state, flow_input),
+    blocks = [
+        _shaker_block(shaker_i, building.floor_index(floor), pade_order)
+        for shaker_i, floor in zip(shakers, floors, strict=True)
     ]
-    c = np.array([row for _, row, _ in rows])
-    d = np.array([[feedthrough] for _, _, feedthrough in rows])
-
-    stroke_scale = shaker.stroke
-    velocity_scale = shaker.flow / area
-    scales = np.concatenate(
-        [
-            np.full(n, stroke_scale),
-            np.full(n, velocity_scale),
-            [stroke_scale, velocity_scale, shaker.force, stroke_scale / p1, shaker.force / area / p2],
-            np.full(n_delay, stroke_scale * (kp + kd)),
+    offsets = 2 * n + np.concatenate([[0], np.cumsum([block.size for block in blocks])[:-1]]).astype(int)
+    n_states = 2 * n + sum(block.size for block in blocks)
+    a = np.zeros((n_states, n_states))
+    b = np.zeros((n_states, count))
+    a[:n, n : 2 * n] = np.eye(n)
+    a[n : 2 * n, :n] = -mass_inv @ building.stiffness
+    a[n : 2 * n, n : 2 * n] = -mass_inv @ building.damping
+    flows = []
+    for column, (block, offset) in enumerate(zip(blocks, offsets, strict=True)):
+        flows.append(block.place(a, b, mass_inv, n, offset, column))
+    rows: list[tuple[str, NDArray[np.float64], NDArray[np.float64]]] = []
+    none = np.zeros(count)
+    for i in range(n):
+        rows.append((f"x{i + 1}", _unit(n_states, i), none))
+    for i in range(n):
+        rows.append((f"v{i + 1}", _unit(n_states, n + i), none))
+    for i in range(n):
+        rows.append((f"a{i + 1}", a[n + i].copy(), none))
+    state_names = [f"x{i + 1}" for i in range(n)] + [f"v{i + 1}" for i in range(n)]
+    scales = []
+    for index, (block, offset, (flow_state, flow_input)) in enumerate(zip(blocks, offsets, flows, strict=True)):
+        tag = shaker_suffix(index, count)
+        p = block.floor
+        x_sa, v_sa, force = offset, offset + 1, offset + 2
+        feed = np.zeros(count)
+        feed[index] = flow_input
+        rows += [
+            (f"x_sa{tag}", _unit(n_states, x_sa), none),
+            (f"v_sa{tag}", _unit(n_states, v_sa), none),
+            (f"a_sa{tag}", _unit(n_states, force) / block.shaker.moving_mass, none),
+            (f"stroke{tag}", _unit(n_states, x_sa) - _unit(n_states, p), none),
+            (f"stroke_velocity{tag}", _unit(n_states, v_sa) - _unit(n_states, n + p), none),
+            (f"force{tag}", _unit(n_states, force), none),
+            (f"flow{tag}", flow_state, feed),
         ]
+        state_names += [f"{name}{tag}" for name in ("x_sa", "v_sa", "force", "lead_state", "pressure_state")]
+        state_names += [f"delay{tag}_{k}" if tag else f"delay_{k}" for k in range(block.n_delay)]
+        scales.append(block.scales)
+    c = np.array([row for _, row, _ in rows])
+    d = np.array([feedthrough for _, _, feedthrough in rows])
+    # The building's states scaled by the largest shaker's stroke and velocity (one shaker: its own).
+    stroke_scale = max(block.shaker.stroke for block in blocks)
+    velocity_scale = max(block.shaker.flow / block.shaker.piston_area for block in blocks)
+    state_scales = np.concatenate([np.full(n, stroke_scale), np.full(n, velocity_scale), *scales])
+    delay_models = [block.delay_model for block in blocks]
+    if count == 1 or len(set(delay_models)) == 1:
+        delay_model = delay_models[0]
+    else:
+        delay_model = "; ".join(f"shaker {i + 1}: {model}" for i, model in enumerate(delay_models))
+    return CoupledModel(
+        a,
+        b,
+        c,
+        d,
+        tuple(state_names),
+        tuple(name for name, _, _ in rows),
+        state_scales,
+        delay_model,
+        input_names=("x_c",) if count == 1 else tuple(f"x_c{i + 1}" for i in range(count)),
+        shaker_floors=tuple(int(floor) for floor in floors),
     )
-    names = (
-        tuple(f"x{i + 1}" for i in range(n))
-        + tuple(f"v{i + 1}" for i in range(n))
-        + ("x_sa", "v_sa", "force", "lead_state", "pressure_state")
-        + tuple(f"delay_{k}" for k in range(n_delay))
-    )
-    return CoupledModel(a, b, c, d, names, tuple(name for name, _, _ in rows), scales, delay_model)
+
+
+class _ShakerBlock:
+    """One shaker's states in the coupled model: ``x_sa, v_sa, force, lead_state,
+    pressure_state`` and its Padé delay states."""
+
+    def __init__(self, shaker: Shaker, floor: int, pade_order: int) -> None:
+        self.shaker, self.floor = shaker, floor
+        if shaker.delay > 0:
+            self.delay = pade_delay(shaker.delay, pade_order)
+            self.delay_model = f"Padé ({pade_order},{pade_order}) approximation of exp(-{shaker.delay:g} s * s)"
+        else:
+            self.delay = (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)))
+            self.delay_model = "none"
+        self.n_delay = self.delay[0].shape[0]
+        self.size = 5 + self.n_delay
+        kp, kd = shaker.proportional_gain, shaker.derivative_gain
+        stroke_scale, velocity_scale = shaker.stroke, shaker.flow / shaker.piston_area
+        self.scales = np.concatenate(
+            [
+                [stroke_scale, velocity_scale, shaker.force, stroke_scale / shaker.controller_pole],
+                [shaker.force / shaker.piston_area / shaker.pressure_pole],
+                np.full(self.n_delay, stroke_scale * (kp + kd)),
+            ]
+        )
+
+    def place(
+        self,
+        a: NDArray[np.float64],
+        b: NDArray[np.float64],
+        mass_inv: NDArray[np.float64],
+        n: int,
+        offset: int,
+        column: int,
+    ) -> tuple[NDArray[np.float64], float]:
+        """Write this shaker's rows into ``a`` and ``b`` (its input is ``column``);
+        return its flow's state row and input coefficient."""
+        shaker, p = self.shaker, self.floor
+        n_states = a.shape[0]
+        ms, area = shaker.moving_mass, shaker.piston_area
+        kp, kd, kdp = shaker.proportional_gain, shaker.derivative_gain, shaker.pressure_gain
+        p1, p2 = shaker.controller_pole, shaker.pressure_pole
+        hydraulic_stiffness = 4.0 * shaker.bulk_modulus * area / shaker.volume  # dF/dt per unit net flow [N/m^3]
+        i_xsa, i_vsa, i_force, i_lead, i_pressure = (offset + k for k in range(5))
+        delay = slice(offset + 5, offset + self.size)
+        delay_a, delay_b, delay_c, delay_d = self.delay
+        # Servovalve command V_c = vc_state @ s + vc_input * x_c.
+        vc_state = np.zeros(n_states)
+        vc_state[i_xsa] = -(kp + kd)  # e = x_c - x_s, x_s = x_sa - x_p
+        vc_state[p] = kp + kd
+        vc_state[i_lead] = -kd * p1
+        vc_state[i_force] = -kdp / area
+        vc_state[i_pressure] = kdp * p2
+        vc_input = kp + kd
+        # Flow Q = k_q (delay_c w + delay_d V_c).
+        flow_state = shaker.flow_gain * float(delay_d[0, 0]) * vc_state
+        flow_state[delay] = shaker.flow_gain * delay_c[0]
+        flow_input = shaker.flow_gain * float(delay_d[0, 0]) * vc_input
+        e_p = np.zeros(n)
+        e_p[p] = 1.0
+        a[n : 2 * n, i_force] = -mass_inv @ e_p  # the actuator's reaction on its floor
+        a[i_xsa, i_vsa] = 1.0
+        a[i_vsa, i_force] = 1.0 / ms
+        # Eq. 33: dF/dt = 4 beta A / V (Q - A (v_sa - v_p) - k_le F).
+        a[i_force] = hydraulic_stiffness * flow_state
+        a[i_force, i_vsa] -= hydraulic_stiffness * area
+        a[i_force, n + p] += hydraulic_stiffness * area
+        a[i_force, i_force] -= hydraulic_stiffness * shaker.leakage
+        b[i_force, column] = hydraulic_stiffness * flow_input
+        # Lead states: w1' = -p1 w1 + (x_c - x_s); w2' = -p2 w2 + F/A.
+        a[i_lead, i_lead] = -p1
+        a[i_lead, i_xsa] = -1.0
+        a[i_lead, p] = 1.0
+        b[i_lead, column] = 1.0
+        a[i_pressure, i_pressure] = -p2
+        a[i_pressure, i_force] = 1.0 / area
+        if self.n_delay:
+            a[delay, delay] = delay_a
+            a[delay, :] += delay_b @ vc_state[None, :]
+            b[delay, column] = delay_b[:, 0] * vc_input
+        return flow_state, flow_input
+
+
+def _shaker_block(shaker: Shaker, floor_index: int, pade_order: int) -> _ShakerBlock:
+    return _ShakerBlock(shaker, floor_index, pade_order)
 
 
 def _unit(size: int, index: int) -> NDArray[np.float64]:

@@ -27,6 +27,7 @@ from .errors import InputError
 __all__ = [
     "DiscreteSystem",
     "exact_discretization",
+    "hold_matrices",
     "newmark_explicit",
     "simulate",
     "structural_state_space",
@@ -190,18 +191,48 @@ def exact_discretization(
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.asarray(b, dtype=float)
     b = b.reshape(a.shape[0], -1)
+    state, gamma0, gamma1 = hold_matrices(a, b, time_step)
+    if hold == "zoh":
+        return DiscreteSystem(state, gamma0, np.zeros_like(gamma0), float(time_step), "zoh")
+    return DiscreteSystem(state, gamma0 - gamma1, gamma1, float(time_step), "foh")
+
+
+def hold_matrices(
+    a: NDArray[np.float64], b: NDArray[np.float64], time_step: float, fraction: float = 1.0
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The first-order hold, a fraction :math:`\\theta` into a step (one implementation,
+    for the discretisation and the design's inter-sample points).
+
+    .. math::
+
+        z(k + \\theta) = \\Phi_\\theta z(k) + \\Gamma_{0\\theta} u(k) + \\Gamma_{1\\theta} (u(k+1) - u(k))
+
+    from one exponential of :math:`\\theta [[a, b, 0], [0, 0, I], [0, 0, 0]] \\Delta t`
+    (the input ramps by :math:`u(k+1) - u(k)` over the whole step). At
+    :math:`\\theta = 1`, :math:`\\Gamma_0` and :math:`\\Gamma_1` are those of
+    :func:`exact_discretization`.
+
+    Parameters
+    ----------
+    a, b
+        Continuous state (nx, nx) and input (nx, nu) matrices.
+    time_step
+        :math:`\\Delta t` [s].
+    fraction
+        :math:`\\theta` in [0, 1].
+
+    Returns
+    -------
+    tuple of ndarray
+        :math:`(\\Phi_\\theta, \\Gamma_{0\\theta}, \\Gamma_{1\\theta})`.
+    """
     nx, nu = b.shape
     augmented = np.zeros((nx + 2 * nu, nx + 2 * nu))
     augmented[:nx, :nx] = a * time_step
     augmented[:nx, nx : nx + nu] = b * time_step
     augmented[nx : nx + nu, nx + nu :] = np.eye(nu)
-    exponential = expm(augmented)
-    state = exponential[:nx, :nx]
-    gamma0 = exponential[:nx, nx : nx + nu]
-    gamma1 = exponential[:nx, nx + nu :]
-    if hold == "zoh":
-        return DiscreteSystem(state, gamma0, np.zeros_like(gamma0), float(time_step), "zoh")
-    return DiscreteSystem(state, gamma0 - gamma1, gamma1, float(time_step), "foh")
+    exponential = expm(augmented if fraction == 1.0 else fraction * augmented)
+    return exponential[:nx, :nx], exponential[:nx, nx : nx + nu], exponential[:nx, nx + nu :]
 
 
 def simulate(system: DiscreteSystem, inputs: ArrayLike) -> NDArray[np.float64]:

@@ -18,6 +18,9 @@ Keys and their meanings (paths are relative to the file)::
     time_step (single-column), columns (csv), name
     [shaker]
     preset = "nees-ucla", floor = 3, and any field as a quantity ("15 in")
+    # or several shakers, one [[shakers]] table each (floor required), in command order:
+    #   [[shakers]]  preset = "nees-ucla", floor = 3
+    #   [[shakers]]  preset = "nees-ucla", floor = 5
     [design]
     time_step = "0.01 s"          # the record is resampled to it (linear interpolation, reported)
     quiet_tail = "5 s"            # zeros appended so the building comes to rest
@@ -198,7 +201,7 @@ class Problem:
         The record scaled, resampled to the design time step and padded with
         the quiet tail: the one every design works on.
     shaker : Shaker
-        The shaker.
+        The shaker (the first of several).
     shaker_floor : int
         Floor the shaker stands on, 1-based (the roof unless set).
     design : DesignSettings
@@ -208,6 +211,9 @@ class Problem:
     scale : float
         The factor the record is multiplied by in all [-] (the file's
         ``ground_motion.scale``, times any :meth:`scaled` since).
+    other_shakers : tuple of (Shaker, int)
+        Shakers 2..k and their floors (1-based), from ``[[shakers]]``; empty for
+        one shaker. :attr:`shakers` and :attr:`shaker_floors` list all of them.
     """
 
     title: str
@@ -219,6 +225,42 @@ class Problem:
     design: DesignSettings
     source: Path | None = None
     scale: float = 1.0
+    other_shakers: tuple[tuple[Shaker, int], ...] = ()
+
+    @property
+    def shakers(self) -> tuple[Shaker, ...]:
+        """Every shaker, in command order."""
+        return (self.shaker, *(shaker for shaker, _ in self.other_shakers))
+
+    @property
+    def shaker_floors(self) -> tuple[int, ...]:
+        """Every shaker's floor, 1-based, in command order."""
+        return (self.shaker_floor, *(floor for _, floor in self.other_shakers))
+
+    @property
+    def n_shakers(self) -> int:
+        """k."""
+        return 1 + len(self.other_shakers)
+
+    def with_shakers(self, shakers: Shaker | tuple[Shaker, ...], floors: int | tuple[int, ...]) -> Problem:
+        """The same problem with other shakers: one :class:`Shaker` a floor (1-based),
+        or one shaker (all of the same kind) on every floor given.
+
+        Raises
+        ------
+        InputError
+            A floor the building does not have (naming ``shakers[i].floor``).
+        """
+        floor_list = (floors,) if isinstance(floors, int) else tuple(floors)
+        shaker_list = (shakers,) * len(floor_list) if isinstance(shakers, Shaker) else tuple(shakers)
+        if not floor_list or len(shaker_list) != len(floor_list):
+            raise InputError(
+                "shakers", f"got {len(shaker_list)} shakers for {len(floor_list)} floors; expected one a floor"
+            )
+        for index, floor in enumerate(floor_list):
+            self.building.floor_index(floor, field_name=f"shakers[{index}].floor")
+        pairs = tuple((shaker, int(floor)) for shaker, floor in zip(shaker_list, floor_list, strict=True))
+        return replace(self, shaker=pairs[0][0], shaker_floor=pairs[0][1], other_shakers=pairs[1:])
 
     def scaled(self, factor: float) -> Problem:
         """The same problem with the ground motion multiplied by ``factor`` [-]
@@ -262,15 +304,23 @@ def read_toml(path: str | Path, *, field: str) -> dict[str, Any]:
 
 def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Path | None = None) -> Problem:
     """A :class:`Problem` from an already-parsed mapping (see :func:`load_problem`)."""
-    _known(data, "", {"title", "building", "ground_motion", "shaker", "design"})
-    for section in ("building", "ground_motion", "shaker", "design"):
-        if not isinstance(data.get(section), Mapping):
-            raise InputError(section, f"missing [{section}] table")
+    _known(data, "", {"title", "building", "ground_motion", "shaker", "shakers", "design"})
+    if "shaker" in data and "shakers" in data:
+        raise InputError("shakers", "given together with [shaker]; expected [shaker] for one shaker or [[shakers]]")
+    for section in ("building", "ground_motion", "shaker" if "shakers" not in data else "shakers", "design"):
+        if section == "shakers" or isinstance(data.get(section), Mapping):
+            continue
+        raise InputError(section, f"missing [{section}] table" + (" (or [[shakers]])" if section == "shaker" else ""))
     building = building_from_mapping(data["building"], base_dir=base_dir)
     design = _design(data["design"], building.n_floors)
-    shaker = Shaker.from_mapping(data["shaker"])
-    floor = building.n_floors if shaker.floor is None else shaker.floor
-    building.floor_index(floor, field_name="shaker.floor")
+    if "shakers" in data:
+        placements = _shakers(data["shakers"], building)
+    else:
+        shaker = Shaker.from_mapping(data["shaker"])
+        floor = building.n_floors if shaker.floor is None else shaker.floor
+        building.floor_index(floor, field_name="shaker.floor")
+        placements = ((shaker, floor),)
+    (shaker, floor), others = placements[0], placements[1:]
     record = _record(data["ground_motion"], base_dir)
     ground_motion = record.resampled(design.time_step).padded(design.quiet_tail)
     return Problem(
@@ -283,7 +333,23 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         design=design,
         source=source,
         scale=float(data["ground_motion"].get("scale", 1.0)),
+        other_shakers=others,
     )
+
+
+def _shakers(tables: Any, building: Building) -> tuple[tuple[Shaker, int], ...]:
+    """``[[shakers]]``: one table a shaker, each with its ``floor``."""
+    if not isinstance(tables, list) or not tables or not all(isinstance(table, Mapping) for table in tables):
+        raise InputError("shakers", f"got {tables!r}; expected one or more [[shakers]] tables")
+    placements = []
+    for index, table in enumerate(tables):
+        section = f"shakers[{index}]"
+        if "floor" not in table:
+            raise InputError(f"{section}.floor", "missing; every [[shakers]] table names its floor (1 = bottom)")
+        building.floor_index(table["floor"], field_name=f"{section}.floor")
+        shaker = Shaker.from_mapping(table, section=section)
+        placements.append((shaker, int(table["floor"])))
+    return tuple(placements)
 
 
 def _known(table: Mapping[str, Any], section: str, allowed: set[str]) -> None:

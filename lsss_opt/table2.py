@@ -19,11 +19,12 @@ from typing import Any, Literal
 import numpy as np
 
 from ._table2_paper import PAPER_TABLE2, REASONS, TOLERANCE, VARIANTS
-from .discretize import DiscreteSystem, newmark_explicit, simulate
+from .discretize import DiscreteSystem, simulate
 from .errors import InputError
 from .ground_motion import GroundMotion
 from .least_squares import solve_dense, solve_sparse
 from .metrics import normalized_rms_error
+from .model import newmark_models
 from .problem import Problem
 from .transfer_function import transfer_function_method
 
@@ -191,16 +192,18 @@ def reproduce_table2(
         raise InputError("variant", f"got {variant!r}; expected one of {', '.join(map(repr, VARIANTS))}")
     if least_squares_solver not in ("sparse", "dense"):
         raise InputError("least_squares_solver", f"got {least_squares_solver!r}; expected 'sparse' or 'dense'")
+    if problem.n_shakers > 1:
+        raise InputError(
+            "shakers",
+            f"got {problem.n_shakers} shakers; Table II is the paper's one-shaker comparison (give one [shaker])",
+        )
     building, shaker = problem.building, problem.shaker
     n = building.n_floors
     columns: list[MethodErrors] = []
     # The paper's horizon is the record itself: no quiet tail.
     motion = problem.record.resampled(problem.design.time_step)
     dt = motion.time_step
-    base = newmark_explicit(building, -building.mass @ np.ones(n), dt)
-    shaker_load = np.zeros(n)
-    shaker_load[problem.shaker_floor - 1] = -shaker.moving_mass
-    top = newmark_explicit(building, shaker_load, dt)
+    base, top = newmark_models(building, dt, shaker_floors=(problem.shaker_floor,), moving_masses=(shaker.moving_mass,))
     say = progress or (lambda _line: None)
     say(f"Table II, {variant} variant: base-excitation responses at {dt:g} s")
     reference = _newmark_states(base, motion.acceleration)

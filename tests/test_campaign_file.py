@@ -38,6 +38,16 @@ def test_cases_are_buildings_x_records_x_placements(tmp_path):
         assert case.problem.scale == single.scale == 0.1
 
 
+def test_a_placement_of_several_shakers_drives_them_together(tmp_path):
+    path = _with(
+        tmp_path,
+        'shakers = [{ preset = "nees-ucla" }]',
+        'shakers = [{ preset = "nees-ucla", floor = 1 }, { preset = "nees-ucla", floor = 2 }]',
+    )
+    problems = [case.problem for case in load_campaign(path).cases if case.problem is not None]
+    assert problems and all(p.n_shakers == 2 and p.shaker_floors == (1, 2) for p in problems)
+
+
 def _with(tmp_path, old, new):
     path = write_campaign(tmp_path)
     text = path.read_text()
@@ -51,7 +61,10 @@ def _with(tmp_path, old, new):
     [
         ('glob = "records/*.txt"', 'glob = "records/*.AT2"', "records[0].glob", "matched no file"),
         ('shakers = [{ preset = "nees-ucla" }]', 'shakers = [{ preset = "nees-ucla" }, { preset = "nees-ucla" }]',
-         "placements[0] 'roof'.shakers", "not supported yet"),
+         "placements[0] 'roof'.shakers[0].floor", "each names its floor"),
+        ('shakers = [{ preset = "nees-ucla" }]',
+         'shakers = [{ preset = "nees-ucla", floor = 1 }, { preset = "nees-ucla", floor = 3 }]',
+         "placements[0] 'roof'.shakers[1].floor", "1..2"),
         ('name = "stiff"', 'name = "soft"', "buildings[1].name", "used twice"),
         ("story_stiffnesses = [90, 70]", "story_stiffnesses = [90]", "buildings[1] 'stiff'.story_stiffnesses", ""),
         ("threshold = 0.15", "threshold = -1", "check.threshold", "positive"),

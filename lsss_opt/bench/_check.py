@@ -14,8 +14,8 @@ import numpy as np
 from scipy import signal
 
 from ..design import CommandDesign, DesignStatus
-from ..design._models import perfect_actuation_model
 from ..design.verify import LIMIT_KEYS, PEAK_TOLERANCE
+from ..model import perfect_actuation_model
 from ..problem import Problem
 
 __all__ = ["judge", "model_check"]

@@ -62,14 +62,15 @@ DENSE = "dense"
 def _dense_baseline(problem: Any) -> dict[str, Any]:
     """The paper's least squares (Eq. 23) with the dense G at the instance's N:
     perfect actuation, no limits, so less than the QP does; timed beside it."""
-    from ..discretize import newmark_explicit, simulate
     from ..least_squares import dense_memory_bytes, solve_dense
+    from ..model import newmark_models, simulate
 
-    building, dt = problem.building, problem.design.time_step
-    base = newmark_explicit(building, -building.mass @ np.ones(building.n_floors), dt)
-    load = np.zeros(building.n_floors)
-    load[problem.shaker_floor - 1] = -problem.shaker.moving_mass
-    top = newmark_explicit(building, load, dt)
+    base, top = newmark_models(
+        problem.building,
+        problem.design.time_step,
+        shaker_floors=problem.shaker_floors,
+        moving_masses=tuple(shaker.moving_mass for shaker in problem.shakers),
+    )
     n_steps = problem.ground_motion.n_samples - 1
     if dense_memory_bytes(top, n_steps) > 12 * 2**30:
         return {

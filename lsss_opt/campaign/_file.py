@@ -15,7 +15,7 @@
     [[records]]                   # or every file a glob matches, each named after its file
     glob = "records/*.AT2"
     format = "at2"
-    [[placements]]                # shakers as [shaker] tables (one a placement until several are supported)
+    [[placements]]                # shakers as [shaker] tables; several (each with its floor) drive together
     name = "roof"
     shakers = [{ preset = "nees-ucla", floor = 5 }]
     [design]                      # optional: a problem's [design] table for every case
@@ -200,7 +200,11 @@ def campaign_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pa
                     "title": f"{b_name} x {r_name} x {p_name}",
                     "building": dict(b_table),
                     "ground_motion": r_table,
-                    "shaker": shakers[p_name],
+                    **(
+                        {"shaker": shakers[p_name]}
+                        if isinstance(shakers[p_name], Mapping)
+                        else {"shakers": shakers[p_name]}
+                    ),
                     "design": {"time_step": record_step, **design},
                 }
                 problem = _problem(mapping, base_dir, source, b_label, r_label, p_label)
@@ -246,19 +250,20 @@ def _unique(name: str, seen: set[str], field_name: str) -> None:
     seen.add(name)
 
 
-def _shaker(table: Mapping[str, Any], label: str) -> dict[str, Any]:
+def _shaker(table: Mapping[str, Any], label: str) -> dict[str, Any] | list[dict[str, Any]]:
+    """One shaker's table (a placement of one), or the list of several (each with its ``floor``)."""
     unknown = sorted(set(table) - {"shakers"})
     if unknown:
         raise InputError(f"{label}.{unknown[0]}", "unknown key; expected name and shakers = [{ preset = ..., ... }]")
     shakers = table.get("shakers")
     if not isinstance(shakers, list) or not shakers or not all(isinstance(s, Mapping) for s in shakers):
         raise InputError(f"{label}.shakers", f"got {shakers!r}; expected a list of [shaker] tables")
-    if len(shakers) > 1:
-        raise InputError(
-            f"{label}.shakers",
-            f"got {len(shakers)} shakers; several shakers in one placement are not supported yet: give one",
-        )
-    return dict(shakers[0])
+    if len(shakers) == 1:
+        return dict(shakers[0])
+    for index, shaker in enumerate(shakers):
+        if "floor" not in shaker:
+            raise InputError(f"{label}.shakers[{index}].floor", "missing; with several shakers each names its floor")
+    return [dict(shaker) for shaker in shakers]
 
 
 def _records(data: Mapping[str, Any], base_dir: Path) -> list[tuple[str, str, dict[str, Any], str, float, str]]:
@@ -343,9 +348,20 @@ def _problem(
     try:
         return problem_from_mapping(mapping, base_dir=base_dir, source=source)
     except InputError as exc:
-        for label, section in ((building, "building"), (record, "ground_motion"), (placement, "shaker")):
+        for label, section in (
+            (building, "building"),
+            (record, "ground_motion"),
+            (placement, "shakers"),
+            (placement, "shaker"),
+        ):
             if exc.field.startswith(section):
-                shown = label + ".shakers[0]" if section == "shaker" else label
+                shown = (
+                    label + ".shakers[0]"
+                    if section == "shaker"
+                    else label + ".shakers"
+                    if section == "shakers"
+                    else label
+                )
                 raise InputError(_rename(exc.field, shown, section), exc.message) from None
         raise
 

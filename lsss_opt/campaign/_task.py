@@ -38,6 +38,12 @@ _LIMIT_WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "flow"}
 _CASE_ERRORS = (LsssError, ValueError, ArithmeticError, np.linalg.LinAlgError)
 
 
+def _limit_word(key: str) -> str:
+    """``stroke`` for ``stroke_m``; ``shaker2 stroke`` for ``shaker2.stroke_m`` (several shakers)."""
+    owner, dot, base = key.partition(".")
+    return f"{owner} {_LIMIT_WORDS[base]}" if dot else _LIMIT_WORDS[key]
+
+
 def error_row(case: CampaignCase, message: str, seconds: float | None = None) -> dict[str, Any]:
     """The row of a case that produced no result."""
     return {
@@ -79,7 +85,7 @@ def run_case(case: CampaignCase, check: CheckSettings) -> dict[str, Any]:
             design = design_command(problem.at_scale(best), solver=check.solver)
             margin = problem.design.margin
             active = {k: v for k, v in design.utilization.items() if v >= 1 - margin - 1e-3}
-            binding = _LIMIT_WORDS[max(active, key=active.__getitem__)] if active else "none"
+            binding = _limit_word(max(active, key=active.__getitem__)) if active else "none"
             nrms = next(p.nrms_max for p in report.capacity_curve if p.scale == best)
     except _CASE_ERRORS as exc:
         return {"row": error_row(case, f"{type(exc).__name__}: {exc}", time.perf_counter() - start), "capacity": None}

@@ -18,6 +18,11 @@ _EXPORTS: dict[str, str] = {
     "CurvePoint": "_types",
     "EnvelopeDemand": "_envelope",
     "MethodDemand": "_demand",
+    "Placement": "_placements",
+    "PlacementComparison": "_placements",
+    "compare_placements": "_placements",
+    "parse_placements": "_placements",
+    "placements_json": "_placements",
     "capacity_json": "_check",
     "capacity_lines": "_envelope",
     "check_capacity": "_check",
@@ -34,12 +39,17 @@ __all__ = [
     "CurvePoint",
     "EnvelopeDemand",
     "MethodDemand",
+    "Placement",
+    "PlacementComparison",
     "capacity_json",
     "capacity_lines",
     "check_capacity",
+    "compare_placements",
     "envelope_demand",
     "envelope_demands",
     "paper_method_demands",
+    "parse_placements",
+    "placements_json",
     "report_figures",
     "report_html",
 ]
@@ -52,4 +62,5 @@ if TYPE_CHECKING:
     from ._envelope import EnvelopeDemand, capacity_lines, envelope_demand
     from ._figures import envelope_demands, report_figures
     from ._html import report_html
+    from ._placements import Placement, PlacementComparison, compare_placements, parse_placements, placements_json
     from ._types import CapacityReport, CheckedCommand, CurvePoint

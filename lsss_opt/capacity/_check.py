@@ -9,14 +9,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._signals import nest_per_shaker
 from ..design import ActiveInterval, CommandDesign, DesignStatus, Verification, design_command
-from ..design._models import base_response
 from ..errors import InputError
 from ..metrics import floor_errors
+from ..model import base_response
 from ..problem import Problem
 from ..solvers import check_solver
 from ._demand import MethodDemand, _play, paper_method_demands
-from ._summary import summary_lines
+from ._summary import shaker_demand_lines, summary_lines
 from ._types import CapacityReport, CheckedCommand, CurvePoint
 
 __all__ = ["capacity_json", "check_capacity"]
@@ -45,7 +46,16 @@ def _command_nrms(problem: Problem, verification: Verification) -> tuple[dict[st
 
 
 def _on_limit(verification: Verification) -> tuple[ActiveInterval, ...]:
-    traces = {"stroke_m": verification.stroke, "force_n": verification.force, "flow_m3_s": verification.flow}
+    traces = {}
+    for key, values in (
+        ("stroke_m", verification.stroke),
+        ("force_n", verification.force),
+        ("flow_m3_s", verification.flow),
+    ):
+        if values.ndim == 1:
+            traces[key] = values
+        else:  # several shakers: a column each
+            traces.update({f"shaker{i + 1}.{key}": column for i, column in enumerate(values.T)})
     intervals = []
     for key, trace in traces.items():
         for side, sign in (("upper", 1.0), ("lower", -1.0)):
@@ -141,9 +151,12 @@ def check_capacity(
     if command is not None:
         samples = np.asarray(command, dtype=float)
         expected = problem.ground_motion.n_samples
-        if samples.ndim != 1 or samples.size != expected or not np.all(np.isfinite(samples)):
+        shape = (expected,) if problem.n_shakers == 1 else (expected, problem.n_shakers)
+        if samples.shape != shape or not np.all(np.isfinite(samples)):
             raise InputError(
-                "command", f"got {samples.size} samples; expected {expected} finite samples at the design steps [m]"
+                "command",
+                f"got {samples.shape[0] if samples.ndim else 0} samples of {samples.shape[1:] or 1} command(s);"
+                f" expected {expected} finite samples of {problem.n_shakers} command(s) at the design steps [m]",
             )
     check_solver(solver)
     say = progress or (lambda _line: None)
@@ -195,10 +208,11 @@ def check_capacity(
             design.reference_acceleration,
         )
         curve, best = _design_curve(problem, design, unconstrained_max, scales, nrms_threshold, solver, say)
-    limits = {"stroke_m": problem.shaker.stroke, "force_n": problem.shaker.force, "flow_m3_s": problem.shaker.flow}
+    limits = _limits(problem)
     stopped_by, summary = summary_lines(
         problem, methods, checked, design, unconstrained_max, best, nrms_threshold, curve
     )
+    summary = (*summary, *shaker_demand_lines(problem, checked))
     for line in summary:
         say(line)
     return CapacityReport(
@@ -215,6 +229,17 @@ def check_capacity(
         stopped_by=stopped_by,
         summary=summary,
     )
+
+
+def _limits(problem: Problem) -> dict[str, float]:
+    """Capacities by report key: ``stroke_m``, ... (one shaker), ``shaker1.stroke_m``, ... (several)."""
+    limits = {}
+    for index, shaker in enumerate(problem.shakers):
+        prefix = "" if problem.n_shakers == 1 else f"shaker{index + 1}."
+        limits.update(
+            {f"{prefix}stroke_m": shaker.stroke, f"{prefix}force_n": shaker.force, f"{prefix}flow_m3_s": shaker.flow}
+        )
+    return limits
 
 
 def _given_curve(
@@ -297,9 +322,9 @@ def capacity_json(report: CapacityReport) -> dict[str, Any]:
     def method(demand: MethodDemand) -> dict[str, Any]:
         verification = demand.verification
         return {
-            "peaks": verification.peaks,
-            "utilization": verification.utilization,
-            "peak_times_s": verification.peak_times,
+            "peaks": nest_per_shaker(verification.peaks),
+            "utilization": nest_per_shaker(verification.utilization),
+            "peak_times_s": nest_per_shaker(verification.peak_times),
             "binding": demand.binding,
             **({"max_scale": demand.max_scale} if demand.max_scale is not None else {}),
             "notes": list(demand.notes),
@@ -309,7 +334,11 @@ def capacity_json(report: CapacityReport) -> dict[str, Any]:
     return {
         "problem": report.problem.title,
         "scale": report.problem.scale,
-        "limits": report.limits,
+        "shakers": [
+            {"name": shaker.name, "floor": floor}
+            for shaker, floor in zip(report.problem.shakers, report.problem.shaker_floors, strict=True)
+        ],
+        "limits": nest_per_shaker(report.limits),
         "checked_command": checked.label,
         "given_command": checked.given,
         "methods": {name: method(demand) for name, demand in report.methods.items()},
@@ -324,9 +353,9 @@ def capacity_json(report: CapacityReport) -> dict[str, Any]:
                 "nrms_max": p.nrms_max,
                 "status": p.status,
                 "binding": list(p.binding),
-                "peaks": p.peaks,
-                "peak_times_s": p.peak_times,
-                "utilization": p.utilization,
+                "peaks": nest_per_shaker(p.peaks),
+                "peak_times_s": nest_per_shaker(p.peak_times),
+                "utilization": nest_per_shaker(p.utilization),
             }
             for p in report.capacity_curve
         ],

@@ -29,9 +29,8 @@ from numpy.typing import NDArray
 
 from ..csi import coupled_model, csi_corrected_filter, default_lowpass_frequency, h_csi
 from ..design import Verification, verify_command
-from ..design._models import perfect_actuation_model
-from ..discretize import newmark_explicit, simulate
 from ..least_squares import solve_sparse
+from ..model import newmark_models, perfect_actuation_model, simulate
 from ..problem import Problem
 from ..transfer_function import padded_length, transfer_function_method
 
@@ -73,12 +72,13 @@ class MethodDemand:
 def _play(
     problem: Problem, method: str, command: NDArray[np.float64], notes: tuple[str, ...], linear: bool
 ) -> MethodDemand:
+    one = problem.n_shakers == 1
     verification = verify_command(
         problem.building,
-        problem.shaker,
+        problem.shaker if one else problem.shakers,
         command,
         problem.design.time_step,
-        shaker_floor=problem.shaker_floor,
+        shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
         fine_factor=problem.design.fine_factor,
         post_roll=problem.design.post_roll,
         pade_order=problem.design.pade_order,
@@ -92,8 +92,12 @@ def _play(
 def _perfect_actuation(problem: Problem, acceleration: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
     model = perfect_actuation_model(problem)
     states = simulate(model.system, acceleration)
-    outputs = states @ model.output_matrix.T + acceleration[:, None] * model.feedthrough[:, 0][None, :]
-    return outputs[:, model.output_names.index("x_sa")], outputs[:, model.output_names.index("stroke")]
+    inputs = acceleration.reshape(acceleration.shape[0], -1)
+    outputs = states @ model.output_matrix.T + inputs @ model.feedthrough.T
+    tags = [model.shaker_tag(index) for index in range(model.n_shakers)]
+    x_sa = outputs[:, model.outputs.indices([f"x_sa{tag}" for tag in tags])]
+    stroke = outputs[:, model.outputs.indices([f"stroke{tag}" for tag in tags])]
+    return (x_sa[:, 0], stroke[:, 0]) if len(tags) == 1 else (x_sa, stroke)
 
 
 def _csi_corrected(problem: Problem, shaker_displacement: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
@@ -113,17 +117,30 @@ def _csi_corrected(problem: Problem, shaker_displacement: NDArray[np.float64]) -
 
 def paper_method_demands(problem: Problem) -> dict[str, MethodDemand]:
     """Demand of the paper's least-squares and transfer-function commands, each
-    without and with the CSI pre-correction of Eq. 37."""
+    without and with the CSI pre-correction of Eq. 37.
+
+    With several shakers only the least-squares command (Eq. 23, one input a
+    shaker, without CSI correction): Eqs. 12 and 37 are written for one shaker.
+    """
     building, shaker, dt = problem.building, problem.shaker, problem.design.time_step
     ground = problem.ground_motion.acceleration
-    n = building.n_floors
-    base = newmark_explicit(building, -building.mass @ np.ones(n), dt)
-    load = np.zeros(n)
-    load[problem.shaker_floor - 1] = -shaker.moving_mass
-    top = newmark_explicit(building, load, dt)
+    base, top = newmark_models(
+        building,
+        dt,
+        shaker_floors=problem.shaker_floors,
+        moving_masses=tuple(one.moving_mass for one in problem.shakers),
+    )
     reference = simulate(base, np.concatenate([[0.0], ground]))[1:]
     # The paper's sample j drives step j + 1; on the playback timeline it is at j dt.
     least_squares = solve_sparse(top, reference).shaker_input
+    if problem.n_shakers > 1:
+        _, stroke = _perfect_actuation(problem, least_squares)
+        origin = f"least squares (Eq. 23, Newmark explicit, Eq. 19 unweighted), {problem.n_shakers} shakers"
+        return {
+            "least_squares": _play(
+                problem, "least_squares", stroke, (f"{origin}; commands = the strokes they imply (x_c = x_s)",), True
+            )
+        }
     tfm = transfer_function_method(
         building,
         ground,

@@ -8,7 +8,7 @@ import textwrap
 import numpy as np
 
 from .._figures import limits_figure, nrms_figure, png, pyplot, response_figures
-from .._html import LIMIT_NAMES
+from .._html import LIMIT_NAMES, split_shaker
 from ..csi import csi_corrected_filter, default_lowpass_frequency, h_csi
 from ..transfer_function import transfer_function_filter
 from ._envelope import MEASURED, EnvelopeDemand, capacity_lines, envelope_demand
@@ -183,7 +183,7 @@ def _curve(report: CapacityReport) -> bytes:
     # Nested markers: a scale where several limits bind shows each.
     markers = {"stroke_m": ("o", 12), "force_n": ("s", 7), "flow_m3_s": ("^", 4)}
     for key, (marker, size) in markers.items():
-        on = [p for p in points if key in p.binding]
+        on = [p for p in points if key in {split_shaker(k)[1] for k in p.binding}]
         if on:
             axis.plot(
                 [p.scale for p in on], [p.nrms_max for p in on], marker, ms=size, mfc="none", mew=1.6,
@@ -220,20 +220,37 @@ def _curve(report: CapacityReport) -> bytes:
 
 def report_figures(report: CapacityReport) -> dict[str, bytes]:
     """Every figure of the report, by file name (headings in :data:`FIGURE_TITLES`)."""
-    figures = {"envelope.png": _envelope(report)}
+    several = report.problem.n_shakers > 1
+    # The envelope, H_CSI and the filters of Eqs. 12 and 37 are one shaker's: drawn for one shaker only.
+    figures = {} if several else {"envelope.png": _envelope(report)}
     checked = report.checked
     if checked.verification is not None:
         verification = checked.verification
-        figures["command.png"] = limits_figure(
-            checked.time,
-            checked.command,
-            {"stroke_m": verification.stroke, "force_n": verification.force, "flow_m3_s": verification.flow},
-            report.limits,
-            active=[(a.limit, a.start, a.end) for a in checked.active],
-            title=f"The {checked.label} and what it asks of the shaker (limits dashed)",
-            peaks=verification.peaks,
-            peak_times=verification.peak_times,
-        )
+        commands = checked.command.reshape(checked.command.shape[0], -1)
+        for index in range(commands.shape[1]):
+            prefix = f"shaker{index + 1}." if several else ""
+
+            def own(values: dict, prefix: str = prefix) -> dict:
+                return {key[len(prefix) :]: value for key, value in values.items() if key.startswith(prefix)}
+
+            def column(values: np.ndarray, index: int = index) -> np.ndarray:
+                return values if values.ndim == 1 else values[:, index]
+
+            who = f"shaker {index + 1}" if several else "the shaker"
+            figures[f"command{index + 1}.png" if several else "command.png"] = limits_figure(
+                checked.time,
+                commands[:, index],
+                {
+                    "stroke_m": column(verification.stroke),
+                    "force_n": column(verification.force),
+                    "flow_m3_s": column(verification.flow),
+                },
+                own(report.limits),
+                active=[(a.limit[len(prefix) :], a.start, a.end) for a in checked.active if a.limit.startswith(prefix)],
+                title=f"The {checked.label} and what it asks of {who} (limits dashed)",
+                peaks=own(verification.peaks),
+                peak_times=own(verification.peak_times),
+            )
         figures.update(
             response_figures(
                 checked.time,
@@ -246,6 +263,7 @@ def report_figures(report: CapacityReport) -> dict[str, bytes]:
         if report.problem.building.n_floors > 3:
             figures["nrms.png"] = nrms_figure(checked.nrms, label=checked.label, threshold=report.nrms_threshold)
     figures["capacity_curve.png"] = _curve(report)
-    figures["h_csi.png"] = _csi(report)
-    figures["filters.png"] = _filters(report)
+    if not several:
+        figures["h_csi.png"] = _csi(report)
+        figures["filters.png"] = _filters(report)
     return figures

@@ -6,7 +6,7 @@ import html
 
 from .._html import STYLE, figure_html, floor_nrms_table, limit_header, limit_text, table_html
 from ._figures import FIGURE_TITLES
-from ._summary import LIMIT_WORDS
+from ._summary import limit_word
 from ._types import CapacityReport
 
 __all__ = ["report_html"]
@@ -18,7 +18,17 @@ METHOD_NAMES = {
     "tfm_csi": "transfer function, CSI pre-corrected (Eq. 37)",
     "qp": "constrained design (QP, verified)",
 }
-_KEYS = ("stroke_m", "force_n", "flow_m3_s")
+
+
+def _shakers_text(problem) -> str:
+    parts = []
+    for index, (shaker, floor) in enumerate(zip(problem.shakers, problem.shaker_floors, strict=True)):
+        label = "shaker" if problem.n_shakers == 1 else f"shaker {index + 1}"
+        parts.append(
+            f"{label} {html.escape(shaker.name)} on floor {floor} (limits stroke &plusmn;{shaker.stroke:.3f} m,"
+            f" force {shaker.force / 1000:.2f} kN, flow {shaker.flow * 60000:.1f} lpm)"
+        )
+    return "; ".join(parts)
 
 
 def _use(value: float) -> str:
@@ -36,34 +46,35 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
     limits = report.limits
     checked = report.checked
     names = {**METHOD_NAMES, "given": checked.label}
+    keys = list(limits)  # one shaker: stroke_m, force_n, flow_m3_s; several: shaker1.stroke_m, ...
     rows = []
     for name, demand in report.methods.items():
         verification = demand.verification
         cells = [html.escape(names.get(name, name))]
-        for key in _KEYS:
+        for key in keys:
             cells += [
                 limit_text(key, verification.peaks[key]),
                 f"{verification.peak_times[key]:.2f}",
                 _use(verification.utilization[key]),
             ]
-        cells += [html.escape(LIMIT_WORDS[demand.binding]), _optional(demand.max_scale, ".4g")]
+        cells += [html.escape(limit_word(demand.binding)), _optional(demand.max_scale, ".4g")]
         rows.append(cells)
     header = ["command"]
-    for key in _KEYS:
+    for key in keys:
         header += [f"peak {limit_header(key)}", "at [s]", "of capacity"]
     demand_table = table_html([*header, "largest use", "fits up to scale"], rows)
     curve_rows = []
     for p in report.capacity_curve:
         cells = [f"{p.scale:.4g}", _optional(p.nrms_max), html.escape(p.status.replace("_", " "))]
-        cells.append(html.escape(", ".join(LIMIT_WORDS[k] for k in p.binding) or "none"))
-        for key in _KEYS:
+        cells.append(html.escape(", ".join(limit_word(k) for k in p.binding) or "none"))
+        for key in keys:
             if p.peaks:
                 cells += [limit_text(key, p.peaks[key]), f"{p.peak_times[key]:.2f}"]
             else:
                 cells += ["", ""]
         curve_rows.append(cells)
     curve_header = ["scale", "largest displacement NRMS", "status", "binding limit"]
-    for key in _KEYS:
+    for key in keys:
         curve_header += [f"peak {limit_header(key)}", "at [s]"]
     curve_table = table_html(curve_header, curve_rows)
     active_rows = [
@@ -102,10 +113,8 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
 <html lang="en"><head><meta charset="utf-8"><title>Capacity check: {html.escape(problem.title)}</title>
 <style>{STYLE}</style></head><body>
 <h1>Capacity check</h1>
-<p class="note">{html.escape(problem.title)} &mdash; shaker {html.escape(problem.shaker.name)} on floor
-{problem.shaker_floor}; record scale {problem.scale:g}; design step {problem.design.time_step:g} s; limits
-stroke &plusmn;{limits["stroke_m"]:.3f} m, force {limits["force_n"] / 1000:.2f} kN,
-flow {limits["flow_m3_s"] * 60000:.1f} lpm. This report is about {about}.</p>
+<p class="note">{html.escape(problem.title)} &mdash; {_shakers_text(problem)}; record scale {problem.scale:g};
+design step {problem.design.time_step:g} s. This report is about {about}.</p>
 <div id="summary"><ul>{summary}</ul></div>
 <h2>Demand against the limits</h2>
 <p class="note">Peaks from the continuous coupled model on a grid {problem.design.fine_factor}x finer than the design

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .._html import limit_text
+from .._html import limit_text, split_shaker
 from ..design import CommandDesign
 from ..problem import Problem
 from ._demand import MethodDemand
@@ -13,20 +13,30 @@ from ._demand import MethodDemand
 if TYPE_CHECKING:
     from ._types import CheckedCommand, CurvePoint
 
-__all__ = ["LIMIT_WORDS", "peak_text", "summary_lines"]
+__all__ = ["LIMIT_WORDS", "limit_word", "peak_text", "shaker_demand_lines", "summary_lines"]
 
 LIMIT_WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "oil flow"}
 _UNITS = {"stroke_m": "m", "force_n": "kN", "flow_m3_s": "lpm"}
 
 
+def limit_word(key: str) -> str:
+    """``"stroke"`` for ``"stroke_m"``, ``"shaker 2 stroke"`` for ``"shaker2.stroke_m"``."""
+    prefix, base = split_shaker(key)
+    return prefix + LIMIT_WORDS[base]
+
+
 def peak_text(key: str, peak: float, time: float, use: float | None = None) -> str:
     """``"stroke 0.362 m at 5.32 s (0.95 of capacity)"``."""
     share = "" if use is None else f" ({use:.2f} of capacity)"
-    return f"{LIMIT_WORDS[key]} {limit_text(key, peak)} {_UNITS[key]} at {time:.2f} s{share}"
+    return f"{limit_word(key)} {limit_text(key, peak)} {_UNITS[split_shaker(key)[1]]} at {time:.2f} s{share}"
+
+
+def _whose(key: str) -> str:
+    return "the " if split_shaker(key)[0] else "the shaker's "
 
 
 def _words(keys: tuple[str, ...] | list[str]) -> str:
-    words = [LIMIT_WORDS[key] for key in keys]
+    words = [limit_word(key) for key in keys]
     return ", ".join(words[:-1]) + " and " + words[-1] if len(words) > 1 else (words[0] if words else "no limit")
 
 
@@ -74,6 +84,25 @@ def _stops(best: float, curve: tuple[CurvePoint, ...], threshold: float) -> tupl
     return "solver", f"The solver stops it: at scale {first.scale:.4g} the design ended {first.status}{where}."
 
 
+def shaker_demand_lines(problem: Problem, checked: CheckedCommand) -> tuple[str, ...]:
+    """One sentence a shaker (several shakers only): what the checked command asks of it."""
+    verification = checked.verification
+    if problem.n_shakers == 1 or verification is None:
+        return ()
+    lines = []
+    for index, floor in enumerate(problem.shaker_floors):
+        prefix = f"shaker{index + 1}."
+        keys = [key for key in verification.limits if key.startswith(prefix)]
+        peaks = ", ".join(
+            peak_text(
+                key[len(prefix) :], verification.peaks[key], verification.peak_times[key], verification.utilization[key]
+            )
+            for key in keys
+        )
+        lines.append(f"Shaker {index + 1} (floor {floor}, {problem.shakers[index].name}): {peaks}.")
+    return tuple(lines)
+
+
 def summary_lines(
     problem: Problem,
     methods: dict[str, MethodDemand],
@@ -91,7 +120,7 @@ def summary_lines(
     use = least.verification.utilization[least.binding]
     verdict = "exceeds" if use > 1 else "fits"
     lines.append(
-        f"The paper's least-squares command {verdict} the shaker's {LIMIT_WORDS[least.binding]} limit at scale"
+        f"The paper's least-squares command {verdict} {_whose(least.binding)}{limit_word(least.binding)} limit at scale"
         f" {problem.scale:g} ({use:.2f} of capacity); it fits every limit up to scale {least.max_scale:.4g}."
     )
     verification = checked.verification
@@ -99,7 +128,7 @@ def summary_lines(
         over = [k for k, v in verification.utilization.items() if v > 1 + 1e-6]
         peaks = ", ".join(
             peak_text(k, verification.peaks[k], verification.peak_times[k], verification.utilization[k])
-            for k in ("stroke_m", "force_n", "flow_m3_s")
+            for k in verification.limits
         )
         fits = f"exceeds {_limits(over)}" if over else "fits every limit"
         lines.append(
@@ -130,7 +159,7 @@ def summary_lines(
             stopped_by = "capacity"
             lines.append(
                 f"Largest reproducible scale (displacement NRMS <= {threshold}): {best:.4g}, the command scaled with"
-                f" the record; the {LIMIT_WORDS[binding]} capacity stops it there (the response is linear in the"
+                f" the record; the {limit_word(binding)} capacity stops it there (the response is linear in the"
                 " scale and its NRMS does not change)."
             )
     elif unconstrained_max > threshold:

@@ -5,7 +5,15 @@ from __future__ import annotations
 
 from ._html import design_figures, design_report_html, fidelity_line
 from ._iterate_report import iteration_html, iteration_json
-from ._report import COMMAND_COLUMNS, design_report, read_command_csv, read_command_samples, write_command_csv
+from ._report import (
+    COMMAND_COLUMNS,
+    command_columns,
+    design_report,
+    read_command_csv,
+    read_command_samples,
+    read_command_table,
+    write_command_csv,
+)
 from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
 from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
 from .iterate import (
@@ -29,6 +37,7 @@ __all__ = [
     "IterationStatus",
     "SolveTry",
     "Verification",
+    "command_columns",
     "design_command",
     "design_figures",
     "design_report",
@@ -40,6 +49,7 @@ __all__ = [
     "iteration_json",
     "read_command_csv",
     "read_command_samples",
+    "read_command_table",
     "verify_command",
     "write_command_csv",
 ]

@@ -10,7 +10,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._html import LIMIT_NAMES, STYLE, figure_html, floor_nrms_table, limit_header, limit_text, table_html
+from .._html import (
+    LIMIT_NAMES,
+    STYLE,
+    figure_html,
+    floor_nrms_table,
+    limit_header,
+    limit_text,
+    split_shaker,
+    table_html,
+)
 
 if TYPE_CHECKING:
     from ..problem import Problem
@@ -21,7 +30,6 @@ __all__ = ["DEFAULT_NRMS_THRESHOLD", "design_figures", "design_report_html", "fi
 #: Largest per-floor displacement NRMS (Eq. 28) that counts as reproducing the record [-].
 DEFAULT_NRMS_THRESHOLD = 0.15
 
-_KEYS = ("stroke_m", "force_n", "flow_m3_s")
 _WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "oil flow"}
 
 _TITLES = {
@@ -80,19 +88,43 @@ def design_figures(design: CommandDesign, *, nrms_threshold: float = DEFAULT_NRM
     verification = design.verification
     if verification is None:
         return {}
-    figures = {
-        "command.png": limits_figure(
-            design.time,
-            design.command,
-            {"stroke_m": verification.stroke, "force_n": verification.force, "flow_m3_s": verification.flow},
-            design.limits,
-            active=[(a.limit, a.start, a.end) for a in design.active],
-            title="The designed command and what it asks of the shaker (capacities dashed)",
-            active_label="on its design limit",
-            peaks=verification.peaks,
-            peak_times=verification.peak_times,
-        )
-    }
+    if design.command.ndim == 1:
+        figures = {
+            "command.png": limits_figure(
+                design.time,
+                design.command,
+                {"stroke_m": verification.stroke, "force_n": verification.force, "flow_m3_s": verification.flow},
+                design.limits,
+                active=[(a.limit, a.start, a.end) for a in design.active],
+                title="The designed command and what it asks of the shaker (capacities dashed)",
+                active_label="on its design limit",
+                peaks=verification.peaks,
+                peak_times=verification.peak_times,
+            )
+        }
+    else:  # one figure a shaker
+        figures = {}
+        for index in range(design.command.shape[1]):
+            prefix = f"shaker{index + 1}."
+
+            def own(values: dict, prefix: str = prefix) -> dict:
+                return {key[len(prefix) :]: value for key, value in values.items() if key.startswith(prefix)}
+
+            figures[f"command{index + 1}.png"] = limits_figure(
+                design.time,
+                design.command[:, index],
+                {
+                    "stroke_m": verification.stroke[:, index],
+                    "force_n": verification.force[:, index],
+                    "flow_m3_s": verification.flow[:, index],
+                },
+                own(design.limits),
+                active=[(a.limit[len(prefix) :], a.start, a.end) for a in design.active if a.limit.startswith(prefix)],
+                title=f"Shaker {index + 1}'s command and what it asks of it (capacities dashed)",
+                active_label="on its design limit",
+                peaks=own(verification.peaks),
+                peak_times=own(verification.peak_times),
+            )
     figures.update(
         response_figures(
             design.time,
@@ -107,8 +139,24 @@ def design_figures(design: CommandDesign, *, nrms_threshold: float = DEFAULT_NRM
     return figures
 
 
+def _shakers_text(problem: Problem) -> str:
+    parts = []
+    for index, (shaker, floor) in enumerate(zip(problem.shakers, problem.shaker_floors, strict=True)):
+        label = "shaker" if problem.n_shakers == 1 else f"shaker {index + 1}"
+        parts.append(
+            f"{label} {html.escape(shaker.name)} on floor {floor} (capacities stroke &plusmn;{shaker.stroke:.3f} m,"
+            f" force {shaker.force / 1000:.2f} kN, flow {shaker.flow * 60000:.1f} lpm)"
+        )
+    return "; ".join(parts)
+
+
 def _seconds(value: float) -> str:
     return f"{value:.3f}" if np.isfinite(value) else ""
+
+
+def _word(key: str) -> str:
+    prefix, base = split_shaker(key)
+    return prefix + _WORDS[base]
 
 
 def _summary(design: CommandDesign, problem: Problem, nrms_threshold: float) -> list[str]:
@@ -128,16 +176,17 @@ def _summary(design: CommandDesign, problem: Problem, nrms_threshold: float) -> 
             f" NRMS {worst:.3f}; largest acceleration NRMS"
             f" {max(v for k, v in design.nrms.items() if k.startswith('a')):.3f})."
         )
+    keys = list(design.limits)
     if design.peaks:
         peaks = "; ".join(
-            f"{_WORDS[k]} {limit_text(k, design.peaks[k])} {LIMIT_NAMES[k][1]}"
+            f"{_word(k)} {limit_text(k, design.peaks[k])} {LIMIT_NAMES[split_shaker(k)[1]][1]}"
             f" at {design.peak_times[k]:.2f} s ({design.utilization[k]:.2f} of capacity)"
-            for k in _KEYS
+            for k in keys
         )
         lines.append(f"Peaks on the coupled model: {peaks}.")
-    on = sorted({a.limit for a in design.active}, key=_KEYS.index)
+    on = sorted({a.limit for a in design.active}, key=keys.index)
     if on:
-        counts = ", ".join(f"{_WORDS[k]} ({sum(1 for a in design.active if a.limit == k)} stretches)" for k in on)
+        counts = ", ".join(f"{_word(k)} ({sum(1 for a in design.active if a.limit == k)} stretches)" for k in on)
         lines.append(f"It sits on its design limit for: {counts}.")
     elif design.verified:
         lines.append("It does not reach any design limit: the record at this scale fits the shaker freely.")
@@ -171,10 +220,9 @@ def design_report_html(
     """
     if figures is None:
         figures = design_figures(design, nrms_threshold=nrms_threshold)
-    shaker = problem.shaker
     summary = "".join(f"<li>{html.escape(line)}</li>" for line in _summary(design, problem, nrms_threshold))
     limit_rows = []
-    for key in _KEYS:
+    for key in design.limits:
         peak = design.peaks.get(key)
         use = design.utilization.get(key)
         css = ' class="over"' if use is not None and use > 1 + 1e-6 else ""
@@ -230,11 +278,9 @@ def design_report_html(
 <html lang="en"><head><meta charset="utf-8"><title>Design report: {html.escape(problem.title)}</title>
 <style>{STYLE}</style></head><body>
 <h1>Design report</h1>
-<p class="note">{html.escape(problem.title)} &mdash; {problem.building.n_floors} floors; shaker
-{html.escape(shaker.name)} on floor {problem.shaker_floor}; record {html.escape(problem.ground_motion.name)} at scale
-{problem.scale:g}; design step {problem.design.time_step:g} s{fine}; margin {problem.design.margin:g};
-capacities stroke &plusmn;{shaker.stroke:.3f} m, force {shaker.force / 1000:.2f} kN,
-flow {shaker.flow * 60000:.1f} lpm.</p>
+<p class="note">{html.escape(problem.title)} &mdash; {problem.building.n_floors} floors;
+{_shakers_text(problem)}; record {html.escape(problem.ground_motion.name)} at scale
+{problem.scale:g}; design step {problem.design.time_step:g} s{fine}; margin {problem.design.margin:g}.</p>
 <div id="summary"><ul>{summary}</ul></div>
 <h2>Against the limits</h2>
 {limits_table}

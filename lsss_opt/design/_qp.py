@@ -34,13 +34,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.linalg import expm
 
+from ..discretize import hold_matrices
 from ..errors import InputError
+from ..lifted import Lifting
+from ..model import DesignModel
 from ..problem import Problem
 from ..solvers import QuadraticProgram
-from ._lifting import Lifting
-from ._models import LIMIT_OUTPUTS, DesignModel
 from ._stagewise import StageForm
 
 __all__ = [
@@ -65,7 +65,7 @@ class TrackedOutputs:
     rows : ndarray
         :math:`C_t` (n_t, nz) on the model's states.
     feedthrough : ndarray
-        :math:`D_t` (n_t,).
+        :math:`D_t` (n_t,) with one input, (n_t, nu) with several.
     reference : ndarray
         :math:`r` (N, n_t) at steps 1..N.
     weights : ndarray
@@ -94,7 +94,7 @@ def build_tracked_outputs(problem: Problem, model: DesignModel, reference: NDArr
         return TrackedOutputs(
             names=model.output_names,
             rows=model.output_matrix,
-            feedthrough=model.feedthrough[:, 0],
+            feedthrough=model.feedthrough[:, 0] if model.n_inputs == 1 else model.feedthrough,
             reference=reference,
             weights=np.full(reference.shape[1], weight),
         )
@@ -109,7 +109,7 @@ def build_tracked_outputs(problem: Problem, model: DesignModel, reference: NDArr
     references: list[NDArray[np.float64]] = []
     raw_weights: list[float] = []
 
-    def add(name: str, row: NDArray[np.float64], d: float, ref: NDArray[np.float64], weight: float) -> None:
+    def add(name: str, row: NDArray[np.float64], d, ref: NDArray[np.float64], weight: float) -> None:
         if weight > 0:
             names.append(name)
             rows.append(row)
@@ -138,7 +138,8 @@ def build_tracked_outputs(problem: Problem, model: DesignModel, reference: NDArr
         row = sum(
             stiffness_sum[i] * model.row(f"x{i + 1}")[0] + damping_sum[i] * model.row(f"v{i + 1}")[0] for i in range(n)
         )
-        add("base_shear", row, 0.0, x_ref @ stiffness_sum + v_ref @ damping_sum, weights_table.base_shear)
+        no_input = 0.0 if model.n_inputs == 1 else np.zeros(model.n_inputs)
+        add("base_shear", row, no_input, x_ref @ stiffness_sum + v_ref @ damping_sum, weights_table.base_shear)
     reference_matrix = np.column_stack(references)
     n_steps = reference_matrix.shape[0]
     mean_square = np.mean(reference_matrix**2, axis=0)
@@ -166,13 +167,7 @@ def intersample_matrices(
     from one exponential of :math:`\\theta [[a, b, 0], [0, 0, I], [0, 0, 0]] \\Delta t`
     (the input ramps by :math:`u(k+1) - u(k)` over the whole step).
     """
-    nx, nu = b.shape
-    augmented = np.zeros((nx + 2 * nu, nx + 2 * nu))
-    augmented[:nx, :nx] = a * time_step
-    augmented[:nx, nx : nx + nu] = b * time_step
-    augmented[nx : nx + nu, nx + nu :] = np.eye(nu)
-    exponential = expm(fraction * augmented)
-    return exponential[:nx, :nx], exponential[:nx, nx : nx + nu], exponential[:nx, nx + nu :]
+    return hold_matrices(a, b, time_step, fraction)
 
 
 class _Triplets:
@@ -274,22 +269,25 @@ class DesignQP:
         """States z(0..N+P) and inputs u(0..N+P): the post-roll appended, the command held at u_N."""
         if self.post_steps == 0:
             return states, inputs
-        last = np.concatenate([states[-1], [inputs[-1]]])
+        last = np.concatenate([states[-1], np.atleast_1d(inputs[-1])])
         after = self.post_maps[1:] @ last
-        return np.vstack([states, after]), np.concatenate([inputs, np.full(self.post_steps, inputs[-1])])
+        held = np.repeat(inputs[-1:], self.post_steps, axis=0)
+        return np.vstack([states, after]), np.concatenate([inputs, held])
 
     def _state_columns(self, step: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """:math:`z_k = \\text{map} \\; x[\\text{columns}]`, k = 0..N+P (unscaled variables)."""
         if step <= self.n_steps:
             return self.lifting.state(step)
         start = self.lifting.block_start[-1]
-        return np.arange(start, start + self.lifting.n_states + 1), self.post_maps[step - self.n_steps]
+        width = self.lifting.n_states + self.lifting.n_inputs
+        return np.arange(start, start + width), self.post_maps[step - self.n_steps]
 
-    def _input_column(self, step: int) -> int:
-        return self.lifting.input_column(min(step, self.n_steps))
+    def _input_columns(self, step: int) -> NDArray[np.int64]:
+        return self.lifting.input_columns(min(step, self.n_steps))
 
     def unscale(self, solution: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """States z(0..N) (N+1, nz) and inputs u(0..N) (N+1,) in SI from a scaled solution.
+        """States z(0..N) (N+1, nz) and inputs u(0..N) (N+1,) in SI from a scaled solution
+        ((N+1, nu) with several inputs).
 
         Values the equalities fix at zero (the start, and the end when the design
         ends at rest) are returned as exact zeros rather than the solver's 1e-20s.
@@ -298,7 +296,7 @@ class DesignQP:
         states[0], inputs[0] = 0.0, 0.0
         if self.end_at_rest:
             inputs[-1] = 0.0
-            states[-1, 2 * _n_floors(self.model) + 2 :] = 0.0  # the actuator's states (see _terminal_rows)
+            states[-1, self.model.actuator_states()] = 0.0  # (see _terminal_rows)
         return states, inputs
 
     def _fraction(self, fraction: float) -> tuple[NDArray[np.float64], ...]:
@@ -313,14 +311,23 @@ class DesignQP:
         """An output at :math:`t = (k - 1 + \\theta) \\Delta t` for k = 1..K (K,), from
         states and inputs at samples 0..K (:meth:`extended` for the post-roll)."""
         phi, gamma0, gamma1 = self._fraction(fraction)
-        row, d = self.model.row(name)
+        row, d = self.model.rows(name)
+        if inputs.ndim == 1:  # one input: as before, term by term
+            previous_u, current_u = inputs[:-1], inputs[1:]
+            ramp = current_u - previous_u
+            return (
+                states[:-1] @ (phi.T @ row)
+                + previous_u * float(row @ gamma0[:, 0])
+                + ramp * float(row @ gamma1[:, 0])
+                + float(d[0]) * (previous_u + fraction * ramp)
+            )
         previous_u, current_u = inputs[:-1], inputs[1:]
         ramp = current_u - previous_u
         return (
             states[:-1] @ (phi.T @ row)
-            + previous_u * float(row @ gamma0[:, 0])
-            + ramp * float(row @ gamma1[:, 0])
-            + d * (previous_u + fraction * ramp)
+            + previous_u @ (row @ gamma0)
+            + ramp @ (row @ gamma1)
+            + (previous_u + fraction * ramp) @ d
         )
 
     def add_intersample(self, points: list[tuple[str, int, float]], offsets: NDArray[np.float64] | None = None) -> None:
@@ -337,19 +344,20 @@ class DesignQP:
         bounds = np.empty(len(points))
         for index, (name, step, fraction) in enumerate(points):
             phi, gamma0, gamma1 = self._fraction(fraction)
-            row, d = self.model.row(name)
+            row, d = self.model.rows(name)
             columns, state_map = self._state_columns(step - 1)
-            previous, current = self._input_column(step - 1), self._input_column(step)
-            coefficients = np.concatenate(
-                [
-                    (row @ phi) @ state_map,
-                    [
-                        float(row @ (gamma0[:, 0] - gamma1[:, 0])) + d * (1.0 - fraction),
-                        float(row @ gamma1[:, 0]) + d * fraction,
-                    ],
+            previous, current = self._input_columns(step - 1), self._input_columns(step)
+            if d.size == 1:  # one input: as before
+                on_inputs = [
+                    float(row @ (gamma0[:, 0] - gamma1[:, 0])) + float(d[0]) * (1.0 - fraction),
+                    float(row @ gamma1[:, 0]) + float(d[0]) * fraction,
                 ]
-            )
-            all_columns = np.concatenate([columns, [previous, current]])
+            else:
+                on_inputs = np.concatenate(
+                    [row @ (gamma0 - gamma1) + d * (1.0 - fraction), row @ gamma1 + d * fraction]
+                )
+            coefficients = np.concatenate([(row @ phi) @ state_map, on_inputs])
+            all_columns = np.concatenate([columns, previous, current])
             divisor = self.limit_scales.get(name, self.design_limits[name])
             scaled = coefficients * self.variable_scale[all_columns] / divisor
             triplets.add(np.full(all_columns.size, index), all_columns, scaled)
@@ -385,45 +393,44 @@ def _state_scales(model: DesignModel, building_response: NDArray[np.float64] | N
     scales = np.array(model.state_scales, dtype=float)
     if building_response is None or model.kind == "paper":
         return scales
-    n_building = 2 * (building_response.shape[1] // 3)
-    peaks = np.max(np.abs(building_response[:, :n_building]), axis=0)
-    building = scales[:n_building]
-    scales[:n_building] = np.clip(peaks, 1e-6 * building, building)
+    n = model.n_floors
+    states = model.building_states()  # x1..xn, v1..vn, as the response's first 2n columns
+    peaks = np.max(np.abs(building_response[:, : 2 * n]), axis=0)
+    building = scales[states]
+    scales[states] = np.clip(peaks, 1e-6 * building, building)
     return scales
 
 
 def _terminal_rows(
-    model: DesignModel, shaker_index: int, state_scale: NDArray[np.float64]
+    model: DesignModel, state_scale: NDArray[np.float64]
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
-    """The shaker at rest at the end, on the scaled last block (rows, columns, values).
+    """The shakers at rest at the end, on the scaled last block (rows, columns, values).
 
-    Stroke and stroke velocity zero (the moving mass centred and still on its
-    floor), every actuator state and the input zero. The building is left free:
-    stopping every mode of a tall building through one roof actuator is nearly
-    rank-deficient (interior-point solvers stall on it), and the base-excitation
-    response it tracks is not at rest either; the verification's post-roll
-    checks what follows the last sample.
+    For every shaker, stroke and stroke velocity zero (the moving mass centred
+    and still on its floor); every actuator state and every input zero. The
+    building is left free: stopping every mode of a tall building through one
+    roof actuator is nearly rank-deficient (interior-point solvers stall on it),
+    and the base-excitation response it tracks is not at rest either; the
+    verification's post-roll checks what follows the last sample. The states
+    come from the model's names (:meth:`~lsss_opt.model.DesignModel.rest_pairs`,
+    :meth:`~lsss_opt.model.DesignModel.actuator_states`).
     """
     nz = model.system.n_states
-    n = _n_floors(model)
-    x_sa, v_sa = 2 * n, 2 * n + 1
     rows: list[int] = []
     columns: list[int] = []
     values: list[float] = []
-    for row, (shaker_state, floor_state) in enumerate(((x_sa, shaker_index), (v_sa, n + shaker_index))):
+    for row, (shaker_state, floor_state) in enumerate(model.rest_pairs()):
         size = max(state_scale[shaker_state], state_scale[floor_state])
         rows += [row, row]
         columns += [shaker_state, floor_state]
         values += [state_scale[shaker_state] / size, -state_scale[floor_state] / size]
-    for row, column in enumerate([*range(v_sa + 1, nz), nz], start=2):  # actuator states, then the input
+    first = len(model.rest_pairs())
+    zero = [*model.actuator_states(), *(nz + j for j in range(model.n_inputs))]  # actuator states, then the inputs
+    for row, column in enumerate(zero, start=first):
         rows.append(row)
         columns.append(column)
         values.append(1.0)
     return np.array(rows), np.array(columns), np.array(values)
-
-
-def _n_floors(model: DesignModel) -> int:
-    return sum(1 for name in model.output_names if name[0] == "x" and name[1:].isdigit())
 
 
 def _scaled_offset(
@@ -479,23 +486,34 @@ def _add_roughness(hessian: _Triplets, lifting: Lifting, weight: float) -> None:
     hessian.add(columns[upper.row], columns[upper.col], upper.data)
 
 
-def _block_scales(lifting: Lifting, state_scale: NDArray[np.float64], input_scale: float) -> NDArray[np.float64]:
-    scale = np.full(lifting.n_variables, input_scale)
+def _block_scales(
+    lifting: Lifting, state_scale: NDArray[np.float64], input_scale: float | NDArray[np.float64]
+) -> NDArray[np.float64]:
+    input_scales = np.broadcast_to(np.asarray(input_scale, dtype=float), (lifting.n_inputs,))
+    scale = np.full(lifting.n_variables, float(input_scales[0]))
+    if lifting.n_inputs > 1:
+        columns = lifting.input_matrix()
+        for j in range(lifting.n_inputs):
+            scale[columns[:, j]] = input_scales[j]
     for start in lifting.block_start:
         scale[start : start + lifting.n_states] = state_scale
     return scale
 
 
 def post_roll_maps(system, post_steps: int) -> NDArray[np.float64]:
-    """:math:`M_j` with :math:`z(N + j) = M_j [z_N; u_N]`, j = 0..P, the input held at
-    :math:`u_N` (a first-order hold of a constant is a zero-order hold: :math:`B_0 + B_1`)."""
-    nz = system.n_states
-    maps = np.zeros((post_steps + 1, nz, nz + 1))
+    """:math:`M_j` with :math:`z(N + j) = M_j [z_N; u_N]`, j = 0..P, the inputs held at
+    :math:`u_N` (a first-order hold of a constant is a zero-order hold: :math:`B_0 + B_1`);
+    shape (P + 1, nz, nz + nu)."""
+    nz, nu = system.n_states, system.n_inputs
+    maps = np.zeros((post_steps + 1, nz, nz + nu))
     maps[0, :, :nz] = np.eye(nz)
-    hold = (system.input_matrix_start + system.input_matrix_end)[:, 0]
+    hold = system.input_matrix_start + system.input_matrix_end
     for j in range(1, post_steps + 1):
         maps[j, :, :nz] = system.state_matrix @ maps[j - 1, :, :nz]
-        maps[j, :, nz] = system.state_matrix @ maps[j - 1, :, nz] + hold
+        if nu == 1:
+            maps[j, :, nz] = system.state_matrix @ maps[j - 1, :, nz] + hold[:, 0]
+        else:
+            maps[j, :, nz:] = system.state_matrix @ maps[j - 1, :, nz:] + hold
     return maps
 
 
@@ -612,78 +630,82 @@ def build_qp(
     if smoothing_scale is not None and settings.smoothing > 0 and model.kind == "perfect":
         tracked = _with_stroke_acceleration(model, tracked, settings.smoothing / (n_steps * smoothing_scale**2))
 
-    # Every step's state as map @ block columns: (steps, block starts, local columns, map, input position).
+    nu = lifting.n_inputs
+    # Every step's state as map @ block columns: (steps, block starts, local columns, map, its inputs' slice).
     groups = []
     for position in range(1, lifting.segment):
         steps, starts = lifting.interior(position)
         if steps.size:
-            groups.append((steps, starts, np.arange(nz + position + 1), lifting.interior_map(position), nz + position))
+            local = np.arange(nz + nu * (position + 1))
+            own = slice(nz + nu * position, nz + nu * (position + 1))
+            groups.append((steps, starts, local, lifting.interior_map(position), own))
     steps, starts = lifting.nodes()
-    groups.append((steps, starts, np.arange(nz + 1), np.hstack([np.eye(nz), np.zeros((nz, 1))]), nz))
+    groups.append((steps, starts, np.arange(nz + nu), np.hstack([np.eye(nz), np.zeros((nz, nu))]), slice(nz, nz + nu)))
+    feedthrough = np.reshape(tracked.feedthrough, (len(tracked.names), nu))
 
     hessian = _Triplets()
     linear = np.zeros(n_vars)
-    limit_rows = {name: _Triplets() for name in (LIMIT_OUTPUTS if limits is not None else ())}
+    limit_rows = {name: _Triplets() for name in (model.limit_outputs if limits is not None else ())}
     design_limits = {name: limits[name] * (1.0 - settings.margin) for name in limit_rows} if limits else {}
     divisors = {name: (limit_scales or design_limits)[name] for name in limit_rows}
     for steps, starts, local, state_map, input_position in groups:
         columns = starts[:, None] + local[None, :]  # (m, w)
         local_scale = scale[columns[0]]  # identical in every block
         outputs = tracked.rows @ state_map
-        outputs[:, input_position] += tracked.feedthrough
+        outputs[:, input_position] += feedthrough
         outputs *= local_scale[None, :]
         weighted = outputs.T * tracked.weights[None, :]
         block_hessian = np.triu(weighted @ outputs)
         hessian.add(columns[:, :, None], columns[:, None, :], block_hessian[None, :, :])
         np.add.at(linear, columns, -(tracked.reference[steps - 1] @ weighted.T))
         for name, triplets in limit_rows.items():
-            row, d = model.row(name)
+            row, d = model.rows(name)
             coefficients = row @ state_map
             coefficients[input_position] += d
             triplets.add((steps - 1)[:, None], columns, (coefficients * local_scale / divisors[name])[None, :])
-    inputs = np.array([lifting.input_column(k) for k in range(n_steps + 1)])
+    all_inputs = lifting.input_matrix()  # (N + 1, nu)
+    input_scales = model.input_scales
     regularization = settings.regularization if model.kind != "paper" else 0.0
     if regularization:
-        hessian.add(inputs[1:], inputs[1:], np.full(n_steps, regularization / n_steps))
+        for j in range(nu):
+            hessian.add(all_inputs[1:, j], all_inputs[1:, j], np.full(n_steps, regularization / n_steps))
     smoothing = 0.0
+    smoothing_weights = np.zeros(nu)
     if smoothing_scale is not None and settings.smoothing > 0 and coupled and n_steps >= 2:
         # lambda / (N + 1) sum_{k=0..N} ((u_{k+1} - 2 u_k + u_{k-1}) / (dt^2 a_ref))^2 on the scaled inputs,
         # with u_{-1} = 0 (at rest before the start) and u_{N+1} = u_N (held in the post-roll): the kinks at
-        # either end count too.
-        weight = settings.smoothing / (n_steps + 1) * (model.input_scale / (dt**2 * smoothing_scale)) ** 2
+        # either end count too. One such term a command.
         second = sp.diags([1.0, -2.0, 1.0], [-1, 0, 1], shape=(n_steps + 1, n_steps + 1), format="lil")
         second[n_steps, n_steps] = -1.0
         gram = sp.triu(second.T @ second, format="coo")
-        hessian.add(inputs[gram.row], inputs[gram.col], weight * gram.data)
-        smoothing = weight
+        for j in range(nu):
+            scale_j = model.input_scale if nu == 1 else float(input_scales[j])
+            weight = settings.smoothing / (n_steps + 1) * (scale_j / (dt**2 * smoothing_scale)) ** 2
+            hessian.add(all_inputs[gram.row, j], all_inputs[gram.col, j], weight * gram.data)
+            smoothing_weights[j] = weight
+            smoothing = weight if j == 0 else smoothing
     constant = float(np.sum(tracked.weights * np.sum(tracked.reference**2, axis=0)))
 
     # Equalities: at rest at the start, the node dynamics, at rest at the end.
     equalities = _Triplets()
     n_rows = 0
-    equalities.add(np.arange(nz + 1), np.arange(nz + 1), np.ones(nz + 1))
-    n_rows += nz + 1
+    equalities.add(np.arange(nz + nu), np.arange(nz + nu), np.ones(nz + nu))
+    n_rows += nz + nu
     # Each dynamics row in units of its own state's scale: unit coefficient on z(k+1).
     inverse_state = 1.0 / state_scale
-    for segment in range(lifting.n_segments):
-        length = int(lifting.lengths[segment])
-        start, following = lifting.block_start[segment], lifting.block_start[segment + 1]
+    for previous_columns, previous, current_columns, current in lifting.dynamics():
         rows = n_rows + np.arange(nz)
-        previous = -lifting.interior_map(length)[:, : nz + length]
-        previous_columns = start + np.arange(nz + length)
         equalities.add(
             rows[:, None],
             previous_columns[None, :],
             previous * inverse_state[:, None] * scale[previous_columns][None, :],
         )
-        current = np.hstack([np.eye(nz), -lifting.coefficients[length][length][:, None]])
-        current_columns = following + np.arange(nz + 1)
         equalities.add(
             rows[:, None], current_columns[None, :], current * inverse_state[:, None] * scale[current_columns][None, :]
         )
         n_rows += nz
     if settings.end_at_rest and model.kind != "paper":
-        rows, columns, values = _terminal_rows(model, problem.shaker_floor - 1, state_scale)
+        rows, columns, values = _terminal_rows(model, state_scale)
         equalities.add(n_rows + rows, lifting.block_start[-1] + columns, values)
         n_rows += int(rows.max()) + 1
     blocks = [equalities.matrix((n_rows, n_vars))]
@@ -691,7 +713,7 @@ def build_qp(
     upper = [np.zeros(n_rows)]
     post = post_roll_maps(system, post_steps if coupled and limit_rows else 0)
     n_post = post.shape[0] - 1
-    last = lifting.block_start[-1] + np.arange(nz + 1)
+    last = lifting.block_start[-1] + np.arange(nz + nu)
     for name, triplets in limit_rows.items():
         bound = design_limits[name] / divisors[name]
         offset = _scaled_offset(limit_offsets, name, n_steps, n_post, divisors[name])
@@ -699,9 +721,9 @@ def build_qp(
         lower.append(-bound - offset[:n_steps])
         upper.append(bound - offset[:n_steps])
         if n_post:
-            row, d = model.row(name)
+            row, d = model.rows(name)
             coefficients = np.einsum("i,jik->jk", row, post[1:])
-            coefficients[:, nz] += d
+            coefficients[:, nz:] += d[None, :]
             blocks.append(sp.csc_array(coefficients * scale[last][None, :] / divisors[name]))
             blocks[-1] = sp.hstack([sp.csc_array((n_post, last[0])), blocks[-1]], format="csc")
             lower.append(-bound - offset[n_steps:])
@@ -710,16 +732,19 @@ def build_qp(
         bound_rate = rate_limit * (1.0 - settings.margin)
         divisor = rate_scale or bound_rate
         k = np.arange(1, n_steps + 1)
-        factor = model.input_scale / (dt * divisor)
-        rate_rows = _Triplets()
-        rate_rows.add(
-            np.concatenate([k - 1, k - 1]),
-            np.concatenate([inputs[k], inputs[k - 1]]),
-            np.concatenate([np.full(n_steps, factor), np.full(n_steps, -factor)]),
-        )
-        blocks.append(rate_rows.matrix((n_steps, n_vars)))
-        lower.append(np.full(n_steps, -bound_rate / divisor))
-        upper.append(np.full(n_steps, bound_rate / divisor))
+        for j in range(nu):  # one bound a command
+            factor = (model.input_scale if nu == 1 else float(input_scales[j])) / (dt * divisor)
+            rate_rows = _Triplets()
+            rate_rows.add(
+                np.concatenate([k - 1, k - 1]),
+                np.concatenate([all_inputs[k, j], all_inputs[k - 1, j]]),
+                np.concatenate([np.full(n_steps, factor), np.full(n_steps, -factor)]),
+            )
+            blocks.append(rate_rows.matrix((n_steps, n_vars)))
+            lower.append(np.full(n_steps, -bound_rate / divisor))
+            upper.append(np.full(n_steps, bound_rate / divisor))
+    if (change_penalty or change_smoothing or roughness) and nu > 1:
+        raise InputError("shakers", f"got {nu} commands; iterating on measured runs takes one shaker")
     if change_penalty or change_smoothing:
         constant += _add_change_penalty(
             hessian, linear, lifting, scale, (change_penalty, change_smoothing), previous_input
@@ -740,21 +765,31 @@ def build_qp(
         base_upper=np.concatenate(upper),
         limit_scales=divisors,
         post_maps=post,
-        stage_form=StageForm(tracked, regularization, smoothing, rate_limit is not None and coupled),
+        stage_form=StageForm(
+            tracked, regularization, smoothing if nu == 1 else smoothing_weights, rate_limit is not None and coupled
+        ),
     )
 
 
 def _with_stroke_acceleration(model: DesignModel, tracked: TrackedOutputs, weight: float) -> TrackedOutputs:
     """The perfect-actuation model's smoothness term: the stroke's acceleration
     :math:`\\ddot x_{sa} - \\ddot x_p` (the command there is the stroke) tracked to zero."""
-    stroke, _ = model.row("stroke")
-    n = _n_floors(model)
-    floor = int(np.flatnonzero(stroke[:n])[0])
-    row, d = model.row(f"a{floor + 1}")
+    names, rows, feedthrough = [], [], []
+    for index, floor in enumerate(model.shaker_floors):
+        row, d = model.rows(f"a{floor}")
+        own = np.zeros(model.n_inputs)
+        own[index] = 1.0
+        names.append(f"stroke_acceleration{model.shaker_tag(index)}")
+        rows.append(-row)
+        feedthrough.append(own - d)
+    extra = np.array(feedthrough)
+    k = len(names)
     return TrackedOutputs(
-        names=(*tracked.names, "stroke_acceleration"),
-        rows=np.vstack([tracked.rows, -row]),
-        feedthrough=np.concatenate([tracked.feedthrough, [1.0 - d]]),
-        reference=np.hstack([tracked.reference, np.zeros((tracked.reference.shape[0], 1))]),
-        weights=np.concatenate([tracked.weights, [weight]]),
+        names=(*tracked.names, *names),
+        rows=np.vstack([tracked.rows, *rows]),
+        feedthrough=np.concatenate([tracked.feedthrough, extra[:, 0]])
+        if model.n_inputs == 1
+        else np.vstack([tracked.feedthrough, extra]),
+        reference=np.hstack([tracked.reference, np.zeros((tracked.reference.shape[0], k))]),
+        weights=np.concatenate([tracked.weights, np.full(k, weight)]),
     )

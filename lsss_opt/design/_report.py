@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import io
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._signals import nest_per_shaker
 from ..errors import InputError
 from ..problem import Problem
 from ._result import CommandDesign
@@ -15,30 +17,51 @@ from ._result import CommandDesign
 if TYPE_CHECKING:
     from ..recording import Recording
 
-__all__ = ["COMMAND_COLUMNS", "design_report", "read_command_csv", "read_command_samples", "write_command_csv"]
+__all__ = [
+    "COMMAND_COLUMNS",
+    "command_columns",
+    "design_report",
+    "read_command_csv",
+    "read_command_samples",
+    "read_command_table",
+    "write_command_csv",
+]
 
 #: Columns of command.csv, in order, all SI.
 COMMAND_COLUMNS = ("time_s", "xc_m", "xsa_m", "xs_m", "force_n", "flow_m3_s")
 
 
+def command_columns(n_shakers: int) -> tuple[str, ...]:
+    """Columns of ``command.csv``: :data:`COMMAND_COLUMNS` for one shaker; for k > 1,
+    ``time_s`` then, shaker by shaker, ``xc{i}_m, xsa{i}_m, xs{i}_m, force{i}_n, flow{i}_m3_s``."""
+    if n_shakers == 1:
+        return COMMAND_COLUMNS
+    groups = (("xc", "m"), ("xsa", "m"), ("xs", "m"), ("force", "n"), ("flow", "m3_s"))
+    return ("time_s", *(f"{name}{i}_{unit}" for i in range(1, n_shakers + 1) for name, unit in groups))
+
+
 def write_command_csv(design: CommandDesign) -> str:
     """The command and the coupled model's shaker displacement, stroke, force
-    and flow at each design sample, as CSV text (SI units, header row)."""
+    and flow at each design sample, as CSV text (SI units, header row); one
+    group of columns a shaker with several (:func:`command_columns`)."""
     verification = design.verification
     if verification is None:
         raise ValueError("a design without a command has no command.csv")
-    table = np.column_stack(
-        [
-            design.time,
-            design.command,
+    commands = design.command.reshape(design.command.shape[0], -1)
+    count = commands.shape[1]
+    columns = [design.time]
+    for index in range(count):
+        for values in (
+            commands,
             verification.shaker_displacement,
             verification.stroke,
             verification.force,
             verification.flow,
-        ]
-    )
+        ):
+            columns.append(values.reshape(values.shape[0], -1)[:, index])
+    table = np.column_stack(columns)
     buffer = io.StringIO()
-    buffer.write(",".join(COMMAND_COLUMNS) + "\n")
+    buffer.write(",".join(command_columns(count)) + "\n")
     np.savetxt(buffer, table, delimiter=",", fmt="%.10g")
     return buffer.getvalue()
 
@@ -50,23 +73,27 @@ def read_command_csv(path: str | Path) -> Recording:
     -------
     Recording
         Channels ``xc`` (the command) [m] and, when present, ``xsa``, ``xs`` [m],
-        ``force`` [N], ``flow`` [m^3/s], at the design time step.
+        ``force`` [N], ``flow`` [m^3/s], at the design time step (``xc1``, ``xsa1``,
+        ... with several shakers).
     """
     from ..recording import read_recording
 
     recording = read_recording(path, format="csv")
-    if "xc" not in recording.names:
+    if "xc" not in recording.names and "xc1" not in recording.names:
         raise InputError(f"command {path}", "has no 'xc_m' column; expected a command.csv written by 'lsss-opt design'")
     return recording
 
 
-def read_command_samples(
-    path: str | Path, *, time_step: float, n_samples: int | None = None, field: str = "--command"
-) -> np.ndarray:
-    """The command samples :math:`x_c` [m] (column ``xc_m``) of a design's or an iteration's ``command.csv``.
+#: A command column: ``xc_m`` (one shaker), ``xc<i>_m`` (shaker i of several) or ``xc_<name>_m`` (a named channel).
+_COMMAND_COLUMN = re.compile(r"^xc(?:(?P<number>[0-9]+)|_(?P<name>.+?))?_m$")
 
-    Its ``time_s`` column must be ``time_step`` [s] apart from 0 s and, when ``n_samples`` is given, have
-    that many rows: a command for another problem is refused naming both steps, never resampled.
+
+def read_command_table(path: str | Path, *, field: str = "--command") -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The one reader of a ``command.csv``: its ``time_s`` [s] and command columns [m] by channel.
+
+    Channels: ``shaker`` for ``xc_m`` (one shaker), ``shaker<i>`` for ``xc<i>_m``
+    (several, in file order), ``<name>`` for ``xc_<name>_m``. At least two rows,
+    every value finite; the callers check the time base for their use.
     """
     import csv
 
@@ -74,18 +101,46 @@ def read_command_samples(
     if not file.is_file():
         raise InputError(field, f"file {str(file)!r} not found")
     with file.open(newline="", encoding="utf-8") as stream:
-        rows = list(csv.DictReader(stream))
-    if not rows or "xc_m" not in rows[0] or "time_s" not in rows[0]:
+        reader = csv.reader(stream)
+        header = [column.strip() for column in next(reader, [])]
+        rows = [row for row in reader if row]
+    channels: dict[str, int] = {}
+    for index, column in enumerate(header):
+        match = _COMMAND_COLUMN.match(column)
+        if match:
+            number, name = match.group("number"), match.group("name")
+            channels[f"shaker{number}" if number else (name or "shaker")] = index
+    if "time_s" not in header or not channels:
         raise InputError(
             field, f"{file} has no 'time_s' and 'xc_m' columns; expected a command.csv from 'lsss-opt design'"
         )
+    wanted = [header.index("time_s"), *channels.values()]
     try:
-        table = np.array([[float(row["time_s"]), float(row["xc_m"])] for row in rows])
-    except (TypeError, ValueError):
+        table = np.array([[float(row[i]) for i in wanted] for row in rows])
+    except (TypeError, ValueError, IndexError):
         raise InputError(field, f"{file} has a non-numeric or missing time_s/xc_m value") from None
     if table.shape[0] < 2 or not np.all(np.isfinite(table)):
         raise InputError(field, f"{file} has {table.shape[0]} finite rows; expected the problem's design samples")
-    times = table[:, 0]
+    return table[:, 0], {channel: table[:, 1 + i] for i, channel in enumerate(channels)}
+
+
+def read_command_samples(
+    path: str | Path,
+    *,
+    time_step: float,
+    n_samples: int | None = None,
+    field: str = "--command",
+    n_shakers: int | None = None,
+) -> np.ndarray:
+    """The command samples :math:`x_c` [m] of a design's or an iteration's ``command.csv``:
+    column ``xc_m`` (N,), or ``xc1_m .. xck_m`` (N, k) with several shakers.
+
+    Its ``time_s`` column must be ``time_step`` [s] apart from 0 s and, when ``n_samples`` is given, have
+    that many rows: a command for another problem is refused naming both steps, never resampled. With
+    ``n_shakers``, the file must have that many command columns.
+    """
+    file = Path(path)
+    times, channels = read_command_table(file, field=field)
     step = float(times[-1] - times[0]) / (times.size - 1)
     uneven = float(np.max(np.abs(np.diff(times) - step)))
     if abs(step - time_step) > 1e-6 * time_step or uneven > 1e-6 * time_step + 1e-9 or abs(times[0]) > 1e-9:
@@ -94,9 +149,12 @@ def read_command_samples(
             f"{file} has time step {step:g} s (time_s from {times[0]:g} s); the problem's design.time_step is"
             f" {time_step:g} s from 0 s: design the command for this problem or resample it",
         )
-    if n_samples is not None and times.size != n_samples:
-        raise InputError(field, f"{file} has {times.size} samples; the problem's design has {n_samples}")
-    return table[:, 1]
+    columns = list(channels.values())
+    if n_shakers is not None and len(columns) != n_shakers:
+        raise InputError(field, f"{file} has {len(columns)} command column(s); the problem has {n_shakers} shaker(s)")
+    if n_samples is not None and columns[0].size != n_samples:
+        raise InputError(field, f"{file} has {columns[0].size} samples; the problem's design has {n_samples}")
+    return columns[0] if len(columns) == 1 else np.column_stack(columns)
 
 
 def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: float = 0.15) -> dict[str, Any]:
@@ -122,14 +180,14 @@ def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: fl
         "iterations": design.iterations,
         "refinements": design.refinements,
         "intersample_constraints": design.intersample_constraints,
-        "limits": design.limits,
-        "design_limits": design.design_limits,
+        "limits": nest_per_shaker(design.limits),
+        "design_limits": nest_per_shaker(design.design_limits),
         "margin": problem.design.margin,
         "smoothing": problem.design.smoothing,
         "command_rate_limit_m_s": problem.design.command_rate_limit,
-        "peaks": design.peaks,
-        "peak_times_s": design.peak_times,
-        "utilization": design.utilization,
+        "peaks": nest_per_shaker(design.peaks),
+        "peak_times_s": nest_per_shaker(design.peak_times),
+        "utilization": nest_per_shaker(design.utilization),
         "nrms": design.nrms,
         "nrms_predicted": design.nrms_predicted,
         "active_limits": [
@@ -152,5 +210,15 @@ def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: fl
             "record": list(problem.ground_motion.history),
             "shaker": problem.shaker.name,
             "shaker_floor": problem.shaker_floor,
+            **(
+                {}
+                if problem.n_shakers == 1
+                else {
+                    "shakers": [
+                        {"name": shaker.name, "floor": floor}
+                        for shaker, floor in zip(problem.shakers, problem.shaker_floors, strict=True)
+                    ]
+                }
+            ),
         },
     }

@@ -68,14 +68,14 @@ class StageForm:
         :math:`\\varepsilon` of the input penalty :math:`\\frac{\\varepsilon}{N} \\sum_k \\hat u_k^2`.
     smoothing
         :math:`w` of the penalty :math:`\\tfrac{w}{2} \\sum_{k=0}^{N} (\\hat u_{k+1} - 2 \\hat u_k + \\hat u_{k-1})^2`
-        on the scaled inputs (0: none).
+        on the scaled inputs (0: none); with several commands an array, one a command.
     rate_rows
         Whether the QP has the N rows bounding :math:`\\hat u_k - \\hat u_{k-1}` after its limit rows.
     """
 
     tracked: TrackedOutputs
     regularization: float
-    smoothing: float = 0.0
+    smoothing: float | NDArray[np.float64] = 0.0
     rate_rows: bool = False
     _base: dict[str, Any] | None = field(default=None, repr=False)
 
@@ -110,7 +110,7 @@ class StageForm:
             input_cost=base["R"],
             cross_cost=base["S"],
             state_linear=base["q"],
-            input_linear=np.zeros((design_qp.n_steps, 1)),
+            input_linear=np.zeros((design_qp.n_steps, base["nu"])),
             variable_index=base["variable_index"],
             initial_rows=base["initial_rows"],
             dynamics_rows=base["dynamics_rows"],
@@ -126,82 +126,86 @@ class StageForm:
     def _build(self, design_qp: DesignQP) -> dict[str, Any]:
         model, lifting, tracked = design_qp.model, design_qp.lifting, self.tracked
         system = model.system
-        nz = system.n_states
-        previous = self.smoothing > 0  # carry u_{k-1} in the state
-        nx = nz + 1 + int(previous)
-        u_of = nx - 1  # the command's component; the previous command's is nz when carried
+        nz, nu = system.n_states, system.n_inputs
+        weights = np.broadcast_to(np.asarray(self.smoothing, dtype=float), (nu,))
+        previous = bool(np.any(weights > 0))  # carry u_{k-1} in the state
+        nx = nz + nu * (1 + int(previous))
+        u_cols = np.arange(nx - nu, nx)  # the commands' components; the previous commands' are nz.. when carried
+        u_of = int(u_cols[0])
         n_steps = lifting.n_steps
         state_scale = design_qp.variable_scale[:nz]
-        input_scale = float(design_qp.variable_scale[nz])
+        input_scales = design_qp.variable_scale[lifting.input_columns(0)]
         inverse = 1.0 / state_scale
-        model_part = np.r_[np.arange(nz), u_of]  # the components [z_k; u_k]
+        model_part = np.r_[np.arange(nz), u_cols]  # the components [z_k; u_k]
 
         a = np.zeros((nx, nx))
         a[:nz, :nz] = inverse[:, None] * system.state_matrix * state_scale[None, :]
-        a[:nz, u_of] = inverse * system.input_matrix_start[:, 0] * input_scale
+        a[:nz, u_cols] = inverse[:, None] * system.input_matrix_start * input_scales[None, :]
         if previous:
-            a[nz, u_of] = 1.0
-        b = np.zeros((nx, 1))
-        b[:nz, 0] = inverse * system.input_matrix_end[:, 0] * input_scale
-        b[u_of, 0] = 1.0
+            a[nz + np.arange(nu), u_cols] = 1.0
+        b = np.zeros((nx, nu))
+        b[:nz] = inverse[:, None] * system.input_matrix_end * input_scales[None, :]
+        b[u_cols, np.arange(nu)] = 1.0
 
         outputs = np.zeros((tracked.rows.shape[0], nx))
         outputs[:, :nz] = tracked.rows * state_scale[None, :]
-        outputs[:, u_of] = tracked.feedthrough * input_scale
+        outputs[:, u_cols] = np.reshape(tracked.feedthrough, (-1, nu)) * input_scales[None, :]
         weighted = outputs.T * tracked.weights[None, :]
         cost = weighted @ outputs
-        cost[u_of, u_of] += self.regularization / n_steps
+        cost[u_cols, u_cols] += self.regularization / n_steps
         final = cost.copy()
-        cross = np.zeros((1, nx))
-        input_cost = np.zeros((1, 1))
+        cross = np.zeros((nu, nx))
+        input_cost = np.zeros((nu, nu))
         if previous:
-            # w/2 (v_k - 2 u_k + u_{k-1})^2 at k < N; w/2 (u_{N-1} - u_N)^2 at N (u_{N+1} = u_N).
-            second = np.zeros(nx)
-            second[nz], second[u_of] = 1.0, -2.0
-            cost += self.smoothing * np.outer(second, second)
-            cross[0] = self.smoothing * second
-            input_cost[0, 0] = self.smoothing
-            held = np.zeros(nx)
-            held[nz], held[u_of] = 1.0, -1.0
-            final += self.smoothing * np.outer(held, held)
+            # w/2 (v_k - 2 u_k + u_{k-1})^2 at k < N; w/2 (u_{N-1} - u_N)^2 at N (u_{N+1} = u_N); one a command.
+            for j in range(nu):
+                second = np.zeros(nx)
+                second[nz + j], second[u_cols[j]] = 1.0, -2.0
+                cost += weights[j] * np.outer(second, second)
+                cross[j] = weights[j] * second
+                input_cost[j, j] = weights[j]
+                held = np.zeros(nx)
+                held[nz + j], held[u_cols[j]] = 1.0, -1.0
+                final += weights[j] * np.outer(held, held)
         linear = np.zeros((n_steps + 1, nx))
         linear[1:] = -(tracked.reference @ weighted.T)
 
         # The QP's columns in the stacked stage vector: block s is [z(k_s); u(k_s .. k_s + L_s - 1)], the last
-        # block [z(N); u(N)]; u(k) is the command component of stage k.
-        width = nx + 1
+        # block [z(N); u(N)]; u(k) is the command components of stage k.
+        width = nx + nu
         index = np.empty(lifting.n_variables, dtype=np.int64)
         for segment, (node, length) in enumerate(zip(lifting.node_steps, lifting.lengths, strict=True)):
             start = lifting.block_start[segment]
             index[start : start + nz] = node * width + np.arange(nz)
-            index[start + nz : start + nz + length] = (node + np.arange(length)) * width + u_of
+            steps = (node + np.arange(length))[:, None] * width + u_cols[None, :]
+            index[start + nz : start + nz + nu * length] = steps.ravel()
         last = lifting.block_start[-1]
-        index[last : last + nz + 1] = n_steps * width + model_part
+        index[last : last + nz + nu] = n_steps * width + model_part
 
         # Rows in build_qp's order: x(0) fixed, the segment dynamics, the terminal rows, each limit over 1..N
         # then over the post-roll N+1..N+P, then the rate rows.
         matrix = sp.csr_array(design_qp.base_rows)
         n_limits = len(design_qp.design_limits)
         n_post = design_qp.post_steps
-        n_rate = n_steps if self.rate_rows else 0
+        n_rate = n_steps * nu if self.rate_rows else 0
         n_equalities = matrix.shape[0] - n_limits * (n_steps + n_post) - n_rate
         n_segments = lifting.n_segments
-        dynamics_rows = nz + 1 + np.arange(n_segments * nz)
+        dynamics_rows = nz + nu + np.arange(n_segments * nz)
         dynamics_stage = np.repeat(lifting.node_steps + lifting.lengths - 1, nz)
         dynamics_component = np.tile(np.arange(nz), n_segments)
-        terminal = np.arange(nz + 1 + n_segments * nz, max(n_equalities, nz + 1 + n_segments * nz))
-        layout_known = matrix.shape[1] == lifting.n_variables and n_equalities >= nz + 1 + n_segments * nz
+        terminal = np.arange(nz + nu + n_segments * nz, max(n_equalities, nz + nu + n_segments * nz))
+        layout_known = matrix.shape[1] == lifting.n_variables and n_equalities >= nz + nu + n_segments * nz
         rows, stages, states = [terminal], [np.full(terminal.size, n_steps)], []
         known, terminal_states = self._on_last_block(matrix, terminal, last, nz, nx, model_part)
         layout_known &= known
         states.append(terminal_states)
         first = n_equalities
         for name in design_qp.design_limits:
-            row, d = model.row(name)
+            row, d = model.rows(name)
             divisor = design_qp.limit_scales.get(name, design_qp.design_limits[name])
             coefficients = np.zeros(nx)
             coefficients[:nz] = row * state_scale / divisor
-            coefficients[u_of] = d * input_scale / divisor
+            coefficients[u_cols] = d * input_scales / divisor
             rows.append(first + np.arange(n_steps))
             stages.append(np.arange(1, n_steps + 1))
             states.append(np.broadcast_to(coefficients, (n_steps, nx)))
@@ -213,29 +217,34 @@ class StageForm:
             stages.append(np.full(n_post, n_steps))
             states.append(post_states)
             first += n_post
-        inputs = [np.zeros((sum(r.size for r in rows), 1))]
-        if n_rate:
-            # u_k - u_{k-1} (k = 1..N) on stage k - 1: u_{k-1} is its command, u_k its input.
-            rate = first + np.arange(n_rate)
-            columns = np.array([lifting.input_column(k) for k in range(n_steps + 1)])
+        inputs = [np.zeros((sum(r.size for r in rows), nu))]
+        all_columns = lifting.input_matrix()
+        for j in range(nu if n_rate else 0):
+            # u_k - u_{k-1} (k = 1..N) on stage k - 1: u_{k-1} is its command, u_k its input; N rows a command.
+            rate = first + j * n_steps + np.arange(n_steps)
+            columns = all_columns[:, j]
             block = matrix[rate]
-            current = np.asarray(block[np.arange(n_rate), columns[1:]]).ravel()
-            before = np.asarray(block[np.arange(n_rate), columns[:-1]]).ravel()
+            current = np.asarray(block[np.arange(n_steps), columns[1:]]).ravel()
+            before = np.asarray(block[np.arange(n_steps), columns[:-1]]).ravel()
             layout_known &= bool(block.nnz == np.count_nonzero(current) + np.count_nonzero(before))
-            rate_states = np.zeros((n_rate, nx))
-            rate_states[:, u_of] = before
+            rate_states = np.zeros((n_steps, nx))
+            rate_states[:, u_cols[j]] = before
+            rate_inputs = np.zeros((n_steps, nu))
+            rate_inputs[:, j] = current
             rows.append(rate)
             stages.append(np.arange(n_steps))
             states.append(rate_states)
-            inputs.append(current[:, None])
+            inputs.append(rate_inputs)
         constraint_rows = np.concatenate(rows)
         initial_rows = np.full(nx, -1, dtype=np.int64)
-        initial_rows[model_part] = np.arange(nz + 1)
+        initial_rows[model_part] = np.arange(nz + nu)
         return {
             "rows_of": design_qp.base_rows,
             "layout_known": bool(layout_known),
             "nx": nx,
+            "nu": nu,
             "u_of": u_of,
+            "u_cols": u_cols,
             "model_part": model_part,
             "A": a,
             "B": b,
@@ -264,33 +273,41 @@ class StageForm:
         states = np.zeros((rows.size, nx))
         if not rows.size:
             return True, states
-        inside = block[:, last : last + nz + 1]
+        width = model_part.size  # nz + nu
+        inside = block[:, last : last + width]
         states[:, model_part] = inside.toarray()
-        return bool(inside.nnz == block.nnz and block.shape[1] == last + nz + 1), states
+        return bool(inside.nnz == block.nnz and block.shape[1] == last + width), states
 
     def _intersample(self, design_qp: DesignQP, base: dict[str, NDArray]) -> tuple[NDArray, NDArray, NDArray] | None:
         """Each inter-sample row in step k as a row on stage k - 1 (k <= N) or on stage N: (stages, C, D)."""
-        nx, u_of = int(base["nx"]), int(base["u_of"])
+        nx, nu, u_cols = int(base["nx"]), int(base["nu"]), np.asarray(base["u_cols"])
         nz = design_qp.model.system.n_states
         n_steps = design_qp.n_steps
         state_scale = design_qp.variable_scale[:nz]
-        input_scale = float(design_qp.variable_scale[nz])
+        input_scales = design_qp.variable_scale[design_qp.lifting.input_columns(0)]
         points = design_qp.intersample
         stage = np.empty(len(points), dtype=np.int64)
         state = np.zeros((len(points), nx))
-        inputs = np.zeros((len(points), 1))
+        inputs = np.zeros((len(points), nu))
         post = [index for index, (_, step, _) in enumerate(points) if step > n_steps]
         for index, (name, step, fraction) in enumerate(points):
             if step > n_steps:
                 continue
             phi, gamma0, gamma1 = design_qp._fraction(fraction)
-            row, d = design_qp.model.row(name)
+            row, d = design_qp.model.rows(name)
             divisor = design_qp.limit_scales.get(name, design_qp.design_limits[name])
             stage[index] = step - 1
             state[index, :nz] = (row @ phi) * state_scale / divisor
-            state[index, u_of] = (float(row @ (gamma0[:, 0] - gamma1[:, 0])) + d * (1.0 - fraction)) * input_scale
-            state[index, u_of] /= divisor
-            inputs[index, 0] = (float(row @ gamma1[:, 0]) + d * fraction) * input_scale / divisor
+            if nu == 1:  # as the one-input form always did
+                on_start = float(row @ (gamma0[:, 0] - gamma1[:, 0])) + float(d[0]) * (1.0 - fraction)
+                state[index, u_cols[0]] = on_start * float(input_scales[0])
+                state[index, u_cols[0]] /= divisor
+                inputs[index, 0] = (
+                    (float(row @ gamma1[:, 0]) + float(d[0]) * fraction) * float(input_scales[0]) / divisor
+                )
+            else:
+                state[index, u_cols] = (row @ (gamma0 - gamma1) + d * (1.0 - fraction)) * input_scales / divisor
+                inputs[index] = (row @ gamma1 + d * fraction) * input_scales / divisor
         if post:
             # In the post-roll both ends of the step are maps of [z_N; u_N]: read the rows from the QP.
             extra = sp.vstack(design_qp._extra_rows, format="csr")

@@ -20,12 +20,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._signals import shaker_suffix
 from ..errors import InputError
 from ..metrics import floor_errors
+from ..model import DesignModel, base_response, build_design_model, reference_outputs
 from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart, check_solver
 from ._content import force_content
-from ._models import LIMIT_OUTPUTS, DesignModel, base_response, build_design_model, reference_outputs
 from ._qp import DesignQP, auto_segment, build_qp, build_tracked_outputs, estimate_memory
 from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
 from ._solve import (
@@ -40,7 +41,7 @@ from ._solve import (
     residuals,
     settings_backend,
 )
-from .verify import LIMIT_KEYS, PEAK_TOLERANCE, verify_command
+from .verify import PEAK_TOLERANCE, limit_key, verify_command
 
 __all__ = ["DEFAULT_CHAIN", "design_command", "estimated_utilization"]
 
@@ -240,17 +241,25 @@ def estimated_utilization(problem: Problem) -> float:
 
 
 def _utilization_estimate(problem: Problem, shear: NDArray[np.float64]) -> float:
-    shaker = problem.shaker
     peak = float(np.max(np.abs(shear))) if shear.size else 0.0
     from scipy.linalg import eigh
 
     building = problem.building
     lowest = eigh(building.stiffness, building.mass, eigvals_only=True, subset_by_index=[0, 0])
     omega = float(np.sqrt(max(float(lowest[0]), 1e-12)))
+    if problem.n_shakers == 1:
+        shaker = problem.shaker
+        return max(
+            peak / shaker.force,
+            peak / (shaker.moving_mass * omega**2 * shaker.stroke),
+            peak * shaker.piston_area / (shaker.moving_mass * omega * shaker.flow),
+        )
+    # Several shakers share the base shear: their capacities add.
+    shakers = problem.shakers
     return max(
-        peak / shaker.force,
-        peak / (shaker.moving_mass * omega**2 * shaker.stroke),
-        peak * shaker.piston_area / (shaker.moving_mass * omega * shaker.flow),
+        peak / sum(one.force for one in shakers),
+        peak / sum(one.moving_mass * omega**2 * one.stroke for one in shakers),
+        peak / sum(one.moving_mass * omega * one.flow / one.piston_area for one in shakers),
     )
 
 
@@ -278,7 +287,8 @@ def _record_amplitude(problem: Problem, shear: NDArray[np.float64]) -> float:
 
 def _smoothing_scale(problem: Problem, shear: NDArray[np.float64], amplitude: float) -> float | None:
     """:math:`a_{ref} = \\mathrm{RMS}(V_{ref}) / m_s` [m/s^2] at unit record amplitude."""
-    value = float(np.sqrt(np.mean(shear**2))) / problem.shaker.moving_mass / amplitude if shear.size else 0.0
+    moving_mass = sum(shaker.moving_mass for shaker in problem.shakers)  # one shaker: its own
+    value = float(np.sqrt(np.mean(shear**2))) / moving_mass / amplitude if shear.size else 0.0
     return value if value > 0 and np.isfinite(value) else None
 
 
@@ -324,8 +334,12 @@ def _fitting(warm_start: WarmStart | None, qp: Any) -> WarmStart | None:
 
 
 def _capacities(problem: Problem) -> dict[str, float]:
-    shaker = problem.shaker
-    return {"stroke": shaker.stroke, "force": shaker.force, "flow": shaker.flow}
+    """Capacity of each limited output (``stroke``, ``force``, ``flow``; ``stroke1``, ... with several shakers)."""
+    capacities = {}
+    for index, shaker in enumerate(problem.shakers):
+        tag = shaker_suffix(index, problem.n_shakers)
+        capacities.update({f"stroke{tag}": shaker.stroke, f"force{tag}": shaker.force, f"flow{tag}": shaker.flow})
+    return capacities
 
 
 def _intersample_violations(
@@ -345,15 +359,15 @@ def _intersample_violations(
     fractions = [j / fine_factor for j in range(1, fine_factor)]
     any_over = False
     total = states.shape[0] - 1  # N, or N + P with the post-roll (see DesignQP.extended)
-    for name in LIMIT_OUTPUTS:
+    for name in design_qp.model.limit_outputs:
         limit = design_qp.design_limits[name]
         over = np.zeros(total, dtype=bool)
         for fraction in fractions:
             values = np.abs(design_qp.intersample_outputs(states, inputs, name, fraction))
             over |= values > limit * (1 + 1e-7)
             any_over |= bool(np.any(values > limit * (1 + tolerance)))
-        row, d = design_qp.model.row(name)
-        at_samples = np.abs(states @ row + d * inputs)
+        row, d = design_qp.model.rows(name)
+        at_samples = np.abs(states @ row + (d[0] * inputs if inputs.ndim == 1 else inputs @ d))
         # Step k's interval ends at sample k; a sample on the limit touches the intervals either side.
         on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
         steps = set()
@@ -378,32 +392,40 @@ def _active_intervals(
             on = sign * trace >= limit * (1 - ACTIVE_FRACTION)
             edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))
             for first, past in zip(edges[::2], edges[1::2], strict=True):
-                intervals.append(ActiveInterval(LIMIT_KEYS[name], float(times[first]), float(times[past - 1]), side))
+                intervals.append(ActiveInterval(limit_key(name), float(times[first]), float(times[past - 1]), side))
     return tuple(sorted(intervals, key=lambda interval: interval.start))
 
 
 def _paper_command(
     problem: Problem, inputs: NDArray[np.float64], states: NDArray[np.float64]
 ) -> dict[str, NDArray[np.float64]]:
-    """Moving-mass motion under the paper's Newmark kinematics (Eq. 14)."""
+    """Moving-mass motion under the paper's Newmark kinematics (Eq. 14), shaker by shaker."""
     dt = problem.design.time_step
     n = problem.building.n_floors
-    p = problem.shaker_floor - 1
-    shaker = problem.shaker
-    position = np.zeros_like(inputs)
-    velocity = np.zeros_like(inputs)
-    for k in range(inputs.size - 1):
-        position[k + 1] = position[k] + dt * velocity[k] + 0.5 * dt**2 * inputs[k]
-        velocity[k + 1] = velocity[k] + 0.5 * dt * (inputs[k] + inputs[k + 1])
-    floor_velocity = states[:, n + p] / dt
-    stroke = position - states[:, p]
-    return {
-        "x_sa": position,
-        "stroke": stroke,
-        "force": shaker.moving_mass * inputs,
-        "flow": shaker.piston_area * (velocity - floor_velocity),
-        "command": stroke,
-    }
+    k_shakers = problem.n_shakers
+    columns = inputs.reshape(inputs.shape[0], -1)
+    predicted: dict[str, NDArray[np.float64]] = {}
+    for index, (shaker, floor) in enumerate(zip(problem.shakers, problem.shaker_floors, strict=True)):
+        tag = shaker_suffix(index, k_shakers)
+        p = floor - 1
+        accel = columns[:, index]
+        position = np.zeros_like(accel)
+        velocity = np.zeros_like(accel)
+        for k in range(accel.size - 1):
+            position[k + 1] = position[k] + dt * velocity[k] + 0.5 * dt**2 * accel[k]
+            velocity[k + 1] = velocity[k] + 0.5 * dt * (accel[k] + accel[k + 1])
+        floor_velocity = states[:, n + p] / dt
+        stroke = position - states[:, p]
+        predicted.update(
+            {
+                f"x_sa{tag}": position,
+                f"stroke{tag}": stroke,
+                f"force{tag}": shaker.moving_mass * accel,
+                f"flow{tag}": shaker.piston_area * (velocity - floor_velocity),
+                f"command{tag}": stroke,
+            }
+        )
+    return predicted
 
 
 def _finish(
@@ -425,12 +447,8 @@ def _finish(
     amplitude = float(extra["record_amplitude"])
     n = problem.building.n_floors
     dt = problem.design.time_step
-    capacities = {
-        "stroke_m": problem.shaker.stroke,
-        "force_n": problem.shaker.force,
-        "flow_m3_s": problem.shaker.flow,
-    }
-    design_limits = {LIMIT_KEYS[name]: value * amplitude for name, value in design_qp.design_limits.items()}
+    capacities = {limit_key(name): value for name, value in _capacities(problem).items()}
+    design_limits = {limit_key(name): value * amplitude for name, value in design_qp.design_limits.items()}
     common: dict[str, Any] = {
         "solver": result.solver,
         "solver_status": result.raw_status,
@@ -488,24 +506,34 @@ def _finish(
         reference_x, reference_a = reference[:, :n], reference[:, 2 * n :] / dt**2
         nrms_predicted = floor_errors(reference_x, predicted_x, reference_a, predicted_a)
     else:
-        outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
-        predicted = {name: outputs[:, model.output_names.index(name)] for name in ("x_sa", *LIMIT_OUTPUTS, "command")}
+        if inputs.ndim == 1:
+            outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
+        else:
+            outputs = states @ model.output_matrix.T + inputs @ model.feedthrough.T
+        shaker_outputs = [
+            f"{name}{model.shaker_tag(index)}"
+            for index in range(model.n_shakers)
+            for name in ("x_sa", "stroke", "force", "flow", "command")
+        ]
+        predicted = {name: outputs[:, model.outputs[name]] for name in shaker_outputs}
         ground = problem.ground_motion.acceleration
         rows_x = [model.output_names.index(f"x{i + 1}") for i in range(n)]
         rows_a = [model.output_names.index(f"a{i + 1}") for i in range(n)]
         nrms_predicted = floor_errors(
             reference[1:, :n], outputs[1:, rows_x], reference[1:, 2 * n :], outputs[1:, rows_a]
         )
-    command = predicted.pop("command")
-    times = np.arange(command.size) * dt
+    commands = [predicted.pop(f"command{model.shaker_tag(index)}") for index in range(problem.n_shakers)]
+    command = commands[0] if problem.n_shakers == 1 else np.column_stack(commands)
+    times = np.arange(command.shape[0]) * dt
     say("verifying: playing the command through the continuous coupled model...")
     verify_start = time.perf_counter()
+    one = problem.n_shakers == 1
     verification = verify_command(
         problem.building,
-        problem.shaker,
+        problem.shaker if one else problem.shakers,
         command,
         dt,
-        shaker_floor=problem.shaker_floor,
+        shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
         fine_factor=problem.design.fine_factor,
         post_roll=problem.design.post_roll,
         pade_order=problem.design.pade_order,
@@ -516,7 +544,7 @@ def _finish(
     nrms = floor_errors(base_x[1:], verification.displacement[1:], base_a[1:], verification.acceleration[1:])
     active = _active_intervals(design_qp, predicted, times, amplitude) if design_qp.design_limits else ()
     rate = problem.design.command_rate_limit
-    rate_used = float(np.max(np.abs(np.diff(command)))) / dt if rate is not None and command.size > 1 else 0.0
+    rate_used = float(np.max(np.abs(np.diff(command, axis=0)))) / dt if rate is not None and command.size > 1 else 0.0
     if not accurate(checked):
         status = DesignStatus.INACCURATE
         message = (
@@ -561,7 +589,9 @@ def _finish(
         verify_time=verify_time,
         residuals=checked,
         verification=verification,
-        force_content=force_content(verification.force, dt),
+        force_content=force_content(verification.force, dt)
+        if verification.force.ndim == 1
+        else {f"shaker{i + 1}": force_content(column, dt) for i, column in enumerate(verification.force.T)},
         **common,
     )
 

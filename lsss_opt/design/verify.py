@@ -11,22 +11,32 @@ QP builder or its discretisation.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.signal as signal
 from numpy.typing import ArrayLike, NDArray
 
+from .._signals import shaker_suffix
 from ..building import Building
 from ..csi import coupled_model
 from ..errors import InputError
 from ..shaker import Shaker
 
-__all__ = ["LIMIT_KEYS", "Verification", "verify_command"]
+__all__ = ["LIMIT_KEYS", "Verification", "limit_key", "verify_command"]
 
 #: Output name in the coupled model -> key in reports.
 LIMIT_KEYS = {"stroke": "stroke_m", "force": "force_n", "flow": "flow_m3_s"}
+
+
+def limit_key(output: str) -> str:
+    """Report key of a limited output: ``stroke`` -> ``stroke_m`` (one shaker),
+    ``stroke2`` -> ``shaker2.stroke_m`` (several)."""
+    base = output.rstrip("0123456789")
+    number = output[len(base) :]
+    return LIMIT_KEYS[base] if not number else f"shaker{number}.{LIMIT_KEYS[base]}"
+
 
 #: Relative tolerance of the peak-within-limit check.
 PEAK_TOLERANCE = 1e-6
@@ -39,7 +49,8 @@ class Verification:
     Attributes
     ----------
     limits : dict
-        Capacities ``stroke_m`` [m], ``force_n`` [N], ``flow_m3_s`` [m^3/s].
+        Capacities ``stroke_m`` [m], ``force_n`` [N], ``flow_m3_s`` [m^3/s]; with
+        several shakers one set a shaker, keyed ``shaker1.stroke_m``, ...
     peaks : dict
         Largest magnitude of each on the fine grid, same keys and units.
     peak_times : dict
@@ -56,10 +67,12 @@ class Verification:
         Floor responses relative to the base at the design samples (N+1, n)
         [m], [m/s^2].
     shaker_displacement, stroke, force, flow : ndarray
-        :math:`x_{sa}` [m], :math:`x_s` [m], F [N], Q [m^3/s] at the design samples (N+1,).
+        :math:`x_{sa}` [m], :math:`x_s` [m], F [N], Q [m^3/s] at the design samples (N+1,);
+        (N+1, k) with k shakers, a column a shaker.
     residual_motion : dict
         Largest |stroke| [m] and |moving-mass velocity| [m/s] over the post-roll's
-        last second: how far from rest the shaker is once the command has ended.
+        last second: how far from rest the shaker is once the command has ended
+        (``shaker1.stroke_m``, ... with several).
     """
 
     limits: dict[str, float]
@@ -80,11 +93,11 @@ class Verification:
 
 def verify_command(
     building: Building,
-    shaker: Shaker,
+    shaker: Shaker | Sequence[Shaker],
     command: ArrayLike,
     time_step: float,
     *,
-    shaker_floor: int,
+    shaker_floor: int | Sequence[int],
     fine_factor: int = 4,
     post_roll: float = 2.0,
     pade_order: int = 4,
@@ -95,13 +108,14 @@ def verify_command(
     Parameters
     ----------
     building, shaker
-        The plant.
+        The plant (a sequence of shakers for several).
     command
-        Command samples :math:`x_c(k \\Delta t)`, k = 0..N [m].
+        Command samples :math:`x_c(k \\Delta t)`, k = 0..N [m]: (N+1,), or (N+1, k)
+        for k shakers, a column a shaker.
     time_step
         :math:`\\Delta t` [s].
     shaker_floor
-        Floor the shaker stands on, 1-based.
+        Floor the shaker stands on, 1-based (one a shaker for several).
     fine_factor
         Grid points a design step (>= 4).
     post_roll
@@ -109,47 +123,67 @@ def verify_command(
     pade_order
         Padé order for a servovalve delay.
     offsets
-        Optional ``stroke``, ``force``, ``flow`` offsets at the command samples
+        Optional ``stroke``, ``force``, ``flow`` (``stroke2``, ... with several shakers) offsets at the command samples
         (N+1,) [m, N, m^3/s], added to the model's outputs before the peaks are
         taken (linearly interpolated between samples, zero in the post-roll),
         and included in the returned traces: a measured run's model error, so
         the peaks are those predicted for the plant (iterating on trial runs).
     """
+    shakers = (shaker,) if isinstance(shaker, Shaker) else tuple(shaker)
+    count = len(shakers)
     samples = np.asarray(command, dtype=float)
-    if samples.ndim != 1 or samples.size < 2 or not np.all(np.isfinite(samples)):
+    columns = 1 if samples.ndim == 1 else samples.shape[-1]
+    if samples.ndim not in (1, 2) or samples.shape[0] < 2 or not np.all(np.isfinite(samples)):
         raise InputError("command", "expected at least two finite command samples [m]")
+    if columns != count or (count > 1 and samples.ndim != 2):
+        raise InputError("command", f"got {columns} command column(s) for {count} shaker(s); expected one a shaker")
     if isinstance(fine_factor, bool) or not isinstance(fine_factor, int) or fine_factor < 4:
         raise InputError("design.fine_factor", f"got {fine_factor!r}; expected a whole number >= 4")
-    model = coupled_model(building, shaker, shaker_floor=shaker_floor, pade_order=pade_order)
-    n_samples = samples.size
+    model = coupled_model(building, shakers, shaker_floor=shaker_floor, pade_order=pade_order)
+    n_samples = samples.shape[0]
     post_steps = int(np.ceil(post_roll / time_step))
     fine_step = time_step / fine_factor
     n_fine = (n_samples - 1 + post_steps) * fine_factor + 1
     fine_time = np.arange(n_fine) * fine_step
     sample_time = np.arange(n_samples) * time_step
-    fine_command = np.interp(fine_time, sample_time, samples)  # holds the last value after the end
+    if samples.ndim == 1:
+        fine_command = np.interp(fine_time, sample_time, samples)  # holds the last value after the end
+    else:
+        fine_command = np.column_stack([np.interp(fine_time, sample_time, column) for column in samples.T])
     _, outputs, _ = signal.lsim(model.state_space(), fine_command, fine_time, interp=True)
     outputs = np.atleast_2d(outputs)
-    limits = {"stroke_m": shaker.stroke, "force_n": shaker.force, "flow_m3_s": shaker.flow}
+    tags = [shaker_suffix(index, count) for index in range(count)]
+    limits: dict[str, float] = {}
+    for tag, one in zip(tags, shakers, strict=True):
+        for name, capacity in (("stroke", one.stroke), ("force", one.force), ("flow", one.flow)):
+            limits[limit_key(name + tag)] = capacity
     peaks: dict[str, float] = {}
     peak_times: dict[str, float] = {}
-    added = _fine_offsets(offsets, sample_time, fine_time)
+    added = _fine_offsets(offsets, sample_time, fine_time, [name + tag for tag in tags for name in LIMIT_KEYS])
     for name in added:
         outputs[:, model.output(name)] += added[name]
-    for name, key in LIMIT_KEYS.items():
-        trace = np.abs(outputs[:, model.output(name)])
-        index = int(np.argmax(trace))
-        peaks[key] = float(trace[index])
-        peak_times[key] = float(fine_time[index])
+    for tag in tags:
+        for name in LIMIT_KEYS:
+            key = limit_key(name + tag)
+            trace = np.abs(outputs[:, model.output(name + tag)])
+            index = int(np.argmax(trace))
+            peaks[key] = float(trace[index])
+            peak_times[key] = float(fine_time[index])
     utilization = {key: peaks[key] / limits[key] for key in limits}
     within = all(peaks[key] <= limits[key] * (1 + PEAK_TOLERANCE) for key in limits)
     at_samples = outputs[: (n_samples - 1) * fine_factor + 1 : fine_factor]
     n = building.n_floors
     last_second = fine_time >= fine_time[-1] - 1.0
-    residual = {
-        "stroke_m": float(np.max(np.abs(outputs[last_second, model.output("stroke")]))),
-        "velocity_m_s": float(np.max(np.abs(outputs[last_second, model.output("v_sa")]))),
-    }
+    residual = {}
+    for tag in tags:
+        prefix = f"shaker{tag}." if tag else ""
+        residual[f"{prefix}stroke_m"] = float(np.max(np.abs(outputs[last_second, model.output(f"stroke{tag}")])))
+        residual[f"{prefix}velocity_m_s"] = float(np.max(np.abs(outputs[last_second, model.output(f"v_sa{tag}")])))
+
+    def trace_of(name: str) -> NDArray[np.float64]:
+        rows = [model.output(name + tag) for tag in tags]
+        return at_samples[:, rows[0]] if count == 1 else at_samples[:, rows]
+
     return Verification(
         limits=limits,
         peaks=peaks,
@@ -160,24 +194,27 @@ def verify_command(
         time=sample_time,
         displacement=at_samples[:, [model.output(f"x{i + 1}") for i in range(n)]],
         acceleration=at_samples[:, [model.output(f"a{i + 1}") for i in range(n)]],
-        shaker_displacement=at_samples[:, model.output("x_sa")],
-        stroke=at_samples[:, model.output("stroke")],
-        force=at_samples[:, model.output("force")],
-        flow=at_samples[:, model.output("flow")],
+        shaker_displacement=trace_of("x_sa"),
+        stroke=trace_of("stroke"),
+        force=trace_of("force"),
+        flow=trace_of("flow"),
         residual_motion=residual,
     )
 
 
 def _fine_offsets(
-    offsets: Mapping[str, ArrayLike] | None, sample_time: NDArray[np.float64], fine_time: NDArray[np.float64]
+    offsets: Mapping[str, ArrayLike] | None,
+    sample_time: NDArray[np.float64],
+    fine_time: NDArray[np.float64],
+    names: list[str],
 ) -> dict[str, NDArray[np.float64]]:
     if not offsets:
         return {}
     added = {}
     for name, values in offsets.items():
         samples = np.asarray(values, dtype=float)
-        if name not in LIMIT_KEYS:
-            raise InputError(f"offsets.{name}", f"unknown output; expected one of {', '.join(LIMIT_KEYS)}")
+        if name not in names:
+            raise InputError(f"offsets.{name}", f"unknown output; expected one of {', '.join(names)}")
         if samples.shape != sample_time.shape or not np.all(np.isfinite(samples)):
             raise InputError(f"offsets.{name}", f"got shape {samples.shape}; expected {sample_time.size} finite values")
         added[name] = np.interp(fine_time, sample_time, samples, right=0.0)

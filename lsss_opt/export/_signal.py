@@ -9,9 +9,7 @@ holding the last value past the end, as the verification does.
 
 from __future__ import annotations
 
-import csv
 import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,8 +26,6 @@ UNITS = {"m": 1.0, "mm": 1e-3, "in": 0.0254}
 
 #: A command end within this of zero [m] is at rest (the design ends at zero to solver precision).
 REST_TOLERANCE = 1e-9
-
-_COMMAND_COLUMN = re.compile(r"^xc(?:_?(?P<name>.+?))?_m$")
 
 
 @dataclass(frozen=True)
@@ -76,40 +72,22 @@ class DriveSignal:
 
 
 def read_command_csv(path: str | Path) -> tuple[float, dict[str, NDArray[np.float64]]]:
-    """The design time step [s] and the command columns [m] of a ``command.csv``.
+    """The design time step [s] and the command columns [m] of a ``command.csv``
+    (read by :func:`lsss_opt.design.read_command_table`, the one reader).
 
-    The shaker columns are ``xc_m`` (one shaker, channel ``shaker``) or
-    ``xc_<name>_m`` (one a shaker, channel ``<name>``).
+    The shaker columns are ``xc_m`` (one shaker, channel ``shaker``),
+    ``xc<i>_m`` (several shakers, channels ``shaker1``, ``shaker2``, ...) or
+    ``xc_<name>_m`` (channel ``<name>``).
     """
+    from ..design import read_command_table
+
+    times, channels = read_command_table(path, field="command")
     file = Path(path)
-    if not file.is_file():
-        raise InputError("command", f"file {str(file)!r} not found")
-    with file.open(newline="", encoding="utf-8") as stream:
-        reader = csv.reader(stream)
-        header = next(reader, [])
-        rows = [row for row in reader if row]
-    names = {}
-    for index, column in enumerate(header):
-        match = _COMMAND_COLUMN.match(column.strip())
-        if match:
-            names[match.group("name") or "shaker"] = index
-    if "time_s" not in header or not names:
-        raise InputError(
-            "command", f"{file} has no time_s and xc_m columns; expected a command.csv from 'lsss-opt design'"
-        )
-    try:
-        table = np.array([[float(row[i]) for i in (header.index("time_s"), *names.values())] for row in rows])
-    except (ValueError, IndexError):
-        raise InputError(
-            "command", f"{file} has a short or non-numeric row; expected numbers in every column"
-        ) from None
-    if table.shape[0] < 2 or not np.all(np.isfinite(table)):
-        raise InputError("command", f"{file} needs at least two rows of finite numbers")
-    steps = np.diff(table[:, 0])
-    step = float(table[-1, 0] - table[0, 0]) / (table.shape[0] - 1)
+    steps = np.diff(times)
+    step = float(times[-1] - times[0]) / (times.size - 1)
     if step <= 0 or np.max(np.abs(steps - step)) > 1e-6 * step:
         raise InputError("command", f"{file}: time_s is not evenly spaced; expected the design's uniform time step")
-    return step, {name: table[:, 1 + i] for i, name in enumerate(names)}
+    return step, channels
 
 
 def _ramp(duration: float, rate: float) -> NDArray[np.float64]:

@@ -48,6 +48,10 @@ class Plant:
     @classmethod
     def from_problem(cls, problem: Problem) -> Plant:
         """The plant a :class:`~lsss_opt.Problem` describes (its building, shaker and shaker floor)."""
+        if problem.n_shakers > 1:
+            raise InputError(
+                "shakers", f"got {problem.n_shakers} shakers; the virtual lab plays one shaker (give one [shaker])"
+            )
         return cls(
             building=problem.building,
             shaker=problem.shaker,

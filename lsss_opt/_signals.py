@@ -1,0 +1,86 @@
+"""Named signals: the index map a model carries for its states, inputs and outputs
+(as python-control's named signals), so that consumers ask for an index by name
+and never assume an order."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator, Mapping
+from typing import Any
+
+from .errors import InputError
+
+__all__ = ["Signals", "nest_per_shaker", "shaker_suffix"]
+
+
+class Signals:
+    """An ordered set of signal names with their indices.
+
+    ``signals["x_sa"]`` (or ``signals.index("x_sa")``) is the index of a name,
+    ``"x_sa" in signals`` tests for it, ``signals.names`` is the tuple, and
+    ``signals.indices(["x1", "x2"])`` gives several at once. A name not there is an
+    :class:`~lsss_opt.errors.InputError` listing what is.
+
+    Parameters
+    ----------
+    names
+        The names, in the model's order (unique).
+    kind
+        ``"state"``, ``"input"`` or ``"output"``: what an error calls them.
+    """
+
+    __slots__ = ("_index", "kind", "names")
+
+    def __init__(self, names: Iterable[str], *, kind: str = "signal") -> None:
+        self.names = tuple(names)
+        self.kind = kind
+        self._index = {name: position for position, name in enumerate(self.names)}
+        if len(self._index) != len(self.names):
+            raise ValueError(f"duplicate {kind} names in {self.names}")
+
+    def index(self, name: str) -> int:
+        """The index of ``name``."""
+        try:
+            return self._index[name]
+        except KeyError:
+            raise InputError(
+                self.kind, f"unknown {self.kind} {name!r}; expected one of {', '.join(self.names)}"
+            ) from None
+
+    __getitem__ = index
+
+    def indices(self, names: Iterable[str]) -> list[int]:
+        """The indices of several names, in the order given."""
+        return [self.index(name) for name in names]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._index
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __repr__(self) -> str:
+        return f"Signals({self.names!r}, kind={self.kind!r})"
+
+
+def nest_per_shaker(values: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"shaker1": {"stroke_m": ...}, ...}`` from ``{"shaker1.stroke_m": ...}`` (several shakers, as
+    ``design.json`` and ``capacity.json`` key them); one shaker's flat keys unchanged."""
+    if not any(key.startswith("shaker") and "." in key for key in values):
+        return dict(values)
+    nested: dict[str, Any] = {}
+    for key, value in values.items():
+        owner, dot, base = key.partition(".")
+        if dot:
+            nested.setdefault(owner, {})[base] = value
+        else:
+            nested[key] = value
+    return nested
+
+
+def shaker_suffix(index: int, count: int) -> str:
+    """How shaker ``index`` (0-based) of ``count`` tags its signals: nothing for one
+    shaker (``x_sa``, ``stroke``), its 1-based number for several (``x_sa1``, ``stroke2``)."""
+    return "" if count == 1 else str(index + 1)

@@ -1,0 +1,268 @@
+"""Several shakers, and the model layer they rest on: named signals, one lifting for any number of inputs.
+
+Independent references: a state space built by hand for two identical shakers on one floor equals one shaker of
+twice the size (its closed-form H_CSI, Eq. 34); the lifted equalities hold on trajectories from the plain recursion
+(:func:`lsss_opt.discretize.simulate`); every command is replayed through the continuous coupled model
+(:func:`lsss_opt.design.verify_command`, scipy.signal) on a finer grid than the design's.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomllib
+
+from lsss_opt import InputError, design_command, load_problem
+from lsss_opt.capacity import compare_placements, parse_placements
+from lsss_opt.csi import coupled_model, h_csi
+from lsss_opt.design import design_report, read_command_samples, verify_command, write_command_csv
+from lsss_opt.discretize import DiscreteSystem, exact_discretization, simulate
+from lsss_opt.export import drive_signal, read_command_csv
+from lsss_opt.model import Lifting, Signals, build_design_model, dynamics_constraints
+from lsss_opt.problem import problem_from_mapping
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+FIVE = PROBLEMS / "shear5_two_shakers.toml"
+THREE = PROBLEMS / "yu2005_two_shakers.toml"
+
+
+def _variant(path: Path, *, time_step: str | None = None, quiet_tail: str | None = None, **top) -> object:
+    data = tomllib.loads(path.read_text())
+    if time_step:
+        data["design"]["time_step"] = time_step
+    if quiet_tail:
+        data["design"]["quiet_tail"] = quiet_tail
+    data.update(top)
+    return problem_from_mapping(data, base_dir=path.parent, source=path)
+
+
+# ---------------------------------------------------------------- problem files
+def test_shakers_tables_give_every_shaker_on_its_floor():
+    problem = load_problem(FIVE)
+    assert problem.n_shakers == 2 and problem.shaker_floors == (3, 5)
+    assert all(shaker.moving_mass == pytest.approx(2268.9, rel=1e-3) for shaker in problem.shakers)
+    one = load_problem(PROBLEMS / "yu2005_elcentro.toml")
+    assert one.n_shakers == 1 and one.shaker_floors == (3,) and one.other_shakers == ()
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"shakers": [{"preset": "nees-ucla", "floor": 3}, {"preset": "nees-ucla", "floor": 7}]}, "shakers[1].floor"),
+        ({"shakers": [{"preset": "nees-ucla", "floor": 0}]}, "shakers[0].floor"),
+        ({"shakers": [{"preset": "nees-ucla"}]}, "shakers[0].floor"),
+        ({"shakers": [{"preset": "nees-ucla", "floor": 2, "stroke": "ten"}]}, "shakers[0].stroke"),
+        ({"shakers": []}, "shakers"),
+        ({"shaker": {"preset": "nees-ucla"}}, "shakers"),  # both [shaker] and [[shakers]]
+    ],
+)
+def test_bad_shakers_are_one_clear_error_naming_the_field(change, field):
+    with pytest.raises(InputError) as error:
+        _variant(FIVE, **change)
+    assert error.value.field == field
+    assert "\n" not in str(error.value)
+
+
+def test_cli_shaker_on_a_missing_floor_exits_2_and_writes_nothing(tmp_path):
+    text = FIVE.read_text().replace("floor = 5", "floor = 6")
+    problem = tmp_path / "bad.toml"
+    problem.write_text(text.replace('file = "data/', f'file = "{PROBLEMS}/data/'))
+    for command in (["design", str(problem)], ["check", str(problem), "--placements", "3;5"]):
+        out = tmp_path / f"out_{command[0]}"
+        result = subprocess.run(
+            [sys.executable, "-m", "lsss_opt.cli", *command, "--out", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        lines = result.stderr.strip().splitlines()
+        assert result.returncode == 2 and len(lines) == 1, result.stderr
+        assert "shakers[1].floor" in lines[0] and "1..5" in lines[0] and "Traceback" not in result.stderr
+        assert not out.exists()
+
+
+def test_one_shaker_tools_refuse_several_rather_than_drop_one():
+    from lsss_opt import reproduce_table2
+    from lsss_opt.lab import Plant
+
+    problem = load_problem(FIVE)
+    for call in (lambda: reproduce_table2(problem), lambda: Plant.from_problem(problem)):
+        with pytest.raises(InputError) as error:
+            call()
+        assert error.value.field == "shakers" and "2 shakers" in str(error.value)
+
+
+def test_placements_parse_and_refuse_missing_floors():
+    assert parse_placements("3;5;3,5") == [(3,), (5,), (3, 5)]
+    for text in ("3;;5", "3;x"):
+        with pytest.raises(InputError, match="--placements"):
+            parse_placements(text)
+    with pytest.raises(InputError) as error:
+        compare_placements(load_problem(FIVE), [(3,), (2, 9)])
+    assert error.value.field == "--placements" and "1..5" in str(error.value)
+
+
+# ---------------------------------------------------------------- the model layer
+def test_named_signals_and_the_coupled_model_of_two_shakers():
+    problem = load_problem(FIVE)
+    model = coupled_model(problem.building, problem.shakers, shaker_floor=problem.shaker_floors)
+    assert model.inputs.names == ("x_c1", "x_c2") and model.b.shape == (20, 2)
+    assert isinstance(model.states, Signals) and model.states["x_sa2"] == 15
+    # Each actuator's reaction loads its own floor only: the force states enter those floors' accelerations.
+    force1, force2 = model.states["force1"], model.states["force2"]
+    floors_hit = [np.flatnonzero(model.a[5:10, column]) for column in (force1, force2)]
+    assert [list(hit) for hit in floors_hit] == [[2], [4]]  # a shear building's mass is diagonal
+    mass = problem.building.mass
+    reaction = mass @ model.a[5:10][:, [force1, force2]]
+    assert np.allclose(reaction, -np.eye(5)[:, [2, 4]], atol=1e-12)
+    with pytest.raises(InputError, match="x_sa3"):
+        model.states["x_sa3"]
+    design = build_design_model(problem)
+    assert design.shaker_floors == (3, 5) and design.limit_outputs[:3] == ("stroke1", "force1", "flow1")
+    assert [design.state_names[i] for pair in design.rest_pairs() for i in pair] == [
+        "x_sa1", "x3", "v_sa1", "v3", "x_sa2", "x5", "v_sa2", "v5",
+    ]  # fmt: skip
+
+
+def test_two_identical_shakers_on_one_floor_are_one_shaker_twice_the_size():
+    problem = load_problem(PROBLEMS / "yu2005_elcentro.toml")
+    shaker = problem.shaker
+    model = coupled_model(problem.building, [shaker, shaker], shaker_floor=[3, 3])
+    double = shaker.with_values(
+        moving_mass=2 * shaker.moving_mass,
+        piston_area=2 * shaker.piston_area,
+        volume=2 * shaker.volume,
+        flow_gain=2 * shaker.flow_gain,
+    )
+    frequencies = np.array([0.5, 2.85, 5.0, 9.26, 12.0, 16.4, 25.0])
+    expected = h_csi(problem.building, double, shaker_floor=3, frequencies=frequencies)
+    s = 2j * np.pi * frequencies
+    row = model.output("x_sa1")
+    both = model.b.sum(axis=1)  # one command to both
+    identity = np.eye(model.a.shape[0])
+    response = np.array([model.c[row] @ np.linalg.solve(value * identity - model.a, both) for value in s])
+    assert np.allclose(response, expected, rtol=1e-9, atol=0)
+
+
+def test_one_lifting_for_several_inputs_matches_the_recursion():
+    rng = np.random.default_rng(7)
+    nz, nu, n_steps = 5, 2, 23
+    a = rng.normal(size=(nz, nz))
+    a = a / (1.1 * np.max(np.abs(np.linalg.eigvals(a))))
+    system = DiscreteSystem(a, rng.normal(size=(nz, nu)), rng.normal(size=(nz, nu)), 0.01, "foh")
+    inputs = rng.normal(size=(n_steps + 1, nu))
+    inputs[0] = 0.0
+    states = simulate(system, inputs)
+    e_z, e_u = dynamics_constraints(system, n_steps)
+    residual = e_z @ states[1:].ravel() + e_u @ inputs[1:].ravel()
+    assert np.max(np.abs(residual)) < 1e-12 * np.max(np.abs(states))
+    for segment in (1, 4, 7):
+        lifting = Lifting(system, n_steps, segment)
+        x = np.zeros(lifting.n_variables)
+        for k in range(n_steps + 1):
+            x[lifting.input_columns(k)] = inputs[k]
+        for start, node in zip(lifting.block_start, [*lifting.node_steps, n_steps], strict=True):
+            x[start : start + nz] = states[node]
+        got_states, got_inputs = lifting.reconstruct(x)
+        assert np.allclose(got_states, states, rtol=0, atol=1e-12) and np.array_equal(got_inputs, inputs)
+        for previous_columns, previous, current_columns, current in lifting.dynamics():
+            assert np.max(np.abs(previous @ x[previous_columns] + current @ x[current_columns])) < 1e-12
+        columns, matrix = lifting.state(n_steps - 2)
+        assert np.allclose(matrix @ x[columns], states[n_steps - 2], atol=1e-12)
+
+
+def test_one_input_lifting_keeps_its_layout():
+    system = exact_discretization(np.array([[0.0, 1.0], [-4.0, -0.1]]), np.array([0.0, 1.0]), 0.05, hold="foh")
+    lifting = Lifting(system, 10, 4)
+    assert lifting.n_inputs == 1 and list(lifting.block_start) == [0, 6, 12, 16]
+    assert lifting.input_column(5) == 6 + 2 + 1 and lifting.interior_map(2).shape == (2, 5)
+
+
+# ---------------------------------------------------------------- designs
+def _independent_peaks(problem, design):
+    """Each shaker's peaks replayed through the continuous coupled model on a grid 12x finer."""
+    check = verify_command(
+        problem.building,
+        problem.shakers,
+        design.command,
+        problem.design.time_step,
+        shaker_floor=problem.shaker_floors,
+        fine_factor=12,
+        post_roll=problem.design.post_roll,
+    )
+    return check
+
+
+@pytest.mark.slow
+def test_paper_building_with_shakers_on_floors_2_and_3(tmp_path):
+    problem = _variant(THREE, quiet_tail="2 s")
+    two = design_command(problem)
+    assert two.verified, two.message
+    assert two.command.shape == (problem.ground_motion.n_samples, 2)
+    check = _independent_peaks(problem, two)
+    assert check.within_limits, check.utilization
+    for index, shaker in enumerate(problem.shakers):
+        prefix = f"shaker{index + 1}."
+        assert check.peaks[prefix + "stroke_m"] <= shaker.stroke * (1 + 1e-6)
+        assert check.peaks[prefix + "flow_m3_s"] <= shaker.flow * (1 + 1e-6)
+        assert check.peaks[prefix + "force_n"] <= shaker.force * (1 + 1e-6)
+    # The same floors' responses as the designer's own verification (the two replays agree).
+    assert np.allclose(check.displacement, two.displacement, rtol=0, atol=2e-3 * np.max(np.abs(two.displacement)))
+    # A roof shaker alone reproduces the record worse at the same scale (paper: NRMS 0.116 on floor 1).
+    one = design_command(problem.with_shakers(problem.shaker, 3))
+    worst = {label: max(v for k, v in d.nrms.items() if k[0] == "x") for label, d in (("one", one), ("two", two))}
+    assert worst["two"] < worst["one"]
+    # Outputs: command.csv per shaker, design.json keyed per shaker.
+    csv_path = tmp_path / "command.csv"
+    csv_path.write_text(write_command_csv(two))
+    header = csv_path.read_text().splitlines()[0].split(",")
+    assert header == [
+        "time_s",
+        *[f"{name}{i}_{unit}" for i in (1, 2) for name, unit in (("xc", "m"), ("xsa", "m"), ("xs", "m"),
+                                                              ("force", "n"), ("flow", "m3_s"))],
+    ]  # fmt: skip
+    samples = read_command_samples(csv_path, time_step=problem.design.time_step, n_shakers=2)
+    assert samples.shape == two.command.shape and np.allclose(samples, two.command, rtol=1e-9, atol=1e-12)
+    step, channels = read_command_csv(csv_path)
+    assert list(channels) == ["shaker1", "shaker2"] and step == pytest.approx(problem.design.time_step)
+    drive = drive_signal(channels, step, rate=1024.0)
+    assert drive.channels == ("shaker1", "shaker2") and drive.samples.shape[1] == 2
+    report = json.loads(json.dumps(design_report(two, problem)))
+    assert set(report["utilization"]) == {"shaker1", "shaker2"}
+    assert report["limits"]["shaker2"]["stroke_m"] == pytest.approx(problem.shakers[1].stroke)
+    assert report["peaks"]["shaker1"]["flow_m3_s"] == pytest.approx(two.peaks["shaker1.flow_m3_s"])
+    with pytest.raises(InputError, match="2 command column"):
+        read_command_samples(csv_path, time_step=problem.design.time_step, n_shakers=1)
+
+
+def test_one_shaker_keeps_todays_command_columns():
+    problem = _variant(PROBLEMS / "yu2005_elcentro.toml", quiet_tail="1 s")
+    design = design_command(problem.at_scale(0.05))
+    assert design.verified and design.command.ndim == 1
+    assert write_command_csv(design).splitlines()[0] == "time_s,xc_m,xsa_m,xs_m,force_n,flow_m3_s"
+    assert set(design_report(design, problem)["utilization"]) == {"stroke_m", "force_n", "flow_m3_s"}
+
+
+@pytest.mark.slow
+def test_five_story_two_shakers_beat_one_on_the_roof():
+    # The five-story building at 0.02 s (N = 1,760) to keep the many designs of two capacity checks short.
+    problem = _variant(FIVE, time_step="0.02 s", quiet_tail="4 s")
+    comparison = compare_placements(problem, [(5,), (3, 5)], scales=[0.25, 0.4], solver="hpipm")
+    roof, both = comparison.placements
+    # One record, one scale (0.05): lower largest-floor NRMS with shakers on floors 3 and 5.
+    assert both.nrms_max < roof.nrms_max
+    assert both.nrms_max < 0.6 * roof.nrms_max
+    # And a larger reproducible scale.
+    assert roof.report.max_reproducible_scale is not None and both.report.max_reproducible_scale is not None
+    assert both.report.max_reproducible_scale > roof.report.max_reproducible_scale
+    assert comparison.best() is both
+    # Every shaker within its limits between samples on the independent model, at the problem's scale.
+    design = both.report.design
+    check = _independent_peaks(both.report.problem, design)
+    assert check.within_limits and len(check.peaks) == 6, check.utilization
+    assert any(value > 0.9 for value in check.utilization.values())  # a limit is reached, and held
