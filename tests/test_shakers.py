@@ -266,3 +266,27 @@ def test_five_story_two_shakers_beat_one_on_the_roof():
     check = _independent_peaks(both.report.problem, design)
     assert check.within_limits and len(check.peaks) == 6, check.utilization
     assert any(value > 0.9 for value in check.utilization.values())  # a limit is reached, and held
+
+
+@pytest.mark.slow
+def test_cli_compares_placements(tmp_path):
+    text = FIVE.read_text().replace('file = "data/', f'file = "{PROBLEMS}/data/')
+    text = text.replace('time_step = "0.01 s"', 'time_step = "0.02 s"').replace('"18.82 s"', '"2 s"')
+    problem = tmp_path / "five.toml"
+    problem.write_text(text)
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [sys.executable, "-m", "lsss_opt.cli", "check", str(problem), "--placements", "5;3,5", "--scales", "0.05",
+         "--solver", "hpipm", "--out", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    data = json.loads((out / "placements.json").read_text())
+    assert [p["floors"] for p in data["placements"]] == [[5], [3, 5]]
+    roof, both = data["placements"]
+    assert both["nrms_max"] < roof["nrms_max"]
+    assert set(both["capacity_curve"][0]["utilization"]) == {"shaker1", "shaker2"}
+    assert set(roof["capacity_curve"][0]["utilization"]) == {"stroke_m", "force_n", "flow_m3_s"}
+    table = (out / "placements.txt").read_text().splitlines()
+    assert table[0].split()[0] == "floors" and table[2].split()[0] == "5" and table[3].split()[0] == "3,5"
+    assert "largest reproducible scale" in result.stdout

@@ -564,7 +564,8 @@ def build_qp(
     previous_input: NDArray[np.float64] | None = None,
     roughness: float = 0.0,
 ) -> DesignQP:
-    """Assemble the scaled sparse QP.
+    """Assemble the scaled sparse QP (one input a shaker: the commands of several shakers
+    are one input vector a step, each with its own limit rows, smoothing and rate bound).
 
     Parameters
     ----------
@@ -576,7 +577,8 @@ def build_qp(
         The objective's terms (steps 1..N).
     limits
         Capacity of each limited output (``stroke`` [m], ``force`` [N], ``flow``
-        [m^3/s]) or None for no inequality limits (the paper's objective).
+        [m^3/s]; with several shakers ``stroke1``, ``force1``, ..., the model's
+        ``limit_outputs``) or None for no inequality limits (the paper's objective).
     building_response
         Base-excitation response [x, v, ...] of every floor, (N + 1, >= 2n)
         [m, m/s]: scales the building's states by their peaks where those are

@@ -129,10 +129,12 @@ class CommandDesign:
     solver_result_status : Status
         The raw status mapped onto :class:`~lsss_opt.solvers.Status`.
     time, command : ndarray
-        Sample times and the displacement command :math:`x_c` the controller plays.
+        Sample times [s] and the displacement command :math:`x_c` [m] the controller
+        plays: (N+1,) for one shaker, (N+1, k) for k shakers (a column a shaker, in
+        the problem file's order).
     predicted : dict of ndarray
         The design model's ``x_sa``, ``stroke``, ``force``, ``flow`` at the samples
-        (perfect actuation when CSI is off).
+        (perfect actuation when CSI is off); ``x_sa1``, ``stroke2``, ... with several shakers.
     displacement, acceleration : ndarray
         Floor responses relative to the base under the command, from the
         verification (N+1, n).
