@@ -290,3 +290,39 @@ def test_cli_compares_placements(tmp_path):
     table = (out / "placements.txt").read_text().splitlines()
     assert table[0].split()[0] == "floors" and table[2].split()[0] == "5" and table[3].split()[0] == "3,5"
     assert "largest reproducible scale" in result.stdout
+
+
+@pytest.mark.slow
+def test_hpipm_stage_form_of_two_commands_agrees_with_clarabel():
+    from lsss_opt.design._qp import build_qp, build_tracked_outputs
+    from lsss_opt.model import reference_outputs
+    from lsss_opt.solvers import Status, solve_qp
+
+    problem = _variant(THREE, quiet_tail="1 s").at_scale(0.3)
+    model = build_design_model(problem)
+    reference = reference_outputs(problem)
+    limits = {}
+    for index, shaker in enumerate(problem.shakers):
+        limits.update({f"stroke{index + 1}": shaker.stroke, f"force{index + 1}": shaker.force})
+        limits[f"flow{index + 1}"] = shaker.flow
+    design_qp = build_qp(
+        problem,
+        model,
+        build_tracked_outputs(problem, model, reference),
+        limits=limits,
+        building_response=reference,
+        post_steps=50,
+        smoothing_scale=10.0,
+        rate_limit=0.8,
+    )
+    post = design_qp.n_steps + 10  # a post-roll point
+    design_qp.add_intersample([("stroke1", 40, 0.5), ("flow2", 100, 0.25), ("force1", post, 0.5)])
+    qp = design_qp.program()
+    assert qp.stages is not None and qp.stages.input_matrix.shape[1] == 2
+    # Without partial condensing: HPIPM's condensed blocks of two commands can stall on this badly scaled QP
+    # (raw scale, no unit record amplitude); the designer's chain retries so when it does.
+    staged = solve_qp(qp, solver="hpipm", block_size=1)
+    tight = solve_qp(qp, solver="clarabel")
+    assert staged.status is Status.OPTIMAL and tight.status is Status.OPTIMAL
+    assert staged.objective == pytest.approx(tight.objective, rel=1e-6, abs=1e-9)
+    assert np.max(qp.A @ staged.x - qp.u) < 1e-6 and np.max(qp.l - qp.A @ staged.x) < 1e-6
