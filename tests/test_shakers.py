@@ -68,22 +68,22 @@ def test_bad_shakers_are_one_clear_error_naming_the_field(change, field):
     assert "\n" not in str(error.value)
 
 
-def test_cli_shaker_on_a_missing_floor_exits_2_and_writes_nothing(tmp_path):
+@pytest.mark.parametrize("command", [["design"], ["check", "--placements", "3;5"]])
+def test_cli_shaker_on_a_missing_floor_exits_2_and_writes_nothing(tmp_path, command):
     text = FIVE.read_text().replace("floor = 5", "floor = 6")
     problem = tmp_path / "bad.toml"
     problem.write_text(text.replace('file = "data/', f'file = "{PROBLEMS}/data/'))
-    for command in (["design", str(problem)], ["check", str(problem), "--placements", "3;5"]):
-        out = tmp_path / f"out_{command[0]}"
-        result = subprocess.run(
-            [sys.executable, "-m", "lsss_opt.cli", *command, "--out", str(out)],
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-        lines = result.stderr.strip().splitlines()
-        assert result.returncode == 2 and len(lines) == 1, result.stderr
-        assert "shakers[1].floor" in lines[0] and "1..5" in lines[0] and "Traceback" not in result.stderr
-        assert not out.exists()
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [sys.executable, "-m", "lsss_opt.cli", command[0], str(problem), *command[1:], "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1, result.stderr
+    assert "shakers[1].floor" in lines[0] and "1..5" in lines[0] and "Traceback" not in result.stderr
+    assert not out.exists()
 
 
 def test_one_shaker_tools_refuse_several_rather_than_drop_one():

@@ -125,7 +125,8 @@ def check_capacity(
         The problem; its scale is the starting point.
     command
         A command to check instead of designing one [m], at the design samples
-        (k = 0..N, one design step apart). Every part of the report is then about
+        (k = 0..N, one design step apart): (N+1,), or (N+1, k) for a problem with
+        k shakers (a column a shaker). Every part of the report is then about
         it; nothing is designed but the unconstrained optimum, the reference of
         the fidelity table.
     command_label

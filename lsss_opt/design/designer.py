@@ -80,6 +80,9 @@ def design_command(
     so its numbers are of order one at any record scale, and where no limit is
     active the command at scale :math:`s` is :math:`s` times the command at scale 1.
 
+    With k shakers (``[[shakers]]``) there is one command a shaker, each held to
+    its own stroke, force and flow limits, and ``.command`` is (N+1, k).
+
     Parameters
     ----------
     problem
