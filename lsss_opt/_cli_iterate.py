@@ -33,6 +33,16 @@ def add_iterate_parser(commands: Any) -> None:
     parser.add_argument("--stroke", default="stroke", metavar="CH", help="stroke channel (default: stroke)")
     parser.add_argument("--force", default="force", metavar="CH", help="force channel (default: force)")
     parser.add_argument("--flow", metavar="CH", help="flow channel (default: estimated from stroke and force)")
+    parser.add_argument(
+        "--command-channel",
+        metavar="CH",
+        help="the recorded command (displacement): align on it instead of on the stroke",
+    )
+    parser.add_argument(
+        "--no-model-update",
+        action="store_true",
+        help="compute the next command on the problem's model (default: the plant re-estimated from the run)",
+    )
     parser.add_argument("--out", required=True, metavar="NEXT_DIR", help="folder for command.csv, iteration.json")
     parser.add_argument("--run-scale", type=float, default=1.0, help="level the run played the command at (0.25)")
     parser.add_argument("--delay", type=float, metavar="S", help="recorder time of the command's start [s]")
@@ -127,6 +137,8 @@ def run_iterate(args: argparse.Namespace) -> int:
         stroke=args.stroke,
         force=args.force,
         flow=args.flow,
+        command_channel=args.command_channel,
+        model_update=not args.no_model_update,
         run_scale=args.run_scale,
         delay=args.delay,
         change_penalty=DEFAULT_CHANGE_PENALTY if args.change_penalty is None else args.change_penalty,

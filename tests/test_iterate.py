@@ -39,17 +39,24 @@ def _short(problem, seconds=6.0, tail=2.0):
     return dataclasses.replace(problem, ground_motion=motion.padded(tail))
 
 
-def true_plant(problem, *, stiffness=0.92, damping=1.5, bulk=0.75, flow_gain=0.9, delay=0.002):
-    """The issue's true plant. Its 5 ms servovalve delay makes the paper's
-    position loop unstable (the lab refuses it: a mode at 61 Hz grows at 54 1/s);
-    2 ms is what this loop carries, so the tests use that."""
+def true_plant(problem, *, stiffness=0.92, damping=1.5, bulk=0.75, flow_gain=0.9, delay=0.003):
+    """The issue's true plant, with a 3 ms servovalve delay instead of its 5 ms.
+
+    The paper's position loop (K_p + K_d = 1.063 V/cm) crosses over at 74 Hz on
+    this plant with 91.7 degrees of phase margin without a delay: a delay margin
+    of 3.45 ms (2.32 ms on the nominal model, crossover 109 Hz). With 5 ms the
+    closed loop's exact characteristic roots (1 - G(s) e^{-s tau} = 0) have one at
+    +53.7 1/s, 56 Hz, and the lab refuses the plant; 3 ms is the largest whole
+    millisecond the loop carries (test_valve_delay_margin_is_physical)."""
     b, s = problem.building, problem.shaker
     building = Building(b.mass, b.damping * damping, b.stiffness * stiffness, "true plant")
     shaker = s.with_values(bulk_modulus=s.bulk_modulus * bulk, flow_gain=s.flow_gain * flow_gain, delay=delay)
     return Plant(building, shaker, problem.shaker_floor)
 
 
-def play(plant, command, dt, *, level=1.0, seed=0, noise=0.02, start_delay=0.3, rate=200.0, check=True):
+def play(
+    plant, command, dt, *, level=1.0, seed=0, noise=0.02, start_delay=0.3, rate=200.0, check=True, record_command=False
+):
     return simulate_test(
         plant,
         Command(level * command, dt),
@@ -58,6 +65,7 @@ def play(plant, command, dt, *, level=1.0, seed=0, noise=0.02, start_delay=0.3, 
         rate=rate,
         seed=seed,
         check_limits=check,
+        record_command=record_command,
     )
 
 
@@ -210,6 +218,7 @@ def test_offsets_share_the_rows_divisor_and_vanish_in_the_post_roll(short_proble
         build_qp(short_problem, model, tracked, limit_offsets={"stroke": offset[:-2]}, **common)
 
 
+@pytest.mark.slow
 def test_a_weak_record_is_iterated_at_unit_amplitude_in_proportion(short_problem):
     # x 0.05 and x 0.025: the designer's record amplitude a is below 1 (0.38, 0.19), so
     # the iteration's QP is built at unit amplitude from the record, the carried error,
@@ -393,25 +402,43 @@ def _reference_design(problem, plant):
     return {key: value for key, value in design.nrms.items() if key[0] == "x"}
 
 
-def _loop(problem, plant, command, *, updates, first_level=1.0, delay=None, seed=0, flow=None):
+def _loop(
+    problem,
+    plant,
+    command,
+    *,
+    updates,
+    first_level=1.0,
+    delay=None,
+    seed=0,
+    flow=None,
+    command_channel=None,
+    per_floor=False,
+    floors=("a1", "a2", "a3"),
+    **play_settings,
+):
     """Play and update ``updates`` times; every run on the lab with its limit
     check on (a run over a capacity raises). Returns the true largest floor
-    NRMS of every full-scale run and the results."""
+    NRMS of every full-scale run (every floor's with ``per_floor``) and the results."""
     dt = problem.design.time_step
     level = first_level
     history, results = [], []
     for k in range(updates + 1):
-        recording = play(plant, command, dt, level=level, seed=seed + k)
+        recording = play(
+            plant, command, dt, level=level, seed=seed + k, record_command=command_channel is not None, **play_settings
+        )
         if level == 1.0:
-            history.append(max(true_nrms(problem, plant, command).values()))
+            truth = true_nrms(problem, plant, command)
+            history.append(truth if per_floor else max(truth.values()))
         if k == updates:
             break
         result = iterate_command(
             problem,
             command,
             recording,
-            floors=["a1", "a2", "a3"],
+            floors=list(floors),
             flow=flow,
+            command_channel=command_channel,
             run_scale=level,
             delay=delay,
             iteration=k + 1,
@@ -422,29 +449,59 @@ def _loop(problem, plant, command, *, updates, first_level=1.0, delay=None, seed
     return history, results
 
 
+#: Run-to-run spread of the largest floor NRMS once an iteration has settled
+#: (sensor noise, the re-estimated plant): a settled run may sit this much above
+#: the one before it.
+SETTLED = 0.003
+
+
+def _falls_then_settles(history):
+    """Each run's largest floor NRMS is below the one before, or within
+    ``SETTLED`` of the last run's (the iteration has settled there)."""
+    settled = history[-1] + SETTLED
+    return all(later < earlier or max(earlier, later) <= settled for earlier, later in itertools.pairwise(history))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("scale, first_level, flow, margin", [(0.15, 1.0, None, 0.02), (0.3, 0.5, "flow", 0.05)])
-def test_paper_example_converges_on_a_plant_that_differs(paper_problem, scale, first_level, flow, margin):
-    # Where every limit binds (x 0.3), the model's predicted change misses the
-    # true plant's by a few per cent of a peak: 2 % of margin let the true flow
-    # reach 1.012 of capacity, so this case iterates with 5 %.
+@pytest.mark.parametrize(
+    "scale, first_level, flow, margin, command_channel",
+    [(0.15, 1.0, None, 0.02, None), (0.3, 0.5, "flow", 0.05, None), (0.15, 1.0, None, 0.02, "command")],
+)
+def test_paper_example_converges_on_a_plant_that_differs(
+    paper_problem, scale, first_level, flow, margin, command_channel
+):
+    # Where every limit binds (x 0.3), the model's predicted change missed the
+    # true plant's by a few per cent of a peak before the plant was re-estimated
+    # (2 % of margin let the true flow reach 1.012 of capacity): this case keeps 5 %.
     problem = paper_problem.at_scale(scale)
     problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, margin=margin))
     plant = true_plant(problem)
     design = design_command(problem)
     assert design.verified
     best = _reference_design(problem, plant)
-    history, results = _loop(problem, plant, design.command, updates=4, first_level=first_level, flow=flow)
-    final = true_nrms(problem, plant, results[-1].command)
-    print(
-        f"x{scale}: true largest NRMS by run {np.round(history, 4)}; last run {final}; design on the true plant {best}"
+    floors, results = _loop(
+        problem,
+        plant,
+        design.command,
+        updates=4,
+        first_level=first_level,
+        flow=flow,
+        command_channel=command_channel,
+        per_floor=True,
     )
+    history = [max(run.values()) for run in floors]
+    print(f"x{scale} ({command_channel or 'stroke'} alignment); design on the true plant {best}")
+    for k, run in enumerate(floors):
+        print(f"  run {k}: " + ", ".join(f"{key} {value:.4f}" for key, value in run.items()))
     print("  delays", [round(r.delay, 5) for r in results])
-    assert all(later < earlier for earlier, later in itertools.pairwise(history))
-    assert max(final.values()) <= max(best.values()) + 0.02
+    assert history[1] < 0.5 * history[0]
+    assert _falls_then_settles(history), history
+    for key, value in floors[-1].items():
+        assert value <= best[key] + 0.02, key
     for result in results:
-        assert result.delay == pytest.approx(0.3, abs=2e-3)
+        assert result.delay == pytest.approx(0.3, abs=1.5e-3)
         assert max(result.utilization.values()) <= 1.0
+        assert result.plant_fit is not None and result.plant_fit.used
 
 
 @pytest.mark.slow
@@ -475,3 +532,177 @@ def test_an_update_that_predicts_a_larger_error_is_refused(short_problem):
     assert result.status is IterationStatus.WORSE, result.message
     assert result.objective_predicted > result.objective_measured
     assert result.command.size == 0 and result.design is None
+
+
+# ------------------------------------------------------------------ the plant re-estimated from a run
+def test_the_plant_is_re_estimated_from_a_run(short_problem, short_design):
+    # The true plant's modes are 4.1 % low (story stiffnesses -8 %) and 1.5 x as
+    # damped, its bulk modulus 25 % and flow gain 10 % low; the fit sees 8 s of a
+    # noisy run and the design model's structure (no valve delay).
+    plant = true_plant(short_problem)
+    recording = play(plant, short_design.command, 0.01, seed=5)
+    result = iterate_command(short_problem, short_design.command, recording, floors=["a1", "a2", "a3"], delay=0.3)
+    assert result.updated, result.message
+    fit = result.plant_fit
+    assert fit.used and fit.misfit_fitted < 0.01 * fit.misfit_nominal
+    truth = plant.building.modal_properties()
+    for i in range(3):
+        assert fit.parameters[f"f{i + 1}_hz"] == pytest.approx(truth.frequencies[i], rel=0.006)
+        assert fit.parameters[f"zeta{i + 1}"] == pytest.approx(truth.damping_ratios[i], rel=0.06)
+    assert fit.parameters["bulk_modulus_pa"] == pytest.approx(plant.shaker.bulk_modulus, rel=0.05)
+    assert fit.parameters["flow_gain_m3_s_v"] == pytest.approx(plant.shaker.flow_gain, rel=0.03)
+    assert fit.nominal["f1_hz"] == pytest.approx(2.85)
+    # The carried error is what the estimate leaves: far smaller than the nominal model's.
+    nominal = iterate_command(
+        short_problem, short_design.command, recording, floors=["a1", "a2", "a3"], delay=0.3, model_update=False
+    )
+    assert nominal.plant_fit is None
+    for floor in (1, 2, 3):
+        key = f"x{floor}"
+        assert np.std(result.model_error[key]) < 0.2 * np.std(nominal.model_error[key]), key
+
+
+def test_alignment_on_a_recorded_command_channel(short_problem, short_design):
+    # Aligned on the stroke, the recorder's start takes the true actuator's extra lag
+    # (lower flow gain, valve delay) with it; on the recorded command it does not.
+    plant = true_plant(short_problem)
+    recording = play(plant, short_design.command, 0.01, seed=8, record_command=True)
+    floors = ["a1", "a2", "a3"]
+    # (The start is found before the plant is re-estimated: no fit needed here.)
+    on_command = iterate_command(
+        short_problem, short_design.command, recording, floors=floors, command_channel="command", model_update=False
+    )
+    on_stroke = iterate_command(short_problem, short_design.command, recording, floors=floors, model_update=False)
+    assert on_command.delay == pytest.approx(0.3, abs=3e-4)
+    assert on_stroke.delay - 0.3 > 4e-4
+    with pytest.raises(InputError, match="'drive'"):
+        iterate_command(short_problem, short_design.command, recording, floors=floors, command_channel="drive")
+    with pytest.raises(InputError, match="expected a displacement channel"):
+        iterate_command(short_problem, short_design.command, recording, floors=floors, command_channel="flow")
+    with pytest.raises(InputError, match="as a measured quantity"):
+        iterate_command(short_problem, short_design.command, recording, floors=floors, command_channel="a1")
+
+
+def test_valve_delay_margin_is_physical(paper_problem):
+    # The paper's loop broken at the servovalve: G(s) from the valve's flow back to
+    # itself with the delay taken out (the lab's own construction, Eq. 33), the
+    # closed loop's characteristic equation 1 - G(s) exp(-s tau) = 0 solved exactly
+    # (Newton from the Padé-8 model's eigenvalues).
+    from lsss_opt.csi import coupled_model
+
+    def loop(building, shaker):
+        model = coupled_model(building, shaker.with_values(delay=0.0), shaker_floor=3)
+        stiffness = 4 * shaker.bulk_modulus * shaker.piston_area / shaker.volume
+        flow_row = model.c[model.output("flow")]
+        force = model.state_names.index("force")
+        a_open = model.a.copy()
+        a_open[force] -= stiffness * flow_row
+        b = np.zeros(a_open.shape[0])
+        b[force] = stiffness
+        identity = np.eye(a_open.shape[0])
+        return lambda s: flow_row @ np.linalg.solve(s * identity - a_open, b)
+
+    def rightmost_root(building, shaker, tau):
+        gain = loop(building, shaker)
+        eigenvalues = np.linalg.eigvals(coupled_model(building, shaker.with_values(delay=tau), shaker_floor=3).a)
+        roots = []
+        for s in sorted(eigenvalues, key=lambda z: -z.real)[:6]:
+            for _ in range(60):
+                f = 1 - gain(s) * np.exp(-s * tau)
+                h = 1e-6 * max(1.0, abs(s))
+                s = s - f * h / ((1 - gain(s + h) * np.exp(-(s + h) * tau)) - f)
+            if abs(1 - gain(s) * np.exp(-s * tau)) < 1e-8:
+                roots.append(s)
+        return max(roots, key=lambda z: z.real)
+
+    def delay_margin(building, shaker):
+        gain = loop(building, shaker)
+        omega = np.logspace(np.log10(2 * np.pi * 30), np.log10(2 * np.pi * 300), 4000)
+        magnitude = np.array([abs(gain(1j * w)) for w in omega])
+        crossing = omega[np.flatnonzero(np.diff(np.sign(magnitude - 1)))[-1]]
+        phase_margin = np.pi + np.angle(-gain(1j * crossing))
+        return (phase_margin % (2 * np.pi)) / crossing
+
+    plant = true_plant(paper_problem, delay=0.0)
+    margin = delay_margin(plant.building, plant.shaker)
+    assert 0.0034 < margin < 0.0035
+    assert 0.0023 < delay_margin(paper_problem.building, paper_problem.shaker) < 0.0024
+    assert rightmost_root(plant.building, plant.shaker, 0.003).real < 0
+    unstable = rightmost_root(plant.building, plant.shaker, 0.005)
+    assert unstable.real > 40 and 50 < abs(unstable.imag) / (2 * np.pi) < 65
+    # The lab agrees: 3 ms plays, 5 ms is refused as unstable.
+    command = Command(np.zeros(50), 0.01)
+    simulate_test(true_plant(paper_problem), command, noise=0.0)
+    with pytest.raises(InputError, match="unstable"):
+        simulate_test(true_plant(paper_problem, delay=0.005), command, noise=0.0)
+
+
+# ------------------------------------------------------------------ a plant and record the tests were not tuned to
+UNTUNED = """
+title = "5-story shear frame, Loma Prieta 1989 Treasure Island 000"
+[building]
+model = "shear"
+story_masses = [40, 38, 36, 34, 30]
+mass_unit = "t"
+story_stiffnesses = [70, 64, 58, 50, 42]
+stiffness_unit = "MN/m"
+damping = 0.03
+[ground_motion]
+file = "{record}"
+format = "at2"
+scale = 0.1
+[shaker]
+preset = "nees-ucla"
+[design]
+time_step = "0.01 s"
+quiet_tail = "5 s"
+"""
+
+
+@pytest.mark.slow
+def test_a_building_and_record_the_tests_were_not_tuned_to(tmp_path):
+    # A 5-story shear frame with the shaker on its roof, the PEER Loma Prieta record
+    # (2-22 s), and a true plant whose story stiffnesses change unevenly (-12 % to
+    # +3 %: the mode shapes change too, which the re-estimate does not model), 4.5 %
+    # damping, bulk modulus -20 %, flow gain -7 %, a 2.5 ms valve delay; 3 % noise,
+    # the recorder 0.45 s early at 250 Hz.
+    from lsss_opt import load_problem
+
+    path = tmp_path / "untuned.toml"
+    path.write_text(UNTUNED.format(record=(PROBLEMS / "data" / "RSN808_LOMAP_TRI000.AT2").as_posix()))
+    problem = load_problem(path)
+    dt = problem.design.time_step
+    motion = from_array(problem.ground_motion.acceleration[int(2 / dt) : int(22 / dt)], time_step=dt, unit="m/s**2")
+    problem = dataclasses.replace(problem, ground_motion=motion.padded(4.0))
+    springs = np.array([70, 64, 58, 50, 42]) * 1e6 * (1 + np.array([-0.12, -0.04, 0.03, -0.09, -0.06]))
+    stiffness = np.diag(springs + np.append(springs[1:], 0.0)) - np.diag(springs[1:], 1) - np.diag(springs[1:], -1)
+    building = Building.from_matrices(problem.building.mass, stiffness, damping_ratios=0.045)
+    s = problem.shaker
+    plant = Plant(
+        building,
+        s.with_values(bulk_modulus=0.8 * s.bulk_modulus, flow_gain=0.93 * s.flow_gain, delay=0.0025),
+        problem.shaker_floor,
+    )
+    design = design_command(problem)
+    assert design.verified and max(design.utilization.values()) > 0.9
+    floors = [f"a{i}" for i in range(1, 6)]
+    runs, results = _loop(
+        problem,
+        plant,
+        design.command,
+        updates=2,
+        seed=40,
+        floors=floors,
+        per_floor=True,
+        noise=0.03,
+        start_delay=0.45,
+        rate=250.0,
+    )
+    history = [max(run.values()) for run in runs]
+    print("untuned: true largest floor NRMS by run", np.round(history, 4), "design on its model", design.nrms)
+    assert history[1] < 0.5 * history[0]
+    assert _falls_then_settles(history), history
+    designed = max(value for key, value in design.nrms.items() if key[0] == "x")
+    assert history[-1] < designed + 0.02
+    for result in results:
+        assert result.plant_fit.used and max(result.utilization.values()) <= 1.0

@@ -47,6 +47,7 @@ def iteration_json(result: IterationResult, problem: Problem) -> dict[str, Any]:
             " (zero-phase Butterworth)"
         ),
         "channels": result.channels,
+        "model_update": None if result.plant_fit is None else result.plant_fit.to_dict(),
         "build_time_s": result.build_time,
         "solve_time_s": result.solve_time,
         "problem": {

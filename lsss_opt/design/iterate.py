@@ -39,14 +39,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..discretize import exact_discretization, simulate
+from ..discretize import simulate
 from ..errors import InputError
 from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart, check_solver
 from ._measured import (
-    ANTI_ALIAS_FRACTION,
-    ANTI_ALIAS_ORDER,
     FLOW_CUTOFF,
     MeasuredRun,
     align_delay,
@@ -60,6 +58,8 @@ from ._measured import (
     window_peaks,
 )
 from ._models import LIMIT_OUTPUTS, DesignModel, base_response, build_design_model, reference_outputs
+from ._plant_fit import PlantFit, fit_plant
+from ._playback import as_recorded, model_outputs
 from ._qp import DesignQP, build_qp, build_tracked_outputs
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._solve import DEFAULT_CHAIN, Chain, accurate, installed_chain, polish_inactive, residuals
@@ -115,8 +115,6 @@ HIGHPASS_FRACTION = 0.25
 #: learning there makes the next run worse instead of better (the Q-filter of
 #: iterative learning control).
 DEFAULT_LEARNING_CUTOFF = 20.0
-#: Grid refinement of the model's playback compared with the recording.
-RECORDED_FACTOR = 4
 #: Steps either side of an inter-sample violation constrained with it.
 _NEIGHBOURS = 3
 #: Sensor-noise standard deviations (from the quiet recording before the
@@ -206,6 +204,9 @@ class IterationResult:
         floors), ``stroke``, ``force``, ``flow`` (low-passed, for tracking) and
         ``stroke_limit``, ``force_limit``, ``flow_limit`` (unfiltered at the
         samples, for the limits).
+    plant_fit : PlantFit or None
+        The plant re-estimated from the run (None with ``model_update=False``
+        or a refused run); the next command was computed on it when ``used``.
     design : CommandDesign or None
         The new command as a design (for :func:`write_command_csv`), its
         ``verification`` traces the predicted plant (model plus carried error).
@@ -244,6 +245,7 @@ class IterationResult:
     build_time: float
     solve_time: float
     channels: dict[str, str]
+    plant_fit: PlantFit | None = None
 
     @property
     def updated(self) -> bool:
@@ -260,6 +262,7 @@ def iterate_command(
     stroke: str = "stroke",
     force: str = "force",
     flow: str | None = None,
+    command_channel: str | None = None,
     run_scale: float = 1.0,
     delay: float | None = None,
     change_penalty: float = DEFAULT_CHANGE_PENALTY,
@@ -267,6 +270,7 @@ def iterate_command(
     roughness: float = DEFAULT_ROUGHNESS,
     highpass: float | None = None,
     learning_cutoff: float = DEFAULT_LEARNING_CUTOFF,
+    model_update: bool = True,
     iteration: int = 1,
     solver: str | None = None,
     progress: Callable[[str], None] | None = None,
@@ -291,12 +295,20 @@ def iterate_command(
     stroke, force, flow
         Channel names; without a flow channel the flow is estimated from the
         measured stroke and force (Eq. 33, :func:`._measured.estimate_flow`).
+    command_channel
+        A channel recording the command as the controller played it (a
+        displacement channel): the recording is aligned on it, exactly, instead
+        of on the stroke. The stroke alignment takes the actuator's lag that the
+        model does not have (a servovalve delay) for the recorder's start: 0.8 ms
+        with the paper's example and a 2 ms delay, an error of
+        :math:`\\omega \\Delta t` = 0.013 of the target at its first mode in every
+        floor's displacement.
     run_scale
         Level the run played the command at, 0 < s <= 1 [-] (0.25 for a 25 %
         trial); the next command is for full scale.
     delay
         Recorder time at which the command started [s]; estimated from the
-        stroke when None.
+        command channel, or else the stroke, when None.
     change_penalty, change_smoothing
         :math:`\\rho, \\rho_2` >= 0 [-]: weights of the penalties on the change
         and on its second difference (see :func:`._qp.build_qp`).
@@ -309,6 +321,12 @@ def iterate_command(
     learning_cutoff
         Low-pass of the carried error used for tracking [Hz] (the limits take
         the error unfiltered at the samples).
+    model_update
+        Re-estimate the building's low modes (frequency and damping ratio each)
+        and the shaker's bulk modulus and flow gain from the run, and compute the
+        next command on that plant (:func:`._plant_fit.fit_plant`); the target
+        stays the problem's. Without it the next command is computed on the
+        problem's model, and learns at :math:`|1 - G_{true}/G_{model}|` a run.
     iteration
         Number of the new command (the design is 0) [-].
     solver, **settings
@@ -360,6 +378,16 @@ def iterate_command(
         raise InputError("iteration", f"got {iteration!r}; expected a whole number >= 1")
     n = problem.building.n_floors
     mapping = channel_map(measured, floors, n, stroke=stroke, force=force, flow=flow)
+    if command_channel is not None:
+        measured.index(command_channel)  # names the file and the channels it has when missing
+        if command_channel in mapping.values():
+            raise InputError(f"channel {command_channel!r}", "given as the command channel and as a measured quantity")
+        if measured.kind(command_channel) != "displacement":
+            raise InputError(
+                f"channel {command_channel!r}",
+                f"is a {measured.kind(command_channel)} channel (the command asked for);"
+                " expected a displacement channel",
+            )
     if measured.n_samples * measured.time_step < (n_samples - 1) * dt:
         raise InputError(
             "measured",
@@ -371,13 +399,16 @@ def iterate_command(
     model = build_design_model(problem)
     reference = reference_outputs(problem)
     played = run_scale * previous
-    outputs = _model_outputs(model, played)
+    outputs = model_outputs(model, played)
     delay_estimated = delay is None
-    if delay is None:
+    if delay is None and command_channel is not None:
+        say(f"aligning: cross-correlating the recorded command ({command_channel!r}) with the command...")
+        delay = align_delay(measured, command_channel, played, dt)
+    elif delay is None:
         say("aligning: cross-correlating the measured stroke with the model's...")
         delay = align_delay(measured, mapping["stroke"], outputs["stroke"], dt)
     say(f"the command starts at t = {delay:.4f} s of the recording")
-    recorded = _as_recorded(model, played, dt)
+    recorded = as_recorded(model, played, dt)
     run = _measured_run(problem, measured, mapping, delay, delay_estimated, recorded)
     highpass_hz = highpass or HIGHPASS_FRACTION * float(np.min(problem.building.modal_properties().frequencies))
     capacities = {"stroke": problem.shaker.stroke, "force": problem.shaker.force, "flow": problem.shaker.flow}
@@ -391,14 +422,21 @@ def iterate_command(
     if "flow" not in mapping:
         flow_noise = quiet_flow_noise(measured, mapping, delay, problem.shaker)
         allowance["flow_m3_s"] = NOISE_ALLOWANCE * flow_noise + ESTIMATED_FLOW_TOLERANCE * problem.shaker.flow
-    error = _model_error(run, recorded, n, dt, highpass_hz)
-    error = {key: lowpass(value, dt, learning_cutoff, 4) for key, value in error.items()}
-    full_error = {key: value / run_scale for key, value in error.items()}
-    measured_x = {floor: (outputs[f"x{floor}"] + error[f"x{floor}"]) / run_scale for floor in run.floors}
-    measured_a = {floor: values / run_scale for floor, values in run.floors.items()}
     base_states, target_a = base_response(problem, problem.ground_motion.acceleration)
     target_x = base_states[:, :n]
-    measured_nrms = _nrms(target_x, target_a, measured_x, measured_a)
+
+    def carried(
+        run: MeasuredRun, outputs: dict[str, NDArray[np.float64]], recorded: dict[str, NDArray[np.float64]]
+    ) -> tuple[dict[str, NDArray[np.float64]], dict[int, NDArray[np.float64]], dict[str, float]]:
+        """The model error at full scale, the measured floor displacements and their NRMS."""
+        error = _model_error(run, recorded, n, dt, highpass_hz)
+        error = {key: lowpass(value, dt, learning_cutoff, 4) for key, value in error.items()}
+        measured_x = {floor: (outputs[f"x{floor}"] + error[f"x{floor}"]) / run_scale for floor in run.floors}
+        nrms = _nrms(target_x, target_a, measured_x, measured_a)
+        return {key: value / run_scale for key, value in error.items()}, measured_x, nrms
+
+    measured_a = {floor: values / run_scale for floor, values in run.floors.items()}
+    full_error, measured_x, measured_nrms = carried(run, outputs, recorded)
     common = {
         "iteration": iteration,
         "run_scale": float(run_scale),
@@ -431,6 +469,28 @@ def iterate_command(
             f"the measured run exceeded a limit ({details}): no update is made from it; play a lower level",
             time.perf_counter() - start,
         )
+    plant_problem = problem
+    if model_update:
+        say("re-estimating the building's low modes and the shaker's bulk modulus and flow gain from the run...")
+        fit = fit_plant(problem, played, run, cutoff=learning_cutoff, highpass=highpass_hz)
+        say(f"  {fit.message} ({fit.evaluations} playbacks, {fit.fit_time:.1f} s)")
+        if fit.used:
+            # The next command is computed on the plant the run showed; the target stays the problem's.
+            plant_problem = dataclasses.replace(problem, building=fit.building, shaker=fit.shaker)
+            model = build_design_model(plant_problem)
+            outputs = model_outputs(model, played)
+            recorded = as_recorded(model, played, dt)
+            run = _measured_run(plant_problem, measured, mapping, delay, delay_estimated, recorded)
+            full_error, measured_x, measured_nrms = carried(run, outputs, recorded)
+            common.update(
+                measured_displacement=measured_x,
+                measured_nrms=measured_nrms,
+                flow_source=run.flow_source,
+                model_error=full_error,
+            )
+        common["plant_fit"] = fit
+    else:
+        common["plant_fit"] = None
 
     tracked = build_tracked_outputs(problem, model, reference)
     offsets = _tracking_offsets(tracked.names, full_error, problem)
@@ -498,8 +558,8 @@ def iterate_command(
     change = new_command - previous
     penalty_value = change_penalty / (n_samples - 1) * float(np.sum((change / model.input_scale) ** 2))
     verification = verify_command(
-        problem.building,
-        problem.shaker,
+        plant_problem.building,
+        plant_problem.shaker,
         new_command,
         dt,
         shaker_floor=problem.shaker_floor,
@@ -581,41 +641,11 @@ def iterate_command(
         amplitude=amplitude,
         tries=tuple(tries),
         chain=tuple(chain_names),
+        notes=() if common["plant_fit"] is None else (common["plant_fit"].message,),
     )
     return IterationResult(
         status=IterationStatus.UPDATED, message=message, command=new_command, design=design, **common
     )
-
-
-def _model_outputs(model: DesignModel, command: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
-    """The design model's outputs for a command at the samples (the QP's own discretisation)."""
-    states = simulate(model.system, command)
-    values = states @ model.output_matrix.T + command[:, None] * model.feedthrough[:, 0][None, :]
-    return {name: values[:, index] for index, name in enumerate(model.output_names)}
-
-
-def _as_recorded(model: DesignModel, command: NDArray[np.float64], time_step: float) -> dict[str, NDArray[np.float64]]:
-    """The model's outputs as the recording's channels are read: computed on a
-    grid :data:`RECORDED_FACTOR` times finer (first-order hold, exact), low-passed
-    like them, then taken at the samples.
-
-    Compared with a measured channel this way, content above the design band
-    is treated alike in both; compared with the model's samples, the
-    acceleration's content above the design step's Nyquist frequency (the
-    actuator's force steps) aliases into slow errors that integrate into
-    displacement errors of a third of the target (tried on the paper's example).
-    """
-    a, b = model.continuous  # type: ignore[misc]
-    fine_step = time_step / RECORDED_FACTOR
-    fine = exact_discretization(a, b, fine_step, hold="foh")
-    n_steps = command.size - 1
-    fine_command = np.interp(
-        np.arange(n_steps * RECORDED_FACTOR + 1) * fine_step, np.arange(n_steps + 1) * time_step, command
-    )
-    states = simulate(fine, fine_command)
-    values = states @ model.output_matrix.T + fine_command[:, None] * model.feedthrough[:, 0][None, :]
-    values = lowpass(values, fine_step, ANTI_ALIAS_FRACTION * 0.5 / time_step, ANTI_ALIAS_ORDER)[::RECORDED_FACTOR]
-    return {name: values[:, index] for index, name in enumerate(model.output_names)}
 
 
 def _measured_run(
@@ -868,6 +898,7 @@ def _as_design(
     amplitude: float,
     tries: tuple[SolveTry, ...],
     chain: tuple[str, ...],
+    notes: tuple[str, ...] = (),
 ) -> CommandDesign:
     """The new command as a :class:`CommandDesign` whose verification traces
     are the predicted plant's (the model's playback plus the carried error)."""
@@ -913,6 +944,10 @@ def _as_design(
         solver_settings=dict(result.settings),
         solution=None,
         model=model.kind,
-        notes=(*model.notes, "iterated on a measured run: predictions are the model plus the run's carried error"),
+        notes=(
+            *model.notes,
+            "iterated on a measured run: predictions are the model plus the run's carried error",
+            *notes,
+        ),
         verification=verification,
     )

@@ -1,0 +1,289 @@
+"""The plant as a measured run shows it: the design model's building modes and
+hydraulics re-estimated from the run (:func:`fit_plant`), for iterating a
+command (:mod:`.iterate`).
+
+Iterating on the nominal model alone learns at the rate
+:math:`|1 - G_{true}(j\\omega) / G_{model}(j\\omega)|` per run. Near the first
+mode that ratio is set by the frequency and damping errors: with the paper's
+example, a true first mode 4 % low and 1.5 times as damped gives
+:math:`G_t / G_m = 0.52 - 0.28j` at the model's resonance, an error 0.56 times
+the last run's after each update, which is what the runs showed (0.45, 0.25,
+0.15, 0.11, 0.09). With the plant re-estimated from the run (iterative learning
+control with a model update) the next command is computed on a model whose
+ratio is near 1, and the carried error is only what the estimate leaves.
+
+The estimate keeps the design model's structure: the building's modes below
+the learning band's edge get a frequency and a damping ratio each,
+
+.. math::
+
+    K' = K + M \\Phi_f \\,\\mathrm{diag}(\\omega_i'^2 - \\omega_i^2)\\, \\Phi_f^T M, \\qquad
+    C' = C + M \\Phi_f \\,\\mathrm{diag}(2 \\zeta_i' \\omega_i' - 2 \\zeta_i \\omega_i)\\, \\Phi_f^T M
+
+(mass-orthonormal shapes :math:`\\Phi^T M \\Phi = I`: the other modes, the shapes
+and the mass are unchanged), and the shaker its oil bulk modulus
+:math:`\\beta` and servovalve flow gain :math:`k_q` (Eqs. 30-33). The
+parameters (logarithms of their ratios to the nominal values) minimise the
+run's misfit below the learning cutoff,
+
+.. math::
+
+    J(\\theta) = \\sum_c \\frac{\\lVert y_{meas,c} - y_c(\\theta)\\rVert^2}{\\lVert y_{nom,c}\\rVert^2}
+    + \\lambda \\lVert\\theta\\rVert^2
+
+over the measured floors' accelerations and displacements (the acceleration
+error integrated as for the iteration), the stroke and the force, by
+``scipy.optimize.least_squares`` (bounded trust region). The estimate is used
+only when it lowers the misfit by :data:`MIN_IMPROVEMENT`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from ..building import Building
+from ..problem import Problem
+from ..shaker import Shaker
+from ._measured import MeasuredRun, integrate_error, lowpass
+from ._models import build_design_model
+from ._playback import as_recorded
+
+__all__ = ["MAX_FIT_MODES", "PlantFit", "fit_plant"]
+
+#: Most building modes re-estimated (the lowest ones below the learning cutoff).
+MAX_FIT_MODES = 4
+#: Bounds of the frequency ratios (x 1/1.3 .. x 1.3), damping ratios (x 1/5 ..
+#: x 5) and shaker ratios (x 1/2 .. x 2) [-].
+FREQUENCY_BOUND = np.log(1.3)
+DAMPING_BOUND = np.log(5.0)
+SHAKER_BOUND = np.log(2.0)
+#: Weight :math:`\lambda` of the pull towards the nominal values [-]: a
+#: parameter the run does not excite stays where it was.
+PRIOR_WEIGHT = 1e-4
+#: The estimate is used only when it lowers the misfit by at least this fraction.
+MIN_IMPROVEMENT = 0.05
+
+
+@dataclass(frozen=True)
+class PlantFit:
+    """The plant re-estimated from a run.
+
+    Attributes
+    ----------
+    used : bool
+        Whether the estimate replaced the nominal model.
+    building, shaker : Building, Shaker
+        The estimated plant (the nominal ones when not used).
+    parameters, nominal : dict
+        ``f<i>_hz`` [Hz], ``zeta<i>`` [-] of each fitted mode,
+        ``bulk_modulus_pa`` [Pa], ``flow_gain_m3_s_v`` [m^3/s/V].
+    misfit_nominal, misfit_fitted : float
+        :math:`J` at the nominal values and at the estimate (without the prior) [-].
+    evaluations : int
+        Model playbacks the fit took.
+    fit_time : float
+        [s].
+    message : str
+        One line for the report.
+    """
+
+    used: bool
+    building: Building
+    shaker: Shaker
+    parameters: dict[str, float]
+    nominal: dict[str, float]
+    misfit_nominal: float
+    misfit_fitted: float
+    evaluations: int
+    fit_time: float
+    message: str
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready summary."""
+        return {
+            "used": self.used,
+            "parameters": dict(self.parameters),
+            "nominal": dict(self.nominal),
+            "misfit_nominal": self.misfit_nominal,
+            "misfit_fitted": self.misfit_fitted,
+            "evaluations": self.evaluations,
+            "fit_time_s": self.fit_time,
+            "message": self.message,
+        }
+
+
+def _building(
+    building: Building, modes: list[int], ratios: NDArray[np.float64], zetas: NDArray[np.float64]
+) -> Building:
+    properties = building.modal_properties()
+    omega = properties.circular_frequencies[modes]
+    zeta = properties.damping_ratios[modes]
+    shapes = building.mass @ properties.shapes[:, modes]
+    new_omega = omega * ratios
+    stiffness = building.stiffness + shapes @ np.diag(new_omega**2 - omega**2) @ shapes.T
+    damping = building.damping + shapes @ np.diag(2 * zetas * new_omega - 2 * zeta * omega) @ shapes.T
+    symmetric = 0.5
+    return dataclasses.replace(
+        building,
+        stiffness=symmetric * (stiffness + stiffness.T),
+        damping=symmetric * (damping + damping.T),
+        description=f"{building.description} (re-estimated from a run)".strip(),
+    )
+
+
+def fit_plant(
+    problem: Problem,
+    played: NDArray[np.float64],
+    run: MeasuredRun,
+    *,
+    cutoff: float,
+    highpass: float,
+    max_evaluations: int = 60,
+) -> PlantFit:
+    """Re-estimate the building's low modes and the shaker's bulk modulus and
+    flow gain from a run of ``played`` (the command as played [m]).
+
+    Parameters
+    ----------
+    problem
+        The design problem (its building and shaker are the starting point).
+    played
+        The command samples the run played, at its level [m].
+    run
+        The run's channels at the design samples, aligned (:func:`._measured.resample_channels`).
+    cutoff
+        Upper edge of the band compared [Hz] (the iteration's learning cutoff).
+    highpass
+        High-pass of the acceleration-error integration [Hz].
+    max_evaluations
+        Most model playbacks for the least-squares fit.
+
+    Notes
+    -----
+    The recorder's start time is not a parameter here: the servovalve delay,
+    which the design model does not carry, is a pure lag of every channel as
+    a start time is, and a fit given both moved the start by the lag (0.8 ms
+    with the paper's example and a 2 ms valve delay). Giving the servovalve
+    delay as a parameter was tried too: near the loop's stability margin
+    (2.3 ms with the paper's gains) the fit did not converge.
+    """
+    start = time.perf_counter()
+    dt = problem.design.time_step
+    building, shaker = problem.building, problem.shaker
+    properties = building.modal_properties()
+    modes = [i for i, f in enumerate(properties.frequencies) if f < cutoff][:MAX_FIT_MODES]
+    n_modes = len(modes)
+    floors = sorted(run.floors)
+
+    def band(values: NDArray[np.float64]) -> NDArray[np.float64]:
+        return lowpass(values, dt, cutoff, 4)
+
+    measured = {f"a{floor}": band(run.floors[floor]) for floor in floors}
+    measured["stroke"], measured["force"] = band(run.stroke), band(run.force)
+    evaluations = 0
+
+    def plant(theta: NDArray[np.float64]) -> tuple[Building, Shaker]:
+        ratios = np.exp(theta[:n_modes])
+        zetas = properties.damping_ratios[modes] * np.exp(theta[n_modes : 2 * n_modes])
+        fitted = _building(building, modes, ratios, zetas) if n_modes else building
+        changed = shaker.with_values(
+            bulk_modulus=shaker.bulk_modulus * float(np.exp(theta[2 * n_modes])),
+            flow_gain=shaker.flow_gain * float(np.exp(theta[2 * n_modes + 1])),
+        )
+        return fitted, changed
+
+    def playback(theta: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        nonlocal evaluations
+        evaluations += 1
+        fitted, changed = plant(theta)
+        model = build_design_model(dataclasses.replace(problem, building=fitted, shaker=changed))
+        return as_recorded(model, played, dt)
+
+    n_parameters = 2 * n_modes + 2
+    nominal_outputs = playback(np.zeros(n_parameters))
+    scales: dict[str, float] = {}
+    for floor in floors:
+        scales[f"a{floor}"] = _rms(band(nominal_outputs[f"a{floor}"]))
+        scales[f"x{floor}"] = _rms(nominal_outputs[f"x{floor}"])
+    scales["stroke"] = _rms(nominal_outputs["stroke"])
+    scales["force"] = _rms(nominal_outputs["force"])
+    norm = 1.0 / np.sqrt(played.size)
+
+    def misfit_terms(outputs: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
+        parts = []
+        for floor in floors:
+            error = measured[f"a{floor}"] - band(outputs[f"a{floor}"])
+            _, displacement = integrate_error(error, dt, highpass)
+            parts.append(error / scales[f"a{floor}"])
+            parts.append(displacement / scales[f"x{floor}"])
+        parts.append((measured["stroke"] - band(outputs["stroke"])) / scales["stroke"])
+        parts.append((measured["force"] - band(outputs["force"])) / scales["force"])
+        return norm * np.concatenate(parts)
+
+    prior = np.sqrt(PRIOR_WEIGHT)
+
+    def residual(theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.concatenate([misfit_terms(playback(theta)), prior * theta])
+
+    bound = np.concatenate(
+        [np.full(n_modes, FREQUENCY_BOUND), np.full(n_modes, DAMPING_BOUND), np.full(2, SHAKER_BOUND)]
+    )
+    initial = misfit_terms(nominal_outputs)
+    misfit_nominal = float(initial @ initial)
+    solution = least_squares(
+        residual,
+        np.zeros(n_parameters),
+        bounds=(-bound, bound),
+        method="trf",
+        x_scale=np.full(n_parameters, 0.05),
+        diff_step=1e-4,
+        ftol=1e-6,
+        xtol=1e-6,
+        max_nfev=max_evaluations,
+    )
+    fitted_terms = misfit_terms(playback(solution.x))
+    misfit_fitted = float(fitted_terms @ fitted_terms)
+    fitted_building, fitted_shaker = plant(solution.x)
+
+    def describe(b: Building, s: Shaker) -> dict[str, float]:
+        props = b.modal_properties()
+        values: dict[str, float] = {}
+        for i in modes:
+            values[f"f{i + 1}_hz"] = float(props.frequencies[i])
+            values[f"zeta{i + 1}"] = float(props.damping_ratios[i])
+        values["bulk_modulus_pa"] = float(s.bulk_modulus)
+        values["flow_gain_m3_s_v"] = float(s.flow_gain)
+        return values
+
+    nominal = describe(building, shaker)
+    parameters = describe(fitted_building, fitted_shaker)
+    used = bool(misfit_fitted <= (1.0 - MIN_IMPROVEMENT) * misfit_nominal)
+    changes = ", ".join(f"{key} {parameters[key] / nominal[key] - 1:+.1%}" for key in parameters)
+    message = (
+        f"plant re-estimated from the run: misfit {misfit_fitted:.3g} (nominal {misfit_nominal:.3g}); {changes}"
+        if used
+        else f"plant estimate not used: misfit {misfit_fitted:.3g} against the nominal model's {misfit_nominal:.3g}"
+    )
+    return PlantFit(
+        used=used,
+        building=fitted_building if used else building,
+        shaker=fitted_shaker if used else shaker,
+        parameters=parameters,
+        nominal=nominal,
+        misfit_nominal=misfit_nominal,
+        misfit_fitted=misfit_fitted,
+        evaluations=evaluations,
+        fit_time=time.perf_counter() - start,
+        message=message,
+    )
+
+
+def _rms(values: NDArray[np.float64]) -> float:
+    value = float(np.sqrt(np.mean(values**2)))
+    return value if value > 0 else 1.0
