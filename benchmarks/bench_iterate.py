@@ -3,11 +3,19 @@
 Usage::
 
     OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 RAYON_NUM_THREADS=1 python benchmarks/bench_iterate.py [--repeats 3]
+    OPENBLAS_NUM_THREADS=1 ... python benchmarks/bench_iterate.py --history [--updates 4]
+
+``--history`` plays the loop instead (design, then ``--updates`` iterations,
+every run on the true plant with the lab's limit check on) and prints every
+floor's displacement NRMS of every run against the target, on the true plant
+(noise-free, true timing), beside what a design made on the true plant reaches
+(without the valve delay's Padé states, which the designer's solvers stop short
+on), with and without the plant re-estimate.
 
 The paper's example (El Centro x 0.15 and x 0.3, 3,619 samples at 0.01 s):
 ``design_command`` is timed, its command is played on the virtual lab's
 true plant (story stiffnesses -8 %, damping x 1.5, bulk modulus -25 %, flow
-gain -10 %, a 2 ms valve delay, 2 % noise, recorder 0.3 s early, 200 Hz),
+gain -10 %, a 3 ms valve delay, 2 % noise, recorder 0.3 s early, 200 Hz),
 and ``iterate_command`` is timed on that recording. Reported: the solver time
 (setup + solve, every refinement round) of each, the whole call of each, and
 their ratios; medians of the repeats, measured side by side in one run.
@@ -37,7 +45,7 @@ def _plant(problem):
     b, s = problem.building, problem.shaker
     return Plant(
         Building(b.mass, b.damping * 1.5, b.stiffness * 0.92, "true plant"),
-        s.with_values(bulk_modulus=0.75 * s.bulk_modulus, flow_gain=0.9 * s.flow_gain, delay=0.002),
+        s.with_values(bulk_modulus=0.75 * s.bulk_modulus, flow_gain=0.9 * s.flow_gain, delay=0.003),
         problem.shaker_floor,
     )
 
@@ -45,20 +53,26 @@ def _plant(problem):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--history", action="store_true", help="the per-floor NRMS history of the loop")
+    parser.add_argument("--updates", type=int, default=4)
     args = parser.parse_args()
     base = load_problem(ROOT / "problems" / "yu2005_elcentro.toml")
     print(
         f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()},"
         f" numpy {np.__version__}, scipy {scipy.__version__}"
     )
+    if args.history:
+        _history(base, args.updates)
+        return
     print(
-        "| record scale | design solve [s] | iterate solve [s] | ratio | design call [s] | iterate call [s] | ratio |"
+        "| record scale | design solve [s] | iterate solve [s] | ratio | design call [s] | iterate call [s] | ratio"
+        " | of which plant fit [s] |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for scale in (0.15, 0.3):
         problem = base.at_scale(scale)
         plant = _plant(problem)
-        design_solve, iterate_solve, design_call, iterate_call = [], [], [], []
+        design_solve, iterate_solve, design_call, iterate_call, fit_time = [], [], [], [], []
         for repeat in range(args.repeats):
             start = time.perf_counter()
             design = design_command(problem)
@@ -76,10 +90,68 @@ def main() -> None:
             result = iterate_command(problem, design.command, recording, floors=["a1", "a2", "a3"], run_scale=level)
             iterate_call.append(time.perf_counter() - start)
             iterate_solve.append(result.solve_time)
+            fit_time.append(result.plant_fit.fit_time)
             assert result.updated, result.message
         ds, it = statistics.median(design_solve), statistics.median(iterate_solve)
         dc, ic = statistics.median(design_call), statistics.median(iterate_call)
-        print(f"| {scale} | {ds:.2f} | {it:.2f} | {it / ds:.2f} | {dc:.2f} | {ic:.2f} | {ic / dc:.2f} |")
+        ft = statistics.median(fit_time)
+        print(f"| {scale} | {ds:.2f} | {it:.2f} | {it / ds:.2f} | {dc:.2f} | {ic:.2f} | {ic / dc:.2f} | {ft:.2f} |")
+
+
+def _true_nrms(problem, plant, command):
+    from lsss_opt.design import verify_command
+    from lsss_opt.design._models import reference_outputs
+    from lsss_opt.metrics import floor_errors
+
+    played = verify_command(
+        plant.building, plant.shaker, command, problem.design.time_step, shaker_floor=plant.shaker_floor
+    )
+    reference = reference_outputs(problem)
+    n = problem.building.n_floors
+    errors = floor_errors(reference[1:, :n], played.displacement[1:], reference[1:, 2 * n :], played.acceleration[1:])
+    return {key: value for key, value in errors.items() if key[0] == "x"}
+
+
+def _history(base, updates: int) -> None:
+    import dataclasses
+
+    for scale, level, flow, margin in ((0.15, 1.0, None, 0.02), (0.3, 0.5, "flow", 0.05)):
+        problem = base.at_scale(scale)
+        problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, margin=margin))
+        plant = _plant(problem)
+        truth = dataclasses.replace(problem, building=plant.building, shaker=plant.shaker.with_values(delay=0.0))
+        best = {key: value for key, value in design_command(truth).nrms.items() if key[0] == "x"}
+        print(
+            f"\nEl Centro x {scale} (margin {margin}, first run at {level:.0%}); a design on the true plant: "
+            + ", ".join(f"{key} {value:.4f}" for key, value in best.items())
+        )
+        design = design_command(problem)
+        for model_update in (True, False):
+            command, run_level = design.command, level
+            print(f"  {'with' if model_update else 'without'} the plant re-estimate:")
+            for k in range(updates + 1):
+                recording = simulate_test(
+                    plant, Command(run_level * command, problem.design.time_step), noise=0.02, start_delay=0.3, seed=k
+                )
+                if run_level == 1.0:
+                    values = _true_nrms(problem, plant, command)
+                    print(f"    run {k}: " + ", ".join(f"{key} {value:.4f}" for key, value in values.items()))
+                else:
+                    print(f"    run {k}: at {run_level:.0%}")
+                if k == updates:
+                    break
+                result = iterate_command(
+                    problem,
+                    command,
+                    recording,
+                    floors=["a1", "a2", "a3"],
+                    flow=flow,
+                    run_scale=run_level,
+                    iteration=k + 1,
+                    model_update=model_update,
+                )
+                assert result.updated, result.message
+                command, run_level = result.command, 1.0
 
 
 if __name__ == "__main__":

@@ -32,8 +32,6 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
-from enum import Enum
 from typing import Any
 
 import numpy as np
@@ -43,35 +41,32 @@ from ..discretize import simulate
 from ..errors import InputError
 from ..metrics import floor_errors
 from ..problem import Problem
-from ..solvers import SolverResult, Status, WarmStart, check_solver
+from ..solvers import Status, check_solver
+from ._iterate_errors import measured_run, model_error, nrms, terms, tracking_objective, tracking_offsets
+from ._iterate_result import IterationResult, IterationStatus, refused
+from ._iterate_solve import as_design, solve_update
 from ._measured import (
-    FLOW_CUTOFF,
     MeasuredRun,
     align_delay,
     channel_map,
-    estimate_flow,
-    integrate_error,
     lowpass,
     quiet_flow_noise,
     quiet_noise,
     resample_channels,
     window_peaks,
 )
-from ._models import LIMIT_OUTPUTS, DesignModel, base_response, build_design_model, reference_outputs
-from ._plant_fit import PlantFit, fit_plant
+from ._models import LIMIT_OUTPUTS, base_response, build_design_model, reference_outputs
+from ._plant_fit import fit_plant
 from ._playback import as_recorded, model_outputs
-from ._qp import DesignQP, build_qp, build_tracked_outputs
-from ._result import CommandDesign, DesignStatus, SolveTry
-from ._solve import DEFAULT_CHAIN, Chain, accurate, installed_chain, polish_inactive, residuals
+from ._qp import build_qp, build_tracked_outputs
+from ._solve import DEFAULT_CHAIN, Chain, accurate, installed_chain, residuals
 from .designer import (
-    ACTIVE_FRACTION,
-    _active_intervals,
     _base_shear,
     _post_steps,
     _record_amplitude,
     _smoothing_scale,
 )
-from .verify import LIMIT_KEYS, Verification, verify_command
+from .verify import LIMIT_KEYS, verify_command
 
 __all__ = [
     "DEFAULT_CHANGE_PENALTY",
@@ -115,8 +110,6 @@ HIGHPASS_FRACTION = 0.25
 #: learning there makes the next run worse instead of better (the Q-filter of
 #: iterative learning control).
 DEFAULT_LEARNING_CUTOFF = 20.0
-#: Steps either side of an inter-sample violation constrained with it.
-_NEIGHBOURS = 3
 #: Sensor-noise standard deviations (from the quiet recording before the
 #: command starts) a measured peak may exceed a capacity by before the run
 #: counts as over it: with the stroke on its limit for hundreds of samples,
@@ -129,128 +122,6 @@ NOISE_ALLOWANCE = 4.5
 ESTIMATED_FLOW_TOLERANCE = 0.03
 #: A run counts as over a limit when a measured peak exceeds the capacity by this fraction.
 RUN_TOLERANCE = 1e-3
-
-
-class IterationStatus(str, Enum):
-    """Outcome of an iteration."""
-
-    UPDATED = "updated"
-    """A new command, verified: predicted peaks within the limits, predicted error no worse."""
-    RUN_EXCEEDED = "run_exceeded"
-    """The measured run exceeded a limit: no update from it."""
-    WORSE = "worse"
-    """The best update the model predicts is worse than the measured run: refused."""
-    LIMITS_EXCEEDED = "limits_exceeded"
-    """The new command's predicted peaks exceed a limit on the fine grid: refused."""
-    INFEASIBLE = "infeasible"
-    """No command keeps the predicted peaks within the limits."""
-    SOLVER_FAILED = "solver_failed"
-    """The solver gave no confirmed optimum."""
-
-
-@dataclass(frozen=True)
-class IterationResult:
-    """An iteration: what the run measured, the next command and its prediction.
-
-    Units: time [s], displacements [m], accelerations [m/s^2], force [N],
-    flow [m^3/s]; arrays have one entry a design sample k = 0..N, at the
-    problem's full scale (a trial run's measurements divided by its level).
-
-    Attributes
-    ----------
-    status : IterationStatus
-        ``UPDATED`` only when ``command`` may be played.
-    message : str
-        Why, in one sentence.
-    iteration : int
-        Number of the new command (the run measured played iteration - 1).
-    run_scale : float
-        Level the measured run played the command at [-].
-    delay : float
-        Recorder time at which the command started [s].
-    delay_estimated : bool
-        Whether ``delay`` came from the stroke cross-correlation.
-    time : ndarray
-        Design sample times [s].
-    previous_command, command : ndarray
-        :math:`u_{old}` (the file's samples, full scale) and the new command
-        [m] (empty unless updated).
-    target_displacement, target_acceleration : ndarray
-        The base-excitation response (N+1, n).
-    measured_displacement, measured_acceleration : dict
-        Floor number -> the run's response at full scale (displacement from
-        the model plus the integrated acceleration error).
-    predicted_displacement, predicted_acceleration : ndarray
-        The new command's prediction, model plus carried error (N+1, n).
-    measured_nrms, predicted_nrms : dict
-        Eq. 28 per floor, ``x<i>``, ``a<i>`` (measured floors only for the run).
-    measured_peaks, predicted_peaks, utilization : dict
-        ``stroke_m``, ``force_n``, ``flow_m3_s``: the run's peaks at its own
-        level, the new command's predicted peaks (fine grid), predicted / capacity.
-    limits : dict
-        Capacities.
-    objective_measured, objective_predicted : float
-        The design's tracking objective (weighted sum of squared normalised
-        errors) of the run and of the new command's prediction.
-    step_penalty : dict
-        ``weight`` :math:`\\rho`, ``value`` (the penalty at the new command),
-        ``rms_change_m``.
-    flow_source : str
-        Measured channel or the estimate used.
-    highpass_hz : float
-        High-pass of the acceleration-error integration [Hz].
-    model_error : dict of ndarray
-        The carried error at full scale: ``x<i>``, ``v<i>``, ``a<i>`` (measured
-        floors), ``stroke``, ``force``, ``flow`` (low-passed, for tracking) and
-        ``stroke_limit``, ``force_limit``, ``flow_limit`` (unfiltered at the
-        samples, for the limits).
-    plant_fit : PlantFit or None
-        The plant re-estimated from the run (None with ``model_update=False``
-        or a refused run); the next command was computed on it when ``used``.
-    design : CommandDesign or None
-        The new command as a design (for :func:`write_command_csv`), its
-        ``verification`` traces the predicted plant (model plus carried error).
-    solve_time, build_time : float
-        [s].
-    """
-
-    status: IterationStatus
-    message: str
-    iteration: int
-    run_scale: float
-    delay: float
-    delay_estimated: bool
-    time: NDArray[np.float64]
-    previous_command: NDArray[np.float64]
-    command: NDArray[np.float64]
-    target_displacement: NDArray[np.float64]
-    target_acceleration: NDArray[np.float64]
-    measured_displacement: dict[int, NDArray[np.float64]]
-    measured_acceleration: dict[int, NDArray[np.float64]]
-    predicted_displacement: NDArray[np.float64]
-    predicted_acceleration: NDArray[np.float64]
-    measured_nrms: dict[str, float]
-    predicted_nrms: dict[str, float]
-    measured_peaks: dict[str, float]
-    predicted_peaks: dict[str, float]
-    utilization: dict[str, float]
-    limits: dict[str, float]
-    objective_measured: float
-    objective_predicted: float
-    step_penalty: dict[str, float]
-    flow_source: str
-    highpass_hz: float
-    model_error: dict[str, NDArray[np.float64]]
-    design: CommandDesign | None
-    build_time: float
-    solve_time: float
-    channels: dict[str, str]
-    plant_fit: PlantFit | None = None
-
-    @property
-    def updated(self) -> bool:
-        """Whether the new command may be played."""
-        return self.status is IterationStatus.UPDATED
 
 
 def iterate_command(
@@ -409,7 +280,7 @@ def iterate_command(
         delay = align_delay(measured, mapping["stroke"], outputs["stroke"], dt)
     say(f"the command starts at t = {delay:.4f} s of the recording")
     recorded = as_recorded(model, played, dt)
-    run = _measured_run(problem, measured, mapping, delay, delay_estimated, recorded)
+    run = measured_run(problem, measured, mapping, delay, delay_estimated, recorded)
     highpass_hz = highpass or HIGHPASS_FRACTION * float(np.min(problem.building.modal_properties().frequencies))
     capacities = {"stroke": problem.shaker.stroke, "force": problem.shaker.force, "flow": problem.shaker.flow}
     limited = {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}
@@ -429,11 +300,11 @@ def iterate_command(
         run: MeasuredRun, outputs: dict[str, NDArray[np.float64]], recorded: dict[str, NDArray[np.float64]]
     ) -> tuple[dict[str, NDArray[np.float64]], dict[int, NDArray[np.float64]], dict[str, float]]:
         """The model error at full scale, the measured floor displacements and their NRMS."""
-        error = _model_error(run, recorded, n, dt, highpass_hz)
+        error = model_error(run, recorded, n, dt, highpass_hz)
         error = {key: lowpass(value, dt, learning_cutoff, 4) for key, value in error.items()}
         measured_x = {floor: (outputs[f"x{floor}"] + error[f"x{floor}"]) / run_scale for floor in run.floors}
-        nrms = _nrms(target_x, target_a, measured_x, measured_a)
-        return {key: value / run_scale for key, value in error.items()}, measured_x, nrms
+        floor_nrms = nrms(target_x, target_a, measured_x, measured_a)
+        return {key: value / run_scale for key, value in error.items()}, measured_x, floor_nrms
 
     measured_a = {floor: values / run_scale for floor, values in run.floors.items()}
     full_error, measured_x, measured_nrms = carried(run, outputs, recorded)
@@ -463,7 +334,7 @@ def iterate_command(
     ]
     if over:
         details = ", ".join(f"{key} {measured_peaks[key]:.4g} > {common['limits'][key]:.4g}" for key in over)
-        return _refused(
+        return refused(
             common,
             IterationStatus.RUN_EXCEEDED,
             f"the measured run exceeded a limit ({details}): no update is made from it; play a lower level",
@@ -480,7 +351,7 @@ def iterate_command(
             model = build_design_model(plant_problem)
             outputs = model_outputs(model, played)
             recorded = as_recorded(model, played, dt)
-            run = _measured_run(plant_problem, measured, mapping, delay, delay_estimated, recorded)
+            run = measured_run(plant_problem, measured, mapping, delay, delay_estimated, recorded)
             full_error, measured_x, measured_nrms = carried(run, outputs, recorded)
             common.update(
                 measured_displacement=measured_x,
@@ -493,7 +364,7 @@ def iterate_command(
         common["plant_fit"] = None
 
     tracked = build_tracked_outputs(problem, model, reference)
-    offsets = _tracking_offsets(tracked.names, full_error, problem)
+    offsets = tracking_offsets(tracked.names, full_error, problem)
     corrected = dataclasses.replace(tracked, reference=tracked.reference - offsets[1:])
     # The limits take the error as recorded at the samples, unfiltered: content at
     # the design step's Nyquist frequency (a command's sample-to-sample wiggle)
@@ -536,7 +407,7 @@ def iterate_command(
     build_time = time.perf_counter() - start
     qp = design_qp.program()
     say(f"built the iteration QP: {qp.n_variables:,} variables, {qp.n_constraints:,} constraints ({build_time:.2f} s)")
-    result, solve_time, tries = _solve(design_qp, unit_error, problem, Chain(chain_names, settings), say)
+    result, solve_time, tries = solve_update(design_qp, unit_error, problem, Chain(chain_names, settings), say)
     common["build_time"] = build_time
     common["solve_time"] = solve_time
     if result.x is None or result.status is not Status.OPTIMAL or not accurate(residuals(design_qp.program(), result)):
@@ -548,13 +419,13 @@ def iterate_command(
             if status is IterationStatus.INFEASIBLE
             else f"{result.solver} gave no confirmed optimum ({result.raw_status})"
         )
-        return _refused(common, status, reason, 0.0, keep_times=True)
+        return refused(common, status, reason, 0.0, keep_times=True)
     states, inputs = design_qp.unscale(result.x)
     states, inputs = states * amplitude, inputs * amplitude
     new_outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
     new_command = new_outputs[:, model.output_names.index("command")]
-    objective_measured = _tracking_objective(corrected, _terms(corrected, simulate(model.system, previous), previous))
-    objective_predicted = _tracking_objective(corrected, _terms(corrected, states, inputs))
+    objective_measured = tracking_objective(corrected, terms(corrected, simulate(model.system, previous), previous))
+    objective_predicted = tracking_objective(corrected, terms(corrected, states, inputs))
     change = new_command - previous
     penalty_value = change_penalty / (n_samples - 1) * float(np.sum((change / model.input_scale) ** 2))
     verification = verify_command(
@@ -590,7 +461,7 @@ def iterate_command(
     )
     if not verification.within_limits:
         worst = max(verification.utilization, key=verification.utilization.get)
-        return _refused(
+        return refused(
             common,
             IterationStatus.LIMITS_EXCEEDED,
             f"the new command's predicted {worst} reaches {verification.utilization[worst]:.3f} of its limit"
@@ -600,7 +471,7 @@ def iterate_command(
             keep_prediction=True,
         )
     if objective_predicted > objective_measured * (1.0 + 1e-9):
-        return _refused(
+        return refused(
             common,
             IterationStatus.WORSE,
             f"the best update within the limits predicts a larger error than the run measured (objective"
@@ -622,7 +493,7 @@ def iterate_command(
         + " of capacity"
     )
     say(message)
-    design = _as_design(
+    design = as_design(
         problem,
         model,
         design_qp,
@@ -645,309 +516,4 @@ def iterate_command(
     )
     return IterationResult(
         status=IterationStatus.UPDATED, message=message, command=new_command, design=design, **common
-    )
-
-
-def _measured_run(
-    problem: Problem,
-    recording: Any,
-    mapping: dict[str, str],
-    delay: float,
-    estimated: bool,
-    recorded: dict[str, NDArray[np.float64]],
-) -> MeasuredRun:
-    dt = problem.design.time_step
-    n_steps = problem.ground_motion.n_samples - 1
-    sampled = resample_channels(recording, mapping, delay, n_steps, dt)
-    floors = {int(key[1:]): values for key, values in sampled.items() if key[0] == "a"}
-    if "flow" in sampled:
-        flow, source = sampled["flow"], f"measured (channel {mapping['flow']!r})"
-    else:
-        # Eq. 33 is linear: applied to the stroke and force errors it gives the flow
-        # error, so the model keeps its own flow above the estimate's low-pass.
-        stroke_error = sampled["stroke"] - recorded["stroke"]
-        force_error = sampled["force"] - recorded["force"]
-        flow = recorded["flow"] + estimate_flow(stroke_error, force_error, problem.shaker, dt)
-        source = (
-            "estimated: the model's flow plus Eq. 33 with the model's A, V, beta, k_le applied to the measured"
-            " stroke and force errors (dQ = A d(dx_s)/dt + k_le dF + V/(4 beta A) d(dF)/dt, central differences"
-            f" after a {FLOW_CUTOFF:g} Hz low-pass)"
-        )
-    return MeasuredRun(
-        delay=delay,
-        delay_estimated=estimated,
-        floors=floors,
-        stroke=sampled["stroke"],
-        force=sampled["force"],
-        flow=flow,
-        flow_source=source,
-        channels=dict(mapping),
-    )
-
-
-def _model_error(
-    run: MeasuredRun, outputs: dict[str, NDArray[np.float64]], n: int, dt: float, highpass: float
-) -> dict[str, NDArray[np.float64]]:
-    """Measured minus model, per output, at the run's level; floors integrated
-    from their acceleration error (:func:`._measured.integrate_error`)."""
-    error = {
-        "stroke": run.stroke - outputs["stroke"],
-        "force": run.force - outputs["force"],
-        "flow": run.flow - outputs["flow"],
-    }
-    for floor, acceleration in run.floors.items():
-        difference = acceleration - outputs[f"a{floor}"]
-        velocity, displacement = integrate_error(difference, dt, highpass)
-        error[f"a{floor}"] = difference
-        error[f"v{floor}"] = velocity
-        error[f"x{floor}"] = displacement
-    return error
-
-
-def _tracking_offsets(
-    names: Sequence[str], error: dict[str, NDArray[np.float64]], problem: Problem
-) -> NDArray[np.float64]:
-    """The carried error of each tracking term (N+1, n_t); zero for unmeasured floors."""
-    n_samples = problem.ground_motion.n_samples
-    zero = np.zeros(n_samples)
-
-    def floor(kind: str, index: int) -> NDArray[np.float64]:
-        return error.get(f"{kind}{index}", zero) if index > 0 else zero
-
-    columns = []
-    building = problem.building
-    for name in names:
-        if name == "base_shear":
-            k = np.ones(building.n_floors) @ building.stiffness
-            c = np.ones(building.n_floors) @ building.damping
-            columns.append(sum(k[i] * floor("x", i + 1) + c[i] * floor("v", i + 1) for i in range(building.n_floors)))
-        elif name.startswith("drift"):
-            i = int(name[5:])
-            columns.append(floor("x", i) - floor("x", i - 1))
-        else:
-            columns.append(floor(name[0], int(name[1:])))
-    return np.column_stack(columns)
-
-
-def _nrms(
-    target_x: NDArray[np.float64],
-    target_a: NDArray[np.float64],
-    displacement: dict[int, NDArray[np.float64]],
-    acceleration: dict[int, NDArray[np.float64]],
-) -> dict[str, float]:
-    """Eq. 28 for the measured floors only (``x<i>`` then ``a<i>``)."""
-    floors = sorted(displacement)
-    if not floors:
-        return {}
-    columns = [floor - 1 for floor in floors]
-    errors = floor_errors(
-        target_x[1:, columns],
-        np.column_stack([displacement[f] for f in floors])[1:],
-        target_a[1:, columns],
-        np.column_stack([acceleration[f] for f in floors])[1:],
-    )
-    # floor_errors numbers its columns 1..m: give them their floors back.
-    out = {f"x{floor}": errors[f"x{i + 1}"] for i, floor in enumerate(floors)}
-    out.update({f"a{floor}": errors[f"a{i + 1}"] for i, floor in enumerate(floors)})
-    return out
-
-
-def _terms(tracked: Any, states: NDArray[np.float64], inputs: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The tracking terms' model values at steps 1..N (N, n_t)."""
-    return states[1:] @ tracked.rows.T + inputs[1:, None] * tracked.feedthrough[None, :]
-
-
-def _tracking_objective(tracked: Any, terms: NDArray[np.float64]) -> float:
-    """Weighted sum of squared normalised errors, the design's objective without regularisation."""
-    return float(np.sum(tracked.weights * np.sum((terms - tracked.reference) ** 2, axis=0)))
-
-
-def _solve(
-    design_qp: DesignQP,
-    error: dict[str, NDArray[np.float64]],
-    problem: Problem,
-    chain: Chain,
-    say: Callable[[str], None],
-) -> tuple[SolverResult, float, list[SolveTry]]:
-    """The designer's solve (its fallback chain over backends and settings, our
-    residual check), with inter-sample rows where the predicted plant (model
-    plus carried error, both at unit record amplitude) exceeds a limit between
-    samples."""
-    tries: list[SolveTry] = []
-    refinements = 0
-    warm: WarmStart | None = None
-    while True:
-        outcome = chain.solve_round(design_qp, refinements + 1, warm, say)
-        tries += outcome.tries
-        result = outcome.result
-        solve_time = sum(entry.setup_time + entry.solve_time for entry in tries)
-        if not outcome.confirmed or result.x is None:
-            return result, solve_time, tries
-        polished = polish_inactive(design_qp.program(), result, refinements + 1)
-        if polished is not None:  # as design_command: the exact optimum where no limit is active
-            better, entry = polished
-            tries.append(entry)
-            solve_time += entry.setup_time + entry.solve_time
-            if better is not None:
-                say("  no limit active: polished to the exact equality-constrained optimum")
-                result = better
-        states, inputs = design_qp.extended(*design_qp.unscale(result.x))
-        points, offsets = _violations(design_qp, states, inputs, error, problem.design.fine_factor)
-        if not points or refinements >= problem.design.max_refinements:
-            return result, solve_time, tries
-        refinements += 1
-        say(f"  a predicted limit is exceeded between samples: constraining {len(points)} inter-sample points")
-        design_qp.add_intersample(points, offsets)
-        warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
-
-
-def _violations(
-    design_qp: DesignQP,
-    states: NDArray[np.float64],
-    inputs: NDArray[np.float64],
-    error: dict[str, NDArray[np.float64]],
-    fine_factor: int,
-) -> tuple[list[tuple[str, int, float]], NDArray[np.float64]]:
-    """Inter-sample points to constrain next and their offsets, as the designer
-    chooses them, on the predicted plant: the model's output between samples
-    plus the carried error interpolated linearly. ``states`` and ``inputs`` run
-    over samples 0..N+P (:meth:`DesignQP.extended`); the carried error, known at
-    0..N, is zero after sample N, as :func:`verify_command` takes it."""
-    points: list[tuple[str, int, float]] = []
-    offsets: list[float] = []
-    known = set(design_qp.intersample)
-    fractions = [j / fine_factor for j in range(1, fine_factor)]
-    any_over = False
-    total = states.shape[0] - 1  # N + P
-    n_steps = design_qp.n_steps
-    for name in LIMIT_OUTPUTS:
-        limit = design_qp.design_limits[name]
-        offset = np.concatenate([error[name], np.zeros(total - n_steps)])
-        over = np.zeros(total, dtype=bool)
-        for fraction in fractions:
-            between = (1.0 - fraction) * offset[:-1] + fraction * offset[1:]
-            between[n_steps:] = 0.0
-            values = design_qp.intersample_outputs(states, inputs, name, fraction) + between
-            over |= np.abs(values) > limit * (1 + 1e-7)
-        any_over |= bool(over.any())
-        row, d = design_qp.model.row(name)
-        at_samples = np.abs(states @ row + d * inputs + offset)
-        on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
-        steps: set[int] = set()
-        for step in np.flatnonzero(over | on_limit) + 1:
-            steps.update(range(max(1, step - _NEIGHBOURS), min(total, step + _NEIGHBOURS) + 1))
-        for step in sorted(steps):
-            for fraction in fractions:
-                point = (name, step, fraction)
-                if point not in known:
-                    points.append(point)
-                    inside = step <= n_steps
-                    offsets.append((1.0 - fraction) * offset[step - 1] + fraction * offset[step] if inside else 0.0)
-    if not any_over:
-        return [], np.zeros(0)
-    return points, np.array(offsets)
-
-
-_EMPTY_PREDICTION = {
-    "predicted_displacement": np.zeros((0, 0)),
-    "predicted_acceleration": np.zeros((0, 0)),
-    "predicted_nrms": {},
-    "predicted_peaks": {},
-    "utilization": {},
-    "objective_measured": float("nan"),
-    "objective_predicted": float("nan"),
-    "step_penalty": {},
-}
-
-
-def _refused(
-    common: dict[str, Any],
-    status: IterationStatus,
-    reason: str,
-    elapsed: float,
-    *,
-    keep_times: bool = False,
-    keep_prediction: bool = False,
-) -> IterationResult:
-    values = dict(common)
-    if not keep_times:
-        values.update(build_time=elapsed, solve_time=0.0)
-    if not keep_prediction:
-        for key, value in _EMPTY_PREDICTION.items():
-            values.setdefault(key, value)
-    return IterationResult(status=status, message=reason, command=np.zeros(0), design=None, **values)
-
-
-def _as_design(
-    problem: Problem,
-    model: DesignModel,
-    design_qp: DesignQP,
-    result: SolverResult,
-    verification: Verification,
-    command: NDArray[np.float64],
-    predicted_x: NDArray[np.float64],
-    predicted_a: NDArray[np.float64],
-    target_x: NDArray[np.float64],
-    target_a: NDArray[np.float64],
-    predicted_nrms: dict[str, float],
-    objective: float,
-    build_time: float,
-    solve_time: float,
-    message: str,
-    *,
-    amplitude: float,
-    tries: tuple[SolveTry, ...],
-    chain: tuple[str, ...],
-    notes: tuple[str, ...] = (),
-) -> CommandDesign:
-    """The new command as a :class:`CommandDesign` whose verification traces
-    are the predicted plant's (the model's playback plus the carried error)."""
-    predicted = {
-        "x_sa": verification.shaker_displacement,
-        "stroke": verification.stroke,
-        "force": verification.force,
-        "flow": verification.flow,
-    }
-    capacities = {"stroke_m": problem.shaker.stroke, "force_n": problem.shaker.force, "flow_m3_s": problem.shaker.flow}
-    return CommandDesign(
-        status=DesignStatus.VERIFIED,
-        message=message,
-        solver=result.solver,
-        solver_status=result.raw_status,
-        solver_result_status=result.status,
-        time=verification.time,
-        command=command,
-        predicted=predicted,
-        displacement=predicted_x,
-        acceleration=predicted_a,
-        reference_displacement=target_x,
-        reference_acceleration=target_a,
-        nrms=predicted_nrms,
-        nrms_predicted=predicted_nrms,
-        limits=capacities,
-        design_limits={LIMIT_KEYS[name]: value * amplitude for name, value in design_qp.design_limits.items()},
-        peaks=dict(verification.peaks),
-        peak_times=dict(verification.peak_times),
-        utilization=dict(verification.utilization),
-        active=_active_intervals(design_qp, predicted, verification.time, amplitude),
-        objective=objective,
-        build_time=build_time,
-        solve_time=solve_time,
-        verify_time=0.0,
-        iterations=result.iterations,
-        refinements=0,
-        intersample_constraints=len(design_qp.intersample),
-        residuals=residuals(design_qp.program(), result),
-        tries=tries,
-        solver_chain=chain,
-        record_amplitude=amplitude,
-        solver_settings=dict(result.settings),
-        solution=None,
-        model=model.kind,
-        notes=(
-            *model.notes,
-            "iterated on a measured run: predictions are the model plus the run's carried error",
-            *notes,
-        ),
-        verification=verification,
     )

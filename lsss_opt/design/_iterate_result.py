@@ -1,0 +1,168 @@
+"""What an iteration returns (:mod:`.iterate`): its status and result, and
+the result of a refusal."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._plant_fit import PlantFit
+from ._result import CommandDesign
+
+__all__ = ["IterationResult", "IterationStatus", "refused"]
+
+
+class IterationStatus(str, Enum):
+    """Outcome of an iteration."""
+
+    UPDATED = "updated"
+    """A new command, verified: predicted peaks within the limits, predicted error no worse."""
+    RUN_EXCEEDED = "run_exceeded"
+    """The measured run exceeded a limit: no update from it."""
+    WORSE = "worse"
+    """The best update the model predicts is worse than the measured run: refused."""
+    LIMITS_EXCEEDED = "limits_exceeded"
+    """The new command's predicted peaks exceed a limit on the fine grid: refused."""
+    INFEASIBLE = "infeasible"
+    """No command keeps the predicted peaks within the limits."""
+    SOLVER_FAILED = "solver_failed"
+    """The solver gave no confirmed optimum."""
+
+
+@dataclass(frozen=True)
+class IterationResult:
+    """An iteration: what the run measured, the next command and its prediction.
+
+    Units: time [s], displacements [m], accelerations [m/s^2], force [N],
+    flow [m^3/s]; arrays have one entry a design sample k = 0..N, at the
+    problem's full scale (a trial run's measurements divided by its level).
+
+    Attributes
+    ----------
+    status : IterationStatus
+        ``UPDATED`` only when ``command`` may be played.
+    message : str
+        Why, in one sentence.
+    iteration : int
+        Number of the new command (the run measured played iteration - 1).
+    run_scale : float
+        Level the measured run played the command at [-].
+    delay : float
+        Recorder time at which the command started [s].
+    delay_estimated : bool
+        Whether ``delay`` came from the stroke cross-correlation.
+    time : ndarray
+        Design sample times [s].
+    previous_command, command : ndarray
+        :math:`u_{old}` (the file's samples, full scale) and the new command
+        [m] (empty unless updated).
+    target_displacement, target_acceleration : ndarray
+        The base-excitation response (N+1, n).
+    measured_displacement, measured_acceleration : dict
+        Floor number -> the run's response at full scale (displacement from
+        the model plus the integrated acceleration error).
+    predicted_displacement, predicted_acceleration : ndarray
+        The new command's prediction, model plus carried error (N+1, n).
+    measured_nrms, predicted_nrms : dict
+        Eq. 28 per floor, ``x<i>``, ``a<i>`` (measured floors only for the run).
+    measured_peaks, predicted_peaks, utilization : dict
+        ``stroke_m``, ``force_n``, ``flow_m3_s``: the run's peaks at its own
+        level, the new command's predicted peaks (fine grid), predicted / capacity.
+    limits : dict
+        Capacities.
+    objective_measured, objective_predicted : float
+        The design's tracking objective (weighted sum of squared normalised
+        errors) of the run and of the new command's prediction.
+    step_penalty : dict
+        ``weight`` :math:`\\rho`, ``value`` (the penalty at the new command),
+        ``rms_change_m``.
+    flow_source : str
+        Measured channel or the estimate used.
+    highpass_hz : float
+        High-pass of the acceleration-error integration [Hz].
+    model_error : dict of ndarray
+        The carried error at full scale: ``x<i>``, ``v<i>``, ``a<i>`` (measured
+        floors), ``stroke``, ``force``, ``flow`` (low-passed, for tracking) and
+        ``stroke_limit``, ``force_limit``, ``flow_limit`` (unfiltered at the
+        samples, for the limits).
+    plant_fit : PlantFit or None
+        The plant re-estimated from the run (None with ``model_update=False``
+        or a refused run); the next command was computed on it when ``used``.
+    design : CommandDesign or None
+        The new command as a design (for :func:`write_command_csv`), its
+        ``verification`` traces the predicted plant (model plus carried error).
+    solve_time, build_time : float
+        [s].
+    """
+
+    status: IterationStatus
+    message: str
+    iteration: int
+    run_scale: float
+    delay: float
+    delay_estimated: bool
+    time: NDArray[np.float64]
+    previous_command: NDArray[np.float64]
+    command: NDArray[np.float64]
+    target_displacement: NDArray[np.float64]
+    target_acceleration: NDArray[np.float64]
+    measured_displacement: dict[int, NDArray[np.float64]]
+    measured_acceleration: dict[int, NDArray[np.float64]]
+    predicted_displacement: NDArray[np.float64]
+    predicted_acceleration: NDArray[np.float64]
+    measured_nrms: dict[str, float]
+    predicted_nrms: dict[str, float]
+    measured_peaks: dict[str, float]
+    predicted_peaks: dict[str, float]
+    utilization: dict[str, float]
+    limits: dict[str, float]
+    objective_measured: float
+    objective_predicted: float
+    step_penalty: dict[str, float]
+    flow_source: str
+    highpass_hz: float
+    model_error: dict[str, NDArray[np.float64]]
+    design: CommandDesign | None
+    build_time: float
+    solve_time: float
+    channels: dict[str, str]
+    plant_fit: PlantFit | None = None
+
+    @property
+    def updated(self) -> bool:
+        """Whether the new command may be played."""
+        return self.status is IterationStatus.UPDATED
+
+
+_EMPTY_PREDICTION = {
+    "predicted_displacement": np.zeros((0, 0)),
+    "predicted_acceleration": np.zeros((0, 0)),
+    "predicted_nrms": {},
+    "predicted_peaks": {},
+    "utilization": {},
+    "objective_measured": float("nan"),
+    "objective_predicted": float("nan"),
+    "step_penalty": {},
+}
+
+
+def refused(
+    common: dict[str, Any],
+    status: IterationStatus,
+    reason: str,
+    elapsed: float,
+    *,
+    keep_times: bool = False,
+    keep_prediction: bool = False,
+) -> IterationResult:
+    values = dict(common)
+    if not keep_times:
+        values.update(build_time=elapsed, solve_time=0.0)
+    if not keep_prediction:
+        for key, value in _EMPTY_PREDICTION.items():
+            values.setdefault(key, value)
+    return IterationResult(status=status, message=reason, command=np.zeros(0), design=None, **values)

@@ -1,0 +1,184 @@
+"""The update QP's solve (:mod:`.iterate`): the designer's fallback chain with
+inter-sample rows on the predicted plant, and the new command as a design."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..problem import Problem
+from ..solvers import SolverResult, WarmStart
+from ._models import LIMIT_OUTPUTS, DesignModel
+from ._qp import DesignQP
+from ._result import CommandDesign, DesignStatus, SolveTry
+from ._solve import Chain, polish_inactive, residuals
+from .designer import ACTIVE_FRACTION, _active_intervals
+from .verify import LIMIT_KEYS, Verification
+
+__all__ = ["as_design", "solve_update"]
+
+#: Steps either side of an inter-sample violation constrained with it.
+_NEIGHBOURS = 3
+
+
+def solve_update(
+    design_qp: DesignQP,
+    error: dict[str, NDArray[np.float64]],
+    problem: Problem,
+    chain: Chain,
+    say: Callable[[str], None],
+) -> tuple[SolverResult, float, list[SolveTry]]:
+    """The designer's solve (its fallback chain over backends and settings, our
+    residual check), with inter-sample rows where the predicted plant (model
+    plus carried error, both at unit record amplitude) exceeds a limit between
+    samples."""
+    tries: list[SolveTry] = []
+    refinements = 0
+    warm: WarmStart | None = None
+    while True:
+        outcome = chain.solve_round(design_qp, refinements + 1, warm, say)
+        tries += outcome.tries
+        result = outcome.result
+        solve_time = sum(entry.setup_time + entry.solve_time for entry in tries)
+        if not outcome.confirmed or result.x is None:
+            return result, solve_time, tries
+        polished = polish_inactive(design_qp.program(), result, refinements + 1)
+        if polished is not None:  # as design_command: the exact optimum where no limit is active
+            better, entry = polished
+            tries.append(entry)
+            solve_time += entry.setup_time + entry.solve_time
+            if better is not None:
+                say("  no limit active: polished to the exact equality-constrained optimum")
+                result = better
+        states, inputs = design_qp.extended(*design_qp.unscale(result.x))
+        points, offsets = _violations(design_qp, states, inputs, error, problem.design.fine_factor)
+        if not points or refinements >= problem.design.max_refinements:
+            return result, solve_time, tries
+        refinements += 1
+        say(f"  a predicted limit is exceeded between samples: constraining {len(points)} inter-sample points")
+        design_qp.add_intersample(points, offsets)
+        warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
+
+
+def _violations(
+    design_qp: DesignQP,
+    states: NDArray[np.float64],
+    inputs: NDArray[np.float64],
+    error: dict[str, NDArray[np.float64]],
+    fine_factor: int,
+) -> tuple[list[tuple[str, int, float]], NDArray[np.float64]]:
+    """Inter-sample points to constrain next and their offsets, as the designer
+    chooses them, on the predicted plant: the model's output between samples
+    plus the carried error interpolated linearly. ``states`` and ``inputs`` run
+    over samples 0..N+P (:meth:`DesignQP.extended`); the carried error, known at
+    0..N, is zero after sample N, as :func:`verify_command` takes it."""
+    points: list[tuple[str, int, float]] = []
+    offsets: list[float] = []
+    known = set(design_qp.intersample)
+    fractions = [j / fine_factor for j in range(1, fine_factor)]
+    any_over = False
+    total = states.shape[0] - 1  # N + P
+    n_steps = design_qp.n_steps
+    for name in LIMIT_OUTPUTS:
+        limit = design_qp.design_limits[name]
+        offset = np.concatenate([error[name], np.zeros(total - n_steps)])
+        over = np.zeros(total, dtype=bool)
+        for fraction in fractions:
+            between = (1.0 - fraction) * offset[:-1] + fraction * offset[1:]
+            between[n_steps:] = 0.0
+            values = design_qp.intersample_outputs(states, inputs, name, fraction) + between
+            over |= np.abs(values) > limit * (1 + 1e-7)
+        any_over |= bool(over.any())
+        row, d = design_qp.model.row(name)
+        at_samples = np.abs(states @ row + d * inputs + offset)
+        on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
+        steps: set[int] = set()
+        for step in np.flatnonzero(over | on_limit) + 1:
+            steps.update(range(max(1, step - _NEIGHBOURS), min(total, step + _NEIGHBOURS) + 1))
+        for step in sorted(steps):
+            for fraction in fractions:
+                point = (name, step, fraction)
+                if point not in known:
+                    points.append(point)
+                    inside = step <= n_steps
+                    offsets.append((1.0 - fraction) * offset[step - 1] + fraction * offset[step] if inside else 0.0)
+    if not any_over:
+        return [], np.zeros(0)
+    return points, np.array(offsets)
+
+
+def as_design(
+    problem: Problem,
+    model: DesignModel,
+    design_qp: DesignQP,
+    result: SolverResult,
+    verification: Verification,
+    command: NDArray[np.float64],
+    predicted_x: NDArray[np.float64],
+    predicted_a: NDArray[np.float64],
+    target_x: NDArray[np.float64],
+    target_a: NDArray[np.float64],
+    predicted_nrms: dict[str, float],
+    objective: float,
+    build_time: float,
+    solve_time: float,
+    message: str,
+    *,
+    amplitude: float,
+    tries: tuple[SolveTry, ...],
+    chain: tuple[str, ...],
+    notes: tuple[str, ...] = (),
+) -> CommandDesign:
+    """The new command as a :class:`CommandDesign` whose verification traces
+    are the predicted plant's (the model's playback plus the carried error)."""
+    predicted = {
+        "x_sa": verification.shaker_displacement,
+        "stroke": verification.stroke,
+        "force": verification.force,
+        "flow": verification.flow,
+    }
+    capacities = {"stroke_m": problem.shaker.stroke, "force_n": problem.shaker.force, "flow_m3_s": problem.shaker.flow}
+    return CommandDesign(
+        status=DesignStatus.VERIFIED,
+        message=message,
+        solver=result.solver,
+        solver_status=result.raw_status,
+        solver_result_status=result.status,
+        time=verification.time,
+        command=command,
+        predicted=predicted,
+        displacement=predicted_x,
+        acceleration=predicted_a,
+        reference_displacement=target_x,
+        reference_acceleration=target_a,
+        nrms=predicted_nrms,
+        nrms_predicted=predicted_nrms,
+        limits=capacities,
+        design_limits={LIMIT_KEYS[name]: value * amplitude for name, value in design_qp.design_limits.items()},
+        peaks=dict(verification.peaks),
+        peak_times=dict(verification.peak_times),
+        utilization=dict(verification.utilization),
+        active=_active_intervals(design_qp, predicted, verification.time, amplitude),
+        objective=objective,
+        build_time=build_time,
+        solve_time=solve_time,
+        verify_time=0.0,
+        iterations=result.iterations,
+        refinements=0,
+        intersample_constraints=len(design_qp.intersample),
+        residuals=residuals(design_qp.program(), result),
+        tries=tries,
+        solver_chain=chain,
+        record_amplitude=amplitude,
+        solver_settings=dict(result.settings),
+        solution=None,
+        model=model.kind,
+        notes=(
+            *model.notes,
+            "iterated on a measured run: predictions are the model plus the run's carried error",
+            *notes,
+        ),
+        verification=verification,
+    )
