@@ -489,6 +489,8 @@ def test_paper_example_converges_on_a_plant_that_differs(
         command_channel=command_channel,
         per_floor=True,
     )
+    if first_level < 1.0:  # the design's first run was a trial: its full-scale truth heads the history
+        floors.insert(0, true_nrms(problem, plant, design.command))
     history = [max(run.values()) for run in floors]
     print(f"x{scale} ({command_channel or 'stroke'} alignment); design on the true plant {best}")
     for k, run in enumerate(floors):
