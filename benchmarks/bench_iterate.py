@@ -65,19 +65,23 @@ def main() -> None:
         _history(base, args.updates)
         return
     print(
-        "| record scale | design solve [s] | iterate solve [s] | ratio | design call [s] | iterate call [s] | ratio"
-        " | of which plant fit [s] |"
+        "| record scale | design solve [s] | iterate solve [s] | ratio | Clarabel design solve [s] | ratio"
+        " | design call [s] | iterate call [s] | ratio | of which plant fit [s] |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for scale in (0.15, 0.3):
         problem = base.at_scale(scale)
         plant = _plant(problem)
         design_solve, iterate_solve, design_call, iterate_call, fit_time = [], [], [], [], []
+        clarabel_solve = []
         for repeat in range(args.repeats):
             start = time.perf_counter()
             design = design_command(problem)
             design_call.append(time.perf_counter() - start)
             design_solve.append(design.solve_time)
+            # The iteration's QP has no stage-wise form (its change penalties): the chain
+            # solves it with Clarabel, so a Clarabel design is timed beside the default one.
+            clarabel_solve.append(design_command(problem, solver="clarabel").solve_time)
             level = 1.0 if scale < 0.2 else 0.5  # x 0.3 exceeds the true plant's force at full level
             recording = simulate_test(
                 plant,
@@ -94,8 +98,11 @@ def main() -> None:
             assert result.updated, result.message
         ds, it = statistics.median(design_solve), statistics.median(iterate_solve)
         dc, ic = statistics.median(design_call), statistics.median(iterate_call)
-        ft = statistics.median(fit_time)
-        print(f"| {scale} | {ds:.2f} | {it:.2f} | {it / ds:.2f} | {dc:.2f} | {ic:.2f} | {ic / dc:.2f} | {ft:.2f} |")
+        ft, cs = statistics.median(fit_time), statistics.median(clarabel_solve)
+        print(
+            f"| {scale} | {ds:.2f} | {it:.2f} | {it / ds:.2f} | {cs:.2f} | {it / cs:.2f} | {dc:.2f} | {ic:.2f}"
+            f" | {ic / dc:.2f} | {ft:.2f} |"
+        )
 
 
 def _true_nrms(problem, plant, command):
