@@ -6,7 +6,15 @@ from __future__ import annotations
 from .._uncertainty import Scenario, UncertaintySet, build_scenarios, parse_uncertainty
 from ._html import design_figures, design_report_html, fidelity_line
 from ._iterate_report import iteration_html, iteration_json
-from ._report import COMMAND_COLUMNS, design_report, read_command_csv, read_command_samples, write_command_csv
+from ._report import (
+    COMMAND_COLUMNS,
+    command_columns,
+    design_report,
+    read_command_csv,
+    read_command_samples,
+    read_command_table,
+    write_command_csv,
+)
 from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
 from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
@@ -36,6 +44,7 @@ __all__ = [
     "UncertaintySet",
     "Verification",
     "build_scenarios",
+    "command_columns",
     "design_command",
     "design_figures",
     "design_report",
@@ -48,6 +57,7 @@ __all__ = [
     "parse_uncertainty",
     "read_command_csv",
     "read_command_samples",
+    "read_command_table",
     "verify_command",
     "write_command_csv",
 ]

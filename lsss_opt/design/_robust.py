@@ -208,6 +208,11 @@ def design_robust(
     """
     if problem.design.objective != "tracking" or not problem.design.csi:
         raise InputError("design.uncertainty", "a robust design needs csi = true and the tracking objective")
+    if getattr(problem, "other_shakers", ()):
+        raise InputError(
+            "design.uncertainty",
+            "a robust design with several shakers ([[shakers]]) is not supported yet; expected one [shaker]",
+        )
     chain_names = _chain(solver, settings, uncertainty.robust)
     say = progress or (lambda _line: None)
     start = time.perf_counter()
