@@ -293,3 +293,10 @@ def test_check_capacity_designs_robustly_when_the_problem_has_a_set(paper):
     assert report.design is not None and report.design.scenarios is not None
     assert report.design.verified and all(o.within_limits for o in report.design.scenarios.outcomes)
     assert report.max_reproducible_scale == pytest.approx(0.3)
+
+
+def test_a_robust_design_with_several_shakers_is_refused_before_any_work():
+    problem = lsss_opt.load_problem(PROBLEMS / "yu2005_two_shakers.toml")
+    with pytest.raises(InputError, match="several shakers") as error:
+        design_command(problem, uncertainty={"stiffness": [0.9, 1.1]})
+    assert error.value.field == "design.uncertainty"
