@@ -12,9 +12,11 @@ block-diagonally, their input columns shared: the variables are the command
     \\quad\\text{(worst)},
 
 subject to every scenario's dynamics, end conditions and stroke, force and flow
-limits at the samples, over the post-roll and at the inter-sample points its
-own refinement adds (:func:`~.designer._intersample_violations` on each
-scenario's solution, as the nominal design does). :math:`J_s = E_s + R` is the
+limits at the samples, over the post-roll and at inter-sample points: those the
+nominal design alone needs, seeded on every scenario before the first round
+(:func:`_seed_intersample`), and those each scenario's own refinement adds
+(:func:`~.designer._intersample_violations` on each scenario's solution, as the
+nominal design does). :math:`J_s = E_s + R` is the
 nominal design's objective on scenario s: its weighted squared normalised
 tracking errors :math:`E_s` against its own base-excitation response and the
 command-only regularisation and smoothing :math:`R`. The worst case is a
@@ -258,6 +260,7 @@ def design_robust(
         parts.append(part)
         problems.append(scenario_problem)
         references.append((reference, tracked))
+    _seed_intersample(parts, problem, say)
     stacked = StackedQP(parts, uncertainty.scenario_weights())
     worst = uncertainty.robust == "worst"
     if worst:
@@ -335,6 +338,38 @@ def design_robust(
             "memory_estimate": memory,
         },
     )
+
+
+def _seed_intersample(parts: list[DesignQP], problem: Problem, say: Callable[[str], None]) -> int:
+    """Constrain, on every scenario, the inter-sample points the nominal design alone needs.
+
+    The nominal QP alone is cheap (its stage-wise form, ``hpipm`` where installed); its
+    refinement finds where the command peaks between samples, and the scenarios peak
+    there too. Seeding those points saves a round of the stacked QP, whose interior
+    point is the costly part of a robust design (a prediction: later rounds still add
+    whatever a scenario's own solution needs).
+    """
+    from ._solve import Chain, installed_chain
+
+    nominal = parts[0]
+    chain = Chain(installed_chain(), {})
+    tolerance = _designer.INTERSAMPLE_SHARE * problem.design.margin
+    points: list[tuple[str, int, float]] = []
+    for round_number in range(1, problem.design.max_refinements + 1):
+        outcome = chain.solve_round(nominal, round_number, None, lambda _line: None)
+        if not outcome.confirmed or outcome.result.x is None:
+            break
+        states, inputs = nominal.extended(*nominal.unscale(outcome.result.x))
+        found = _designer._intersample_violations(nominal, states, inputs, problem.design.fine_factor, tolerance)
+        if not found:
+            break
+        nominal.add_intersample(found)
+        points += found
+    for part in parts[1:]:
+        part.add_intersample(points)
+    if points:
+        say(f"seeded every scenario with the {len(points)} inter-sample points the nominal design needs")
+    return len(points)
 
 
 def _solve_round(
