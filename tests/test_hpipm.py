@@ -138,6 +138,86 @@ def test_stage_form_is_the_same_problem_as_the_lifted_qp(name):
         assert np.max(np.abs(activity[stages.constraint_rows] - rows)) < 1e-12 * scale
 
 
+def _iteration_qp(problem, *, step=1e-4, smooth=100.0, rough=100.0, design_smoothing=True, seed=3):
+    """The update QP of an iteration (``iterate_command``'s terms) at a random smooth previous command, with
+    random carried errors in the limit rows; the iteration's default weights unless given."""
+    from lsss_opt.design._models import build_design_model, reference_outputs
+    from lsss_opt.design._qp import build_qp, build_tracked_outputs
+
+    model = build_design_model(problem)
+    reference = reference_outputs(problem)
+    n = reference.shape[0]
+    rng = np.random.default_rng(seed)
+    smooth_noise = np.convolve(rng.standard_normal(n + 40), np.hanning(41) / 20.0, mode="valid")
+    previous = 0.2 * problem.shaker.stroke * smooth_noise * np.sin(np.pi * np.arange(n) / (n - 1))
+    capacities = {"stroke": problem.shaker.stroke, "force": problem.shaker.force, "flow": problem.shaker.flow}
+    offsets = {name: 0.05 * value * rng.standard_normal(n - 1) for name, value in capacities.items()}
+    return build_qp(
+        problem,
+        model,
+        build_tracked_outputs(problem, model, reference),
+        limits=capacities,
+        building_response=reference,
+        post_steps=50,
+        smoothing_scale=10.0 if design_smoothing else None,
+        limit_offsets=offsets,
+        change_penalty=step,
+        change_smoothing=smooth,
+        previous_input=previous,
+        roughness=rough,
+    )
+
+
+@pytest.mark.parametrize(
+    ("weights", "history", "leading"),
+    [
+        ({}, 3, 3),  # the iteration's defaults: u_{k-3..k-1} carried, stages 0..2 without the fourth difference
+        ({"smooth": 0.0, "rough": 0.0}, 1, 0),  # the step penalty alone: no stage differs
+        ({"step": 0.0, "rough": 0.0}, 1, 1),  # the change's second difference: none at stage 0
+        ({"step": 0.0, "smooth": 0.0}, 3, 3),
+        ({"rough": 0.0, "design_smoothing": False}, 1, 1),  # u_{k-1} carried for the change's smoothing alone
+    ],
+)
+def test_stage_form_of_an_iteration_qp_is_the_same_problem(weights, history, leading):
+    """The iteration's step penalty, the second difference of the change and the command's fourth difference
+    (with the previous command's linear terms) in the stage form: objectives equal along random trajectories
+    (the early stages' differences that would reach before the start are left out, as in the QP)."""
+    design_qp = _iteration_qp(_problem("yu2005_elcentro"), **weights)
+    n = design_qp.n_steps
+    design_qp.add_intersample([("force", 3, 0.5), ("stroke", n, 0.75), ("flow", n + 2, 0.5)])
+    qp = design_qp.program()
+    stages = qp.stages
+    assert stages is not None
+    assert stages.n_states == design_qp.model.system.n_states + 1 + history
+    assert stages.n_leading == leading
+    rng = np.random.default_rng(11)
+    for _ in range(2):
+        inputs = rng.standard_normal((n, 1))
+        states, stacked = stages.trajectory(inputs)
+        x = stacked[stages.variable_index]
+        assert stages.objective(states, inputs) == pytest.approx(qp.objective(x), rel=1e-11)
+        activity = qp.A @ x
+        assert np.max(np.abs(activity[stages.dynamics_rows])) < 1e-12 * np.max(np.abs(activity))
+
+
+@needs_hpipm
+@pytest.mark.parametrize("weights", [{}, {"rough": 0.0}])
+def test_hpipm_solves_an_iteration_qp_as_clarabel_does(weights):
+    """hpipm's optimum of the update QP (the limits bind at x 0.3 with the carried errors) is Clarabel's."""
+    design_qp = _iteration_qp(_problem("yu2005_elcentro").at_scale(0.3), **weights)
+    qp = design_qp.program()
+    staged = solve_qp(qp, solver="hpipm")
+    tight = solve_qp(qp, solver="clarabel", **TIGHT)
+    assert staged.status is Status.OPTIMAL and tight.status is Status.OPTIMAL, staged.message
+    assert staged.objective == pytest.approx(tight.objective, rel=1e-6)
+    assert accurate(residuals(qp, staged))
+    activity = qp.A @ staged.x
+    assert np.max(activity - qp.u) < 1e-7 and np.max(qp.l - activity) < 1e-7
+    inequality = qp.l < qp.u
+    on_bound = np.minimum(np.abs(activity - qp.u), np.abs(activity - qp.l))[inequality]
+    assert np.count_nonzero(on_bound < 1e-7) > 0, "expected a limit that binds"
+
+
 def test_stage_form_that_misses_a_row_is_rejected():
     qp = _design_qp(_problem("yu2005_elcentro")).program()
     broken = dataclasses.replace(

@@ -28,6 +28,7 @@ from lsss_opt.errors import InputError
 from lsss_opt.lab import Command, Plant, simulate_test
 from lsss_opt.metrics import floor_errors
 from lsss_opt.recording import Recording, write_recording
+from lsss_opt.solvers import available_solvers
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -120,6 +121,11 @@ def test_alignment_finds_the_recorders_start(short_problem, short_design):
     result = iterate_command(short_problem, short_design.command, recording, floors=["a1", "a2", "a3"])
     assert result.delay_estimated
     assert result.delay == pytest.approx(0.2375, abs=1e-4)
+    # The update QP (step, change-smoothing and roughness penalties) is solved stage-wise by the chain's
+    # first backend, as a design is, rather than skipped to a general one.
+    if "hpipm" in available_solvers():
+        assert result.design is not None and result.design.solver == "hpipm"
+        assert result.design.tries[0].solver == "hpipm"
 
 
 def test_on_its_own_model_the_update_keeps_the_design(short_problem, short_design):

@@ -456,9 +456,10 @@ def _add_change_penalty(
     scale: NDArray[np.float64],
     weights: tuple[float, float],
     previous_input: NDArray[np.float64] | None,
-) -> float:
+) -> tuple[float, NDArray[np.float64]]:
     """rho/N sum delta^2 + rho_2/N sum (second difference of delta)^2 on the
-    scaled inputs (see build_qp); returns its constant."""
+    scaled inputs (see build_qp); returns its constant and its linear coefficients
+    of the scaled inputs u(0..N) (N + 1,)."""
     n_steps = lifting.n_steps
     previous = np.asarray(previous_input, dtype=float) if previous_input is not None else None
     if previous is None or previous.shape != (n_steps + 1,) or not np.all(np.isfinite(previous)):
@@ -474,7 +475,7 @@ def _add_change_penalty(
     # As for the tracking terms: 2 x (1/2 x'Px + q'x) + constant is the sum.
     gradient = matrix @ target
     linear[columns] -= gradient
-    return float(target @ gradient)
+    return float(target @ gradient), -gradient
 
 
 def _add_roughness(hessian: _Triplets, lifting: Lifting, weight: float) -> None:
@@ -747,10 +748,12 @@ def build_qp(
             upper.append(np.full(n_steps, bound_rate / divisor))
     if (change_penalty or change_smoothing or roughness) and nu > 1:
         raise InputError("shakers", f"got {nu} commands; iterating on measured runs takes one shaker")
+    change_linear = None
     if change_penalty or change_smoothing:
-        constant += _add_change_penalty(
+        change_constant, change_linear = _add_change_penalty(
             hessian, linear, lifting, scale, (change_penalty, change_smoothing), previous_input
         )
+        constant += change_constant
     if roughness:
         _add_roughness(hessian, lifting, roughness)
     return DesignQP(
@@ -768,7 +771,12 @@ def build_qp(
         limit_scales=divisors,
         post_maps=post,
         stage_form=StageForm(
-            tracked, regularization, smoothing if nu == 1 else smoothing_weights, rate_limit is not None and coupled
+            tracked,
+            regularization,
+            smoothing if nu == 1 else smoothing_weights,
+            rate_limit is not None and coupled,
+            change_weights=(change_penalty / n_steps, change_smoothing / n_steps, roughness / n_steps),
+            change_linear=None if change_linear is None else change_linear[:, None],
         ),
     )
 

@@ -18,8 +18,8 @@ the next command; :math:`\\hat u_{-1} = 0`), so that the first-order-hold dynami
     B = \\begin{bmatrix} S^{-1} B_1 s_u \\\\ 0 \\\\ 1 \\end{bmatrix},
 
 :math:`S` the state scales and :math:`s_u` the input scale of the lifted QP. The
-previous command is carried only when the QP penalises the command's second
-difference (``smoothing``); without it :math:`x_k = [\\hat z_k; \\hat u_k]`.
+previous command is carried only when the QP penalises a second difference
+(``smoothing``, or an iteration's ``change_smoothing``); without either :math:`x_k = [\\hat z_k; \\hat u_k]`.
 
 Each tracked output is a row of :math:`M = [C_t S,\\ D_t s_u]` on :math:`x_k`, so
 the stage cost is :math:`\\tfrac12 x_k^T M^T W M x_k - (W r_k)^T M x_k`, plus the
@@ -27,6 +27,18 @@ regularisation on :math:`\\hat u_k`, plus the smoothing term
 :math:`\\tfrac{w}{2} (v_k - 2 \\hat u_k + \\hat u_{k-1})^2` (in Q, S and R); at the last
 stage the command is held (:math:`\\hat u_{N+1} = \\hat u_N`), so its term is
 :math:`\\tfrac{w}{2} (\\hat u_{N-1} - \\hat u_N)^2`, in :math:`Q_N`.
+
+An iteration's QP (:func:`._qp.build_qp` with ``change_penalty``, ``change_smoothing``
+and ``roughness``) adds, on :math:`\\delta_k = \\hat u_k - \\hat u_{old,k}`,
+:math:`\\tfrac{\\rho}{2N} \\delta_k^2` at every stage,
+:math:`\\tfrac{\\rho_2}{2N} (\\delta_{k-1} - 2 \\delta_k + \\delta_{k+1})^2` at k = 1..N-1 and
+:math:`\\tfrac{\\rho_4}{2N} (\\Delta^4 \\hat u_{k-3})^2` on :math:`\\hat u_{k-3..k+1}` at k = 3..N-1:
+their quadratic parts in Q, S and R, their terms in :math:`\\hat u_{old}` as the linear
+coefficient of :math:`\\hat u_k` in :math:`q_k` (one QP variable, one stage). The fourth
+difference needs :math:`\\hat u_{k-3..k-1}` in the state,
+:math:`x_k = [\\hat z_k; \\hat u_{k-3}; \\hat u_{k-2}; \\hat u_{k-1}; \\hat u_k]` (A shifts them one lag
+a stage); the first stages, whose differences would reach before the start, have
+their own costs (``leading_*`` of the structure), so nothing the QP lacks is added.
 
 Rows: a limit at step k = 1..N is a row on :math:`x_k`, an inter-sample point in
 step k a row on :math:`x_{k-1}` and :math:`v_{k-1}`, a rate bound
@@ -71,12 +83,24 @@ class StageForm:
         on the scaled inputs (0: none); with several commands an array, one a command.
     rate_rows
         Whether the QP has the N rows bounding :math:`\\hat u_k - \\hat u_{k-1}` after its limit rows.
+    change_weights
+        :math:`(\\rho, \\rho_2, \\rho_4) / N` of an iteration's penalties on the scaled inputs:
+        :math:`\\tfrac{\\rho}{2N} \\sum_{k=0}^{N} \\hat u_k^2`,
+        :math:`\\tfrac{\\rho_2}{2N} \\sum_{k=0}^{N-2} (\\Delta^2 \\hat u_k)^2` and
+        :math:`\\tfrac{\\rho_4}{2N} \\sum_{k=0}^{N-4} (\\Delta^4 \\hat u_k)^2` (forward differences,
+        none reaching before the start or past the end); their terms in the previous
+        command are in ``change_linear``.
+    change_linear
+        (N + 1, nu): the QP's linear coefficient of each :math:`\\hat u_k` from those penalties
+        (:math:`-M \\hat u_{old}`); None: none.
     """
 
     tracked: TrackedOutputs
     regularization: float
     smoothing: float | NDArray[np.float64] = 0.0
     rate_rows: bool = False
+    change_weights: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    change_linear: NDArray[np.float64] | None = None
     _base: dict[str, Any] | None = field(default=None, repr=False)
 
     def structure(self, design_qp: DesignQP) -> StageStructure | None:
@@ -92,6 +116,7 @@ class StageForm:
         if not base["layout_known"] or n_rows != design_qp.base_rows.shape[0] + len(design_qp.intersample):
             return None
         rows, stage, state, inputs = (base[key] for key in ("rows", "stage", "state", "input"))
+        leading, nx = base["leading"], int(base["nx"])
         if design_qp.intersample:
             extra = self._intersample(design_qp, base)
             if extra is None:
@@ -121,6 +146,9 @@ class StageForm:
             constraint_state=state,
             constraint_input=inputs,
             terminal_cost=base["QN"],
+            leading_state_cost=np.array([cost[:nx, :nx] for cost in leading]) if leading else None,
+            leading_input_cost=np.array([cost[nx:, nx:] for cost in leading]) if leading else None,
+            leading_cross_cost=np.array([cost[nx:, :nx] for cost in leading]) if leading else None,
         )
 
     def _build(self, design_qp: DesignQP) -> dict[str, Any]:
@@ -128,9 +156,11 @@ class StageForm:
         system = model.system
         nz, nu = system.n_states, system.n_inputs
         weights = np.broadcast_to(np.asarray(self.smoothing, dtype=float), (nu,))
-        previous = bool(np.any(weights > 0))  # carry u_{k-1} in the state
-        nx = nz + nu * (1 + int(previous))
-        u_cols = np.arange(nx - nu, nx)  # the commands' components; the previous commands' are nz.. when carried
+        step_weight, smooth_weight, rough_weight = (float(value) for value in self.change_weights)
+        # Commands carried in the state before u_k: u_{k-3..k-1} for a fourth difference, u_{k-1} for a second.
+        history = 3 if rough_weight > 0 else 1 if (np.any(weights > 0) or smooth_weight > 0) else 0
+        nx = nz + nu * (1 + history)
+        u_cols = np.arange(nx - nu, nx)  # the commands' components; u_{k-l} at nz + (history - l) nu + j
         u_of = int(u_cols[0])
         n_steps = lifting.n_steps
         state_scale = design_qp.variable_scale[:nz]
@@ -141,34 +171,59 @@ class StageForm:
         a = np.zeros((nx, nx))
         a[:nz, :nz] = inverse[:, None] * system.state_matrix * state_scale[None, :]
         a[:nz, u_cols] = inverse[:, None] * system.input_matrix_start * input_scales[None, :]
-        if previous:
-            a[nz + np.arange(nu), u_cols] = 1.0
+        for position in range(nz, nx - nu):  # each carried command moves one lag back
+            a[position, position + nu] = 1.0
         b = np.zeros((nx, nu))
         b[:nz] = inverse[:, None] * system.input_matrix_end * input_scales[None, :]
         b[u_cols, np.arange(nu)] = 1.0
+
+        def at(lag: int, j: int) -> int:
+            """Position of u_{k-lag} (command j) in [x_k; v_k]; lag -1 is the input v_k = u_{k+1}."""
+            return nx + j if lag < 0 else int(u_cols[j]) - lag * nu
+
+        def difference(lags: tuple[int, ...], coefficients: tuple[float, ...], j: int) -> NDArray[np.float64]:
+            row = np.zeros(nx + nu)
+            for lag, coefficient in zip(lags, coefficients, strict=True):
+                row[at(lag, j)] += coefficient
+            return row
 
         outputs = np.zeros((tracked.rows.shape[0], nx))
         outputs[:, :nz] = tracked.rows * state_scale[None, :]
         outputs[:, u_cols] = np.reshape(tracked.feedthrough, (-1, nu)) * input_scales[None, :]
         weighted = outputs.T * tracked.weights[None, :]
-        cost = weighted @ outputs
-        cost[u_cols, u_cols] += self.regularization / n_steps
-        final = cost.copy()
-        cross = np.zeros((nu, nx))
-        input_cost = np.zeros((nu, nu))
-        if previous:
+        # The stage cost 1/2 [x; v]' H [x; v]: what every stage k < N has, and what it adds once k reaches the
+        # first stage of a difference that starts at u_0 (a second difference of the change at k = 1, a fourth
+        # difference at k = 3; before that the carried commands are the zeros before the start, not the QP's).
+        common = np.zeros((nx + nu, nx + nu))
+        common[:nx, :nx] = weighted @ outputs
+        common[u_cols, u_cols] += self.regularization / n_steps + step_weight
+        second_change = np.zeros_like(common)
+        fourth = np.zeros_like(common)
+        final = common[:nx, :nx].copy()
+        for j in range(nu):
             # w/2 (v_k - 2 u_k + u_{k-1})^2 at k < N; w/2 (u_{N-1} - u_N)^2 at N (u_{N+1} = u_N); one a command.
-            for j in range(nu):
-                second = np.zeros(nx)
-                second[nz + j], second[u_cols[j]] = 1.0, -2.0
-                cost += weights[j] * np.outer(second, second)
-                cross[j] = weights[j] * second
-                input_cost[j, j] = weights[j]
-                held = np.zeros(nx)
-                held[nz + j], held[u_cols[j]] = 1.0, -1.0
+            if weights[j] > 0:
+                second = difference((1, 0, -1), (1.0, -2.0, 1.0), j)
+                common += weights[j] * np.outer(second, second)
+                held = difference((1, 0), (1.0, -1.0), j)[:nx]
                 final += weights[j] * np.outer(held, held)
+            if smooth_weight > 0:
+                second = difference((1, 0, -1), (1.0, -2.0, 1.0), j)
+                second_change += smooth_weight * np.outer(second, second)
+            if rough_weight > 0:
+                fourth_row = difference((3, 2, 1, 0, -1), (1.0, -4.0, 6.0, -4.0, 1.0), j)
+                fourth += rough_weight * np.outer(fourth_row, fourth_row)
+
+        def stage_cost(k: int) -> NDArray[np.float64]:
+            return common + second_change * (1 <= k < n_steps) + fourth * (3 <= k < n_steps)
+
+        body = stage_cost(n_steps - 1)  # stages m..N-1
+        n_leading = min(3 if rough_weight > 0 else 1 if smooth_weight > 0 else 0, n_steps - 1)
+        leading = [stage_cost(k) for k in range(n_leading)]
         linear = np.zeros((n_steps + 1, nx))
         linear[1:] = -(tracked.reference @ weighted.T)
+        if self.change_linear is not None:
+            linear[:, u_cols] += self.change_linear
 
         # The QP's columns in the stacked stage vector: block s is [z(k_s); u(k_s .. k_s + L_s - 1)], the last
         # block [z(N); u(N)]; u(k) is the command components of stage k.
@@ -248,10 +303,11 @@ class StageForm:
             "model_part": model_part,
             "A": a,
             "B": b,
-            "Q": cost,
+            "Q": body[:nx, :nx],
             "QN": final,
-            "R": input_cost,
-            "S": cross,
+            "R": body[nx:, nx:],
+            "S": body[nx:, :nx],
+            "leading": leading,
             "q": linear,
             "variable_index": index,
             "initial_rows": initial_rows,

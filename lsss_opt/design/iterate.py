@@ -404,12 +404,6 @@ def iterate_command(
         previous_input=previous / amplitude,
         roughness=roughness,
     )
-    if change_penalty or change_smoothing or roughness:
-        # The stage-wise form (hpipm) is written for the design's own terms: without
-        # the change and roughness penalties it describes another problem, which the
-        # chain's check refuses after two hpipm tries (1.5 s of the paper's example's
-        # 2.8 s solve). Without it the chain skips hpipm and starts with Clarabel.
-        design_qp.stage_form = None
     build_time = time.perf_counter() - start
     qp = design_qp.program()
     say(f"built the iteration QP: {qp.n_variables:,} variables, {qp.n_constraints:,} constraints ({build_time:.2f} s)")

@@ -82,6 +82,10 @@ class StageStructure:
         :math:`C_i` (m_c, nx) and :math:`D_i` (m_c, nu).
     terminal_cost : ndarray or None
         :math:`Q_N` (nx, nx); None: Q.
+    leading_state_cost, leading_input_cost, leading_cross_cost : ndarray or None
+        :math:`Q_k` (m, nx, nx), :math:`R_k` (m, nu, nu), :math:`S_k` (m, nu, nx) of the first
+        m < N stages k = 0..m-1, where they differ from Q, R and S (a penalty on a
+        difference that needs commands before the start); None (all three): none.
     """
 
     n_stages: int
@@ -103,6 +107,9 @@ class StageStructure:
     constraint_state: NDArray[np.float64]
     constraint_input: NDArray[np.float64]
     terminal_cost: NDArray[np.float64] | None = None
+    leading_state_cost: NDArray[np.float64] | None = None
+    leading_input_cost: NDArray[np.float64] | None = None
+    leading_cross_cost: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         n = int(self.n_stages)
@@ -136,6 +143,18 @@ class StageStructure:
         object.__setattr__(self, "n_stages", n)
         if self.terminal_cost is not None:
             fields["terminal_cost"] = ((nx, nx), np.float64)
+        leading = (self.leading_state_cost, self.leading_input_cost, self.leading_cross_cost)
+        if any(cost is not None for cost in leading):
+            if any(cost is None for cost in leading):
+                raise InputError("stages.leading_state_cost", "expected the three leading costs (Q, R, S) or none")
+            m = int(np.shape(self.leading_state_cost)[0]) if np.ndim(self.leading_state_cost) == 3 else -1
+            if not 0 < m < n:
+                raise InputError(
+                    "stages.leading_state_cost", f"expected (m, nx, nx) with 0 < m < {n}, got {np.shape(leading[0])}"
+                )
+            fields["leading_state_cost"] = ((m, nx, nx), np.float64)
+            fields["leading_input_cost"] = ((m, nu, nu), np.float64)
+            fields["leading_cross_cost"] = ((m, nu, nx), np.float64)
         for name, (shape, dtype) in fields.items():
             object.__setattr__(self, name, _array(getattr(self, name), name, shape, dtype))
         if np.any(self.initial_rows < -1):
@@ -158,6 +177,46 @@ class StageStructure:
     def final_cost(self) -> NDArray[np.float64]:
         """:math:`Q_N`."""
         return self.state_cost if self.terminal_cost is None else self.terminal_cost
+
+    @property
+    def n_leading(self) -> int:
+        """m: the first stages with their own costs (0: none)."""
+        return 0 if self.leading_state_cost is None else int(self.leading_state_cost.shape[0])
+
+    def objective(self, states: NDArray[np.float64], inputs: NDArray[np.float64]) -> float:
+        """The stage-wise objective at states :math:`x_{0..N}` (N + 1, nx) and inputs :math:`u_{0..N-1}` (N, nu)."""
+        m = self.n_leading
+        body, before = states[m:-1], inputs[m:]
+        total = (
+            0.5 * np.sum((body @ self.state_cost) * body)
+            + 0.5 * float(states[-1] @ self.final_cost @ states[-1])
+            + 0.5 * np.sum((before @ self.input_cost) * before)
+            + np.sum((before @ self.cross_cost) * body)
+            + np.sum(self.state_linear * states)
+            + np.sum(self.input_linear * inputs)
+        )
+        if m:
+            first, first_inputs = states[:m], inputs[:m]
+            total += (
+                0.5 * np.einsum("ki,kij,kj->", first, self.leading_state_cost, first)
+                + 0.5 * np.einsum("ki,kij,kj->", first_inputs, self.leading_input_cost, first_inputs)
+                + np.einsum("ki,kij,kj->", first_inputs, self.leading_cross_cost, first)
+            )
+        return float(total)
+
+    def trajectory(self, inputs: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """States :math:`x_{0..N}` (N + 1, nx) from :math:`\\bar x_0` and inputs (N, nu), and the stacked w."""
+        n, nx, nu = self.n_stages, self.n_states, self.n_inputs
+        states = np.empty((n + 1, nx))
+        states[0] = self.initial_state
+        for k in range(n):
+            states[k + 1] = self.state_matrix @ states[k] + self.input_matrix @ inputs[k]
+        stacked = np.empty(self.n_stacked)
+        width = nx + nu
+        positions = np.arange(n + 1)[:, None] * width
+        stacked[(positions + np.arange(nx)[None, :]).ravel()] = states.ravel()
+        stacked[(positions[:n] + nx + np.arange(nu)[None, :]).ravel()] = np.asarray(inputs).ravel()
+        return states, stacked
 
     @property
     def n_states(self) -> int:

@@ -148,10 +148,19 @@ class _Problem:
 
         f = lambda array: keep(np.asfortranarray(array, dtype=np.float64))  # noqa: E731 - column-major for HPIPM
         a, b = f(stages.state_matrix), f(stages.input_matrix)
-        # Q at stages 0..N-1 and Q_N at N, one buffer.
-        q_mat = f(cost_scale * np.hstack([stages.state_cost, stages.final_cost]))
-        r_mat = f(cost_scale * stages.input_cost)
-        s_mat = f(cost_scale * stages.cross_cost)
+        # Q_k of the m leading stages, Q at stages m..N-1 and Q_N at N, one buffer; R and S likewise (stage N
+        # reads none). Each matrix column-major, side by side.
+        m = stages.n_leading
+        leading = (
+            (stages.leading_state_cost, stages.leading_input_cost, stages.leading_cross_cost)
+            if m
+            else (np.zeros((0, nx, nx)), np.zeros((0, nu, nu)), np.zeros((0, nu, nx)))
+        )
+        q_mat = f(cost_scale * np.hstack([*leading[0], stages.state_cost, stages.final_cost]))
+        r_mat = f(cost_scale * np.hstack([*leading[1], stages.input_cost]))
+        s_mat = f(cost_scale * np.hstack([*leading[2], stages.cross_cost]))
+        cost_of = np.minimum(np.arange(n + 1), m)  # stage k -> its cost: k < m its own, then the common one
+        cost_of[n] = m + 1
         q_vec = keep(np.ascontiguousarray(cost_scale * stages.state_linear))
         r_vec = keep(np.ascontiguousarray(np.vstack([cost_scale * stages.input_linear, np.zeros((1, nu))])))
         zeros = keep(np.zeros(max(nx, nu, 1)))
@@ -184,9 +193,9 @@ class _Problem:
             same(a),
             same(b),
             same(zeros),
-            keep(_pointers(q_mat, np.where(stage_index < n, 0, nx * nx))),
-            same(s_mat),
-            same(r_mat),
+            keep(_pointers(q_mat, cost_of * nx * nx)),
+            keep(_pointers(s_mat, np.minimum(cost_of, m) * nu * nx)),
+            keep(_pointers(r_mat, np.minimum(cost_of, m) * nu * nu)),
             keep(_pointers(q_vec, stage_index * nx)),
             keep(_pointers(r_vec, stage_index * nu)),
             keep(_null_or(_pointers(self.idxbx, every), only_first)),
@@ -374,17 +383,10 @@ def _mismatch(qp: QuadraticProgram, stages: StageStructure, problem: _Problem, x
     n, nx, nu = problem.n, problem.nx, problem.nu
     states = problem.x.reshape(n + 1, nx)
     inputs = problem.u[: n * nu].reshape(n, nu)
-    terms = [
-        0.5 * np.sum((states[:-1] @ stages.state_cost) * states[:-1]),
-        0.5 * float(states[-1] @ stages.final_cost @ states[-1]),
-        np.sum(stages.state_linear * states),
-        0.5 * np.sum((inputs @ stages.input_cost) * inputs),
-        np.sum((inputs @ stages.cross_cost) * states[:-1]),
-        np.sum(stages.input_linear * inputs),
-    ]
+    stage_objective = stages.objective(states, inputs)
     hessian_x = qp.P @ x + qp.P.T @ x - qp.P.diagonal() * x
-    size = max(abs(0.5 * float(x @ hessian_x)) + abs(float(qp.q @ x)), sum(abs(term) for term in terms), 1e-300)
-    difference = abs(float(sum(terms)) - qp.objective(x))
+    size = max(abs(0.5 * float(x @ hessian_x)) + abs(float(qp.q @ x)), abs(stage_objective), 1e-300)
+    difference = abs(stage_objective - qp.objective(x))
     if difference > 1e-9 * size:
         return f"the objectives differ by {difference / size:.1e} of their size"
     padded = np.vstack([inputs, np.zeros((1, nu))])
