@@ -66,21 +66,21 @@ def main() -> None:
         return
     print(
         "| record scale | design solve [s] | iterate solve [s] | ratio | Clarabel design solve [s] | ratio"
-        " | design call [s] | iterate call [s] | ratio | of which plant fit [s] |"
+        " | design call [s] | iterate call [s] | ratio | of which plant fit [s] | solvers (design/iterate) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for scale in (0.15, 0.3):
         problem = base.at_scale(scale)
         plant = _plant(problem)
         design_solve, iterate_solve, design_call, iterate_call, fit_time = [], [], [], [], []
         clarabel_solve = []
+        solvers: set[str] = set()
         for repeat in range(args.repeats):
             start = time.perf_counter()
             design = design_command(problem)
             design_call.append(time.perf_counter() - start)
             design_solve.append(design.solve_time)
-            # The iteration's QP has no stage-wise form (its change penalties): the chain
-            # solves it with Clarabel, so a Clarabel design is timed beside the default one.
+            # A Clarabel design beside the default chain's (hpipm first), for the backend's share.
             clarabel_solve.append(design_command(problem, solver="clarabel").solve_time)
             level = 1.0 if scale < 0.2 else 0.5  # x 0.3 exceeds the true plant's force at full level
             recording = simulate_test(
@@ -96,12 +96,13 @@ def main() -> None:
             iterate_solve.append(result.solve_time)
             fit_time.append(result.plant_fit.fit_time)
             assert result.updated, result.message
+            solvers.add(f"{design.solver}/{result.design.solver}")
         ds, it = statistics.median(design_solve), statistics.median(iterate_solve)
         dc, ic = statistics.median(design_call), statistics.median(iterate_call)
         ft, cs = statistics.median(fit_time), statistics.median(clarabel_solve)
         print(
             f"| {scale} | {ds:.2f} | {it:.2f} | {it / ds:.2f} | {cs:.2f} | {it / cs:.2f} | {dc:.2f} | {ic:.2f}"
-            f" | {ic / dc:.2f} | {ft:.2f} |"
+            f" | {ic / dc:.2f} | {ft:.2f} | {', '.join(sorted(solvers))} |"
         )
 
 
