@@ -97,6 +97,16 @@ def test_one_shaker_tools_refuse_several_rather_than_drop_one():
         assert error.value.field == "shakers" and "2 shakers" in str(error.value)
 
 
+def test_iterating_several_shakers_is_refused_before_any_work():
+    from lsss_opt.design import iterate_command
+
+    problem = load_problem(FIVE)
+    # Neither the command nor the recording is looked at: the refusal comes first.
+    with pytest.raises(InputError) as error:
+        iterate_command(problem, np.zeros(3), None, floors=["a1"])
+    assert error.value.field == "shakers" and "2 shakers" in str(error.value)
+
+
 def test_placements_parse_and_refuse_missing_floors():
     assert parse_placements("3;5;3,5") == [(3,), (5,), (3, 5)]
     for text in ("3;;5", "3;x"):

@@ -206,6 +206,8 @@ def iterate_command(
         Called with a line of text at each stage.
     """
     say = progress or (lambda _line: None)
+    if len(problem.shakers) > 1:
+        raise InputError("shakers", f"got {len(problem.shakers)} shakers; iterating on measured runs takes one shaker")
     if solver is None:
         chain_names = installed_chain()
         if not chain_names:
