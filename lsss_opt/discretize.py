@@ -254,10 +254,56 @@ def simulate(system: DiscreteSystem, inputs: ArrayLike) -> NDArray[np.float64]:
     u = u.reshape(u.shape[0], -1)
     # Fold both input terms into one forcing sequence, then run the recursion.
     forcing = u[:-1] @ system.input_matrix_start.T + u[1:] @ system.input_matrix_end.T
-    states = np.zeros((u.shape[0], system.n_states))
+    nz = system.n_states
+    length = min(_BLOCK_WIDTH // max(nz, 1), 16)
+    if length >= 2 and forcing.shape[0] >= 4 * length:
+        return _simulate_blocked(system.state_matrix, forcing, length)
+    states = np.zeros((u.shape[0], nz))
     a_transpose = system.state_matrix.T
     for k in range(u.shape[0] - 1):
         states[k + 1] = states[k] @ a_transpose + forcing[k]
+    return states
+
+
+#: Steps a block x states: the blocked recursion's Toeplitz matrix is about this wide (fastest here for 11
+#: states, 16 steps a block, 8x the step-by-step loop; for 45 states, 4 steps, 2x).
+_BLOCK_WIDTH = 200
+
+
+def _simulate_blocked(
+    state_matrix: NDArray[np.float64], forcing: NDArray[np.float64], length: int
+) -> NDArray[np.float64]:
+    """:math:`z_{k+1} = A z_k + f_k` from :math:`z_0 = 0`, L steps at a time: the same sums as the loop.
+
+    Within block b (steps bL..bL+L), :math:`z_{bL+j} = A^j z_{bL} + \\sum_{i<j} A^{j-1-i} f_{bL+i}`: the
+    forced part of every block is one product with a block-Toeplitz matrix of :math:`A^0..A^{L-1}`, the
+    block starts a loop over N/L blocks, then :math:`A^j z_{bL}` one more product. Rounding differs from
+    the step-by-step loop's at the 1e-14 level of the states (``tests/test_discretize.py``).
+    """
+    n, nz = forcing.shape
+    blocks = -(-n // length)
+    padded = np.zeros((blocks * length, nz))
+    padded[:n] = forcing
+    padded = padded.reshape(blocks, length * nz)
+    a_transpose = state_matrix.T  # row vectors: z_{k+1}^T = z_k^T A^T + f_k^T
+    powers = [np.eye(nz)]
+    for _ in range(length):
+        powers.append(powers[-1] @ a_transpose)
+    toeplitz = np.zeros((length * nz, length * nz))
+    for i in range(length):
+        for j in range(i, length):
+            toeplitz[i * nz : (i + 1) * nz, j * nz : (j + 1) * nz] = powers[j - i]
+    forced = padded @ toeplitz  # (blocks, L nz): z_{bL+1..bL+L} from z_{bL} = 0
+    ends = forced[:, (length - 1) * nz :]
+    starts = np.empty((blocks, nz))
+    state = np.zeros(nz)
+    jump = powers[length]
+    for block in range(blocks):
+        starts[block] = state
+        state = state @ jump + ends[block]
+    states = np.empty((n + 1, nz))
+    states[0] = 0.0
+    states[1:] = (starts @ np.hstack(powers[1:]) + forced).reshape(blocks * length, nz)[:n]
     return states
 
 

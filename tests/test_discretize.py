@@ -104,3 +104,48 @@ def test_bad_time_step_rejected(bad):
 def test_unknown_hold_rejected():
     with pytest.raises(InputError, match="hold"):
         exact_discretization([[0.0]], [[1.0]], 0.1, hold="tustin")  # type: ignore[arg-type]
+
+
+def _step_by_step(system, inputs):
+    """The recursion z(k+1) = A z(k) + B0 u(k) + B1 u(k+1), one step at a time."""
+    u = np.asarray(inputs, dtype=float).reshape(len(inputs), -1)
+    states = np.zeros((u.shape[0], system.n_states))
+    for k in range(u.shape[0] - 1):
+        states[k + 1] = (
+            system.state_matrix @ states[k] + system.input_matrix_start @ u[k] + system.input_matrix_end @ u[k + 1]
+        )
+    return states
+
+
+@pytest.mark.parametrize(
+    ("problem_file", "n_samples", "n_inputs"),
+    [
+        ("yu2005_elcentro.toml", 14_477, 1),  # the plant fit's playback: 11 states on the 4x grid, 16-step blocks
+        ("yu2005_elcentro.toml", 1_003, 1),  # N not a multiple of the block
+        ("yu2005_elcentro.toml", 30, 1),  # too short to block: the loop
+        ("shear20_elcentro.toml", 3_001, 1),  # 45 states, 4-step blocks
+        ("yu2005_two_shakers.toml", 2_001, 2),  # two commands
+    ],
+)
+def test_simulate_blocked_is_the_step_by_step_recursion(problem_file, n_samples, n_inputs):
+    from pathlib import Path
+
+    from lsss_opt import load_problem
+    from lsss_opt.model import build_design_model
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "problems" / problem_file)
+    model = build_design_model(problem)
+    a, b = model.continuous
+    system = exact_discretization(a, b, problem.design.time_step / 4, hold="foh")
+    assert system.n_inputs == n_inputs
+    rng = np.random.default_rng(n_samples)
+    window = np.hanning(41) / 200.0
+    inputs = np.column_stack(
+        [np.convolve(rng.standard_normal(n_samples + 40), window, mode="valid") for _ in range(n_inputs)]
+    )
+    expected = _step_by_step(system, inputs)
+    states = simulate(system, inputs if n_inputs > 1 else inputs[:, 0])
+    assert states.shape == expected.shape and np.all(states[0] == 0.0)
+    # Each state against its own peak: the sums are the loop's, in another order.
+    peaks = np.max(np.abs(expected), axis=0)
+    assert np.max(np.abs(states - expected) / peaks) < 1e-9

@@ -114,6 +114,25 @@ def test_integration_from_rest_matches_closed_form():
     assert np.linalg.norm(velocity - v) / np.linalg.norm(v) < 1e-2
 
 
+def test_playback_of_some_outputs_and_integration_of_several_are_as_one_at_a_time(short_problem, short_design):
+    """What the plant fit's faster playback relies on: a subset of the outputs is those outputs of the whole
+    playback, and errors integrated as columns are each integrated alone."""
+    from lsss_opt.design._playback import as_recorded
+
+    model = build_design_model(short_problem)
+    whole = as_recorded(model, short_design.command, 0.01)
+    some = as_recorded(model, short_design.command, 0.01, ("a3", "x1", "force"))
+    assert set(some) == {"a3", "x1", "force"}
+    for name, values in some.items():
+        assert np.allclose(values, whole[name], rtol=0, atol=1e-12 * np.max(np.abs(whole[name])))
+    errors = np.column_stack([whole["a1"], whole["a3"] - 0.5 * whole["a2"]])
+    velocities, displacements = integrate_error(errors, 0.01, 0.3)
+    for column in range(2):
+        velocity, displacement = integrate_error(errors[:, column], 0.01, 0.3)
+        assert np.max(np.abs(velocities[:, column] - velocity)) <= 1e-12 * np.max(np.abs(velocity))
+        assert np.max(np.abs(displacements[:, column] - displacement)) <= 1e-12 * np.max(np.abs(displacement))
+
+
 def test_alignment_finds_the_recorders_start(short_problem, short_design):
     # The plant is the model: nothing but the recorder's offset (47.5 recorder samples) to find.
     plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)

@@ -8,6 +8,7 @@ k = 0..N, of the command the run played.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -147,8 +148,20 @@ def lowpass(values: NDArray[np.float64], time_step: float, cutoff: float, order:
     nyquist = 0.5 / time_step
     if cutoff >= 0.95 * nyquist:
         return np.asarray(values, dtype=float)
-    sos = signal.butter(order, cutoff / nyquist, output="sos")
-    return signal.sosfiltfilt(sos, values, axis=0)
+    return signal.sosfiltfilt(_butterworth(order, cutoff / nyquist, "lowpass"), values, axis=0)
+
+
+def _butterworth(order: int, normalized: float, kind: str) -> NDArray[np.float64]:
+    """``signal.butter``'s sections, designed once: the plant fit filters every playback alike (the design was
+    a quarter of a playback's cost). A copy, which the filter may write to."""
+    return _butterworth_design(order, normalized, kind).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _butterworth_design(order: int, normalized: float, kind: str) -> NDArray[np.float64]:
+    sos = signal.butter(order, normalized, btype=kind, output="sos")
+    sos.flags.writeable = False
+    return sos
 
 
 def align_delay(recording: Any, stroke_channel: str, predicted_stroke: NDArray[np.float64], time_step: float) -> float:
@@ -249,7 +262,8 @@ def estimate_flow(
 def integrate_error(
     acceleration: NDArray[np.float64], time_step: float, highpass: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Velocity and displacement of an acceleration error signal (N+1,) [m/s^2].
+    """Velocity and displacement of an acceleration error signal (N+1,) [m/s^2]
+    (or of several, (N+1, m), each column alike).
 
     Integrated in time from rest (the run starts at rest, so both start at
     zero exactly) by the trapezoidal rule, each integral then high-passed
@@ -270,15 +284,15 @@ def integrate_error(
     tuple of ndarray
         ``(velocity [m/s], displacement [m])``.
     """
-    sos = signal.butter(2, highpass / (0.5 / time_step), btype="highpass", output="sos")
+    sos = _butterworth(2, highpass / (0.5 / time_step), "highpass")
 
     def integral(values: NDArray[np.float64]) -> NDArray[np.float64]:
         out = np.zeros_like(values)
-        out[1:] = np.cumsum(0.5 * (values[1:] + values[:-1])) * time_step
+        out[1:] = np.cumsum(0.5 * (values[1:] + values[:-1]), axis=0) * time_step
         return out
 
-    velocity = signal.sosfiltfilt(sos, integral(acceleration))
-    displacement = signal.sosfiltfilt(sos, integral(velocity))
+    velocity = signal.sosfiltfilt(sos, integral(np.asarray(acceleration, dtype=float)), axis=0)
+    displacement = signal.sosfiltfilt(sos, integral(velocity), axis=0)
     return velocity, displacement
 
 

@@ -184,6 +184,8 @@ def fit_plant(
     def band(values: NDArray[np.float64]) -> NDArray[np.float64]:
         return lowpass(values, dt, cutoff, 4)
 
+    # The outputs the misfit compares (the other channels of a playback are not filtered).
+    compared = (*(f"{kind}{floor}" for floor in floors for kind in "ax"), "stroke", "force")
     measured = {f"a{floor}": band(run.floors[floor]) for floor in floors}
     measured["stroke"], measured["force"] = band(run.stroke), band(run.force)
     evaluations = 0
@@ -203,7 +205,7 @@ def fit_plant(
         evaluations += 1
         fitted, changed = plant(theta)
         model = build_design_model(dataclasses.replace(problem, building=fitted, shaker=changed))
-        return as_recorded(model, played, dt)
+        return as_recorded(model, played, dt, compared)
 
     n_parameters = 2 * n_modes + 2
     nominal_outputs = playback(np.zeros(n_parameters))
@@ -215,15 +217,20 @@ def fit_plant(
     scales["force"] = _rms(nominal_outputs["force"])
     norm = 1.0 / np.sqrt(played.size)
 
+    banded = (*(f"a{floor}" for floor in floors), "stroke", "force")
+    measured_columns = np.column_stack([measured[name] for name in banded])
+    n_floors = len(floors)
+
     def misfit_terms(outputs: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
+        # Every channel filtered and integrated at once, column by column (as one at a time).
+        errors = measured_columns - band(np.column_stack([outputs[name] for name in banded]))
+        _, displacements = integrate_error(errors[:, :n_floors], dt, highpass)
         parts = []
-        for floor in floors:
-            error = measured[f"a{floor}"] - band(outputs[f"a{floor}"])
-            _, displacement = integrate_error(error, dt, highpass)
-            parts.append(error / scales[f"a{floor}"])
-            parts.append(displacement / scales[f"x{floor}"])
-        parts.append((measured["stroke"] - band(outputs["stroke"])) / scales["stroke"])
-        parts.append((measured["force"] - band(outputs["force"])) / scales["force"])
+        for index, floor in enumerate(floors):
+            parts.append(errors[:, index] / scales[f"a{floor}"])
+            parts.append(displacements[:, index] / scales[f"x{floor}"])
+        parts.append(errors[:, n_floors] / scales["stroke"])
+        parts.append(errors[:, n_floors + 1] / scales["force"])
         return norm * np.concatenate(parts)
 
     prior = np.sqrt(PRIOR_WEIGHT)

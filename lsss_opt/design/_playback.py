@@ -23,10 +23,15 @@ def model_outputs(model: DesignModel, command: NDArray[np.float64]) -> dict[str,
     return {name: values[:, index] for index, name in enumerate(model.output_names)}
 
 
-def as_recorded(model: DesignModel, command: NDArray[np.float64], time_step: float) -> dict[str, NDArray[np.float64]]:
-    """The model's outputs as the recording's channels are read: computed on a
-    grid :data:`RECORDED_FACTOR` times finer (first-order hold, exact), low-passed
-    like them, then taken at the samples.
+def as_recorded(
+    model: DesignModel,
+    command: NDArray[np.float64],
+    time_step: float,
+    names: tuple[str, ...] | None = None,
+) -> dict[str, NDArray[np.float64]]:
+    """The model's outputs (``names``, default all) as the recording's channels are
+    read: computed on a grid :data:`RECORDED_FACTOR` times finer (first-order hold,
+    exact), low-passed like them, then taken at the samples.
 
     Compared with a measured channel this way, content above the design band
     is treated alike in both; compared with the model's samples, the
@@ -42,6 +47,8 @@ def as_recorded(model: DesignModel, command: NDArray[np.float64], time_step: flo
         np.arange(n_steps * RECORDED_FACTOR + 1) * fine_step, np.arange(n_steps + 1) * time_step, command
     )
     states = simulate(fine, fine_command)
-    values = states @ model.output_matrix.T + fine_command[:, None] * model.feedthrough[:, 0][None, :]
+    names = model.output_names if names is None else names
+    rows = [model.output_names.index(name) for name in names]
+    values = states @ model.output_matrix[rows].T + fine_command[:, None] * model.feedthrough[rows, 0][None, :]
     values = lowpass(values, fine_step, ANTI_ALIAS_FRACTION * 0.5 / time_step, ANTI_ALIAS_ORDER)[::RECORDED_FACTOR]
-    return {name: values[:, index] for index, name in enumerate(model.output_names)}
+    return {name: values[:, index] for index, name in enumerate(names)}
