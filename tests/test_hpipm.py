@@ -200,6 +200,23 @@ def test_stage_form_of_an_iteration_qp_is_the_same_problem(weights, history, lea
         assert np.max(np.abs(activity[stages.dynamics_rows])) < 1e-12 * np.max(np.abs(activity))
 
 
+def test_leading_costs_come_as_three_of_a_shape_or_not_at_all():
+    stages = _iteration_qp(_shortened(_problem("yu2005_elcentro"), 1.0, 0.0)).program().stages
+    nx, nu = stages.n_states, stages.n_inputs
+    with pytest.raises(InputError, match="stages.leading_state_cost"):
+        dataclasses.replace(stages, leading_input_cost=None)
+    with pytest.raises(InputError, match="stages.leading_cross_cost"):
+        dataclasses.replace(stages, leading_cross_cost=np.zeros((3, nx, nu)))
+    with pytest.raises(InputError, match="stages.leading_state_cost"):
+        m = stages.n_stages
+        dataclasses.replace(
+            stages,
+            leading_state_cost=np.zeros((m, nx, nx)),
+            leading_input_cost=np.zeros((m, nu, nu)),
+            leading_cross_cost=np.zeros((m, nu, nx)),
+        )
+
+
 @needs_hpipm
 @pytest.mark.parametrize("weights", [{}, {"rough": 0.0}])
 def test_hpipm_solves_an_iteration_qp_as_clarabel_does(weights):
