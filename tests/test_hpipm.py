@@ -493,12 +493,15 @@ def test_settings_without_a_solver_go_to_the_first_backend_that_takes_them():
 
 @needs_hpipm
 def test_hpipm_without_condensing_rescues_what_partial_condensing_misses():
-    """Fuzz problem 33 (4 stories): with 16-step blocks HPIPM says SUCCESS 1e-5 above the optimum, which our
-    residual check refuses; the rescue try without condensing is confirmed, before any other backend."""
+    """Fuzz problem 40: with 16-step blocks HPIPM says SUCCESS with a stationarity residual of 5e-3, which our
+    residual check refuses; the rescue try without condensing is confirmed, before any other backend.
+
+    Which problems do this is rounding-sensitive: 9 and 33 of this family did with the step-by-step
+    ``simulate`` (the reference response), 40 does with the blocked one (the states equal to 1e-14)."""
     import lsss_opt.design._solve as solve
 
     assert solve.attempts("hpipm", {}) == [{}, {"block_size": 1}]
-    design = design_command(fuzz_case(12, 33, PROBLEMS).problem)
+    design = design_command(fuzz_case(12, 40, PROBLEMS).problem)
     assert design.verified, design.message
     assert design.solver == "hpipm"
     first, rescue = design.tries[0], design.tries[1]
