@@ -23,6 +23,12 @@ or, for the building's part, the modes an identification found::
 A scenario is one model of the set: the nominal first, then the box's vertices
 (``"vertices"``) or ``scenarios - 1`` scrambled Halton points (:mod:`scipy.stats.qmc`,
 seeded). Parameters outside a scenario's table keep their nominal values.
+
+With several shakers (``[[shakers]]``) a scenario perturbs every shaker alike: the
+same factor on each one's bulk modulus, flow gain and moving mass, and the same
+servovalve delay [s] on each. One lab's shakers share their oil supply and valve
+type, so their errors move together, and the set keeps its dimension (and its
+vertex count) whatever the number of shakers.
 """
 
 from __future__ import annotations
@@ -30,7 +36,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -217,7 +223,9 @@ class Scenario:
     building : Building
         The building of this scenario.
     shaker : Shaker
-        The shaker of this scenario.
+        The (first) shaker of this scenario.
+    shakers : tuple of Shaker
+        Every shaker of this scenario, in the problem's order (``(shaker,)`` for one).
     """
 
     index: int
@@ -225,6 +233,11 @@ class Scenario:
     values: dict[str, float]
     building: Building
     shaker: Shaker = field(repr=False)
+    shakers: tuple[Shaker, ...] = field(default=(), repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.shakers:
+            object.__setattr__(self, "shakers", (self.shaker,))
 
 
 def parse_uncertainty(table: Any, *, building: Building, shaker: Shaker, base_dir: Path | str = ".") -> UncertaintySet:
@@ -461,31 +474,58 @@ def perturbed_shaker(shaker: Shaker, values: Mapping[str, float]) -> Shaker:
 
 
 def build_scenarios(
-    building: Building, shaker: Shaker, uncertainty: UncertaintySet, *, shaker_floor: int, pade_order: int = 4
+    building: Building,
+    shaker: Shaker | Sequence[Shaker],
+    uncertainty: UncertaintySet,
+    *,
+    shaker_floor: int | Sequence[int],
+    pade_order: int = 4,
 ) -> tuple[Scenario, ...]:
     """Every model of the set, the nominal first, each checked for a stable control loop.
+
+    Parameters
+    ----------
+    building, shaker
+        The nominal building and shaker (a sequence of shakers for several: each
+        scenario perturbs every one of them alike, see the module docstring).
+    uncertainty
+        The set.
+    shaker_floor
+        Floor of the shaker, 1-based (one a shaker for several).
+    pade_order
+        Of the Padé approximation of a servovalve delay.
 
     Raises
     ------
     InputError
         On ``design.uncertainty``, naming the scenario and its parameters, where
-        the shaker's loop on the building is unstable (a servovalve delay too long
-        for the controller): no command can be designed for that model.
+        the shakers' loops on the building (every shaker on its floor) are unstable
+        (a servovalve delay too long for the controller): no command can be designed
+        for that model.
     """
     from .csi import coupled_model
 
+    shakers = (shaker,) if isinstance(shaker, Shaker) else tuple(shaker)
+    floors = (shaker_floor,) if isinstance(shaker_floor, (int, np.integer)) else tuple(shaker_floor)
     scenarios = []
     for index, values in enumerate(uncertainty.points()):
         label = "nominal" if index == 0 else f"{'vertex' if uncertainty.sampling == 'vertices' else 'sample'} {index}"
+        # The nominal is the problem's own model, exactly (a damping range's nominal is the modes' mean).
+        own = shakers if index == 0 else tuple(perturbed_shaker(one, values) for one in shakers)
         scenario = Scenario(
             index=index,
             label=label,
             values=values,
-            # The nominal is the problem's own model, exactly (a damping range's nominal is the modes' mean).
             building=building if index == 0 else perturbed_building(building, values),
-            shaker=shaker if index == 0 else perturbed_shaker(shaker, values),
+            shaker=own[0],
+            shakers=own,
         )
-        model = coupled_model(scenario.building, scenario.shaker, shaker_floor=shaker_floor, pade_order=pade_order)
+        model = coupled_model(
+            scenario.building,
+            own[0] if len(own) == 1 else own,
+            shaker_floor=floors[0] if len(own) == 1 else floors,
+            pade_order=pade_order,
+        )
         growth = float(np.max(np.linalg.eigvals(model.a).real))
         if growth >= 0:
             described = ", ".join(f"{key} {value:.4g}" for key, value in values.items())

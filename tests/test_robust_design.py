@@ -295,8 +295,13 @@ def test_check_capacity_designs_robustly_when_the_problem_has_a_set(paper):
     assert report.max_reproducible_scale == pytest.approx(0.3)
 
 
-def test_a_robust_design_with_several_shakers_is_refused_before_any_work():
+def test_a_robust_design_with_several_shakers_refuses_bad_input_before_any_work():
+    """Several shakers are designed robustly (tests/test_robust_shakers.py); bad input is still one line."""
     problem = lsss_opt.load_problem(PROBLEMS / "yu2005_two_shakers.toml")
-    with pytest.raises(InputError, match="several shakers") as error:
-        design_command(problem, uncertainty={"stiffness": [0.9, 1.1]})
+    with pytest.raises(InputError, match="inverted") as error:
+        design_command(problem, uncertainty={"flow_gain": [1.1, 0.9]})
+    assert error.value.field == "design.uncertainty.flow_gain"
+    with pytest.raises(InputError, match="csi = true") as error:
+        design_command(dataclasses.replace(problem, design=dataclasses.replace(problem.design, csi=False)),
+                       uncertainty={"stiffness": [0.9, 1.1]})  # fmt: skip
     assert error.value.field == "design.uncertainty"

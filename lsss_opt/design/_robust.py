@@ -23,6 +23,14 @@ command-only regularisation and smoothing :math:`R`. The worst case is a
 second-order-cone program (:mod:`._robust_socp`, Clarabel). The command is then
 played through every scenario's continuous model (:func:`~.verify.verify_command`)
 and is ``verified`` only if every peak on every scenario is within its limit.
+
+With k shakers (``[[shakers]]``) the shared columns are all k commands
+(:meth:`~lsss_opt.lifted.Lifting.input_matrix`), every scenario perturbs every shaker
+alike (:mod:`lsss_opt._uncertainty`) and holds each shaker's own stroke, force and flow
+limits (``stroke1``, ``force1``, ..., the model's ``limit_outputs``) at the samples and
+between them; the worst case's tracking factor carries the k feedthroughs; each
+scenario's verification plays the (N+1, k) command with every shaker on its floor, and
+its utilisation is keyed per shaker (``shaker1.stroke_m``, ...) as the rest of the design.
 """
 
 from __future__ import annotations
@@ -47,7 +55,7 @@ from ._qp import BASE_MEMORY, DesignQP, auto_segment, build_qp, build_tracked_ou
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
 from ._solve import RoundOutcome, accurate, attempts, polish_inactive, residuals
-from .verify import LIMIT_KEYS, Verification, verify_command
+from .verify import Verification, verify_command
 
 __all__ = ["StackedQP", "design_robust", "robust_memory"]
 
@@ -55,8 +63,9 @@ __all__ = ["StackedQP", "design_robust", "robust_memory"]
 class StackedQP:
     """Every scenario's :class:`~._qp.DesignQP` in one QP, the command's columns shared.
 
-    Global variables: the N + 1 scaled inputs (scenario 0's scaling), then each
-    scenario's other columns in turn. Scenario s's scaled variables are
+    Global variables: the (N + 1) k scaled inputs of the k commands (one a shaker,
+    :meth:`~lsss_opt.lifted.Lifting.input_matrix` row by row, scenario 0's scaling),
+    then each scenario's other columns in turn. Scenario s's scaled variables are
     :math:`x_s = E_s x` (:meth:`part`). Rows on the command alone (at rest at the
     start and end, a rate bound) are kept once, from scenario 0.
 
@@ -73,16 +82,18 @@ class StackedQP:
         count = len(parts)
         self.weights = np.full(count, 1.0 / count) if weights is None else np.asarray(weights, dtype=float)
         n_steps = parts[0].n_steps
-        self.n_inputs = n_steps + 1
+        n_commands = parts[0].lifting.n_inputs
+        #: Shared columns: every command's N + 1 samples.
+        self.n_inputs = (n_steps + 1) * n_commands
         maps: list[tuple[NDArray[np.float64], NDArray[np.int64]]] = []
         self.shared: list[NDArray[np.bool_]] = []
         reference_scale = None
         offset = self.n_inputs
         for part in parts:
-            if part.n_steps != n_steps:
-                raise ValueError("every scenario's QP must have the same N")
+            if part.n_steps != n_steps or part.lifting.n_inputs != n_commands:
+                raise ValueError("every scenario's QP must have the same N and the same commands")
             n_vars = part.lifting.n_variables
-            inputs = np.array([part.lifting.input_column(k) for k in range(self.n_inputs)])
+            inputs = part.lifting.input_matrix().ravel()  # step by step, each step's k commands
             is_input = np.zeros(n_vars, dtype=bool)
             is_input[inputs] = True
             scale = part.variable_scale[inputs]
@@ -172,8 +183,8 @@ def _check_memory(problem: Problem, uncertainty: UncertaintySet) -> int:
     nominal = build_design_model(problem)
     delays = [r for r in uncertainty.ranges if r.name == "delay"]
     n_states = nominal.system.n_states
-    if delays and problem.shaker.delay == 0 and delays[0].high > 0:
-        n_states += problem.design.pade_order
+    if delays and delays[0].high > 0:  # a scenario's delay gives every shaker without one its Padé states
+        n_states += problem.design.pade_order * sum(1 for shaker in problem.shakers if shaker.delay == 0)
     count = uncertainty.n_scenarios
     estimate = robust_memory(problem, count, n_states)
     budget = _designer.MEMORY_SHARE * _designer._available_memory()
@@ -210,20 +221,16 @@ def design_robust(
     """
     if problem.design.objective != "tracking" or not problem.design.csi:
         raise InputError("design.uncertainty", "a robust design needs csi = true and the tracking objective")
-    if getattr(problem, "other_shakers", ()):
-        raise InputError(
-            "design.uncertainty",
-            "a robust design with several shakers ([[shakers]]) is not supported yet; expected one [shaker]",
-        )
     chain_names = _chain(solver, settings, uncertainty.robust)
     say = progress or (lambda _line: None)
     start = time.perf_counter()
     memory = _check_memory(problem, uncertainty)
+    one = problem.n_shakers == 1
     scenarios = build_scenarios(
         problem.building,
-        problem.shaker,
+        problem.shaker if one else problem.shakers,
         uncertainty,
-        shaker_floor=problem.shaker_floor,
+        shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
         pade_order=problem.design.pade_order,
     )
     say(
@@ -441,9 +448,11 @@ def _chain(solver: str | None, settings: dict[str, Any], robust: str) -> list[st
 
 
 def _scenario_problem(problem: Problem, scenario: Scenario) -> Problem:
+    """The problem with the scenario's building and every one of its shakers, each on its own floor."""
     if scenario.index == 0:
         return problem
-    return dataclasses.replace(problem, building=scenario.building, shaker=scenario.shaker)
+    others = tuple(zip(scenario.shakers[1:], problem.shaker_floors[1:], strict=True))
+    return dataclasses.replace(problem, building=scenario.building, shaker=scenario.shakers[0], other_shakers=others)
 
 
 def _scenario_objective(part: DesignQP, x: NDArray[np.float64]) -> float:
@@ -507,13 +516,14 @@ def _finish(
     outcomes = [_outcome(scenarios[0], design.verification, design.nrms, uncertainty, nominal_part, nominal_result.x)]
     ground = problem.ground_motion.acceleration
     n = problem.building.n_floors
+    one = problem.n_shakers == 1
     for scenario, scenario_problem, part in zip(scenarios[1:], problems[1:], stacked.parts[1:], strict=True):
         verification = verify_command(
             scenario.building,
-            scenario.shaker,
+            scenario.shaker if one else scenario.shakers,
             design.command,
             problem.design.time_step,
-            shaker_floor=problem.shaker_floor,
+            shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
             fine_factor=problem.design.fine_factor,
             post_roll=problem.design.post_roll,
             pade_order=problem.design.pade_order,
@@ -527,7 +537,7 @@ def _finish(
         )
     verify_time = design.verify_time + time.perf_counter() - verify_start
     peaks, peak_times, utilization = {}, {}, {}
-    for key in LIMIT_KEYS.values():
+    for key in outcomes[0].utilization:  # stroke_m, ... or shaker1.stroke_m, ... with several shakers
         worst = max(outcomes, key=lambda outcome: outcome.utilization[key])
         utilization[key] = worst.utilization[key]
         peaks[key] = worst.peaks[key]

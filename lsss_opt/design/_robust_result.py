@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .._signals import nest_per_shaker
 from .._uncertainty import UncertaintySet
 
 __all__ = ["RobustSummary", "ScenarioOutcome"]
@@ -27,7 +28,9 @@ class ScenarioOutcome:
     description : str
         The same in words.
     peaks, peak_times, utilization : dict
-        Stroke [m], force [N], flow [m^3/s] peaks on the verification grid, when [s], peak / capacity [-].
+        Stroke [m], force [N], flow [m^3/s] peaks on the verification grid, when [s], peak / capacity [-];
+        keyed ``stroke_m``, ... (one shaker) or ``shaker1.stroke_m``, ... (several; nested per shaker
+        in :meth:`to_dict`, as the rest of ``design.json``).
     within_limits : bool
         Every peak within its capacity.
     nrms : dict
@@ -54,9 +57,9 @@ class ScenarioOutcome:
             "label": self.label,
             "values": self.values,
             "within_limits": self.within_limits,
-            "utilization": self.utilization,
-            "peaks": self.peaks,
-            "peak_times_s": self.peak_times,
+            "utilization": nest_per_shaker(self.utilization),
+            "peaks": nest_per_shaker(self.peaks),
+            "peak_times_s": nest_per_shaker(self.peak_times),
             "nrms": self.nrms,
             "objective": self.objective if np.isfinite(self.objective) else None,
         }

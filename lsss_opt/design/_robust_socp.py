@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from ..solvers import SolverResult, Status, check_solver
 from ..solvers.clarabel_ import STATUS_MAP
 from ._result import SolveTry
-from ._solve import PRIMAL_TOLERANCE, STATIONARITY_TOLERANCE, RoundOutcome
+from ._solve import PRIMAL_TOLERANCE, RESCUE_SETTINGS, STATIONARITY_TOLERANCE, RoundOutcome
 
 if TYPE_CHECKING:
     from ._qp import DesignQP, TrackedOutputs
@@ -40,11 +40,14 @@ __all__ = ["WorstCaseProgram", "tracking_factor"]
 
 def tracking_factor(part: DesignQP, tracked: TrackedOutputs) -> tuple[sp.csr_array, NDArray[np.float64]]:
     """:math:`F, g` with :math:`\\|F x - g\\|^2` the scenario's weighted squared tracking errors on its
-    scaled variables x: one row :math:`\\sqrt{w_j}\\,(C_j z_k + D_j u_k - r_j(k))` a term j and step k = 1..N."""
+    scaled variables x: one row :math:`\\sqrt{w_j}\\,(C_j z_k + D_j u_k - r_j(k))` a term j and step k = 1..N
+    (:math:`u_k` every shaker's command, :math:`D_j` a row of k feedthroughs)."""
     lifting = part.lifting
     scale = part.variable_scale
     roots = np.sqrt(tracked.weights)
     n_terms = roots.size
+    n_commands = lifting.n_inputs
+    feedthrough = np.reshape(tracked.feedthrough, (n_terms, n_commands))
     rows, columns, values = [], [], []
     for step in range(1, part.n_steps + 1):
         state_columns, state_map = lifting.state(step)
@@ -53,10 +56,10 @@ def tracking_factor(part: DesignQP, tracked: TrackedOutputs) -> tuple[sp.csr_arr
         rows.append(np.repeat(base + np.arange(n_terms), state_columns.size))
         columns.append(np.tile(state_columns, n_terms))
         values.append(coefficients.ravel())
-        input_column = lifting.input_column(step)
-        rows.append(base + np.arange(n_terms))
-        columns.append(np.full(n_terms, input_column))
-        values.append(tracked.feedthrough * scale[input_column] * roots)
+        input_columns = lifting.input_columns(step)
+        rows.append(np.repeat(base + np.arange(n_terms), n_commands))
+        columns.append(np.tile(input_columns, n_terms))
+        values.append((feedthrough * scale[input_columns][None, :] * roots[:, None]).ravel())
     shape = (part.n_steps * n_terms, lifting.n_variables)
     factor = sp.csr_array((np.concatenate(values), (np.concatenate(rows), np.concatenate(columns))), shape=shape)
     target = (tracked.reference * roots[None, :]).ravel()
@@ -114,10 +117,22 @@ class WorstCaseProgram:
         return sp.csc_matrix(sp.triu(hessian, format="csc")), linear, matrix, np.concatenate(vector), cones
 
     def solve_round(self, round_number: int, say: Callable[[str], None], settings: dict[str, Any]) -> RoundOutcome:
-        """One Clarabel solve of the SOCP as it stands (inter-sample rows included)."""
+        """Clarabel on the SOCP as it stands (inter-sample rows included): with the given settings,
+        then, where our residuals do not confirm its point, once more with the design's rescue
+        settings (a larger static regularisation, unless set): two shakers' worst case on the
+        paper's building stopped at NumericalError with the defaults and solved with it."""
+        check_solver("clarabel", settings)
+        first = self._solve_once(round_number, say, settings)
+        rescue = {key: value for key, value in RESCUE_SETTINGS["clarabel"].items() if key not in settings}
+        if first.confirmed or not rescue:
+            return first
+        say(f"  not confirmed: solving again with {rescue}")
+        second = self._solve_once(round_number, say, {**settings, **rescue})
+        return RoundOutcome(second.result, second.confirmed, [*first.tries, *second.tries])
+
+    def _solve_once(self, round_number: int, say: Callable[[str], None], settings: dict[str, Any]) -> RoundOutcome:
         import clarabel
 
-        check_solver("clarabel", settings)
         say(f"solving the worst-case SOCP with clarabel (round {round_number})...")
         start = time.perf_counter()
         hessian, linear, matrix, vector, cones = self._data()
@@ -157,7 +172,7 @@ class WorstCaseProgram:
         entry = SolveTry(
             round=round_number,
             solver="clarabel",
-            settings={"cones": "second-order"},
+            settings={"cones": "second-order", **settings},
             raw_status=raw,
             status=status,
             iterations=result.iterations,
