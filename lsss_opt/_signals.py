@@ -9,7 +9,7 @@ from typing import Any
 
 from .errors import InputError
 
-__all__ = ["Signals", "nest_per_shaker", "shaker_suffix"]
+__all__ = ["NamedSignals", "Signals", "nest_per_shaker", "shaker_suffix"]
 
 
 class Signals:
@@ -63,6 +63,28 @@ class Signals:
 
     def __repr__(self) -> str:
         return f"Signals({self.names!r}, kind={self.kind!r})"
+
+
+class NamedSignals:
+    """The index maps of a model with ``state_names``, ``input_names`` and ``output_names``
+    (the coupled model and the design models share them)."""
+
+    __slots__ = ()
+
+    @property
+    def states(self) -> Signals:
+        """Index map of the states."""
+        return Signals(self.state_names, kind="state")  # type: ignore[attr-defined]
+
+    @property
+    def inputs(self) -> Signals:
+        """Index map of the inputs."""
+        return Signals(self.input_names, kind="input")  # type: ignore[attr-defined]
+
+    @property
+    def outputs(self) -> Signals:
+        """Index map of the outputs."""
+        return Signals(self.output_names, kind="output")  # type: ignore[attr-defined]
 
 
 def nest_per_shaker(values: Mapping[str, Any]) -> dict[str, Any]:

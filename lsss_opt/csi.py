@@ -28,7 +28,7 @@ import numpy as np
 import scipy.signal as signal
 from numpy.typing import ArrayLike, NDArray
 
-from ._signals import Signals, shaker_suffix
+from ._signals import NamedSignals, Signals, shaker_suffix
 from .building import Building
 from .errors import InputError
 from .shaker import Shaker
@@ -45,7 +45,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class CoupledModel:
+class CoupledModel(NamedSignals):
     """Continuous state space of the coupled shaker-building system, with named signals.
 
     :math:`\\dot s = a s + b x_c`, :math:`y = c s + d x_c`, one command
@@ -91,21 +91,6 @@ class CoupledModel:
     delay_model: str
     input_names: tuple[str, ...] = ("x_c",)
     shaker_floors: tuple[int, ...] = ()
-
-    @property
-    def states(self) -> Signals:
-        """Index map of the states."""
-        return Signals(self.state_names, kind="state")
-
-    @property
-    def inputs(self) -> Signals:
-        """Index map of the inputs."""
-        return Signals(self.input_names, kind="input")
-
-    @property
-    def outputs(self) -> Signals:
-        """Index map of the outputs."""
-        return Signals(self.output_names, kind="output")
 
     @property
     def n_floors(self) -> int:

@@ -493,18 +493,25 @@ def test_settings_without_a_solver_go_to_the_first_backend_that_takes_them():
 
 @needs_hpipm
 def test_hpipm_without_condensing_rescues_what_partial_condensing_misses():
-    """Fuzz problem 40: with 16-step blocks HPIPM says SUCCESS with a stationarity residual of 5e-3, which our
-    residual check refuses; the rescue try without condensing is confirmed, before any other backend.
+    """Fuzz problems 19, 40 and 90: with 16-step blocks HPIPM stops unconfirmed (MAX_ITER, or SUCCESS with a
+    stationarity residual our check refuses); the rescue try without condensing is confirmed, before any other
+    backend.
 
-    Which problems do this is rounding-sensitive: 9 and 33 of this family did with the step-by-step
-    ``simulate`` (the reference response), 40 does with the blocked one (the states equal to 1e-14)."""
+    Which problems do this is rounding-sensitive (40 does with one BLAS thread and not with two; 9 and 33 did
+    with the step-by-step ``simulate``), so every candidate must end verified by hpipm and at least one must
+    have needed the rescue."""
     import lsss_opt.design._solve as solve
 
     assert solve.attempts("hpipm", {}) == [{}, {"block_size": 1}]
-    design = design_command(fuzz_case(12, 40, PROBLEMS).problem)
-    assert design.verified, design.message
-    assert design.solver == "hpipm"
-    first, rescue = design.tries[0], design.tries[1]
-    assert (first.solver, first.raw_status, first.confirmed) == ("hpipm", "SUCCESS", False)
-    assert first.residuals["stationarity"] > 1e-3
-    assert (rescue.settings, rescue.confirmed) == ({"block_size": 1}, True)
+    rescued = []
+    for index in (19, 40, 90):
+        design = design_command(fuzz_case(12, index, PROBLEMS).problem)
+        assert design.verified, design.message
+        assert design.solver == "hpipm", index
+        first = design.tries[0]
+        assert first.solver == "hpipm"
+        if not first.confirmed:
+            rescue = design.tries[1]
+            assert (rescue.solver, rescue.settings, rescue.confirmed) == ("hpipm", {"block_size": 1}, True)
+            rescued.append(index)
+    assert rescued, "no candidate needed the rescue: pick others (benchmarks/fuzz_design.py lists the tries)"

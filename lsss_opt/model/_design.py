@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .._signals import Signals, shaker_suffix
+from .._signals import NamedSignals, shaker_suffix
 from ..building import Building
 from ..csi import coupled_model
 from ..discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
@@ -52,7 +52,7 @@ def limit_outputs(n_shakers: int) -> tuple[str, ...]:
 
 
 @dataclass(frozen=True)
-class DesignModel:
+class DesignModel(NamedSignals):
     """A discrete model for the QP, with named states, inputs and outputs.
 
     Attributes
@@ -103,21 +103,6 @@ class DesignModel:
     input_names: tuple[str, ...] = ()
     shaker_floors: tuple[int, ...] = ()
     n_floors: int = 0
-
-    @property
-    def states(self) -> Signals:
-        """Index map of the states."""
-        return Signals(self.state_names, kind="state")
-
-    @property
-    def inputs(self) -> Signals:
-        """Index map of the inputs."""
-        return Signals(self.input_names, kind="input")
-
-    @property
-    def outputs(self) -> Signals:
-        """Index map of the outputs."""
-        return Signals(self.output_names, kind="output")
 
     @property
     def n_inputs(self) -> int:
