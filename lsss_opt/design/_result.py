@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..solvers import Status, WarmStart
+from ..solvers import SolverResult, Status, WarmStart
 from .verify import Verification
 
 if TYPE_CHECKING:
@@ -92,6 +92,31 @@ class SolveTry:
     solve_time: float
     confirmed: bool
     residuals: dict[str, float]
+
+    @classmethod
+    def of(
+        cls,
+        result: SolverResult,
+        *,
+        round_number: int,
+        solver: str,
+        settings: dict[str, Any],
+        confirmed: bool,
+        residuals: dict[str, float],
+    ) -> SolveTry:
+        """The record of one try from the backend's result (status, iterations and times as it gave them)."""
+        return cls(
+            round=round_number,
+            solver=solver,
+            settings=dict(settings),
+            raw_status=result.raw_status,
+            status=result.status,
+            iterations=result.iterations,
+            setup_time=result.setup_time,
+            solve_time=result.solve_time,
+            confirmed=bool(confirmed),
+            residuals=residuals,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types."""

@@ -402,15 +402,11 @@ def _solve_round(
             seconds = result.setup_time + result.solve_time
             say(f"  {result.raw_status} after {result.iterations} iterations, {seconds:.2f} s")
             tries.append(
-                SolveTry(
-                    round=round_number,
+                SolveTry.of(
+                    result,
+                    round_number=round_number,
                     solver=name,
-                    settings=dict(extra),
-                    raw_status=result.raw_status,
-                    status=result.status,
-                    iterations=result.iterations,
-                    setup_time=result.setup_time,
-                    solve_time=result.solve_time,
+                    settings=extra,
                     confirmed=confirmed,
                     residuals=checked,
                 )

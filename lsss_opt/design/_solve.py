@@ -184,15 +184,11 @@ class Chain:
                 checked = residuals(qp, result)
                 confirmed = result.status is Status.OPTIMAL and accurate(checked)
                 tries.append(
-                    SolveTry(
-                        round=round_number,
+                    SolveTry.of(
+                        result,
+                        round_number=round_number,
                         solver=solver,
-                        settings=dict(extra),
-                        raw_status=result.raw_status,
-                        status=result.status,
-                        iterations=result.iterations,
-                        setup_time=result.setup_time,
-                        solve_time=result.solve_time,
+                        settings=extra,
                         confirmed=confirmed,
                         residuals=checked,
                     )
@@ -272,15 +268,11 @@ def polish_inactive(
     confirmed = accurate(checked)
     activity = qp.A @ exact.x
     within = bool(np.all(activity <= qp.u + PRIMAL_TOLERANCE) and np.all(activity >= qp.l - PRIMAL_TOLERANCE))
-    entry = SolveTry(
-        round=round_number,
+    entry = SolveTry.of(
+        exact,
+        round_number=round_number,
         solver="scipy",
         settings={"polish": True},
-        raw_status=exact.raw_status,
-        status=exact.status,
-        iterations=exact.iterations,
-        setup_time=exact.setup_time,
-        solve_time=exact.solve_time,
         confirmed=confirmed and within,
         residuals=checked,
     )
