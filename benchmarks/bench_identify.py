@@ -201,9 +201,7 @@ def main() -> None:
         argv = ["identify", str(csv), "--kind", "ambient", "--floors", ",".join(floors), "--masses", masses_text,
                 "--out", str(Path(folder) / "out")]  # fmt: skip
         code, seconds = _timed(lambda: cli(argv))
-        rows.append(
-            f"| ambient: `lsss-opt identify`, CSV in, 3 files out (exit {code}) | | | | | | {seconds:.2f} | |"
-        )
+        rows.append(f"| ambient: `lsss-opt identify`, CSV in, 3 files out (exit {code}) | | | | | | {seconds:.2f} | |")
     for name, method in (("ambient: strid SSI-cov", strid_ambient), ("ambient: pyOMA-2 SSIcov", pyoma_ambient)):
         try:
             (f, z, v), seconds = _timed(lambda method=method: method(data, step, targets))

@@ -67,7 +67,7 @@ def test_default_command_has_little_force_above_25_hz(paper_default):
 def test_default_command_starts_gently(paper_default):
     content = paper_default.force_content
     force = np.abs(paper_default.verification.force)
-    first = force[: 101]
+    first = force[:101]
     assert content["peak_first_second_n"] == pytest.approx(first.max())
     assert first.max() <= force[101:].max()  # 45 kN against 22 kN before
     # The command no longer alternates sign at the Nyquist rate at the start.
