@@ -16,6 +16,7 @@ __all__ = [
     "limit_text",
     "limit_value",
     "response_name",
+    "shakers_text",
     "table_html",
 ]
 
@@ -42,6 +43,19 @@ LIMIT_NAMES: dict[str, tuple[str, str, float]] = {
     "force_n": ("force", "kN", 1e-3),
     "flow_m3_s": ("flow", "lpm", 60000.0),
 }
+
+
+def shakers_text(problem, *, limits_word: str) -> str:
+    """Every shaker, its floor and its stroke [m], force [kN] and flow [lpm] limits, for a report's first lines
+    (``limits_word``: what the report calls them, e.g. ``"limits"`` or ``"capacities"``)."""
+    parts = []
+    for index, (shaker, floor) in enumerate(zip(problem.shakers, problem.shaker_floors, strict=True)):
+        label = "shaker" if problem.n_shakers == 1 else f"shaker {index + 1}"
+        parts.append(
+            f"{label} {html.escape(shaker.name)} on floor {floor} ({limits_word} stroke &plusmn;{shaker.stroke:.3f} m,"
+            f" force {shaker.force / 1000:.2f} kN, flow {shaker.flow * 60000:.1f} lpm)"
+        )
+    return "; ".join(parts)
 
 
 def split_shaker(key: str) -> tuple[str, str]:

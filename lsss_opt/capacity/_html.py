@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import html
 
-from .._html import STYLE, figure_html, floor_nrms_table, limit_header, limit_text, table_html
+from .._html import STYLE, figure_html, floor_nrms_table, limit_header, limit_text, shakers_text, table_html
 from ._figures import FIGURE_TITLES
 from ._summary import limit_word
 from ._types import CapacityReport
@@ -18,17 +18,6 @@ METHOD_NAMES = {
     "tfm_csi": "transfer function, CSI pre-corrected (Eq. 37)",
     "qp": "constrained design (QP, verified)",
 }
-
-
-def _shakers_text(problem) -> str:
-    parts = []
-    for index, (shaker, floor) in enumerate(zip(problem.shakers, problem.shaker_floors, strict=True)):
-        label = "shaker" if problem.n_shakers == 1 else f"shaker {index + 1}"
-        parts.append(
-            f"{label} {html.escape(shaker.name)} on floor {floor} (limits stroke &plusmn;{shaker.stroke:.3f} m,"
-            f" force {shaker.force / 1000:.2f} kN, flow {shaker.flow * 60000:.1f} lpm)"
-        )
-    return "; ".join(parts)
 
 
 def _use(value: float) -> str:
@@ -109,11 +98,12 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
         else "Stretches on the design limit (capacity x (1 - margin))."
     )
     reach = "the given command scaled with the record" if checked.given else "constrained designs, one a scale"
+    shakers = shakers_text(problem, limits_word="limits")
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>Capacity check: {html.escape(problem.title)}</title>
 <style>{STYLE}</style></head><body>
 <h1>Capacity check</h1>
-<p class="note">{html.escape(problem.title)} &mdash; {_shakers_text(problem)}; record scale {problem.scale:g};
+<p class="note">{html.escape(problem.title)} &mdash; {shakers}; record scale {problem.scale:g};
 design step {problem.design.time_step:g} s. This report is about {about}.</p>
 <div id="summary"><ul>{summary}</ul></div>
 <h2>Demand against the limits</h2>

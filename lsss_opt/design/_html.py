@@ -17,6 +17,7 @@ from .._html import (
     floor_nrms_table,
     limit_header,
     limit_text,
+    shakers_text,
     split_shaker,
     table_html,
 )
@@ -137,17 +138,6 @@ def design_figures(design: CommandDesign, *, nrms_threshold: float = DEFAULT_NRM
     if design.displacement.shape[1] > 3:
         figures["nrms.png"] = nrms_figure(design.nrms, label=LABEL, threshold=nrms_threshold)
     return figures
-
-
-def _shakers_text(problem: Problem) -> str:
-    parts = []
-    for index, (shaker, floor) in enumerate(zip(problem.shakers, problem.shaker_floors, strict=True)):
-        label = "shaker" if problem.n_shakers == 1 else f"shaker {index + 1}"
-        parts.append(
-            f"{label} {html.escape(shaker.name)} on floor {floor} (capacities stroke &plusmn;{shaker.stroke:.3f} m,"
-            f" force {shaker.force / 1000:.2f} kN, flow {shaker.flow * 60000:.1f} lpm)"
-        )
-    return "; ".join(parts)
 
 
 def _seconds(value: float) -> str:
@@ -279,7 +269,7 @@ def design_report_html(
 <style>{STYLE}</style></head><body>
 <h1>Design report</h1>
 <p class="note">{html.escape(problem.title)} &mdash; {problem.building.n_floors} floors;
-{_shakers_text(problem)}; record {html.escape(problem.ground_motion.name)} at scale
+{shakers_text(problem, limits_word="capacities")}; record {html.escape(problem.ground_motion.name)} at scale
 {problem.scale:g}; design step {problem.design.time_step:g} s{fine}; margin {problem.design.margin:g}.</p>
 <div id="summary"><ul>{summary}</ul></div>
 <h2>Against the limits</h2>
