@@ -4,7 +4,8 @@ Usage::
 
     OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 RAYON_NUM_THREADS=1 \\
         python benchmarks/bench_robust.py [--problem problems/yu2005_robust.toml] [--plants 50] [--seed 2005]
-                                          [--scenarios 8] [--solver clarabel] [--out FILE.md]
+                                          [--scenarios 8] [--solver NAME] [--repeats 3] [--stacked]
+                                          [--out FILE.md]
 
 Designs the problem's command twice, side by side in one run: nominal (its
 ``[design.uncertainty]`` dropped) and robust (over the set's scenarios), and
@@ -14,6 +15,11 @@ seed (not the design's scenarios) through the virtual lab
 recorded at 4 points a design step). Reports each design's wall-clock time,
 its nominal NRMS, and how many plants have a stroke, force or flow peak over
 the shaker's capacity, and by how much.
+
+By default the robust QP is solved in the command alone (``design/_robust_reduced.py``);
+``--repeats`` times the robust design that many times (the median is reported), and
+``--stacked`` also times the stacked QP through Clarabel (``solver="clarabel"``) in the
+same run, for the ratio.
 """
 
 from __future__ import annotations
@@ -57,7 +63,9 @@ def main() -> None:
     parser.add_argument("--plants", type=int, default=50)
     parser.add_argument("--seed", type=int, default=2005)
     parser.add_argument("--scenarios", type=int, default=None)
-    parser.add_argument("--solver", default="clarabel")
+    parser.add_argument("--solver", default=None, help="default: the QP in the command alone, then the chain")
+    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--stacked", action="store_true", help="also time the stacked QP through clarabel")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     problem = load_problem(args.problem)
@@ -68,20 +76,31 @@ def main() -> None:
     start = time.perf_counter()
     nominal = design_command(nominal_problem, solver=args.solver)
     nominal_time = time.perf_counter() - start
-    start = time.perf_counter()
-    robust = design_command(problem, solver=args.solver, uncertainty=uncertainty, progress=print)
-    robust_time = time.perf_counter() - start
+    times = []
+    for repeat in range(max(1, args.repeats)):
+        start = time.perf_counter()
+        robust = design_command(
+            problem, solver=args.solver, uncertainty=uncertainty, progress=print if not repeat else None
+        )
+        times.append(time.perf_counter() - start)
+    robust_time = float(np.median(times))
+    designs = [("nominal", nominal, nominal_time), ("robust", robust, robust_time)]
+    if args.stacked:
+        start = time.perf_counter()
+        stacked = design_command(problem, solver="clarabel", uncertainty=uncertainty)
+        designs.append(("robust, stacked QP (clarabel)", stacked, time.perf_counter() - start))
     plants = uncertainty.sample_uniform(args.plants, seed=args.seed)
     lines = [
         f"problem {args.problem}, margin {problem.design.margin}, {uncertainty.n_scenarios} scenarios"
         f" ({uncertainty.sampling}, seed {uncertainty.seed}, {uncertainty.robust}"
-        f", nominal weight {uncertainty.scenario_weights()[0]:.3g}), solver {args.solver}",
+        f", nominal weight {uncertainty.scenario_weights()[0]:.3g}), solver {args.solver or 'default'}",
+        f"robust design wall clock, {len(times)} run(s): " + ", ".join(f"{t:.2f}" for t in times) + " s",
         "",
         "| design | status | wall clock [s] | build / solve / verify [s] | rounds | nominal NRMS x1, x2, x3"
         f" | plants over a capacity (of {args.plants}) | worst peak / capacity |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for name, design, seconds in (("nominal", nominal, nominal_time), ("robust", robust, robust_time)):
+    for name, design, seconds in designs:
         used = [lab_utilization(problem, design.command, values) for values in plants]
         worst = np.array([max(u.values()) for u in used])
         over = int(np.sum(worst > 1.0))

@@ -118,7 +118,11 @@ class Lifting:
 
     def input_matrix(self) -> NDArray[np.int64]:
         """Columns of every input, (N + 1, nu): row k holds :math:`u_k`'s."""
-        return np.array([self.input_columns(step) for step in range(self.n_steps + 1)])
+        steps = np.arange(self.n_steps)
+        segments = steps // self.segment
+        first = self.block_start[segments] + self.n_states + self.n_inputs * (steps - self.node_steps[segments])
+        first = np.concatenate([first, [self.block_start[-1] + self.n_states]]).astype(np.int64)
+        return first[:, None] + np.arange(self.n_inputs, dtype=np.int64)[None, :]
 
     def state(self, step: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """:math:`z_k` as ``matrix @ x[columns]``."""

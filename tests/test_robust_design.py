@@ -272,7 +272,8 @@ def test_paper_example_robust_on_fifty_plants_the_nominal_design_is_not():
     uncertainty = problem.design.uncertainty
     assert [r.name for r in uncertainty.ranges] == ["stiffness", "damping", "bulk_modulus", "flow_gain"]
     assert problem.scale == 0.3
-    robust = design_command(problem, solver="clarabel")
+    robust = design_command(problem)  # the default: the QP in the command alone (design/_robust_reduced.py)
+    assert robust.tries[0].solver == "reduced" and robust.tries[0].confirmed
     nominal = design_command(dataclasses.replace(problem, design=dataclasses.replace(problem.design, uncertainty=None)))
     assert robust.verified, robust.message
     assert nominal.verified, nominal.message

@@ -48,6 +48,7 @@ __all__ = [
     "TrackedOutputs",
     "build_qp",
     "build_tracked_outputs",
+    "command_penalty",
     "estimate_memory",
     "intersample_matrices",
     "post_roll_maps",
@@ -239,6 +240,9 @@ class DesignQP:
     _extra_offsets: list[NDArray[np.float64]] = field(default_factory=list)
     #: Writes the QP stage-wise for structure-exploiting backends (a :class:`._stagewise.StageForm`).
     stage_form: StageForm | None = None
+    #: The rows that fix the node states given the inputs (at rest at the start, then the node dynamics):
+    #: as many as the non-input columns, so those states are a linear function of the inputs.
+    defining_rows: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def n_steps(self) -> int:
@@ -669,24 +673,16 @@ def build_qp(
     all_inputs = lifting.input_matrix()  # (N + 1, nu)
     input_scales = model.input_scales
     regularization = settings.regularization if model.kind != "paper" else 0.0
-    if regularization:
-        for j in range(nu):
-            hessian.add(all_inputs[1:, j], all_inputs[1:, j], np.full(n_steps, regularization / n_steps))
     smoothing = 0.0
     smoothing_weights = np.zeros(nu)
     if smoothing_scale is not None and settings.smoothing > 0 and coupled and n_steps >= 2:
-        # lambda / (N + 1) sum_{k=0..N} ((u_{k+1} - 2 u_k + u_{k-1}) / (dt^2 a_ref))^2 on the scaled inputs,
-        # with u_{-1} = 0 (at rest before the start) and u_{N+1} = u_N (held in the post-roll): the kinks at
-        # either end count too. One such term a command.
-        second = sp.diags([1.0, -2.0, 1.0], [-1, 0, 1], shape=(n_steps + 1, n_steps + 1), format="lil")
-        second[n_steps, n_steps] = -1.0
-        gram = sp.triu(second.T @ second, format="coo")
         for j in range(nu):
             scale_j = model.input_scale if nu == 1 else float(input_scales[j])
-            weight = settings.smoothing / (n_steps + 1) * (scale_j / (dt**2 * smoothing_scale)) ** 2
-            hessian.add(all_inputs[gram.row, j], all_inputs[gram.col, j], weight * gram.data)
-            smoothing_weights[j] = weight
-            smoothing = weight if j == 0 else smoothing
+            smoothing_weights[j] = settings.smoothing / (n_steps + 1) * (scale_j / (dt**2 * smoothing_scale)) ** 2
+        smoothing = float(smoothing_weights[0])
+    for j in range(nu):
+        penalty = command_penalty(n_steps, regularization, float(smoothing_weights[j]))
+        hessian.add(all_inputs[penalty.row, j], all_inputs[penalty.col, j], penalty.data)
     constant = float(np.sum(tracked.weights * np.sum(tracked.reference**2, axis=0)))
 
     # Equalities: at rest at the start, the node dynamics, at rest at the end.
@@ -707,6 +703,7 @@ def build_qp(
             rows[:, None], current_columns[None, :], current * inverse_state[:, None] * scale[current_columns][None, :]
         )
         n_rows += nz
+    defining = np.concatenate([np.arange(nz), np.arange(nz + nu, n_rows)])
     if settings.end_at_rest and model.kind != "paper":
         rows, columns, values = _terminal_rows(model, state_scale)
         equalities.add(n_rows + rows, lifting.block_start[-1] + columns, values)
@@ -778,7 +775,30 @@ def build_qp(
             change_weights=(change_penalty / n_steps, change_smoothing / n_steps, roughness / n_steps),
             change_linear=None if change_linear is None else change_linear[:, None],
         ),
+        defining_rows=defining.astype(np.int64),
     )
+
+
+def command_penalty(n_steps: int, regularization: float, smoothing: float) -> sp.coo_array:
+    """One command's penalty in the objective, on its scaled samples :math:`\\hat u_0..\\hat u_N`:
+    the upper triangle of :math:`R` in :math:`\\tfrac12 \\hat u^T R \\hat u`,
+
+    .. math::
+
+        \\frac{\\varepsilon}{N} \\sum_{k=1}^{N} \\hat u_k^2
+        + w \\sum_{k=0}^{N} (\\hat u_{k+1} - 2 \\hat u_k + \\hat u_{k-1})^2,
+
+    with :math:`\\hat u_{-1} = 0` (at rest before the start) and :math:`\\hat u_{N+1} = \\hat u_N`
+    (held in the post-roll): the kinks at either end count too. ``smoothing`` is w
+    (:math:`\\lambda / (N + 1)` over :math:`(\\Delta t^2 a_{ref})^2` in the input's scale).
+    """
+    diagonal = sp.diags(np.concatenate([[0.0], np.full(n_steps, regularization / n_steps)]), format="csr")
+    matrix = sp.csr_array(diagonal)
+    if smoothing > 0 and n_steps >= 2:
+        second = sp.diags([1.0, -2.0, 1.0], [-1, 0, 1], shape=(n_steps + 1, n_steps + 1), format="lil")
+        second[n_steps, n_steps] = -1.0
+        matrix = matrix + smoothing * sp.csr_array(second.T @ second)
+    return sp.coo_array(sp.triu(matrix, format="coo"))
 
 
 def _with_stroke_acceleration(model: DesignModel, tracked: TrackedOutputs, weight: float) -> TrackedOutputs:

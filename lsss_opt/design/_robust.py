@@ -57,7 +57,7 @@ from ._robust_result import RobustSummary, ScenarioOutcome
 from ._solve import RoundOutcome, accurate, attempts, polish_inactive, residuals
 from .verify import Verification, verify_command
 
-__all__ = ["StackedQP", "design_robust", "robust_memory"]
+__all__ = ["StackedQP", "build_stacked", "design_robust", "robust_memory"]
 
 
 class StackedQP:
@@ -87,6 +87,8 @@ class StackedQP:
         self.n_inputs = (n_steps + 1) * n_commands
         maps: list[tuple[NDArray[np.float64], NDArray[np.int64]]] = []
         self.shared: list[NDArray[np.bool_]] = []
+        #: Each scenario's own (non-input) stacked columns.
+        self.own_columns: list[NDArray[np.int64]] = []
         reference_scale = None
         offset = self.n_inputs
         for part in parts:
@@ -104,6 +106,7 @@ class StackedQP:
             values[inputs] = reference_scale / scale  # u = scale_s x_s = scale_0 x
             own = np.flatnonzero(~is_input)
             columns[own] = offset + np.arange(own.size)
+            self.own_columns.append(offset + np.arange(own.size))
             offset += own.size
             maps.append((values, columns))
             self.shared.append(is_input)
@@ -237,39 +240,14 @@ def design_robust(
         f"robust design over {len(scenarios)} scenarios ({uncertainty.sampling}, objective the {uncertainty.robust}"
         f" of their tracking errors): " + ", ".join(r.name for r in uncertainty.ranges)
     )
-    nominal_model = build_design_model(problem)
-    nominal_reference = reference_outputs(problem)
-    shear = _designer._base_shear(problem, nominal_reference, nominal_model.kind)
-    amplitude = _designer._record_amplitude(problem, shear)
-    smoothing_scale = _designer._smoothing_scale(problem, shear, amplitude)
-    capacities = _designer._capacities(problem)
-    post_steps = _designer._post_steps(problem, nominal_model, True)
-    rate = problem.design.command_rate_limit
-    parts, problems, references = [], [], []
-    for scenario in scenarios:
-        scenario_problem = _scenario_problem(problem, scenario)
-        unit = scenario_problem.scaled(1.0 / amplitude) if amplitude != 1.0 else scenario_problem
-        model = nominal_model if scenario.index == 0 else build_design_model(scenario_problem)
-        reference = (nominal_reference if scenario.index == 0 else reference_outputs(scenario_problem)) / amplitude
-        tracked = build_tracked_outputs(unit, model, reference)
-        part = build_qp(
-            unit,
-            model,
-            tracked,
-            limits={key: value / amplitude for key, value in capacities.items()},
-            building_response=reference,
-            limit_scales={key: value * (1 - problem.design.margin) for key, value in capacities.items()},
-            post_steps=post_steps,
-            smoothing_scale=smoothing_scale,
-            rate_limit=None if rate is None else rate / amplitude,
-            rate_scale=None if rate is None else rate * (1 - problem.design.margin),
-        )
-        parts.append(part)
-        problems.append(scenario_problem)
-        references.append((reference, tracked))
-    _seed_intersample(parts, problem, say)
-    stacked = StackedQP(parts, uncertainty.scenario_weights())
+    parts, problems, references, nominal_model, amplitude = _build_parts(problem, scenarios)
     worst = uncertainty.robust == "worst"
+    # The reduced QP's rounds reuse its factor and rows, so seeding (which saves the stacked QP's
+    # costly interior point a round) is only for the solver chain.
+    in_command_alone = not worst and solver is None and not settings and problem.n_shakers == 1
+    if not in_command_alone:
+        _seed_intersample(parts, problem, say)
+    stacked = StackedQP(parts, uncertainty.scenario_weights())
     if worst:
         from ._robust_socp import WorstCaseProgram
 
@@ -286,9 +264,12 @@ def design_robust(
     tries: list[SolveTry] = []
     refinements = 0
     tolerance = _designer.INTERSAMPLE_SHARE * problem.design.margin
+    reduced = _reduced(stacked, say) if in_command_alone else None
     while True:
         if worst:
             outcome = program.solve_round(refinements + 1, say, settings)
+        elif reduced is not None:
+            outcome = _solve_round_reduced(reduced, stacked, chain_names, settings, refinements + 1, say)
         else:
             outcome = _solve_round(program, chain_names, settings, refinements + 1, say)
         tries += outcome.tries
@@ -347,6 +328,59 @@ def design_robust(
     )
 
 
+def _build_parts(
+    problem: Problem, scenarios: tuple[Scenario, ...]
+) -> tuple[list[DesignQP], list[Problem], list[tuple[NDArray[np.float64], Any]], Any, float]:
+    """Every scenario's design QP at the nominal's record amplitude, smoothing scale and limits;
+    their problems, (reference, tracked outputs), the nominal model and the amplitude."""
+    nominal_model = build_design_model(problem)
+    nominal_reference = reference_outputs(problem)
+    shear = _designer._base_shear(problem, nominal_reference, nominal_model.kind)
+    amplitude = _designer._record_amplitude(problem, shear)
+    smoothing_scale = _designer._smoothing_scale(problem, shear, amplitude)
+    capacities = _designer._capacities(problem)
+    post_steps = _designer._post_steps(problem, nominal_model, True)
+    rate = problem.design.command_rate_limit
+    parts, problems, references = [], [], []
+    for scenario in scenarios:
+        scenario_problem = _scenario_problem(problem, scenario)
+        unit = scenario_problem.scaled(1.0 / amplitude) if amplitude != 1.0 else scenario_problem
+        model = nominal_model if scenario.index == 0 else build_design_model(scenario_problem)
+        reference = (nominal_reference if scenario.index == 0 else reference_outputs(scenario_problem)) / amplitude
+        tracked = build_tracked_outputs(unit, model, reference)
+        part = build_qp(
+            unit,
+            model,
+            tracked,
+            limits={key: value / amplitude for key, value in capacities.items()},
+            building_response=reference,
+            limit_scales={key: value * (1 - problem.design.margin) for key, value in capacities.items()},
+            post_steps=post_steps,
+            smoothing_scale=smoothing_scale,
+            rate_limit=None if rate is None else rate / amplitude,
+            rate_scale=None if rate is None else rate * (1 - problem.design.margin),
+        )
+        parts.append(part)
+        problems.append(scenario_problem)
+        references.append((reference, tracked))
+    return parts, problems, references, nominal_model, amplitude
+
+
+def build_stacked(problem: Problem, uncertainty: UncertaintySet) -> StackedQP:
+    """The robust mean-objective QP of ``problem`` over ``uncertainty``'s scenarios, as
+    :func:`design_robust` builds it before its first round (no inter-sample rows yet)."""
+    one = problem.n_shakers == 1
+    scenarios = build_scenarios(
+        problem.building,
+        problem.shaker if one else problem.shakers,
+        uncertainty,
+        shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
+        pade_order=problem.design.pade_order,
+    )
+    parts = _build_parts(problem, scenarios)[0]
+    return StackedQP(parts, uncertainty.scenario_weights())
+
+
 def _seed_intersample(parts: list[DesignQP], problem: Problem, say: Callable[[str], None]) -> int:
     """Constrain, on every scenario, the inter-sample points the nominal design alone needs.
 
@@ -377,6 +411,57 @@ def _seed_intersample(parts: list[DesignQP], problem: Problem, say: Callable[[st
     if points:
         say(f"seeded every scenario with the {len(points)} inter-sample points the nominal design needs")
     return len(points)
+
+
+def _reduced(stacked: StackedQP, say: Callable[[str], None]) -> Any:
+    """The stacked QP in the command alone (:mod:`._robust_reduced`), or None where it does not apply."""
+    from ._robust_reduced import ReducedQP
+
+    start = time.perf_counter()
+    try:
+        reduced = ReducedQP(stacked)
+    except ValueError as error:
+        say(f"  the stacked QP is solved as it stands: {error}")
+        return None
+    say(f"  the mean objective in the command alone: {time.perf_counter() - start:.2f} s")
+    return reduced
+
+
+def _solve_round_reduced(
+    reduced: Any,
+    stacked: StackedQP,
+    names: list[str],
+    settings: dict[str, Any],
+    round_number: int,
+    say: Callable[[str], None],
+) -> RoundOutcome:
+    """The reduced QP first (:mod:`._robust_reduced`); its point is kept only if our residuals
+    on the stacked QP confirm it, else the round goes to the solver chain (:func:`_solve_round`)."""
+    from ._robust_reduced import NAME, solve_reduced
+
+    hessian, linear = stacked.objective()
+    rows, lower, upper, row_maps = stacked.rows()
+    qp = QuadraticProgram(P=hessian, q=linear, A=rows, l=lower, u=upper)
+    say(f"solving the robust QP in the command alone (round {round_number})...")
+    solved = solve_reduced(reduced, qp, row_maps, say, reduced.working)
+    if solved is not None:
+        result, working = solved
+        checked = residuals(qp, result)
+        confirmed = accurate(checked)
+        say(
+            f"  {result.raw_status}, {result.solve_time:.2f} s; on the stacked QP: primal {checked['primal']:.1e},"
+            f" stationarity {checked.get('stationarity', float('nan')):.1e}"
+        )
+        entry = SolveTry.of(
+            result, round_number=round_number, solver=NAME, settings={}, confirmed=confirmed, residuals=checked
+        )
+        if confirmed:
+            reduced.working = working
+            return RoundOutcome(result, True, [entry])
+        say("  not confirmed by our residuals on the stacked QP: the solver chain takes the round")
+        fallback = _solve_round(stacked, names, settings, round_number, say)
+        return RoundOutcome(fallback.result, fallback.confirmed, [entry, *fallback.tries])
+    return _solve_round(stacked, names, settings, round_number, say)
 
 
 def _solve_round(
