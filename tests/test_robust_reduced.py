@@ -14,8 +14,8 @@ from test_robust_design import _short
 import lsss_opt
 from lsss_opt._uncertainty import parse_uncertainty
 from lsss_opt.design import design_command
-from lsss_opt.design._robust import build_stacked
 from lsss_opt.design._robust_reduced import ReducedQP, _dual_qp
+from lsss_opt.design._robust_stacked import build_stacked
 from lsss_opt.design._solve import accurate, residuals
 from lsss_opt.solvers import QuadraticProgram, solve_qp
 

@@ -67,7 +67,7 @@ def _replay(building, shakers, floors, command, time_step, *, fine=10, post_roll
 
 
 def test_scenarios_perturb_every_shaker_alike_and_keep_them_on_their_floors(two):
-    from lsss_opt.design._robust import _scenario_problem
+    from lsss_opt.design._robust_stacked import _scenario_problem
 
     box = parse_uncertainty(
         {"flow_gain": [0.9, 1.1], "moving_mass": [0.98, 1.02], "scenarios": "vertices"},
@@ -105,7 +105,7 @@ def test_bad_input_with_several_shakers_is_refused_before_any_work(two):
 
 def test_stacked_qp_shares_every_command_and_keeps_each_scenarios_shaker_limits(two):
     from lsss_opt.design._qp import build_qp, build_tracked_outputs
-    from lsss_opt.design._robust import StackedQP, _scenario_problem
+    from lsss_opt.design._robust_stacked import StackedQP, _scenario_problem
     from lsss_opt.design.designer import _capacities
     from lsss_opt.model import build_design_model, reference_outputs
 

@@ -41,7 +41,6 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .._uncertainty import Scenario, UncertaintySet, build_scenarios, describe
@@ -50,127 +49,15 @@ from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import QuadraticProgram, SolverResult, Status, WarmStart, solve_qp
 from . import designer as _designer
-from ._models import base_response, build_design_model, reference_outputs
-from ._qp import BASE_MEMORY, DesignQP, auto_segment, build_qp, build_tracked_outputs, estimate_memory
+from ._models import base_response, build_design_model
+from ._qp import BASE_MEMORY, DesignQP, auto_segment, estimate_memory
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
+from ._robust_stacked import StackedQP, _build_parts, _seed_intersample, _symmetric
 from ._solve import RoundOutcome, accurate, attempts, polish_inactive, residuals
 from .verify import Verification, verify_command
 
-__all__ = ["StackedQP", "build_stacked", "design_robust", "robust_memory"]
-
-
-class StackedQP:
-    """Every scenario's :class:`~._qp.DesignQP` in one QP, the command's columns shared.
-
-    Global variables: the (N + 1) k scaled inputs of the k commands (one a shaker,
-    :meth:`~lsss_opt.lifted.Lifting.input_matrix` row by row, scenario 0's scaling),
-    then each scenario's other columns in turn. Scenario s's scaled variables are
-    :math:`x_s = E_s x` (:meth:`part`). Rows on the command alone (at rest at the
-    start and end, a rate bound) are kept once, from scenario 0.
-
-    Parameters
-    ----------
-    parts
-        One design QP a scenario, scenario 0 (the nominal) first; same N.
-    weights
-        Of each scenario's objective in the mean [-], summing to 1 (default: equal).
-    """
-
-    def __init__(self, parts: list[DesignQP], weights: NDArray[np.float64] | None = None) -> None:
-        self.parts = parts
-        count = len(parts)
-        self.weights = np.full(count, 1.0 / count) if weights is None else np.asarray(weights, dtype=float)
-        n_steps = parts[0].n_steps
-        n_commands = parts[0].lifting.n_inputs
-        #: Shared columns: every command's N + 1 samples.
-        self.n_inputs = (n_steps + 1) * n_commands
-        maps: list[tuple[NDArray[np.float64], NDArray[np.int64]]] = []
-        self.shared: list[NDArray[np.bool_]] = []
-        #: Each scenario's own (non-input) stacked columns.
-        self.own_columns: list[NDArray[np.int64]] = []
-        reference_scale = None
-        offset = self.n_inputs
-        for part in parts:
-            if part.n_steps != n_steps or part.lifting.n_inputs != n_commands:
-                raise ValueError("every scenario's QP must have the same N and the same commands")
-            n_vars = part.lifting.n_variables
-            inputs = part.lifting.input_matrix().ravel()  # step by step, each step's k commands
-            is_input = np.zeros(n_vars, dtype=bool)
-            is_input[inputs] = True
-            scale = part.variable_scale[inputs]
-            reference_scale = scale if reference_scale is None else reference_scale
-            columns = np.empty(n_vars, dtype=np.int64)
-            values = np.ones(n_vars)
-            columns[inputs] = np.arange(self.n_inputs)
-            values[inputs] = reference_scale / scale  # u = scale_s x_s = scale_0 x
-            own = np.flatnonzero(~is_input)
-            columns[own] = offset + np.arange(own.size)
-            self.own_columns.append(offset + np.arange(own.size))
-            offset += own.size
-            maps.append((values, columns))
-            self.shared.append(is_input)
-        self.n_variables = offset
-        self.selectors = [
-            sp.csr_array((values, (np.arange(values.size), columns)), shape=(values.size, offset))
-            for values, columns in maps
-        ]
-        self._objective: tuple[sp.csc_array, NDArray[np.float64]] | None = None
-
-    @property
-    def n_steps(self) -> int:
-        """N."""
-        return self.parts[0].n_steps
-
-    def part(self, x: NDArray[np.float64], index: int) -> NDArray[np.float64]:
-        """Scenario ``index``'s scaled variables from the stacked ones."""
-        return self.selectors[index] @ x[: self.n_variables]
-
-    def objective(self) -> tuple[sp.csc_array, NDArray[np.float64]]:
-        """The (weighted) mean objective: upper-triangular :math:`P` and :math:`q`."""
-        if self._objective is None:
-            hessian = sp.csc_array((self.n_variables, self.n_variables))
-            linear = np.zeros(self.n_variables)
-            for part, selector, weight in zip(self.parts, self.selectors, self.weights, strict=True):
-                full = _symmetric(part.hessian)
-                hessian = hessian + weight * (selector.T @ full @ selector)
-                linear += weight * (selector.T @ part.linear)
-            self._objective = (sp.csc_array(sp.triu(hessian, format="csc")), linear)
-        return self._objective
-
-    def rows(self) -> tuple[sp.csc_array, NDArray[np.float64], NDArray[np.float64], list[NDArray[np.int64]]]:
-        """Every scenario's rows (inter-sample ones included) on the stacked variables, and for each
-        scenario the stacked row of each of its rows (-1: dropped, a row on the command alone)."""
-        blocks, lower, upper, row_maps = [], [], [], []
-        first = 0
-        for index, (part, selector, shared) in enumerate(zip(self.parts, self.selectors, self.shared, strict=True)):
-            program = part.program()
-            rows = sp.csr_array(program.A)
-            keep = np.arange(rows.shape[0])
-            if index > 0:
-                on_own = sp.csr_array(rows[:, np.flatnonzero(~shared)])
-                keep = np.flatnonzero(np.diff(on_own.indptr) > 0)  # rows on the command alone are scenario 0's
-                rows = rows[keep]
-            row_map = np.full(program.A.shape[0], -1, dtype=np.int64)
-            row_map[keep] = first + np.arange(keep.size)
-            first += keep.size
-            row_maps.append(row_map)
-            blocks.append(rows @ selector)
-            lower.append(program.l[keep])
-            upper.append(program.u[keep])
-        matrix = sp.csc_array(sp.vstack(blocks, format="csc"))
-        return matrix, np.concatenate(lower), np.concatenate(upper), row_maps
-
-    def program(self) -> QuadraticProgram:
-        """The mean-objective QP as it stands (no stage-wise form: ``hpipm`` is not used)."""
-        hessian, linear = self.objective()
-        rows, lower, upper, _ = self.rows()
-        return QuadraticProgram(P=hessian, q=linear, A=rows, l=lower, u=upper)
-
-
-def _symmetric(upper: sp.csc_array) -> sp.csc_array:
-    """The full symmetric matrix of an upper triangle."""
-    return sp.csc_array(upper + upper.T - sp.diags(upper.diagonal()))
+__all__ = ["design_robust", "robust_memory"]
 
 
 def robust_memory(problem: Problem, n_scenarios: int, n_states: int) -> int:
@@ -328,91 +215,6 @@ def design_robust(
     )
 
 
-def _build_parts(
-    problem: Problem, scenarios: tuple[Scenario, ...]
-) -> tuple[list[DesignQP], list[Problem], list[tuple[NDArray[np.float64], Any]], Any, float]:
-    """Every scenario's design QP at the nominal's record amplitude, smoothing scale and limits;
-    their problems, (reference, tracked outputs), the nominal model and the amplitude."""
-    nominal_model = build_design_model(problem)
-    nominal_reference = reference_outputs(problem)
-    shear = _designer._base_shear(problem, nominal_reference, nominal_model.kind)
-    amplitude = _designer._record_amplitude(problem, shear)
-    smoothing_scale = _designer._smoothing_scale(problem, shear, amplitude)
-    capacities = _designer._capacities(problem)
-    post_steps = _designer._post_steps(problem, nominal_model, True)
-    rate = problem.design.command_rate_limit
-    parts, problems, references = [], [], []
-    for scenario in scenarios:
-        scenario_problem = _scenario_problem(problem, scenario)
-        unit = scenario_problem.scaled(1.0 / amplitude) if amplitude != 1.0 else scenario_problem
-        model = nominal_model if scenario.index == 0 else build_design_model(scenario_problem)
-        reference = (nominal_reference if scenario.index == 0 else reference_outputs(scenario_problem)) / amplitude
-        tracked = build_tracked_outputs(unit, model, reference)
-        part = build_qp(
-            unit,
-            model,
-            tracked,
-            limits={key: value / amplitude for key, value in capacities.items()},
-            building_response=reference,
-            limit_scales={key: value * (1 - problem.design.margin) for key, value in capacities.items()},
-            post_steps=post_steps,
-            smoothing_scale=smoothing_scale,
-            rate_limit=None if rate is None else rate / amplitude,
-            rate_scale=None if rate is None else rate * (1 - problem.design.margin),
-        )
-        parts.append(part)
-        problems.append(scenario_problem)
-        references.append((reference, tracked))
-    return parts, problems, references, nominal_model, amplitude
-
-
-def build_stacked(problem: Problem, uncertainty: UncertaintySet) -> StackedQP:
-    """The robust mean-objective QP of ``problem`` over ``uncertainty``'s scenarios, as
-    :func:`design_robust` builds it before its first round (no inter-sample rows yet)."""
-    one = problem.n_shakers == 1
-    scenarios = build_scenarios(
-        problem.building,
-        problem.shaker if one else problem.shakers,
-        uncertainty,
-        shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
-        pade_order=problem.design.pade_order,
-    )
-    parts = _build_parts(problem, scenarios)[0]
-    return StackedQP(parts, uncertainty.scenario_weights())
-
-
-def _seed_intersample(parts: list[DesignQP], problem: Problem, say: Callable[[str], None]) -> int:
-    """Constrain, on every scenario, the inter-sample points the nominal design alone needs.
-
-    The nominal QP alone is cheap (its stage-wise form, ``hpipm`` where installed); its
-    refinement finds where the command peaks between samples, and the scenarios peak
-    there too. Seeding those points saves a round of the stacked QP, whose interior
-    point is the costly part of a robust design (a prediction: later rounds still add
-    whatever a scenario's own solution needs).
-    """
-    from ._solve import Chain, installed_chain
-
-    nominal = parts[0]
-    chain = Chain(installed_chain(), {})
-    tolerance = _designer.INTERSAMPLE_SHARE * problem.design.margin
-    points: list[tuple[str, int, float]] = []
-    for round_number in range(1, problem.design.max_refinements + 1):
-        outcome = chain.solve_round(nominal, round_number, None, lambda _line: None)
-        if not outcome.confirmed or outcome.result.x is None:
-            break
-        states, inputs = nominal.extended(*nominal.unscale(outcome.result.x))
-        found = _designer._intersample_violations(nominal, states, inputs, problem.design.fine_factor, tolerance)
-        if not found:
-            break
-        nominal.add_intersample(found)
-        points += found
-    for part in parts[1:]:
-        part.add_intersample(points)
-    if points:
-        say(f"seeded every scenario with the {len(points)} inter-sample points the nominal design needs")
-    return len(points)
-
-
 def _reduced(stacked: StackedQP, say: Callable[[str], None]) -> Any:
     """The stacked QP in the command alone (:mod:`._robust_reduced`), or None where it does not apply."""
     from ._robust_reduced import ReducedQP
@@ -526,14 +328,6 @@ def _chain(solver: str | None, settings: dict[str, Any], robust: str) -> list[st
     if not names:
         raise InputError("solver", "none of the default solvers is installed")
     return [settings_backend(names, settings)] if settings else names
-
-
-def _scenario_problem(problem: Problem, scenario: Scenario) -> Problem:
-    """The problem with the scenario's building and every one of its shakers, each on its own floor."""
-    if scenario.index == 0:
-        return problem
-    others = tuple(zip(scenario.shakers[1:], problem.shaker_floors[1:], strict=True))
-    return dataclasses.replace(problem, building=scenario.building, shaker=scenario.shakers[0], other_shakers=others)
 
 
 def _scenario_objective(part: DesignQP, x: NDArray[np.float64]) -> float:
