@@ -36,6 +36,13 @@ CASES = {
         0.3,
         {"stiffness": [0.9, 1.1], "damping": [0.03, 0.08], "bulk_modulus": [0.75, 1.25], "scenarios": 3, "seed": 4},
     ),
+    # two shakers (floors 2 and 3): two commands, each with its own limits and penalty
+    "two shakers": (
+        "yu2005_two_shakers.toml",
+        4.0,
+        0.2,
+        {"stiffness": [0.9, 1.1], "bulk_modulus": [0.8, 1.2], "scenarios": 3, "seed": 2},
+    ),
     # twenty stories (42 + 5 states a scenario), another record scale, the flow gain and the moving mass
     "shear20": (
         "shear20_elcentro.toml",
@@ -66,7 +73,8 @@ def test_objective_and_rows_in_the_command_alone_are_the_stacked_qps(case):
     stacked, reduced, qp = _reduced(problem, uncertainty)
     rng = np.random.default_rng(11)
     command = rng.standard_normal(stacked.n_inputs)
-    command[[0, -1]] = 0.0  # at rest at the start and the end, as the QP's equalities hold them
+    k = stacked.parts[0].lifting.n_inputs
+    command[:k] = command[-k:] = 0.0  # at rest at the start and the end, as the QP's equalities hold them
     x = reduced.lift(command)
     # Every scenario's states follow its own dynamics rows exactly.
     activity = qp.A @ x
@@ -156,18 +164,19 @@ def test_design_command_takes_the_command_alone_and_matches_the_stacked_solve():
     assert fast.scenarios is not None and fast.scenarios.count == 3
 
 
-def test_several_shakers_and_the_worst_case_keep_the_stacked_qp():
-    problem = lsss_opt.load_problem(PROBLEMS / "yu2005_two_shakers.toml")
-    problem = _short(problem.at_scale(0.1), 2.0)
-    uncertainty = parse_uncertainty(
-        {"stiffness": [0.95, 1.05], "scenarios": 2, "seed": 1},
-        building=problem.building,
-        shaker=problem.shaker,
-        base_dir=".",
-    )
-    stacked = build_stacked(problem, uncertainty)
-    with pytest.raises(ValueError, match="one command"):
-        ReducedQP(stacked)
+def test_the_worst_case_and_an_explicit_solver_keep_the_stacked_qp():
     paper, box = _case("yu2005_elcentro.toml", 3.0, 0.2, {"stiffness": [0.95, 1.05], "scenarios": 2, "seed": 1})
     design = design_command(paper, uncertainty=dataclasses.replace(box, robust="worst"))
     assert design.tries and all(entry.solver == "clarabel" for entry in design.tries)
+    design = design_command(paper, uncertainty=box, solver="piqp")
+    assert design.tries and all(entry.solver == "piqp" for entry in design.tries)
+
+
+def test_two_shakers_robust_in_the_command_alone():
+    problem, uncertainty = _case(*CASES["two shakers"])
+    design = design_command(problem, uncertainty=uncertainty)
+    assert design.verified, design.message
+    assert design.tries[0].solver == "reduced" and design.tries[0].confirmed
+    assert design.command.shape[1] == 2
+    assert set(design.utilization) >= {"shaker1.stroke_m", "shaker2.stroke_m"}
+    assert max(design.utilization.values()) <= 1.0

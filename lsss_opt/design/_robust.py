@@ -131,7 +131,7 @@ def design_robust(
     worst = uncertainty.robust == "worst"
     # The reduced QP's rounds reuse its factor and rows, so seeding (which saves the stacked QP's
     # costly interior point a round) is only for the solver chain.
-    in_command_alone = not worst and solver is None and not settings and problem.n_shakers == 1
+    in_command_alone = not worst and solver is None and not settings
     if not in_command_alone:
         _seed_intersample(parts, problem, say)
     stacked = StackedQP(parts, uncertainty.scenario_weights())

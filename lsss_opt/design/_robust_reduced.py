@@ -38,8 +38,8 @@ The point is not taken on trust: it is lifted back to the stacked QP's variables
 scenario's states from its own dynamics), the dynamics rows' multipliers come from the
 adjoint :math:`E_s^T \\mu_s = -(\\nabla_z f + A_z^T y)`, and :func:`~._solve.residuals`
 checks primal feasibility and stationarity of the stacked QP itself. Anything this
-module cannot handle (several commands, a Hessian that is not positive definite, a
-working set that does not settle) returns None and the stacked QP goes to the solver
+module cannot handle (a Hessian that is not positive definite, a working set that
+does not settle) returns None and the stacked QP goes to the solver
 chain as before.
 """
 
@@ -79,19 +79,16 @@ class ReducedQP:
     Parameters
     ----------
     stacked
-        The scenarios' QPs, one command (``lifting.n_inputs == 1``).
+        The scenarios' QPs (one command or several, one a shaker).
 
     Raises
     ------
     ValueError
-        Where the stacked QP is not of the form this module reduces (several commands,
-        the defining rows not square in a scenario's states).
+        Where the stacked QP is not of the form this module reduces (iteration penalties,
+        a command's scale changing along it, the defining rows not square in a scenario's states).
     """
 
     def __init__(self, stacked: StackedQP) -> None:
-        parts = stacked.parts
-        if parts[0].lifting.n_inputs != 1:
-            raise ValueError("the reduced robust QP takes one command")
         self.stacked = stacked
         self.n_inputs = stacked.n_inputs
         self._hessian, self._linear = _objective(stacked)
@@ -308,50 +305,64 @@ def solve_reduced(
 
 # --------------------------------------------------------------------- the objective
 def _objective(stacked: StackedQP) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """:math:`H` (N + 1, N + 1) and :math:`g` (N + 1,) of the mean objective in the scaled command."""
+    """:math:`H` and :math:`g` of the mean objective in the scaled commands, (N + 1) k square and long,
+    step by step (the stacked QP's input columns: :math:`\\hat u_0^{(1..k)}, \\hat u_1^{(1..k)}, \\dots`)."""
     parts = stacked.parts
     n = stacked.n_steps
+    k = parts[0].lifting.n_inputs
+    size = (n + 1) * k
     reference_scale = None
-    penalties = sp.csr_array((n + 1, n + 1))
-    penalty_cache: dict[tuple[float, float], sp.csr_array] = {}
-    linear = np.zeros(n + 1)
-    powers, observed = [], []
-    leading = np.zeros(n)
+    penalties = sp.csr_array((size, size))
+    linear = np.zeros(size)
+    powers: list[NDArray[np.float64]] = []  # a scenario each: (k, N, nz)
+    observed: list[NDArray[np.float64]] = []
+    leading = np.zeros((k, k, n))
     for part, weight in zip(parts, stacked.weights, strict=True):
         form = part.stage_form
         if form is None or any(form.change_weights) or form.change_linear is not None:
             raise ValueError("the reduced robust QP takes the design objective (no iteration penalties)")
-        inputs = part.lifting.input_matrix()[:, 0]
+        inputs = part.lifting.input_matrix()  # (N + 1, k)
         scale = part.variable_scale[inputs]
         reference_scale = scale if reference_scale is None else reference_scale
-        if not np.allclose(reference_scale, reference_scale[0]):
-            raise ValueError("the reduced robust QP takes one input scale")
-        ratio = reference_scale / scale  # x_s = ratio * u-hat on the input columns
+        if not np.allclose(reference_scale, reference_scale[:1]):
+            raise ValueError("the reduced robust QP takes one scale a command")
+        ratio = (reference_scale / scale).ravel()  # x_s = ratio * u-hat on the input columns
         tracked = form.tracked
-        weights = weight * tracked.weights * reference_scale[0] ** 2  # SI output per unit scaled command
-        terms = _gram_terms(part.model.system, tracked.rows, np.ravel(tracked.feedthrough), weights, n)
+        per_unit = reference_scale[0]  # SI input per unit scaled command, one a command
+        feedthrough = np.reshape(tracked.feedthrough, (tracked.rows.shape[0], k)) * per_unit[None, :]
+        terms = _gram_terms(part.model.system, tracked.rows, feedthrough, per_unit, weight * tracked.weights, n)
         powers.append(terms[0])
         observed.append(terms[1])
         leading += terms[2]
-        kernel = terms[3]
+        kernel = terms[3]  # (k, n_t, N)
         reference = tracked.reference  # (N, n_t) at steps 1..N
-        for row in range(kernel.shape[0]):
-            correlation = fftconvolve(reference[::-1, row], kernel[row])[:n][::-1]
-            linear[1:] -= weight * tracked.weights[row] * reference_scale[0] * correlation
-        key = (form.regularization, float(np.ravel(form.smoothing)[0]))
-        if key not in penalty_cache:
-            penalty = sp.csr_array(command_penalty(n, *key))
-            penalty_cache[key] = sp.csr_array(penalty + penalty.T - sp.diags(penalty.diagonal()))
-        penalties = penalties + weight * sp.diags(ratio) @ penalty_cache[key] @ sp.diags(ratio)
-    # lagged[c, d] = sum over scenarios of (W_{N-c-2} b~) . (A^d b~): entry (c - d, c) of the Gram matrix
-    lagged = np.hstack(observed) @ np.hstack(powers).T
-    lower = np.zeros((n, n))
-    for c in range(n):  # row c of the lower triangle: columns a = 0..c, lag c - a
-        lower[c, : c + 1] = lagged[c, c::-1] + leading[c::-1]
-    hessian = np.zeros((n + 1, n + 1))
-    gram = hessian[1:, 1:]
-    np.add(lower, lower.T, out=gram)
-    gram[np.diag_indices(n)] -= np.diag(lower)
+        for command in range(k):
+            for row in range(kernel.shape[1]):
+                correlation = fftconvolve(reference[::-1, row], kernel[command, row])[:n][::-1]
+                linear[k + command :: k] -= weight * tracked.weights[row] * correlation
+        smoothing = np.broadcast_to(np.ravel(form.smoothing), (k,))
+        for command in range(k):
+            penalty = sp.coo_array(command_penalty(n, form.regularization, float(smoothing[command])))
+            columns = np.arange(n + 1) * k + command  # the command's stacked columns
+            rows_, cols_ = columns[penalty.row], columns[penalty.col]
+            values = weight * penalty.data * ratio[rows_] * ratio[cols_]
+            upper = sp.csr_array((values, (rows_, cols_)), shape=(size, size))
+            penalties = penalties + upper + sp.csr_array(sp.triu(upper, k=1)).T
+    hessian = np.zeros((size, size))
+    blocks = {}
+    for a in range(k):
+        for b in range(k):
+            # lagged[c, d] = sum over scenarios of (W_{N-c-2} b~_b) . (A^d b~_a): entry ((c - d, a), (c, b))
+            lagged = np.hstack([o[b] for o in observed]) @ np.hstack([p[a] for p in powers]).T
+            lower = np.zeros((n, n))
+            for c in range(n):  # row c: lags c..0, the transposed upper triangle of block (a, b)
+                lower[c, : c + 1] = lagged[c, c::-1] + leading[a, b, c::-1]
+            blocks[a, b] = lower
+    for a in range(k):
+        for b in range(k):
+            # entries i <= j from pair (a, b); i > j from pair (b, a), the Hessian being symmetric
+            block = blocks[a, b].T + np.tril(blocks[b, a], -1)
+            hessian[k + a :: k, k + b :: k] = block
     coo = sp.coo_array(penalties)
     np.add.at(hessian, (coo.row, coo.col), coo.data)
     return hessian, linear
@@ -373,36 +384,42 @@ def _power_sequence(a: NDArray[np.float64], v: NDArray[np.float64], count: int, 
 
 
 def _gram_terms(
-    system, rows: NDArray[np.float64], feedthrough: NDArray[np.float64], weights: NDArray[np.float64], n_steps: int
+    system,
+    rows: NDArray[np.float64],
+    feedthrough: NDArray[np.float64],
+    per_unit: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    n_steps: int,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """One scenario's :math:`\\sum_t \\omega_t T_t^T T_t` on inputs 1..N, in pieces, and its kernels.
+    """One scenario's :math:`\\sum_t \\omega_t T_{t,a}^T T_{t,b}` on inputs 1..N, in pieces, and its kernels.
 
-    With :math:`\\tilde b = A B_1 + B_0`, :math:`h_t[0] = c_t B_1 + d_t` and
-    :math:`h_t[m] = c_t A^{m-1} \\tilde b`, the entry of inputs i <= j (1..N) is
+    With command a's columns scaled to a unit scaled command (``per_unit``, [SI input] each),
+    :math:`\\tilde b_a = A B_{1,a} + B_{0,a}`, :math:`h_{t,a}[0] = c_t B_{1,a} + d_{t,a}` and
+    :math:`h_{t,a}[m] = c_t A^{m-1} \\tilde b_a`, the entry of inputs (i, a), (j, b) with i <= j (1..N) is
 
     .. math::
 
-        \\sum_{k=j}^{N} \\sum_t \\omega_t h_t[k-i] h_t[k-j]
-        = e[j - i] + (A^{j-i} \\tilde b)^T W_{N-j-1} \\tilde b,
-        \\qquad e[d] = \\sum_t \\omega_t h_t[0] h_t[d],
+        \\sum_{k=j}^{N} \\sum_t \\omega_t h_{t,a}[k-i]\\, h_{t,b}[k-j]
+        = e_{ab}[j - i] + (A^{j-i} \\tilde b_a)^T W_{N-j-1} \\tilde b_b,
+        \\qquad e_{ab}[d] = \\sum_t \\omega_t h_{t,a}[d]\\, h_{t,b}[0],
 
     with :math:`W_n \\tilde b = \\sum_{q=0}^{n} (C A^q)^T \\Omega\\, C A^q \\tilde b` (:math:`W_{-1} = 0`).
-    Returns :math:`A^d \\tilde b` (N, nz), row c: :math:`W_{N-c-2} \\tilde b` (N, nz), e (N,)
-    and the kernels (n_t, N) (m = 0..N-1).
+    Returns :math:`A^d \\tilde b_a` (k, N, nz), row c: :math:`W_{N-c-2} \\tilde b_a` (k, N, nz),
+    :math:`e_{ab}` (k, k, N) and the kernels (k, n_t, N) (m = 0..N-1).
     """
     a = system.state_matrix
-    b0 = system.input_matrix_start[:, 0]
-    b1 = system.input_matrix_end[:, 0]
-    tilde = a @ b1 + b0
-    powers = _power_sequence(a, tilde, n_steps)
+    b0 = system.input_matrix_start * per_unit[None, :]
+    b1 = system.input_matrix_end * per_unit[None, :]
+    tilde = a @ b1 + b0  # (nz, k)
+    powers = np.moveaxis(_power_sequence(a, tilde, n_steps), 2, 0)  # (k, N, nz)
     observability = _power_sequence(a.T, rows.T, n_steps - 1)  # [q] = (C A^q)^T (nz, n_t)
-    kernel = np.empty((rows.shape[0], n_steps))
-    kernel[:, 0] = rows @ b1 + feedthrough
-    kernel[:, 1:] = np.einsum("qzt,z->tq", observability, tilde)
-    terms = np.einsum("qzt,tq->qz", observability, weights[:, None] * kernel[:, 1:])
+    kernel = np.empty((tilde.shape[1], rows.shape[0], n_steps))
+    kernel[:, :, 0] = (rows @ b1 + feedthrough).T
+    kernel[:, :, 1:] = np.einsum("qzt,zk->ktq", observability, tilde)
+    terms = np.einsum("qzt,ktq->kqz", observability, weights[None, :, None] * kernel[:, :, 1:])
     observed = np.zeros_like(powers)
-    observed[: n_steps - 1] = np.cumsum(terms, axis=0)[::-1]  # row c = N-2-n holds W_n b~
-    leading = (weights * kernel[:, 0]) @ kernel
+    observed[:, : n_steps - 1] = np.cumsum(terms, axis=1)[:, ::-1]  # row c = N-2-n holds W_n b~
+    leading = np.einsum("t,atd,bt->abd", weights, kernel, kernel[:, :, 0])
     return powers, observed, leading, kernel
 
 
