@@ -180,3 +180,16 @@ def test_two_shakers_robust_in_the_command_alone():
     assert design.command.shape[1] == 2
     assert set(design.utilization) >= {"shaker1.stroke_m", "shaker2.stroke_m"}
     assert max(design.utilization.values()) <= 1.0
+
+
+def test_a_long_record_keeps_the_stacked_qp():
+    from lsss_opt.design._robust import DENSE_COLUMNS, _dense_fits
+
+    paper = lsss_opt.load_problem(PROBLEMS / "yu2005_elcentro.toml")
+    assert _dense_fits(paper, 0)  # 3,619 columns: the command alone
+    steps = paper.ground_motion.n_samples
+    long = dataclasses.replace(paper, ground_motion=paper.ground_motion.padded(1.01 * DENSE_COLUMNS * 0.01))
+    assert long.ground_motion.n_samples > DENSE_COLUMNS > steps
+    assert not _dense_fits(long, 0)
+    two = lsss_opt.load_problem(PROBLEMS / "yu2005_two_shakers.toml")
+    assert _dense_fits(two, 0) == (2 * two.ground_motion.n_samples <= DENSE_COLUMNS)

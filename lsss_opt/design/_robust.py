@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._uncertainty import Scenario, UncertaintySet, build_scenarios, describe
+from .._uncertainty import Scenario, UncertaintySet, describe
 from ..errors import InputError
 from ..metrics import floor_errors
 from ..problem import Problem
@@ -53,7 +53,7 @@ from ._models import base_response, build_design_model
 from ._qp import BASE_MEMORY, DesignQP, auto_segment, estimate_memory
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
-from ._robust_stacked import StackedQP, _build_parts, _seed_intersample, _symmetric
+from ._robust_stacked import StackedQP, _build_parts, _seed_intersample, _symmetric, problem_scenarios
 from ._solve import RoundOutcome, accurate, attempts, polish_inactive, residuals
 from .verify import Verification, verify_command
 
@@ -89,6 +89,22 @@ def _check_memory(problem: Problem, uncertainty: UncertaintySet) -> int:
     )
 
 
+#: The QP in the command alone factors a dense (N + 1) k square Hessian, O(((N + 1) k)^3): about 1.2 s
+#: at 3,619 columns and 8 s at 7,238 here, against the stacked QP's O(N) interior point; past this many
+#: columns the stacked QP is solved instead.
+DENSE_COLUMNS = 12_000
+
+
+def _dense_fits(problem: Problem, stacked_memory: int) -> bool:
+    """Whether the QP in the command alone is worth it and fits: its columns at most
+    :data:`DENSE_COLUMNS`, and three dense copies of its Hessian (the Hessian, the copy
+    factored, the factor) besides the stacked QP within the design's memory budget."""
+    columns = problem.ground_motion.n_samples * problem.n_shakers  # (N + 1) k
+    dense = 3 * 8 * columns**2
+    budget = _designer.MEMORY_SHARE * _designer._available_memory()
+    return columns <= DENSE_COLUMNS and stacked_memory + dense <= budget
+
+
 def design_robust(
     problem: Problem,
     uncertainty: UncertaintySet,
@@ -115,14 +131,7 @@ def design_robust(
     say = progress or (lambda _line: None)
     start = time.perf_counter()
     memory = _check_memory(problem, uncertainty)
-    one = problem.n_shakers == 1
-    scenarios = build_scenarios(
-        problem.building,
-        problem.shaker if one else problem.shakers,
-        uncertainty,
-        shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
-        pade_order=problem.design.pade_order,
-    )
+    scenarios = problem_scenarios(problem, uncertainty)
     say(
         f"robust design over {len(scenarios)} scenarios ({uncertainty.sampling}, objective the {uncertainty.robust}"
         f" of their tracking errors): " + ", ".join(r.name for r in uncertainty.ranges)
@@ -131,7 +140,7 @@ def design_robust(
     worst = uncertainty.robust == "worst"
     # The reduced QP's rounds reuse its factor and rows, so seeding (which saves the stacked QP's
     # costly interior point a round) is only for the solver chain.
-    in_command_alone = not worst and solver is None and not settings
+    in_command_alone = not worst and solver is None and not settings and _dense_fits(problem, memory)
     if not in_command_alone:
         _seed_intersample(parts, problem, say)
     stacked = StackedQP(parts, uncertainty.scenario_weights())

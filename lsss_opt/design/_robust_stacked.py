@@ -181,16 +181,20 @@ def _build_parts(
 def build_stacked(problem: Problem, uncertainty: UncertaintySet) -> StackedQP:
     """The robust mean-objective QP of ``problem`` over ``uncertainty``'s scenarios, as
     :func:`design_robust` builds it before its first round (no inter-sample rows yet)."""
+    parts = _build_parts(problem, problem_scenarios(problem, uncertainty))[0]
+    return StackedQP(parts, uncertainty.scenario_weights())
+
+
+def problem_scenarios(problem: Problem, uncertainty: UncertaintySet) -> tuple[Scenario, ...]:
+    """The set's scenarios of the problem's building and every one of its shakers, each on its floor."""
     one = problem.n_shakers == 1
-    scenarios = build_scenarios(
+    return build_scenarios(
         problem.building,
         problem.shaker if one else problem.shakers,
         uncertainty,
         shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
         pade_order=problem.design.pade_order,
     )
-    parts = _build_parts(problem, scenarios)[0]
-    return StackedQP(parts, uncertainty.scenario_weights())
 
 
 def _seed_intersample(parts: list[DesignQP], problem: Problem, say: Callable[[str], None]) -> int:
