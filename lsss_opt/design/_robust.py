@@ -20,7 +20,11 @@ nominal design does). :math:`J_s = E_s + R` is the
 nominal design's objective on scenario s: its weighted squared normalised
 tracking errors :math:`E_s` against its own base-excitation response and the
 command-only regularisation and smoothing :math:`R`. The worst case is a
-second-order-cone program (:mod:`._robust_socp`, Clarabel). The command is then
+second-order-cone program (:mod:`._robust_socp`, Clarabel). By default the mean-objective
+QP is solved in the command alone (:mod:`._robust_reduced`: every scenario's states eliminated
+through its own dynamics rows, the point confirmed by our residuals on the stacked QP, else the
+solver chain takes the round); an explicit ``solver``, the worst case and a dense Hessian past
+:data:`DENSE_COLUMNS` or the memory budget solve the stacked QP. The command is then
 played through every scenario's continuous model (:func:`~.verify.verify_command`)
 and is ``verified`` only if every peak on every scenario is within its limit.
 
