@@ -96,8 +96,8 @@ def designer_qp(problem):
 
 def _agreement(case: str) -> list[str]:
     """The designer's own QPs of one case (both rounds), solved by Clarabel at tight tolerances and by hpipm."""
+    from lsss_opt.design._setup import intersample_violations as _intersample_violations
     from lsss_opt.design._solve import accurate, residuals
-    from lsss_opt.design.designer import _intersample_violations
     from lsss_opt.solvers import solve_qp
 
     problem = _problem(case)

@@ -20,8 +20,8 @@ import scipy.sparse as sp
 from lsss_opt import from_array, load_problem
 from lsss_opt.bench import fuzz_case
 from lsss_opt.design import DEFAULT_CHAIN, DesignStatus, design_command
+from lsss_opt.design._setup import intersample_violations as _intersample_violations
 from lsss_opt.design._solve import Chain, accurate, residuals
-from lsss_opt.design.designer import _intersample_violations
 from lsss_opt.errors import InputError
 from lsss_opt.solvers import QuadraticProgram, SolverNotInstalledError, Status, available_solvers, solve_qp
 

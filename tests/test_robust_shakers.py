@@ -106,7 +106,7 @@ def test_bad_input_with_several_shakers_is_refused_before_any_work(two):
 def test_stacked_qp_shares_every_command_and_keeps_each_scenarios_shaker_limits(two):
     from lsss_opt.design._qp import build_qp, build_tracked_outputs
     from lsss_opt.design._robust_stacked import StackedQP, _scenario_problem
-    from lsss_opt.design.designer import _capacities
+    from lsss_opt.design._setup import shaker_capacities as _capacities
     from lsss_opt.model import build_design_model, reference_outputs
 
     problem = _short(two.at_scale(0.3), 1.0, tail=0.5)

@@ -13,8 +13,8 @@ from ..solvers import SolverResult, WarmStart
 from ._models import LIMIT_OUTPUTS, DesignModel
 from ._qp import DesignQP
 from ._result import CommandDesign, DesignStatus, SolveTry
+from ._setup import ACTIVE_FRACTION, active_intervals
 from ._solve import Chain, polish_inactive, residuals
-from .designer import ACTIVE_FRACTION, _active_intervals
 from .verify import LIMIT_KEYS, Verification
 
 __all__ = ["as_design", "solve_update"]
@@ -160,7 +160,7 @@ def as_design(
         peaks=dict(verification.peaks),
         peak_times=dict(verification.peak_times),
         utilization=dict(verification.utilization),
-        active=_active_intervals(design_qp, predicted, verification.time, amplitude),
+        active=active_intervals(design_qp, predicted, verification.time, amplitude),
         objective=objective,
         build_time=build_time,
         solve_time=solve_time,

@@ -15,7 +15,7 @@ subject to every scenario's dynamics, end conditions and stroke, force and flow
 limits at the samples, over the post-roll and at inter-sample points: those the
 nominal design alone needs, seeded on every scenario before the first round
 (:func:`_seed_intersample`), and those each scenario's own refinement adds
-(:func:`~.designer._intersample_violations` on each scenario's solution, as the
+(:func:`~._setup.intersample_violations` on each scenario's solution, as the
 nominal design does). :math:`J_s = E_s + R` is the
 nominal design's objective on scenario s: its weighted squared normalised
 tracking errors :math:`E_s` against its own base-excitation response and the
@@ -52,6 +52,7 @@ from ..errors import InputError
 from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import QuadraticProgram, SolverResult, Status, WarmStart, solve_qp
+from . import _setup
 from . import designer as _designer
 from ._models import base_response, build_design_model
 from ._qp import BASE_MEMORY, DesignQP, auto_segment, estimate_memory
@@ -81,7 +82,7 @@ def _check_memory(problem: Problem, uncertainty: UncertaintySet) -> int:
         n_states += problem.design.pade_order * sum(1 for shaker in problem.shakers if shaker.delay == 0)
     count = uncertainty.n_scenarios
     estimate = robust_memory(problem, count, n_states)
-    budget = _designer.MEMORY_SHARE * _designer._available_memory()
+    budget = _setup.MEMORY_SHARE * _setup.available_memory()
     if estimate <= budget:
         return estimate
     one = robust_memory(problem, 1, n_states) - BASE_MEMORY
@@ -105,7 +106,7 @@ def _dense_fits(problem: Problem, stacked_memory: int) -> bool:
     factored, the factor) besides the stacked QP within the design's memory budget."""
     columns = problem.ground_motion.n_samples * problem.n_shakers  # (N + 1) k
     dense = 3 * 8 * columns**2
-    budget = _designer.MEMORY_SHARE * _designer._available_memory()
+    budget = _setup.MEMORY_SHARE * _setup.available_memory()
     return columns <= DENSE_COLUMNS and stacked_memory + dense <= budget
 
 
@@ -163,7 +164,7 @@ def design_robust(
     )
     tries: list[SolveTry] = []
     refinements = 0
-    tolerance = _designer.INTERSAMPLE_SHARE * problem.design.margin
+    tolerance = _setup.INTERSAMPLE_SHARE * problem.design.margin
     reduced = _reduced(stacked, say) if in_command_alone else None
     while True:
         if worst:
@@ -188,7 +189,7 @@ def design_robust(
         pending = []
         for index, part in enumerate(parts):
             states, inputs = part.extended(*part.unscale(stacked.part(result.x, index)))
-            points = _designer._intersample_violations(part, states, inputs, problem.design.fine_factor, tolerance)
+            points = _setup.intersample_violations(part, states, inputs, problem.design.fine_factor, tolerance)
             pending.append(points)
             added += len(points)
         if not added or refinements >= problem.design.max_refinements:

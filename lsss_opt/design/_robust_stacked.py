@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from .._uncertainty import Scenario, UncertaintySet, build_scenarios
 from ..problem import Problem
 from ..solvers import QuadraticProgram
-from . import designer as _designer
+from . import _setup
 from ._models import build_design_model, reference_outputs
 from ._qp import DesignQP, build_qp, build_tracked_outputs
 
@@ -147,11 +147,11 @@ def _build_parts(
     their problems, (reference, tracked outputs), the nominal model and the amplitude."""
     nominal_model = build_design_model(problem)
     nominal_reference = reference_outputs(problem)
-    shear = _designer._base_shear(problem, nominal_reference, nominal_model.kind)
-    amplitude = _designer._record_amplitude(problem, shear)
-    smoothing_scale = _designer._smoothing_scale(problem, shear, amplitude)
-    capacities = _designer._capacities(problem)
-    post_steps = _designer._post_steps(problem, nominal_model, True)
+    shear = _setup.reference_base_shear(problem, nominal_reference, nominal_model.kind)
+    amplitude = _setup.record_amplitude(problem, shear)
+    smoothing_scale = _setup.smoothing_acceleration(problem, shear, amplitude)
+    capacities = _setup.shaker_capacities(problem)
+    post_steps = _setup.post_roll_steps(problem, nominal_model, True)
     rate = problem.design.command_rate_limit
     parts, problems, references = [], [], []
     for scenario in scenarios:
@@ -210,14 +210,14 @@ def _seed_intersample(parts: list[DesignQP], problem: Problem, say: Callable[[st
 
     nominal = parts[0]
     chain = Chain(installed_chain(), {})
-    tolerance = _designer.INTERSAMPLE_SHARE * problem.design.margin
+    tolerance = _setup.INTERSAMPLE_SHARE * problem.design.margin
     points: list[tuple[str, int, float]] = []
     for round_number in range(1, problem.design.max_refinements + 1):
         outcome = chain.solve_round(nominal, round_number, None, lambda _line: None)
         if not outcome.confirmed or outcome.result.x is None:
             break
         states, inputs = nominal.extended(*nominal.unscale(outcome.result.x))
-        found = _designer._intersample_violations(nominal, states, inputs, problem.design.fine_factor, tolerance)
+        found = _setup.intersample_violations(nominal, states, inputs, problem.design.fine_factor, tolerance)
         if not found:
             break
         nominal.add_intersample(found)

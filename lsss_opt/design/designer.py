@@ -12,7 +12,6 @@ residuals confirm it, and every verified peak is within its limit.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from typing import Any
@@ -28,7 +27,20 @@ from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart, check_solver
 from ._content import force_content
 from ._qp import DesignQP, auto_segment, build_qp, build_tracked_outputs, estimate_memory
-from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
+from ._result import CommandDesign, DesignStatus, SolveTry
+from ._setup import (
+    INTERSAMPLE_SHARE,
+    MEMORY_SHARE,
+    active_intervals,
+    available_memory,
+    intersample_violations,
+    post_roll_steps,
+    record_amplitude,
+    reference_base_shear,
+    shaker_capacities,
+    smoothing_acceleration,
+    utilization_estimate,
+)
 from ._solve import (
     DEFAULT_CHAIN,
     FAST_SETTINGS,
@@ -45,22 +57,10 @@ from .verify import PEAK_TOLERANCE, limit_key, verify_command
 
 __all__ = ["DEFAULT_CHAIN", "design_command", "estimated_utilization"]
 
-#: A sample counts as on its limit within this fraction of the design limit.
-ACTIVE_FRACTION = 1e-3
 # The per-backend settings and tries, under the names the tests patch.
 _FAST_SETTINGS = FAST_SETTINGS
 _RESCUE_SETTINGS = RESCUE_SETTINGS
 _attempts = attempts
-#: Steps either side of an inter-sample violation constrained with it.
-_NEIGHBOURS = 3
-#: A round's inter-sample excess over a design limit accepted without another round, as a share of the
-#: margin (0.1: 0.2 % of the capacity with the default 2 % margin, still inside it). The paper's example
-#: exceeded its stroke limit between samples by 5e-5 of it after the first round, which cost a second
-#: interior-point solve as long as the first; constraining every step's mid-point up front (a prediction)
-#: also saved the second round at 0.3 of El Centro but made the one round and the build slower.
-INTERSAMPLE_SHARE = 0.1
-#: Share of the available memory a design may be estimated to take.
-MEMORY_SHARE = 0.8
 
 
 def design_command(
@@ -76,7 +76,7 @@ def design_command(
     """Design the displacement command :math:`x_c(t)` for a problem.
 
     The QP is solved at unit record amplitude: the record and the limits are
-    divided by the same factor :math:`a \\le 1` (:func:`_record_amplitude`, an
+    divided by the same factor :math:`a \\le 1` (:func:`record_amplitude`, an
     estimate of the command's utilisation, proportional to the record's scale),
     so its numbers are of order one at any record scale, and where no limit is
     active the command at scale :math:`s` is :math:`s` times the command at scale 1.
@@ -143,17 +143,17 @@ def design_command(
     say = progress or (lambda _line: None)
     start = time.perf_counter()
     model = build_design_model(problem)
-    post_steps = _post_steps(problem, model, enforce_limits)
+    post_steps = post_roll_steps(problem, model, enforce_limits)
     memory = _check_memory(problem, model, post_steps)
     reference = reference_outputs(problem)
-    shear = _base_shear(problem, reference, model.kind)
-    amplitude = _record_amplitude(problem, shear)
+    shear = reference_base_shear(problem, reference, model.kind)
+    amplitude = record_amplitude(problem, shear)
     unit = problem.scaled(1.0 / amplitude) if amplitude != 1.0 else problem
     if model.kind == "paper" and amplitude != 1.0:
         model = build_design_model(unit)  # its state scales come from the record
     reference = reference / amplitude
     tracked = build_tracked_outputs(unit, model, reference)
-    capacities = None if model.kind == "paper" or not enforce_limits else _capacities(problem)
+    capacities = None if model.kind == "paper" or not enforce_limits else shaker_capacities(problem)
     rate = problem.design.command_rate_limit if enforce_limits else None
     design_qp = build_qp(
         unit,
@@ -165,7 +165,7 @@ def design_command(
         if capacities is None
         else {key: value * (1 - problem.design.margin) for key, value in capacities.items()},
         post_steps=post_steps,
-        smoothing_scale=None if model.kind == "paper" else _smoothing_scale(problem, shear, amplitude),
+        smoothing_scale=None if model.kind == "paper" else smoothing_acceleration(problem, shear, amplitude),
         rate_limit=None if rate is None else rate / amplitude,
         rate_scale=None if rate is None else rate * (1 - problem.design.margin),
     )
@@ -194,7 +194,7 @@ def design_command(
                 say("  no limit active: polished to the exact equality-constrained optimum")
                 result = better
         states, inputs = design_qp.extended(*design_qp.unscale(result.x))
-        points = _intersample_violations(
+        points = intersample_violations(
             design_qp, states, inputs, problem.design.fine_factor, INTERSAMPLE_SHARE * problem.design.margin
         )
         if not points or refinements >= problem.design.max_refinements:
@@ -244,96 +244,12 @@ def _uncertainty_of(problem: Problem, uncertainty: Any) -> Any:
     raise InputError("uncertainty", f"got {type(uncertainty).__name__}; expected an UncertaintySet or a table")
 
 
-def _post_steps(problem: Problem, model: DesignModel, enforce_limits: bool) -> int:
-    """Post-roll samples whose limits the QP holds: the verification's, with the coupled model."""
-    if model.kind != "coupled" or not enforce_limits:
-        return 0
-    return int(np.ceil(problem.design.post_roll / problem.design.time_step))  # as verify_command
-
-
-def _base_shear(problem: Problem, reference: NDArray[np.float64], kind: str) -> NDArray[np.float64]:
-    """:math:`V_{ref} = 1^T M (\\ddot x + 1 \\ddot x_g)` [N] of the base-excitation response, one a sample."""
-    building = problem.building
-    n = building.n_floors
-    relative = reference[:, 2 * n :]
-    if kind == "paper":  # Newmark states [x; dt v; dt^2 a]
-        relative = relative / problem.design.time_step**2
-    ground = problem.ground_motion.acceleration[: relative.shape[0]]
-    return (relative + ground[:, None]) @ (building.mass @ np.ones(n))
-
-
 def estimated_utilization(problem: Problem) -> float:
     """A cheap estimate of the unconstrained command's largest utilisation [-]:
-    :math:`\\hat u` of :func:`_record_amplitude` (no QP is solved). Proportional to the
+    :math:`\\hat u` of :func:`record_amplitude` (no QP is solved). Proportional to the
     record's scale; the shaker's capacity is reached near 1."""
     model_kind = "paper" if problem.design.objective == "paper" else "coupled"
-    return _utilization_estimate(problem, _base_shear(problem, reference_outputs(problem), model_kind))
-
-
-def _utilization_estimate(problem: Problem, shear: NDArray[np.float64]) -> float:
-    peak = float(np.max(np.abs(shear))) if shear.size else 0.0
-    from scipy.linalg import eigh
-
-    building = problem.building
-    lowest = eigh(building.stiffness, building.mass, eigvals_only=True, subset_by_index=[0, 0])
-    omega = float(np.sqrt(max(float(lowest[0]), 1e-12)))
-    if problem.n_shakers == 1:
-        shaker = problem.shaker
-        return max(
-            peak / shaker.force,
-            peak / (shaker.moving_mass * omega**2 * shaker.stroke),
-            peak * shaker.piston_area / (shaker.moving_mass * omega * shaker.flow),
-        )
-    # Several shakers share the base shear: their capacities add.
-    shakers = problem.shakers
-    return max(
-        peak / sum(one.force for one in shakers),
-        peak / sum(one.moving_mass * omega**2 * one.stroke for one in shakers),
-        peak / sum(one.moving_mass * omega * one.flow / one.piston_area for one in shakers),
-    )
-
-
-def _record_amplitude(problem: Problem, shear: NDArray[np.float64]) -> float:
-    """The factor :math:`a` the record and the limits are divided by for the QP.
-
-    .. math::
-
-        a = \\min(\\hat u, 1), \\qquad \\hat u = \\max\\left(\\frac{\\hat V}{F_{max}},
-        \\frac{\\hat V}{m_s \\omega_1^2 x_{s,max}}, \\frac{\\hat V A}{m_s \\omega_1 Q_{max}}\\right)
-
-    :math:`\\hat u` estimates the unconstrained command's largest utilisation: the
-    moving mass carrying the peak base shear :math:`\\hat V` at the first mode's
-    frequency :math:`\\omega_1` (within a factor of 2 of the optimum's on the paper's
-    example and 1-20-story shear buildings). The QP's variables are scaled for a
-    command near the limits; a weaker record is brought there, exactly in
-    proportion. A stronger one is solved as it is: its command is set by the
-    limits, not by the record.
-    """
-    estimate = _utilization_estimate(problem, shear)
-    if not np.isfinite(estimate) or estimate <= 0.0:
-        return 1.0
-    return min(estimate, 1.0)
-
-
-def _smoothing_scale(problem: Problem, shear: NDArray[np.float64], amplitude: float) -> float | None:
-    """:math:`a_{ref} = \\mathrm{RMS}(V_{ref}) / m_s` [m/s^2] at unit record amplitude."""
-    moving_mass = sum(shaker.moving_mass for shaker in problem.shakers)  # one shaker: its own
-    value = float(np.sqrt(np.mean(shear**2))) / moving_mass / amplitude if shear.size else 0.0
-    return value if value > 0 and np.isfinite(value) else None
-
-
-def _available_memory() -> int:
-    try:
-        with open("/proc/meminfo", encoding="ascii") as stream:
-            for line in stream:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return 2**62
+    return utilization_estimate(problem, reference_base_shear(problem, reference_outputs(problem), model_kind))
 
 
 def _check_memory(problem: Problem, model: DesignModel, post_steps: int) -> int:
@@ -342,7 +258,7 @@ def _check_memory(problem: Problem, model: DesignModel, post_steps: int) -> int:
     nz = model.system.n_states
     segment = problem.design.segment or auto_segment(nz)
     estimate = estimate_memory(n_steps, nz, segment=segment, post_steps=post_steps)
-    budget = MEMORY_SHARE * _available_memory()
+    budget = MEMORY_SHARE * available_memory()
     if estimate <= budget:
         return estimate
     per_step = (estimate - estimate_memory(0, nz, segment=segment)) / max(n_steps, 1)
@@ -361,69 +277,6 @@ def _fitting(warm_start: WarmStart | None, qp: Any) -> WarmStart | None:
         return None
     y = warm_start.y if warm_start.y is not None and np.size(warm_start.y) == qp.n_constraints else None
     return WarmStart(x=warm_start.x, y=y)
-
-
-def _capacities(problem: Problem) -> dict[str, float]:
-    """Capacity of each limited output (``stroke``, ``force``, ``flow``; ``stroke1``, ... with several shakers)."""
-    capacities = {}
-    for index, shaker in enumerate(problem.shakers):
-        tag = shaker_suffix(index, problem.n_shakers)
-        capacities.update({f"stroke{tag}": shaker.stroke, f"force{tag}": shaker.force, f"flow{tag}": shaker.flow})
-    return capacities
-
-
-def _intersample_violations(
-    design_qp: DesignQP,
-    states: NDArray[np.float64],
-    inputs: NDArray[np.float64],
-    fine_factor: int,
-    tolerance: float = 1e-7,
-) -> list[tuple[str, int, float]]:
-    """Inter-sample points to constrain next: every fraction of the steps where
-    an output exceeds its design limit between samples, and of the steps where
-    it sits on the limit at a sample (a peak there may move between samples
-    once constrained), each with its neighbours. Empty when nothing between
-    samples exceeds a limit by more than ``tolerance`` (a fraction of it)."""
-    points = []
-    known = set(design_qp.intersample)
-    fractions = [j / fine_factor for j in range(1, fine_factor)]
-    any_over = False
-    total = states.shape[0] - 1  # N, or N + P with the post-roll (see DesignQP.extended)
-    for name in design_qp.model.limit_outputs:
-        limit = design_qp.design_limits[name]
-        over = np.zeros(total, dtype=bool)
-        for fraction in fractions:
-            values = np.abs(design_qp.intersample_outputs(states, inputs, name, fraction))
-            over |= values > limit * (1 + 1e-7)
-            any_over |= bool(np.any(values > limit * (1 + tolerance)))
-        row, d = design_qp.model.rows(name)
-        at_samples = np.abs(states @ row + (d[0] * inputs if inputs.ndim == 1 else inputs @ d))
-        # Step k's interval ends at sample k; a sample on the limit touches the intervals either side.
-        on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
-        steps = set()
-        for step in np.flatnonzero(over | on_limit) + 1:
-            steps.update(range(max(1, step - _NEIGHBOURS), min(total, step + _NEIGHBOURS) + 1))
-        for step in sorted(steps):
-            for fraction in fractions:
-                point = (name, step, fraction)
-                if point not in known:
-                    points.append(point)
-    return points if any_over else []
-
-
-def _active_intervals(
-    design_qp: DesignQP, values: dict[str, NDArray[np.float64]], times: NDArray[np.float64], amplitude: float
-) -> tuple[ActiveInterval, ...]:
-    intervals = []
-    for name, unit_limit in design_qp.design_limits.items():
-        limit = unit_limit * amplitude
-        trace = values[name]
-        for side, sign in (("upper", 1.0), ("lower", -1.0)):
-            on = sign * trace >= limit * (1 - ACTIVE_FRACTION)
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))
-            for first, past in zip(edges[::2], edges[1::2], strict=True):
-                intervals.append(ActiveInterval(limit_key(name), float(times[first]), float(times[past - 1]), side))
-    return tuple(sorted(intervals, key=lambda interval: interval.start))
 
 
 def _paper_command(
@@ -477,7 +330,7 @@ def _finish(
     amplitude = float(extra["record_amplitude"])
     n = problem.building.n_floors
     dt = problem.design.time_step
-    capacities = {limit_key(name): value for name, value in _capacities(problem).items()}
+    capacities = {limit_key(name): value for name, value in shaker_capacities(problem).items()}
     design_limits = {limit_key(name): value * amplitude for name, value in design_qp.design_limits.items()}
     common: dict[str, Any] = {
         "solver": result.solver,
@@ -572,7 +425,7 @@ def _finish(
     base_x = base_states[:, :n]
     verify_time = time.perf_counter() - verify_start
     nrms = floor_errors(base_x[1:], verification.displacement[1:], base_a[1:], verification.acceleration[1:])
-    active = _active_intervals(design_qp, predicted, times, amplitude) if design_qp.design_limits else ()
+    active = active_intervals(design_qp, predicted, times, amplitude) if design_qp.design_limits else ()
     rate = problem.design.command_rate_limit
     rate_used = float(np.max(np.abs(np.diff(command, axis=0)))) / dt if rate is not None and command.size > 1 else 0.0
     if not accurate(checked):

@@ -59,13 +59,8 @@ from ._models import LIMIT_OUTPUTS, base_response, build_design_model, reference
 from ._plant_fit import fit_plant
 from ._playback import as_recorded, model_outputs
 from ._qp import build_qp, build_tracked_outputs
+from ._setup import post_roll_steps, record_amplitude, reference_base_shear, smoothing_acceleration
 from ._solve import DEFAULT_CHAIN, Chain, accurate, installed_chain, residuals
-from .designer import (
-    _base_shear,
-    _post_steps,
-    _record_amplitude,
-    _smoothing_scale,
-)
 from .verify import LIMIT_KEYS, verify_command
 
 __all__ = [
@@ -380,8 +375,8 @@ def iterate_command(
     # As design_command: the QP at unit record amplitude, the record, the carried
     # errors, the previous command and the limits all divided by a, the rows by the
     # capacities at a = 1 (so the matrices do not depend on the record's scale).
-    shear = _base_shear(problem, reference, model.kind)
-    amplitude = _record_amplitude(problem, shear)
+    shear = reference_base_shear(problem, reference, model.kind)
+    amplitude = record_amplitude(problem, shear)
     unit = problem.scaled(1.0 / amplitude) if amplitude != 1.0 else problem
     # The weights from the unit record (the objective's normalisation), as design_command.
     unit_tracked = build_tracked_outputs(unit, model, reference / amplitude)
@@ -396,8 +391,8 @@ def iterate_command(
         limits={name: value / amplitude for name, value in capacities.items()},
         building_response=reference / amplitude,
         limit_scales={name: value * (1 - margin) for name, value in capacities.items()},
-        post_steps=_post_steps(problem, model, True),
-        smoothing_scale=_smoothing_scale(problem, shear, amplitude),
+        post_steps=post_roll_steps(problem, model, True),
+        smoothing_scale=smoothing_acceleration(problem, shear, amplitude),
         rate_limit=None if rate is None else rate / amplitude,
         rate_scale=None if rate is None else rate * (1 - margin),
         limit_offsets={name: values[1:] for name, values in unit_error.items()},
