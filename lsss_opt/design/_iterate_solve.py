@@ -13,14 +13,11 @@ from ..solvers import SolverResult, WarmStart
 from ._models import LIMIT_OUTPUTS, DesignModel
 from ._qp import DesignQP
 from ._result import CommandDesign, DesignStatus, SolveTry
-from ._setup import ACTIVE_FRACTION, active_intervals
+from ._setup import ACTIVE_FRACTION, NEIGHBOURS, active_intervals
 from ._solve import Chain, polish_inactive, residuals
 from .verify import LIMIT_KEYS, Verification
 
 __all__ = ["as_design", "solve_update"]
-
-#: Steps either side of an inter-sample violation constrained with it.
-_NEIGHBOURS = 3
 
 
 def solve_update(
@@ -96,7 +93,7 @@ def _violations(
         on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
         steps: set[int] = set()
         for step in np.flatnonzero(over | on_limit) + 1:
-            steps.update(range(max(1, step - _NEIGHBOURS), min(total, step + _NEIGHBOURS) + 1))
+            steps.update(range(max(1, step - NEIGHBOURS), min(total, step + NEIGHBOURS) + 1))
         for step in sorted(steps):
             for fraction in fractions:
                 point = (name, step, fraction)
