@@ -254,8 +254,9 @@ class DesignQP:
         """P: post-roll samples whose limits the QP holds."""
         return int(self.post_maps.shape[0] - 1)
 
-    def program(self) -> QuadraticProgram:
-        """The QP with every inter-sample row added so far."""
+    def program(self, *, stages: bool = True) -> QuadraticProgram:
+        """The QP with every inter-sample row added so far (its stage-wise form too unless
+        ``stages`` is false: the robust design's stacked QP has no use for it)."""
         if self._extra_rows:
             rows = sp.vstack([self.base_rows, *self._extra_rows], format="csc")
             bounds = np.concatenate(self._extra_bounds)
@@ -264,8 +265,8 @@ class DesignQP:
             upper = np.concatenate([self.base_upper, bounds - offsets])
         else:
             rows, lower, upper = self.base_rows, self.base_lower, self.base_upper
-        stages = None if self.stage_form is None else self.stage_form.structure(self)
-        return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper, stages=stages)
+        structure = None if self.stage_form is None or not stages else self.stage_form.structure(self)
+        return QuadraticProgram(P=self.hessian, q=self.linear, A=sp.csc_array(rows), l=lower, u=upper, stages=structure)
 
     def extended(
         self, states: NDArray[np.float64], inputs: NDArray[np.float64]
@@ -795,8 +796,10 @@ def command_penalty(n_steps: int, regularization: float, smoothing: float) -> sp
     diagonal = sp.diags(np.concatenate([[0.0], np.full(n_steps, regularization / n_steps)]), format="csr")
     matrix = sp.csr_array(diagonal)
     if smoothing > 0 and n_steps >= 2:
-        second = sp.diags([1.0, -2.0, 1.0], [-1, 0, 1], shape=(n_steps + 1, n_steps + 1), format="lil")
-        second[n_steps, n_steps] = -1.0
+        main = np.full(n_steps + 1, -2.0)
+        main[-1] = -1.0  # u_{N+1} = u_N
+        ones = np.ones(n_steps)
+        second = sp.csr_array(sp.diags([ones, main, ones], [-1, 0, 1], shape=(n_steps + 1, n_steps + 1)))
         matrix = matrix + smoothing * sp.csr_array(second.T @ second)
     return sp.coo_array(sp.triu(matrix, format="coo"))
 

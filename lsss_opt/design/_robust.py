@@ -177,7 +177,7 @@ def design_robust(
         result = outcome.result
         if not outcome.confirmed or result.x is None:
             break
-        if not worst:
+        if not worst and result.solver != "reduced":  # the reduced QP's point is its exact optimum already
             polished = polish_inactive(stacked.program(), result, refinements + 1)
             if polished is not None:
                 better, entry = polished

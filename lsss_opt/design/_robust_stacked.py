@@ -83,6 +83,7 @@ class StackedQP:
             for values, columns in maps
         ]
         self._objective: tuple[sp.csc_array, NDArray[np.float64]] | None = None
+        self._rows: tuple[tuple[int, ...], Any] | None = None
 
     @property
     def n_steps(self) -> int:
@@ -108,10 +109,13 @@ class StackedQP:
     def rows(self) -> tuple[sp.csc_array, NDArray[np.float64], NDArray[np.float64], list[NDArray[np.int64]]]:
         """Every scenario's rows (inter-sample ones included) on the stacked variables, and for each
         scenario the stacked row of each of its rows (-1: dropped, a row on the command alone)."""
+        key = tuple(len(part.intersample) for part in self.parts)  # rows are only ever added between samples
+        if self._rows is not None and self._rows[0] == key:
+            return self._rows[1]
         blocks, lower, upper, row_maps = [], [], [], []
         first = 0
         for index, (part, selector, shared) in enumerate(zip(self.parts, self.selectors, self.shared, strict=True)):
-            program = part.program()
+            program = part.program(stages=False)
             rows = sp.csr_array(program.A)
             keep = np.arange(rows.shape[0])
             if index > 0:
@@ -126,7 +130,9 @@ class StackedQP:
             lower.append(program.l[keep])
             upper.append(program.u[keep])
         matrix = sp.csc_array(sp.vstack(blocks, format="csc"))
-        return matrix, np.concatenate(lower), np.concatenate(upper), row_maps
+        stacked = (matrix, np.concatenate(lower), np.concatenate(upper), row_maps)
+        self._rows = (key, stacked)
+        return stacked
 
     def program(self) -> QuadraticProgram:
         """The mean-objective QP as it stands (no stage-wise form: ``hpipm`` is not used)."""
