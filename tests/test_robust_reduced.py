@@ -63,10 +63,6 @@ def _reduced(problem, uncertainty):
     return stacked, reduced, qp
 
 
-def _objective(qp, x):
-    return float(0.5 * x @ (qp.P @ x + qp.P.T @ x - qp.P.diagonal() * x) + qp.q @ x)
-
-
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_objective_and_rows_in_the_command_alone_are_the_stacked_qps(case):
     problem, uncertainty = _case(*CASES[case])
@@ -80,7 +76,7 @@ def test_objective_and_rows_in_the_command_alone_are_the_stacked_qps(case):
     activity = qp.A @ x
     assert np.max(np.abs(activity[reduced.defining])) <= 1e-9 * max(1.0, float(np.max(np.abs(x))))
     # The stacked objective of the lifted point is the Toeplitz-Gram objective in the command.
-    stacked_value = _objective(qp, x) - _objective(qp, reduced.lift(np.zeros_like(command)))
+    stacked_value = qp.objective(x) - qp.objective(reduced.lift(np.zeros_like(command)))
     reduced_value = 0.5 * command @ reduced._hessian @ command + reduced._linear @ command
     assert reduced_value == pytest.approx(stacked_value, rel=1e-9)
     # Any row of the stacked QP (limits, post-roll, end conditions) as a row on the command.
@@ -109,7 +105,7 @@ def test_the_reduced_optimum_is_the_stacked_qps_and_clarabel_agrees():
     assert np.all(np.where(result.y[rows] > 0, at_upper, at_lower))
     clarabel = solve_qp(qp, solver="clarabel")
     assert accurate(residuals(qp, clarabel))
-    ours, theirs = _objective(qp, result.x), _objective(qp, clarabel.x)
+    ours, theirs = qp.objective(result.x), qp.objective(clarabel.x)
     assert ours == pytest.approx(theirs, rel=1e-3)
     # Weak duality at our KKT point: no point does better than ours by more than its own
     # violations weighted by our multipliers; Clarabel's point (feasible to ~1e-6) is below ours

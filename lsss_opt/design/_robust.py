@@ -51,7 +51,7 @@ from .._uncertainty import Scenario, UncertaintySet, describe
 from ..errors import InputError
 from ..metrics import floor_errors
 from ..problem import Problem
-from ..solvers import QuadraticProgram, SolverResult, Status, WarmStart, solve_qp
+from ..solvers import SolverResult, Status, WarmStart, solve_qp
 from . import _setup
 from . import designer as _designer
 from ._models import base_response, build_design_model
@@ -255,9 +255,8 @@ def _solve_round_reduced(
     on the stacked QP confirm it, else the round goes to the solver chain (:func:`_solve_round`)."""
     from ._robust_reduced import NAME, solve_reduced
 
-    hessian, linear = stacked.objective()
-    rows, lower, upper, row_maps = stacked.rows()
-    qp = QuadraticProgram(P=hessian, q=linear, A=rows, l=lower, u=upper)
+    qp = stacked.program()
+    row_maps = stacked.rows()[3]  # the rows program() stacked, kept until a scenario gains rows
     say(f"solving the robust QP in the command alone (round {round_number})...")
     solved = solve_reduced(reduced, qp, row_maps, say, reduced.working)
     if solved is not None:

@@ -158,7 +158,7 @@ class ReducedQP:
         in every scenario's states)."""
         assert self._factors is not None
         program = self.program
-        gradient = program.P @ x + program.P.T @ x - program.P.diagonal() * x + program.q
+        gradient = program.gradient(x)
         y = y.copy()
         y[self.defining] = 0.0
         residual = gradient + self.matrix.T @ y
@@ -268,8 +268,7 @@ class ReducedQP:
         y[order] = lam * np.concatenate([np.ones(equality_rows.size), sides[equality_rows.size :]])
         x = self.lift(command)
         y = self.multipliers(x, y)
-        gradient = program.P @ x + program.P.T @ x - program.P.diagonal() * x + program.q
-        residual = gradient + self.matrix.T @ y
+        residual = program.gradient(x) + self.matrix.T @ y
         for row, column in zip(fixed_rows, fixed_columns, strict=True):
             y[row] = -residual[column] / self.matrix[row, column]
         seconds = time.perf_counter() - start
@@ -281,7 +280,7 @@ class ReducedQP:
                 raw_status=f"settled after {round_number} rounds ({len(working)} limit rows held)",
                 x=x,
                 y=y,
-                objective=float(0.5 * x @ (program.P @ x + program.P.T @ x - program.P.diagonal() * x) + program.q @ x),
+                objective=program.objective(x),
                 iterations=iterations,
                 setup_time=0.0,
                 solve_time=seconds,

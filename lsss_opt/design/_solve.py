@@ -132,8 +132,7 @@ def residuals(qp: QuadraticProgram, result: SolverResult) -> dict[str, float]:
     primal = float(np.max(np.concatenate([activity - qp.u, qp.l - activity, [0.0]])))
     values = {"primal": primal}
     if result.y is not None:
-        hessian_x = qp.P @ x + qp.P.T @ x - qp.P.diagonal() * x
-        gradient = hessian_x + qp.q
+        gradient = qp.gradient(x)
         stationarity = gradient + qp.A.T @ result.y
         scale = max(float(np.max(np.abs(gradient))), float(np.max(np.abs(qp.q))), 1e-12)
         values["stationarity"] = float(np.max(np.abs(stationarity))) / scale

@@ -187,10 +187,19 @@ class QuadraticProgram:
         """The symmetric P (both triangles) rebuilt from the stored upper triangle."""
         return sp.csc_array(self.P + self.P.T - sp.diags_array(self.P.diagonal(), format="csc"))
 
+    def hessian_times(self, x: ArrayLike) -> NDArray[np.float64]:
+        """:math:`P x` with the symmetric P, from the stored upper triangle (no full copy of P)."""
+        point = np.asarray(x, dtype=np.float64)
+        return self.P @ point + self.P.T @ point - self.P.diagonal() * point
+
+    def gradient(self, x: ArrayLike) -> NDArray[np.float64]:
+        """:math:`P x + q`, the objective's gradient at ``x``."""
+        return self.hessian_times(x) + self.q
+
     def objective(self, x: ArrayLike) -> float:
         """:math:`\\tfrac12 x^T P x + q^T x` at ``x``."""
         point = np.asarray(x, dtype=np.float64)
-        return float(0.5 * point @ (self.full_hessian() @ point) + self.q @ point)
+        return float(0.5 * point @ self.hessian_times(point) + self.q @ point)
 
 
 @dataclass(frozen=True)

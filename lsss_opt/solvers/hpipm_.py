@@ -384,7 +384,7 @@ def _mismatch(qp: QuadraticProgram, stages: StageStructure, problem: _Problem, x
     states = problem.x.reshape(n + 1, nx)
     inputs = problem.u[: n * nu].reshape(n, nu)
     stage_objective = stages.objective(states, inputs)
-    hessian_x = qp.P @ x + qp.P.T @ x - qp.P.diagonal() * x
+    hessian_x = qp.hessian_times(x)
     size = max(abs(0.5 * float(x @ hessian_x)) + abs(float(qp.q @ x)), abs(stage_objective), 1e-300)
     difference = abs(stage_objective - qp.objective(x))
     if difference > 1e-9 * size:
