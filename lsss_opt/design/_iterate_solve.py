@@ -10,10 +10,10 @@ from numpy.typing import NDArray
 
 from ..problem import Problem
 from ..solvers import SolverResult, WarmStart
-from ._models import LIMIT_OUTPUTS, DesignModel
+from ._models import DesignModel
 from ._qp import DesignQP
 from ._result import CommandDesign, DesignStatus, SolveTry
-from ._setup import ACTIVE_FRACTION, NEIGHBOURS, active_intervals
+from ._setup import active_intervals, carried_error, intersample_violations
 from ._solve import Chain, polish_inactive, residuals
 from .verify import LIMIT_KEYS, Verification
 
@@ -66,44 +66,18 @@ def _violations(
     error: dict[str, NDArray[np.float64]],
     fine_factor: int,
 ) -> tuple[list[tuple[str, int, float]], NDArray[np.float64]]:
-    """Inter-sample points to constrain next and their offsets, as the designer
-    chooses them, on the predicted plant: the model's output between samples
-    plus the carried error interpolated linearly. ``states`` and ``inputs`` run
-    over samples 0..N+P (:meth:`DesignQP.extended`); the carried error, known at
-    0..N, is zero after sample N, as :func:`verify_command` takes it."""
-    points: list[tuple[str, int, float]] = []
-    offsets: list[float] = []
-    known = set(design_qp.intersample)
-    fractions = [j / fine_factor for j in range(1, fine_factor)]
-    any_over = False
+    """Inter-sample points to constrain next, as the designer chooses them
+    (:func:`~._setup.intersample_violations`) on the predicted plant (the model's
+    output plus the carried error), and each point's carried error [SI]."""
+    points = intersample_violations(design_qp, states, inputs, fine_factor, error=error)
     total = states.shape[0] - 1  # N + P
     n_steps = design_qp.n_steps
-    for name in LIMIT_OUTPUTS:
-        limit = design_qp.design_limits[name]
-        offset = np.concatenate([error[name], np.zeros(total - n_steps)])
-        over = np.zeros(total, dtype=bool)
-        for fraction in fractions:
-            between = (1.0 - fraction) * offset[:-1] + fraction * offset[1:]
-            between[n_steps:] = 0.0
-            values = design_qp.intersample_outputs(states, inputs, name, fraction) + between
-            over |= np.abs(values) > limit * (1 + 1e-7)
-        any_over |= bool(over.any())
-        row, d = design_qp.model.row(name)
-        at_samples = np.abs(states @ row + d * inputs + offset)
-        on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
-        steps: set[int] = set()
-        for step in np.flatnonzero(over | on_limit) + 1:
-            steps.update(range(max(1, step - NEIGHBOURS), min(total, step + NEIGHBOURS) + 1))
-        for step in sorted(steps):
-            for fraction in fractions:
-                point = (name, step, fraction)
-                if point not in known:
-                    points.append(point)
-                    inside = step <= n_steps
-                    offsets.append((1.0 - fraction) * offset[step - 1] + fraction * offset[step] if inside else 0.0)
-    if not any_over:
-        return [], np.zeros(0)
-    return points, np.array(offsets)
+    offsets = {name: carried_error(error, name, n_steps, total) for name in design_qp.model.limit_outputs}
+    values = [
+        (1.0 - fraction) * offsets[name][step - 1] + fraction * offsets[name][step] if step <= n_steps else 0.0
+        for name, step, fraction in points
+    ]
+    return points, np.array(values)
 
 
 def as_design(

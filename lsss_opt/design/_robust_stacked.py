@@ -170,13 +170,10 @@ def _build_parts(
             unit,
             model,
             tracked,
-            limits={key: value / amplitude for key, value in capacities.items()},
             building_response=reference,
-            limit_scales={key: value * (1 - problem.design.margin) for key, value in capacities.items()},
             post_steps=post_steps,
             smoothing_scale=smoothing_scale,
-            rate_limit=None if rate is None else rate / amplitude,
-            rate_scale=None if rate is None else rate * (1 - problem.design.margin),
+            **_setup.limit_arguments(problem, capacities, amplitude, rate),
         )
         parts.append(part)
         problems.append(scenario_problem)

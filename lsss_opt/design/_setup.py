@@ -8,6 +8,7 @@ Shared by the nominal design (:mod:`.designer`), the robust design (:mod:`._robu
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,7 +27,9 @@ __all__ = [
     "NEIGHBOURS",
     "active_intervals",
     "available_memory",
+    "carried_error",
     "intersample_violations",
+    "limit_arguments",
     "post_roll_steps",
     "record_amplitude",
     "reference_base_shear",
@@ -142,32 +145,59 @@ def shaker_capacities(problem: Problem) -> dict[str, float]:
     return capacities
 
 
+def limit_arguments(
+    problem: Problem, capacities: dict[str, float] | None, amplitude: float, rate: float | None
+) -> dict[str, Any]:
+    """:func:`~._qp.build_qp`'s limit keywords at unit record amplitude: the capacities [SI] and the
+    command's rate bound [input unit/s] divided by the amplitude ``a``, the rows divided by the
+    design limits at a = 1 (so the matrices do not depend on the record's scale); None for none."""
+    margin = problem.design.margin
+    return {
+        "limits": None if capacities is None else {key: value / amplitude for key, value in capacities.items()},
+        "limit_scales": None
+        if capacities is None
+        else {key: value * (1 - margin) for key, value in capacities.items()},
+        "rate_limit": None if rate is None else rate / amplitude,
+        "rate_scale": None if rate is None else rate * (1 - margin),
+    }
+
+
 def intersample_violations(
     design_qp: DesignQP,
     states: NDArray[np.float64],
     inputs: NDArray[np.float64],
     fine_factor: int,
     tolerance: float = 1e-7,
+    error: dict[str, NDArray[np.float64]] | None = None,
 ) -> list[tuple[str, int, float]]:
     """Inter-sample points to constrain next: every fraction of the steps where
     an output exceeds its design limit between samples, and of the steps where
     it sits on the limit at a sample (a peak there may move between samples
     once constrained), each with its neighbours. Empty when nothing between
-    samples exceeds a limit by more than ``tolerance`` (a fraction of it)."""
+    samples exceeds a limit by more than ``tolerance`` (a fraction of it).
+
+    ``states`` and ``inputs`` run over samples 0..N+P (:meth:`~._qp.DesignQP.extended`).
+    ``error``, per limited output, is a carried model error at samples 0..N [SI] added to
+    the model's output, linearly between samples and zero after sample N (the iteration's
+    predicted plant, as :func:`~.verify.verify_command` takes its offsets)."""
     points = []
     known = set(design_qp.intersample)
     fractions = [j / fine_factor for j in range(1, fine_factor)]
     any_over = False
     total = states.shape[0] - 1  # N, or N + P with the post-roll (see DesignQP.extended)
+    n_steps = design_qp.n_steps
     for name in design_qp.model.limit_outputs:
         limit = design_qp.design_limits[name]
+        offset = carried_error(error, name, n_steps, total)
         over = np.zeros(total, dtype=bool)
         for fraction in fractions:
-            values = np.abs(design_qp.intersample_outputs(states, inputs, name, fraction))
+            between = (1.0 - fraction) * offset[:-1] + fraction * offset[1:]
+            between[n_steps:] = 0.0
+            values = np.abs(design_qp.intersample_outputs(states, inputs, name, fraction) + between)
             over |= values > limit * (1 + 1e-7)
             any_over |= bool(np.any(values > limit * (1 + tolerance)))
         row, d = design_qp.model.rows(name)
-        at_samples = np.abs(states @ row + (d[0] * inputs if inputs.ndim == 1 else inputs @ d))
+        at_samples = np.abs(states @ row + (d[0] * inputs if inputs.ndim == 1 else inputs @ d) + offset)
         # Step k's interval ends at sample k; a sample on the limit touches the intervals either side.
         on_limit = at_samples[1:] >= limit * (1 - ACTIVE_FRACTION)
         steps = set()
@@ -179,6 +209,16 @@ def intersample_violations(
                 if point not in known:
                     points.append(point)
     return points if any_over else []
+
+
+def carried_error(
+    error: dict[str, NDArray[np.float64]] | None, name: str, n_steps: int, total: int
+) -> NDArray[np.float64]:
+    """An output's carried model error at samples 0..N+P [SI]: ``error[name]`` (0..N), zero after
+    (and everywhere without one)."""
+    if error is None:
+        return np.zeros(total + 1)
+    return np.concatenate([error[name], np.zeros(total - n_steps)])
 
 
 def active_intervals(

@@ -34,6 +34,7 @@ from ._setup import (
     active_intervals,
     available_memory,
     intersample_violations,
+    limit_arguments,
     post_roll_steps,
     record_amplitude,
     reference_base_shear,
@@ -159,15 +160,10 @@ def design_command(
         unit,
         model,
         tracked,
-        limits=None if capacities is None else {key: value / amplitude for key, value in capacities.items()},
         building_response=reference,
-        limit_scales=None
-        if capacities is None
-        else {key: value * (1 - problem.design.margin) for key, value in capacities.items()},
         post_steps=post_steps,
         smoothing_scale=None if model.kind == "paper" else smoothing_acceleration(problem, shear, amplitude),
-        rate_limit=None if rate is None else rate / amplitude,
-        rate_scale=None if rate is None else rate * (1 - problem.design.margin),
+        **limit_arguments(problem, capacities, amplitude, rate),
     )
     build_time = time.perf_counter() - start
     qp = design_qp.program()

@@ -59,7 +59,13 @@ from ._models import LIMIT_OUTPUTS, base_response, build_design_model, reference
 from ._plant_fit import fit_plant
 from ._playback import as_recorded, model_outputs
 from ._qp import build_qp, build_tracked_outputs
-from ._setup import post_roll_steps, record_amplitude, reference_base_shear, smoothing_acceleration
+from ._setup import (
+    limit_arguments,
+    post_roll_steps,
+    record_amplitude,
+    reference_base_shear,
+    smoothing_acceleration,
+)
 from ._solve import DEFAULT_CHAIN, Chain, accurate, installed_chain, residuals
 from .verify import LIMIT_KEYS, verify_command
 
@@ -382,19 +388,14 @@ def iterate_command(
     unit_tracked = build_tracked_outputs(unit, model, reference / amplitude)
     unit_tracked = dataclasses.replace(unit_tracked, reference=unit_tracked.reference - offsets[1:] / amplitude)
     unit_error = {name: peak_error[name] / amplitude for name in LIMIT_OUTPUTS}
-    margin = problem.design.margin
-    rate = problem.design.command_rate_limit
     design_qp = build_qp(
         unit,
         model,
         unit_tracked,
-        limits={name: value / amplitude for name, value in capacities.items()},
         building_response=reference / amplitude,
-        limit_scales={name: value * (1 - margin) for name, value in capacities.items()},
         post_steps=post_roll_steps(problem, model, True),
         smoothing_scale=smoothing_acceleration(problem, shear, amplitude),
-        rate_limit=None if rate is None else rate / amplitude,
-        rate_scale=None if rate is None else rate * (1 - margin),
+        **limit_arguments(problem, capacities, amplitude, problem.design.command_rate_limit),
         limit_offsets={name: values[1:] for name, values in unit_error.items()},
         change_penalty=change_penalty,
         change_smoothing=change_smoothing,
