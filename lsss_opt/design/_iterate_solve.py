@@ -14,7 +14,7 @@ from ._models import DesignModel
 from ._qp import DesignQP
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._setup import active_intervals, carried_error, intersample_violations
-from ._solve import Chain, polish_inactive, residuals
+from ._solve import Chain, polish_round, residuals
 from .verify import LIMIT_KEYS, Verification
 
 __all__ = ["as_design", "solve_update"]
@@ -38,25 +38,23 @@ def solve_update(
         outcome = chain.solve_round(design_qp, refinements + 1, warm, say)
         tries += outcome.tries
         result = outcome.result
-        solve_time = sum(entry.setup_time + entry.solve_time for entry in tries)
         if not outcome.confirmed or result.x is None:
-            return result, solve_time, tries
-        polished = polish_inactive(design_qp.program(), result, refinements + 1)
-        if polished is not None:  # as design_command: the exact optimum where no limit is active
-            better, entry = polished
-            tries.append(entry)
-            solve_time += entry.setup_time + entry.solve_time
-            if better is not None:
-                say("  no limit active: polished to the exact equality-constrained optimum")
-                result = better
+            return result, _seconds(tries), tries
+        # as design_command: the exact optimum where no limit is active
+        result = polish_round(design_qp.program(), result, refinements + 1, tries, say)
         states, inputs = design_qp.extended(*design_qp.unscale(result.x))
         points, offsets = _violations(design_qp, states, inputs, error, problem.design.fine_factor)
         if not points or refinements >= problem.design.max_refinements:
-            return result, solve_time, tries
+            return result, _seconds(tries), tries
         refinements += 1
         say(f"  a predicted limit is exceeded between samples: constraining {len(points)} inter-sample points")
         design_qp.add_intersample(points, offsets)
         warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
+
+
+def _seconds(tries: list[SolveTry]) -> float:
+    """Set-up and solve time of every try so far [s]."""
+    return sum(entry.setup_time + entry.solve_time for entry in tries)
 
 
 def _violations(

@@ -59,7 +59,7 @@ from ._qp import BASE_MEMORY, DesignQP, auto_segment, estimate_memory
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
 from ._robust_stacked import StackedQP, _build_parts, _seed_intersample, _symmetric, problem_scenarios
-from ._solve import RoundOutcome, accurate, attempts, polish_inactive, residuals
+from ._solve import RoundOutcome, accurate, attempts, polish_round, residuals
 from .verify import Verification, verify_command
 
 __all__ = ["design_robust", "robust_memory"]
@@ -178,13 +178,7 @@ def design_robust(
         if not outcome.confirmed or result.x is None:
             break
         if not worst and result.solver != "reduced":  # the reduced QP's point is its exact optimum already
-            polished = polish_inactive(stacked.program(), result, refinements + 1)
-            if polished is not None:
-                better, entry = polished
-                tries.append(entry)
-                if better is not None:
-                    say("  no limit active on any scenario: polished to the exact equality-constrained optimum")
-                    result = better
+            result = polish_round(stacked.program(), result, refinements + 1, tries, say, " on any scenario")
         added = 0
         pending = []
         for index, part in enumerate(parts):

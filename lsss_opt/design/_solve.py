@@ -29,6 +29,7 @@ __all__ = [
     "attempts",
     "installed_chain",
     "polish_inactive",
+    "polish_round",
     "residuals",
     "settings_backend",
 ]
@@ -216,6 +217,28 @@ class Chain:
 
 #: No inequality row within this fraction of its bound: the optimum is the equality-constrained one.
 _INACTIVE_FRACTION = 0.99
+
+
+def polish_round(
+    qp: QuadraticProgram,
+    result: SolverResult,
+    round_number: int,
+    tries: list[SolveTry],
+    say: Callable[[str], None],
+    where: str = "",
+) -> SolverResult:
+    """:func:`polish_inactive` as every design's round takes it: its try appended to ``tries``,
+    and the exact equality-constrained optimum returned where no limit is active (said, with
+    ``where`` after "no limit active"), else ``result``."""
+    polished = polish_inactive(qp, result, round_number)
+    if polished is None:
+        return result
+    better, entry = polished
+    tries.append(entry)
+    if better is None:
+        return result
+    say(f"  no limit active{where}: polished to the exact equality-constrained optimum")
+    return better
 
 
 def polish_inactive(

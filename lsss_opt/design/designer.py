@@ -50,7 +50,7 @@ from ._solve import (
     accurate,
     attempts,
     installed_chain,
-    polish_inactive,
+    polish_round,
     residuals,
     settings_backend,
 )
@@ -182,13 +182,7 @@ def design_command(
         result = outcome.result
         if not outcome.confirmed or result.x is None or model.continuous is None or capacities is None:
             break
-        polished = polish_inactive(design_qp.program(), result, refinements + 1)
-        if polished is not None:
-            better, entry = polished
-            tries.append(entry)
-            if better is not None:
-                say("  no limit active: polished to the exact equality-constrained optimum")
-                result = better
+        result = polish_round(design_qp.program(), result, refinements + 1, tries, say)
         states, inputs = design_qp.extended(*design_qp.unscale(result.x))
         points = intersample_violations(
             design_qp, states, inputs, problem.design.fine_factor, INTERSAMPLE_SHARE * problem.design.margin
