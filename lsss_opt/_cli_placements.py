@@ -14,8 +14,9 @@ __all__ = ["run_placements"]
 
 def run_placements(args: argparse.Namespace) -> int:
     """Capacity check of every placement; writes ``placements.json`` and ``placements.txt`` to ``--out``."""
-    from .capacity import compare_placements, parse_placements, placements_json
-    from .cli import _check_out, _progress, _write_atomic
+    from ._atomic import write_outputs
+    from .capacity import FIGURE_TITLES, compare_placements, parse_placements, placements_json
+    from .cli import CHECK_OUTPUTS, _check_out, _progress
     from .problem import load_problem
 
     placements = parse_placements(args.placements)
@@ -39,9 +40,12 @@ def run_placements(args: argparse.Namespace) -> int:
         problem, placements, scales=scales, nrms_threshold=args.threshold, solver=args.solver, progress=_progress(args)
     )
     table = comparison.table()
-    out.mkdir(parents=True, exist_ok=True)
-    _write_atomic(out / "placements.json", json.dumps(placements_json(comparison), indent=2) + "\n")
-    _write_atomic(out / "placements.txt", table + "\n")
+    files = {
+        "placements.json": json.dumps(placements_json(comparison), indent=2) + "\n",
+        "placements.txt": table + "\n",
+    }
+    # A single check's report in the same folder would be read as this comparison's.
+    write_outputs(out, files, owned=(*CHECK_OUTPUTS, *FIGURE_TITLES))
     print(table)
     best = comparison.best()
     if best is not None:

@@ -20,6 +20,7 @@ def _run(args: argparse.Namespace) -> int:
         precision=args.precision,
         ramp=args.ramp,
         channels=args.channel,
+        level=args.level,
     )
     print(f"wrote {drive.describe()}")
     for note in drive.signal.notes:
@@ -46,6 +47,12 @@ def add_parser(commands: Any) -> None:
     )
     parser.add_argument(
         "--channel", action="append", metavar="NAME", help="channel name, one a shaker (default: shaker)"
+    )
+    parser.add_argument(
+        "--level",
+        default="100%",
+        metavar="FRACTION",
+        help="play the command at this fraction of its samples, '50%%' or 0.5 (default 100%%); in the file's header",
     )
     parser.add_argument("--out", required=True, metavar="FILE", help="the drive file")
     parser.set_defaults(run=_run)

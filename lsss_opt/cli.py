@@ -19,6 +19,7 @@ from typing import Any, NoReturn
 # imports what its job needs.
 from . import __version__, _campaign_cli, _export_cli  # light: they import their subpackages when run
 from ._atomic import write_atomic as _write_atomic
+from ._atomic import write_outputs
 from ._cli_iterate import add_iterate_parser
 from ._resources import example_problem
 from ._table2_paper import VARIANTS
@@ -30,6 +31,11 @@ __all__ = ["main"]
 
 EXIT_INPUT = 2
 EXIT_FAILED = 3
+#: Every file ``design`` writes in --out; a run removes those it does not write.
+DESIGN_OUTPUTS = ("design.json", "command.csv", "report.html")
+#: Every file ``check`` (and ``check --placements``) writes in --out besides its figures
+#: (capacity.FIGURE_TITLES); likewise.
+CHECK_OUTPUTS = ("report.html", "capacity.json", "placements.json", "placements.txt")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -127,19 +133,16 @@ def _design(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     progress = _progress(args)
     design = design_command(problem, solver=args.solver, progress=progress, **settings)
-    out.mkdir(parents=True, exist_ok=True)
-    stale = out / "command.csv"
+    files: dict[str, str | bytes] = {
+        "design.json": json.dumps(design_report(design, problem, nrms_threshold=args.threshold), indent=2) + "\n"
+    }
     if design.verified:
-        _write_atomic(stale, write_command_csv(design))
-    elif stale.exists():
-        stale.unlink()  # an old command next to a failed design's report would be mistaken for its result
-    report = design_report(design, problem, nrms_threshold=args.threshold)
-    _write_atomic(out / "design.json", json.dumps(report, indent=2) + "\n")
-    written = [out / "design.json"] + ([out / "command.csv"] if design.verified else [])
+        files["command.csv"] = write_command_csv(design)
     if args.report:
         progress("drawing the design report...")
-        _write_atomic(out / "report.html", design.report_html(problem, nrms_threshold=args.threshold))
-        written.append(out / "report.html")
+        files["report.html"] = design.report_html(problem, nrms_threshold=args.threshold)
+    # An earlier run's command or report left beside this run's design.json would be read as this run's.
+    written = write_outputs(out, files, owned=DESIGN_OUTPUTS)
     print(design.message if design.verified else f"{design.status.value}: {design.message}")
     print("wrote " + ", ".join(str(path) for path in written))
     print(fidelity_line(design, args.threshold))  # last: safe to play is not the same as reproducing the record
@@ -151,7 +154,7 @@ def _check(args: argparse.Namespace) -> int:
         from ._cli_placements import run_placements
 
         return run_placements(args)
-    from .capacity import capacity_json, check_capacity, report_figures, report_html
+    from .capacity import FIGURE_TITLES, capacity_json, check_capacity, report_figures, report_html
     from .design import read_command_samples
     from .problem import load_problem
 
@@ -187,11 +190,8 @@ def _check(args: argparse.Namespace) -> int:
     progress("drawing the figures...")
     figures = report_figures(report)
     page = report_html(report, figures)
-    out.mkdir(parents=True, exist_ok=True)
-    for name, data in figures.items():
-        _write_atomic(out / name, data)
-    _write_atomic(out / "capacity.json", json.dumps(capacity_json(report), indent=2) + "\n")
-    _write_atomic(out / "report.html", page)
+    files = {**figures, "capacity.json": json.dumps(capacity_json(report), indent=2) + "\n", "report.html": page}
+    write_outputs(out, files, owned=(*CHECK_OUTPUTS, *FIGURE_TITLES))
     print("\n".join(report.summary))
     print(f"wrote {out / 'report.html'}, {out / 'capacity.json'} and {len(figures)} figures")
     return 0

@@ -62,7 +62,8 @@ def test_least_squares_command_needs_twice_the_stroke(paper_problem, demands):
     assert least.verification.peaks["stroke_m"] == pytest.approx(peak, rel=0.01)
     assert least.binding == "stroke_m"
     assert 1.7 < least.verification.utilization["stroke_m"] < 2.4  # NOTES.md: about 0.75 m on +/-0.381 m
-    assert least.max_scale == pytest.approx(0.15 * 0.381 / peak, rel=0.01)
+    # At the design limit, capacity x (1 - margin), as the constrained design's own curve.
+    assert least.max_scale == pytest.approx(0.15 * 0.381 * (1 - paper_problem.design.margin) / peak, rel=0.01)
     # It ends off centre: low-frequency content costs the fit nothing (NOTES.md: about 9 cm).
     assert 0.05 < abs(least.command[-1]) < 0.15
 
@@ -71,11 +72,12 @@ def test_least_squares_command_needs_twice_the_stroke(paper_problem, demands):
 def test_max_scale_is_scale_over_largest_utilisation(paper_problem, demands, method):
     demand = demands[method]
     largest = max(demand.verification.utilization.values())
-    assert demand.max_scale == pytest.approx(paper_problem.scale / largest, rel=1e-6)
-    # Linear in the scale: the command scaled to max_scale just fits.
+    allowed = 1 - paper_problem.design.margin
+    assert demand.max_scale == pytest.approx(paper_problem.scale * allowed / largest, rel=1e-6)
+    # Linear in the scale: the command scaled to max_scale just reaches the design limit.
     scaled = paper_method_demands(paper_problem.at_scale(demand.max_scale))[method] if method == "tfm" else None
     if scaled is not None:
-        assert max(scaled.verification.utilization.values()) == pytest.approx(1.0, rel=1e-6)
+        assert max(scaled.verification.utilization.values()) == pytest.approx(allowed, rel=1e-6)
 
 
 def test_csi_correction_reduces_force_demand(demands):

@@ -140,8 +140,8 @@ def test_csv_columns(run, tmp_path):
     folder = run[0]
     out = tmp_path / "drive.csv"
     export_drive(folder / "command.csv", out, format="csv", rate=200, unit="in")
-    table = np.loadtxt(out, delimiter=",", skiprows=1)
-    assert out.read_text().splitlines()[0] == "time_s,shaker_in"
+    table = np.loadtxt(out, delimiter=",", skiprows=2)
+    assert out.read_text().splitlines()[:2] == ["# level 1.0: 100 % of the designed command", "time_s,shaker_in"]
     assert np.allclose(np.diff(table[:, 0]), 1 / 200, rtol=1e-9, atol=0)
     expected = _expected(folder, 200.0) / 0.0254
     assert np.max(np.abs(table[:, 1] - expected)) <= 1e-9 * np.max(np.abs(expected))

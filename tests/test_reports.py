@@ -35,9 +35,9 @@ def demands(paper_problem):
 
 @pytest.fixture(scope="module")
 def fitted_least_squares(paper_problem, demands):
-    """The paper's least-squares command scaled down until it fits: not the package's design."""
+    """The paper's least-squares command scaled down to 0.97 of the stroke capacity: not the package's design."""
     least = demands["least_squares"]
-    return least.command * (least.max_scale / paper_problem.scale) * 0.97
+    return least.command * 0.97 / least.verification.utilization["stroke_m"]
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +79,7 @@ def test_given_command_report_is_about_that_command(paper_problem, fitted_least_
     x_ref, a_ref = _independent_base_response(paper_problem)
     nrms = np.sqrt(np.sum((played.displacement[1:] - x_ref[1:]) ** 2, axis=0) / np.sum(x_ref[1:] ** 2, axis=0))
     line = report.summary[1]
-    assert "scaled least-squares command" in line and "fits every limit" in line
+    assert "scaled least-squares command" in line and "fits every design limit (0.98 of capacity" in line
     assert f"stroke {played.peaks['stroke_m']:.3f} m at {played.peak_times['stroke_m']:.2f} s" in line
     assert f"force {played.peaks['force_n'] / 1000:.1f} kN" in line
     assert f"oil flow {played.peaks['flow_m3_s'] * 60000:.0f} lpm" in line
@@ -89,7 +89,8 @@ def test_given_command_report_is_about_that_command(paper_problem, fitted_least_
     assert report.command_nrms["a1"] == pytest.approx(acc[0], rel=1e-3)
     # Scaled with the record its NRMS does not change: reproducible up to where it fits, or at no scale.
     if np.max(nrms) <= report.nrms_threshold:
-        fits = paper_problem.scale / max(played.utilization.values())
+        # One margin everywhere: the scale at which it reaches the design limit, not the capacity.
+        fits = paper_problem.scale * (1 - paper_problem.design.margin) / max(played.utilization.values())
         assert report.max_reproducible_scale == pytest.approx(fits, rel=1e-6)
         assert report.stopped_by == "capacity"
     else:

@@ -17,6 +17,7 @@ _EXPORTS: dict[str, str] = {
     "CheckedCommand": "_types",
     "CurvePoint": "_types",
     "EnvelopeDemand": "_envelope",
+    "FIGURE_TITLES": "_figures",
     "MethodDemand": "_demand",
     "Placement": "_placements",
     "PlacementComparison": "_placements",
@@ -34,6 +35,7 @@ _EXPORTS: dict[str, str] = {
 }
 
 __all__ = [
+    "FIGURE_TITLES",
     "CapacityReport",
     "CheckedCommand",
     "CurvePoint",
@@ -60,7 +62,7 @@ if TYPE_CHECKING:
     from ._check import capacity_json, check_capacity
     from ._demand import MethodDemand, paper_method_demands
     from ._envelope import EnvelopeDemand, capacity_lines, envelope_demand
-    from ._figures import envelope_demands, report_figures
+    from ._figures import FIGURE_TITLES, envelope_demands, report_figures
     from ._html import report_html
     from ._placements import Placement, PlacementComparison, compare_placements, parse_placements, placements_json
     from ._types import CapacityReport, CheckedCommand, CurvePoint

@@ -90,12 +90,13 @@ def _design_point(scale: float, design: CommandDesign, margin: float) -> CurvePo
     )
 
 
-def _scaled_point(scale: float, reference: float, demand: MethodDemand, nrms_max: float) -> CurvePoint:
+def _scaled_point(scale: float, reference: float, demand: MethodDemand, nrms_max: float, margin: float) -> CurvePoint:
     # The coupled model is linear: the command scaled with the record scales every peak.
     factor = scale / reference
     verification = demand.verification
     utilization = {key: value * factor for key, value in verification.utilization.items()}
-    fits = all(value <= 1 + 1e-6 for value in utilization.values())
+    # Held to the design limit, capacity x (1 - margin), as the constrained design's curve is.
+    fits = all(value <= (1 - margin) * (1 + 1e-6) for value in utilization.values())
     return CurvePoint(
         scale,
         nrms_max,
@@ -134,7 +135,7 @@ def check_capacity(
     scales
         Record scales for the capacity curve [-]; default: 10 scales up to where
         the constrained design's fidelity passes ``nrms_threshold`` (a given
-        command: up to twice the scale at which it fits every limit).
+        command: up to twice the scale at which it fits every design limit).
     nrms_threshold
         Largest acceptable per-floor displacement NRMS [-], > 0.
     solver
@@ -249,7 +250,8 @@ def _given_curve(
     fits = demand.max_scale or problem.scale
     grid = set(scales) if scales is not None else {_rounded(s) for s in np.linspace(0.2 * fits, 2 * fits, 10)}
     grid |= {_rounded(problem.scale), _rounded(fits)}
-    curve = tuple(_scaled_point(s, problem.scale, demand, nrms_max) for s in sorted(grid))
+    margin = problem.design.margin
+    curve = tuple(_scaled_point(s, problem.scale, demand, nrms_max, margin) for s in sorted(grid))
     return curve, (fits if nrms_max <= threshold else None)
 
 

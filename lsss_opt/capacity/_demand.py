@@ -15,8 +15,9 @@ actuation. From it:
 
 Each command is played through the continuous coupled model by
 :func:`~lsss_opt.design.verify_command`; the response is linear in the record's
-scale, so the largest scale at which a command fits every limit is exact:
-(scale of the problem) / (largest utilisation).
+scale, so the largest scale at which a command fits every design limit is exact:
+(scale of the problem) x (1 - margin) / (largest utilisation), the same design limits
+(capacity x (1 - margin)) the constrained design is held to.
 """
 
 from __future__ import annotations
@@ -55,8 +56,9 @@ class MethodDemand:
     binding : str
         The limit with the largest utilisation.
     max_scale : float or None
-        Largest record scale at which the command fits every limit [-]; None for
-        the constrained design (not linear in the scale).
+        Largest record scale at which the command fits every design limit,
+        capacity x (1 - margin), the constrained design's own [-]; None for the
+        constrained design (not linear in the scale).
     notes : tuple of str
         How the command was made.
     """
@@ -85,7 +87,9 @@ def _play(
     )
     binding = max(verification.utilization, key=verification.utilization.get)
     largest = verification.utilization[binding]
-    max_scale = problem.scale / largest if linear and largest > 0 else None
+    # One margin everywhere: a scale is found at the design limit, as the constrained design's curve is.
+    allowed = 1.0 - problem.design.margin
+    max_scale = problem.scale * allowed / largest if linear and largest > 0 else None
     return MethodDemand(method, command, verification, binding, max_scale, notes)
 
 

@@ -109,7 +109,8 @@ design step {problem.design.time_step:g} s. This report is about {about}.</p>
 <h2>Demand against the limits</h2>
 <p class="note">Peaks from the continuous coupled model on a grid {problem.design.fine_factor}x finer than the design
 step, with the time of each peak; "of capacity" = peak / capacity (red above 1); "fits up to scale" = the largest
-record scale at which the command fits every limit (exact: the response is linear in the scale). Force
+record scale at which the command fits every design limit, capacity x (1 - margin) = {1 - problem.design.margin:.3g}
+of capacity, the limit every design is held to (exact: the response is linear in the scale). Force
 F = m_s xdd_sa.</p>
 {demand_table}
 <h2>Fidelity of the {html.escape(checked.label)}</h2>

@@ -116,21 +116,23 @@ def summary_lines(
     """``(stopped_by, lines)``: what stops it above the largest reproducible scale,
     and the summary's sentences."""
     lines = []
+    allowed = 1.0 - problem.design.margin
+    within = f"every design limit ({allowed:.3g} of capacity, margin {problem.design.margin:g})"
     least = methods["least_squares"]
     use = least.verification.utilization[least.binding]
     verdict = "exceeds" if use > 1 else "fits"
     lines.append(
         f"The paper's least-squares command {verdict} {_whose(least.binding)}{limit_word(least.binding)} limit at scale"
-        f" {problem.scale:g} ({use:.2f} of capacity); it fits every limit up to scale {least.max_scale:.4g}."
+        f" {problem.scale:g} ({use:.2f} of capacity); it fits {within} up to scale {least.max_scale:.4g}."
     )
     verification = checked.verification
     if checked.given:
-        over = [k for k, v in verification.utilization.items() if v > 1 + 1e-6]
+        over = [k for k, v in verification.utilization.items() if v > allowed * (1 + 1e-6)]
         peaks = ", ".join(
             peak_text(k, verification.peaks[k], verification.peak_times[k], verification.utilization[k])
             for k in verification.limits
         )
-        fits = f"exceeds {_limits(over)}" if over else "fits every limit"
+        fits = f"exceeds {_limits(over)} (the design limit: {allowed:.3g} of capacity)" if over else f"fits {within}"
         lines.append(
             f"The {checked.label} at scale {problem.scale:g} {fits}: {peaks}. Largest displacement NRMS"
             f" {checked.nrms_max:.3f} (unconstrained optimum {unconstrained_max:.3f})."
@@ -153,14 +155,14 @@ def summary_lines(
             stopped_by = "fidelity"
             lines.append(
                 f"Fidelity stops it at every scale: scaled with the record, its NRMS stays {checked.nrms_max:.3f}"
-                f" > {threshold}; it would fit every limit up to scale {scale_fits:.4g}."
+                f" > {threshold}; it would fit {within} up to scale {scale_fits:.4g}."
             )
         else:
             stopped_by = "capacity"
             lines.append(
                 f"Largest reproducible scale (displacement NRMS <= {threshold}): {best:.4g}, the command scaled with"
-                f" the record; the {limit_word(binding)} capacity stops it there (the response is linear in the"
-                " scale and its NRMS does not change)."
+                f" the record; the {limit_word(binding)} design limit ({allowed:.3g} of capacity) stops it there (the"
+                " response is linear in the scale and its NRMS does not change)."
             )
     elif unconstrained_max > threshold:
         stopped_by = "fidelity"

@@ -27,7 +27,7 @@ class CurvePoint:
         None when no verified command was made.
     status : str
         The design's status (for a given command: ``verified`` when it fits every
-        limit at that scale, else ``limits_exceeded``).
+        design limit, capacity x (1 - margin), at that scale, else ``limits_exceeded``).
     binding : tuple of str
         Limits the command sits on (a design: within 0.1 % of its design limit;
         a given command: its largest utilisation), e.g. ``("stroke_m",)``.
@@ -72,7 +72,8 @@ class CheckedCommand:
         Base-excitation responses (N+1, n) [m], [m/s^2].
     max_scale : float or None
         A given command: the largest record scale at which it, scaled with the
-        record, fits every limit (exact: linear) [-]; None for the design.
+        record, fits every design limit, capacity x (1 - margin), as the
+        constrained design's curve does (exact: linear) [-]; None for the design.
     """
 
     label: str

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import replace_into
+from .._level import level_text, parse_level
 from ..errors import InputError
 from ._signal import DriveSignal, drive_signal, read_command_csv
 
@@ -20,6 +21,8 @@ FORMATS = {"rpc3": ("int16", "float32"), "mat": ("float64", "float32", "int16"),
 
 #: Largest count of a 16-bit channel, as RPC III files write it (``INT_FULL_SCALE``).
 INT16_FULL_SCALE = 2**15 - 16
+#: RPC III header key of the play level, a fraction of the designed command (keys are at most 32 characters).
+RPC_LEVEL_KEY = "LSSS.LEVEL"
 
 
 @dataclass(frozen=True)
@@ -57,8 +60,9 @@ class DriveFile:
             else self.precision
         )
         return (
-            f"{self.path}: {self.format}, {len(signal.channels)} channel(s) {names} in {signal.unit},"
-            f" {signal.samples.shape[0]} samples at {signal.rate:g} Hz ({resolution})"
+            f"{self.path}: {self.format} drive, {len(signal.channels)} channel(s) {names} in {signal.unit},"
+            f" {signal.samples.shape[0]} samples at {signal.rate:g} Hz ({resolution}),"
+            f" level {level_text(signal.level)} of the designed command"
         )
 
 
@@ -81,10 +85,16 @@ def _rpc3(signal: DriveSignal, path: Path, precision: str) -> None:
         for i, name in enumerate(signal.channels)
     ]
     rpc3_module.progressbar = False  # its tqdm bar would write to our stderr
+    # A drive, not a response (rpc3-file's default): a controller loads it to play it.
+    header = {"TIME_TYPE": "DRIVE", RPC_LEVEL_KEY: repr(signal.level)}
     replace_into(
         path,
         lambda temporary: rpc3.write(
-            str(temporary), channels, datatype=int if precision == "int16" else float, overwrite=True
+            str(temporary),
+            channels,
+            datatype=int if precision == "int16" else float,
+            overwrite=True,
+            extra_params=header,
         ),
         suffix=".rpc",
     )
@@ -107,6 +117,7 @@ def _mat(signal: DriveSignal, path: Path, precision: str, count_size: tuple[floa
         "units": np.array([signal.unit] * len(signal.channels), dtype=object),
         "rate_hz": float(signal.rate),
         "time_step_s": 1.0 / signal.rate,
+        "level": float(signal.level),
         "description": "drive = command (one column a channel) at t = k / rate_hz; value = drive * scale [unit]",
     }
     replace_into(path, lambda temporary: scipy.io.savemat(str(temporary), content, oned_as="column"), suffix=".mat")
@@ -114,6 +125,7 @@ def _mat(signal: DriveSignal, path: Path, precision: str, count_size: tuple[floa
 
 def _csv(signal: DriveSignal, path: Path) -> None:
     buffer = io.StringIO()
+    buffer.write(f"# level {signal.level!r}: {level_text(signal.level)} of the designed command\n")
     buffer.write(",".join(["time_s", *(f"{name}_{signal.unit}" for name in signal.channels)]) + "\n")
     np.savetxt(buffer, np.column_stack([signal.time, signal.samples]), delimiter=",", fmt="%.10g")
     replace_into(path, lambda temporary: temporary.write_text(buffer.getvalue(), encoding="utf-8"), suffix=".csv")
@@ -139,9 +151,10 @@ def write_drive(signal: DriveSignal, path: str | Path, *, format: str, precision
         The file (replaced if it exists; written whole or not at all).
     format
         ``rpc3`` (MTS time history: channel names in ``DESC.CHAN_i``, units in
-        ``UNITS.CHAN_i``, ``DELTA_T`` = 1 / rate), ``mat`` (variables ``drive``,
-        ``scale``, ``channels``, ``unit``, ``rate_hz``) or ``csv`` (``time_s`` and
-        one column a channel, named ``<channel>_<unit>``).
+        ``UNITS.CHAN_i``, ``DELTA_T`` = 1 / rate, ``TIME_TYPE = DRIVE``, the level
+        in ``LSSS.LEVEL``), ``mat`` (variables ``drive``, ``scale``, ``channels``,
+        ``unit``, ``rate_hz``, ``level``) or ``csv`` (a ``# level`` comment line,
+        then ``time_s`` and one column a channel, named ``<channel>_<unit>``).
     precision
         rpc3: ``int16`` (default, RPC III's 16-bit counts, one count = the
         channel's peak / 32752) or ``float32``; mat: ``float64`` (default),
@@ -173,13 +186,15 @@ def export_drive(
     precision: str | None = None,
     ramp: float = 0.0,
     channels: Sequence[str] | None = None,
+    level: float | str = 1.0,
 ) -> DriveFile:
     """A designed ``command.csv`` as a drive file at a controller's rate.
 
-    See :func:`drive_signal` (resampling, unit, ramp) and :func:`write_drive`
+    See :func:`drive_signal` (resampling, unit, ramp, level) and :func:`write_drive`
     (formats, precisions). Every input is checked before the file is written.
     """
     _check_format(format, precision)
+    parse_level(level)  # before the file is read
     time_step, commands = read_command_csv(command_csv)
-    signal = drive_signal(commands, time_step, rate=rate, unit=unit, ramp=ramp, channels=channels)
+    signal = drive_signal(commands, time_step, rate=rate, unit=unit, ramp=ramp, channels=channels, level=level)
     return write_drive(signal, out, format=format, precision=precision)

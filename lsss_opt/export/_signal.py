@@ -47,6 +47,9 @@ class DriveSignal:
     ramp_in, ramp_out : float
         Cosine ramps added before and after the designed command [s]; zero
         where the command is at rest there (by design it is at both ends).
+    level : float
+        Fraction of the designed command the samples are, 0 < level <= 1 [-]
+        (1: the design itself; 0.5: a 50 % trial run).
     notes : tuple of str
         What was done, in sentences.
     """
@@ -59,6 +62,7 @@ class DriveSignal:
     ramp_in: float
     ramp_out: float
     notes: tuple[str, ...]
+    level: float = 1.0
 
     @property
     def time(self) -> NDArray[np.float64]:
@@ -104,6 +108,7 @@ def drive_signal(
     unit: str = "m",
     ramp: float = 0.0,
     channels: Sequence[str] | None = None,
+    level: float | str = 1.0,
 ) -> DriveSignal:
     """Resample designed commands to a controller's rate, as the design plays them.
 
@@ -125,6 +130,9 @@ def drive_signal(
         it gets none).
     channels
         Channel names (default: the mapping's keys, or ``shaker``, ``shaker2``...).
+    level
+        Fraction of the designed command to play, 0 < level <= 1 [-]
+        (``"50%"`` or 0.5 for a trial run at half scale): every sample times it.
 
     Notes
     -----
@@ -159,6 +167,10 @@ def drive_signal(
         )
     if not (isinstance(ramp, (int, float)) and math.isfinite(ramp) and ramp >= 0):
         raise InputError("--ramp", f"got {ramp!r}; expected a ramp length >= 0 s")
+    from .._level import level_text, parse_level
+
+    level = parse_level(level)
+    columns = columns * level
     end = design_time_step * (columns.shape[0] - 1)
     count = math.ceil(end * rate - 1e-9) + 1
     times = np.arange(count) / rate
@@ -168,6 +180,8 @@ def drive_signal(
         f"resampled from {design_rate:g} Hz to {rate:g} Hz by linear interpolation between the design's samples,"
         " as the design assumes the controller plays them"
     ]
+    if level != 1.0:
+        notes.append(f"played at {level_text(level)} of the designed command (every sample times {level:g})")
     ratio = rate * design_time_step
     if abs(ratio - round(ratio)) > 1e-9 * ratio:
         # Between whole-multiple samples the two piecewise-linear functions are one; otherwise the
@@ -204,4 +218,5 @@ def drive_signal(
         ramp_in=ramp_in,
         ramp_out=ramp_out,
         notes=tuple(notes),
+        level=level,
     )

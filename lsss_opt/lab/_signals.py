@@ -174,6 +174,16 @@ class Command:
         """Time from the first to the last sample [s]."""
         return (self.samples.size - 1) * self.time_step
 
+    def at_level(self, level: float) -> Command:
+        """The command played at ``level`` times its samples, 0 < level <= 1 [-]
+        (a trial run below full scale)."""
+        from .._level import level_text, parse_level
+
+        level = parse_level(level, field="level")
+        if level == 1.0:
+            return self
+        return Command(self.samples * level, self.time_step, source=f"{self.source} at {level_text(level)}")
+
     @classmethod
     def from_csv(cls, path: str | Path) -> Command:
         """The ``xc_m`` column of a ``command.csv`` written by ``lsss-opt design``."""

@@ -49,6 +49,11 @@ def add_parser(commands: Any) -> None:
     kind.add_argument("--sweep", metavar="LEVEL", help="log sine sweep of the command, amplitude [m]")
     kind.add_argument("--command", metavar="command.csv", help="play this command (from lsss-opt design)")
     parser.add_argument(
+        "--level",
+        metavar="FRACTION",
+        help="with --command: play it at this fraction of its samples, '50%%' or 0.5 (default 100 %%)",
+    )
+    parser.add_argument(
         "--band",
         metavar="LOW,HIGH",
         help="excitation band, e.g. '0.5 Hz,30 Hz' (default 0.2-30 Hz ambient, 0.5-30 shaker)",
@@ -134,6 +139,13 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError(f"--{option.replace('_', '-')}", "is for --ambient tests")
         if args.with_shaker:
             raise InputError("--with-shaker", "is for --ambient tests (shaker tests always have the shaker)")
+    level = None
+    if args.level is not None:
+        from .._level import parse_level
+
+        if not args.command:
+            raise InputError("--level", "is for --command (a fraction of a designed command)")
+        level = parse_level(args.level)
     if args.command and args.band:
         raise InputError("--band", "a --command has no band of its own; leave --band out")
     if args.duration is None and not args.command:
@@ -163,6 +175,8 @@ def run(args: argparse.Namespace) -> int:
         excitation = ShakerSweep(_quantity(args.sweep, "displacement", "--sweep"), _band(args.band, (0.5, 30.0)))
     else:
         excitation = Command.from_csv(args.command)
+        if level is not None:
+            excitation = excitation.at_level(level)
     noise_floor: dict[str, float] = {}
     for text in args.noise_floor or []:
         from ..recording import unit_kind
