@@ -5,12 +5,15 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .._atomic import write_atomic
+from .._atomic import write_outputs
 from ..errors import InputError
 from ._report import identification_figures, identification_html
 from ._result import ModalIdentification
 
-__all__ = ["write_identification"]
+__all__ = ["IDENTIFY_OUTPUTS", "write_identification"]
+
+#: Every file an identification writes in its folder; a run removes those it does not write.
+IDENTIFY_OUTPUTS = ("building.toml", "identification.json", "report.html")
 
 
 def write_identification(result: ModalIdentification, out: str | Path, *, source: str = "") -> list[Path]:
@@ -39,15 +42,7 @@ def write_identification(result: ModalIdentification, out: str | Path, *, source
         data["notes"].append(reason)
     figures = identification_figures(result)
     page = identification_html(result, figures, source=source)
-    folder.mkdir(parents=True, exist_ok=True)
-    written = []
-    building = folder / "building.toml"
-    if toml is not None:
-        write_atomic(building, toml)
-        written.append(building)
-    elif building.exists():
-        building.unlink()  # an old model next to this identification would be mistaken for its result
-    write_atomic(folder / "identification.json", json.dumps(data, indent=2) + "\n")
-    write_atomic(folder / "report.html", page)
-    written += [folder / "identification.json", folder / "report.html"]
-    return written
+    files = {} if toml is None else {"building.toml": toml}
+    files.update({"identification.json": json.dumps(data, indent=2) + "\n", "report.html": page})
+    # An old model next to this identification would be mistaken for its result: write_outputs removes it.
+    return write_outputs(folder, files, owned=IDENTIFY_OUTPUTS)
