@@ -1,0 +1,315 @@
+"""Fidelity as earthquake engineers score it: floor response spectra, peak ratios and story drifts.
+
+A reproduced motion is judged by more than one RMS number. For each floor this
+module gives the 5 %-damped pseudo-acceleration response spectrum of the
+reproduced absolute floor acceleration against the target's (the floor response
+spectrum nonstructural components are designed to), the share of spectral
+ordinates outside a tolerance band, the peak floor acceleration ratio, and the
+peak and residual story drifts (the quantities damage is judged by).
+
+The spectra are exact for a floor motion linear between its samples (the
+first-order-hold discretisation of each oscillator, Nigam and Jennings' 1969
+recursion written as a state-space step), checked against closed forms and
+``scipy.signal.lsim`` in the tests.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InputError
+
+__all__ = [
+    "DEFAULT_PERIODS",
+    "FloorScore",
+    "Scorecard",
+    "pseudo_acceleration_spectrum",
+    "score_floors",
+]
+
+#: Oscillator periods of the spectra [s]: 0.05-10 s, 60 log-spaced.
+DEFAULT_PERIODS = np.geomspace(0.05, 10.0, 60)
+#: Damping ratio of the spectra's oscillators [-].
+SPECTRUM_DAMPING = 0.05
+#: Tolerance bands of the spectral ordinates, as fractions of the target's [-].
+BANDS = (0.10, 0.20)
+
+
+def _oscillator_steps(
+    periods: NDArray[np.float64], damping: float, time_step: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Exact one-step maps of ``u'' + 2 z w u' + w^2 u = -a(t)`` for ``a`` linear over the step.
+
+    Returns ``(A, B0, B1)``, shapes (P, 2, 2), (P, 2), (P, 2): ``s_{k+1} = A s_k + B0 a_k + B1 a_{k+1}``
+    with ``s = (u, u')``, from the matrix exponential of the augmented system (first-order hold).
+    """
+    from scipy.linalg import expm
+
+    a_matrices = np.empty((periods.size, 2, 2))
+    b0 = np.empty((periods.size, 2))
+    b1 = np.empty((periods.size, 2))
+    for index, period in enumerate(periods):
+        omega = 2.0 * np.pi / period
+        system = np.array([[0.0, 1.0], [-(omega**2), -2.0 * damping * omega]])
+        # States (u, u', a, a'): a' is the step's constant slope, so a(t) = a_k + t (a_{k+1} - a_k) / dt.
+        augmented = np.zeros((4, 4))
+        augmented[:2, :2] = system
+        augmented[1, 2] = -1.0
+        augmented[2, 3] = 1.0
+        step = expm(augmented * time_step)
+        a_matrices[index] = step[:2, :2]
+        from_value, from_slope = step[:2, 2], step[:2, 3]
+        # a_k enters as the value, (a_{k+1} - a_k) / dt as the slope.
+        b0[index] = from_value - from_slope / time_step
+        b1[index] = from_slope / time_step
+    return a_matrices, b0, b1
+
+
+def pseudo_acceleration_spectrum(
+    acceleration: ArrayLike,
+    time_step: float,
+    *,
+    periods: ArrayLike | None = None,
+    damping: float = SPECTRUM_DAMPING,
+) -> NDArray[np.float64]:
+    """Pseudo-acceleration response spectrum of an acceleration history.
+
+    .. math::
+
+        S_a(T) = \\omega^2 \\max_t |u(t)|, \\qquad
+        \\ddot u + 2 \\zeta \\omega \\dot u + \\omega^2 u = -a(t), \\quad \\omega = 2 \\pi / T,
+
+    the oscillator starting at rest and ``a`` linear between its samples (exact).
+
+    Parameters
+    ----------
+    acceleration
+        Base (or floor) absolute acceleration at ``k * time_step``, (N,) or (N, m) for m histories [m/s^2].
+    time_step
+        Sample spacing [s].
+    periods
+        Oscillator periods [s] (default :data:`DEFAULT_PERIODS`, 0.05-10 s).
+    damping
+        Oscillator damping ratio [-] (default 0.05).
+
+    Returns
+    -------
+    ndarray
+        (P,) or (P, m) spectral pseudo-accelerations [m/s^2].
+    """
+    values = np.asarray(acceleration, dtype=float)
+    single = values.ndim == 1
+    values = values[:, None] if single else values
+    chosen = DEFAULT_PERIODS if periods is None else np.asarray(periods, dtype=float).reshape(-1)
+    if values.ndim != 2 or values.shape[0] < 2 or not np.all(np.isfinite(values)):
+        raise InputError("acceleration", f"got shape {np.shape(acceleration)}; expected (N,) or (N, m) finite samples")
+    if not (np.isfinite(time_step) and time_step > 0):
+        raise InputError("time_step", f"got {time_step!r}; expected a positive step [s]")
+    if chosen.size == 0 or not np.all(np.isfinite(chosen) & (chosen > 0)):
+        raise InputError("periods", "expected positive finite oscillator periods [s]")
+    if not (np.isfinite(damping) and 0 <= damping < 1):
+        raise InputError("damping", f"got {damping!r}; expected a damping ratio in [0, 1)")
+    from scipy.signal import lfilter, ss2tf
+
+    a_matrices, b0, b1 = _oscillator_steps(chosen, damping, time_step)
+    steps = np.arange(values.shape[0])
+    peak = np.zeros((chosen.size, values.shape[1]))
+    for index in range(chosen.size):
+        a_step, first, second = a_matrices[index], b0[index], b1[index]
+        # s_{k+1} = A s_k + B0 a_k + B1 a_{k+1} with r_k = s_k - B1 a_k becomes a standard
+        # r_{k+1} = A r_k + (A B1 + B0) a_k, u_k = r_k[0] + B1[0] a_k: a recursive filter
+        # from rest plus the free response of r_0 = -B1 a_0 (the oscillator itself starts at rest).
+        numerator, denominator = ss2tf(a_step, (a_step @ second + first)[:, None], np.array([[1.0, 0.0]]),
+                                       np.array([[second[0]]]))  # fmt: skip
+        forced = lfilter(numerator[0], denominator, values, axis=0)
+        eigenvalues, vectors = np.linalg.eig(a_step)
+        weights = np.linalg.solve(vectors, -second.astype(complex))  # r_0 / a_0 in the eigenbasis
+        free = np.real((vectors[0] * weights)[None, :] * eigenvalues[None, :] ** steps[:, None]).sum(axis=1)
+        displacement = forced + free[:, None] * values[0][None, :]
+        peak[index] = np.max(np.abs(displacement), axis=0)
+    spectrum = (2.0 * np.pi / chosen)[:, None] ** 2 * peak
+    return spectrum[:, 0] if single else spectrum
+
+
+@dataclass(frozen=True)
+class FloorScore:
+    """One floor's fidelity.
+
+    Attributes
+    ----------
+    floor : int
+        Floor number, 1 at the first floor above the base [-].
+    spectrum_target, spectrum_reproduced : ndarray
+        5 %-damped pseudo-acceleration spectra of the absolute floor acceleration (P,) [m/s^2].
+    outside_band : dict
+        Band -> share of the ordinates in the modal period band whose ratio reproduced / target
+        is outside 1 +/- band [-] (``{0.1: 0.05, 0.2: 0.0}``).
+    peak_acceleration_ratio : float
+        max |a_reproduced| / max |a_target| of the absolute floor acceleration [-].
+    peak_drift_target, peak_drift_reproduced : float
+        Largest |x_i - x_{i-1}| of the story below the floor [m].
+    residual_drift_target, residual_drift_reproduced : float
+        That story's drift at the end of the record [m].
+    story_height : float or None
+        Height of the story below the floor [m], when known; then the ``*_ratio`` properties apply.
+    """
+
+    floor: int
+    spectrum_target: NDArray[np.float64]
+    spectrum_reproduced: NDArray[np.float64]
+    outside_band: dict[float, float]
+    peak_acceleration_ratio: float
+    peak_drift_target: float
+    peak_drift_reproduced: float
+    residual_drift_target: float
+    residual_drift_reproduced: float
+    story_height: float | None = None
+
+    @property
+    def peak_drift_ratio_target(self) -> float | None:
+        """Peak story drift over story height of the target [-]."""
+        return None if self.story_height is None else self.peak_drift_target / self.story_height
+
+    @property
+    def peak_drift_ratio_reproduced(self) -> float | None:
+        """Peak story drift over story height of the reproduced motion [-]."""
+        return None if self.story_height is None else self.peak_drift_reproduced / self.story_height
+
+
+@dataclass(frozen=True)
+class Scorecard:
+    """The fidelity of a reproduced motion, floor by floor.
+
+    Attributes
+    ----------
+    periods : ndarray
+        Oscillator periods of the spectra (P,) [s].
+    band : tuple of float
+        (shortest, longest) period [s] the ``outside_band`` shares are counted over: the building's modes.
+    floors : tuple of FloorScore
+        Bottom to roof.
+    """
+
+    periods: NDArray[np.float64]
+    band: tuple[float, float]
+    floors: tuple[FloorScore, ...]
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain JSON types; spectra in m/s^2, drifts in m."""
+        return {
+            "periods_s": [float(p) for p in self.periods],
+            "modal_band_s": [float(b) for b in self.band],
+            "spectrum_damping": SPECTRUM_DAMPING,
+            "floors": [
+                {
+                    "floor": score.floor,
+                    "spectrum_target_m_s2": [float(v) for v in score.spectrum_target],
+                    "spectrum_reproduced_m_s2": [float(v) for v in score.spectrum_reproduced],
+                    "outside_band": {f"{band:g}": share for band, share in score.outside_band.items()},
+                    "peak_acceleration_ratio": score.peak_acceleration_ratio,
+                    "peak_drift_target_m": score.peak_drift_target,
+                    "peak_drift_reproduced_m": score.peak_drift_reproduced,
+                    "residual_drift_target_m": score.residual_drift_target,
+                    "residual_drift_reproduced_m": score.residual_drift_reproduced,
+                    **(
+                        {
+                            "story_height_m": score.story_height,
+                            "peak_drift_ratio_target": score.peak_drift_ratio_target,
+                            "peak_drift_ratio_reproduced": score.peak_drift_ratio_reproduced,
+                        }
+                        if score.story_height is not None
+                        else {}
+                    ),
+                }
+                for score in self.floors
+            ],
+        }
+
+
+def _history(values: ArrayLike, field: str, shape: tuple[int, ...] | None) -> NDArray[np.float64]:
+    array = np.asarray(values, dtype=float)
+    array = array[:, None] if array.ndim == 1 else array
+    if array.ndim != 2 or array.shape[0] < 2 or not np.all(np.isfinite(array)):
+        raise InputError(field, f"got shape {np.shape(values)}; expected (N, floors) finite samples")
+    if shape is not None and array.shape != shape:
+        raise InputError(field, f"got shape {array.shape}; expected {shape} like the target displacement")
+    return array
+
+
+def score_floors(
+    target_displacement: ArrayLike,
+    target_acceleration: ArrayLike,
+    reproduced_displacement: ArrayLike,
+    reproduced_acceleration: ArrayLike,
+    time_step: float,
+    *,
+    modal_periods: Sequence[float],
+    story_heights: Sequence[float] | None = None,
+    periods: ArrayLike | None = None,
+) -> Scorecard:
+    """Score a reproduced motion against its target, floor by floor.
+
+    Parameters
+    ----------
+    target_displacement, reproduced_displacement
+        Floor displacements relative to the base, (N, n) bottom to roof [m].
+    target_acceleration, reproduced_acceleration
+        Absolute floor accelerations, (N, n) [m/s^2]: the target's is the base-excited relative
+        acceleration plus the ground's; under a shaker on a fixed base, relative and absolute are one.
+    time_step
+        Sample spacing [s].
+    modal_periods
+        The building's natural periods [s]; the ``outside_band`` shares count the spectral ordinates
+        between the shortest and the longest of them.
+    story_heights
+        Story heights bottom up [m] (one a floor) for the drift ratios; None: drifts in metres only.
+    periods
+        Oscillator periods of the spectra [s] (default 0.05-10 s, 60 log-spaced).
+    """
+    x_target = _history(target_displacement, "target_displacement", None)
+    shape = x_target.shape
+    a_target = _history(target_acceleration, "target_acceleration", shape)
+    x_reproduced = _history(reproduced_displacement, "reproduced_displacement", shape)
+    a_reproduced = _history(reproduced_acceleration, "reproduced_acceleration", shape)
+    modes = np.asarray(modal_periods, dtype=float).reshape(-1)
+    if modes.size == 0 or not np.all(np.isfinite(modes) & (modes > 0)):
+        raise InputError("modal_periods", f"got {list(modes)!r}; expected the building's natural periods [s] > 0")
+    n = shape[1]
+    heights = None
+    if story_heights is not None:
+        heights = np.asarray(story_heights, dtype=float).reshape(-1)
+        if heights.size != n or not np.all(np.isfinite(heights) & (heights > 0)):
+            raise InputError("story_heights", f"got {list(heights)!r}; expected {n} positive heights [m]")
+    chosen = DEFAULT_PERIODS if periods is None else np.asarray(periods, dtype=float).reshape(-1)
+    spectra_target = pseudo_acceleration_spectrum(a_target, time_step, periods=chosen)
+    spectra_reproduced = pseudo_acceleration_spectrum(a_reproduced, time_step, periods=chosen)
+    band = (float(np.min(modes)), float(np.max(modes)))
+    inside = (chosen >= band[0] * (1 - 1e-9)) & (chosen <= band[1] * (1 + 1e-9))
+    if not inside.any():  # a band narrower than the grid's spacing: its nearest ordinate
+        inside = np.abs(np.log(chosen / np.sqrt(band[0] * band[1]))) == np.min(
+            np.abs(np.log(chosen / np.sqrt(band[0] * band[1])))
+        )
+    drifts_target = np.diff(np.hstack([np.zeros((shape[0], 1)), x_target]), axis=1)
+    drifts_reproduced = np.diff(np.hstack([np.zeros((shape[0], 1)), x_reproduced]), axis=1)
+    floors = []
+    for i in range(n):
+        ratio = spectra_reproduced[inside, i] / spectra_target[inside, i]
+        floors.append(
+            FloorScore(
+                floor=i + 1,
+                spectrum_target=spectra_target[:, i],
+                spectrum_reproduced=spectra_reproduced[:, i],
+                outside_band={band_: float(np.mean(np.abs(ratio - 1.0) > band_)) for band_ in BANDS},
+                peak_acceleration_ratio=float(np.max(np.abs(a_reproduced[:, i])) / np.max(np.abs(a_target[:, i]))),
+                peak_drift_target=float(np.max(np.abs(drifts_target[:, i]))),
+                peak_drift_reproduced=float(np.max(np.abs(drifts_reproduced[:, i]))),
+                residual_drift_target=float(drifts_target[-1, i]),
+                residual_drift_reproduced=float(drifts_reproduced[-1, i]),
+                story_height=None if heights is None else float(heights[i]),
+            )
+        )
+    return Scorecard(periods=chosen, band=band, floors=tuple(floors))
