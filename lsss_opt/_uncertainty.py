@@ -529,8 +529,10 @@ def build_scenarios(
         growth = float(np.max(np.linalg.eigvals(model.a).real))
         if growth >= 0:
             described = ", ".join(f"{key} {value:.4g}" for key, value in values.items())
+            # Name the parameter that unsettles the loop: the delay where it varies, else the only one.
+            varied = "delay" if "delay" in values else (next(iter(values)) if len(values) == 1 else None)
             raise InputError(
-                _FIELD,
+                f"{_FIELD}.{varied}" if varied else _FIELD,
                 f"the shaker's control loop is unstable on scenario {label} ({described}: a mode grows at"
                 f" {growth:.3g} 1/s); expected a set of stable models (a shorter delay range?)",
             )

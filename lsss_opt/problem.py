@@ -56,6 +56,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ._floors import check_one_shaker_a_floor
 from .building import Building
 from .errors import InputError
 from .ground_motion import GroundMotion, load_record
@@ -270,6 +271,7 @@ class Problem:
             )
         for index, floor in enumerate(floor_list):
             self.building.floor_index(floor, field_name=f"shakers[{index}].floor")
+        check_one_shaker_a_floor(floor_list)
         pairs = tuple((shaker, int(floor)) for shaker, floor in zip(shaker_list, floor_list, strict=True))
         return replace(self, shaker=pairs[0][0], shaker_floor=pairs[0][1], other_shakers=pairs[1:])
 
@@ -372,6 +374,7 @@ def _shakers(tables: Any, building: Building) -> tuple[tuple[Shaker, int], ...]:
         building.floor_index(table["floor"], field_name=f"{section}.floor")
         shaker = Shaker.from_mapping(table, section=section)
         placements.append((shaker, int(table["floor"])))
+    check_one_shaker_a_floor([floor for _, floor in placements])
     return tuple(placements)
 
 

@@ -89,7 +89,7 @@ def test_scenarios_perturb_every_shaker_alike_and_keep_them_on_their_floors(two)
     delayed = parse_uncertainty({"delay": ["0 ms", "5 ms"]}, building=two.building, shaker=two.shaker)
     with pytest.raises(InputError, match="unstable") as error:
         build_scenarios(two.building, two.shakers, delayed, shaker_floor=two.shaker_floors)
-    assert error.value.field == "design.uncertainty"
+    assert error.value.field == "design.uncertainty.delay"  # issue 25: the parameter, not the table
 
 
 def test_bad_input_with_several_shakers_is_refused_before_any_work(two):
