@@ -1,7 +1,11 @@
 """Command line: ``lsss-opt <command> ...``.
 
-Exit codes: 0 success; 2 bad input (one line on stderr naming the field,
-nothing written); 3 the job ran but could not produce what was asked.
+Exit codes: 0 success; 1 the outputs could not be written (a full disk, a
+place that became unwritable: one line naming the path and the space needed,
+nothing partial left); 2 bad input (one line on stderr naming the field,
+nothing written); 3 the job ran but could not produce what was asked;
+130 interrupted (SIGINT; SIGTERM and SIGHUP exit 143 and 129 after the same
+clean-up).
 """
 
 from __future__ import annotations
@@ -9,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -18,8 +21,8 @@ from typing import Any, NoReturn
 # Only light imports here: `lsss-opt --help` must not pay for numpy, scipy, pint or matplotlib. Each handler
 # imports what its job needs.
 from . import __version__, _campaign_cli, _export_cli  # light: they import their subpackages when run
+from ._atomic import OutputError, write_outputs
 from ._atomic import write_atomic as _write_atomic
-from ._atomic import write_outputs
 from ._cli_iterate import add_iterate_parser
 from ._resources import example_problem
 from ._table2_paper import VARIANTS
@@ -29,6 +32,7 @@ from .lab.cli import add_parser as add_simulate_parser
 
 __all__ = ["main"]
 
+EXIT_WRITE = 1
 EXIT_INPUT = 2
 EXIT_FAILED = 3
 #: Every file ``design`` writes in --out; a run removes those it does not write.
@@ -91,28 +95,10 @@ def _setting(text: str) -> tuple[str, Any]:
 
 
 def _check_out(out: Path, field: str = "--out") -> None:
-    """Refuse a folder that cannot be created or written, before any work: a probe
-    file is made in the deepest folder that exists, and removed."""
-    import tempfile
+    """Refuse a folder that cannot be created or written, before any work (see check_out_folder)."""
+    from ._atomic import check_out_folder
 
-    if out.exists() and not out.is_dir():
-        raise InputError(field, f"{str(out)!r} exists and is not a folder")
-    existing = out.absolute()
-    while not existing.exists():
-        existing = existing.parent
-    if not existing.is_dir():
-        raise InputError(field, f"{str(out)!r} cannot be created: {str(existing)!r} is a file, not a folder")
-    if hasattr(os, "statvfs") and os.statvfs(existing).f_flag & os.ST_RDONLY:
-        raise InputError(field, f"{str(out)!r} cannot be created: {str(existing)!r} is on a read-only filesystem")
-    try:
-        handle, probe = tempfile.mkstemp(dir=existing, prefix=".lsss-opt-probe.")
-    except OSError as exc:
-        reason = exc.strerror or str(exc)
-        raise InputError(
-            field, f"{str(out)!r} cannot be created: {str(existing)!r} is not writable ({reason})"
-        ) from None
-    os.close(handle)
-    os.unlink(probe)
+    check_out_folder(out, field)
 
 
 def _design(args: argparse.Namespace) -> int:
@@ -340,20 +326,49 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _on_signal(signum: int, _frame: object) -> NoReturn:
+    # SIGTERM and SIGHUP unwind like SIGINT does, so every temporary is removed on the way out.
+    raise SystemExit(128 + signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
+    import signal
+    import threading
+
     args = _build_parser().parse_args(argv)
+    kept = {}
+    if threading.current_thread() is threading.main_thread():
+        for name in ("SIGTERM", "SIGHUP"):
+            if hasattr(signal, name):
+                kept[getattr(signal, name)] = signal.signal(getattr(signal, name), _on_signal)
     try:
         return int(args.run(args))
     except InputError as exc:
         print(f"lsss-opt: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    except OutputError as exc:
+        print(f"lsss-opt: error: {exc}", file=sys.stderr)
+        return EXIT_WRITE
     except LsssError as exc:
         print(f"lsss-opt: failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except OSError as exc:  # a file the package reads or writes outside _atomic: one line, not a traceback
+        where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+        print(f"lsss-opt: error: cannot access{where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_WRITE
+    except MemoryError:
+        print(
+            "lsss-opt: error: out of memory; make the problem smaller (a shorter record, a coarser step, a lower rate)",
+            file=sys.stderr,
+        )
+        return EXIT_INPUT
     except KeyboardInterrupt:
         print("lsss-opt: interrupted", file=sys.stderr)
         return 130
+    finally:
+        for number, handler in kept.items():
+            signal.signal(number, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover
