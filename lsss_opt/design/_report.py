@@ -100,10 +100,16 @@ def read_command_table(path: str | Path, *, field: str = "--command") -> tuple[n
     file = Path(path)
     if not file.is_file():
         raise InputError(field, f"file {str(file)!r} not found")
-    with file.open(newline="", encoding="utf-8") as stream:
-        reader = csv.reader(stream)
-        header = [column.strip() for column in next(reader, [])]
-        rows = [row for row in reader if row]
+    try:
+        with file.open(newline="", encoding="utf-8") as stream:
+            reader = csv.reader(stream)
+            header = [column.strip() for column in next(reader, [])]
+            rows = [row for row in reader if row]
+    except UnicodeDecodeError as exc:
+        raise InputError(field, f"{file} is not UTF-8 text (byte {exc.start}); expected a command.csv") from None
+    twice = sorted({column for column in header if header.count(column) > 1})
+    if twice:
+        raise InputError(field, f"{file} has the column {twice[0]!r} twice; expected each column once")
     channels: dict[str, int] = {}
     for index, column in enumerate(header):
         match = _COMMAND_COLUMN.match(column)

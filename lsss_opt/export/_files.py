@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import replace_into
+from .._atomic import check_out_file, replace_into
 from .._level import level_text, parse_level
 from ..errors import InputError
 from ._signal import DriveSignal, drive_signal, read_command_csv
@@ -23,6 +23,8 @@ FORMATS = {"rpc3": ("int16", "float32"), "mat": ("float64", "float32", "int16"),
 INT16_FULL_SCALE = 2**15 - 16
 #: RPC III header key of the play level, a fraction of the designed command (keys are at most 32 characters).
 RPC_LEVEL_KEY = "LSSS.LEVEL"
+#: Longest RPC III header value (a channel's name), in Latin-1 characters.
+RPC_TEXT = 96
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,8 @@ def _rpc3(signal: DriveSignal, path: Path, precision: str) -> None:
     header = {"TIME_TYPE": "DRIVE", RPC_LEVEL_KEY: repr(signal.level)}
     replace_into(
         path,
-        lambda temporary: rpc3.write(
+        needed=_file_size(signal, precision),
+        write=lambda temporary: rpc3.write(
             str(temporary),
             channels,
             datatype=int if precision == "int16" else float,
@@ -120,7 +123,12 @@ def _mat(signal: DriveSignal, path: Path, precision: str, count_size: tuple[floa
         "level": float(signal.level),
         "description": "drive = command (one column a channel) at t = k / rate_hz; value = drive * scale [unit]",
     }
-    replace_into(path, lambda temporary: scipy.io.savemat(str(temporary), content, oned_as="column"), suffix=".mat")
+    replace_into(
+        path,
+        lambda temporary: scipy.io.savemat(str(temporary), content, oned_as="column"),
+        suffix=".mat",
+        needed=_file_size(signal, precision),
+    )
 
 
 def _csv(signal: DriveSignal, path: Path) -> None:
@@ -128,7 +136,33 @@ def _csv(signal: DriveSignal, path: Path) -> None:
     buffer.write(f"# level {signal.level!r}: {level_text(signal.level)} of the designed command\n")
     buffer.write(",".join(["time_s", *(f"{name}_{signal.unit}" for name in signal.channels)]) + "\n")
     np.savetxt(buffer, np.column_stack([signal.time, signal.samples]), delimiter=",", fmt="%.10g")
-    replace_into(path, lambda temporary: temporary.write_text(buffer.getvalue(), encoding="utf-8"), suffix=".csv")
+    text = buffer.getvalue().encode("utf-8")
+    replace_into(path, lambda temporary: temporary.write_bytes(text), suffix=".csv", needed=len(text))
+
+
+def _file_size(signal: DriveSignal, precision: str) -> int:
+    """Bytes of a binary drive file: the samples and a header's worth [B]."""
+    width = {"int16": 2, "float32": 4, "float64": 8}[precision]
+    return int(signal.samples.size * width + 8192 + 256 * len(signal.channels))
+
+
+def _check_channels(format: str, channels: Sequence[str]) -> None:
+    """Channel names the format can hold whole: RPC III 96 Latin-1 characters, CSV no separators."""
+    for name in channels:
+        if format == "rpc3":
+            try:
+                size = len(name.encode("latin-1"))
+            except UnicodeEncodeError:
+                size = -1
+            if not 0 <= size <= RPC_TEXT:
+                shown = name if len(name) <= 40 else f"{name[:37]}..."
+                raise InputError(
+                    "--channel",
+                    f"got {shown!r} ({len(name)} characters); RPC III holds a channel name of at most {RPC_TEXT}"
+                    " Latin-1 characters: expected a shorter name",
+                )
+        elif format == "csv" and any(character in name for character in ',"\n\r'):
+            raise InputError("--channel", f"got {name!r}; a CSV column name holds no comma, quote or line break")
 
 
 def _check_format(format: str, precision: str | None) -> str:
@@ -162,10 +196,8 @@ def write_drive(signal: DriveSignal, path: str | Path, *, format: str, precision
     """
     precision = _check_format(format, precision)
     path = Path(path)
-    if not path.parent.is_dir():
-        raise InputError("--out", f"folder {str(path.parent)!r} does not exist")
-    if path.is_dir():
-        raise InputError("--out", f"{str(path)!r} is a folder; expected a file name")
+    check_out_file(path)
+    _check_channels(format, signal.channels)
     count_size = _count_sizes(signal) if precision == "int16" else None
     if format == "rpc3":
         _rpc3(signal, path, precision)
@@ -195,6 +227,9 @@ def export_drive(
     """
     _check_format(format, precision)
     parse_level(level)  # before the file is read
+    check_out_file(out)
+    if channels is not None:
+        _check_channels(format, channels)
     time_step, commands = read_command_csv(command_csv)
     signal = drive_signal(commands, time_step, rate=rate, unit=unit, ramp=ramp, channels=channels, level=level)
     return write_drive(signal, out, format=format, precision=precision)

@@ -94,6 +94,25 @@ def read_command_csv(path: str | Path) -> tuple[float, dict[str, NDArray[np.floa
     return step, channels
 
 
+def _check_size(columns: NDArray, end: float, rate: float, ramp: float) -> None:
+    """Refuse a drive that would not fit in memory, before it is built: a --rate or a --ramp too large."""
+    from .._memory import check_samples, sample_budget
+
+    ends = int(np.any(np.abs(columns[0]) > REST_TOLERANCE)) + int(np.any(np.abs(columns[-1]) > REST_TOLERANCE))
+    ramps = ramp * ends if ramp > 0 else 0.0
+    count = (end + ramps) * rate + 1 + ends
+    if count <= sample_budget(columns.shape[1]):
+        return
+    most = sample_budget(columns.shape[1])
+    if ramps * rate > end * rate:
+        field, value = "--ramp", f"{ramp:g} s"
+        advice = f"a --ramp of at most {max((most / rate - end) / ends, 0):.3g} s at {rate:g} Hz"
+    else:
+        field, value = "--rate", f"{rate:g} Hz"
+        advice = f"a --rate of at most {most / (end + ramps):.3g} Hz for this {end + ramps:g} s drive"
+    check_samples(count, columns.shape[1], field=field, value=value, advice=advice)
+
+
 def _ramp(duration: float, rate: float) -> NDArray[np.float64]:
     # 0 -> 1 as (1 - cos(pi t / T)) / 2: zero slope at both ends.
     count = max(1, math.ceil(duration * rate - 1e-9))
@@ -172,6 +191,7 @@ def drive_signal(
     level = parse_level(level)
     columns = columns * level
     end = design_time_step * (columns.shape[0] - 1)
+    _check_size(columns, end, rate, ramp)
     count = math.ceil(end * rate - 1e-9) + 1
     times = np.arange(count) / rate
     design_times = np.arange(columns.shape[0]) * design_time_step

@@ -16,17 +16,15 @@ from ..csi import coupled_model
 from ..discretize import structural_state_space
 from ..errors import InputError, LsssError
 from ..recording import Recording
+from ._checks import _check_size, _noise_floor, _positive, _warm_up
 from ._plant import Plant
 from ._signals import Ambient, Command, Excitation, ShakerRandom, ShakerSweep, band_limited_noise, ramps, sweep
 
 #: Recorded channel -> (SI unit, kind).
 _CHANNEL_UNITS = {"stroke": "m", "force": "N", "flow": "m^3/s", "command": "m"}
-_KIND_OF_UNIT = {"m/s^2": "acceleration", "m": "displacement", "N": "force", "m^3/s": "flow"}
 
 #: Recording after a command ends, unless a duration is given [s].
 COMMAND_TAIL = 2.0
-#: Longest ambient warm-up before the recorder starts [s].
-MAX_WARM_UP = 120.0
 
 
 class CapacityExceeded(LsssError):
@@ -224,14 +222,6 @@ def _play(
     return outputs
 
 
-def _positive(value: float, field: str, unit: str, *, zero: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(field, f"got {value!r}; expected a number [{unit}]")
-    if value < 0 or (value == 0 and not zero):
-        raise InputError(field, f"got {value!r} {unit}; expected {'>= 0' if zero else '> 0'}")
-    return float(value)
-
-
 def _fine_factor(record_step: float, limit: float, command_step: float | None) -> int:
     factor = max(1, math.ceil(record_step / limit - 1e-9))
     if command_step is None:
@@ -409,6 +399,7 @@ def simulate_test(
     warm_up = _warm_up(plant) if ambient else 0.0
     n_warm = math.ceil(warm_up / record_step - 1e-9) * factor
     n_fine = n_warm + (n_record - 1) * factor + 1
+    _check_size(n_fine, len(model.input_names) + len(model.output_names) + model.a.shape[0], duration, rate)
     time = (np.arange(n_fine) - n_warm) * fine_step  # the recorder's clock
     rng = np.random.default_rng(seed)
     inputs = np.zeros((n_fine, len(model.input_names)))
@@ -462,35 +453,6 @@ def _check_stable(plant: Plant) -> None:
             f"the shaker's control loop on this building is unstable (a mode grows at {growth:.3g} 1/s"
             f"{f' with its {shaker.delay:g} s valve delay' if shaker.delay else ''}); expected a stable plant",
         )
-
-
-def _warm_up(plant: Plant) -> float:
-    # Four time constants of the slowest-decaying mode: its start transient is under 2 %.
-    modes = plant.building.modal_properties()
-    decay = float(np.min(modes.damping_ratios * modes.circular_frequencies))
-    return MAX_WARM_UP if decay <= 0 else min(4.0 / decay, MAX_WARM_UP)
-
-
-def _noise_floor(
-    noise_floor: Mapping[str, float] | None, names: tuple[str, ...], units: list[str]
-) -> NDArray[np.float64]:
-    floors = np.zeros(len(names))
-    if noise_floor is None:
-        return floors
-    if not isinstance(noise_floor, Mapping):
-        raise InputError("noise_floor", f"got {noise_floor!r}; expected a mapping of kind or channel -> RMS [SI]")
-    kinds = [_KIND_OF_UNIT[unit] for unit in units]
-    for key, value in noise_floor.items():
-        level = _positive(value, f"noise_floor[{key!r}]", "SI", zero=True)
-        matched = [i for i, (name, kind) in enumerate(zip(names, kinds, strict=True)) if key in (name, kind)]
-        if not matched:
-            raise InputError(
-                f"noise_floor[{key!r}]",
-                f"matches no recorded channel; expected a kind ({', '.join(sorted(set(kinds)))}) or a channel"
-                f" ({', '.join(names)})",
-            )
-        floors[matched] = level
-    return floors
 
 
 def _check_capacities(outputs: NDArray[np.float64], time: NDArray[np.float64], names: tuple[str, ...], shaker) -> None:

@@ -124,6 +124,7 @@ def _band(text: str | None, default: tuple[float, float]) -> tuple[float, float]
 
 def run(args: argparse.Namespace) -> int:
     """The ``simulate`` handler: every check, then the test, then the file."""
+    from .._atomic import check_out_file
     from ..recording import FORMATS, write_recording
     from . import Ambient, Command, ShakerRandom, ShakerSweep, load_plant, simulate_test
 
@@ -131,8 +132,7 @@ def run(args: argparse.Namespace) -> int:
     suffixes = [suffix for values in FORMATS.values() for suffix in values]
     if out.suffix.lower() not in suffixes:
         raise InputError("--out", f"got {str(out)!r}; expected a file ending in {', '.join(suffixes)}")
-    if not out.parent.is_dir():
-        raise InputError("--out", f"folder {str(out.parent)!r} does not exist")
+    check_out_file(out)
     if not args.ambient:
         for option in ("ground_rms", "force_rms", "force_floors"):
             if getattr(args, option) is not None:
@@ -200,7 +200,8 @@ def run(args: argparse.Namespace) -> int:
         check_limits=not args.allow_overload,
     )
     write_recording(recording, out)
-    print(f"{recording.source}", file=sys.stderr)
+    if not args.quiet:
+        print(f"lsss-opt: {recording.source}", file=sys.stderr)
     print(
         f"recorded {recording.n_channels} channels ({', '.join(recording.names)}), {recording.duration:g} s at"
         f" {recording.rate:g} Hz"

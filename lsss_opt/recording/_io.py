@@ -127,4 +127,8 @@ def write_recording(recording: Recording, path: str | Path, *, format: str | Non
         return file
     if kind == "csv":
         return write_atomic(file, format_csv(recording, in_si=in_si))
-    return replace_into(file, lambda temporary: write_mat(recording, temporary, in_si=in_si))
+    return replace_into(
+        file,
+        lambda temporary: write_mat(recording, temporary, in_si=in_si),
+        needed=recording.data.size * 8 + 8192 + 256 * recording.n_channels,
+    )

@@ -78,4 +78,5 @@ def write_rpc(recording: Recording, path: Path, *, in_si: bool) -> None:
         path,
         lambda temporary: rpc3.write(str(temporary), channels, datatype=float, overwrite=True, extra_params=extra),
         suffix=".rsp",
+        needed=recording.data.size * 4 + 8192 + 512 * recording.n_channels,
     )

@@ -1,0 +1,73 @@
+"""Checks of a virtual test's inputs, and its size before anything is allocated."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InputError
+from ._plant import Plant
+
+_KIND_OF_UNIT = {"m/s^2": "acceleration", "m": "displacement", "N": "force", "m^3/s": "flow"}
+#: Longest ambient warm-up before the recorder starts [s].
+MAX_WARM_UP = 120.0
+#: The recorder's usual rate, the CLI's default [Hz].
+DEFAULT_RATE = 200.0
+
+
+def _positive(value: float, field: str, unit: str, *, zero: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(field, f"got {value!r}; expected a number [{unit}]")
+    if value < 0 or (value == 0 and not zero):
+        raise InputError(field, f"got {value!r} {unit}; expected {'>= 0' if zero else '> 0'}")
+    return float(value)
+
+
+def _check_size(n_fine: float, n_columns: int, duration: float, rate: float) -> None:
+    """Refuse a test whose fine grid would not fit in memory: ``n_fine`` points of ``n_columns`` signals
+    (inputs, states, outputs), at ``duration`` [s] and ``rate`` [Hz]."""
+    from .._memory import check_samples, sample_budget
+
+    most = sample_budget(n_columns)
+    if n_fine <= most:
+        return
+    per_second = n_fine / duration
+    if n_fine * DEFAULT_RATE / rate <= most:  # the record's length would do at an ordinary rate: the rate is off
+        field, value = "rate", f"{rate:g} Hz for {duration:g} s"
+        advice = f"a rate of at most {rate * most / n_fine:.3g} Hz for {duration:g} s, or a shorter duration"
+    else:
+        field, value = "duration", f"{duration:g} s at {rate:g} Hz"
+        advice = f"a duration of at most {most / per_second:.3g} s at {rate:g} Hz, or a lower rate"
+    check_samples(n_fine, n_columns, field=field, value=value, advice=advice)
+
+
+def _warm_up(plant: Plant) -> float:
+    # Four time constants of the slowest-decaying mode: its start transient is under 2 %.
+    modes = plant.building.modal_properties()
+    decay = float(np.min(modes.damping_ratios * modes.circular_frequencies))
+    return MAX_WARM_UP if decay <= 0 else min(4.0 / decay, MAX_WARM_UP)
+
+
+def _noise_floor(
+    noise_floor: Mapping[str, float] | None, names: tuple[str, ...], units: list[str]
+) -> NDArray[np.float64]:
+    floors = np.zeros(len(names))
+    if noise_floor is None:
+        return floors
+    if not isinstance(noise_floor, Mapping):
+        raise InputError("noise_floor", f"got {noise_floor!r}; expected a mapping of kind or channel -> RMS [SI]")
+    kinds = [_KIND_OF_UNIT[unit] for unit in units]
+    for key, value in noise_floor.items():
+        level = _positive(value, f"noise_floor[{key!r}]", "SI", zero=True)
+        matched = [i for i, (name, kind) in enumerate(zip(names, kinds, strict=True)) if key in (name, kind)]
+        if not matched:
+            raise InputError(
+                f"noise_floor[{key!r}]",
+                f"matches no recorded channel; expected a kind ({', '.join(sorted(set(kinds)))}) or a channel"
+                f" ({', '.join(names)})",
+            )
+        floors[matched] = level
+    return floors
