@@ -10,7 +10,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
+from ._checks import MIN_PERIODS, _accelerations, _band, _check_length, _masses, _n_modes, _time_step
 from ._frf import MAX_FIT_DAMPING, fit_forced, h1_estimate, synthesize
+from ._physical import cross_spectra, physical_modes
 from ._result import ModalIdentification
 from ._ssi import output_correlations, ssi_cov_poles
 from ._stabilization import StabilityCriteria, real_shape, stabilize
@@ -20,8 +22,6 @@ if TYPE_CHECKING:
 
 __all__ = ["identify", "identify_ambient", "identify_forced"]
 
-#: A record must hold this many periods of the lowest mode.
-MIN_PERIODS = 200
 #: Largest relative standard error of a driving-point modal constant that still scales a shape.
 MAX_DRIVING_ERROR = 0.1
 #: SSI-cov lags span this many periods of the lowest mode [-] ...
@@ -30,104 +30,25 @@ LAG_PERIODS = 0.75
 MAX_TOEPLITZ = 1200
 #: Lags of the first SSI-cov pass, which finds the lowest mode [samples].
 FIRST_PASS_LAGS = 24
-#: The band's top must stay below this fraction of the sampling rate (anti-alias margin).
-MAX_BAND_FRACTION = 0.4
-
-
-# ------------------------------------------------------------------- checks
-def _accelerations(accelerations: ArrayLike, floors: Sequence[str] | None) -> tuple[NDArray, tuple[str, ...]]:
-    data = np.asarray(accelerations, dtype=float)
-    if data.ndim == 1:
-        data = data[:, None]
-    if data.ndim != 2 or data.shape[0] < 2:
-        raise InputError("accelerations", f"got shape {data.shape}; expected (n_samples, n_floors)")
-    names = tuple(floors) if floors is not None else tuple(f"a{i + 1}" for i in range(data.shape[1]))
-    if len(names) != data.shape[1]:
-        raise InputError("floors", f"got {len(names)} names for {data.shape[1]} acceleration columns")
-    if len(set(names)) != len(names):
-        twice = next(name for name in names if names.count(name) > 1)
-        raise InputError(f"floors: channel {twice!r}", "listed twice; expected each floor once")
-    bad = ~np.isfinite(data)
-    if bad.any():
-        row, column = np.argwhere(bad)[0]
-        raise InputError(f"channel {names[column]!r}", f"sample {int(row)} is {data[row, column]!r}; expected finite")
-    flat = np.flatnonzero(np.ptp(data, axis=0) == 0)
-    if flat.size:
-        raise InputError(f"channel {names[flat[0]]!r}", "is constant; expected a measured acceleration")
-    return data, names
-
-
-def _time_step(time_step: float) -> float:
-    if isinstance(time_step, bool) or not isinstance(time_step, (int, float)) or not np.isfinite(time_step):
-        raise InputError("time_step", f"got {time_step!r}; expected a positive number of seconds")
-    if time_step <= 0:
-        raise InputError("time_step", f"got {time_step!r} s; expected > 0")
-    return float(time_step)
-
-
-def _band(band: tuple[float, float] | None, time_step: float, n_samples: int) -> tuple[float, float]:
-    rate = 1.0 / time_step
-    if band is None:
-        # Down to a quarter of what the record supports: a mode below MIN_PERIODS periods is
-        # then found and named by the length check rather than silently missed.
-        return (0.25 * MIN_PERIODS / (n_samples * time_step), MAX_BAND_FRACTION * rate)
-    try:
-        low, high = (float(value) for value in band)
-    except (TypeError, ValueError):
-        raise InputError("band", f"got {band!r}; expected (low, high) in Hz") from None
-    if not (np.isfinite(low) and np.isfinite(high) and 0 <= low < high):
-        raise InputError("band", f"got {low:g} Hz to {high:g} Hz; expected 0 <= low < high")
-    if high > MAX_BAND_FRACTION * rate:
-        raise InputError(
-            "band",
-            f"top {high:g} Hz needs a sampling rate of at least {high / MAX_BAND_FRACTION:g} Hz;"
-            f" the recording has {rate:g} Hz (lower the band or record faster)",
-        )
-    return low, high
-
-
-def _masses(masses: ArrayLike | None, n_floors: int) -> NDArray | None:
-    if masses is None:
-        return None
-    values = np.asarray(masses, dtype=float).ravel()
-    if values.size != n_floors:
-        raise InputError("masses", f"got {values.size} masses for {n_floors} floors; expected one a floor")
-    bad = np.flatnonzero(~(np.isfinite(values) & (values > 0)))
-    if bad.size:
-        raise InputError(f"masses[{bad[0]}]", f"got {values[bad[0]]!r} kg; expected a positive mass")
-    return values
-
-
-def _n_modes(n_modes: int | None) -> int | None:
-    if n_modes is None:
-        return None
-    if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) or n_modes < 1:
-        raise InputError("modes", f"got {n_modes!r}; expected a whole number >= 1")
-    return int(n_modes)
-
-
-def _check_length(frequencies: NDArray, duration: float, lowest: float | None) -> None:
-    """A record must hold MIN_PERIODS periods of the lowest mode (checked on what was found)."""
-    if lowest is not None and (not frequencies.size or lowest < frequencies[0]):
-        frequencies = np.concatenate([[lowest], frequencies])
-    if frequencies.size and duration * frequencies[0] < MIN_PERIODS:
-        raise InputError(
-            "recording",
-            f"lasts {duration:g} s, {duration * frequencies[0]:.0f} periods of the lowest mode"
-            f" ({frequencies[0]:.3g} Hz); expected at least {MIN_PERIODS} periods"
-            f" ({MIN_PERIODS / frequencies[0]:.0f} s)",
-        )
+#: A record too short is told the length its lowest mode needs, found down to this many periods [-].
+FIRST_PASS_PERIODS = 10
 
 
 # ------------------------------------------------------------------- SSI-cov
 def _ssi(
-    data: NDArray, time_step: float, band: tuple[float, float], criteria: StabilityCriteria, max_order: int | None
+    data: NDArray,
+    time_step: float,
+    band: tuple[float, float],
+    criteria: StabilityCriteria,
+    max_order: int | None,
+    *,
+    first_only: bool = False,
 ):
     """SSI-cov over model orders on the (decimated) outputs.
 
     Returns the diagram, its clusters, and the lowest pole stable in frequency
     alone (the record-length check uses it: a record too short for the lowest
-    mode's damping may still show its frequency).
+    mode's damping may still show its frequency). ``first_only``: that pole alone.
     """
     from scipy import signal
 
@@ -142,7 +63,14 @@ def _ssi(
     orders = np.arange(2, largest + 1, 2)
     fewest = int(np.ceil(largest / n_channels)) + 2
 
-    most = max(fewest, FIRST_PASS_LAGS, MAX_TOEPLITZ // n_channels)
+    # Lags past a quarter of the record are estimated from too few products (and past its length, none).
+    most = min(max(fewest, FIRST_PASS_LAGS, MAX_TOEPLITZ // n_channels), outputs.shape[0] // 8)
+    if most < fewest:
+        raise InputError(
+            "recording",
+            f"has {data.shape[0]} samples ({data.shape[0] * time_step:g} s); SSI-cov of {n_channels} channel(s) up"
+            f" to model order {largest} needs at least {8 * fewest * max(factor, 1)}: record longer",
+        )
     correlations = output_correlations(outputs, 2 * most)
 
     def run(block_rows: int, rules: StabilityCriteria):
@@ -154,12 +82,35 @@ def _ssi(
     # Lags of LAG_PERIODS periods of the lowest mode: shorter ones blur its damping, longer
     # ones add estimation noise that turns into spurious stable poles. A first pass with
     # short lags, stable in frequency only, finds that mode.
-    _, first = run(max(fewest, FIRST_PASS_LAGS), replace(criteria, damping=np.inf, mac=0.0))
+    _, first = run(min(max(fewest, FIRST_PASS_LAGS), most), replace(criteria, damping=np.inf, mac=0.0))
+    if first_only:
+        return None, None, (first[0].frequency if first else None)
     lowest = first[0].frequency if first else max(band[0], MIN_PERIODS / (data.shape[0] * time_step))
     wanted = int(np.ceil(LAG_PERIODS / (lowest * step)))
-    block_rows = max(fewest, min(wanted, MAX_TOEPLITZ // n_channels))
+    block_rows = max(fewest, min(wanted, most))
     diagram, clusters = run(block_rows, criteria)
     return diagram, clusters, (first[0].frequency if first else None)
+
+
+def _check_record_length(frequencies, duration, lowest, deeper) -> None:
+    """:func:`_check_length`; on a record too short, its advice from the lowest mode ``deeper()`` finds."""
+    try:
+        _check_length(frequencies, duration, lowest)
+    except InputError:
+        # The default band starts at a quarter of what the record supports: the lowest mode may lie below it,
+        # and the advice (the length needed) must be the lowest mode's.
+        below = deeper()
+        if below is not None and (lowest is None or below < lowest):
+            _check_length(frequencies, duration, below)
+        raise
+
+
+def _lowest_below(data, step, searched, rules, max_order) -> float | None:
+    """The lowest pole stable in frequency down to FIRST_PASS_PERIODS periods of the record."""
+    low = FIRST_PASS_PERIODS / (data.shape[0] * step)
+    if low >= searched[0]:
+        return None
+    return _ssi(data, step, (low, searched[1]), rules, max_order, first_only=True)[2]
 
 
 def _choose(clusters, n_modes: int | None) -> tuple[list, tuple[str, ...]]:
@@ -176,20 +127,8 @@ def _choose(clusters, n_modes: int | None) -> tuple[list, tuple[str, ...]]:
 
 def _spectra(data: NDArray, time_step: float, band: tuple[float, float]):
     """First singular value of the output PSD matrix (Welch, Hann, half overlap) up to the band's top."""
-    segment = int(min(data.shape[0] // 8, 2 ** np.ceil(np.log2(4.0 / (time_step * max(band[0], 0.05))))))
-    segment = max(segment, 64)
-    hop = segment // 2
-    window = np.hanning(segment)
-    starts = np.arange(0, data.shape[0] - segment + 1, hop)
-    frequencies = np.fft.rfftfreq(segment, time_step)
-    keep = frequencies <= band[1] * 1.1
-    cross = np.zeros((int(keep.sum()), data.shape[1], data.shape[1]), dtype=complex)
-    centred = data - data.mean(axis=0)
-    for start in starts:
-        spectrum = np.fft.rfft(centred[start : start + segment] * window[:, None], axis=0)[keep]
-        cross += np.einsum("fi,fj->fij", spectrum, np.conj(spectrum))
-    cross *= 2.0 * time_step / (np.sum(window**2) * starts.size)
-    return frequencies[keep], np.linalg.svd(cross, compute_uv=False)[:, 0]
+    frequencies, cross = cross_spectra(data, time_step, band)
+    return frequencies, np.linalg.svd(cross, compute_uv=False)[:, 0]
 
 
 # ------------------------------------------------------------------- ambient
@@ -240,10 +179,12 @@ def identify_ambient(
     requested = _n_modes(n_modes)
     rules = criteria or StabilityCriteria()
     diagram, clusters, lowest = _ssi(data, step, searched, rules, max_order)
-    chosen, missing = _choose(clusters, requested)
+    modes, notes = physical_modes(clusters, data, step, searched, masses=floor_masses)
+    chosen, missing = _choose(modes, requested)
     frequencies = np.array([cluster.frequency for cluster in chosen])
     duration = data.shape[0] * step
-    _check_length(frequencies, duration, lowest)
+    deeper = (lambda: _lowest_below(data, step, searched, rules, max_order)) if band is None else (lambda: None)
+    _check_record_length(frequencies, duration, lowest, deeper)
     shapes = np.column_stack([real_shape(c.shape) for c in chosen]) if chosen else np.zeros((data.shape[1], 0))
     if floor_masses is not None:
         shapes = shapes / np.sqrt(np.einsum("ij,i,ij->j", shapes, floor_masses, shapes))
@@ -267,6 +208,7 @@ def identify_ambient(
         diagram=_relabel(diagram, clusters, chosen),
         spectra=_spectra(data, step, searched),
         masses=floor_masses,
+        notes=tuple(notes),
     )
 
 

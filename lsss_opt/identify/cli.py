@@ -36,8 +36,11 @@ def _band(text: str) -> tuple[float, float]:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import warnings
+    from dataclasses import replace
     from pathlib import Path
 
+    from .._atomic import check_out_folder
     from ..recording import read_recording
     from . import identify, write_identification
 
@@ -52,20 +55,31 @@ def _run(args: argparse.Namespace) -> int:
     if args.modes is not None and args.modes < 1:
         raise InputError("--modes", f"got {args.modes}; expected a whole number >= 1")
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    check_out_folder(out)
     channels = floors + ([force] if force else [])
     recording = read_recording(args.recording, rate=args.rate, channels=channels)
-    result = identify(
-        recording,
-        kind=args.kind,
-        floors=floors,
-        force=force,
-        masses=masses,
-        n_modes=args.modes,
-        band=band,
-        shaker_floor=args.shaker_floor,
-    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        result = identify(
+            recording,
+            kind=args.kind,
+            floors=floors,
+            force=force,
+            masses=masses,
+            n_modes=args.modes,
+            band=band,
+            shaker_floor=args.shaker_floor,
+        )
+    numerical = sorted({str(warning.message) for warning in caught if issubclass(warning.category, RuntimeWarning)})
+    if numerical:  # the package's own words: what the numbers met, not numpy's line and file
+        result = replace(
+            result,
+            notes=(
+                *result.notes,
+                f"the numerics met {'; '.join(numerical)}: a channel may be nearly constant or the record too short;"
+                " check the results against the spectrum in report.html",
+            ),
+        )
     written = write_identification(result, out, source=str(args.recording))
     print(result.message)
     for note in result.notes:
