@@ -15,11 +15,9 @@ def _run(args: argparse.Namespace) -> int:
     campaign = load_campaign(args.campaign)
 
     def progress(line: str) -> None:
-        print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
+        if not args.quiet:  # and only once the inputs are accepted: run_campaign says the first line after its checks
+            print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
 
-    unreadable = sum(case.problem is None for case in campaign.cases)
-    where = f"the scheduler at {args.scheduler}" if args.scheduler else "a LocalCluster of worker processes"
-    progress(f"{len(campaign.cases)} cases ({unreadable} with an unreadable record) on {where}")
     result = run_campaign(
         campaign,
         args.out,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .._atomic import write_atomic
+from .._atomic import OutputError, check_out_folder, write_atomic
 from ..errors import InputError, LsssError
 from ._file import Campaign, CampaignCase
 from ._html import campaign_html
@@ -80,15 +80,17 @@ _NUMERIC = {"max_reproducible_scale", "ls_max_scale", "nrms_at_max", "max_scale_
 def read_rows(path: str | Path) -> list[dict[str, Any]]:
     """The complete rows of a ``campaign.csv`` (numbers as floats, blanks as None);
     a line cut short by an interrupted run is left out."""
+    try:
+        with Path(path).open(newline="", encoding="utf-8") as stream:
+            lines = list(csv.reader(stream))
+    except UnicodeDecodeError:
+        raise InputError("--resume", f"{path} is not UTF-8 text; expected the campaign.csv of an earlier run") from None
     rows = []
-    with Path(path).open(newline="", encoding="utf-8") as stream:
-        reader = csv.reader(stream)
-        header = next(reader, None)
-        if header is None:
-            return []
+    if lines:
+        header = lines[0]
         if tuple(header) != COLUMNS:
             raise InputError("--out", f"{path} is not a campaign.csv (header {','.join(header)!r})")
-        for values in reader:
+        for values in lines[1:]:
             if len(values) != len(COLUMNS):
                 continue
             row: dict[str, Any] = dict(zip(COLUMNS, values, strict=True))
@@ -143,6 +145,81 @@ def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     return Client(cluster, set_as_default=False), cluster
 
 
+def _check_run(
+    campaign: Campaign, out: Path, *, scheduler: str | None, workers: int | None, resume: bool, retries: int
+) -> tuple[dict[tuple[str, str, str], dict[str, Any]], list[str]]:
+    """Every check of a run's arguments and of ``--out``, before anything is said or started.
+
+    Returns the rows kept from an earlier ``campaign.csv`` (``--resume``) and the cases run again
+    because their inputs changed.
+    """
+    changed: list[str] = []
+    if scheduler is not None and workers is not None:
+        raise InputError("--workers", "applies to the embedded LocalCluster only; the scheduler's workers are its own")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InputError("--workers", f"got {workers!r}; expected a whole number >= 1")
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise InputError("--retries", f"got {retries!r}; expected a whole number >= 0")
+    check_out_folder(out)
+    csv_path, settings_path = out / "campaign.csv", out / _SETTINGS_FILE
+    done: dict[tuple[str, str, str], dict[str, Any]] = {}
+    if csv_path.exists():
+        if not resume:
+            raise InputError("--out", f"{str(out)!r} holds an earlier campaign.csv; pass --resume or another --out")
+        try:
+            earlier = json.loads(settings_path.read_text(encoding="utf-8")) if settings_path.exists() else {}
+        except (ValueError, OSError):
+            raise InputError("--resume", f"{settings_path} is unreadable; use another --out") from None
+        if {k: earlier.get(k) for k in ("design", "check")} != json.loads(json.dumps(_settings(campaign))):
+            raise InputError(
+                "--resume",
+                f"the campaign's [design]/[check] differ from those of the rows in {csv_path}; use another --out",
+            )
+        cases = {case.key: case for case in campaign.cases}
+        stored = earlier.get("cases", {})
+        for row in read_rows(csv_path):
+            key = (row["building"], row["record"], row["placement"])
+            if key not in cases:
+                raise InputError(
+                    "--resume",
+                    f"{csv_path} has a row for {' x '.join(key)}, which is not in this campaign; use another --out",
+                )
+            if stored.get(cases[key].slug) != cases[key].fingerprint:
+                changed.append(" x ".join(key))  # its building, record (file), shaker or settings changed
+                continue
+            if row["status"] == ERROR and row["error"].endswith(NOT_FINAL):
+                continue  # a lost worker or an unexpected error: the case itself did not fail
+            done[key] = row
+    if scheduler is not None:
+        _probe_scheduler(scheduler)
+    return done, changed
+
+
+def _probe_scheduler(scheduler: str) -> None:
+    """An address a TCP connection reaches, before a Dask client is made (a client that fails to
+    connect complains again when it is collected, and holds the process for seconds)."""
+    import socket
+
+    address = scheduler if "://" in scheduler else f"tcp://{scheduler}"
+    protocol, _, rest = address.partition("://")
+    if protocol not in ("tcp", "tls"):
+        return  # another transport: Dask's client says what it needs
+    host, sep, port = rest.rstrip("/").rpartition(":")
+    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError(
+            "--scheduler", f"got {scheduler!r}; expected HOST:PORT with a port number, e.g. tcp://10.0.0.5:8786"
+        )
+    try:
+        socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)), timeout=CONNECT_TIMEOUT).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise InputError(
+            "--scheduler",
+            f"no Dask scheduler answered at {address!r} within {CONNECT_TIMEOUT:g} s ({reason}); start one"
+            " with 'dask scheduler' and workers with 'dask worker ADDRESS', or leave --scheduler out",
+        ) from None
+
+
 def run_campaign(
     campaign: Campaign,
     out: str | Path,
@@ -179,48 +256,16 @@ def run_campaign(
     """
     say = progress or (lambda _line: None)
     out = Path(out)
-    if scheduler is not None and workers is not None:
-        raise InputError("--workers", "applies to the embedded LocalCluster only; the scheduler's workers are its own")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise InputError("--workers", f"got {workers!r}; expected a whole number >= 1")
-    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
-        raise InputError("--retries", f"got {retries!r}; expected a whole number >= 0")
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    done, changed = _check_run(campaign, out, scheduler=scheduler, workers=workers, resume=resume, retries=retries)
     csv_path, settings_path = out / "campaign.csv", out / _SETTINGS_FILE
-    done: dict[tuple[str, str, str], dict[str, Any]] = {}
-    if csv_path.exists():
-        if not resume:
-            raise InputError("--out", f"{str(out)!r} holds an earlier campaign.csv; pass --resume or another --out")
-        try:
-            earlier = json.loads(settings_path.read_text(encoding="utf-8")) if settings_path.exists() else {}
-        except (ValueError, OSError):
-            raise InputError("--resume", f"{settings_path} is unreadable; use another --out") from None
-        if {k: earlier.get(k) for k in ("design", "check")} != json.loads(json.dumps(_settings(campaign))):
-            raise InputError(
-                "--resume",
-                f"the campaign's [design]/[check] differ from those of the rows in {csv_path}; use another --out",
-            )
-        cases = {case.key: case for case in campaign.cases}
-        stored = earlier.get("cases", {})
-        changed = []
-        for row in read_rows(csv_path):
-            key = (row["building"], row["record"], row["placement"])
-            if key not in cases:
-                raise InputError(
-                    "--resume",
-                    f"{csv_path} has a row for {' x '.join(key)}, which is not in this campaign; use another --out",
-                )
-            if stored.get(cases[key].slug) != cases[key].fingerprint:
-                changed.append(" x ".join(key))  # its building, record (file), shaker or settings changed
-                continue
-            if row["status"] == ERROR and row["error"].endswith(NOT_FINAL):
-                continue  # a lost worker or an unexpected error: the case itself did not fail
-            done[key] = row
-        if changed:
-            say(f"running again {len(changed)} case(s) whose inputs changed since: {', '.join(changed[:3])}...")
+    if changed:
+        say(f"running again {len(changed)} case(s) whose inputs changed since: {', '.join(changed[:3])}...")
     todo = [case for case in campaign.cases if case.key not in done]
     client, cluster = _connect(scheduler, workers) if any(c.problem is not None for c in todo) else (None, None)
+    unreadable = sum(case.problem is None for case in campaign.cases)
+    local = f"a LocalCluster of {workers or os.cpu_count() or 1} worker processes"
+    where = f"the scheduler at {scheduler}" if scheduler else local
+    say(f"{len(campaign.cases)} cases ({unreadable} with an unreadable record) on {where}")
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "cases").mkdir(exist_ok=True)
@@ -233,7 +278,7 @@ def run_campaign(
         )
         if done:
             say(f"resuming: {len(done)} of {len(campaign.cases)} cases already in {csv_path}")
-        with csv_path.open("a", encoding="utf-8", newline="") as stream:
+        with csv_path.open("ab", buffering=0) as stream:
 
             def record(row: dict[str, Any], capacity: dict[str, Any] | None, case: CampaignCase) -> None:
                 if capacity is not None:  # before the row: a row in campaign.csv means the case is complete
@@ -241,9 +286,7 @@ def run_campaign(
                     folder.mkdir(exist_ok=True)
                     write_atomic(folder / "capacity.json", json.dumps(capacity, indent=2) + "\n")
                 done[case.key] = row
-                stream.write(_csv_line(row))
-                stream.flush()
-                os.fsync(stream.fileno())
+                _append(stream, csv_path, _csv_line(row).encode("utf-8"))
 
             for case in todo:
                 if case.problem is None:
@@ -271,6 +314,19 @@ def run_campaign(
     html_path = out / "campaign.html"
     write_atomic(html_path, campaign_html(campaign, rows))
     return CampaignResult(rows=rows, ran=len(todo), csv_path=csv_path, html_path=html_path)
+
+
+def _append(stream: Any, path: Path, line: bytes) -> None:
+    """Append a row whole or not at all (a full disk: the file is cut back, an OutputError names it)."""
+    size = os.fstat(stream.fileno()).st_size
+    try:
+        view = memoryview(line)
+        while view:
+            view = view[stream.write(view) :]
+        os.fsync(stream.fileno())
+    except OSError as exc:
+        os.ftruncate(stream.fileno(), size)
+        raise OutputError(path, f"{exc.strerror or exc} while appending a row of {len(line)} bytes") from None
 
 
 def _run_on_dask(
