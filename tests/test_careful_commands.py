@@ -75,6 +75,9 @@ def files(tmp_path_factory) -> dict[str, Path]:
     paths["a_file"] = folder / "a_file"
     paths["a_file"].write_text("not a folder\n")
     paths["campaign"] = write_campaign(folder / "campaign")
+    twice = '[{ preset = "nees-ucla", floor = 2 }, { preset = "nees-ucla", floor = 2 }]'
+    paths["campaign_twice"] = folder / "campaign" / "twice.toml"
+    paths["campaign_twice"].write_text(paths["campaign"].read_text().replace('[{ preset = "nees-ucla" }]', twice))
     text = PAPER.read_text().replace('file = "data/', f'file = "{PROBLEMS / "data"}/')
     start = text.index("[shaker]")
     end = text.index("[design]")
@@ -181,6 +184,9 @@ ROWS = {
     ),
     "check-two-shakers-one-floor": (
         "check {two_on_one_floor} --out {out}", "dir:report.html", 2, "shakers[1].floor: got 3, the floor of"
+    ),
+    "campaign-two-shakers-one-floor": (
+        "campaign {campaign_twice} --out {out}", "new", 2, "'roof'.shakers[1].floor: got 2, the floor of"
     ),
     "design-unstable-uncertainty-delay": (
         "design {unstable_delay} --out {out}", "dir:design.json", 2, "design.uncertainty.delay:"

@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from .._floors import check_one_shaker_a_floor
 from ..errors import InputError
 from ..ground_motion import load_record
 from ..problem import Problem, problem_from_mapping
@@ -263,6 +264,9 @@ def _shaker(table: Mapping[str, Any], label: str) -> dict[str, Any] | list[dict[
     for index, shaker in enumerate(shakers):
         if "floor" not in shaker:
             raise InputError(f"{label}.shakers[{index}].floor", "missing; with several shakers each names its floor")
+    floors = [shaker["floor"] for shaker in shakers]
+    if all(isinstance(floor, int) and not isinstance(floor, bool) for floor in floors):
+        check_one_shaker_a_floor(floors, section=f"{label}.shakers")  # up front, as design and check refuse it
     return [dict(shaker) for shaker in shakers]
 
 
