@@ -56,3 +56,24 @@ def write_problem(folder: Path, building: str, record: str) -> Path:
         encoding="utf-8",
     )
     return path
+
+
+#: A two-story plant (first mode 4.50 Hz, second 10.68 Hz), for the lab's short tests.
+TWO_STORY = """[building]
+model = "shear"
+story_masses = [30, 25]
+mass_unit = "t"
+story_stiffnesses = [60, 45]
+stiffness_unit = "MN/m"
+damping = 0.02
+"""
+
+
+def write_command(path: Path, *, duration: float = 4.0, step: float = 0.01, at_rest: bool = True) -> Path:
+    """A small command.csv (time_s, xc_m) [s, m]: a 1 Hz sine under a half-sine window, or held off rest."""
+    time = np.arange(0.0, duration + step / 2, step)
+    command = 2e-3 * np.sin(2 * np.pi * time) * (np.sin(np.pi * time / duration) if at_rest else 1.0)
+    if not at_rest:
+        command += 5e-3
+    path.write_text("time_s,xc_m\n" + "".join(f"{t:.6g},{x:.9g}\n" for t, x in zip(time, command, strict=True)))
+    return path

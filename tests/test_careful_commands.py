@@ -11,22 +11,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
-from campaign_helpers import write_campaign
+from campaign_helpers import TWO_STORY, write_campaign, write_command
 
 from lsss_opt.cli import main
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 PAPER = PROBLEMS / "yu2005_elcentro.toml"
-TWO_STORY = """[building]
-model = "shear"
-story_masses = [30, 25]
-mass_unit = "t"
-story_stiffnesses = [60, 45]
-stiffness_unit = "MN/m"
-damping = 0.02
-"""
 
 
 def _state(path: Path) -> dict[str, bytes] | None:
@@ -36,16 +27,6 @@ def _state(path: Path) -> dict[str, bytes] | None:
     return {"": path.read_bytes()} if path.exists() else None
 
 
-def _command_csv(path: Path, *, duration: float = 4.0, step: float = 0.01, at_rest: bool = True) -> Path:
-    """A small command.csv (time_s, xc_m) [s, m]: a ramped 1 Hz sine, or held off rest at both ends."""
-    time = np.arange(0.0, duration + step / 2, step)
-    command = 2e-3 * np.sin(2 * np.pi * time) * (np.sin(np.pi * time / duration) if at_rest else 1.0)
-    if not at_rest:
-        command += 5e-3
-    path.write_text("time_s,xc_m\n" + "".join(f"{t:.6g},{x:.9g}\n" for t, x in zip(time, command, strict=True)))
-    return path
-
-
 @pytest.fixture(scope="module")
 def files(tmp_path_factory) -> dict[str, Path]:
     """The inputs the rows share; built once."""
@@ -53,8 +34,8 @@ def files(tmp_path_factory) -> dict[str, Path]:
     from lsss_opt.recording import write_recording
 
     folder = tmp_path_factory.mktemp("inputs")
-    paths = {"command": _command_csv(folder / "command.csv")}
-    paths["off_rest"] = _command_csv(folder / "off_rest.csv", at_rest=False)
+    paths = {"command": write_command(folder / "command.csv")}
+    paths["off_rest"] = write_command(folder / "off_rest.csv", at_rest=False)
     text = paths["command"].read_text().splitlines()
     paths["latin1"] = folder / "latin1.csv"
     paths["latin1"].write_bytes(("\n".join(text[:3]) + "\n# \xe9t\xe9\n").encode("latin-1"))

@@ -24,20 +24,11 @@ import time
 from pathlib import Path
 
 import pytest
-from campaign_helpers import write_problem, write_records
+from campaign_helpers import TWO_STORY, write_problem, write_records
 
 from lsss_opt._atomic import _host, settle
 
 pytestmark = pytest.mark.slow
-
-TWO = """[building]
-model = "shear"
-story_masses = [30, 25]
-mass_unit = "t"
-story_stiffnesses = [60, 45]
-stiffness_unit = "MN/m"
-damping = 0.02
-"""
 
 
 def _cli(*argv: str) -> list[str]:
@@ -59,7 +50,7 @@ def lab(tmp_path_factory) -> dict:
     write_records(folder / "records")
     problem = write_problem(folder, "soft", "elcentro-a")
     plant = folder / "plant.toml"
-    plant.write_text(TWO)
+    plant.write_text(TWO_STORY)
     runs = {
         "design": ["design", str(problem), "--report"],
         "simulate": ["simulate", str(plant), "--ambient", "--ground-rms", "0.002 g", "--duration", "60", "--seed", "3"],

@@ -257,25 +257,17 @@ def run_campaign(
     say = progress or (lambda _line: None)
     out = Path(out)
     done, changed = _check_run(campaign, out, scheduler=scheduler, workers=workers, resume=resume, retries=retries)
-    csv_path, settings_path = out / "campaign.csv", out / _SETTINGS_FILE
+    csv_path = out / "campaign.csv"
     if changed:
         say(f"running again {len(changed)} case(s) whose inputs changed since: {', '.join(changed[:3])}...")
     todo = [case for case in campaign.cases if case.key not in done]
+    _start_files(campaign, out, done)  # before a cluster starts: a full disk stops the run at once
     client, cluster = _connect(scheduler, workers) if any(c.problem is not None for c in todo) else (None, None)
     unreadable = sum(case.problem is None for case in campaign.cases)
     local = f"a LocalCluster of {workers or os.cpu_count() or 1} worker processes"
     where = f"the scheduler at {scheduler}" if scheduler else local
     say(f"{len(campaign.cases)} cases ({unreadable} with an unreadable record) on {where}")
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "cases").mkdir(exist_ok=True)
-        settings = {**_settings(campaign), "cases": _fingerprints(campaign)}
-        write_atomic(settings_path, json.dumps(settings, indent=2) + "\n")
-        # Rewritten with the complete rows only: a line cut short by an interruption goes.
-        write_atomic(
-            csv_path,
-            ",".join(COLUMNS) + "\n" + "".join(_csv_line(done[c.key]) for c in campaign.cases if c.key in done),
-        )
         if done:
             say(f"resuming: {len(done)} of {len(campaign.cases)} cases already in {csv_path}")
         with csv_path.open("ab", buffering=0) as stream:
@@ -314,6 +306,28 @@ def run_campaign(
     html_path = out / "campaign.html"
     write_atomic(html_path, campaign_html(campaign, rows))
     return CampaignResult(rows=rows, ran=len(todo), csv_path=csv_path, html_path=html_path)
+
+
+def _start_files(campaign: Campaign, out: Path, done: dict[tuple[str, str, str], dict[str, Any]]) -> None:
+    """``campaign.json`` and ``campaign.csv`` (the rows kept, complete ones only) and ``cases/``;
+    a folder this made is removed again if they cannot be written."""
+    import shutil
+
+    made = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "cases").mkdir(exist_ok=True)
+        settings = {**_settings(campaign), "cases": _fingerprints(campaign)}
+        write_atomic(out / _SETTINGS_FILE, json.dumps(settings, indent=2) + "\n")
+        # Rewritten with the complete rows only: a line cut short by an interruption goes.
+        rows = "".join(_csv_line(done[c.key]) for c in campaign.cases if c.key in done)
+        write_atomic(out / "campaign.csv", ",".join(COLUMNS) + "\n" + rows)
+    except (OutputError, OSError) as exc:
+        if made:
+            shutil.rmtree(out, ignore_errors=True)
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(out, exc.strerror or str(exc)) from None
 
 
 def _append(stream: Any, path: Path, line: bytes) -> None:

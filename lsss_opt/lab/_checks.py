@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -10,20 +9,13 @@ from numpy.typing import NDArray
 
 from ..errors import InputError
 from ._plant import Plant
+from ._signals import _level as _positive  # one check of a level, for signals and tests alike
 
 _KIND_OF_UNIT = {"m/s^2": "acceleration", "m": "displacement", "N": "force", "m^3/s": "flow"}
 #: Longest ambient warm-up before the recorder starts [s].
 MAX_WARM_UP = 120.0
 #: The recorder's usual rate, the CLI's default [Hz].
 DEFAULT_RATE = 200.0
-
-
-def _positive(value: float, field: str, unit: str, *, zero: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(field, f"got {value!r}; expected a number [{unit}]")
-    if value < 0 or (value == 0 and not zero):
-        raise InputError(field, f"got {value!r} {unit}; expected {'>= 0' if zero else '> 0'}")
-    return float(value)
 
 
 def _check_size(n_fine: float, n_columns: int, duration: float, rate: float) -> None:
