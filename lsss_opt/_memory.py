@@ -50,5 +50,5 @@ def check_samples(n_samples: float, n_channels: int, *, field: str, value: str, 
 def _size(size: float) -> str:
     for unit, scale in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
         if size >= scale:
-            return f"{size / scale:,.1f} {unit}"
+            return f"{size / scale:,.1f} {unit}" if size < 2**50 else f"{size / scale:.3g} {unit}"
     return f"{size / 2**10:,.0f} KiB"

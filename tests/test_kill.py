@@ -28,8 +28,6 @@ from campaign_helpers import TWO_STORY, write_problem, write_records
 
 from lsss_opt._atomic import _host, settle
 
-pytestmark = pytest.mark.slow
-
 
 def _cli(*argv: str) -> list[str]:
     return [sys.executable, "-m", "lsss_opt.cli", *argv]
@@ -118,6 +116,7 @@ POINTS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("command", "signum", "line", "share"), POINTS)
 def test_kill_leaves_old_or_new_never_a_mix(lab, tmp_path, command, signum, line, share):
     new, wall = lab["reference"][command]
@@ -195,3 +194,28 @@ def test_a_death_before_the_journal_leaves_the_old_set(tmp_path):
     live.mkdir()
     settle(out)
     assert live.is_dir()
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGINT"), reason="no SIGINT here")
+def test_ctrl_c_during_the_renames_waits_for_them(tmp_path, monkeypatch):
+    """A SIGINT that arrives between the renames is held: the new set is whole, then the interrupt acts."""
+    from lsss_opt import _atomic
+
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("a.txt", "b.txt"):
+        (out / name).write_text(f"old {name}\n")
+    real = _atomic.os.replace
+    sent = []
+
+    def interrupted(source, target):
+        if not sent and not str(target).endswith(".json"):
+            sent.append(target)
+            os.kill(os.getpid(), signal.SIGINT)  # as Ctrl-C would, mid-commit
+        real(source, target)
+
+    monkeypatch.setattr(_atomic.os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        _atomic.write_outputs(out, {"a.txt": "new a\n", "b.txt": "new b\n"}, owned=("a.txt", "b.txt"))
+    assert sent and _files(out) == {"a.txt": b"new a\n", "b.txt": b"new b\n"}
+    assert _hidden(out) == []

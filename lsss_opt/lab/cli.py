@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import re
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -187,19 +188,32 @@ def run(args: argparse.Namespace) -> int:
         kind, factor = unit_kind(match.group(2).strip(), where="--noise-floor")
         noise_floor[kind] = float(match.group(1)) * factor
     duration = _si(args.duration, "--duration", "s") if args.duration else None
-    recording = simulate_test(
-        plant,
-        excitation,
-        duration=duration,
-        rate=_si(args.rate, "--rate", "Hz"),
-        noise=args.noise,
-        noise_floor=noise_floor or None,
-        start_delay=_si(args.start_delay, "--start-delay", "s"),
-        seed=args.seed,
-        record_command=args.record_command,
-        check_limits=not args.allow_overload,
-    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        try:
+            recording = simulate_test(
+                plant,
+                excitation,
+                duration=duration,
+                rate=_si(args.rate, "--rate", "Hz"),
+                noise=args.noise,
+                noise_floor=noise_floor or None,
+                start_delay=_si(args.start_delay, "--start-delay", "s"),
+                seed=args.seed,
+                record_command=args.record_command,
+                check_limits=not args.allow_overload,
+            )
+        except InputError:
+            if caught:  # the numbers ran out of range: say which input does that, not numpy's line
+                raise InputError(
+                    "excitation",
+                    f"the test's signals overflow floating point ({caught[0].message}); expected a level a test"
+                    " can have (the --ground-rms, --force-rms, --random or --sweep level, or the command)",
+                ) from None
+            raise
     write_recording(recording, out)
+    if caught and not args.quiet:
+        print(f"lsss-opt: note: the simulation met {caught[0].message}; check the recording", file=sys.stderr)
     if not args.quiet:
         print(f"lsss-opt: {recording.source}", file=sys.stderr)
     print(
