@@ -206,7 +206,10 @@ def settle(folder: str | Path) -> None:
 
     A commit journal whose process is dead is carried out (its files were all
     written before it); a staging folder, temporary or probe of a dead process
-    on this host is removed. Live processes' files are left alone.
+    on this host is removed. Live processes' files are left alone. Writers call
+    it before they write into a folder, readers of a run's files before they
+    read them (so a set cut by a SIGKILL between its renames is read whole);
+    where the folder cannot be written it does what it can and nothing more.
     """
     import json
     import shutil
@@ -226,12 +229,14 @@ def settle(folder: str | Path) -> None:
             _apply(target, target / plan["stage"], plan["files"], plan["remove"])
         except (OSError, ValueError, KeyError, TypeError):
             pass  # an unreadable journal was never complete: its staging folder goes below
-        journal.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            journal.unlink(missing_ok=True)
     for entry in leftovers:
         if entry.is_dir():
             shutil.rmtree(entry, ignore_errors=True)
         else:
-            entry.unlink(missing_ok=True)
+            with contextlib.suppress(OSError):  # a folder we may read but not write: leave it to its owner
+                entry.unlink(missing_ok=True)
 
 
 # ------------------------------------------------------------------- one file

@@ -1,30 +1,33 @@
 """A run killed at any moment leaves the old outputs or the new ones, never a mix, and no temporaries (issue 25).
 
 Each command runs as a subprocess into an ``--out`` that holds an earlier run's
-files (of another problem: an old file kept beside a new one is a mix). It is
-killed (SIGKILL, SIGINT) at points spread over its run: when a progress line
-appears, or at a share of an uninterrupted run's wall time. After a SIGINT the
-folder holds no temporary; after a SIGKILL (which no process can see) what is
-left names the dead process and the next write into the folder
-(``lsss_opt._atomic.settle``) removes it, finishing a commit that was under way;
-either way the outputs are then the old set or the new, whole.
+files under the names it writes (an old file kept beside a new one is a mix).
+It is killed with SIGINT and with SIGKILL the moment a temporary or staging
+folder of its write phase shows in the folder (the watcher looks every 0.5 ms;
+if the writes are done before it sees one, the run completes: the new set), and
+``design`` with SIGINT mid-solve too, at its first progress line. After a SIGINT the folder holds no
+temporary; after a SIGKILL (which no process can see) what is left names the
+dead process and the next write into the folder or read from it
+(``lsss_opt._atomic.settle``) removes it, finishing a commit that was under
+way. Either way the outputs are then the old set, or the new one whole (every
+file parses to its end, none is an old one).
 
 The commit window itself (between the renames of a run's files) is hit on
-purpose: a process dies there by ``os._exit``.
+purpose below: a process dies there by ``os._exit``.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
-from campaign_helpers import TWO_STORY, write_problem, write_records
+from campaign_helpers import TWO_STORY, write_command, write_problem, write_records
 
 from lsss_opt._atomic import _host, settle
 
@@ -42,104 +45,118 @@ def _hidden(folder: Path) -> list[str]:
 
 
 @pytest.fixture(scope="module")
-def lab(tmp_path_factory) -> dict:
-    """Inputs and one uninterrupted run of each command (its outputs and wall time), made once."""
+def lab(tmp_path_factory) -> dict[str, list[str]]:
+    """Each command's arguments (without --out) on small inputs, and the files it writes."""
+    from lsss_opt.lab import Ambient, load_plant, simulate_test
+    from lsss_opt.recording import write_recording
+
     folder = tmp_path_factory.mktemp("kill")
     write_records(folder / "records")
     problem = write_problem(folder, "soft", "elcentro-a")
     plant = folder / "plant.toml"
     plant.write_text(TWO_STORY)
-    runs = {
+    ambient = simulate_test(load_plant(plant), Ambient(ground_rms=0.02), duration=60.0, rate=200.0, seed=3)
+    record = write_recording(ambient, folder / "ambient.csv")
+    command = write_command(folder / "command.csv", duration=10.0)
+    return {
         "design": ["design", str(problem), "--report"],
-        "simulate": ["simulate", str(plant), "--ambient", "--ground-rms", "0.002 g", "--duration", "60", "--seed", "3"],
+        "identify": ["identify", str(record), "--kind", "ambient", "--floors", "a1,a2", "--masses", "30 t,25 t"],
+        "simulate": ["simulate", str(plant), "--ambient", "--ground-rms", "0.002 g", "--duration", "120"],
+        "export": ["export", str(command), "--format", "rpc3", "--rate", "20000"],
     }
-    reference: dict[str, tuple[dict[str, bytes], float]] = {}
-    for name, argv in runs.items():
-        out = folder / ("ref_" + name + (".csv" if name == "simulate" else ""))
-        start = time.monotonic()
-        subprocess.run(_cli(*argv, "--out", str(out), "--quiet"), check=True, capture_output=True)
-        reference[name] = (_files(out) if out.is_dir() else {out.name: out.read_bytes()}, time.monotonic() - start)
-    runs["identify"] = [
-        "identify", str(folder / "ref_simulate.csv"), "--kind", "ambient", "--floors", "a1,a2", "--masses", "30 t,25 t"
-    ]  # fmt: skip
-    runs["export"] = ["export", str(folder / "ref_design" / "command.csv"), "--format", "rpc3", "--rate", "4000"]
-    for name in ("identify", "export"):
-        out = folder / ("ref_" + name + (".rsp" if name == "export" else ""))
-        start = time.monotonic()
-        subprocess.run(_cli(*runs[name], "--out", str(out), "--quiet"), check=True, capture_output=True)
-        reference[name] = (_files(out) if out.is_dir() else {out.name: out.read_bytes()}, time.monotonic() - start)
-    return {"runs": runs, "reference": reference}
 
 
-#: Files whose bytes are the same run to run (the others hold times or dates).
-DETERMINISTIC = {"command.csv", "building.toml", "identification.json", "ref_simulate.csv"}
+#: The files each command writes in --out (a folder), or the one it writes (--out a file).
+OUTPUTS = {
+    "design": ("design.json", "command.csv", "report.html"),
+    "identify": ("building.toml", "identification.json", "report.html"),
+    "simulate": ("run.csv",),
+    "export": ("drive.rsp",),
+}
 
 
-def _verdict(found: dict[str, bytes], old: dict[str, bytes], new: dict[str, bytes]) -> str:
+def _whole(path: Path) -> bool:
+    """The file parses to its end, as its reader reads it."""
+    from lsss_opt.recording import read_recording
+
+    text = path.read_bytes()
+    if path.suffix == ".json":
+        return isinstance(json.loads(text), dict)
+    if path.suffix == ".html":
+        return text.rstrip().endswith(b"</html>")
+    if path.suffix == ".toml":
+        import tomllib
+
+        return "building" in tomllib.loads(text.decode())
+    if path.name == "command.csv":
+        rows = text.decode().splitlines()
+        return len(rows) > 2 and all(row.count(",") == rows[0].count(",") for row in rows)
+    return read_recording(path).n_samples > 0
+
+
+def _verdict(folder: Path, old: dict[str, bytes], names: tuple[str, ...]) -> str:
+    found = _files(folder)
     if found == old:
         return "old"
-    whole = all(data and (data == new[name] or name not in DETERMINISTIC) for name, data in found.items())
-    if set(found) == set(new) and not any(old.get(name) == data for name, data in found.items()) and whole:
+    kept = sorted(name for name in found if old.get(name) == found[name])
+    if set(found) == set(names) and not kept and all(_whole(folder / name) for name in found):
         return "new"
-    return f"mix: {sorted(found)} (old: {sorted(n for n in found if old.get(n) == found[n])})"
+    return f"mix: {sorted(found)}, of them old: {kept}"
 
 
-def _kill_at(argv: list[str], *, signum: int, line: str | None, delay: float) -> int:
-    """Start the CLI, wait for a stderr line holding ``line`` (or ``delay`` seconds), send ``signum``."""
-    process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    seen = threading.Event()
+def _writing(name: str) -> bool:
+    # A staging folder or a temporary of the outputs; not --out's probe, made and removed before any work.
+    return name.startswith(".") and ".probe." not in name
 
-    def watch() -> None:
-        for text in process.stderr:
-            if line is not None and line in text:
-                seen.set()
-        seen.set()  # the process ended
 
-    threading.Thread(target=watch, daemon=True).start()
-    seen.wait(timeout=None if line is not None else delay)
-    if process.poll() is None:
+def _kill(argv: list[str], folder: Path, *, signum: int, at: str) -> tuple[int, bool]:
+    """Send ``signum`` when the first progress line appears (``at="progress"``) or when the write phase
+    shows a temporary in ``folder`` (``at="write"``); the exit code, and whether the signal was sent."""
+    process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    os.set_blocking(process.stderr.fileno(), False)
+    while process.poll() is None:
+        if at == "progress" and process.stderr.read(1):
+            break
+        if at == "write" and any(_writing(entry.name) for entry in os.scandir(folder)):
+            break
+        time.sleep(0.0005)  # the write phase lasts milliseconds
+    sent = process.poll() is None
+    if sent:
         process.send_signal(signum)
-    return process.wait(timeout=120)
+    code = process.wait(timeout=120)
+    process.stderr.close()
+    return code, sent
 
 
-#: (command, signal, progress line to kill at or None, share of the reference run's wall time)
+#: (command, signal, when): every command killed both ways in its write phase, design also mid-solve.
 POINTS = [
-    ("design", signal.SIGINT, "solving with", 0.0),
-    ("design", signal.SIGKILL, "drawing the design report", 0.0),
-    ("design", signal.SIGKILL, None, 0.97),
-    ("identify", signal.SIGINT, None, 0.6),
-    ("identify", signal.SIGKILL, None, 0.95),
-    ("simulate", signal.SIGINT, None, 0.8),
-    ("simulate", signal.SIGKILL, None, 0.97),
-    ("export", signal.SIGINT, None, 0.85),
-    ("export", signal.SIGKILL, None, 0.97),
+    ("design", signal.SIGINT, "progress"),
+    *((command, signum, "write") for command in OUTPUTS for signum in (signal.SIGINT, signal.SIGKILL)),
 ]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("command", "signum", "line", "share"), POINTS)
-def test_kill_leaves_old_or_new_never_a_mix(lab, tmp_path, command, signum, line, share):
-    new, wall = lab["reference"][command]
+@pytest.mark.parametrize(("command", "signum", "at"), POINTS)
+def test_kill_leaves_old_or_new_never_a_mix(lab, tmp_path, command, signum, at):
+    names = OUTPUTS[command]
     if command in ("design", "identify"):
-        out = tmp_path / "out"
+        folder = out = tmp_path / "out"
         out.mkdir()
-        for name in new:  # an earlier run of another problem owned every file this run writes
+        for name in names:  # an earlier run (of another problem) owned every file this run writes
             (out / name).write_text(f"an earlier run's {name}\n")
-        folder = out
     else:
-        out = tmp_path / next(iter(new))
+        folder, out = tmp_path, tmp_path / names[0]
         out.write_text("an earlier run's drive or recording\n")
-        folder = tmp_path
-        new = {out.name: next(iter(new.values()))}
     old = _files(folder)
-    argv = _cli(*lab["runs"][command], "--out", str(out), *([] if line else ["--quiet"]))
-    code = _kill_at(argv, signum=signum, line=line, delay=share * wall)
+    quiet = [] if at == "progress" else ["--quiet"]
+    code, sent = _kill(_cli(*lab[command], "--out", str(out), *quiet), folder, signum=signum, at=at)
+    print(f"{command} {signum!r} at {at}: {'sent' if sent else 'done before'}, exit {code}, left {_hidden(folder)}")
     if signum == signal.SIGINT:
         assert _hidden(folder) == [], f"temporaries after SIGINT (exit {code})"
     else:
-        settle(folder)  # what the next run into the folder does first
+        settle(folder)  # what the next run writing into the folder or reading from it does first
         assert _hidden(folder) == []
-    verdict = _verdict(_files(folder), old, new)
+    verdict = _verdict(folder, old, names)
     assert verdict in ("old", "new"), (verdict, code)
 
 

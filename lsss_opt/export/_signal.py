@@ -83,8 +83,10 @@ def read_command_csv(path: str | Path) -> tuple[float, dict[str, NDArray[np.floa
     ``xc<i>_m`` (several shakers, channels ``shaker1``, ``shaker2``, ...) or
     ``xc_<name>_m`` (channel ``<name>``).
     """
+    from .._atomic import settle
     from ..design import read_command_table
 
+    settle(Path(path).parent)  # a design's files cut by a SIGKILL mid-commit: completed before one is read
     times, channels = read_command_table(path, field="command")
     file = Path(path)
     steps = np.diff(times)

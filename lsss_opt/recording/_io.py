@@ -6,7 +6,7 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
-from .._atomic import replace_into, write_atomic
+from .._atomic import replace_into, settle, write_atomic
 from ..errors import InputError
 from ._csv import format_csv, read_csv
 from ._mat import read_mat, write_mat
@@ -87,6 +87,7 @@ def read_recording(
     kind = _format(file, format, where)
     if not file.is_file():
         raise InputError(where, "file not found")
+    settle(file.parent)  # a run's files cut by a SIGKILL mid-commit: completed before one of them is read
     reader = {"csv": read_csv, "rpc": read_rpc, "mat": read_mat}[kind]
     return reader(file, where).checked(rate=rate, channels=channels)
 
