@@ -264,9 +264,7 @@ def replace_into(
     os.close(handle)
     try:
         write(Path(temporary))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes files private; outputs are for sharing
+        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp makes files private; outputs are for sharing
         os.replace(temporary, target)
     except OSError as exc:
         Path(temporary).unlink(missing_ok=True)

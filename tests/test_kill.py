@@ -132,6 +132,7 @@ def _kill(argv: list[str], folder: Path, *, signum: int, at: str) -> tuple[int, 
 POINTS = [
     ("design", signal.SIGINT, "progress"),
     *((command, signum, "write") for command in OUTPUTS for signum in (signal.SIGINT, signal.SIGKILL)),
+    ("simulate", signal.SIGTERM, "write"),  # unwinds as SIGINT does (exit 143)
 ]
 
 
@@ -151,8 +152,9 @@ def test_kill_leaves_old_or_new_never_a_mix(lab, tmp_path, command, signum, at):
     quiet = [] if at == "progress" else ["--quiet"]
     code, sent = _kill(_cli(*lab[command], "--out", str(out), *quiet), folder, signum=signum, at=at)
     print(f"{command} {signum!r} at {at}: {'sent' if sent else 'done before'}, exit {code}, left {_hidden(folder)}")
-    if signum == signal.SIGINT:
-        assert _hidden(folder) == [], f"temporaries after SIGINT (exit {code})"
+    if signum != signal.SIGKILL:
+        assert _hidden(folder) == [], f"temporaries after {signum!r} (exit {code})"
+        assert code in (-signum, 128 + signum) or not sent, code
     else:
         settle(folder)  # what the next run writing into the folder or reading from it does first
         assert _hidden(folder) == []

@@ -261,8 +261,18 @@ def run_campaign(
     if changed:
         say(f"running again {len(changed)} case(s) whose inputs changed since: {', '.join(changed[:3])}...")
     todo = [case for case in campaign.cases if case.key not in done]
-    _start_files(campaign, out, done)  # before a cluster starts: a full disk stops the run at once
-    client, cluster = _connect(scheduler, workers) if any(c.problem is not None for c in todo) else (None, None)
+    needed = any(c.problem is not None for c in todo)
+    # The user's scheduler before anything is written (a refusal writes nothing); the files before a local
+    # cluster is started (a full disk stops the run at once, not after the workers are up).
+    client, cluster = _connect(scheduler, None) if needed and scheduler is not None else (None, None)
+    try:
+        _start_files(campaign, out, done)
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
+    if needed and scheduler is None:
+        client, cluster = _connect(None, workers)
     unreadable = sum(case.problem is None for case in campaign.cases)
     local = f"a LocalCluster of {workers or os.cpu_count() or 1} worker processes"
     where = f"the scheduler at {scheduler}" if scheduler else local
