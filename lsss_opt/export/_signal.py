@@ -115,6 +115,26 @@ def _check_size(columns: NDArray, end: float, rate: float, ramp: float) -> None:
     check_samples(count, columns.shape[1], field=field, value=value, advice=advice)
 
 
+def _rounding_note(
+    columns: NDArray, played: NDArray, design_times: NDArray, times: NDArray, rate: float, step: float, unit: str
+) -> list[str]:
+    """What a rate that is not a whole multiple of the design's does to its samples (none where it is)."""
+    ratio = rate * step
+    if abs(ratio - round(ratio)) <= 1e-9 * ratio:
+        return []
+    # Between whole-multiple samples the two piecewise-linear functions are one; otherwise the
+    # design's knots (where the command's slope changes) fall between samples and are cut.
+    cut = max(
+        float(np.max(np.abs(np.interp(design_times, times, played[:, i]) - columns[:, i])))
+        for i in range(columns.shape[1])
+    )
+    return [
+        f"{rate:g} Hz is not a whole multiple of the design's {1.0 / step:g} Hz: the design's samples fall"
+        f" between the drive's, which round them off by up to {cut / UNITS[unit]:.3g} {unit}; the force, which"
+        " follows the command's changes of slope, can differ by several per cent: prefer a whole multiple"
+    ]
+
+
 def _ramp(duration: float, rate: float) -> NDArray[np.float64]:
     # 0 -> 1 as (1 - cos(pi t / T)) / 2: zero slope at both ends.
     count = max(1, math.ceil(duration * rate - 1e-9))
@@ -204,19 +224,7 @@ def drive_signal(
     ]
     if level != 1.0:
         notes.append(f"played at {level_text(level)} of the designed command (every sample times {level:g})")
-    ratio = rate * design_time_step
-    if abs(ratio - round(ratio)) > 1e-9 * ratio:
-        # Between whole-multiple samples the two piecewise-linear functions are one; otherwise the
-        # design's knots (where the command's slope changes) fall between samples and are cut.
-        cut = max(
-            float(np.max(np.abs(np.interp(design_times, times, played[:, i]) - columns[:, i])))
-            for i in range(columns.shape[1])
-        )
-        notes.append(
-            f"{rate:g} Hz is not a whole multiple of the design's {design_rate:g} Hz: the design's samples fall"
-            f" between the drive's, which round them off by up to {cut / UNITS[unit]:.3g} {unit}; the force, which"
-            " follows the command's changes of slope, can differ by several per cent: prefer a whole multiple"
-        )
+    notes.extend(_rounding_note(columns, played, design_times, times, rate, design_time_step, unit))
     first, last = played[0], played[-1]
     ramp_in = ramp_out = 0.0
     if ramp > 0:

@@ -9,13 +9,41 @@ from numpy.typing import NDArray
 
 from ..errors import InputError
 from ._plant import Plant
+from ._signals import Command, Excitation, ShakerRandom, ShakerSweep
 from ._signals import _level as _positive  # one check of a level, for signals and tests alike
 
 _KIND_OF_UNIT = {"m/s^2": "acceleration", "m": "displacement", "N": "force", "m^3/s": "flow"}
 #: Longest ambient warm-up before the recorder starts [s].
 MAX_WARM_UP = 120.0
+#: Recording after a command ends, unless a duration is given [s].
+COMMAND_TAIL = 2.0
 #: The recorder's usual rate, the CLI's default [Hz].
 DEFAULT_RATE = 200.0
+
+
+def _duration(excitation: Excitation, duration: float | None, start_delay: float) -> float:
+    """The recording's length [s]: as given, or a command's own and COMMAND_TAIL; long enough for the test."""
+    if isinstance(excitation, Command):
+        needed = start_delay + excitation.duration
+        if duration is None:
+            duration = needed + COMMAND_TAIL
+        elif _positive(duration, "duration", "s") < needed:
+            raise InputError(
+                "duration", f"got {duration:g} s; expected at least {needed:g} s (start delay + the command)"
+            )
+    elif duration is None:
+        raise InputError("duration", "missing; expected the length of the recording [s]")
+    duration = _positive(duration, "duration", "s")
+    if start_delay >= duration:
+        raise InputError("start_delay", f"got {start_delay:g} s; expected less than the duration {duration:g} s")
+    if isinstance(excitation, (ShakerRandom, ShakerSweep)):
+        length = duration - start_delay
+        if length * excitation.band[0] < 5:
+            raise InputError(
+                "duration",
+                f"leaves {length:g} s of signal, under 5 periods of {excitation.band[0]:g} Hz; expected a longer test",
+            )
+    return duration
 
 
 def _check_size(n_fine: float, n_columns: int, duration: float, rate: float) -> None:

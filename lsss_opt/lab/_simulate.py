@@ -16,15 +16,12 @@ from ..csi import coupled_model
 from ..discretize import structural_state_space
 from ..errors import InputError, LsssError
 from ..recording import Recording
-from ._checks import _check_size, _noise_floor, _positive, _warm_up
+from ._checks import _check_size, _duration, _noise_floor, _positive, _warm_up
 from ._plant import Plant
 from ._signals import Ambient, Command, Excitation, ShakerRandom, ShakerSweep, band_limited_noise, ramps, sweep
 
 #: Recorded channel -> (SI unit, kind).
 _CHANNEL_UNITS = {"stroke": "m", "force": "N", "flow": "m^3/s", "command": "m"}
-
-#: Recording after a command ends, unless a duration is given [s].
-COMMAND_TAIL = 2.0
 
 
 class CapacityExceeded(LsssError):
@@ -324,6 +321,57 @@ def simulate_test(
         floor receives :math:`-F`) [N],
         ``flow`` [m^3/s] (and ``command`` [m]); start time 0.
     """
+    rate, noise, start_delay = _check_request(plant, excitation, rate, noise, start_delay, seed)
+    ambient = isinstance(excitation, Ambient)
+    with_shaker = not ambient or excitation.with_shaker
+    if with_shaker:
+        shaker = plant.require_shaker("a shaker test" if not ambient else "an ambient test with the shaker mounted")
+    if ambient and start_delay:
+        raise InputError("start_delay", "ambient excitation is always present; a start delay is for shaker tests")
+    if record_command and not with_shaker:
+        raise InputError("record_command", "an ambient test without the shaker has no command to record")
+    duration = _duration(excitation, duration, start_delay)
+    floors = plant.building.n_floors
+    if with_shaker:
+        _check_stable(plant)
+    model = _coupled_lab_model(plant, record_command=record_command) if with_shaker else _building_model(plant)
+    channel_units = [("m/s^2" if name.startswith("a") else _CHANNEL_UNITS[name]) for name in model.output_names]
+    floor_noise = _noise_floor(noise_floor, model.output_names, channel_units)
+
+    record_step = 1.0 / rate
+    limit = _fine_limit(model, excitation, record_step)
+    factor = _fine_factor(record_step, limit, excitation.time_step if isinstance(excitation, Command) else None)
+    fine_step = record_step / factor
+    n_record = round(duration * rate)
+    warm_up = _warm_up(plant) if ambient else 0.0
+    n_warm = math.ceil(warm_up / record_step - 1e-9) * factor
+    n_fine = n_warm + (n_record - 1) * factor + 1
+    _check_size(n_fine, len(model.input_names) + len(model.output_names) + model.a.shape[0], duration, rate)
+    time = (np.arange(n_fine) - n_warm) * fine_step  # the recorder's clock
+    rng = np.random.default_rng(seed)
+    inputs = _inputs(excitation, model, time, fine_step, start_delay, duration, floors, rng)
+    outputs = _run(model, inputs, fine_step)
+    if with_shaker and check_limits:
+        _check_capacities(outputs[n_warm:], time[n_warm:], model.output_names, shaker)
+    recorded = outputs[n_warm::factor][:n_record].copy()
+    rms = np.sqrt(np.mean(recorded**2, axis=0))
+    spread = np.sqrt((noise * rms) ** 2 + floor_noise**2)
+    recorded += rng.standard_normal(recorded.shape) * spread
+    return Recording(
+        time_step=record_step,
+        names=model.output_names,
+        units=tuple(channel_units),
+        data=recorded,
+        start_time=0.0,
+        source=f"virtual lab: {_describe(excitation)} on {plant.source or 'a plant'}",
+    )
+
+
+def _check_request(
+    plant: Plant, excitation: Excitation, rate: float, noise: float, start_delay: float, seed: int | None
+) -> tuple[float, float, float]:
+    """The plant and excitation's types, the band against the rate's Nyquist frequency, the loaded floors;
+    the rate [Hz], noise [-] and start delay [s] as floats."""
     if not isinstance(plant, Plant):
         raise InputError("plant", f"got {type(plant).__name__}; expected a Plant (see load_plant)")
     if not isinstance(excitation, (Ambient, ShakerRandom, ShakerSweep, Command)):
@@ -335,14 +383,6 @@ def simulate_test(
     start_delay = _positive(start_delay, "start_delay", "s", zero=True)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise InputError("seed", f"got {seed!r}; expected a whole number >= 0")
-    ambient = isinstance(excitation, Ambient)
-    with_shaker = not ambient or excitation.with_shaker
-    if with_shaker:
-        shaker = plant.require_shaker("a shaker test" if not ambient else "an ambient test with the shaker mounted")
-    if ambient and start_delay:
-        raise InputError("start_delay", "ambient excitation is always present; a start delay is for shaker tests")
-    if record_command and not with_shaker:
-        raise InputError("record_command", "an ambient test without the shaker has no command to record")
     nyquist = rate / 2
     if not isinstance(excitation, Command) and excitation.band[1] >= nyquist:
         raise InputError(
@@ -350,39 +390,15 @@ def simulate_test(
             f"top {excitation.band[1]:g} Hz reaches the recorder's Nyquist frequency {nyquist:g} Hz;"
             " expected a lower band or a higher rate",
         )
-    if isinstance(excitation, Command):
-        needed = start_delay + excitation.duration
-        if duration is None:
-            duration = needed + COMMAND_TAIL
-        elif _positive(duration, "duration", "s") < needed:
-            raise InputError(
-                "duration", f"got {duration:g} s; expected at least {needed:g} s (start delay + the command)"
-            )
-    elif duration is None:
-        raise InputError("duration", "missing; expected the length of the recording [s]")
-    duration = _positive(duration, "duration", "s")
-    if start_delay >= duration:
-        raise InputError("start_delay", f"got {start_delay:g} s; expected less than the duration {duration:g} s")
-    if isinstance(excitation, (ShakerRandom, ShakerSweep)):
-        length = duration - start_delay
-        if length * excitation.band[0] < 5:
-            raise InputError(
-                "duration",
-                f"leaves {length:g} s of signal, under 5 periods of {excitation.band[0]:g} Hz; expected a longer test",
-            )
-    floors = plant.building.n_floors
-    if ambient and excitation.force_floors is not None:
+    if isinstance(excitation, Ambient) and excitation.force_floors is not None:
         for floor in excitation.force_floors:
             plant.building.floor_index(floor, field_name="ambient.force_floors")
-    if with_shaker:
-        _check_stable(plant)
-    model = _coupled_lab_model(plant, record_command=record_command) if with_shaker else _building_model(plant)
-    channel_units = [("m/s^2" if name.startswith("a") else _CHANNEL_UNITS[name]) for name in model.output_names]
-    floor_noise = _noise_floor(noise_floor, model.output_names, channel_units)
+    return rate, noise, start_delay
 
-    # Fine grid: the recorder's step divided so that the excitation's band, the command's
-    # samples and the valve delay are all resolved.
-    record_step = 1.0 / rate
+
+def _fine_limit(model: _LabModel, excitation: Excitation, record_step: float) -> float:
+    """Largest fine-grid step [s]: the recorder's step divided so that the excitation's band, the
+    command's samples and the valve delay are all resolved."""
     limit = record_step / 2
     if isinstance(excitation, Command):
         limit = min(limit, excitation.time_step / 4)
@@ -393,17 +409,24 @@ def simulate_test(
         # loop's fastest dynamics (the undelayed closed loop's largest |eigenvalue|) tenfold.
         fastest = float(np.max(np.abs(np.linalg.eigvals(model.a + np.outer(model.b[:, -1], model.flow_c)))))
         limit = min(limit, model.delay / 4, 0.1 / fastest)
-    factor = _fine_factor(record_step, limit, excitation.time_step if isinstance(excitation, Command) else None)
-    fine_step = record_step / factor
-    n_record = round(duration * rate)
-    warm_up = _warm_up(plant) if ambient else 0.0
-    n_warm = math.ceil(warm_up / record_step - 1e-9) * factor
-    n_fine = n_warm + (n_record - 1) * factor + 1
-    _check_size(n_fine, len(model.input_names) + len(model.output_names) + model.a.shape[0], duration, rate)
-    time = (np.arange(n_fine) - n_warm) * fine_step  # the recorder's clock
-    rng = np.random.default_rng(seed)
+    return limit
+
+
+def _inputs(
+    excitation: Excitation,
+    model: _LabModel,
+    time: NDArray[np.float64],
+    fine_step: float,
+    start_delay: float,
+    duration: float,
+    floors: int,
+    rng: np.random.Generator,
+) -> NDArray[np.float64]:
+    """The plant's inputs on the fine grid (the recorder's clock ``time`` [s]): the command, or the
+    ambient ground acceleration [m/s^2] and floor forces [N]."""
+    n_fine = time.size
     inputs = np.zeros((n_fine, len(model.input_names)))
-    if ambient:
+    if isinstance(excitation, Ambient):
         if excitation.ground_rms:
             inputs[:, 1] = band_limited_noise(n_fine, fine_step, excitation.band, excitation.ground_rms, rng)
         if excitation.force_rms:
@@ -424,21 +447,7 @@ def simulate_test(
                 values = excitation.level * sweep(local[active], length, excitation.band)
             command[active] = values * ramps(local[active], length, excitation.ramp)
         inputs[:, 0] = command
-    outputs = _run(model, inputs, fine_step)
-    if with_shaker and check_limits:
-        _check_capacities(outputs[n_warm:], time[n_warm:], model.output_names, shaker)
-    recorded = outputs[n_warm::factor][:n_record].copy()
-    rms = np.sqrt(np.mean(recorded**2, axis=0))
-    spread = np.sqrt((noise * rms) ** 2 + floor_noise**2)
-    recorded += rng.standard_normal(recorded.shape) * spread
-    return Recording(
-        time_step=record_step,
-        names=model.output_names,
-        units=tuple(channel_units),
-        data=recorded,
-        start_time=0.0,
-        source=f"virtual lab: {_describe(excitation)} on {plant.source or 'a plant'}",
-    )
+    return inputs
 
 
 def _check_stable(plant: Plant) -> None:
