@@ -34,6 +34,7 @@ _EXPORTS: dict[str, str] = {
     "InputError": "errors",
     "LeastSquaresSolution": "least_squares",
     "LsssError": "errors",
+    "OutputError": "errors",
     "ModalProperties": "building",
     "Recording": "recording",
     "Problem": "problem",
@@ -110,6 +111,7 @@ __all__ = [
     "LeastSquaresSolution",
     "LsssError",
     "ModalProperties",
+    "OutputError",
     "Problem",
     "Recording",
     "Shaker",
@@ -152,7 +154,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from
     from .capacity import CapacityReport, check_capacity
     from .design import CommandDesign, DesignStatus, design_command, iterate_command
     from .discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
-    from .errors import InputError, LsssError
+    from .errors import InputError, LsssError, OutputError
     from .export import export_drive
     from .ground_motion import GroundMotion, from_array, load_record
     from .lab import simulate_test

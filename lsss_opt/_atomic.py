@@ -29,7 +29,7 @@ import os
 import re
 from pathlib import Path
 
-from .errors import LsssError
+from .errors import OutputError
 
 TYPE_CHECKING = False  # typing's costs `lsss-opt --help` start-up; type checkers read this constant alike
 if TYPE_CHECKING:
@@ -47,22 +47,6 @@ __all__ = [
 
 #: Bytes kept free beyond a write's size: filesystem metadata (folders, inodes, a journal).
 SPACE_MARGIN = 64 * 1024
-
-
-class OutputError(LsssError):
-    """An output could not be written (a full disk, an unwritable place); nothing partial is left.
-
-    Parameters
-    ----------
-    path
-        The file or folder that could not be written.
-    message
-        Why, and the space needed where it is known.
-    """
-
-    def __init__(self, path: str | Path, message: str) -> None:
-        self.path = str(path)
-        super().__init__(f"cannot write {self.path!r}: {message}")
 
 
 def _host() -> str:

@@ -2,14 +2,15 @@
 
 Every exception the package raises on purpose derives from :class:`LsssError`.
 Errors caused by bad input also derive from :class:`ValueError` and name the
-offending field, the value found and what was expected.
+offending field, the value found and what was expected; :class:`OutputError`
+is an output that could not be written (a full disk), naming the path.
 """
 
 from __future__ import annotations
 
 import re
 
-__all__ = ["InputError", "LsssError"]
+__all__ = ["InputError", "LsssError", "OutputError"]
 
 
 class LsssError(Exception):
@@ -31,6 +32,22 @@ class InputError(LsssError, ValueError):
         self.field = field
         self.message = _plain(message)
         super().__init__(f"{field}: {self.message}")
+
+
+class OutputError(LsssError):
+    """An output could not be written (a full disk, an unwritable place); nothing partial is left.
+
+    Parameters
+    ----------
+    path
+        The file or folder that could not be written.
+    message
+        Why, and the space needed where it is known.
+    """
+
+    def __init__(self, path: str, message: str) -> None:
+        self.path = str(path)
+        super().__init__(f"cannot write {self.path!r}: {message}")
 
 
 # numpy >= 2 writes a scalar's repr as np.float64(0.0); a message shows the number.
