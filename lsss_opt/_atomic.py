@@ -241,20 +241,22 @@ def replace_into(
     settle(target.parent)
     if needed is not None:
         _check_space(target, needed)
+    temporary = None
     try:
-        handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.{_tag()}.", suffix=suffix)
-    except OSError as exc:
-        raise _failed(target, exc, needed) from None
-    os.close(handle)
-    try:
+        # An interrupt between the file's creation and this name's assignment would leave it: held till then.
+        with _held_signals():
+            handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.{_tag()}.", suffix=suffix)
+            os.close(handle)
         write(Path(temporary))
         os.chmod(temporary, 0o666 & ~_umask())  # mkstemp makes files private; outputs are for sharing
         os.replace(temporary, target)
     except OSError as exc:
-        Path(temporary).unlink(missing_ok=True)
+        if temporary is not None:
+            Path(temporary).unlink(missing_ok=True)
         raise _failed(target, exc, needed) from None
     except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+        if temporary is not None:
+            Path(temporary).unlink(missing_ok=True)
         raise
     return target
 
@@ -328,7 +330,8 @@ def write_outputs(folder: str | Path, files: Mapping[str, str | bytes], *, owned
         try:
             target.mkdir(parents=True, exist_ok=True)
             settle(target)
-            stage = Path(tempfile.mkdtemp(dir=target, prefix=f".{_tag()}.stage."))
+            with _held_signals():  # as in replace_into: the folder is named before an interrupt acts
+                stage = Path(tempfile.mkdtemp(dir=target, prefix=f".{_tag()}.stage."))
             for name, content in data.items():
                 (stage / name).write_bytes(content)
                 _fsync(stage / name)
