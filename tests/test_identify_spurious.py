@@ -58,3 +58,26 @@ def test_ambient_lab_buildings_exactly_the_modes_under_the_band_top(stories):
     for mode in found:
         assert np.min(np.abs(under - mode)) / mode < 0.02, (mode, under, result.notes)
     assert result.n_modes <= stories
+
+
+@pytest.mark.parametrize("seed", [0, 1, 3])
+def test_two_story_ambient_at_the_default_band_has_no_pole_of_the_excitation_edge(seed):
+    """The issue's case: ground noise flat to 30 Hz, recorded at 200 Hz, searched to 80 Hz (the default).
+    Before the checks, these records gave a third "mode" at 24.9-30.2 Hz (stable over the orders: the
+    excitation's edge); now exactly the two modes, and a note saying what was dropped."""
+    import tomllib
+    from campaign_helpers import TWO_STORY
+
+    from lsss_opt.problem import building_from_mapping
+
+    building = building_from_mapping(tomllib.loads(TWO_STORY)["building"], base_dir=".")
+    truth = building.modal_properties().frequencies
+    record = simulate_test(
+        Plant(building), Ambient(ground_rms=0.0196), duration=60.0, rate=200.0, noise=0.03, seed=seed
+    )
+    data = np.column_stack([record.channel("a1"), record.channel("a2")])
+    result = identify_ambient(data, record.time_step, masses=np.diag(building.mass))
+    assert result.band[1] == pytest.approx(80.0)
+    assert result.n_modes == 2, (result.frequencies, result.notes)
+    assert np.allclose(result.frequencies, truth, rtol=0.02)
+    assert any("dropped" in note for note in result.notes), result.notes
