@@ -111,6 +111,40 @@ def _fingerprints(campaign: Campaign) -> dict[str, str]:
     return {case.slug: case.fingerprint for case in campaign.cases}
 
 
+def _client(address: str) -> Any:
+    """A client of the scheduler at ``address``, or an InputError within 2 x CONNECT_TIMEOUT.
+
+    Dask's own timeout does not cover a port that accepts the connection and never answers as a
+    scheduler (another server): the client is made in a daemon thread, given up after that long.
+    """
+    import threading
+
+    import dask
+    from dask.distributed import Client
+
+    timeout = f"{CONNECT_TIMEOUT:g}s"
+    made: dict[str, Any] = {}
+
+    def connect() -> None:
+        with dask.config.set({"distributed.comm.timeouts.connect": timeout}):
+            try:
+                made["client"] = Client(address, timeout=timeout, set_as_default=False)
+            except (OSError, TimeoutError, ValueError) as exc:
+                made["error"] = " ".join(str(exc).split())[:200]
+
+    thread = threading.Thread(target=connect, name="lsss-connect", daemon=True)
+    thread.start()
+    thread.join(2 * CONNECT_TIMEOUT)
+    if "client" in made:
+        return made["client"]
+    reason = made.get("error", "the port accepted a connection but never answered as a Dask scheduler")
+    raise InputError(
+        "--scheduler",
+        f"no Dask scheduler answered at {address!r} within {CONNECT_TIMEOUT:g} s ({reason}); start one"
+        " with 'dask scheduler' and workers with 'dask worker ADDRESS', or leave --scheduler out",
+    )
+
+
 def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     """A Dask client (and the LocalCluster it owns, if any)."""
     import logging
@@ -118,19 +152,8 @@ def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     import dask
     from dask.distributed import Client, LocalCluster
 
-    timeout = f"{CONNECT_TIMEOUT:g}s"
     if scheduler is not None:
-        address = scheduler if "://" in scheduler else f"tcp://{scheduler}"
-        with dask.config.set({"distributed.comm.timeouts.connect": timeout}):
-            try:
-                return Client(address, timeout=timeout, set_as_default=False), None
-            except (OSError, TimeoutError, ValueError) as exc:
-                reason = " ".join(str(exc).split())[:200]
-                raise InputError(
-                    "--scheduler",
-                    f"no Dask scheduler answered at {address!r} within {CONNECT_TIMEOUT:g} s ({reason}); start one"
-                    " with 'dask scheduler' and workers with 'dask worker ADDRESS', or leave --scheduler out",
-                ) from None
+        return _client(scheduler if "://" in scheduler else f"tcp://{scheduler}"), None
     n_workers = workers or os.cpu_count() or 1
     with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
         cluster = LocalCluster(
