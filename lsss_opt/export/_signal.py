@@ -83,8 +83,10 @@ def read_command_csv(path: str | Path) -> tuple[float, dict[str, NDArray[np.floa
     ``xc<i>_m`` (several shakers, channels ``shaker1``, ``shaker2``, ...) or
     ``xc_<name>_m`` (channel ``<name>``).
     """
+    from .._atomic import settle
     from ..design import read_command_table
 
+    settle(Path(path).parent)  # a design's files cut by a SIGKILL mid-commit: completed before one is read
     times, channels = read_command_table(path, field="command")
     file = Path(path)
     steps = np.diff(times)
@@ -92,6 +94,45 @@ def read_command_csv(path: str | Path) -> tuple[float, dict[str, NDArray[np.floa
     if step <= 0 or np.max(np.abs(steps - step)) > 1e-6 * step:
         raise InputError("command", f"{file}: time_s is not evenly spaced; expected the design's uniform time step")
     return step, channels
+
+
+def _check_size(columns: NDArray, end: float, rate: float, ramp: float) -> None:
+    """Refuse a drive that would not fit in memory, before it is built: a --rate or a --ramp too large."""
+    from .._memory import check_samples, sample_budget
+
+    ends = int(np.any(np.abs(columns[0]) > REST_TOLERANCE)) + int(np.any(np.abs(columns[-1]) > REST_TOLERANCE))
+    ramps = ramp * ends if ramp > 0 else 0.0
+    count = (end + ramps) * rate + 1 + ends
+    if count <= sample_budget(columns.shape[1]):
+        return
+    most = sample_budget(columns.shape[1])
+    if ramps * rate > end * rate:
+        field, value = "--ramp", f"{ramp:g} s"
+        advice = f"a --ramp of at most {max((most / rate - end) / ends, 0):.3g} s at {rate:g} Hz"
+    else:
+        field, value = "--rate", f"{rate:g} Hz"
+        advice = f"a --rate of at most {most / (end + ramps):.3g} Hz for this {end + ramps:g} s drive"
+    check_samples(count, columns.shape[1], field=field, value=value, advice=advice)
+
+
+def _rounding_note(
+    columns: NDArray, played: NDArray, design_times: NDArray, times: NDArray, rate: float, step: float, unit: str
+) -> list[str]:
+    """What a rate that is not a whole multiple of the design's does to its samples (none where it is)."""
+    ratio = rate * step
+    if abs(ratio - round(ratio)) <= 1e-9 * ratio:
+        return []
+    # Between whole-multiple samples the two piecewise-linear functions are one; otherwise the
+    # design's knots (where the command's slope changes) fall between samples and are cut.
+    cut = max(
+        float(np.max(np.abs(np.interp(design_times, times, played[:, i]) - columns[:, i])))
+        for i in range(columns.shape[1])
+    )
+    return [
+        f"{rate:g} Hz is not a whole multiple of the design's {1.0 / step:g} Hz: the design's samples fall"
+        f" between the drive's, which round them off by up to {cut / UNITS[unit]:.3g} {unit}; the force, which"
+        " follows the command's changes of slope, can differ by several per cent: prefer a whole multiple"
+    ]
 
 
 def _ramp(duration: float, rate: float) -> NDArray[np.float64]:
@@ -172,6 +213,7 @@ def drive_signal(
     level = parse_level(level)
     columns = columns * level
     end = design_time_step * (columns.shape[0] - 1)
+    _check_size(columns, end, rate, ramp)
     count = math.ceil(end * rate - 1e-9) + 1
     times = np.arange(count) / rate
     design_times = np.arange(columns.shape[0]) * design_time_step
@@ -182,19 +224,7 @@ def drive_signal(
     ]
     if level != 1.0:
         notes.append(f"played at {level_text(level)} of the designed command (every sample times {level:g})")
-    ratio = rate * design_time_step
-    if abs(ratio - round(ratio)) > 1e-9 * ratio:
-        # Between whole-multiple samples the two piecewise-linear functions are one; otherwise the
-        # design's knots (where the command's slope changes) fall between samples and are cut.
-        cut = max(
-            float(np.max(np.abs(np.interp(design_times, times, played[:, i]) - columns[:, i])))
-            for i in range(columns.shape[1])
-        )
-        notes.append(
-            f"{rate:g} Hz is not a whole multiple of the design's {design_rate:g} Hz: the design's samples fall"
-            f" between the drive's, which round them off by up to {cut / UNITS[unit]:.3g} {unit}; the force, which"
-            " follows the command's changes of slope, can differ by several per cent: prefer a whole multiple"
-        )
+    notes.extend(_rounding_note(columns, played, design_times, times, rate, design_time_step, unit))
     first, last = played[0], played[-1]
     ramp_in = ramp_out = 0.0
     if ramp > 0:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import re
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -124,6 +125,7 @@ def _band(text: str | None, default: tuple[float, float]) -> tuple[float, float]
 
 def run(args: argparse.Namespace) -> int:
     """The ``simulate`` handler: every check, then the test, then the file."""
+    from .._atomic import check_out_file
     from ..recording import FORMATS, write_recording
     from . import Ambient, Command, ShakerRandom, ShakerSweep, load_plant, simulate_test
 
@@ -131,8 +133,7 @@ def run(args: argparse.Namespace) -> int:
     suffixes = [suffix for values in FORMATS.values() for suffix in values]
     if out.suffix.lower() not in suffixes:
         raise InputError("--out", f"got {str(out)!r}; expected a file ending in {', '.join(suffixes)}")
-    if not out.parent.is_dir():
-        raise InputError("--out", f"folder {str(out.parent)!r} does not exist")
+    check_out_file(out)
     if not args.ambient:
         for option in ("ground_rms", "force_rms", "force_floors"):
             if getattr(args, option) is not None:
@@ -187,20 +188,34 @@ def run(args: argparse.Namespace) -> int:
         kind, factor = unit_kind(match.group(2).strip(), where="--noise-floor")
         noise_floor[kind] = float(match.group(1)) * factor
     duration = _si(args.duration, "--duration", "s") if args.duration else None
-    recording = simulate_test(
-        plant,
-        excitation,
-        duration=duration,
-        rate=_si(args.rate, "--rate", "Hz"),
-        noise=args.noise,
-        noise_floor=noise_floor or None,
-        start_delay=_si(args.start_delay, "--start-delay", "s"),
-        seed=args.seed,
-        record_command=args.record_command,
-        check_limits=not args.allow_overload,
-    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        try:
+            recording = simulate_test(
+                plant,
+                excitation,
+                duration=duration,
+                rate=_si(args.rate, "--rate", "Hz"),
+                noise=args.noise,
+                noise_floor=noise_floor or None,
+                start_delay=_si(args.start_delay, "--start-delay", "s"),
+                seed=args.seed,
+                record_command=args.record_command,
+                check_limits=not args.allow_overload,
+            )
+        except InputError:
+            if caught:  # the numbers ran out of range: say which input does that, not numpy's line
+                raise InputError(
+                    "excitation",
+                    f"the test's signals overflow floating point ({caught[0].message}); expected a level a test"
+                    " can have (the --ground-rms, --force-rms, --random or --sweep level, or the command)",
+                ) from None
+            raise
     write_recording(recording, out)
-    print(f"{recording.source}", file=sys.stderr)
+    if caught and not args.quiet:
+        print(f"lsss-opt: note: the simulation met {caught[0].message}; check the recording", file=sys.stderr)
+    if not args.quiet:
+        print(f"lsss-opt: {recording.source}", file=sys.stderr)
     print(
         f"recorded {recording.n_channels} channels ({', '.join(recording.names)}), {recording.duration:g} s at"
         f" {recording.rate:g} Hz"
