@@ -30,7 +30,7 @@ rpc3_module.progressbar = False
 
 BUILDING = (
     '[building]\nmodel = "shear"\nstory_masses = [60, 50, 40]\nmass_unit = "t"\n'
-    "story_stiffnesses = [{k}]\nstiffness_unit = \"MN/m\"\ndamping = {damping}\n"
+    'story_stiffnesses = [{k}]\nstiffness_unit = "MN/m"\ndamping = {damping}\n'
 )
 REST = (
     '[ground_motion]\nfile = "record.txt"\nformat = "two-column"\nunit = "g"\nscale = 0.1\n'
