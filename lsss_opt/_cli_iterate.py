@@ -32,7 +32,18 @@ def add_iterate_parser(commands: Any) -> None:
     )
     parser.add_argument("--stroke", default="stroke", metavar="CH", help="stroke channel (default: stroke)")
     parser.add_argument("--force", default="force", metavar="CH", help="force channel (default: force)")
-    parser.add_argument("--flow", metavar="CH", help="flow channel (default: estimated from stroke and force)")
+    parser.add_argument(
+        "--flow",
+        metavar="CH",
+        help="flow channel (default: the recording's 'flow' channel; estimated from stroke and force without one)",
+    )
+    parser.add_argument(
+        "--target",
+        choices=("fitted", "problem"),
+        default="fitted",
+        help="aim at the base-excited response of the building re-estimated from the run (fitted, default)"
+        " or of the problem's model (problem)",
+    )
     parser.add_argument(
         "--command-channel",
         metavar="CH",
@@ -139,6 +150,7 @@ def run_iterate(args: argparse.Namespace) -> int:
         flow=args.flow,
         command_channel=args.command_channel,
         model_update=not args.no_model_update,
+        target=args.target,
         run_scale=args.run_scale,
         delay=args.delay,
         change_penalty=DEFAULT_CHANGE_PENALTY if args.change_penalty is None else args.change_penalty,
@@ -146,7 +158,7 @@ def run_iterate(args: argparse.Namespace) -> int:
         solver=args.solver,
         progress=progress,
     )
-    if not result.updated:
+    if not result.playable:
         print(f"lsss-opt: refused ({result.status.value}): {result.message}", file=sys.stderr)
         return EXIT_FAILED
     out.mkdir(parents=True, exist_ok=True)

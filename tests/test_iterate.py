@@ -155,14 +155,17 @@ def test_on_its_own_model_the_update_keeps_the_design(short_problem, short_desig
     result = iterate_command(
         short_problem, short_design.command, recording, floors=["a1", "a2", "a3"], delay=0.3, roughness=0.0
     )
-    assert result.updated, result.message
+    # The design is already the model's optimum: the best update predicts the run's own
+    # objective within the tolerance, so the iteration has converged and keeps the command.
+    assert result.status is IterationStatus.CONVERGED, result.message
+    assert result.playable and not result.updated and "converged" in result.message
+    assert np.array_equal(result.command, short_design.command)
+    assert abs(result.objective_predicted - result.objective_measured) <= 0.01 * result.objective_measured
     for key, value in short_design.nrms.items():
         if key[0] == "x":
             assert result.measured_nrms[key] == pytest.approx(value, abs=5e-3), key
-            assert result.predicted_nrms[key] <= value + 5e-3, key
-    assert result.objective_predicted <= result.objective_measured
-    # The design is already the model's optimum: the step is a small fraction of the stroke.
-    assert result.step_penalty["rms_change_m"] < 0.01 * short_problem.shaker.stroke
+            assert result.predicted_nrms[key] == pytest.approx(result.measured_nrms[key], abs=5e-3), key
+    assert result.design is not None and np.array_equal(result.design.command, short_design.command)
     assert max(result.utilization.values()) <= 1.0
 
 

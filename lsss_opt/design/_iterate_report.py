@@ -30,10 +30,30 @@ def iteration_json(result: IterationResult, problem: Problem) -> dict[str, Any]:
         "run_scale": result.run_scale,
         "delay_s": result.delay,
         "delay_estimated": result.delay_estimated,
+        "target": result.target,
+        "target_description": result.target_description,
         "measured_nrms": _floats(result.measured_nrms),
         "predicted_nrms": _floats(result.predicted_nrms),
+        "nrms_by_target": {
+            name: {
+                "description": target.description,
+                "aimed_at": name == result.target,
+                "measured": _floats(result.measured_nrms_by_target.get(name, {})),
+                "predicted": _floats(result.predicted_nrms_by_target.get(name, {})),
+            }
+            for name, target in result.targets.items()
+        },
         "measured_peaks": _floats(result.measured_peaks),
+        "run_check": None if result.run_check is None else result.run_check.to_dict(result.limits),
         "predicted_peaks": _floats(result.predicted_peaks),
+        "predicted_peak_error": _floats(result.predicted_peak_error),
+        "predicted_peak_bound": _floats(result.predicted_peak_bound),
+        "predicted_peak_error_from": (
+            "the change's model error estimated from the run (its error regressed on the model's output and its"
+            " rate, plus the rest relative to the output's RMS) applied to the change of command, plus 4.5 sigma of"
+            " the channel's noise divided by the run's level; the limits are lowered by it"
+        ),
+        "change_error": None if result.change_error is None else result.change_error.to_dict(),
         "limits": _floats(result.limits),
         "utilization": _floats(result.utilization),
         "objective_measured": result.objective_measured if np.isfinite(result.objective_measured) else None,
@@ -58,6 +78,13 @@ def iteration_json(result: IterationResult, problem: Problem) -> dict[str, Any]:
             "scale": problem.scale,
         },
     }
+
+
+def _allowance(result: IterationResult, key: str) -> str:
+    if result.run_check is None:
+        return ""
+    fraction = result.run_check.allowance[key] / result.limits[key]
+    return f"{fraction:.1%}" + (" (capped at the margin)" if result.run_check.capped[key] else "")
 
 
 def _largest(nrms: dict[str, float | None]) -> float:
@@ -156,17 +183,41 @@ def _figures(result: IterationResult, history: Sequence[dict[str, Any]]) -> dict
 def iteration_html(result: IterationResult, problem: Problem, history: Sequence[dict[str, Any]] = ()) -> str:
     """The page: the outcome, a table of NRMS and peaks, and the figures (PNG embedded)."""
     figures = _figures(result, history)
+    names = list(result.targets) or [result.target]
+    keys = sorted(set(result.measured_nrms) | set(result.predicted_nrms), key=lambda k: (k[0] != "x", k))
+    nan = float("nan")
+    nrms_header = "".join(
+        f"<th>measured, against {html.escape(name)}{' (aimed at)' if name == result.target else ''}</th>"
+        f"<th>predicted, against {html.escape(name)}</th>"
+        for name in names
+    )
     nrms_rows = "".join(
-        f"<tr><td>{html.escape(key)}</td><td>{result.measured_nrms.get(key, float('nan')):.4f}</td>"
-        f"<td>{result.predicted_nrms.get(key, float('nan')):.4f}</td></tr>"
-        for key in sorted(set(result.measured_nrms) | set(result.predicted_nrms), key=lambda k: (k[0] != "x", k))
+        f"<tr><td>{html.escape(key)}</td>"
+        + "".join(
+            f"<td>{result.measured_nrms_by_target.get(name, {}).get(key, nan):.4f}</td>"
+            f"<td>{result.predicted_nrms_by_target.get(name, {}).get(key, nan):.4f}</td>"
+            for name in names
+        )
+        + "</tr>"
+        for key in keys
+    )
+    target_lines = "".join(
+        f"<li><b>{html.escape(name)}</b>: {html.escape(target.description)}"
+        f"{' (the update aims at this one)' if name == result.target else ''}</li>"
+        for name, target in result.targets.items()
     )
     peak_rows = "".join(
         f"<tr><td>{key}</td><td>{result.limits[key]:.5g}</td>"
-        f"<td>{result.measured_peaks.get(key, float('nan')):.5g}</td>"
-        f"<td>{result.predicted_peaks.get(key, float('nan')):.5g}</td>"
-        f"<td>{result.utilization.get(key, float('nan')):.3f}</td></tr>"
+        f"<td>{result.measured_peaks.get(key, nan):.5g}</td>"
+        f"<td>{_allowance(result, key)}</td>"
+        f"<td>{result.predicted_peaks.get(key, nan):.5g}</td>"
+        f"<td>{result.predicted_peak_error.get(key, nan):.3g}</td>"
+        f"<td>{result.utilization.get(key, nan):.3f}</td>"
+        f"<td>{result.predicted_peak_bound.get(key, nan) / result.limits[key]:.3f}</td></tr>"
         for key in result.limits
+    )
+    check_notes = "".join(
+        f"<li>{html.escape(note)}</li>" for note in (() if result.run_check is None else result.run_check.notes)
     )
     history_rows = "".join(
         f"<tr><td>{row.get('iteration')}</td><td>{html.escape(str(row.get('status')))}</td>"
@@ -201,16 +252,21 @@ img {{ max-width: 100%; border: 1px solid #ddd; }}
 <p>Run played at {result.run_scale:.3g} of full scale; the command starts at {result.delay:.4f} s of the recording
 ({"estimated from the stroke" if result.delay_estimated else "given"}). Step penalty: weight
 {result.step_penalty.get("weight", float("nan")):.3g}, RMS change {rms_change:.3g} mm.</p></div>
-<h2>Normalised RMS errors (Eq. 28, against the target)</h2>
-<table><tr><th>response</th><th>measured run</th><th>predicted, next command</th></tr>{nrms_rows}</table>
+<h2>Normalised RMS errors (Eq. 28)</h2>
+<ul>{target_lines}</ul>
+<table><tr><th>response</th>{nrms_header}</tr>{nrms_rows}</table>
 <h2>Peaks</h2>
-<table><tr><th>limit</th><th>capacity</th><th>measured run</th><th>predicted, next</th><th>utilization, next</th></tr>
+<table><tr><th>limit</th><th>capacity</th><th>measured run</th><th>allowance (of capacity)</th><th>predicted, next</th>
+<th>its error</th><th>utilization, next</th><th>with its error</th></tr>
 {peak_rows}</table>
+{f"<ul>{check_notes}</ul>" if check_notes else ""}
 {history_table}
 {images}
 <p class="note">Measured displacements: the model's displacement plus the acceleration error (measured - model)
 integrated twice from rest, each integral high-passed at {result.highpass_hz:.3g} Hz.
 Flow: {html.escape(result.flow_source)}.
-Predictions: the design model's playback of the next command plus the run's model error carried to full scale.</p>
+Predictions: the design model's playback of the next command plus the run's model error carried to full scale;
+each peak's error: the change's model error estimated from the run plus 4.5 sigma of the channel's noise over the
+run's level.</p>
 </body></html>
 """

@@ -3,13 +3,16 @@ the result of a refusal."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ._iterate_peaks import ChangeError
+from ._iterate_run import RunCheck
+from ._iterate_target import Target
 from ._plant_fit import PlantFit
 from ._result import CommandDesign
 
@@ -20,7 +23,9 @@ class IterationStatus(str, Enum):
     """Outcome of an iteration."""
 
     UPDATED = "updated"
-    """A new command, verified: predicted peaks within the limits, predicted error no worse."""
+    """A new command, verified: predicted peaks with their errors within the limits, predicted error smaller."""
+    CONVERGED = "converged"
+    """The best update predicts an error within the tolerance of the run's: the command is kept (and may be played)."""
     RUN_EXCEEDED = "run_exceeded"
     """The measured run exceeded a limit: no update from it."""
     WORSE = "worse"
@@ -44,7 +49,7 @@ class IterationResult:
     Attributes
     ----------
     status : IterationStatus
-        ``UPDATED`` only when ``command`` may be played.
+        ``UPDATED`` (a new command) or ``CONVERGED`` (the previous one kept) when ``command`` may be played.
     message : str
         Why, in one sentence.
     iteration : int
@@ -58,20 +63,37 @@ class IterationResult:
     time : ndarray
         Design sample times [s].
     previous_command, command : ndarray
-        :math:`u_{old}` (the file's samples, full scale) and the new command
-        [m] (empty unless updated).
+        :math:`u_{old}` (the file's samples, full scale) and the command to
+        play next [m]: the new one, the previous one when converged, empty
+        when refused.
+    target, target_description : str
+        What the update aims at: ``"fitted"`` (the base-excited response of
+        the building re-estimated from the run) or ``"problem"`` (the problem
+        model's), and in words.
     target_displacement, target_acceleration : ndarray
-        The base-excitation response (N+1, n).
+        That target's base-excitation response (N+1, n) [m], [m/s^2].
+    targets : dict
+        Every target reported (``problem``, and ``fitted`` when a fit was used).
     measured_displacement, measured_acceleration : dict
         Floor number -> the run's response at full scale (displacement from
         the model plus the integrated acceleration error).
     predicted_displacement, predicted_acceleration : ndarray
         The new command's prediction, model plus carried error (N+1, n).
     measured_nrms, predicted_nrms : dict
-        Eq. 28 per floor, ``x<i>``, ``a<i>`` (measured floors only for the run).
+        Eq. 28 per floor against the target aimed at, ``x<i>``, ``a<i>``
+        (measured floors only for the run).
+    measured_nrms_by_target, predicted_nrms_by_target : dict
+        The same against every target (``targets``' keys).
     measured_peaks, predicted_peaks, utilization : dict
         ``stroke_m``, ``force_n``, ``flow_m3_s``: the run's peaks at its own
         level, the new command's predicted peaks (fine grid), predicted / capacity.
+    predicted_peak_error, predicted_peak_bound : dict
+        The error a played peak may have against its prediction, estimated
+        from the run (:mod:`._iterate_peaks`), and the prediction plus it [SI].
+    run_check : RunCheck or None
+        The run's peaks against the capacities with their stated allowances.
+    change_error : ChangeError or None
+        The run's estimate of the model error of a change, per limited output.
     limits : dict
         Capacities.
     objective_measured, objective_predicted : float
@@ -131,11 +153,25 @@ class IterationResult:
     solve_time: float
     channels: dict[str, str]
     plant_fit: PlantFit | None = None
+    target: str = "problem"
+    target_description: str = ""
+    targets: dict[str, Target] = field(default_factory=dict)
+    measured_nrms_by_target: dict[str, dict[str, float]] = field(default_factory=dict)
+    predicted_nrms_by_target: dict[str, dict[str, float]] = field(default_factory=dict)
+    predicted_peak_error: dict[str, float] = field(default_factory=dict)
+    predicted_peak_bound: dict[str, float] = field(default_factory=dict)
+    run_check: RunCheck | None = None
+    change_error: ChangeError | None = None
 
     @property
     def updated(self) -> bool:
-        """Whether the new command may be played."""
+        """Whether a new command was made (and may be played)."""
         return self.status is IterationStatus.UPDATED
+
+    @property
+    def playable(self) -> bool:
+        """Whether ``command`` may be played: a new one, or the previous one kept on convergence."""
+        return self.status in (IterationStatus.UPDATED, IterationStatus.CONVERGED)
 
 
 _EMPTY_PREDICTION = {

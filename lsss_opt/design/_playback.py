@@ -10,7 +10,7 @@ from ..discretize import exact_discretization, simulate
 from ._measured import ANTI_ALIAS_FRACTION, ANTI_ALIAS_ORDER, lowpass
 from ._models import DesignModel
 
-__all__ = ["RECORDED_FACTOR", "as_recorded", "model_outputs"]
+__all__ = ["RECORDED_FACTOR", "as_recorded", "fine_outputs", "model_outputs"]
 
 #: Grid refinement of the model's playback compared with the recording.
 RECORDED_FACTOR = 4
@@ -39,6 +39,18 @@ def as_recorded(
     actuator's force steps) aliases into slow errors that integrate into
     displacement errors of a third of the target (tried on the paper's example).
     """
+    names = model.output_names if names is None else names
+    values = fine_outputs(model, command, time_step, names)
+    values = lowpass(values, time_step / RECORDED_FACTOR, ANTI_ALIAS_FRACTION * 0.5 / time_step, ANTI_ALIAS_ORDER)
+    return {name: values[::RECORDED_FACTOR, index] for index, name in enumerate(names)}
+
+
+def fine_outputs(
+    model: DesignModel, command: NDArray[np.float64], time_step: float, names: tuple[str, ...]
+) -> NDArray[np.float64]:
+    """The model's outputs ``names`` on a grid :data:`RECORDED_FACTOR` times finer than the
+    samples (the command linearly interpolated, first-order hold, exact), unfiltered:
+    (N x RECORDED_FACTOR + 1, len(names)) [SI]."""
     a, b = model.continuous  # type: ignore[misc]
     fine_step = time_step / RECORDED_FACTOR
     fine = exact_discretization(a, b, fine_step, hold="foh")
@@ -47,8 +59,5 @@ def as_recorded(
         np.arange(n_steps * RECORDED_FACTOR + 1) * fine_step, np.arange(n_steps + 1) * time_step, command
     )
     states = simulate(fine, fine_command)
-    names = model.output_names if names is None else names
     rows = [model.output_names.index(name) for name in names]
-    values = states @ model.output_matrix[rows].T + fine_command[:, None] * model.feedthrough[rows, 0][None, :]
-    values = lowpass(values, fine_step, ANTI_ALIAS_FRACTION * 0.5 / time_step, ANTI_ALIAS_ORDER)[::RECORDED_FACTOR]
-    return {name: values[:, index] for index, name in enumerate(names)}
+    return states @ model.output_matrix[rows].T + fine_command[:, None] * model.feedthrough[rows, 0][None, :]

@@ -37,39 +37,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..discretize import simulate
 from ..errors import InputError
-from ..metrics import floor_errors
 from ..problem import Problem
-from ..solvers import Status, check_solver
-from ._iterate_errors import measured_run, model_error, nrms, terms, tracking_objective, tracking_offsets
+from ..solvers import check_solver
 from ._iterate_result import IterationResult, IterationStatus, refused
-from ._iterate_solve import as_design, solve_update
-from ._measured import (
-    MeasuredRun,
-    align_delay,
-    channel_map,
-    lowpass,
-    quiet_flow_noise,
-    quiet_noise,
-    resample_channels,
-    window_peaks,
-)
-from ._models import LIMIT_OUTPUTS, base_response, build_design_model, reference_outputs
-from ._plant_fit import fit_plant
-from ._playback import as_recorded, model_outputs
-from ._qp import build_qp, build_tracked_outputs
-from ._setup import (
-    limit_arguments,
-    post_roll_steps,
-    record_amplitude,
-    reference_base_shear,
-    smoothing_acceleration,
-)
-from ._solve import DEFAULT_CHAIN, Chain, accurate, installed_chain, residuals
-from .verify import LIMIT_KEYS, verify_command
+from ._iterate_run import RunCheck, check_run, read_channels
+from ._iterate_steps import Observed, find_start, observe
+from ._iterate_target import Target, check_target, iteration_targets, nrms_by_target
+from ._iterate_update import update
+from ._models import build_design_model
+from ._plant_fit import PlantFit, fit_plant
+from ._solve import DEFAULT_CHAIN, Chain, installed_chain
 
 __all__ = [
+    "CONVERGED_TOLERANCE",
     "DEFAULT_CHANGE_PENALTY",
     "DEFAULT_CHANGE_SMOOTHING",
     "IterationResult",
@@ -111,18 +92,13 @@ HIGHPASS_FRACTION = 0.25
 #: learning there makes the next run worse instead of better (the Q-filter of
 #: iterative learning control).
 DEFAULT_LEARNING_CUTOFF = 20.0
-#: Sensor-noise standard deviations (from the quiet recording before the
-#: command starts) a measured peak may exceed a capacity by before the run
-#: counts as over it: with the stroke on its limit for hundreds of samples,
-#: noise alone reaches 3-4 standard deviations there.
-NOISE_ALLOWANCE = 4.5
-#: A run's estimated flow (no flow channel) counts as over the flow capacity
-#: only beyond this fraction of it [-], on top of the estimate's own noise
-#: allowance: the estimate uses the model's oil stiffness, and on the paper's
-#: example with the bulk modulus 25 % low its peak read 2.4 % above the true one.
-ESTIMATED_FLOW_TOLERANCE = 0.03
-#: A run counts as over a limit when a measured peak exceeds the capacity by this fraction.
-RUN_TOLERANCE = 1e-3
+#: Relative tolerance of "converged" [-]: an update whose predicted tracking
+#: objective is within this fraction of the run's measured one (0.5 % of the
+#: NRMS) keeps the command. Run to run, sensor noise moves the measured
+#: objective by several per cent (the largest floor NRMS by 0.003 at 0.08 on the
+#: paper's example with 2 % noise): a smaller predicted gain is not measurable,
+#: and a smaller predicted loss is not a reason to refuse.
+CONVERGED_TOLERANCE = 0.01
 
 
 def iterate_command(
@@ -137,11 +113,13 @@ def iterate_command(
     command_channel: str | None = None,
     run_scale: float = 1.0,
     delay: float | None = None,
+    target: str = "fitted",
     change_penalty: float = DEFAULT_CHANGE_PENALTY,
     change_smoothing: float = DEFAULT_CHANGE_SMOOTHING,
     roughness: float = DEFAULT_ROUGHNESS,
     highpass: float | None = None,
     learning_cutoff: float = DEFAULT_LEARNING_CUTOFF,
+    converged_tolerance: float = CONVERGED_TOLERANCE,
     model_update: bool = True,
     iteration: int = 1,
     solver: str | None = None,
@@ -165,8 +143,10 @@ def iterate_command(
         Floor acceleration channels bottom to roof (one a floor), or
         ``{floor: channel}`` for a subset of floors (1-based).
     stroke, force, flow
-        Channel names; without a flow channel the flow is estimated from the
-        measured stroke and force (Eq. 33, :func:`._measured.estimate_flow`).
+        Channel names. The flow is read from the channel named ``flow`` when
+        ``flow`` is None and the recording has one; without a flow channel it is
+        estimated from the measured stroke and force (Eq. 33,
+        :func:`._measured.estimate_flow`), with a stated uncertainty.
     command_channel
         A channel recording the command as the controller played it (a
         displacement channel): the recording is aligned on it, exactly, instead
@@ -181,6 +161,11 @@ def iterate_command(
     delay
         Recorder time at which the command started [s]; estimated from the
         command channel, or else the stroke, when None.
+    target
+        ``"fitted"``: aim at the base-excited response of the building
+        re-estimated from the run (the problem model's when no estimate is
+        used); ``"problem"``: at the problem model's (:mod:`._iterate_target`).
+        Both are reported.
     change_penalty, change_smoothing
         :math:`\\rho, \\rho_2` >= 0 [-]: weights of the penalties on the change
         and on its second difference (see :func:`._qp.build_qp`).
@@ -193,20 +178,118 @@ def iterate_command(
     learning_cutoff
         Low-pass of the carried error used for tracking [Hz] (the limits take
         the error unfiltered at the samples).
+    converged_tolerance
+        An update whose predicted tracking objective is within this fraction of
+        the run's measured one is ``CONVERGED``: the command is kept [-].
     model_update
         Re-estimate the building's low modes (frequency and damping ratio each)
         and the shaker's bulk modulus and flow gain from the run, and compute the
-        next command on that plant (:func:`._plant_fit.fit_plant`); the target
-        stays the problem's. Without it the next command is computed on the
-        problem's model, and learns at :math:`|1 - G_{true}/G_{model}|` a run.
+        next command on that plant (:func:`._plant_fit.fit_plant`). Without it
+        the next command is computed on the problem's model, and learns at
+        :math:`|1 - G_{true}/G_{model}|` a run.
     iteration
         Number of the new command (the design is 0) [-].
     solver, **settings
         As for :func:`~lsss_opt.design.design_command`.
     progress
         Called with a line of text at each stage.
+
+    Notes
+    -----
+    Every predicted peak carries its error :math:`E_\\ell`, estimated from the
+    run (:mod:`._iterate_peaks`): the limits are lowered by it so that the
+    predicted peak plus its error stays within the design limit
+    :math:`(1 - m) L_\\ell`.
     """
     say = progress or (lambda _line: None)
+    chain = _solver_chain(problem, solver, settings)
+    previous = _checked_command(problem, command)
+    _check_settings(
+        run_scale=run_scale,
+        delay=delay,
+        highpass=highpass,
+        learning_cutoff=learning_cutoff,
+        converged_tolerance=converged_tolerance,
+        iteration=iteration,
+        weights={"change_penalty": change_penalty, "change_smoothing": change_smoothing, "roughness": roughness},
+    )
+    check_target(target)
+    n_samples, dt = problem.ground_motion.n_samples, problem.design.time_step
+    mapping = read_channels(
+        measured,
+        floors,
+        problem.building.n_floors,
+        stroke=stroke,
+        force=force,
+        flow=flow,
+        command_channel=command_channel,
+    )
+    if measured.n_samples * measured.time_step < (n_samples - 1) * dt:
+        raise InputError(
+            "measured",
+            f"the recording lasts {measured.n_samples * measured.time_step:.3f} s, the command"
+            f" {(n_samples - 1) * dt:.3f} s; expected a recording that covers the whole command",
+        )
+
+    start = time.perf_counter()
+    played = run_scale * previous
+    delay, delay_estimated = find_start(
+        build_design_model(problem),
+        measured,
+        mapping,
+        played,
+        delay=delay,
+        command_channel=command_channel,
+        time_step=dt,
+        say=say,
+    )
+    say(f"the command starts at t = {delay:.4f} s of the recording")
+    highpass_hz = highpass or HIGHPASS_FRACTION * float(np.min(problem.building.modal_properties().frequencies))
+    observing = {
+        "delay": delay,
+        "delay_estimated": delay_estimated,
+        "run_scale": run_scale,
+        "highpass": highpass_hz,
+        "learning_cutoff": learning_cutoff,
+    }
+    observed = observe(problem, measured, mapping, played, **observing)
+    check = check_run(problem, measured, mapping, observed.run, delay)
+    for note in check.notes:
+        say(f"  {note}")
+    fit = None
+    if not check.over and model_update:
+        say("re-estimating the building's low modes and the shaker's bulk modulus and flow gain from the run...")
+        fit = fit_plant(problem, played, observed.run, cutoff=learning_cutoff, highpass=highpass_hz)
+        say(f"  {fit.message} ({fit.evaluations} playbacks, {fit.fit_time:.1f} s)")
+        if fit.used:  # the next command is computed, predicted and aimed on the plant the run showed
+            plant = dataclasses.replace(problem, building=fit.building, shaker=fit.shaker)
+            observed = observe(plant, measured, mapping, played, **observing)
+    aim, targets = iteration_targets(problem, observed.problem if fit is not None and fit.used else None, target)
+    say(f"aiming at {aim.description}")
+    common = _common(problem, previous, observed, check, fit, aim, targets, iteration=iteration, **observing)
+    if check.over:
+        return refused(
+            common, IterationStatus.RUN_EXCEEDED, check.refusal(common["limits"]), time.perf_counter() - start
+        )
+    return update(
+        problem,
+        previous,
+        measured,
+        mapping,
+        observed,
+        aim,
+        targets,
+        common,
+        chain=chain,
+        start=start,
+        converged_tolerance=converged_tolerance,
+        penalties=(change_penalty, change_smoothing, roughness),
+        say=say,
+    )
+
+
+def _solver_chain(problem: Problem, solver: str | None, settings: dict[str, Any]) -> Chain:
+    """The designer's chain of solvers (``solver`` alone when named), and the problem's own checks."""
     if len(problem.shakers) > 1:
         raise InputError("shakers", f"got {len(problem.shakers)} shakers; iterating on measured runs takes one shaker")
     if solver is None:
@@ -219,299 +302,95 @@ def iterate_command(
     else:
         check_solver(solver, settings)
         chain_names = [solver]
-    model_kind = "coupled" if problem.design.csi and problem.design.objective == "tracking" else "other"
-    if model_kind != "coupled":
+    if not (problem.design.csi and problem.design.objective == "tracking"):
         raise InputError(
             "design.csi", "iterating plays the coupled shaker-building model; expected csi = true, objective tracking"
         )
-    n_samples = problem.ground_motion.n_samples
-    dt = problem.design.time_step
+    return Chain(chain_names, settings)
+
+
+def _checked_command(problem: Problem, command: ArrayLike) -> NDArray[np.float64]:
+    n_samples, dt = problem.ground_motion.n_samples, problem.design.time_step
     previous = np.asarray(command, dtype=float)
     if previous.shape != (n_samples,) or not np.all(np.isfinite(previous)):
         raise InputError(
             "command", f"got {previous.shape} samples; expected {n_samples} finite samples at {dt:g} s (the problem's)"
         )
-    if not (np.isfinite(run_scale) and run_scale > 0):
-        raise InputError("run_scale", f"got {run_scale!r}; expected 0 < s <= 1")
-    for name, value in (
-        ("change_penalty", change_penalty),
-        ("change_smoothing", change_smoothing),
-        ("roughness", roughness),
-    ):
+    return previous
+
+
+def _check_settings(
+    *,
+    run_scale: float,
+    delay: float | None,
+    highpass: float | None,
+    learning_cutoff: float,
+    converged_tolerance: float,
+    iteration: int,
+    weights: dict[str, float],
+) -> None:
+    if not (np.isfinite(run_scale) and 0 < run_scale <= 1.0):
+        raise InputError("run_scale", f"got {run_scale!r}; expected 0 < s <= 1 (a trial below full scale)")
+    for name, value in weights.items():
         if not (np.isfinite(value) and value >= 0):
             raise InputError(name, f"got {value!r}; expected a weight >= 0")
     if not (np.isfinite(learning_cutoff) and learning_cutoff > 0):
         raise InputError("learning_cutoff", f"got {learning_cutoff!r} Hz; expected > 0")
-    if run_scale > 1.0:
-        raise InputError("run_scale", f"got {run_scale!r}; expected 0 < s <= 1 (a trial below full scale)")
+    if not (np.isfinite(converged_tolerance) and 0 <= converged_tolerance < 1):
+        raise InputError("converged_tolerance", f"got {converged_tolerance!r}; expected 0 <= tolerance < 1")
     if delay is not None and not np.isfinite(delay):
         raise InputError("delay", f"got {delay!r} s; expected a finite time")
     if highpass is not None and not (np.isfinite(highpass) and highpass > 0):
         raise InputError("highpass", f"got {highpass!r} Hz; expected > 0")
     if isinstance(iteration, bool) or not isinstance(iteration, int) or iteration < 1:
         raise InputError("iteration", f"got {iteration!r}; expected a whole number >= 1")
-    n = problem.building.n_floors
-    mapping = channel_map(measured, floors, n, stroke=stroke, force=force, flow=flow)
-    if command_channel is not None:
-        measured.index(command_channel)  # names the file and the channels it has when missing
-        if command_channel in mapping.values():
-            raise InputError(f"channel {command_channel!r}", "given as the command channel and as a measured quantity")
-        if measured.kind(command_channel) != "displacement":
-            raise InputError(
-                f"channel {command_channel!r}",
-                f"is a {measured.kind(command_channel)} channel (the command asked for);"
-                " expected a displacement channel",
-            )
-    if measured.n_samples * measured.time_step < (n_samples - 1) * dt:
-        raise InputError(
-            "measured",
-            f"the recording lasts {measured.n_samples * measured.time_step:.3f} s, the command"
-            f" {(n_samples - 1) * dt:.3f} s; expected a recording that covers the whole command",
-        )
 
-    start = time.perf_counter()
-    model = build_design_model(problem)
-    reference = reference_outputs(problem)
-    played = run_scale * previous
-    outputs = model_outputs(model, played)
-    delay_estimated = delay is None
-    if delay is None and command_channel is not None:
-        say(f"aligning: cross-correlating the recorded command ({command_channel!r}) with the command...")
-        delay = align_delay(measured, command_channel, played, dt)
-    elif delay is None:
-        say("aligning: cross-correlating the measured stroke with the model's...")
-        delay = align_delay(measured, mapping["stroke"], outputs["stroke"], dt)
-    say(f"the command starts at t = {delay:.4f} s of the recording")
-    recorded = as_recorded(model, played, dt)
-    run = measured_run(problem, measured, mapping, delay, delay_estimated, recorded)
-    highpass_hz = highpass or HIGHPASS_FRACTION * float(np.min(problem.building.modal_properties().frequencies))
-    capacities = {"stroke": problem.shaker.stroke, "force": problem.shaker.force, "flow": problem.shaker.flow}
-    limited = {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}
-    raw_peaks = window_peaks(measured, limited, delay, (n_samples - 1) * dt)
-    measured_peaks = {
-        LIMIT_KEYS[name]: raw_peaks.get(name, float(np.max(np.abs(getattr(run, name))))) for name in LIMIT_OUTPUTS
-    }
-    noise = quiet_noise(measured, limited, delay, dt, filtered=False)
-    allowance = {LIMIT_KEYS[name]: NOISE_ALLOWANCE * noise.get(name, 0.0) for name in LIMIT_OUTPUTS}
-    if "flow" not in mapping:
-        flow_noise = quiet_flow_noise(measured, mapping, delay, problem.shaker)
-        allowance["flow_m3_s"] = NOISE_ALLOWANCE * flow_noise + ESTIMATED_FLOW_TOLERANCE * problem.shaker.flow
-    base_states, target_a = base_response(problem, problem.ground_motion.acceleration)
-    target_x = base_states[:, :n]
 
-    def carried(
-        run: MeasuredRun, outputs: dict[str, NDArray[np.float64]], recorded: dict[str, NDArray[np.float64]]
-    ) -> tuple[dict[str, NDArray[np.float64]], dict[int, NDArray[np.float64]], dict[str, float]]:
-        """The model error at full scale, the measured floor displacements and their NRMS."""
-        error = model_error(run, recorded, n, dt, highpass_hz)
-        error = {key: lowpass(value, dt, learning_cutoff, 4) for key, value in error.items()}
-        measured_x = {floor: (outputs[f"x{floor}"] + error[f"x{floor}"]) / run_scale for floor in run.floors}
-        floor_nrms = nrms(target_x, target_a, measured_x, measured_a)
-        return {key: value / run_scale for key, value in error.items()}, measured_x, floor_nrms
-
-    measured_a = {floor: values / run_scale for floor, values in run.floors.items()}
-    full_error, measured_x, measured_nrms = carried(run, outputs, recorded)
-    common = {
+def _common(
+    problem: Problem,
+    previous: NDArray[np.float64],
+    observed: Observed,
+    check: RunCheck,
+    fit: PlantFit | None,
+    aim: Target,
+    targets: dict[str, Target],
+    *,
+    iteration: int,
+    run_scale: float,
+    delay: float,
+    delay_estimated: bool,
+    highpass: float,
+    learning_cutoff: float,
+) -> dict[str, Any]:
+    """What every outcome reports: the run, its check, the fit and the targets."""
+    del learning_cutoff
+    shaker = problem.shaker
+    by_target = nrms_by_target(targets, observed.measured_displacement, observed.measured_acceleration)
+    return {
         "iteration": iteration,
         "run_scale": float(run_scale),
         "delay": float(delay),
         "delay_estimated": delay_estimated,
-        "time": np.arange(n_samples) * dt,
+        "time": np.arange(problem.ground_motion.n_samples) * problem.design.time_step,
         "previous_command": previous,
-        "target_displacement": target_x,
-        "target_acceleration": target_a,
-        "measured_displacement": measured_x,
-        "measured_acceleration": measured_a,
-        "measured_nrms": measured_nrms,
-        "measured_peaks": measured_peaks,
-        "limits": {LIMIT_KEYS[name]: value for name, value in capacities.items()},
-        "flow_source": run.flow_source,
-        "highpass_hz": highpass_hz,
-        "model_error": full_error,
-        "channels": run.channels,
-    }
-    over = [
-        key
-        for key, value in measured_peaks.items()
-        if value > common["limits"][key] * (1 + RUN_TOLERANCE) + allowance[key]
-    ]
-    if over:
-        details = ", ".join(f"{key} {measured_peaks[key]:.4g} > {common['limits'][key]:.4g}" for key in over)
-        return refused(
-            common,
-            IterationStatus.RUN_EXCEEDED,
-            f"the measured run exceeded a limit ({details}): no update is made from it; play a lower level",
-            time.perf_counter() - start,
-        )
-    plant_problem = problem
-    if model_update:
-        say("re-estimating the building's low modes and the shaker's bulk modulus and flow gain from the run...")
-        fit = fit_plant(problem, played, run, cutoff=learning_cutoff, highpass=highpass_hz)
-        say(f"  {fit.message} ({fit.evaluations} playbacks, {fit.fit_time:.1f} s)")
-        if fit.used:
-            # The next command is computed on the plant the run showed; the target stays the problem's.
-            plant_problem = dataclasses.replace(problem, building=fit.building, shaker=fit.shaker)
-            model = build_design_model(plant_problem)
-            outputs = model_outputs(model, played)
-            recorded = as_recorded(model, played, dt)
-            run = measured_run(plant_problem, measured, mapping, delay, delay_estimated, recorded)
-            full_error, measured_x, measured_nrms = carried(run, outputs, recorded)
-            common.update(
-                measured_displacement=measured_x,
-                measured_nrms=measured_nrms,
-                flow_source=run.flow_source,
-                model_error=full_error,
-            )
-        common["plant_fit"] = fit
-    else:
-        common["plant_fit"] = None
-
-    tracked = build_tracked_outputs(problem, model, reference)
-    offsets = tracking_offsets(tracked.names, full_error, problem)
-    corrected = dataclasses.replace(tracked, reference=tracked.reference - offsets[1:])
-    # The limits take the error as recorded at the samples, unfiltered: content at
-    # the design step's Nyquist frequency (a command's sample-to-sample wiggle)
-    # is a real part of the peaks the filtered error would hide.
-    unfiltered = resample_channels(measured, limited, delay, n_samples - 1, dt, filtered=False)
-    peak_error = {
-        name: (unfiltered[name] - outputs[name]) / run_scale if name in unfiltered else full_error[name]
-        for name in LIMIT_OUTPUTS
-    }
-    full_error.update({f"{name}_limit": values for name, values in peak_error.items()})
-    # As design_command: the QP at unit record amplitude, the record, the carried
-    # errors, the previous command and the limits all divided by a, the rows by the
-    # capacities at a = 1 (so the matrices do not depend on the record's scale).
-    shear = reference_base_shear(problem, reference, model.kind)
-    amplitude = record_amplitude(problem, shear)
-    unit = problem.scaled(1.0 / amplitude) if amplitude != 1.0 else problem
-    # The weights from the unit record (the objective's normalisation), as design_command.
-    unit_tracked = build_tracked_outputs(unit, model, reference / amplitude)
-    unit_tracked = dataclasses.replace(unit_tracked, reference=unit_tracked.reference - offsets[1:] / amplitude)
-    unit_error = {name: peak_error[name] / amplitude for name in LIMIT_OUTPUTS}
-    design_qp = build_qp(
-        unit,
-        model,
-        unit_tracked,
-        building_response=reference / amplitude,
-        post_steps=post_roll_steps(problem, model, True),
-        smoothing_scale=smoothing_acceleration(problem, shear, amplitude),
-        **limit_arguments(problem, capacities, amplitude, problem.design.command_rate_limit),
-        limit_offsets={name: values[1:] for name, values in unit_error.items()},
-        change_penalty=change_penalty,
-        change_smoothing=change_smoothing,
-        previous_input=previous / amplitude,
-        roughness=roughness,
-    )
-    build_time = time.perf_counter() - start
-    qp = design_qp.program()
-    say(f"built the iteration QP: {qp.n_variables:,} variables, {qp.n_constraints:,} constraints ({build_time:.2f} s)")
-    result, solve_time, tries = solve_update(design_qp, unit_error, problem, Chain(chain_names, settings), say)
-    common["build_time"] = build_time
-    common["solve_time"] = solve_time
-    if result.x is None or result.status is not Status.OPTIMAL or not accurate(residuals(design_qp.program(), result)):
-        status = (
-            IterationStatus.INFEASIBLE if result.status is Status.PRIMAL_INFEASIBLE else IterationStatus.SOLVER_FAILED
-        )
-        reason = (
-            "no command keeps the predicted stroke, force and flow within the limits"
-            if status is IterationStatus.INFEASIBLE
-            else f"{result.solver} gave no confirmed optimum ({result.raw_status})"
-        )
-        return refused(common, status, reason, 0.0, keep_times=True)
-    states, inputs = design_qp.unscale(result.x)
-    states, inputs = states * amplitude, inputs * amplitude
-    new_outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
-    new_command = new_outputs[:, model.output_names.index("command")]
-    objective_measured = tracking_objective(corrected, terms(corrected, simulate(model.system, previous), previous))
-    objective_predicted = tracking_objective(corrected, terms(corrected, states, inputs))
-    change = new_command - previous
-    penalty_value = change_penalty / (n_samples - 1) * float(np.sum((change / model.input_scale) ** 2))
-    verification = verify_command(
-        plant_problem.building,
-        plant_problem.shaker,
-        new_command,
-        dt,
-        shaker_floor=problem.shaker_floor,
-        fine_factor=problem.design.fine_factor,
-        post_roll=problem.design.post_roll,
-        pade_order=problem.design.pade_order,
-        offsets={name: peak_error[name] for name in LIMIT_OUTPUTS},
-    )
-    predicted_x = verification.displacement.copy()
-    predicted_a = verification.acceleration.copy()
-    for floor in run.floors:
-        predicted_x[:, floor - 1] += full_error[f"x{floor}"]
-        predicted_a[:, floor - 1] += full_error[f"a{floor}"]
-    predicted_nrms = floor_errors(target_x[1:], predicted_x[1:], target_a[1:], predicted_a[1:])
-    common.update(
-        predicted_displacement=predicted_x,
-        predicted_acceleration=predicted_a,
-        predicted_nrms=predicted_nrms,
-        predicted_peaks=dict(verification.peaks),
-        utilization=dict(verification.utilization),
-        objective_measured=objective_measured,
-        objective_predicted=objective_predicted,
-        step_penalty={
-            "weight": float(change_penalty),
-            "value": penalty_value,
-            "rms_change_m": float(np.sqrt(np.mean(change**2))),
+        "target": aim.name,
+        "target_description": aim.description,
+        "target_displacement": aim.displacement,
+        "target_acceleration": aim.acceleration,
+        "targets": targets,
+        "measured_displacement": observed.measured_displacement,
+        "measured_acceleration": observed.measured_acceleration,
+        "measured_nrms": by_target[aim.name],
+        "measured_nrms_by_target": by_target,
+        "measured_peaks": dict(check.peaks),
+        "run_check": check,
+        "limits": {"stroke_m": shaker.stroke, "force_n": shaker.force, "flow_m3_s": shaker.flow},
+        "flow_source": observed.run.flow_source,
+        "highpass_hz": highpass,
+        "model_error": {
+            **observed.error,
+            **{f"{name}_limit": values for name, values in observed.limit_error.items()},
         },
-    )
-    if not verification.within_limits:
-        worst = max(verification.utilization, key=verification.utilization.get)
-        return refused(
-            common,
-            IterationStatus.LIMITS_EXCEEDED,
-            f"the new command's predicted {worst} reaches {verification.utilization[worst]:.3f} of its limit"
-            f" (t = {verification.peak_times[worst]:.2f} s); not to be played",
-            solve_time,
-            keep_times=True,
-            keep_prediction=True,
-        )
-    if objective_predicted > objective_measured * (1.0 + 1e-9):
-        return refused(
-            common,
-            IterationStatus.WORSE,
-            f"the best update within the limits predicts a larger error than the run measured (objective"
-            f" {objective_predicted:.4g} > {objective_measured:.4g}); play the previous command again",
-            solve_time,
-            keep_times=True,
-            keep_prediction=True,
-        )
-    worst_floor = max((key for key in predicted_nrms if key[0] == "x"), key=predicted_nrms.get)
-    message = (
-        f"iteration {iteration}: predicted largest displacement NRMS {predicted_nrms[worst_floor]:.4f} ({worst_floor})"
-        + (
-            f", measured {max(v for k, v in measured_nrms.items() if k[0] == 'x'):.4f}"
-            if any(k[0] == "x" for k in measured_nrms)
-            else ""
-        )
-        + "; predicted peaks "
-        + ", ".join(f"{key} {value:.3f}" for key, value in verification.utilization.items())
-        + " of capacity"
-    )
-    say(message)
-    design = as_design(
-        problem,
-        model,
-        design_qp,
-        result,
-        verification,
-        new_command,
-        predicted_x,
-        predicted_a,
-        target_x,
-        target_a,
-        predicted_nrms,
-        objective_predicted,
-        build_time,
-        solve_time,
-        message,
-        amplitude=amplitude,
-        tries=tuple(tries),
-        chain=tuple(chain_names),
-        notes=() if common["plant_fit"] is None else (common["plant_fit"].message,),
-    )
-    return IterationResult(
-        status=IterationStatus.UPDATED, message=message, command=new_command, design=design, **common
-    )
+        "channels": observed.run.channels,
+        "plant_fit": fit,
+    }

@@ -1,0 +1,194 @@
+"""A measured run read and guarded before an iteration learns from it (:mod:`.iterate`).
+
+Every recorded channel that measures a limited quantity is read: the stroke and
+force channels the caller names (``stroke`` and ``force`` by default), and the
+flow channel named ``flow`` when the recording has one (the flow is estimated
+from the stroke and force, Eq. 33, only when it has none). A run whose peak, as
+recorded, exceeds a capacity by more than its stated allowance is refused; the
+allowance is never wider than the design margin it protects, and where the
+reading's own uncertainty is wider than that margin the result says so.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..problem import Problem
+from ._measured import MeasuredRun, channel_map, quiet_flow_noise, quiet_noise, window_peaks
+from ._models import LIMIT_OUTPUTS
+from .verify import LIMIT_KEYS
+
+__all__ = [
+    "ESTIMATED_FLOW_TOLERANCE",
+    "NOISE_ALLOWANCE",
+    "RUN_TOLERANCE",
+    "RunCheck",
+    "check_run",
+    "read_channels",
+]
+
+#: Sensor-noise standard deviations (from the quiet recording before the
+#: command starts) a measured peak may exceed a capacity by before the run
+#: counts as over it: with the stroke on its limit for hundreds of samples,
+#: noise alone reaches 3-4 standard deviations there. Capped at the margin.
+NOISE_ALLOWANCE = 4.5
+#: The estimated flow's model part of its uncertainty, a fraction of the flow
+#: capacity [-]: the estimate uses the model's oil stiffness, and on the paper's
+#: example with the bulk modulus 25 % low its peak read 2.4 % above the true one.
+ESTIMATED_FLOW_TOLERANCE = 0.03
+#: A run counts as over a limit when a measured peak exceeds the capacity by this fraction.
+RUN_TOLERANCE = 1e-3
+#: The flow channel read when the caller names none and the recording has it.
+DEFAULT_FLOW_CHANNEL = "flow"
+
+
+def read_channels(
+    recording: Any,
+    floors: Sequence[str] | Mapping[int, str],
+    n_floors: int,
+    *,
+    stroke: str,
+    force: str,
+    flow: str | None,
+    command_channel: str | None,
+) -> dict[str, str]:
+    """:func:`._measured.channel_map` with the flow channel by default: ``flow``
+    when the recording has a flow channel of that name and the caller named none
+    (a named channel that is missing is an error, a missing default is estimated)."""
+    if flow is None and DEFAULT_FLOW_CHANNEL in recording.names and recording.kind(DEFAULT_FLOW_CHANNEL) == "flow":
+        if command_channel != DEFAULT_FLOW_CHANNEL:
+            flow = DEFAULT_FLOW_CHANNEL
+    mapping = channel_map(recording, floors, n_floors, stroke=stroke, force=force, flow=flow)
+    if command_channel is not None:
+        recording.index(command_channel)  # names the file and the channels it has when missing
+        if command_channel in mapping.values():
+            raise InputError(f"channel {command_channel!r}", "given as the command channel and as a measured quantity")
+        if recording.kind(command_channel) != "displacement":
+            raise InputError(
+                f"channel {command_channel!r}",
+                f"is a {recording.kind(command_channel)} channel (the command asked for);"
+                " expected a displacement channel",
+            )
+    return mapping
+
+
+@dataclass(frozen=True)
+class RunCheck:
+    """What the run's peaks say against the capacities.
+
+    Attributes
+    ----------
+    peaks : dict
+        ``stroke_m`` [m], ``force_n`` [N], ``flow_m3_s`` [m^3/s]: the run's
+        peaks at its own level (measured channels as recorded, unfiltered;
+        the estimated flow on the design grid).
+    allowance : dict
+        How far above its capacity a peak may read before the run counts as
+        over it [SI]: :data:`NOISE_ALLOWANCE` sensor-noise sigmas for a
+        measured channel, plus :data:`ESTIMATED_FLOW_TOLERANCE` of the
+        capacity for the estimated flow; at most ``margin`` times the capacity.
+    uncertainty : dict
+        The allowance before that cap [SI].
+    capped : dict
+        Whether the reading's uncertainty exceeded the margin (the allowance then is the margin).
+    sources : dict
+        Where each peak came from (``channel 'flow'`` or the estimate).
+    over : tuple of str
+        Keys over capacity + allowance.
+    notes : tuple of str
+        One line each: an uncertainty wider than the margin, a peak over its
+        capacity but within its allowance.
+    """
+
+    peaks: dict[str, float]
+    allowance: dict[str, float]
+    uncertainty: dict[str, float]
+    capped: dict[str, bool]
+    sources: dict[str, str]
+    over: tuple[str, ...]
+    notes: tuple[str, ...]
+
+    def refusal(self, limits: Mapping[str, float]) -> str:
+        """The one-line reason a run over a capacity is refused."""
+        details = ", ".join(
+            f"{key} ({self.sources[key]}) {self.peaks[key]:.4g} > {limits[key]:.4g}"
+            f" ({self.peaks[key] / limits[key]:.3f} of capacity; allowance {self.allowance[key] / limits[key]:.1%})"
+            for key in self.over
+        )
+        return f"the measured run exceeded a limit: {details}; no update is made from it; play a lower level"
+
+    def to_dict(self, limits: Mapping[str, float]) -> dict[str, Any]:
+        """JSON-ready summary (fractions of the capacities beside the SI values)."""
+        return {
+            key: {
+                "source": self.sources[key],
+                "peak": self.peaks[key],
+                "peak_fraction": self.peaks[key] / limits[key],
+                "allowance": self.allowance[key],
+                "allowance_fraction": self.allowance[key] / limits[key],
+                "uncertainty_fraction": self.uncertainty[key] / limits[key],
+                "uncertainty_exceeds_margin": self.capped[key],
+            }
+            for key in self.peaks
+        } | {"notes": list(self.notes)}
+
+
+def check_run(
+    problem: Problem,
+    recording: Any,
+    mapping: Mapping[str, str],
+    run: MeasuredRun,
+    delay: float,
+) -> RunCheck:
+    """The run's peaks against the shaker's capacities with the stated allowances."""
+    dt = problem.design.time_step
+    n_steps = problem.ground_motion.n_samples - 1
+    shaker = problem.shaker
+    margin = problem.design.margin
+    limits = {"stroke_m": shaker.stroke, "force_n": shaker.force, "flow_m3_s": shaker.flow}
+    limited = {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}
+    raw = window_peaks(recording, limited, delay, n_steps * dt)
+    noise = quiet_noise(recording, limited, delay, dt, filtered=False)
+    peaks, uncertainty, sources = {}, {}, {}
+    for name in LIMIT_OUTPUTS:
+        key = LIMIT_KEYS[name]
+        if name in limited:
+            peaks[key] = raw[name]
+            uncertainty[key] = NOISE_ALLOWANCE * noise[name]
+            sources[key] = f"channel {limited[name]!r}"
+        else:  # the flow, estimated
+            peaks[key] = float(np.max(np.abs(run.flow)))
+            flow_noise = quiet_flow_noise(recording, mapping, delay, shaker)
+            uncertainty[key] = NOISE_ALLOWANCE * flow_noise + ESTIMATED_FLOW_TOLERANCE * limits[key]
+            sources[key] = "estimated from the stroke and force (Eq. 33)"
+    allowance = {key: min(value, margin * limits[key]) for key, value in uncertainty.items()}
+    capped = {key: bool(uncertainty[key] > margin * limits[key]) for key in uncertainty}
+    notes = []
+    for key in peaks:
+        if capped[key]:
+            notes.append(
+                f"{key} ({sources[key]}): its uncertainty, {uncertainty[key] / limits[key]:.1%} of capacity"
+                f" ({_uncertainty_parts(sources[key])}), is wider than the {margin:.1%} margin it protects:"
+                f" the guard allows only the margin, so a run within capacity may read as over it"
+                + ("; record the flow to tell" if "estimated" in sources[key] else "")
+            )
+    over = tuple(key for key in peaks if peaks[key] > limits[key] * (1 + RUN_TOLERANCE) + allowance[key])
+    for key in peaks:
+        if key not in over and peaks[key] > limits[key] * (1 + RUN_TOLERANCE):
+            notes.append(
+                f"{key} ({sources[key]}) peaked at {peaks[key] / limits[key]:.3f} of capacity, over it by less than"
+                f" its allowance ({allowance[key] / limits[key]:.1%}): read as sensor noise"
+            )
+    return RunCheck(peaks, allowance, uncertainty, capped, sources, over, tuple(notes))
+
+
+def _uncertainty_parts(source: str) -> str:
+    noise = f"{NOISE_ALLOWANCE:g} sigma of the quiet recording's noise"
+    if "estimated" in source:
+        return f"{noise} plus {ESTIMATED_FLOW_TOLERANCE:.0%} for the model's oil stiffness"
+    return noise

@@ -1,0 +1,324 @@
+"""The update of an iteration (:func:`.iterate.iterate_command`) once its run is read and
+its plant fitted: the QP solved with the limits lowered by the predicted peaks' errors
+(:mod:`._iterate_peaks`), then refused, converged or updated."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..discretize import simulate
+from ..metrics import floor_errors
+from ..problem import Problem
+from ..solvers import Status
+from ._iterate_errors import terms, tracking_objective
+from ._iterate_peaks import change_error, fine_run_error, peak_errors
+from ._iterate_result import IterationResult, IterationStatus, refused
+from ._iterate_solve import as_design, solve_update
+from ._iterate_steps import Observed, predict, problem_amplitude, update_qp
+from ._iterate_target import Target
+from ._measured import quiet_flow_noise, quiet_noise
+from ._models import LIMIT_OUTPUTS
+from ._setup import post_roll_steps
+from ._solve import Chain, accurate, residuals
+from .verify import LIMIT_KEYS, Verification
+
+__all__ = ["MAX_TIGHTENING", "PEAK_SLACK", "update"]
+
+#: Rounds of tightening the limits by the predicted peaks' errors after the
+#: first solve (:mod:`._iterate_peaks`).
+MAX_TIGHTENING = 2
+#: A predicted peak plus its error counts as over a limit beyond this fraction of it
+#: (the solver's tolerance on the limit rows).
+PEAK_SLACK = 1e-6
+
+
+def update(
+    problem: Problem,
+    previous: NDArray[np.float64],
+    measured: Any,
+    mapping: Mapping[str, str],
+    observed: Observed,
+    aim: Target,
+    targets: dict[str, Target],
+    common: dict[str, Any],
+    *,
+    chain: Chain,
+    start: float,
+    converged_tolerance: float,
+    penalties: tuple[float, float, float],
+    say: Callable[[str], None],
+) -> IterationResult:
+    """Solve the update's QP, its limits lowered by the predicted peaks' errors until
+    the predicted peaks plus their errors are within the design limits, then decide."""
+    n_samples = problem.ground_motion.n_samples
+    model = observed.model
+    amplitude = problem_amplitude(problem, model.kind)
+    fine_error = fine_run_error(
+        measured,
+        mapping,
+        model,
+        common["run_scale"] * previous,
+        observed.limit_error,
+        delay=common["delay"],
+        run_scale=common["run_scale"],
+        time_step=problem.design.time_step,
+    )
+    estimate = change_error(
+        fine_error,
+        previous,
+        _run_noise(measured, mapping, common["delay"], problem),
+        post_steps=post_roll_steps(problem, model, True),
+        run_scale=common["run_scale"],
+        estimated_flow="flow" not in mapping,
+        flow_capacity=problem.shaker.flow,
+    )
+    design_limits = {name: (1 - problem.design.margin) * value for name, value in _capacities(problem).items()}
+    tightening = dict(estimate.noise)  # known before the solve; the change's part after it
+    penalty = dict(zip(("change_penalty", "change_smoothing", "roughness"), penalties, strict=True))
+    solve_time, build_time = 0.0, 0.0
+    chain_names = tuple(chain.solvers)
+    for round_ in range(MAX_TIGHTENING + 1):
+        built = time.perf_counter()
+        design_qp, corrected = update_qp(
+            problem, aim, observed, previous, amplitude=amplitude, tightening=tightening, **penalty
+        )
+        build_time = time.perf_counter() - start - solve_time  # everything before the solves, the fit included
+        qp = design_qp.program()
+        say(
+            f"built the iteration QP: {qp.n_variables:,} variables, {qp.n_constraints:,} constraints"
+            f" ({time.perf_counter() - built:.2f} s)"
+        )
+        unit_error = {name: values / amplitude for name, values in observed.limit_error.items()}
+        result, seconds, tries = solve_update(design_qp, unit_error, problem, chain, say)
+        solve_time += seconds
+        common.update(build_time=build_time, solve_time=solve_time)
+        if (
+            result.x is None
+            or result.status is not Status.OPTIMAL
+            or not accurate(residuals(design_qp.program(), result))
+        ):
+            status = (
+                IterationStatus.INFEASIBLE
+                if result.status is Status.PRIMAL_INFEASIBLE
+                else IterationStatus.SOLVER_FAILED
+            )
+            reason = (
+                "no command keeps the predicted stroke, force and flow (and their errors) within the limits"
+                if status is IterationStatus.INFEASIBLE
+                else f"{result.solver} gave no confirmed optimum ({result.raw_status})"
+            )
+            return refused(common, status, reason, 0.0, keep_times=True)
+        states, inputs = design_qp.unscale(result.x)
+        states, inputs = states * amplitude, inputs * amplitude
+        new_outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
+        new_command = new_outputs[:, model.output_names.index("command")]
+        verification, predicted_x, predicted_a = predict(problem, observed, new_command)
+        errors = peak_errors(new_command, previous, estimate, post_steps=post_roll_steps(problem, model, True))
+        over = {
+            name: errors[name]
+            for name in LIMIT_OUTPUTS
+            if verification.peaks[LIMIT_KEYS[name]] + errors[name] > design_limits[name] * (1 + PEAK_SLACK)
+        }
+        if not over or round_ == MAX_TIGHTENING:
+            break
+        say(
+            "  a predicted peak plus its error exceeds its design limit: lowering "
+            + ", ".join(f"{name} by {value / _capacities(problem)[name]:.1%}" for name, value in over.items())
+        )
+        tightening = {
+            name: max(tightening[name], errors.get(name, 0.0) if name in over else 0.0) for name in tightening
+        }
+    objective_measured = tracking_objective(corrected, terms(corrected, simulate(model.system, previous), previous))
+    objective_predicted = tracking_objective(corrected, terms(corrected, states, inputs))
+    change = new_command - previous
+    common.update(
+        objective_measured=objective_measured,
+        objective_predicted=objective_predicted,
+        change_error=estimate,
+        step_penalty={
+            "weight": float(penalties[0]),
+            "value": penalties[0] / (n_samples - 1) * float(np.sum((change / model.input_scale) ** 2)),
+            "rms_change_m": float(np.sqrt(np.mean(change**2))),
+        },
+    )
+    improvement = (objective_measured - objective_predicted) / objective_measured
+    if abs(improvement) <= converged_tolerance:
+        # Converged: the previous command is kept, predicted as the run measured it (at full scale).
+        new_command = previous
+        verification, predicted_x, predicted_a = predict(problem, observed, previous)
+        errors = peak_errors(previous, previous, estimate, post_steps=post_roll_steps(problem, model, True))
+    _predicted(common, verification, predicted_x, predicted_a, errors, targets, aim)
+    return _decide(
+        problem,
+        common,
+        improvement,
+        converged_tolerance,
+        design=(model, design_qp, result, verification, new_command, predicted_x, predicted_a, aim, amplitude),
+        tries=tuple(tries),
+        chain_names=chain_names,
+        say=say,
+    )
+
+
+def _capacities(problem: Problem) -> dict[str, float]:
+    shaker = problem.shaker
+    return {"stroke": shaker.stroke, "force": shaker.force, "flow": shaker.flow}
+
+
+def _run_noise(recording: Any, mapping: Mapping[str, str], delay: float, problem: Problem) -> dict[str, float]:
+    """Each limited channel's sensor noise at the run's level [SI] (the estimate's for an estimated flow)."""
+    limited = {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}
+    noise = quiet_noise(recording, limited, delay, problem.design.time_step, filtered=False)
+    if "flow" not in mapping:
+        noise["flow"] = quiet_flow_noise(recording, mapping, delay, problem.shaker)
+    return noise
+
+
+def _predicted(
+    common: dict[str, Any],
+    verification: Verification,
+    predicted_x: NDArray[np.float64],
+    predicted_a: NDArray[np.float64],
+    errors: dict[str, float],
+    targets: dict[str, Target],
+    aim: Target,
+) -> None:
+    """The prediction's entries of the result: floors, NRMS against every target, peaks and their errors."""
+    by_target = {
+        name: floor_errors(target.displacement[1:], predicted_x[1:], target.acceleration[1:], predicted_a[1:])
+        for name, target in targets.items()
+    }
+    peak_error = {LIMIT_KEYS[name]: value for name, value in errors.items()}
+    common.update(
+        predicted_displacement=predicted_x,
+        predicted_acceleration=predicted_a,
+        predicted_nrms=by_target[aim.name],
+        predicted_nrms_by_target=by_target,
+        predicted_peaks=dict(verification.peaks),
+        utilization=dict(verification.utilization),
+        predicted_peak_error=peak_error,
+        predicted_peak_bound={key: verification.peaks[key] + peak_error[key] for key in peak_error},
+    )
+
+
+def _peaks_line(common: dict[str, Any], verification: Verification, margin: float, measured: bool) -> str:
+    limits, bound = common["limits"], common["predicted_peak_bound"]
+    if measured:
+        return (
+            "the run's peaks "
+            + ", ".join(f"{key} {common['measured_peaks'][key] / limits[key]:.3f}" for key in limits)
+            + " of capacity (the command as played)"
+        )
+    # A bound on the design limit within the solver's tolerance of it (1e-3) is on it, not over it.
+    beyond = [key for key in bound if bound[key] > limits[key] * (1 - margin) * (1 + 1e-3)]
+    return (
+        "predicted peaks "
+        + ", ".join(
+            f"{key} {verification.utilization[key]:.3f} (+ {common['predicted_peak_error'][key] / limits[key]:.3f})"
+            for key in limits
+        )
+        + " of capacity (+ the error a played peak may have)"
+        + (f"; with its error {', '.join(beyond)} is within capacity but not the {margin:.0%} margin" if beyond else "")
+    )
+
+
+def _decide(
+    problem: Problem,
+    common: dict[str, Any],
+    improvement: float,
+    tolerance: float,
+    *,
+    design: tuple[Any, ...],
+    tries: tuple[Any, ...],
+    chain_names: tuple[str, ...],
+    say: Callable[[str], None],
+) -> IterationResult:
+    """Refused (over a capacity with the peaks' errors, or worse beyond the tolerance),
+    converged (within it: the command kept) or updated."""
+    model, design_qp, result, verification, command, predicted_x, predicted_a, aim, amplitude = design
+    limits, bound = common["limits"], common["predicted_peak_bound"]
+    margin = problem.design.margin
+    solve_time = common["solve_time"]
+    over = [key for key in bound if bound[key] > limits[key] * (1 + PEAK_SLACK)]
+    converged = abs(improvement) <= tolerance
+    # Kept after a full-scale run, the command's peaks are the ones the run measured
+    # (and its guard passed); after a trial, they are predicted like an update's.
+    measured_already = converged and common["run_scale"] == 1.0
+    if not measured_already and (not verification.within_limits or over):
+        worst = max(bound, key=lambda key: bound[key] / limits[key])
+        return refused(
+            common,
+            IterationStatus.LIMITS_EXCEEDED,
+            f"the new command's predicted {worst} reaches {verification.utilization[worst]:.3f} of its limit, with"
+            f" its error {bound[worst] / limits[worst]:.3f} (t = {verification.peak_times[worst]:.2f} s);"
+            " not to be played",
+            solve_time,
+            keep_times=True,
+            keep_prediction=True,
+        )
+    measured, predicted = common["objective_measured"], common["objective_predicted"]
+    if improvement < -tolerance:
+        return refused(
+            common,
+            IterationStatus.WORSE,
+            f"the best update within the limits predicts a larger error than the run measured (objective"
+            f" {predicted:.4g} > {measured:.4g}, by more than {tolerance:.1%}); play the previous command again",
+            solve_time,
+            keep_times=True,
+            keep_prediction=True,
+        )
+    nrms_values = common["predicted_nrms"]
+    worst_floor = max((key for key in nrms_values if key[0] == "x"), key=nrms_values.get)
+    measured_x = [v for k, v in common["measured_nrms"].items() if k[0] == "x"]
+    message = (
+        f"iteration {common['iteration']}: "
+        + (
+            f"converged: the best update predicts objective {predicted:.4g} against the run's {measured:.4g}"
+            f" (within {tolerance:.1%}); the command is kept. "
+            if converged
+            else ""
+        )
+        + f"predicted largest displacement NRMS {nrms_values[worst_floor]:.4f} ({worst_floor})"
+        + (f", measured {max(measured_x):.4f}" if measured_x else "")
+        + f" against {aim.description}; "
+        + _peaks_line(common, verification, margin, measured_already)
+    )
+    say(message)
+    fit = common["plant_fit"]
+    design_result = as_design(
+        problem,
+        model,
+        design_qp,
+        result,
+        verification,
+        command,
+        predicted_x,
+        predicted_a,
+        aim.displacement,
+        aim.acceleration,
+        nrms_values,
+        predicted,
+        common["build_time"],
+        solve_time,
+        message,
+        amplitude=amplitude,
+        tries=tries,
+        chain=chain_names,
+        notes=(
+            *(() if fit is None else (fit.message,)),
+            f"aimed at {aim.description}",
+            *(("converged: the previous command kept",) if converged else ()),
+        ),
+    )
+    return IterationResult(
+        status=IterationStatus.CONVERGED if converged else IterationStatus.UPDATED,
+        message=message,
+        command=command,
+        design=design_result,
+        **common,
+    )
