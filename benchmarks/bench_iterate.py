@@ -7,10 +7,13 @@ Usage::
 
 ``--history`` plays the loop instead (design, then ``--updates`` iterations,
 every run on the true plant with the lab's limit check on) and prints every
-floor's displacement NRMS of every run against the target, on the true plant
-(noise-free, true timing), beside what a design made on the true plant reaches
-(without the valve delay's Padé states, which the designer's solvers stop short
-on), with and without the plant re-estimate.
+floor's displacement NRMS of every run on the true plant (noise-free, true
+timing) against the true plant's own base-excited response (the real goal) and
+against the problem model's, beside what a design made on the true plant for
+its own response reaches (without the valve delay's Padé states, which the
+designer's solvers stop short on): aiming at the fitted building's response
+(the default), at the problem model's (``target="problem"``), and without the
+plant re-estimate.
 
 The paper's example (El Centro x 0.15 and x 0.3, 3,619 samples at 0.01 s):
 ``design_command`` is timed, its command is played on the virtual lab's
@@ -95,7 +98,7 @@ def main() -> None:
             iterate_call.append(time.perf_counter() - start)
             iterate_solve.append(result.solve_time)
             fit_time.append(result.plant_fit.fit_time)
-            assert result.updated, result.message
+            assert result.playable, result.message
             solvers.add(f"{design.solver}/{result.design.solver}")
         ds, it = statistics.median(design_solve), statistics.median(iterate_solve)
         dc, ic = statistics.median(design_call), statistics.median(iterate_call)
@@ -107,6 +110,10 @@ def main() -> None:
 
 
 def _true_nrms(problem, plant, command):
+    """Every floor's displacement NRMS of the true plant's response (noise-free, true timing) against the
+    true plant's own base-excited response (the real goal) and against the problem model's."""
+    import dataclasses
+
     from lsss_opt.design import verify_command
     from lsss_opt.design._models import reference_outputs
     from lsss_opt.metrics import floor_errors
@@ -114,38 +121,59 @@ def _true_nrms(problem, plant, command):
     played = verify_command(
         plant.building, plant.shaker, command, problem.design.time_step, shaker_floor=plant.shaker_floor
     )
-    reference = reference_outputs(problem)
     n = problem.building.n_floors
-    errors = floor_errors(reference[1:, :n], played.displacement[1:], reference[1:, 2 * n :], played.acceleration[1:])
-    return {key: value for key, value in errors.items() if key[0] == "x"}
+    out = {}
+    for name, source in (("own", dataclasses.replace(problem, building=plant.building)), ("problem", problem)):
+        reference = reference_outputs(source)
+        errors = floor_errors(
+            reference[1:, :n], played.displacement[1:], reference[1:, 2 * n :], played.acceleration[1:]
+        )
+        out[name] = {key: value for key, value in errors.items() if key[0] == "x"}
+    return out
+
+
+def _row(values: dict[str, float]) -> str:
+    return ", ".join(f"{value:.4f}" for value in values.values())
+
+
+#: The loops --history plays: (label, iterate_command keywords).
+VARIANTS = (
+    ("re-estimate, target fitted (default)", {"model_update": True, "target": "fitted"}),
+    ("re-estimate, --target problem", {"model_update": True, "target": "problem"}),
+    ("no re-estimate (problem's model)", {"model_update": False}),
+)
 
 
 def _history(base, updates: int) -> None:
+    """Markdown rows: per record scale, variant and run, the true plant's every-floor NRMS against its own
+    base-excited response and against the problem model's, with each update's status."""
     import dataclasses
 
+    print(
+        "| El Centro | loop | run | status | against the true building's own response: x1, x2, x3"
+        " | against the problem model's response: x1, x2, x3 |"
+    )
+    print("|---|---|---|---|---|---|")
     for scale, level, flow, margin in ((0.15, 1.0, None, 0.02), (0.3, 0.5, "flow", 0.05)):
         problem = base.at_scale(scale)
         problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, margin=margin))
         plant = _plant(problem)
         truth = dataclasses.replace(problem, building=plant.building, shaker=plant.shaker.with_values(delay=0.0))
         best = {key: value for key, value in design_command(truth).nrms.items() if key[0] == "x"}
-        print(
-            f"\nEl Centro x {scale} (margin {margin}, first run at {level:.0%}); a design on the true plant: "
-            + ", ".join(f"{key} {value:.4f}" for key, value in best.items())
-        )
+        print(f"| x {scale} (margin {margin}) | a design on the true plant (its own response) | | | {_row(best)} | |")
         design = design_command(problem)
-        for model_update in (True, False):
-            command, run_level = design.command, level
-            print(f"  {'with' if model_update else 'without'} the plant re-estimate:")
+        for label, keywords in VARIANTS:
+            command, run_level, status = design.command, level, "design"
             for k in range(updates + 1):
                 recording = simulate_test(
                     plant, Command(run_level * command, problem.design.time_step), noise=0.02, start_delay=0.3, seed=k
                 )
-                if run_level == 1.0:
-                    values = _true_nrms(problem, plant, command)
-                    print(f"    run {k}: " + ", ".join(f"{key} {value:.4f}" for key, value in values.items()))
-                else:
-                    print(f"    run {k}: at {run_level:.0%}")
+                values = _true_nrms(problem, plant, command)
+                trial = "" if run_level == 1.0 else f" (played at {run_level:.0%}; full-scale truth)"
+                print(
+                    f"| x {scale} | {label} | {k}{trial} | {status} | {_row(values['own'])}"
+                    f" | {_row(values['problem'])} |"
+                )
                 if k == updates:
                     break
                 result = iterate_command(
@@ -156,10 +184,10 @@ def _history(base, updates: int) -> None:
                     flow=flow,
                     run_scale=run_level,
                     iteration=k + 1,
-                    model_update=model_update,
+                    **keywords,
                 )
-                assert result.updated, result.message
-                command, run_level = result.command, 1.0
+                assert result.playable, result.message
+                command, run_level, status = result.command, 1.0, result.status.value
 
 
 if __name__ == "__main__":

@@ -70,12 +70,15 @@ def play(
     )
 
 
-def true_nrms(problem, plant, command):
-    """Floor displacement NRMS of the true plant's response (noise-free, true timing)."""
+def true_nrms(problem, plant, command, *, against="own"):
+    """Floor displacement NRMS of the true plant's response (noise-free, true timing) against the
+    true plant's own base-excited response (``against="own"``, the test's real goal) or the
+    problem model's (``"problem"``)."""
     played = verify_command(
         plant.building, plant.shaker, command, problem.design.time_step, shaker_floor=plant.shaker_floor
     )
-    design_reference = reference_outputs(problem)
+    source = dataclasses.replace(problem, building=plant.building) if against == "own" else problem
+    design_reference = reference_outputs(source)
     n = problem.building.n_floors
     errors = floor_errors(
         design_reference[1:, :n], played.displacement[1:], design_reference[1:, 2 * n :], played.acceleration[1:]
@@ -471,7 +474,7 @@ def _loop(
             delay=delay,
             iteration=k + 1,
         )
-        assert result.updated, result.message
+        assert result.playable, result.message
         results.append(result)
         command, level = result.command, 1.0
     return history, results
@@ -558,10 +561,17 @@ def test_an_update_that_predicts_a_larger_error_is_refused(short_problem):
     assert design.verified and max(design.utilization.values()) > 0.995
     plant = Plant(short_problem.building, short_problem.shaker, short_problem.shaker_floor)
     recording = play(plant, design.command, 0.01, noise=0.0, seed=6, check=False)
-    result = iterate_command(short_problem, design.command, recording, floors=["a1", "a2", "a3"], delay=0.3)
-    assert result.status is IterationStatus.WORSE, result.message
-    assert result.objective_predicted > result.objective_measured
-    assert result.command.size == 0 and result.design is None
+    floors = ["a1", "a2", "a3"]
+    strict = iterate_command(short_problem, design.command, recording, floors=floors, delay=0.3, converged_tolerance=0)
+    assert strict.status is IterationStatus.WORSE, strict.message
+    assert strict.objective_predicted > strict.objective_measured
+    assert strict.command.size == 0 and strict.design is None
+    # Within the default tolerance the cost is no reason to refuse, and the previous command breaks
+    # the margin (its stroke measured at capacity): the update restoring the margin is taken.
+    result = iterate_command(short_problem, design.command, recording, floors=floors, delay=0.3)
+    assert result.status is IterationStatus.UPDATED, result.message
+    assert result.objective_predicted <= result.objective_measured * 1.01
+    assert max(result.utilization.values()) <= 1 - short_problem.design.margin + 1e-6
 
 
 # ------------------------------------------------------------------ the plant re-estimated from a run
@@ -729,10 +739,10 @@ def test_a_building_and_record_the_tests_were_not_tuned_to(tmp_path):
         rate=250.0,
     )
     history = [max(run.values()) for run in runs]
-    print("untuned: true largest floor NRMS by run", np.round(history, 4), "design on its model", design.nrms)
+    best = max(_reference_design(problem, plant).values())
+    print("untuned: true largest floor NRMS by run", np.round(history, 4), "design on the true plant", best)
     assert history[1] < 0.5 * history[0]
     assert _falls_then_settles(history), history
-    designed = max(value for key, value in design.nrms.items() if key[0] == "x")
-    assert history[-1] < designed + 0.02
+    assert history[-1] < best + 0.02
     for result in results:
         assert result.plant_fit.used and max(result.utilization.values()) <= 1.0

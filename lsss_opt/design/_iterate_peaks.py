@@ -222,7 +222,11 @@ def peak_errors(
 
     (:math:`I` the linear interpolation between the samples), holds the change's
     error and the run's own error between the samples (the loop's resonance with a
-    valve delay); :math:`E_\\ell = \\max |r_\\ell|` plus the noise term.
+    valve delay): :math:`E_\\ell = \\max_t |r_\\ell| + k_n \\sigma_\\ell / s`.
+    The peak of :math:`\\hat y + r` over that of :math:`\\hat y` (the estimate where the
+    peak is) was tried: on the paper's plant after a 50 % trial it said +0.020 of the
+    flow capacity where the played peak was +0.044 over the prediction; :math:`\\max |r|`
+    (+0.091) held.
     """
     new, old = _fine(command, post_steps), _fine(previous, post_steps)
     new_spectrum, old_spectrum = np.fft.rfft(new, estimate.length), np.fft.rfft(old, estimate.length)

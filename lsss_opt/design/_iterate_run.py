@@ -56,10 +56,13 @@ def read_channels(
     force: str,
     flow: str | None,
     command_channel: str | None,
+    duration: float,
 ) -> dict[str, str]:
     """:func:`._measured.channel_map` with the flow channel by default: ``flow``
     when the recording has a flow channel of that name and the caller named none
-    (a named channel that is missing is an error, a missing default is estimated)."""
+    (a named channel that is missing is an error, a missing default is estimated);
+    the command channel checked; a recording shorter than the command's ``duration``
+    [s] refused."""
     if flow is None and DEFAULT_FLOW_CHANNEL in recording.names and recording.kind(DEFAULT_FLOW_CHANNEL) == "flow":
         if command_channel != DEFAULT_FLOW_CHANNEL:
             flow = DEFAULT_FLOW_CHANNEL
@@ -74,6 +77,12 @@ def read_channels(
                 f"is a {recording.kind(command_channel)} channel (the command asked for);"
                 " expected a displacement channel",
             )
+    if recording.n_samples * recording.time_step < duration:
+        raise InputError(
+            "measured",
+            f"the recording lasts {recording.n_samples * recording.time_step:.3f} s, the command"
+            f" {duration:.3f} s; expected a recording that covers the whole command",
+        )
     return mapping
 
 

@@ -42,7 +42,12 @@ def find_start(
     time_step: float,
     say: Callable[[str], None],
 ) -> tuple[float, bool]:
-    """The recorder time at which the command started [s], and whether it was estimated."""
+    """The recorder time at which the command started [s], and whether it was estimated.
+
+    Aligned on a recorded command channel exactly; on the stroke, the start takes the
+    actuator's lag the model does not have (a servovalve delay) with it: 0.8 ms with the
+    paper's example and a 2 ms delay, an error of :math:`\\omega \\Delta t` = 0.013 of the
+    target at its first mode in every floor's displacement."""
     if delay is not None:
         return float(delay), False
     if command_channel is not None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -14,15 +15,17 @@ from numpy.typing import NDArray
 from ..discretize import simulate
 from ..metrics import floor_errors
 from ..problem import Problem
-from ..solvers import Status
+from ..solvers import SolverResult, Status
 from ._iterate_errors import terms, tracking_objective
-from ._iterate_peaks import change_error, fine_run_error, peak_errors
+from ._iterate_peaks import ChangeError, change_error, fine_run_error, peak_errors
 from ._iterate_result import IterationResult, IterationStatus, refused
 from ._iterate_solve import as_design, solve_update
 from ._iterate_steps import Observed, predict, problem_amplitude, update_qp
 from ._iterate_target import Target
 from ._measured import quiet_flow_noise, quiet_noise
 from ._models import LIMIT_OUTPUTS
+from ._qp import DesignQP, TrackedOutputs
+from ._result import SolveTry
 from ._setup import post_roll_steps
 from ._solve import Chain, accurate, residuals
 from .verify import LIMIT_KEYS, Verification
@@ -37,14 +40,25 @@ MAX_TIGHTENING = 2
 PEAK_SLACK = 1e-6
 
 
+@dataclass(frozen=True)
+class _Solved:
+    """The update's last QP round: its QP and aim, solver result, states and command, and prediction."""
+
+    design_qp: DesignQP
+    corrected: TrackedOutputs
+    result: SolverResult
+    tries: tuple[SolveTry, ...]
+    states: NDArray[np.float64]
+    inputs: NDArray[np.float64]
+    command: NDArray[np.float64]
+    prediction: tuple[Verification, NDArray[np.float64], NDArray[np.float64]]
+    errors: dict[str, float]
+
+
 def update(
     problem: Problem,
-    previous: NDArray[np.float64],
-    measured: Any,
-    mapping: Mapping[str, str],
-    observed: Observed,
-    aim: Target,
-    targets: dict[str, Target],
+    run: tuple[NDArray[np.float64], Any, Mapping[str, str], Observed],
+    aiming: tuple[Target, dict[str, Target]],
     common: dict[str, Any],
     *,
     chain: Chain,
@@ -54,87 +68,24 @@ def update(
     say: Callable[[str], None],
 ) -> IterationResult:
     """Solve the update's QP, its limits lowered by the predicted peaks' errors until
-    the predicted peaks plus their errors are within the design limits, then decide."""
-    n_samples = problem.ground_motion.n_samples
+    the predicted peaks plus their errors are within the design limits, then decide.
+
+    ``run`` is the previous command (full scale), the recording, its channel map and the
+    run against the plant model; ``aiming`` the target aimed at and every target reported."""
+    previous, observed = run[0], run[3]
+    aim, targets = aiming
     model = observed.model
     amplitude = problem_amplitude(problem, model.kind)
-    fine_error = fine_run_error(
-        measured,
-        mapping,
-        model,
-        common["run_scale"] * previous,
-        observed.limit_error,
-        delay=common["delay"],
-        run_scale=common["run_scale"],
-        time_step=problem.design.time_step,
-    )
-    estimate = change_error(
-        fine_error,
-        previous,
-        _run_noise(measured, mapping, common["delay"], problem),
-        post_steps=post_roll_steps(problem, model, True),
-        run_scale=common["run_scale"],
-        estimated_flow="flow" not in mapping,
-        flow_capacity=problem.shaker.flow,
-    )
-    design_limits = {name: (1 - problem.design.margin) * value for name, value in _capacities(problem).items()}
-    tightening = dict(estimate.noise)  # known before the solve; the change's part after it
-    penalty = dict(zip(("change_penalty", "change_smoothing", "roughness"), penalties, strict=True))
-    solve_time, build_time = 0.0, 0.0
+    estimate = _change_error(problem, run, common)
     chain_names = tuple(chain.solvers)
-    for round_ in range(MAX_TIGHTENING + 1):
-        built = time.perf_counter()
-        design_qp, corrected = update_qp(
-            problem, aim, observed, previous, amplitude=amplitude, tightening=tightening, **penalty
-        )
-        build_time = time.perf_counter() - start - solve_time  # everything before the solves, the fit included
-        qp = design_qp.program()
-        say(
-            f"built the iteration QP: {qp.n_variables:,} variables, {qp.n_constraints:,} constraints"
-            f" ({time.perf_counter() - built:.2f} s)"
-        )
-        unit_error = {name: values / amplitude for name, values in observed.limit_error.items()}
-        result, seconds, tries = solve_update(design_qp, unit_error, problem, chain, say)
-        solve_time += seconds
-        common.update(build_time=build_time, solve_time=solve_time)
-        if (
-            result.x is None
-            or result.status is not Status.OPTIMAL
-            or not accurate(residuals(design_qp.program(), result))
-        ):
-            status = (
-                IterationStatus.INFEASIBLE
-                if result.status is Status.PRIMAL_INFEASIBLE
-                else IterationStatus.SOLVER_FAILED
-            )
-            reason = (
-                "no command keeps the predicted stroke, force and flow (and their errors) within the limits"
-                if status is IterationStatus.INFEASIBLE
-                else f"{result.solver} gave no confirmed optimum ({result.raw_status})"
-            )
-            return refused(common, status, reason, 0.0, keep_times=True)
-        states, inputs = design_qp.unscale(result.x)
-        states, inputs = states * amplitude, inputs * amplitude
-        new_outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
-        new_command = new_outputs[:, model.output_names.index("command")]
-        verification, predicted_x, predicted_a = predict(problem, observed, new_command)
-        errors = peak_errors(new_command, previous, estimate, post_steps=post_roll_steps(problem, model, True))
-        over = {
-            name: errors[name]
-            for name in LIMIT_OUTPUTS
-            if verification.peaks[LIMIT_KEYS[name]] + errors[name] > design_limits[name] * (1 + PEAK_SLACK)
-        }
-        if not over or round_ == MAX_TIGHTENING:
-            break
-        say(
-            "  a predicted peak plus its error exceeds its design limit: lowering "
-            + ", ".join(f"{name} by {value / _capacities(problem)[name]:.1%}" for name, value in over.items())
-        )
-        tightening = {
-            name: max(tightening[name], errors.get(name, 0.0) if name in over else 0.0) for name in tightening
-        }
+    solved = _solve_rounds(
+        problem, observed, aim, previous, estimate, amplitude, chain, penalties, common, start=start, say=say
+    )
+    if isinstance(solved, IterationResult):
+        return solved
+    corrected, new_command = solved.corrected, solved.command
     objective_measured = tracking_objective(corrected, terms(corrected, simulate(model.system, previous), previous))
-    objective_predicted = tracking_objective(corrected, terms(corrected, states, inputs))
+    objective_predicted = tracking_objective(corrected, terms(corrected, solved.states, solved.inputs))
     change = new_command - previous
     common.update(
         objective_measured=objective_measured,
@@ -142,26 +93,166 @@ def update(
         change_error=estimate,
         step_penalty={
             "weight": float(penalties[0]),
-            "value": penalties[0] / (n_samples - 1) * float(np.sum((change / model.input_scale) ** 2)),
+            "value": penalties[0] / (change.size - 1) * float(np.sum((change / model.input_scale) ** 2)),
             "rms_change_m": float(np.sqrt(np.mean(change**2))),
         },
     )
     improvement = (objective_measured - objective_predicted) / objective_measured
-    if abs(improvement) <= converged_tolerance:
-        # Converged: the previous command is kept, predicted as the run measured it (at full scale).
-        new_command = previous
-        verification, predicted_x, predicted_a = predict(problem, observed, previous)
-        errors = peak_errors(previous, previous, estimate, post_steps=post_roll_steps(problem, model, True))
+    converged = False
+    (verification, predicted_x, predicted_a), errors = solved.prediction, solved.errors
+    if improvement <= converged_tolerance:
+        # Nothing to gain: the previous command is kept if it keeps the margin (as the run
+        # measured it after a full-scale run; as predicted after a trial), else the update
+        # (within the tolerance) is taken for the margin it restores. An update worse beyond
+        # the tolerance than a command measured within the margin leaves that command the
+        # best known: kept too (its replay's peaks are the run's, not a prediction's).
+        kept = predict(problem, observed, previous)
+        kept_errors = peak_errors(previous, previous, estimate, post_steps=post_roll_steps(problem, model, True))
+        if _keeps_the_margin(problem, common, kept[0], kept_errors) and (
+            improvement >= -converged_tolerance or common["run_scale"] == 1.0
+        ):
+            converged = True
+            new_command, (verification, predicted_x, predicted_a), errors = previous, kept, kept_errors
     _predicted(common, verification, predicted_x, predicted_a, errors, targets, aim)
     return _decide(
         problem,
         common,
         improvement,
         converged_tolerance,
-        design=(model, design_qp, result, verification, new_command, predicted_x, predicted_a, aim, amplitude),
-        tries=tuple(tries),
+        converged,
+        design=(
+            model,
+            solved.design_qp,
+            solved.result,
+            verification,
+            new_command,
+            predicted_x,
+            predicted_a,
+            aim,
+            amplitude,
+        ),
+        tries=solved.tries,
         chain_names=chain_names,
         say=say,
+    )
+
+
+def _change_error(
+    problem: Problem, run: tuple[NDArray[np.float64], Any, Mapping[str, str], Observed], common: dict[str, Any]
+) -> ChangeError:
+    """The run's estimate of a change's model error (:func:`._iterate_peaks.change_error`)."""
+    previous, measured, mapping, observed = run
+    fine_error = fine_run_error(
+        measured,
+        mapping,
+        observed.model,
+        common["run_scale"] * previous,
+        observed.limit_error,
+        delay=common["delay"],
+        run_scale=common["run_scale"],
+        time_step=problem.design.time_step,
+    )
+    return change_error(
+        fine_error,
+        previous,
+        _run_noise(measured, mapping, common["delay"], problem),
+        post_steps=post_roll_steps(problem, observed.model, True),
+        run_scale=common["run_scale"],
+        estimated_flow="flow" not in mapping,
+        flow_capacity=problem.shaker.flow,
+    )
+
+
+def _solve_rounds(
+    problem: Problem,
+    observed: Observed,
+    aim: Target,
+    previous: NDArray[np.float64],
+    estimate: ChangeError,
+    amplitude: float,
+    chain: Chain,
+    penalties: tuple[float, float, float],
+    common: dict[str, Any],
+    *,
+    start: float,
+    say: Callable[[str], None],
+) -> _Solved | IterationResult:
+    """The QP solved with its limits lowered by the noise term, then (up to
+    :data:`MAX_TIGHTENING` more rounds) by each limit's whole error where the predicted
+    peak plus it exceeds the design limit; a refusal when no round gives a confirmed optimum."""
+    model = observed.model
+    post_steps = post_roll_steps(problem, model, True)
+    design_limits = {name: (1 - problem.design.margin) * value for name, value in _capacities(problem).items()}
+    tightening = dict(estimate.noise)  # known before the solve; the change's part after it
+    penalty = dict(zip(("change_penalty", "change_smoothing", "roughness"), penalties, strict=True))
+    solve_time = 0.0
+    all_tries: list[SolveTry] = []
+    unit_error = {name: values / amplitude for name, values in observed.limit_error.items()}
+    for round_ in range(MAX_TIGHTENING + 1):
+        built = time.perf_counter()
+        design_qp, corrected = update_qp(
+            problem, aim, observed, previous, amplitude=amplitude, tightening=tightening, **penalty
+        )
+        qp = design_qp.program()
+        say(
+            f"built the iteration QP: {qp.n_variables:,} variables, {qp.n_constraints:,} constraints"
+            f" ({time.perf_counter() - built:.2f} s)"
+        )
+        # Everything before the solves (the fit included) is build time.
+        common.update(build_time=time.perf_counter() - start - solve_time)
+        result, seconds, tries = solve_update(design_qp, unit_error, problem, chain, say)
+        solve_time += seconds
+        all_tries += tries
+        common.update(solve_time=solve_time)
+        if (
+            result.x is None
+            or result.status is not Status.OPTIMAL
+            or not accurate(residuals(design_qp.program(), result))
+        ):
+            infeasible = result.status is Status.PRIMAL_INFEASIBLE
+            return refused(
+                common,
+                IterationStatus.INFEASIBLE if infeasible else IterationStatus.SOLVER_FAILED,
+                "no command keeps the predicted stroke, force and flow (and their errors) within the limits"
+                if infeasible
+                else f"{result.solver} gave no confirmed optimum ({result.raw_status})",
+                0.0,
+                keep_times=True,
+            )
+        states, inputs = design_qp.unscale(result.x)
+        states, inputs = states * amplitude, inputs * amplitude
+        new_outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
+        new_command = new_outputs[:, model.output_names.index("command")]
+        prediction = predict(problem, observed, new_command)
+        errors = peak_errors(new_command, previous, estimate, post_steps=post_steps)
+        over = {
+            name: errors[name]
+            for name in LIMIT_OUTPUTS
+            if prediction[0].peaks[LIMIT_KEYS[name]] + errors[name] > design_limits[name] * (1 + PEAK_SLACK)
+        }
+        if not over or round_ == MAX_TIGHTENING:
+            break
+        say(
+            "  a predicted peak plus its error exceeds its design limit: lowering "
+            + ", ".join(f"{name} by {value / _capacities(problem)[name]:.1%}" for name, value in over.items())
+        )
+        tightening = {name: max(value, over.get(name, 0.0)) for name, value in tightening.items()}
+    return _Solved(design_qp, corrected, result, tuple(all_tries), states, inputs, new_command, prediction, errors)
+
+
+def _keeps_the_margin(
+    problem: Problem, common: dict[str, Any], verification: Verification, errors: dict[str, float]
+) -> bool:
+    """Whether the previous command's peaks are within the design limits: as measured (less the
+    guard's noise allowance) after a full-scale run, as predicted with their errors after a trial."""
+    limits = common["limits"]
+    margin = problem.design.margin
+    if common["run_scale"] == 1.0:
+        check = common["run_check"]
+        return all(check.peaks[key] - check.allowance[key] <= limits[key] * (1 - margin) * (1 + 1e-3) for key in limits)
+    return all(
+        verification.peaks[LIMIT_KEYS[name]] + errors[name] <= limits[LIMIT_KEYS[name]] * (1 - margin) * (1 + 1e-3)
+        for name in LIMIT_OUTPUTS
     )
 
 
@@ -232,6 +323,7 @@ def _decide(
     common: dict[str, Any],
     improvement: float,
     tolerance: float,
+    converged: bool,
     *,
     design: tuple[Any, ...],
     tries: tuple[Any, ...],
@@ -245,7 +337,6 @@ def _decide(
     margin = problem.design.margin
     solve_time = common["solve_time"]
     over = [key for key in bound if bound[key] > limits[key] * (1 + PEAK_SLACK)]
-    converged = abs(improvement) <= tolerance
     # Kept after a full-scale run, the command's peaks are the ones the run measured
     # (and its guard passed); after a trial, they are predicted like an update's.
     measured_already = converged and common["run_scale"] == 1.0
@@ -262,7 +353,7 @@ def _decide(
             keep_prediction=True,
         )
     measured, predicted = common["objective_measured"], common["objective_predicted"]
-    if improvement < -tolerance:
+    if not converged and improvement < -tolerance:
         return refused(
             common,
             IterationStatus.WORSE,
@@ -279,7 +370,8 @@ def _decide(
         f"iteration {common['iteration']}: "
         + (
             f"converged: the best update predicts objective {predicted:.4g} against the run's {measured:.4g}"
-            f" (within {tolerance:.1%}); the command is kept. "
+            + (f" (within {tolerance:.1%})" if improvement >= -tolerance else f" (worse by more than {tolerance:.1%})")
+            + "; the command is kept. "
             if converged
             else ""
         )

@@ -148,13 +148,9 @@ def iterate_command(
         estimated from the measured stroke and force (Eq. 33,
         :func:`._measured.estimate_flow`), with a stated uncertainty.
     command_channel
-        A channel recording the command as the controller played it (a
-        displacement channel): the recording is aligned on it, exactly, instead
-        of on the stroke. The stroke alignment takes the actuator's lag that the
-        model does not have (a servovalve delay) for the recorder's start: 0.8 ms
-        with the paper's example and a 2 ms delay, an error of
-        :math:`\\omega \\Delta t` = 0.013 of the target at its first mode in every
-        floor's displacement.
+        A displacement channel recording the command as the controller played it:
+        the recording is aligned on it, exactly, instead of on the stroke (which
+        takes the actuator's lag the model lacks for the start, :func:`._iterate_steps.find_start`).
     run_scale
         Level the run played the command at, 0 < s <= 1 [-] (0.25 for a 25 %
         trial); the next command is for full scale.
@@ -166,12 +162,9 @@ def iterate_command(
         re-estimated from the run (the problem model's when no estimate is
         used); ``"problem"``: at the problem model's (:mod:`._iterate_target`).
         Both are reported.
-    change_penalty, change_smoothing
-        :math:`\\rho, \\rho_2` >= 0 [-]: weights of the penalties on the change
-        and on its second difference (see :func:`._qp.build_qp`).
-    roughness
-        :math:`\\rho_4` >= 0 [-]: weight of the penalty on the new command's
-        fourth difference.
+    change_penalty, change_smoothing, roughness
+        :math:`\\rho, \\rho_2, \\rho_4` >= 0 [-]: weights of the penalties on the change, its second
+        difference and the new command's fourth difference (:func:`._qp.build_qp`).
     highpass
         High-pass of the acceleration-error integration [Hz]; default
         ``HIGHPASS_FRACTION`` times the model's lowest natural frequency.
@@ -182,11 +175,9 @@ def iterate_command(
         An update whose predicted tracking objective is within this fraction of
         the run's measured one is ``CONVERGED``: the command is kept [-].
     model_update
-        Re-estimate the building's low modes (frequency and damping ratio each)
-        and the shaker's bulk modulus and flow gain from the run, and compute the
-        next command on that plant (:func:`._plant_fit.fit_plant`). Without it
-        the next command is computed on the problem's model, and learns at
-        :math:`|1 - G_{true}/G_{model}|` a run.
+        Re-estimate the building's low modes and the shaker's bulk modulus and flow
+        gain from the run and compute the next command on that plant
+        (:func:`._plant_fit.fit_plant`); without it, on the problem's model.
     iteration
         Number of the new command (the design is 0) [-].
     solver, **settings
@@ -194,98 +185,80 @@ def iterate_command(
     progress
         Called with a line of text at each stage.
 
-    Notes
-    -----
-    Every predicted peak carries its error :math:`E_\\ell`, estimated from the
-    run (:mod:`._iterate_peaks`): the limits are lowered by it so that the
-    predicted peak plus its error stays within the design limit
-    :math:`(1 - m) L_\\ell`.
+    Every predicted peak carries its error, estimated from the run (:mod:`._iterate_peaks`):
+    the limits are lowered by it so that the peak plus its error is within :math:`(1 - m) L`.
     """
     say = progress or (lambda _line: None)
     chain = _solver_chain(problem, solver, settings)
     previous = _checked_command(problem, command)
-    _check_settings(
-        run_scale=run_scale,
-        delay=delay,
-        highpass=highpass,
-        learning_cutoff=learning_cutoff,
-        converged_tolerance=converged_tolerance,
-        iteration=iteration,
-        weights={"change_penalty": change_penalty, "change_smoothing": change_smoothing, "roughness": roughness},
-    )
     check_target(target)
-    n_samples, dt = problem.ground_motion.n_samples, problem.design.time_step
-    mapping = read_channels(
-        measured,
-        floors,
-        problem.building.n_floors,
-        stroke=stroke,
-        force=force,
-        flow=flow,
-        command_channel=command_channel,
-    )
-    if measured.n_samples * measured.time_step < (n_samples - 1) * dt:
-        raise InputError(
-            "measured",
-            f"the recording lasts {measured.n_samples * measured.time_step:.3f} s, the command"
-            f" {(n_samples - 1) * dt:.3f} s; expected a recording that covers the whole command",
-        )
-
+    penalties = (change_penalty, change_smoothing, roughness)
+    _check_settings(run_scale, delay, highpass, learning_cutoff, converged_tolerance, iteration, penalties)
+    duration = (problem.ground_motion.n_samples - 1) * problem.design.time_step
+    channels = {"stroke": stroke, "force": force, "flow": flow, "command_channel": command_channel}
+    mapping = read_channels(measured, floors, problem.building.n_floors, duration=duration, **channels)
     start = time.perf_counter()
-    played = run_scale * previous
+    given = {"delay": delay, "command_channel": command_channel, "run_scale": run_scale, "highpass": highpass}
+    observed, check, fit, observing = _observe_and_fit(
+        problem, measured, mapping, run_scale * previous, given, learning_cutoff, model_update, say
+    )
+    aim, targets = iteration_targets(problem, observed.problem if fit is not None and fit.used else None, target)
+    say(f"aiming at {aim.description}")
+    common = _common(problem, previous, observed, check, fit, aim, targets, iteration=iteration, **observing)
+    if check.over:
+        elapsed = time.perf_counter() - start
+        return refused(common, IterationStatus.RUN_EXCEEDED, check.refusal(common["limits"]), elapsed)
+    run = (previous, measured, mapping, observed)
+    keywords = {"start": start, "converged_tolerance": converged_tolerance, "penalties": penalties, "say": say}
+    return update(problem, run, (aim, targets), common, chain=chain, **keywords)
+
+
+def _observe_and_fit(
+    problem: Problem,
+    measured: Any,
+    mapping: Mapping[str, str],
+    played: NDArray[np.float64],
+    given: dict[str, Any],
+    learning_cutoff: float,
+    model_update: bool,
+    say: Callable[[str], None],
+) -> tuple[Observed, RunCheck, PlantFit | None, dict[str, Any]]:
+    """The run's start, the run against the problem's model, its guard, and (a run within its
+    limits, ``model_update``) against the plant re-estimated from it when the estimate is used;
+    with the keywords of :func:`._iterate_steps.observe` found (``given``: the caller's ``delay``,
+    ``command_channel``, ``run_scale`` and ``highpass``)."""
     delay, delay_estimated = find_start(
         build_design_model(problem),
         measured,
         mapping,
         played,
-        delay=delay,
-        command_channel=command_channel,
-        time_step=dt,
+        delay=given["delay"],
+        command_channel=given["command_channel"],
+        time_step=problem.design.time_step,
         say=say,
     )
     say(f"the command starts at t = {delay:.4f} s of the recording")
-    highpass_hz = highpass or HIGHPASS_FRACTION * float(np.min(problem.building.modal_properties().frequencies))
+    lowest = float(np.min(problem.building.modal_properties().frequencies))
     observing = {
         "delay": delay,
         "delay_estimated": delay_estimated,
-        "run_scale": run_scale,
-        "highpass": highpass_hz,
+        "run_scale": given["run_scale"],
+        "highpass": given["highpass"] or HIGHPASS_FRACTION * lowest,
         "learning_cutoff": learning_cutoff,
     }
     observed = observe(problem, measured, mapping, played, **observing)
-    check = check_run(problem, measured, mapping, observed.run, delay)
+    check = check_run(problem, measured, mapping, observed.run, observing["delay"])
     for note in check.notes:
         say(f"  {note}")
-    fit = None
-    if not check.over and model_update:
-        say("re-estimating the building's low modes and the shaker's bulk modulus and flow gain from the run...")
-        fit = fit_plant(problem, played, observed.run, cutoff=learning_cutoff, highpass=highpass_hz)
-        say(f"  {fit.message} ({fit.evaluations} playbacks, {fit.fit_time:.1f} s)")
-        if fit.used:  # the next command is computed, predicted and aimed on the plant the run showed
-            plant = dataclasses.replace(problem, building=fit.building, shaker=fit.shaker)
-            observed = observe(plant, measured, mapping, played, **observing)
-    aim, targets = iteration_targets(problem, observed.problem if fit is not None and fit.used else None, target)
-    say(f"aiming at {aim.description}")
-    common = _common(problem, previous, observed, check, fit, aim, targets, iteration=iteration, **observing)
-    if check.over:
-        return refused(
-            common, IterationStatus.RUN_EXCEEDED, check.refusal(common["limits"]), time.perf_counter() - start
-        )
-    return update(
-        problem,
-        previous,
-        measured,
-        mapping,
-        observed,
-        aim,
-        targets,
-        common,
-        chain=chain,
-        start=start,
-        converged_tolerance=converged_tolerance,
-        penalties=(change_penalty, change_smoothing, roughness),
-        say=say,
-    )
+    if check.over or not model_update:
+        return observed, check, None, observing
+    say("re-estimating the building's low modes and the shaker's bulk modulus and flow gain from the run...")
+    fit = fit_plant(problem, played, observed.run, cutoff=observing["learning_cutoff"], highpass=observing["highpass"])
+    say(f"  {fit.message} ({fit.evaluations} playbacks, {fit.fit_time:.1f} s)")
+    if fit.used:  # the next command is computed, predicted and aimed on the plant the run showed
+        plant = dataclasses.replace(problem, building=fit.building, shaker=fit.shaker)
+        observed = observe(plant, measured, mapping, played, **observing)
+    return observed, check, fit, observing
 
 
 def _solver_chain(problem: Problem, solver: str | None, settings: dict[str, Any]) -> Chain:
@@ -320,15 +293,15 @@ def _checked_command(problem: Problem, command: ArrayLike) -> NDArray[np.float64
 
 
 def _check_settings(
-    *,
     run_scale: float,
     delay: float | None,
     highpass: float | None,
     learning_cutoff: float,
     converged_tolerance: float,
     iteration: int,
-    weights: dict[str, float],
+    penalties: tuple[float, float, float],
 ) -> None:
+    weights = dict(zip(("change_penalty", "change_smoothing", "roughness"), penalties, strict=True))
     if not (np.isfinite(run_scale) and 0 < run_scale <= 1.0):
         raise InputError("run_scale", f"got {run_scale!r}; expected 0 < s <= 1 (a trial below full scale)")
     for name, value in weights.items():
