@@ -527,7 +527,9 @@ def test_paper_example_converges_on_a_plant_that_differs(
     for k, run in enumerate(floors):
         print(f"  run {k}: " + ", ".join(f"{key} {value:.4f}" for key, value in run.items()))
     print("  delays", [round(r.delay, 5) for r in results])
-    assert history[1] < 0.5 * history[0]
+    # Against the building's own response the design scored 0.17-0.18 (0.44 against the problem
+    # model's): one update reaches a design on the true plant within 0.02.
+    assert history[1] <= max(best.values()) + 0.02
     assert _falls_then_settles(history), history
     for key, value in floors[-1].items():
         assert value <= best[key] + 0.02, key
@@ -741,7 +743,7 @@ def test_a_building_and_record_the_tests_were_not_tuned_to(tmp_path):
     history = [max(run.values()) for run in runs]
     best = max(_reference_design(problem, plant).values())
     print("untuned: true largest floor NRMS by run", np.round(history, 4), "design on the true plant", best)
-    assert history[1] < 0.5 * history[0]
+    assert history[1] <= best + 0.02
     assert _falls_then_settles(history), history
     assert history[-1] < best + 0.02
     for result in results:

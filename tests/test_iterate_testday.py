@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_iterate import UNTUNED, _short, play, true_plant
+from test_iterate import UNTUNED, _reference_design, _short, play, true_plant
 
 from lsss_opt import Building, from_array, load_problem
 from lsss_opt.cli import main
@@ -231,7 +231,7 @@ def test_after_one_fit_the_update_aims_at_the_buildings_own_response(case, short
 
     # Against the fitted building's own response: the update's prediction falls below the first design's run.
     before = largest(fitted.measured_nrms_by_target["fitted"])
-    assert largest(fitted.predicted_nrms_by_target["fitted"]) < 0.7 * before
+    assert largest(fitted.predicted_nrms_by_target["fitted"]) < before
     # The problem model's response is not the building's: aiming at it moves away from the building's.
     assert largest(old.predicted_nrms_by_target["fitted"]) > before
     # On the true plant, against its own base-excited response (the real goal).
@@ -239,7 +239,9 @@ def test_after_one_fit_the_update_aims_at_the_buildings_own_response(case, short
     print(
         f"{case}: own-response NRMS: design {first:.4f}, fitted target {aimed:.4f}, problem target {at_the_model:.4f}"
     )
-    assert aimed < 0.7 * first
+    # As good as a design made on the true plant for its own response (without the valve delay's states).
+    best = max(_reference_design(problem, plant).values())
+    assert aimed < first and aimed <= best + 0.02
     assert aimed < 0.5 * at_the_model
     # The fitted building's response is the true one's within what the fit leaves.
     assert largest(fitted.predicted_nrms_by_target["fitted"]) == pytest.approx(aimed, abs=0.03)

@@ -49,9 +49,10 @@ def iteration_json(result: IterationResult, problem: Problem) -> dict[str, Any]:
         "predicted_peak_error": _floats(result.predicted_peak_error),
         "predicted_peak_bound": _floats(result.predicted_peak_bound),
         "predicted_peak_error_from": (
-            "the change's model error estimated from the run (its error regressed on the model's output and its"
-            " rate, plus the rest relative to the output's RMS) applied to the change of command, plus 4.5 sigma of"
-            " the channel's noise divided by the run's level; the limits are lowered by it"
+            "the largest played-minus-predicted difference estimated from the run's error transfer from the command"
+            " (the change's model error and the run's own error between the samples), plus 3 sigma of the channel's"
+            " noise divided by the run's level; the limits are lowered by it (a command kept after a full-scale run:"
+            " the run's peak plus the guard's allowance)"
         ),
         "change_error": None if result.change_error is None else result.change_error.to_dict(),
         "limits": _floats(result.limits),
@@ -266,7 +267,8 @@ img {{ max-width: 100%; border: 1px solid #ddd; }}
 integrated twice from rest, each integral high-passed at {result.highpass_hz:.3g} Hz.
 Flow: {html.escape(result.flow_source)}.
 Predictions: the design model's playback of the next command plus the run's model error carried to full scale;
-each peak's error: the change's model error estimated from the run plus 4.5 sigma of the channel's noise over the
-run's level.</p>
+each peak's error: the change's model error and the run's own error between the samples, estimated from the run's
+error transfer, plus 3 sigma of the channel's noise over the run's level (a command kept after a full-scale run:
+the run's peak plus the guard's allowance).</p>
 </body></html>
 """

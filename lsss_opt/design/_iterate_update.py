@@ -113,6 +113,13 @@ def update(
         ):
             converged = True
             new_command, (verification, predicted_x, predicted_a), errors = previous, kept, kept_errors
+            if common["run_scale"] == 1.0:
+                # Replayed, its peaks are the run's as recorded, within the guard's noise allowance.
+                check = common["run_check"]
+                errors = {
+                    name: max(check.peaks[key] + check.allowance[key] - verification.peaks[key], 0.0)
+                    for name, key in LIMIT_KEYS.items()
+                }
     _predicted(common, verification, predicted_x, predicted_a, errors, targets, aim)
     return _decide(
         problem,

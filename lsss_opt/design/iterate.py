@@ -8,9 +8,12 @@ prediction, :math:`\\hat y(u) = y_{mod}(u) + e = y_{meas} + G (u - u_{old})`,
 so the next command solves the design's own QP (same model, normalisation,
 limits, end conditions, inter-sample refinement, solver) with
 
-- the reference :math:`r` replaced by :math:`r - e` in every tracking term,
-- each limit row's bounds shifted by :math:`-e_\\ell`:
-  :math:`|y_{mod,\\ell}(u) + e_\\ell| \\le (1 - m) L_\\ell` on the samples and,
+- the reference :math:`r` (the base-excited response aimed at: the building
+  re-estimated from the run's, by default, :mod:`._iterate_target`) replaced by
+  :math:`r - e` in every tracking term,
+- each limit row's bounds shifted by :math:`-e_\\ell` and lowered by the error
+  :math:`E_\\ell` a played peak may have against its prediction (:mod:`._iterate_peaks`):
+  :math:`|y_{mod,\\ell}(u) + e_\\ell| \\le (1 - m) L_\\ell - E_\\ell` on the samples and,
   with :math:`e_\\ell` interpolated linearly, between them,
 - penalties on the change and its roughness,
   :math:`\\frac{\\rho}{N} \\sum_k \\delta_k^2 + \\frac{\\rho_2}{N} \\sum_k (\\Delta^2 \\delta_k)^2`
