@@ -257,12 +257,13 @@ def test_a_half_scale_trial_predicts_the_full_scale_peaks_within_their_errors(ca
     if case == "paper x 0.3":
         problem = short_problem.at_scale(0.3)
         plant = true_plant(problem)
-    else:
+    else:  # Loma Prieta x 0.3: the stroke and flow bind
         problem, plant = _five_story(tmp_path)
+        problem = problem.at_scale(0.3)
     floors = [f"a{i + 1}" for i in range(problem.building.n_floors)]
     dt = problem.design.time_step
     design = design_command(problem)
-    assert design.verified
+    assert design.verified and max(design.utilization.values()) > 0.97
     trial = play(plant, design.command, dt, level=0.5, seed=12)
     result = iterate_command(problem, design.command, trial, floors=floors, run_scale=0.5)
     assert result.updated, result.message

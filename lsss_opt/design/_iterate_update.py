@@ -34,7 +34,7 @@ __all__ = ["MAX_TIGHTENING", "PEAK_SLACK", "update"]
 
 #: Rounds of tightening the limits by the predicted peaks' errors after the
 #: first solve (:mod:`._iterate_peaks`).
-MAX_TIGHTENING = 2
+MAX_TIGHTENING = 1
 #: A predicted peak plus its error counts as over a limit beyond this fraction of it
 #: (the solver's tolerance on the limit rows).
 PEAK_SLACK = 1e-6
@@ -184,13 +184,16 @@ def _solve_rounds(
     start: float,
     say: Callable[[str], None],
 ) -> _Solved | IterationResult:
-    """The QP solved with its limits lowered by the noise term, then (up to
+    """The QP solved with its limits lowered by the error the previous command's own peaks
+    would have (the noise term and the run's error between the samples), then (up to
     :data:`MAX_TIGHTENING` more rounds) by each limit's whole error where the predicted
     peak plus it exceeds the design limit; a refusal when no round gives a confirmed optimum."""
     model = observed.model
     post_steps = post_roll_steps(problem, model, True)
     design_limits = {name: (1 - problem.design.margin) * value for name, value in _capacities(problem).items()}
-    tightening = dict(estimate.noise)  # known before the solve; the change's part after it
+    # Known before the solve: the error with no change (the noise term and the run's own error
+    # between the samples); the change's part after it, in a second round where needed.
+    tightening = peak_errors(previous, previous, estimate, post_steps=post_steps)
     penalty = dict(zip(("change_penalty", "change_smoothing", "roughness"), penalties, strict=True))
     solve_time = 0.0
     all_tries: list[SolveTry] = []
