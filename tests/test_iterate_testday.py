@@ -149,6 +149,7 @@ def test_an_estimated_flow_states_its_allowance_and_that_it_exceeds_the_margin(s
 
 
 # ------------------------------------------------------------------ 7: converged is not refused
+@pytest.mark.slow
 def test_a_converged_update_exits_zero_keeps_the_command_and_writes_it_again(tmp_path, record_file, capsys):
     # On a plant that is its model, a design is already the optimum: the best update predicts the
     # run's own objective within 1 %, so the loop has converged. Exit 0, the command kept, every
