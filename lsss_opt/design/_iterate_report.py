@@ -114,7 +114,10 @@ def _figures(result: IterationResult, history: Sequence[dict[str, Any]]) -> dict
     figure, axes = plt.subplots(n, 1, figsize=(10, 2.2 * n), sharex=True, squeeze=False)
     for i in range(n):
         axis = axes[n - 1 - i, 0]
-        axis.plot(t, result.target_displacement[:, i] * 1000, "k", lw=1.0, label="target")
+        axis.plot(t, result.target_displacement[:, i] * 1000, "k", lw=1.0, label=f"target ({result.target})")
+        other = [target for name, target in result.targets.items() if name != result.target]
+        for target in other:  # the response not aimed at, for comparison
+            axis.plot(t, target.displacement[:, i] * 1000, "C7:", lw=0.8, label=f"{target.name}'s response")
         if i + 1 in result.measured_displacement:
             axis.plot(t, result.measured_displacement[i + 1] * 1000, "C3", lw=0.8, label="measured (full scale)")
         if result.predicted_displacement.size:
