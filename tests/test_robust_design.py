@@ -120,7 +120,7 @@ def test_a_delay_range_the_controller_cannot_hold_is_refused(paper):
     box = _parse(paper, {"delay": ["0 ms", "5 ms"]})
     with pytest.raises(InputError, match="unstable") as error:
         build_scenarios(paper.building, paper.shaker, box, shaker_floor=3)
-    assert error.value.field == "design.uncertainty" and "vertex" in error.value.message
+    assert error.value.field == "design.uncertainty.delay" and "vertex" in error.value.message
 
 
 def test_more_scenarios_than_memory_allows_is_refused_before_any_work(paper):
