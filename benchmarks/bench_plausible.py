@@ -13,15 +13,19 @@ servovalve delay 0-2 ms. Each is played through the virtual lab
 (:func:`lsss_opt.lab.simulate_test`: its own coupled model, the delay a true delay, recorded
 at 4 points a design step), not the designer's verification. A delay under 0.1 ms is played
 as 0.1 ms (the lab's fine grid divides the delay; a shorter one would only slow it down, its
-effect being under 5 % of the 2 ms delay's). Reports the design's own claim (message), its
-largest floor-displacement NRMS, and the plants with a stroke, force or flow peak over the
-capacity, and the worst, and, when the design has one, what its plausible-plant check said
-beforehand.
+effect being under 5 % of the 2 ms delay's). Reports the design's largest floor-displacement NRMS,
+its design limits, what its own sensitivity table said beforehand (the first-order peaks on a
+plausible plant, when the code has one), and the plants with a stroke, force or flow peak over the
+capacity, and the worst. ``--compare`` designs each problem also with ``design.plausible_margin =
+false`` (the design limits at 1 - margin only, as before issue 23), alternating, ``--repeats``
+times each (median wall clock); ``--lab-check`` plays that design's sensitivity-table changes in
+the lab too, one at a time.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -65,47 +69,105 @@ def played(problem, command, plants) -> list[dict[str, float]]:
     return [lab_utilization(problem, command, values) for values in plants]
 
 
+def _row(path: str, label: str, design, seconds: float, used: list[dict[str, float]]) -> str:
+    worst = np.array([max(u.values()) for u in used])
+    over = int(np.sum(worst > 1.0))
+    which = max(used[int(np.argmax(worst))], key=used[int(np.argmax(worst))].get)
+    nrms = max(value for key, value in design.nrms.items() if key.startswith("x"))
+    ratios = ", ".join(
+        f"{key.split('_')[0]} {design.design_limits[key] / design.limits[key]:.3f}" for key in design.design_limits
+    )
+    by_limit = {name: max(u[name] for u in used) for name in used[0]}
+    table = getattr(design, "sensitivity", None)
+    said = (
+        "(none)"
+        if table is None
+        else ", ".join(f"{key.split('_')[0]} {value:.3f}" for key, value in table.projected.items())
+    )
+    return (
+        f"| {Path(path).name} | {label} | {design.status.value} | {seconds:.2f} | {nrms:.4f} | {ratios} | {said} |"
+        f" {over} of {len(used)} | {worst.max():.4f} ({which}; "
+        + ", ".join(f"{name} {value:.3f}" for name, value in by_limit.items())
+        + ") |"
+    )
+
+
+def _lab_check(problem, design) -> list[str]:
+    """The design's sensitivity table beside the same changes played in the lab (a true delay)."""
+    from lsss_opt.design._sensitivity import _changed_plant
+    from lsss_opt.lab import Command, Plant, simulate_test
+
+    lines = ["", f"sensitivity table of {problem.title} (model-only design) against the lab:", ""]
+    lines += ["| change | table: stroke, force, flow | lab: stroke, force, flow | largest relative difference |"]
+    lines += ["|---|---|---|---|"]
+    step = problem.design.time_step
+    for change in design.sensitivity.changes:
+        building, shakers = _changed_plant(problem, change.parameter, change.value)
+        plant = Plant(building=building, shaker=shakers[0], shaker_floor=problem.shaker_floor)
+        recording = simulate_test(plant, Command(design.command, step), rate=4.0 / step, check_limits=False)
+        lab = {
+            key: float(np.max(np.abs(recording.channel(name)))) / getattr(shakers[0], name)
+            for key, name in (("stroke_m", "stroke"), ("force_n", "force"), ("flow_m3_s", "flow"))
+        }
+        gap = max(abs(change.utilization[key] / lab[key] - 1) for key in lab)
+        lines.append(
+            f"| {change.label} | "
+            + ", ".join(f"{change.utilization[key]:.4f}" for key in lab)
+            + " | "
+            + ", ".join(f"{lab[key]:.4f}" for key in lab)
+            + f" | {gap:.2e} |"
+        )
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "problems",
         nargs="*",
-        default=[str(ROOT / "problems" / "yu2005_elcentro.toml"), str(ROOT / "problems" / "shear5_stiff_elcentro.toml")],
+        default=[
+            str(ROOT / "problems" / "yu2005_elcentro.toml"),
+            str(ROOT / "problems" / "shear5_stiff_elcentro.toml"),
+        ],
     )
     parser.add_argument("--plants", type=int, default=30)
     parser.add_argument("--seed", type=int, default=23)
+    parser.add_argument("--repeats", type=int, default=1, help="designs timed (the median is reported)")
+    parser.add_argument(
+        "--compare", action="store_true", help="also design with design.plausible_margin = false, side by side"
+    )
+    parser.add_argument("--lab-check", action="store_true", help="the sensitivity table against the lab")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     lines = [
         f"{args.plants} plants (seed {args.seed}) from stiffness x0.95-1.05, damping 3-6 %, bulk modulus"
         " x0.8-1.1, flow gain x0.93-1.07, moving mass x0.98-1.02, valve delay 0.1-2 ms; played in the virtual lab",
         "",
-        "| problem | status | design wall clock [s] | largest floor NRMS | design limits / capacity"
-        " | plants over a capacity | worst peak / capacity | claim |",
-        "|---|---|---|---|---|---|---|---|",
+        "| problem | design | status | design wall clock [s] | largest floor NRMS | design limits / capacity"
+        " | its first-order plausible peaks | plants over a capacity | worst peak / capacity |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
+    checks = []
     for path in args.problems:
         problem = load_problem(path)
-        start = time.perf_counter()
-        design = design_command(problem)
-        seconds = time.perf_counter() - start
         plants = plausible_plants(problem, args.plants, args.seed)
-        used = played(problem, design.command, plants)
-        worst = np.array([max(u.values()) for u in used])
-        over = int(np.sum(worst > 1.0))
-        which = max(used[int(np.argmax(worst))], key=used[int(np.argmax(worst))].get)
-        nrms = max(value for key, value in design.nrms.items() if key.startswith("x"))
-        ratios = ", ".join(
-            f"{key.split('_')[0]} {design.design_limits[key] / design.limits[key]:.3f}" for key in design.design_limits
-        )
-        by_limit = {name: max(u[name] for u in used) for name in used[0]}
-        lines.append(
-            f"| {Path(path).name} | {design.status.value} | {seconds:.2f} | {nrms:.4f} | {ratios} | {over} of"
-            f" {len(plants)} | {worst.max():.4f} ({which}; "
-            + ", ".join(f"{name} {value:.3f}" for name, value in by_limit.items())
-            + f") | {design.message} |"
-        )
-    text = "\n".join(lines)
+        modes = [("default", problem)]
+        if args.compare and hasattr(problem.design, "plausible_margin"):
+            off = dataclasses.replace(problem, design=dataclasses.replace(problem.design, plausible_margin=False))
+            modes.insert(0, ("plausible_margin = false", off))
+        timed = {label: [] for label, _ in modes}
+        designs = {}
+        for _ in range(max(1, args.repeats)):
+            for label, one in modes:  # side by side, alternating
+                start = time.perf_counter()
+                designs[label] = design_command(one)
+                timed[label].append(time.perf_counter() - start)
+        for label, _ in modes:
+            used = played(problem, designs[label].command, plants)
+            lines.append(_row(path, label, designs[label], float(np.median(timed[label])), used))
+        if args.lab_check and "plausible_margin = false" in designs:
+            checks += _lab_check(problem, designs["plausible_margin = false"])
+    text = "\n".join(lines + checks)
     print(text)
     if args.out:
         Path(args.out).write_text(text + "\n", encoding="utf-8")

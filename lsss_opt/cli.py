@@ -110,7 +110,7 @@ def _check_out(out: Path, field: str = "--out") -> None:
 
 
 def _design(args: argparse.Namespace) -> int:
-    from .design import design_command, design_report, fidelity_line, write_command_csv
+    from .design import claim_line, design_command, design_report, fidelity_line, write_command_csv
     from .design.designer import installed_chain, settings_backend
     from .problem import load_problem
     from .solvers import check_solver
@@ -142,7 +142,8 @@ def _design(args: argparse.Namespace) -> int:
         written.append(out / "report.html")
     print(design.message if design.verified else f"{design.status.value}: {design.message}")
     print("wrote " + ", ".join(str(path) for path in written))
-    print(fidelity_line(design, args.threshold))  # last: safe to play is not the same as reproducing the record
+    print(fidelity_line(design, args.threshold))  # safe to play is not the same as reproducing the record
+    print(claim_line(design))  # last: what "safe" was checked on (the model, plausible plants)
     return 0 if design.verified else EXIT_FAILED
 
 

@@ -38,6 +38,8 @@ Keys and their meanings (paths are relative to the file)::
     max_refinements = 10          # rounds of inter-sample constraints
     post_roll = "2 s"             # verification keeps simulating after the end; the QP holds the limits there
     segment = "auto"              # steps a multiple-shooting segment of the QP (speed only)
+    plausible_margin = true       # size each limit's margin by the sensitivity table where a plausible
+                                  # plant (2 ms valve delay, moving mass +/-2 %, ...) would exceed it
     [design.weights]              # dimensionless, one value or one a floor
     displacement = 1.0, velocity = 0.0, acceleration = 0.0, drift = 0.0, base_shear = 0.0
     [design.uncertainty]          # optional: a robust design over a set of models (lsss_opt._uncertainty)
@@ -176,6 +178,13 @@ class DesignSettings:
     uncertainty : UncertaintySet or None
         ``[design.uncertainty]``: design one command for every model of this set
         (:func:`~lsss_opt.design.design_command` then gives the robust design); None for the nominal only.
+    plausible_margin : bool
+        True (the default): where the command's sensitivity table (every design has one:
+        its peaks with a 2 ms valve delay, moving mass +/-2 %, bulk modulus -20/+10 %,
+        stiffness +/-5 %, flow gain +/-7 %, damping x0.6/x1.2, one at a time) projects a
+        peak over a capacity on a plausible plant to first order, the nominal design is
+        made once more with each limit's margin sized to cover it. False: the design
+        limits are the capacities times (1 - margin) only (the table is still reported).
     """
 
     time_step: float
@@ -194,6 +203,7 @@ class DesignSettings:
     post_roll: float = 2.0
     segment: int | None = None
     uncertainty: UncertaintySet | None = None
+    plausible_margin: bool = True
 
 
 @dataclass(frozen=True)
@@ -391,7 +401,7 @@ def _required(table: Mapping[str, Any], section: str, key: str) -> Any:
 _DESIGN_KEYS = {
     "time_step", "quiet_tail", "csi", "objective", "margin", "weights", "regularization",
     "fine_factor", "end_at_rest", "pade_order", "max_refinements", "post_roll", "segment",
-    "smoothing", "command_rate_limit", "uncertainty",
+    "smoothing", "command_rate_limit", "uncertainty", "plausible_margin",
 }  # fmt: skip
 
 
@@ -409,7 +419,7 @@ def _design(table: Mapping[str, Any], n_floors: int) -> DesignSettings:
         if durations[key] < 0:
             raise InputError(f"design.{key}", f"got {durations[key]!r} s; expected >= 0")
     flags = {}
-    for key in ("csi", "end_at_rest"):
+    for key in ("csi", "end_at_rest", "plausible_margin"):
         flags[key] = table.get(key, getattr(defaults, key))
         if not isinstance(flags[key], bool):
             raise InputError(f"design.{key}", f"got {flags[key]!r}; expected true or false")

@@ -89,7 +89,12 @@ def test_csi_correction_reduces_force_demand(demands):
 
 @pytest.fixture(scope="module")
 def report(paper_problem):
-    return check_capacity(paper_problem, scales=[0.15, 0.6])
+    # The capacity search is what these check, every design's limits at 1 - margin (the plausible-plant margin
+    # of issue 23 would design the scales where force or flow bind two or three times: tests/test_design_claims.py).
+    model_only = dataclasses.replace(
+        paper_problem, design=dataclasses.replace(paper_problem.design, plausible_margin=False)
+    )
+    return check_capacity(model_only, scales=[0.15, 0.6])
 
 
 @pytest.mark.slow

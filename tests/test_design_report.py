@@ -43,9 +43,12 @@ def test_design_report_beside_command_and_fidelity_stated(designed):
     worst = max(v for k, v in report["nrms"].items() if k.startswith("x"))
     assert 0.05 < worst < 0.15  # ... and it reproduces the record to 0.15 but not to 0.05
     assert report["verified"] is True and report["fidelity_ok"] is False and report["nrms_threshold"] == 0.05
-    last = result.stdout.strip().splitlines()[-1]
-    assert last.startswith("fidelity:") and f"{worst:.3f}" in last and "> threshold 0.05" in last
-    assert "safe to play, but it does not reproduce the record" in last
+    fidelity, last = result.stdout.strip().splitlines()[-2:]
+    assert fidelity.startswith("fidelity:") and f"{worst:.3f}" in fidelity and "> threshold 0.05" in fidelity
+    assert "safe to play, but it does not reproduce the record" in fidelity
+    # The last line says what "safe" was checked on: the model, and plausible plants by the sensitivity table.
+    assert last.startswith("claim: within limits on the model; on plausible plants") and "first order" in last
+    assert report["checked_on"].startswith("the model; plausible plants")
     page = (out / "report.html").read_text()
     assert "http://" not in page and "https://" not in page  # self-contained
     text = html.unescape(re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", page))
@@ -112,7 +115,7 @@ def test_design_report_first_screen_shows_the_summary(designed, tmp_path):
     pixels, text = render(out / "report.html", tmp_path)
     rows = summary_rows(pixels)
     assert rows.size > 50 and rows.max() < 800
-    assert "Verified: safe to play." in text and "Fidelity, separately:" in text
+    assert "Within limits on the model:" in text and "Fidelity, separately:" in text
     # Both figures decode and render at a readable size in the browser's DOM.
     assert text.count("<img") == 2
 

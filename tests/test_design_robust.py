@@ -197,8 +197,10 @@ def test_verified_at_every_scale_and_proportional_where_no_limit_binds(paper_pro
     for scale in free:
         ratio = designs[scale].command / scale - reference.command / 1e-4
         assert np.max(np.abs(ratio)) <= 1e-6 * np.max(np.abs(reference.command / 1e-4)), scale
-    # Far over capacity the command is set by the limits: some limit binds.
-    assert max(designs[1e4].utilization.values()) > 0.97
+    # Far over capacity the command is set by the limits: some limit binds at its design limit (lowered where
+    # the sensitivity table finds a plausible plant over the capacity: issue 23).
+    far = designs[1e4]
+    assert max(far.utilization[key] / (far.design_limits[key] / far.limits[key]) for key in far.limits) > 0.99
 
 
 def test_weak_records_give_proportional_commands(paper_problem):
@@ -235,8 +237,10 @@ def test_limits_hold_over_the_post_roll(paper_problem):
     design = design_command(problem)
     assert design.verified, design.message
     assert max(_independent_peaks(problem, design.command).values()) <= 1 + 1e-4
-    # Designed without the post-roll rows, the command overloads the shaker after it ends (1.7x here).
-    blind = design_command(_with_design(problem, post_roll=0.0))
+    # Designed without the post-roll rows (and, as before issue 23, with every design limit at 1 - margin: the
+    # plausible-plant margin would lower the force limit and hide what the post-roll rows do), the command
+    # overloads the shaker after it ends (1.7x here).
+    blind = design_command(_with_design(problem, post_roll=0.0, plausible_margin=False))
     check = verify_command(
         problem.building, problem.shaker, blind.command, problem.design.time_step, shaker_floor=1, post_roll=2.0
     )

@@ -147,10 +147,15 @@ def test_binding_limits_still_verified_between_samples(paper_problem, scale):
     design = design_command(paper_problem.scaled(scale))
     assert design.status is DesignStatus.VERIFIED, design.message
     assert all(value <= 1 + 1e-6 for value in design.utilization.values())
-    # At these scales the stroke and the flow bind (at 1 - margin). (Before the default smoothing term the
-    # force bound too, but only through the high-frequency start it no longer plays: issue 12.)
-    assert design.utilization["stroke_m"] > 0.97 and design.utilization["flow_m3_s"] > 0.97
+    # At these scales the stroke and the flow bind, each at its design limit: 1 - margin for the stroke, and
+    # for the flow at 0.4 of El Centro lower, where the sensitivity table finds a plausible plant (a 2 ms valve
+    # delay, ...) over the flow capacity (issue 23). (Before the default smoothing term the force bound too,
+    # but only through the high-frequency start it no longer plays: issue 12.)
+    assert design.utilization["stroke_m"] > 0.97
+    flow_limit = design.design_limits["flow_m3_s"] / design.limits["flow_m3_s"]
+    assert 0.9 < flow_limit <= 0.98 + 1e-9 and design.utilization["flow_m3_s"] > flow_limit - 0.01
     assert {"stroke_m", "flow_m3_s"} <= {interval.limit for interval in design.active}
+    assert design.sensitivity.within
 
 
 @pytest.mark.slow
@@ -336,6 +341,10 @@ def test_forty_story_building_with_binding_limits_verified_by_clarabel():
     # binding limits checks it.
     problems = Path(__file__).resolve().parents[1] / "problems"
     problem = build_instance("shear40-n1000-csi-binding", problems, scale_factor=0.12336331150657419)
+    # The solve is what this checks: the design limits at 1 - margin, not lowered by the plausible-plant margin
+    # (issue 23; here its table projects force 1.11 on a plausible plant, and two more Clarabel designs would
+    # follow: tests/test_design_claims.py tests that margin).
+    problem = _with_design(problem, plausible_margin=False)
     design = design_command(problem, solver="clarabel")
     assert design.status is DesignStatus.VERIFIED
     assert sorted(design.utilization.values())[-2] >= 0.97  # two limits bind

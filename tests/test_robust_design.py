@@ -274,7 +274,10 @@ def test_paper_example_robust_on_fifty_plants_the_nominal_design_is_not():
     assert problem.scale == 0.3
     robust = design_command(problem)  # the default: the QP in the command alone (design/_robust_reduced.py)
     assert robust.tries[0].solver == "reduced" and robust.tries[0].confirmed
-    nominal = design_command(dataclasses.replace(problem, design=dataclasses.replace(problem.design, uncertainty=None)))
+    # The nominal design as before issue 23: its design limits at 1 - margin (0.005 here), not sized by its
+    # sensitivity table (the default design, so sized, stays within capacity on these 50 plants: worst 0.996).
+    nominal_design = dataclasses.replace(problem.design, uncertainty=None, plausible_margin=False)
+    nominal = design_command(dataclasses.replace(problem, design=nominal_design))
     assert robust.verified, robust.message
     assert nominal.verified, nominal.message
     plants = uncertainty.sample_uniform(50, seed=2005)

@@ -8,6 +8,7 @@ twice the size (its closed-form H_CSI, Eq. 34); the lifted equalities hold on tr
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -262,6 +263,10 @@ def test_one_shaker_keeps_todays_command_columns():
 def test_five_story_two_shakers_beat_one_on_the_roof():
     # The five-story building at 0.02 s (N = 1,760) to keep the many designs of two capacity checks short.
     problem = _variant(FIVE, time_step="0.02 s", quiet_tail="4 s")
+    # The placements' capacity searches are what this compares, each design's limits at 1 - margin (the
+    # plausible-plant margin of issue 23 would design most of them two or three times; it is tested in
+    # tests/test_design_claims.py).
+    problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, plausible_margin=False))
     comparison = compare_placements(problem, [(5,), (3, 5)], scales=[0.25, 0.4], solver="hpipm")
     roof, both = comparison.placements
     # One record, one scale (0.05): lower largest-floor NRMS with shakers on floors 3 and 5.

@@ -4,6 +4,7 @@ its iteration on measured runs (:func:`iterate_command`)."""
 from __future__ import annotations
 
 from .._uncertainty import Scenario, UncertaintySet, build_scenarios, parse_uncertainty
+from ._claims import claim_line
 from ._html import design_figures, design_report_html, fidelity_line
 from ._iterate_report import iteration_html, iteration_json
 from ._report import (
@@ -17,6 +18,7 @@ from ._report import (
 )
 from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
+from ._sensitivity import PlantChange, Sensitivity
 from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
 from .iterate import (
     DEFAULT_CHANGE_PENALTY,
@@ -37,13 +39,16 @@ __all__ = [
     "DesignStatus",
     "IterationResult",
     "IterationStatus",
+    "PlantChange",
     "RobustSummary",
     "Scenario",
     "ScenarioOutcome",
+    "Sensitivity",
     "SolveTry",
     "UncertaintySet",
     "Verification",
     "build_scenarios",
+    "claim_line",
     "command_columns",
     "design_command",
     "design_figures",

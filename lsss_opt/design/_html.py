@@ -21,6 +21,7 @@ from .._html import (
     split_shaker,
     table_html,
 )
+from ._claims import headline, scenarios_html, sensitivity_html
 
 if TYPE_CHECKING:
     from ..problem import Problem
@@ -150,14 +151,7 @@ def _word(key: str) -> str:
 
 
 def _summary(design: CommandDesign, problem: Problem, nrms_threshold: float) -> list[str]:
-    lines = []
-    if design.verified:
-        lines.append(
-            "Verified: safe to play. The solver's optimum is confirmed by our own residuals, and the command played"
-            " through the continuous coupled model keeps every peak within the shaker's capacity."
-        )
-    else:
-        lines.append(f"Not verified ({design.status.value.replace('_', ' ')}): do not play it. {design.message}")
+    lines = headline(design)
     worst = nrms_max(design)
     if worst is not None:
         verdict = "reproduces the record" if worst <= nrms_threshold else "does not reproduce the record"
@@ -276,6 +270,9 @@ def design_report_html(
 {limits_table}
 <h3>Where the design sits on a limit</h3>
 {active_table}
+<h2>On a plant that is not the model: the sensitivity table</h2>
+{sensitivity_html(design)}
+{scenarios_html(design)}
 <h2>Fidelity: normalised RMS errors (Eq. 28)</h2>
 <p class="note">Top- against base-excitation response, each normalised by the base-excitation RMS; the
 fidelity threshold {nrms_threshold:g} applies to the floor displacements.</p>

@@ -19,6 +19,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "COMMAND_COLUMNS",
+    "checked_on",
     "command_columns",
     "design_report",
     "read_command_csv",
@@ -222,6 +223,20 @@ def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: fl
             ),
         },
     }
+    report["checked_on"] = checked_on(design)
+    if design.sensitivity is not None:
+        report["sensitivity"] = design.sensitivity.to_dict()
     if design.scenarios is not None:
         report["scenarios"] = design.scenarios.to_dict()
     return report
+
+
+def checked_on(design: CommandDesign) -> str:
+    """What the design's safety claim was checked on, in a few words (``design.json``'s ``checked_on``)."""
+    if design.verification is None:
+        return "nothing: no command was verified"
+    where = "the model" if design.scenarios is None else f"{design.scenarios.count} scenarios of the uncertainty set"
+    if design.sensitivity is None:
+        return where
+    guarded = ", its margins sized by that table" if design.sensitivity.guarded else ""
+    return f"{where}; plausible plants by a sensitivity table (first order){guarded}"

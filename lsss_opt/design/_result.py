@@ -16,6 +16,7 @@ from .verify import Verification
 if TYPE_CHECKING:
     from ..problem import Problem
     from ._robust_result import RobustSummary
+    from ._sensitivity import Sensitivity
 
 __all__ = ["ActiveInterval", "CommandDesign", "DesignStatus", "SolveTry"]
 
@@ -260,6 +261,7 @@ class CommandDesign:
     force_content: dict[str, float] = field(default_factory=dict)
     memory_estimate: int = 0
     scenarios: RobustSummary | None = None
+    sensitivity: Sensitivity | None = None
 
     @property
     def verified(self) -> bool:

@@ -17,21 +17,17 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from .._signals import shaker_suffix
 from ..errors import InputError
-from ..metrics import floor_errors
-from ..model import DesignModel, base_response, build_design_model, reference_outputs
+from ..model import DesignModel, build_design_model, reference_outputs
 from ..problem import Problem
-from ..solvers import SolverResult, Status, WarmStart, check_solver
-from ._content import force_content
-from ._qp import DesignQP, auto_segment, build_qp, build_tracked_outputs, estimate_memory
-from ._result import CommandDesign, DesignStatus, SolveTry
+from ..solvers import WarmStart, check_solver
+from ._finish import finish as _finish
+from ._qp import auto_segment, build_qp, build_tracked_outputs, estimate_memory
+from ._result import CommandDesign, SolveTry
 from ._setup import (
     INTERSAMPLE_SHARE,
     MEMORY_SHARE,
-    active_intervals,
     available_memory,
     intersample_violations,
     limit_arguments,
@@ -47,14 +43,12 @@ from ._solve import (
     FAST_SETTINGS,
     RESCUE_SETTINGS,
     Chain,
-    accurate,
     attempts,
     installed_chain,
     polish_round,
-    residuals,
     settings_backend,
 )
-from .verify import PEAK_TOLERANCE, limit_key, verify_command
+from .verify import limit_key
 
 __all__ = ["DEFAULT_CHAIN", "design_command", "estimated_utilization"]
 
@@ -127,11 +121,14 @@ def design_command(
         whose QP would not fit in memory (naming ``design.time_step``, with the
         estimate and the step that would fit), before any work.
     """
+    from ._sensitivity import with_sensitivity
+
     robust = _uncertainty_of(problem, uncertainty) if enforce_limits else None
     if robust is not None:
         from ._robust import design_robust
 
-        return design_robust(problem, robust, solver=solver, progress=progress, **settings)
+        design = design_robust(problem, robust, solver=solver, progress=progress, **settings)
+        return with_sensitivity(problem, design, say=progress or (lambda _line: None))
     if solver is None:
         chain_names = installed_chain()
         if not chain_names:
@@ -142,6 +139,38 @@ def design_command(
         check_solver(solver, settings)
         chain_names = [solver]
     say = progress or (lambda _line: None)
+    design, points = _design_once(problem, chain_names, settings, enforce_limits, warm_start, say)
+    if not enforce_limits:
+        return design
+
+    def redesign(fractions: dict[str, float]) -> CommandDesign:
+        # Seeded with the inter-sample points the design before needed: the command peaks there again,
+        # and a refinement round (a whole solve) is saved.
+        again, more = _design_once(
+            problem, chain_names, settings, True, design.solution, say, fractions=fractions, seed=points
+        )
+        known = set(points)
+        points.extend(point for point in more if point not in known)
+        return again
+
+    guard = redesign if problem.design.plausible_margin else None
+    return with_sensitivity(problem, design, guard, say)
+
+
+def _design_once(
+    problem: Problem,
+    chain_names: list[str],
+    settings: dict[str, Any],
+    enforce_limits: bool,
+    warm_start: WarmStart | None,
+    say: Callable[[str], None],
+    *,
+    fractions: dict[str, float] | None = None,
+    seed: list[tuple[str, int, float]] | None = None,
+) -> tuple[CommandDesign, list[tuple[str, int, float]]]:
+    """One nominal design (:func:`design_command`'s steps) and the inter-sample points it constrained;
+    ``fractions`` sets a limit's design limit to that fraction of its capacity [-] (keys as
+    ``utilization``) instead of ``1 - margin``, ``seed`` constrains those inter-sample points from the start."""
     start = time.perf_counter()
     model = build_design_model(problem)
     post_steps = post_roll_steps(problem, model, enforce_limits)
@@ -163,7 +192,7 @@ def design_command(
         building_response=reference,
         post_steps=post_steps,
         smoothing_scale=None if model.kind == "paper" else smoothing_acceleration(problem, shear, amplitude),
-        **limit_arguments(problem, capacities, amplitude, rate),
+        **_limits(problem, capacities, amplitude, rate, fractions),
     )
     build_time = time.perf_counter() - start
     qp = design_qp.program()
@@ -176,6 +205,9 @@ def design_command(
     tries: list[SolveTry] = []
     refinements = 0
     warm = _fitting(warm_start, qp)
+    if seed and capacities is not None:
+        design_qp.add_intersample(list(seed))
+        warm = None  # the seeded rows change the QP's size
     while True:
         outcome = chain.solve_round(design_qp, refinements + 1, warm, say)
         tries += outcome.tries
@@ -198,7 +230,7 @@ def design_command(
         warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
     solve_time = sum(entry.setup_time + entry.solve_time for entry in tries)
     iterations = sum(entry.iterations or 0 for entry in tries)
-    return _finish(
+    design = _finish(
         problem,
         model,
         design_qp,
@@ -216,6 +248,25 @@ def design_command(
             "memory_estimate": memory,
         },
     )
+    return design, list(design_qp.intersample)
+
+
+def _limits(
+    problem: Problem,
+    capacities: dict[str, float] | None,
+    amplitude: float,
+    rate: float | None,
+    fractions: dict[str, float] | None,
+) -> dict[str, Any]:
+    """:func:`~._setup.limit_arguments`, each limit in ``fractions`` at that fraction of its capacity
+    (the rows' scales unchanged, so only the bounds move)."""
+    arguments = limit_arguments(problem, capacities, amplitude, rate)
+    if fractions and arguments["limits"] is not None:
+        keep = 1.0 - problem.design.margin
+        arguments["limits"] = {
+            name: value * fractions.get(limit_key(name), keep) / keep for name, value in arguments["limits"].items()
+        }
+    return arguments
 
 
 def _uncertainty_of(problem: Problem, uncertainty: Any) -> Any:
@@ -267,214 +318,3 @@ def _fitting(warm_start: WarmStart | None, qp: Any) -> WarmStart | None:
         return None
     y = warm_start.y if warm_start.y is not None and np.size(warm_start.y) == qp.n_constraints else None
     return WarmStart(x=warm_start.x, y=y)
-
-
-def _paper_command(
-    problem: Problem, inputs: NDArray[np.float64], states: NDArray[np.float64]
-) -> dict[str, NDArray[np.float64]]:
-    """Moving-mass motion under the paper's Newmark kinematics (Eq. 14), shaker by shaker."""
-    dt = problem.design.time_step
-    n = problem.building.n_floors
-    k_shakers = problem.n_shakers
-    columns = inputs.reshape(inputs.shape[0], -1)
-    predicted: dict[str, NDArray[np.float64]] = {}
-    for index, (shaker, floor) in enumerate(zip(problem.shakers, problem.shaker_floors, strict=True)):
-        tag = shaker_suffix(index, k_shakers)
-        p = floor - 1
-        accel = columns[:, index]
-        position = np.zeros_like(accel)
-        velocity = np.zeros_like(accel)
-        for k in range(accel.size - 1):
-            position[k + 1] = position[k] + dt * velocity[k] + 0.5 * dt**2 * accel[k]
-            velocity[k + 1] = velocity[k] + 0.5 * dt * (accel[k] + accel[k + 1])
-        floor_velocity = states[:, n + p] / dt
-        stroke = position - states[:, p]
-        predicted.update(
-            {
-                f"x_sa{tag}": position,
-                f"stroke{tag}": stroke,
-                f"force{tag}": shaker.moving_mass * accel,
-                f"flow{tag}": shaker.piston_area * (velocity - floor_velocity),
-                f"command{tag}": stroke,
-            }
-        )
-    return predicted
-
-
-def _finish(
-    problem: Problem,
-    model: DesignModel,
-    design_qp: DesignQP,
-    result: SolverResult,
-    reference: NDArray[np.float64],
-    build_time: float,
-    solve_time: float,
-    iterations: int,
-    refinements: int,
-    say: Callable[[str], None],
-    *,
-    extra: dict[str, Any],
-) -> CommandDesign:
-    """Unscale, verify and judge the last round's solution (the QP's numbers are at
-    unit record amplitude; everything returned is at the problem's own scale)."""
-    amplitude = float(extra["record_amplitude"])
-    n = problem.building.n_floors
-    dt = problem.design.time_step
-    capacities = {limit_key(name): value for name, value in shaker_capacities(problem).items()}
-    design_limits = {limit_key(name): value * amplitude for name, value in design_qp.design_limits.items()}
-    common: dict[str, Any] = {
-        "solver": result.solver,
-        "solver_status": result.raw_status,
-        "solver_result_status": result.status,
-        "limits": capacities,
-        "design_limits": design_limits,
-        "build_time": build_time,
-        "solve_time": solve_time,
-        "iterations": iterations,
-        "refinements": refinements,
-        "intersample_constraints": len(design_qp.intersample),
-        "solver_settings": dict(result.settings),
-        "solution": None
-        if result.x is None
-        else WarmStart(x=result.x, y=None if result.y is None else result.y[: design_qp.base_rows.shape[0]]),
-        "model": model.kind,
-        "notes": model.notes,
-        **extra,
-    }
-    if result.x is None or result.status is not Status.OPTIMAL:
-        status, message = _failure(result)
-        say(f"no verified command: {message}")
-        empty = np.zeros(0)
-        return CommandDesign(
-            status=status,
-            message=message,
-            time=empty,
-            command=empty,
-            predicted={},
-            displacement=np.zeros((0, n)),
-            acceleration=np.zeros((0, n)),
-            reference_displacement=np.zeros((0, n)),
-            reference_acceleration=np.zeros((0, n)),
-            nrms={},
-            nrms_predicted={},
-            peaks={},
-            peak_times={},
-            utilization={},
-            active=(),
-            objective=float("nan"),
-            verify_time=0.0,
-            residuals={},
-            **common,
-        )
-    states, inputs = design_qp.unscale(result.x)
-    states, inputs = states * amplitude, inputs * amplitude
-    reference = reference * amplitude
-    checked = residuals(design_qp.program(), result)
-    objective = 2.0 * float(result.objective) + design_qp.objective_constant
-    if model.kind == "paper":
-        predicted = _paper_command(problem, inputs, states)
-        ground = np.concatenate([[0.0], problem.ground_motion.acceleration])
-        predicted_x = states[1:, :n]
-        predicted_a = states[1:, 2 * n :] / dt**2
-        reference_x, reference_a = reference[:, :n], reference[:, 2 * n :] / dt**2
-        nrms_predicted = floor_errors(reference_x, predicted_x, reference_a, predicted_a)
-    else:
-        if inputs.ndim == 1:
-            outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
-        else:
-            outputs = states @ model.output_matrix.T + inputs @ model.feedthrough.T
-        shaker_outputs = [
-            f"{name}{model.shaker_tag(index)}"
-            for index in range(model.n_shakers)
-            for name in ("x_sa", "stroke", "force", "flow", "command")
-        ]
-        predicted = {name: outputs[:, model.outputs[name]] for name in shaker_outputs}
-        ground = problem.ground_motion.acceleration
-        rows_x = [model.output_names.index(f"x{i + 1}") for i in range(n)]
-        rows_a = [model.output_names.index(f"a{i + 1}") for i in range(n)]
-        nrms_predicted = floor_errors(
-            reference[1:, :n], outputs[1:, rows_x], reference[1:, 2 * n :], outputs[1:, rows_a]
-        )
-    commands = [predicted.pop(f"command{model.shaker_tag(index)}") for index in range(problem.n_shakers)]
-    command = commands[0] if problem.n_shakers == 1 else np.column_stack(commands)
-    times = np.arange(command.shape[0]) * dt
-    say("verifying: playing the command through the continuous coupled model...")
-    verify_start = time.perf_counter()
-    one = problem.n_shakers == 1
-    verification = verify_command(
-        problem.building,
-        problem.shaker if one else problem.shakers,
-        command,
-        dt,
-        shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
-        fine_factor=problem.design.fine_factor,
-        post_roll=problem.design.post_roll,
-        pade_order=problem.design.pade_order,
-    )
-    base_states, base_a = base_response(problem, ground)
-    base_x = base_states[:, :n]
-    verify_time = time.perf_counter() - verify_start
-    nrms = floor_errors(base_x[1:], verification.displacement[1:], base_a[1:], verification.acceleration[1:])
-    active = active_intervals(design_qp, predicted, times, amplitude) if design_qp.design_limits else ()
-    rate = problem.design.command_rate_limit
-    rate_used = float(np.max(np.abs(np.diff(command, axis=0)))) / dt if rate is not None and command.size > 1 else 0.0
-    if not accurate(checked):
-        status = DesignStatus.INACCURATE
-        message = (
-            f"{result.solver} reported an optimum but its residuals are too large (primal {checked['primal']:.2g},"
-            f" stationarity {checked.get('stationarity', float('nan')):.2g}); not passed off as solved"
-        )
-    elif rate is not None and rate_used > rate * (1 + PEAK_TOLERANCE):
-        status = DesignStatus.LIMITS_EXCEEDED
-        message = f"the command's rate reaches {rate_used:.4g} m/s, over design.command_rate_limit {rate:.4g} m/s"
-    elif not verification.within_limits:
-        worst = max(verification.utilization, key=verification.utilization.get)
-        status = DesignStatus.LIMITS_EXCEEDED
-        message = (
-            f"the coupled model shows {worst} at {verification.utilization[worst]:.3f} of its limit"
-            f" (at t = {verification.peak_times[worst]:.2f} s); the command must not be played"
-        )
-    else:
-        status = DesignStatus.VERIFIED
-        message = (
-            "verified: every peak within its limit on the fine grid ("
-            + ", ".join(f"{key} {value:.3f}" for key, value in verification.utilization.items())
-            + " of capacity)"
-        )
-    say(message)
-    return CommandDesign(
-        status=status,
-        message=message,
-        time=times,
-        command=command,
-        predicted=predicted,
-        displacement=verification.displacement,
-        acceleration=verification.acceleration,
-        reference_displacement=base_x,
-        reference_acceleration=base_a,
-        nrms=nrms,
-        nrms_predicted=nrms_predicted,
-        peaks=verification.peaks,
-        peak_times=verification.peak_times,
-        utilization=verification.utilization,
-        active=active,
-        objective=objective,
-        verify_time=verify_time,
-        residuals=checked,
-        verification=verification,
-        force_content=force_content(verification.force, dt)
-        if verification.force.ndim == 1
-        else {f"shaker{i + 1}": force_content(column, dt) for i, column in enumerate(verification.force.T)},
-        **common,
-    )
-
-
-def _failure(result: SolverResult) -> tuple[DesignStatus, str]:
-    if result.status is Status.PRIMAL_INFEASIBLE:
-        return DesignStatus.INFEASIBLE, (
-            "no command satisfies the shaker's limits with the start and end conditions"
-            f" ({result.solver}: {result.raw_status}); lower the record's scale or relax a limit"
-        )
-    if result.status is Status.OPTIMAL_INACCURATE:
-        return DesignStatus.INACCURATE, f"{result.solver} stopped at an inaccurate solution ({result.raw_status})"
-    return DesignStatus.SOLVER_FAILED, f"{result.solver} failed: {result.raw_status} {result.message}".strip()

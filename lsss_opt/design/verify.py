@@ -24,7 +24,7 @@ from ..csi import coupled_model
 from ..errors import InputError
 from ..shaker import Shaker
 
-__all__ = ["LIMIT_KEYS", "Verification", "limit_key", "verify_command"]
+__all__ = ["LIMIT_KEYS", "Verification", "fine_grid", "limit_key", "verify_command"]
 
 #: Output name in the coupled model -> key in reports.
 LIMIT_KEYS = {"stroke": "stroke_m", "force": "force_n", "flow": "flow_m3_s"}
@@ -141,15 +141,9 @@ def verify_command(
         raise InputError("design.fine_factor", f"got {fine_factor!r}; expected a whole number >= 4")
     model = coupled_model(building, shakers, shaker_floor=shaker_floor, pade_order=pade_order)
     n_samples = samples.shape[0]
-    post_steps = int(np.ceil(post_roll / time_step))
+    fine_time, fine_command = fine_grid(samples, time_step, fine_factor=fine_factor, post_roll=post_roll)
     fine_step = time_step / fine_factor
-    n_fine = (n_samples - 1 + post_steps) * fine_factor + 1
-    fine_time = np.arange(n_fine) * fine_step
     sample_time = np.arange(n_samples) * time_step
-    if samples.ndim == 1:
-        fine_command = np.interp(fine_time, sample_time, samples)  # holds the last value after the end
-    else:
-        fine_command = np.column_stack([np.interp(fine_time, sample_time, column) for column in samples.T])
     _, outputs, _ = signal.lsim(model.state_space(), fine_command, fine_time, interp=True)
     outputs = np.atleast_2d(outputs)
     tags = [shaker_suffix(index, count) for index in range(count)]
@@ -200,6 +194,22 @@ def verify_command(
         flow=trace_of("flow"),
         residual_motion=residual,
     )
+
+
+def fine_grid(
+    samples: NDArray[np.float64], time_step: float, *, fine_factor: int, post_roll: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The verification grid [s] and the command on it [m], as the controller plays it: linear
+    between samples, then held at its last value for the post-roll (``post_roll`` [s] rounded up
+    to whole design steps ``time_step`` [s]); (n,) or (n, k) as ``samples``."""
+    n_samples = samples.shape[0]
+    post_steps = int(np.ceil(post_roll / time_step))
+    n_fine = (n_samples - 1 + post_steps) * fine_factor + 1
+    fine_time = np.arange(n_fine) * (time_step / fine_factor)
+    sample_time = np.arange(n_samples) * time_step
+    if samples.ndim == 1:
+        return fine_time, np.interp(fine_time, sample_time, samples)  # holds the last value after the end
+    return fine_time, np.column_stack([np.interp(fine_time, sample_time, column) for column in samples.T])
 
 
 def _fine_offsets(

@@ -1,0 +1,384 @@
+"""What a design's claim is worth on a plant that is not the model: its sensitivity table.
+
+A design is verified on its own model. The building and the shaker in the lab differ from it
+by amounts a test engineer can name: an unmodelled servovalve delay, a moving mass weighed to a
+couple of per cent, the oil's bulk modulus (entrained air), the stories' stiffness, the valve's
+flow gain, the damping. The command is replayed on the model with one of them changed at a
+time, to each end of its plausible range (:data:`PLAUSIBLE_CHANGES`), through the continuous
+coupled model as the verification plays it (:func:`~.verify.fine_grid`, :func:`scipy.signal.lsim`;
+a delay by its Padé model), the model itself and every changed plant in one block-diagonal
+simulation. Per limited quantity (stroke, force, flow), with :math:`y_0(t)` its trace on the model
+and :math:`\\Delta y_{p,e}(t)` the change with parameter p at end e, the first-order worst case over
+the box (every parameter at its worse end, or left at the model's, at each instant):
+
+.. math::
+
+    \\hat u = \\max_{t,\\, s = \\pm 1} \\Big[ s\\, y_0(t)
+    + \\sum_p \\max(0, \\max_e s\\, \\Delta y_{p,e}(t)) \\Big] / L, \\qquad m_{cover} = \\hat u - u_0,
+
+the first-order peak on a plausible plant over the capacity L, and the margin that covers it: a
+command whose peak on the model is :math:`u_0 \\le 1 - m_{cover}` of the capacity stays within it
+there, the increase taken as not shrinking with the peak. Peaks of the one-at-a-time changes occur
+at different instants, so :math:`\\hat u - u_0` is at most the sum of each parameter's worst peak
+increase, and usually well under it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._signals import nest_per_shaker, shaker_suffix
+from .._uncertainty import perturbed_building, perturbed_shaker
+from .verify import LIMIT_KEYS, fine_grid, limit_key
+
+if TYPE_CHECKING:
+    from ..problem import Problem
+    from ._result import CommandDesign
+
+__all__ = ["PLAUSIBLE_CHANGES", "PlantChange", "Sensitivity", "design_fractions", "plausible_sensitivity"]
+
+#: One parameter at a time, to each end of its plausible range: (parameter, value), a factor [-] on the
+#: model's value, or for ``delay`` a servovalve delay added to the model's [s]; ``damping`` is a factor
+#: on every mode's damping ratio (3-6 % at 5 %).
+PLAUSIBLE_CHANGES: tuple[tuple[str, float], ...] = (
+    ("delay", 0.002),
+    ("moving_mass", 0.98),
+    ("moving_mass", 1.02),
+    ("bulk_modulus", 0.8),
+    ("bulk_modulus", 1.1),
+    ("stiffness", 0.95),
+    ("stiffness", 1.05),
+    ("flow_gain", 0.93),
+    ("flow_gain", 1.07),
+    ("damping", 0.6),
+    ("damping", 1.2),
+)
+#: The ranges in words, for the claims.
+PLAUSIBLE_TEXT = (
+    "valve delay +2 ms, moving mass +/-2 %, bulk modulus -20/+10 %, stiffness +/-5 %, flow gain +/-7 %,"
+    " damping x0.6/x1.2"
+)
+_WORDS = {
+    "delay": "valve delay",
+    "moving_mass": "moving mass",
+    "bulk_modulus": "bulk modulus",
+    "stiffness": "stiffness",
+    "flow_gain": "flow gain",
+    "damping": "damping",
+}
+
+
+@dataclass(frozen=True)
+class PlantChange:
+    """The command replayed on the model with one parameter changed.
+
+    Attributes
+    ----------
+    parameter : str
+        ``delay``, ``moving_mass``, ``bulk_modulus``, ``stiffness``, ``flow_gain`` or ``damping``.
+    value : float
+        The factor on the model's value [-], or the delay added to the model's [s].
+    label : str
+        The change in words (``valve delay +2 ms``, ``moving mass x1.02``).
+    utilization : dict
+        Peak / capacity on the changed plant [-], keyed as the design's ``utilization``
+        (inf where the changed plant's control loop is unstable).
+    increase : dict
+        ``utilization`` less the model's [-].
+    """
+
+    parameter: str
+    value: float
+    label: str
+    utilization: dict[str, float]
+    increase: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types (an unstable plant's utilisation as null)."""
+        finite = {key: value if math.isfinite(value) else None for key, value in self.utilization.items()}
+        rises = {key: value if math.isfinite(value) else None for key, value in self.increase.items()}
+        return {
+            "parameter": self.parameter,
+            "value": self.value,
+            "unit": "s (added)" if self.parameter == "delay" else "factor",
+            "label": self.label,
+            "utilization": nest_per_shaker(finite),
+            "increase": nest_per_shaker(rises),
+        }
+
+
+@dataclass(frozen=True)
+class Sensitivity:
+    """The sensitivity table of a command: each limited quantity's peak on each changed plant.
+
+    Attributes
+    ----------
+    changes : tuple of PlantChange
+        One a replay, in :data:`PLAUSIBLE_CHANGES` order.
+    nominal : dict
+        Peak / capacity on the model (the verification's) [-].
+    combined : dict
+        ``projected - nominal``: the first-order combined increase over the box [-].
+    projected : dict
+        :math:`\\hat u`: the first-order worst-case peak / capacity on a plausible plant [-]
+        (see the module docstring; inf if a changed plant's loop is unstable).
+    covering_margin : dict
+        :math:`m_{cover}`: the margin between the peak on the model and the capacity that covers
+        the combined increase [-].
+    design_fraction : dict
+        The design limit / capacity the command was designed with [-].
+    guarded : bool
+        The design limits were sized by this table's first pass (a redesign), not the margin alone.
+    """
+
+    changes: tuple[PlantChange, ...]
+    nominal: dict[str, float]
+    combined: dict[str, float]
+    projected: dict[str, float]
+    covering_margin: dict[str, float]
+    design_fraction: dict[str, float]
+    guarded: bool = False
+
+    @property
+    def within(self) -> bool:
+        """Every first-order plausible peak within its capacity."""
+        return all(value <= 1.0 + 1e-9 for value in self.projected.values())
+
+    def claim(self) -> str:
+        """What the table says about plausible plants, in one clause."""
+        worst = max(self.projected, key=self.projected.get)
+        if self.within:
+            return (
+                f"on plausible plants ({PLAUSIBLE_TEXT}, first order over the box) within capacity to first order"
+                f" (worst {worst} {self.projected[worst]:.3f})"
+            )
+        over = [key for key, value in self.projected.items() if value > 1.0 + 1e-9]
+        return (
+            f"on plausible plants ({PLAUSIBLE_TEXT}, first order over the box) "
+            + ", ".join(f"{key} may reach {self.projected[key]:.3f}" for key in over)
+            + " of capacity to first order: a margin of "
+            + ", ".join(f"{self.covering_margin[key]:.3f} on {key}" for key in over)
+            + " would cover it"
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """``design.json``'s ``sensitivity``."""
+        return {
+            "method": "the command replayed on the continuous coupled model with one parameter changed at a time"
+            " (a delay by its Pade model); projected = the first-order worst case over the box, instant by instant",
+            "ranges": PLAUSIBLE_TEXT,
+            "guarded": self.guarded,
+            "within_capacity_first_order": self.within,
+            "nominal": nest_per_shaker(self.nominal),
+            "combined_increase": nest_per_shaker(self.combined),
+            "projected": nest_per_shaker(self.projected),
+            "covering_margin": nest_per_shaker(self.covering_margin),
+            "design_fraction": nest_per_shaker(self.design_fraction),
+            "changes": [change.to_dict() for change in self.changes],
+        }
+
+
+def _label(parameter: str, value: float) -> str:
+    if parameter == "delay":
+        return f"valve delay +{value * 1e3:g} ms"
+    return f"{_WORDS[parameter]} x{value:g}"
+
+
+def _changed_plant(problem: Problem, parameter: str, value: float) -> tuple[Any, tuple[Any, ...]]:
+    """The building and shakers with one parameter changed (every shaker alike)."""
+    building = problem.building
+    shakers = problem.shakers
+    if parameter == "stiffness":
+        return perturbed_building(building, {"stiffness": value}), shakers
+    if parameter == "damping":
+        ratios = building.modal_properties().damping_ratios
+        return perturbed_building(building, {f"damping{i + 1}": value * r for i, r in enumerate(ratios)}), shakers
+    if parameter == "delay":
+        return building, tuple(one.with_values(delay=one.delay + value) for one in shakers)
+    return building, tuple(perturbed_shaker(one, {parameter: value}) for one in shakers)
+
+
+def replay_traces(
+    problem: Problem, command: np.ndarray, plants: list[tuple[Any, tuple[Any, ...]]]
+) -> tuple[np.ndarray, list[str]]:
+    """Every limited quantity over its capacity [-] when ``command`` [m] is played on each plant
+    (building, shakers), through its continuous coupled model on the verification's grid, every
+    plant in one block-diagonal :func:`scipy.signal.lsim`: (grid points, plants, limits), signed,
+    NaN for a plant whose control loop is unstable; and the limits' keys (as ``utilization``)."""
+    import scipy.linalg
+    import scipy.signal as signal
+
+    from ..csi import coupled_model
+
+    count = problem.n_shakers
+    names = [name + shaker_suffix(index, count) for index in range(count) for name in LIMIT_KEYS]
+    capacities = np.array([getattr(one, name) for one in problem.shakers for name in LIMIT_KEYS])
+    settings = problem.design
+    models = []
+    for building, shakers in plants:
+        model = coupled_model(
+            building,
+            shakers[0] if count == 1 else shakers,
+            shaker_floor=problem.shaker_floor if count == 1 else problem.shaker_floors,
+            pade_order=settings.pade_order,
+        )
+        stable = float(np.max(np.linalg.eigvals(model.a).real)) < 0
+        models.append(model if stable else None)
+    samples = np.asarray(command, dtype=float)
+    fine_time, fine_command = fine_grid(
+        samples, settings.time_step, fine_factor=settings.fine_factor, post_roll=settings.post_roll
+    )
+    traces = np.full((fine_time.size, len(models), len(names)), np.nan)
+    # One block-diagonal system, not one lsim a plant: its cost is one Python step a grid point, and the
+    # dense product of a 40-story building's 12 models (1,020 states) still took less (1.2 s against 2.1 s).
+    group = [index for index, model in enumerate(models) if model is not None]
+    if group:
+        rows = [[models[i].output(name) for name in names] for i in group]
+        a = scipy.linalg.block_diag(*[models[i].a for i in group])
+        b = np.vstack([models[i].b for i in group])
+        c = scipy.linalg.block_diag(*[models[i].c[index] for i, index in zip(group, rows, strict=True)])
+        d = np.vstack([models[i].d[index] for i, index in zip(group, rows, strict=True)])
+        _, outputs, _ = signal.lsim((a, b, c, d), fine_command, fine_time, interp=True)
+        outputs = np.reshape(outputs, (fine_time.size, len(group), len(names)))
+        traces[:, group, :] = outputs / capacities[None, None, :]
+    return traces, [limit_key(name) for name in names]
+
+
+def plausible_sensitivity(problem: Problem, design: CommandDesign, *, guarded: bool = False) -> Sensitivity:
+    """The sensitivity table of a verified design's command (see the module docstring)."""
+    plants = [(problem.building, problem.shakers)]
+    plants += [_changed_plant(problem, parameter, value) for parameter, value in PLAUSIBLE_CHANGES]
+    traces, keys = replay_traces(problem, design.command, plants)
+    with np.errstate(invalid="ignore"):
+        peaks = np.max(np.abs(traces), axis=0)  # (plants, limits), NaN where unstable
+    peaks = np.where(np.isnan(peaks), np.inf, peaks)
+    nominal = {key: float(peaks[0, j]) for j, key in enumerate(keys)}
+    changes = tuple(
+        PlantChange(
+            parameter,
+            value,
+            _label(parameter, value),
+            {key: float(peaks[i + 1, j]) for j, key in enumerate(keys)},
+            {key: float(peaks[i + 1, j] - peaks[0, j]) for j, key in enumerate(keys)},
+        )
+        for i, (parameter, value) in enumerate(PLAUSIBLE_CHANGES)
+    )
+    projected = _first_order_peaks(traces, keys)
+    combined = {key: projected[key] - nominal[key] for key in keys}
+    fraction = {key: design.design_limits[key] / design.limits[key] for key in design.design_limits}
+    covering = {key: max(0.0, combined[key]) for key in keys}
+    return Sensitivity(changes, nominal, combined, projected, covering, fraction, guarded)
+
+
+def _first_order_peaks(traces: np.ndarray, keys: list[str]) -> dict[str, float]:
+    r"""The first-order worst case over the box: at each grid point t and sign s,
+    :math:`s\, y_0(t) + \sum_p \max(0, \max_{e} s\, \Delta y_{p,e}(t))` (each parameter at its worse
+    end or left at the model's), the largest over t and s, by limit [-]; inf if a changed plant is unstable."""
+    if np.isnan(traces).any():
+        return dict.fromkeys(keys, math.inf)
+    nominal = traces[:, 0, :]
+    parameters = sorted({parameter for parameter, _ in PLAUSIBLE_CHANGES}, key=[p for p, _ in PLAUSIBLE_CHANGES].index)
+    worst = np.zeros(len(keys))
+    for sign in (1.0, -1.0):
+        total = sign * nominal
+        for parameter in parameters:
+            ends = [i + 1 for i, (name, _) in enumerate(PLAUSIBLE_CHANGES) if name == parameter]
+            rise = sign * (traces[:, ends, :] - nominal[:, None, :])
+            total = total + np.maximum(0.0, np.max(rise, axis=1))
+        worst = np.maximum(worst, np.max(total, axis=0))
+    return {key: float(worst[j]) for j, key in enumerate(keys)}
+
+
+#: The first redesign lowers a limit by this many times its first-order excess (see :func:`design_fractions`).
+FIRST_STEP = 1.5
+
+
+def design_fractions(
+    problem: Problem, sensitivity: Sensitivity, previous: Sensitivity | None = None
+) -> dict[str, float]:
+    """Each limit's design limit / capacity for a redesign that covers the table [-], never above
+    ``1 - margin`` nor below half the present one (keys as ``utilization``).
+
+    Where the first-order plausible peak exceeds the capacity by :math:`e` at a design limit
+    :math:`f`: the first redesign lowers the limit by :data:`FIRST_STEP` times the excess. The
+    increase grows as the limit drops, so lowering it by the excess alone falls short: the limits
+    that covered it were lower by 1.23 e (force) and 1.38 e (flow) on a stiff five-story building,
+    1.47 e (force) on the paper's example at x 0.4 of El Centro. With a ``previous`` table (the
+    design before, at :math:`f_0 > f` with excess :math:`e_0 > e`) the secant step
+    :math:`f - e (f_0 - f) / (e_0 - e)`.
+    """
+    ceiling = 1.0 - problem.design.margin
+    fractions = {}
+    for key, fraction in sensitivity.design_fraction.items():
+        excess = max(0.0, sensitivity.projected[key] - 1.0)
+        step = FIRST_STEP * excess
+        if previous is not None and excess > 0:
+            before = previous.design_fraction[key]
+            excess_before = previous.projected[key] - 1.0
+            if before > fraction and excess_before > excess:
+                step = excess * (before - fraction) / (excess_before - excess)
+        fractions[key] = min(ceiling, max(fraction - max(step, excess), 0.5 * fraction))
+    return fractions
+
+
+#: Redesigns at most, where a design's table projects a capacity exceeded on a plausible plant.
+MAX_REDESIGNS = 2
+
+
+def with_sensitivity(
+    problem: Problem,
+    design: CommandDesign,
+    redesign: Callable[[dict[str, float]], CommandDesign] | None = None,
+    say: Callable[[str], None] = lambda _line: None,
+) -> CommandDesign:
+    """The design with its sensitivity table and its claim on plausible plants.
+
+    With ``redesign`` (the nominal design at given design-limit fractions), a design whose
+    first-order plausible peak exceeds a capacity is designed again with each limit's margin
+    sized by the table (:func:`design_fractions`), up to :data:`MAX_REDESIGNS` times, and the
+    last design's own table is reported (its claim says whether it covers the box).
+    """
+    if not design.verified or design.verification is None:
+        return design
+    say("replaying the command on plausible plants, one parameter at a time...")
+    table = plausible_sensitivity(problem, design)
+    previous = None
+    rounds = 0
+    if not design.design_limits:
+        redesign = None  # no limits in the QP (the paper's objective): nothing to size
+    while redesign is not None and rounds < MAX_REDESIGNS and not table.within:
+        if not all(map(math.isfinite, table.projected.values())):
+            break  # an unstable changed plant: no margin covers it, the claim says so
+        fractions = design_fractions(problem, table, previous)
+        say(
+            f"a plausible plant may exceed a capacity ({table.claim()}); designing again with design limits "
+            + ", ".join(f"{key} {value:.3f}" for key, value in fractions.items())
+            + " of capacity"
+        )
+        again = redesign(fractions)
+        if not again.verified or again.verification is None:
+            break
+        rounds += 1
+        design = dataclasses.replace(
+            again,
+            build_time=design.build_time + again.build_time,
+            solve_time=design.solve_time + again.solve_time,
+            verify_time=design.verify_time + again.verify_time,
+            tries=design.tries + again.tries,
+            notes=(
+                *again.notes,
+                f"designed {rounds + 1} times: the sensitivity table projected a capacity exceeded on a plausible"
+                " plant, so each limit's margin was sized by it (design.plausible_margin); times and tries are"
+                " every design's",
+            ),
+        )
+        previous, table = table, plausible_sensitivity(problem, design, guarded=True)
+    message = design.message + "; " + table.claim()
+    say(message)
+    return dataclasses.replace(design, message=message, sensitivity=table)
