@@ -89,7 +89,9 @@ def sensitivity_html(design: CommandDesign) -> str:
         '<p class="note">The command replayed on the continuous coupled model with one parameter changed at a'
         " time (a valve delay by its Pad&eacute; model); &ldquo;first order over the box&rdquo; takes, instant by"
         " instant, every parameter at its worse end (a corner of the box of plausible plants); the margin that"
-        " covers it is that increase over the peak on the model.</p>" + table_html(header, rows)
+        " covers it is 1 - design limit / capacity plus 1.5 times any excess over the capacity (the increase"
+        " grows as the limit drops), else the smallest margin that still covers the increase.</p>"
+        + table_html(header, rows)
     )
 
 

@@ -14,13 +14,21 @@ the box (every parameter at its worse end, or left at the model's, at each insta
 .. math::
 
     \\hat u = \\max_{t,\\, s = \\pm 1} \\Big[ s\\, y_0(t)
-    + \\sum_p \\max(0, \\max_e s\\, \\Delta y_{p,e}(t)) \\Big] / L, \\qquad m_{cover} = \\hat u - u_0,
+    + \\sum_p \\max(0, \\max_e s\\, \\Delta y_{p,e}(t)) \\Big] / L,
 
-the first-order peak on a plausible plant over the capacity L, and the margin that covers it: a
-command whose peak on the model is :math:`u_0 \\le 1 - m_{cover}` of the capacity stays within it
-there, the increase taken as not shrinking with the peak. Peaks of the one-at-a-time changes occur
-at different instants, so :math:`\\hat u - u_0` is at most the sum of each parameter's worst peak
-increase, and usually well under it.
+the first-order peak on a plausible plant over the capacity L. Peaks of the one-at-a-time changes
+occur at different instants, so :math:`\\hat u - u_0` is at most the sum of each parameter's worst
+peak increase, and usually well under it. The margin that covers it, for a design limit of
+:math:`f` times the capacity,
+
+.. math::
+
+    m_{cover} = 1 - f + k (\\hat u - 1) \\quad (\\hat u > 1), \\qquad
+    m_{cover} = \\max(0, \\hat u - f) \\quad (\\hat u \\le 1),
+
+is the margin the redesign takes (:func:`design_fractions`, :math:`k` = :data:`FIRST_STEP`: the
+increase grows as the limit drops), and where nothing is exceeded the smallest margin that still
+covers the increase as it is.
 """
 
 from __future__ import annotations
@@ -129,8 +137,8 @@ class Sensitivity:
         :math:`\\hat u`: the first-order worst-case peak / capacity on a plausible plant [-]
         (see the module docstring; inf if a changed plant's loop is unstable).
     covering_margin : dict
-        :math:`m_{cover}`: the margin between the peak on the model and the capacity that covers
-        the combined increase [-].
+        :math:`m_{cover}`: the margin (1 - design limit / capacity) that covers the combined
+        increase [-] (see the module docstring).
     design_fraction : dict
         The design limit / capacity the command was designed with [-].
     guarded : bool
@@ -152,6 +160,13 @@ class Sensitivity:
 
     def claim(self) -> str:
         """What the table says about plausible plants, in one clause."""
+        unstable = [c.label for c in self.changes if not all(map(math.isfinite, c.utilization.values()))]
+        if unstable:
+            return (
+                f"on plausible plants ({PLAUSIBLE_TEXT}) the shaker's control loop is unstable with "
+                + ", ".join(unstable)
+                + ": no margin covers that"
+            )
         worst = max(self.projected, key=self.projected.get)
         if self.within:
             return (
@@ -272,7 +287,11 @@ def plausible_sensitivity(problem: Problem, design: CommandDesign, *, guarded: b
     projected = _first_order_peaks(traces, keys)
     combined = {key: projected[key] - nominal[key] for key in keys}
     fraction = {key: design.design_limits[key] / design.limits[key] for key in design.design_limits}
-    covering = {key: max(0.0, combined[key]) for key in keys}
+    covering = {}
+    for key in keys:
+        limit = fraction.get(key, 1.0)
+        excess = projected[key] - 1.0
+        covering[key] = 1.0 - limit + FIRST_STEP * excess if excess > 0 else max(0.0, projected[key] - limit)
     return Sensitivity(changes, nominal, combined, projected, covering, fraction, guarded)
 
 
