@@ -170,14 +170,14 @@ class Sensitivity:
         worst = max(self.projected, key=self.projected.get)
         if self.within:
             return (
-                f"on plausible plants ({PLAUSIBLE_TEXT}, first order over the box) within capacity to first order"
+                f"on plausible plants ({PLAUSIBLE_TEXT}): within capacity to first order over the box"
                 f" (worst {worst} {self.projected[worst]:.3f})"
             )
         over = [key for key, value in self.projected.items() if value > 1.0 + 1e-9]
         return (
-            f"on plausible plants ({PLAUSIBLE_TEXT}, first order over the box) "
+            f"on plausible plants ({PLAUSIBLE_TEXT}): "
             + ", ".join(f"{key} may reach {self.projected[key]:.3f}" for key in over)
-            + " of capacity to first order: a margin of "
+            + " of capacity to first order over the box; a margin of "
             + ", ".join(f"{self.covering_margin[key]:.3f} on {key}" for key in over)
             + " would cover it"
         )
@@ -390,11 +390,12 @@ def with_sensitivity(
             solve_time=design.solve_time + again.solve_time,
             verify_time=design.verify_time + again.verify_time,
             tries=design.tries + again.tries,
+            iterations=(design.iterations or 0) + (again.iterations or 0),
             notes=(
                 *again.notes,
                 f"designed {rounds + 1} times: the sensitivity table projected a capacity exceeded on a plausible"
-                " plant, so each limit's margin was sized by it (design.plausible_margin); times and tries are"
-                " every design's",
+                " plant, so each limit's margin was sized by it (design.plausible_margin); times, iterations and"
+                " tries are every design's",
             ),
         )
         previous, table = table, plausible_sensitivity(problem, design, guarded=True)
