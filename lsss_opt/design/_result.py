@@ -25,7 +25,8 @@ class DesignStatus(str, Enum):
     """Outcome of a design."""
 
     VERIFIED = "verified"
-    """Solved to optimality and every verified peak within its limit."""
+    """Solved to optimality and every verified peak within its limit on the model (the coupled model, or
+    every scenario of a robust design); what a plausible plant does is in ``CommandDesign.sensitivity``."""
     LIMITS_EXCEEDED = "limits_exceeded"
     """Solved, but the coupled model shows a limit exceeded (e.g. a design that ignores CSI)."""
     INFEASIBLE = "infeasible"

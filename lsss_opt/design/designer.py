@@ -79,6 +79,13 @@ def design_command(
     With k shakers (``[[shakers]]``) there is one command a shaker, each held to
     its own stroke, force and flow limits, and ``.command`` is (N+1, k).
 
+    A verified command is within limits on the model. Its sensitivity table
+    (``.sensitivity``, :mod:`._sensitivity`) replays it with a valve delay, the moving
+    mass, bulk modulus, stiffness, flow gain and damping changed one at a time; where its
+    first-order worst case over that box exceeds a capacity, the design is made again
+    (at most twice) with that limit's design limit lowered (``design.plausible_margin``,
+    default true), and the message says what the last table finds.
+
     Parameters
     ----------
     problem
