@@ -46,12 +46,7 @@ def headline(design: CommandDesign) -> list[str]:
     table = design.sensitivity
     if table is not None:
         sized = " Its design limits were sized by this table (a second design)." if table.guarded else ""
-        lines.append(
-            "On a plausible plant, by the sensitivity table below (first order): "
-            + table.claim().removeprefix("on plausible plants ")
-            + "."
-            + sized
-        )
+        lines.append("By the sensitivity table below, " + table.claim() + "." + sized)
     return lines
 
 
