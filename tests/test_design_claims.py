@@ -82,7 +82,6 @@ def _lab_plant(problem, parameter: str, value: float):
     return building, shaker.with_values(**{parameter: getattr(shaker, parameter) * value})
 
 
-@pytest.mark.slow
 def test_sensitivity_table_matches_the_lab_replay_to_one_percent(five_story, model_only):
     table = model_only.sensitivity
     assert model_only.verified and table is not None
@@ -114,7 +113,6 @@ def test_sensitivity_table_matches_the_lab_replay_to_one_percent(five_story, mod
     assert "force_n may reach" in model_only.message and "would cover it" in model_only.message
 
 
-@pytest.mark.slow
 def test_default_margin_covers_plausible_plants(five_story, model_only, guarded):
     table = guarded.sensitivity
     assert guarded.verified and table.guarded and table.within
@@ -153,7 +151,6 @@ def test_default_margin_covers_plausible_plants(five_story, model_only, guarded)
     assert worst_model_only < worst < worst_model_only + 0.02
 
 
-@pytest.mark.slow
 def test_claims_in_design_json_report_and_cli_line(five_story, guarded):
     report = design_report(guarded, five_story)
     assert report["checked_on"].startswith("the model; plausible plants")
@@ -181,7 +178,6 @@ def test_plausible_margin_key_is_checked(tmp_path):
         load_problem(path)
 
 
-@pytest.mark.slow
 def test_robust_report_lists_its_scenarios(tmp_path):
     problem = _short(load_problem(PROBLEMS / "yu2005_elcentro.toml").scaled(2.0), 6.0)
     from lsss_opt._uncertainty import parse_uncertainty
