@@ -16,6 +16,7 @@ from .verify import Verification
 if TYPE_CHECKING:
     from ..problem import Problem
     from ._robust_result import RobustSummary
+    from ._sensitivity import Sensitivity
 
 __all__ = ["ActiveInterval", "CommandDesign", "DesignStatus", "SolveTry"]
 
@@ -24,7 +25,8 @@ class DesignStatus(str, Enum):
     """Outcome of a design."""
 
     VERIFIED = "verified"
-    """Solved to optimality and every verified peak within its limit."""
+    """Solved to optimality and every verified peak within its limit on the model (the coupled model, or
+    every scenario of a robust design); what a plausible plant does is in ``CommandDesign.sensitivity``."""
     LIMITS_EXCEEDED = "limits_exceeded"
     """Solved, but the coupled model shows a limit exceeded (e.g. a design that ignores CSI)."""
     INFEASIBLE = "infeasible"
@@ -260,6 +262,7 @@ class CommandDesign:
     force_content: dict[str, float] = field(default_factory=dict)
     memory_estimate: int = 0
     scenarios: RobustSummary | None = None
+    sensitivity: Sensitivity | None = None
 
     @property
     def verified(self) -> bool:
