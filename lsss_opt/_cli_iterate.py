@@ -10,13 +10,7 @@ from typing import Any
 
 from .errors import InputError
 
-TYPE_CHECKING = False  # typing's costs --help start-up; type checkers read this constant alike
-if TYPE_CHECKING:
-    pass
-
 __all__ = ["add_iterate_parser"]
-
-#: Relative tolerance of a command file's time step against the problem's.
 
 
 def add_iterate_parser(commands: Any) -> None:
@@ -87,22 +81,49 @@ def _floors(text: str) -> list[str] | dict[int, str]:
     return items
 
 
+#: The files one iteration writes into its --out, committed together.
+ITERATE_OUTPUTS = ("command.csv", "iteration.json", "report.html")
+
+
+def _iteration_file(path: Path, field: str) -> dict[str, Any]:
+    """An ``iteration.json`` of ``lsss-opt iterate``, with every field the next run reads checked:
+    ``iteration`` a whole number >= 1, ``measured_nrms`` (if present) names to numbers or null."""
+    expected = "expected an iteration.json written by lsss-opt iterate"
+    try:
+        row = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(field, f"{str(path)!r} is not UTF-8 text; {expected}") from None
+    except json.JSONDecodeError:
+        raise InputError(field, f"{str(path)!r} is not valid JSON; {expected}") from None
+    if not isinstance(row, dict):
+        raise InputError(field, f"{str(path)!r} holds a JSON {type(row).__name__}; {expected} (an object)")
+    number = row.get("iteration")
+    if isinstance(number, bool) or not isinstance(number, int) or number < 1:
+        raise InputError(field, f"{str(path)!r}: 'iteration' is {number!r}; expected a whole number >= 1")
+    nrms = row.get("measured_nrms", {})
+
+    def number_or_null(value: object) -> bool:
+        return value is None or (isinstance(value, int | float) and not isinstance(value, bool))
+
+    if not (isinstance(nrms, dict) and all(key and number_or_null(value) for key, value in nrms.items())):
+        raise InputError(field, f"{str(path)!r}: 'measured_nrms' is {nrms!r:.60}; expected names to numbers or null")
+    return row
+
+
 def _history(folders: list[str] | None) -> list[dict[str, Any]]:
     rows = []
     for folder in folders or []:
         path = Path(folder) / "iteration.json"
         if not path.is_file():
             raise InputError("--history", f"{str(path)!r} not found; expected folders written by lsss-opt iterate")
-        try:
-            rows.append(json.loads(path.read_text(encoding="utf-8")))
-        except json.JSONDecodeError:
-            raise InputError("--history", f"{path} is not valid JSON") from None
-    return sorted(rows, key=lambda row: row.get("iteration", 0))
+        rows.append(_iteration_file(path, "--history"))
+    return sorted(rows, key=lambda row: row["iteration"])
 
 
 def run_iterate(args: argparse.Namespace) -> int:
     """The handler: every check before any work, nothing written on a refusal."""
-    from .cli import EXIT_FAILED, _write_atomic
+    from ._atomic import check_out_folder, write_outputs
+    from .cli import EXIT_FAILED
     from .design import (
         DEFAULT_CHANGE_PENALTY,
         iterate_command,
@@ -118,8 +139,7 @@ def run_iterate(args: argparse.Namespace) -> int:
     if args.solver is not None:
         check_solver(args.solver)
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"{str(out)!r} exists and is not a folder")
+    check_out_folder(out)
     floors = _floors(args.floors)
     history = _history(args.history)
     problem = load_problem(args.problem)
@@ -128,13 +148,8 @@ def run_iterate(args: argparse.Namespace) -> int:
         command_path, time_step=problem.design.time_step, n_samples=problem.ground_motion.n_samples
     )
     recording = read_recording(args.measured, rate=args.rate)
-    previous = command_path.parent / "iteration.json"
-    iteration = 1
-    if previous.is_file():
-        try:
-            iteration = int(json.loads(previous.read_text(encoding="utf-8"))["iteration"]) + 1
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
-            raise InputError("--command", f"{previous} is not an iteration.json of lsss-opt iterate") from None
+    previous = command_path.parent / "iteration.json"  # read after the command: its folder is settled
+    iteration = _iteration_file(previous, "--command")["iteration"] + 1 if previous.is_file() else 1
 
     def progress(line: str) -> None:
         if not args.quiet:
@@ -161,11 +176,13 @@ def run_iterate(args: argparse.Namespace) -> int:
     if not result.playable:
         print(f"lsss-opt: refused ({result.status.value}): {result.message}", file=sys.stderr)
         return EXIT_FAILED
-    out.mkdir(parents=True, exist_ok=True)
     assert result.design is not None
-    _write_atomic(out / "command.csv", write_command_csv(result.design))
-    _write_atomic(out / "iteration.json", json.dumps(iteration_json(result, problem), indent=2) + "\n")
-    _write_atomic(out / "report.html", iteration_html(result, problem, history))
+    files = {
+        "command.csv": write_command_csv(result.design),
+        "iteration.json": json.dumps(iteration_json(result, problem), indent=2) + "\n",
+        "report.html": iteration_html(result, problem, history),
+    }
+    write_outputs(out, files, owned=ITERATE_OUTPUTS)
     print(result.message)
     print(f"wrote {out / 'command.csv'}, {out / 'iteration.json'} and {out / 'report.html'}")
     return 0

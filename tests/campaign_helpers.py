@@ -77,3 +77,25 @@ def write_command(path: Path, *, duration: float = 4.0, step: float = 0.01, at_r
         command += 5e-3
     path.write_text("time_s,xc_m\n" + "".join(f"{t:.6g},{x:.9g}\n" for t, x in zip(time, command, strict=True)))
     return path
+
+
+def write_iterate_run(folder: Path) -> dict[str, Path]:
+    """A measured trial of the soft two-story building on 2 s of El Centro (``lsss-opt iterate``'s inputs):
+    the problem, the run's folder with its command.csv and recording.csv (a 50 % trial on the model plant)."""
+    from lsss_opt.design import design_command, write_command_csv
+    from lsss_opt.lab import Command, Plant, simulate_test
+    from lsss_opt.problem import load_problem
+    from lsss_opt.recording import write_recording
+
+    write_records(folder / "records")
+    problem_path = write_problem(folder, "soft", "elcentro-a")
+    problem = load_problem(problem_path)
+    design = design_command(problem)
+    run = folder / "run0"
+    run.mkdir()
+    (run / "command.csv").write_text(write_command_csv(design))
+    plant = Plant(problem.building, problem.shaker, problem.shaker_floor)
+    played = Command(0.5 * design.command, problem.design.time_step)
+    recording = simulate_test(plant, played, noise=0.02, start_delay=0.3, rate=200.0, seed=4)
+    write_recording(recording, run / "recording.csv")
+    return {"problem": problem_path, "run": run, "command": run / "command.csv", "recording": run / "recording.csv"}

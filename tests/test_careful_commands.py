@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 
 import pytest
-from campaign_helpers import TWO_STORY, write_campaign, write_command
+from campaign_helpers import TWO_STORY, write_campaign, write_command, write_iterate_run
 
 from lsss_opt.cli import main
 
@@ -67,7 +67,22 @@ def files(tmp_path_factory) -> dict[str, Path]:
     paths["two_on_one_floor"].write_text(text[:start] + twice + text[end:])
     paths["unstable_delay"] = folder / "unstable_delay.toml"
     paths["unstable_delay"].write_text(text + '\n[design.uncertainty]\ndelay = ["0 ms", "400 ms"]\nscenarios = 2\n')
+    trial = write_iterate_run(folder / "iterate")
+    paths |= {f"iter_{name}": path for name, path in trial.items()}
+    for name, content in (("not_utf8", b'{"iteration": "\xe9"}\n'), ("list", b"[1]\n"), ("one", ITERATION_ONE)):
+        (folder / f"history_{name}").mkdir()
+        (folder / f"history_{name}" / "iteration.json").write_bytes(content)
+        paths[f"history_{name}"] = folder / f"history_{name}"
+    paths["iter_bad_run"] = folder / "bad_run"  # the run's own iteration.json (the number) is not one
+    paths["iter_bad_run"].mkdir()
+    paths["iter_bad_command"] = paths["iter_bad_run"] / "command.csv"
+    paths["iter_bad_command"].write_bytes(trial["command"].read_bytes())
+    (paths["iter_bad_run"] / "iteration.json").write_bytes(b"[1]\n")
     return paths
+
+
+#: An earlier iteration's file whose number is a word (the report drew it, after the new files were written).
+ITERATION_ONE = b'{"iteration": "one", "measured_nrms": {"x1": 0.1}}\n'
 
 
 def _earlier(out: Path, names: tuple[str, ...]) -> None:
@@ -79,6 +94,12 @@ def _earlier(out: Path, names: tuple[str, ...]) -> None:
     for name in names:
         (out / name).write_text(f"an earlier run's {name}\n")
 
+
+ITERATE = (
+    "iterate {iter_problem} --command {iter_command} --measured {iter_recording} --floors a1,a2 --run-scale 0.5"
+    " --out {out}"
+)
+ITERATED = "dir:command.csv,iteration.json,report.html"
 
 # id: (argv with {placeholders}, --out kind, expected exit code, text the one stderr line must hold)
 # --out kinds: "dir:<names>" a folder holding an earlier run's files, "file" an earlier file, "new" absent.
@@ -159,6 +180,25 @@ ROWS = {
     "campaign-resume-foreign-row": (
         "campaign {campaign} --resume --out {out}", "resume:row", 2, "which is not in this campaign"
     ),
+    # iterate: --history and the run's own iteration.json, --out, --delay, the command reader
+    "iterate-history-not-utf8": (
+        ITERATE + " --history {history_not_utf8}", ITERATED, 2, "--history: '{history_not_utf8}/iteration.json' is not"
+    ),
+    "iterate-history-a-list": (
+        ITERATE + " --history {history_list}", ITERATED, 2, "--history: '{history_list}/iteration.json' holds a JSON"
+    ),
+    "iterate-history-iteration-one": (
+        ITERATE + " --history {history_one}", ITERATED, 2, "{history_one}/iteration.json': 'iteration' is 'one'"
+    ),
+    "iterate-run-iteration-json-a-list": (
+        ITERATE.replace("{iter_command}", "{iter_bad_command}"), ITERATED, 2, "--command: '{iter_bad_run}/iteration"
+    ),
+    "iterate-out-under-a-file": (
+        ITERATE.replace("{out}", "{a_file}/next"), "none", 2, "is a file, not a folder"
+    ),
+    "iterate-delay-500": (ITERATE + " --delay 500", ITERATED, 2, "delay: the recording covers 0.000..5.275 s"),
+    "iterate-delay-minus-5": (ITERATE + " --delay -5", ITERATED, 2, "delay: the recording covers 0.000..5.275 s"),
+    "iterate-command-not-utf8": (ITERATE.replace("{iter_command}", "{latin1}"), ITERATED, 2, "not UTF-8"),
     # problem files: one rule for two shakers on one floor; the unstable delay named
     "design-two-shakers-one-floor": (
         "design {two_on_one_floor} --out {out}", "dir:design.json", 2, "shakers[1].floor: got 3, the floor of"
@@ -217,7 +257,7 @@ def test_bad_input_is_one_line_exit_2_and_out_untouched(row, files, tmp_path, ca
     assert exit_code == code, captured.err
     assert len(lines) == 1, lines  # no progress line, no warning, no traceback before or after it
     assert lines[0].startswith("lsss-opt: error: "), lines
-    assert text in lines[0], lines[0]
+    assert text.format(**places) in lines[0], lines[0]
     assert captured.out == ""
     assert (_state(out), _state(files["a_file"])) == before
     assert [p.name for p in tmp_path.rglob(".*")] == []  # no temporary, probe or staging folder

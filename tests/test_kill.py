@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 import pytest
-from campaign_helpers import TWO_STORY, write_command, write_problem, write_records
+from campaign_helpers import TWO_STORY, write_command, write_iterate_run, write_problem, write_records
 
 from lsss_opt._atomic import _host, settle
 
@@ -58,11 +58,14 @@ def lab(tmp_path_factory) -> dict[str, list[str]]:
     ambient = simulate_test(load_plant(plant), Ambient(ground_rms=0.02), duration=60.0, rate=200.0, seed=3)
     record = write_recording(ambient, folder / "ambient.csv")
     command = write_command(folder / "command.csv", duration=10.0)
+    trial = write_iterate_run(folder / "iterate")
+    iterate = ["iterate", str(trial["problem"]), "--command", str(trial["command"]), "--measured"]
     return {
         "design": ["design", str(problem), "--report"],
         "identify": ["identify", str(record), "--kind", "ambient", "--floors", "a1,a2", "--masses", "30 t,25 t"],
         "simulate": ["simulate", str(plant), "--ambient", "--ground-rms", "0.002 g", "--duration", "120"],
         "export": ["export", str(command), "--format", "rpc3", "--rate", "20000"],
+        "iterate": [*iterate, str(trial["recording"]), "--floors", "a1,a2", "--run-scale", "0.5"],
     }
 
 
@@ -72,6 +75,7 @@ OUTPUTS = {
     "identify": ("building.toml", "identification.json", "report.html"),
     "simulate": ("run.csv",),
     "export": ("drive.rsp",),
+    "iterate": ("command.csv", "iteration.json", "report.html"),
 }
 
 
@@ -140,7 +144,7 @@ POINTS = [
 @pytest.mark.parametrize(("command", "signum", "at"), POINTS)
 def test_kill_leaves_old_or_new_never_a_mix(lab, tmp_path, command, signum, at):
     names = OUTPUTS[command]
-    if command in ("design", "identify"):
+    if command in ("design", "identify", "iterate"):
         folder = out = tmp_path / "out"
         out.mkdir()
         for name in names:  # an earlier run (of another problem) owned every file this run writes

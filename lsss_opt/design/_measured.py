@@ -202,30 +202,38 @@ def align_delay(recording: Any, stroke_channel: str, predicted_stroke: NDArray[n
     return float(minimize_scalar(misfit, bounds=(low, high), method="bounded", options={"xatol": 1e-6 * h}).x)
 
 
+def check_covers(
+    recording: Any, delay: float, n_steps: int, time_step: float, field: str = "measured"
+) -> tuple[float, float]:
+    """The recording's first and last times [s]; an :class:`InputError` naming ``field`` unless the
+    command, started at ``delay`` [s] and ``n_steps`` steps of ``time_step`` [s] long, lies within them."""
+    first = recording.start_time
+    last = first + (recording.n_samples - 1) * recording.time_step
+    end = delay + n_steps * time_step
+    tolerance = 1e-9 * max(1.0, abs(end))
+    if delay < first - tolerance or end > last + tolerance:
+        raise InputError(
+            field,
+            f"the recording covers {first:.3f}..{last:.3f} s; the command, starting at {delay:.3f} s, needs"
+            f" {delay:.3f}..{end:.3f} s: expected a recording that covers the whole command",
+        )
+    return first, last
+
+
 def resample_channels(
     recording: Any, mapping: Mapping[str, str], delay: float, n_steps: int, time_step: float, *, filtered: bool = True
 ) -> dict[str, NDArray[np.float64]]:
     """Each channel low-passed (zero-phase, below the design step's Nyquist;
     unless ``filtered`` is False) and sampled at :math:`d + k \\Delta t`,
     k = 0..N (cubic spline)."""
-    h = recording.time_step
-    first = recording.start_time
-    last = first + (recording.n_samples - 1) * h
-    end = delay + n_steps * time_step
-    tolerance = 1e-9 * max(1.0, abs(end))
-    if delay < first - tolerance or end > last + tolerance:
-        raise InputError(
-            "measured",
-            f"the recording covers {first:.3f}..{last:.3f} s; the command, starting at {delay:.3f} s, needs"
-            f" {delay:.3f}..{end:.3f} s: expected a recording that covers the whole command",
-        )
+    first, last = check_covers(recording, delay, n_steps, time_step)
     times = np.clip(delay + np.arange(n_steps + 1) * time_step, first, last)
     cutoff = ANTI_ALIAS_FRACTION * 0.5 / time_step
     out = {}
     for quantity, name in mapping.items():
         values = recording.channel(name)
         if filtered:
-            values = lowpass(values, h, cutoff, ANTI_ALIAS_ORDER)
+            values = lowpass(values, recording.time_step, cutoff, ANTI_ALIAS_ORDER)
         out[quantity] = CubicSpline(recording.time, values)(times)
     return out
 

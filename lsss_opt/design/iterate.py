@@ -48,6 +48,7 @@ from ._iterate_run import RunCheck, check_run, read_channels
 from ._iterate_steps import Observed, find_start, observe
 from ._iterate_target import Target, check_target, iteration_targets, nrms_by_target
 from ._iterate_update import update
+from ._measured import check_covers
 from ._models import build_design_model
 from ._plant_fit import PlantFit, fit_plant
 from ._solve import DEFAULT_CHAIN, Chain, installed_chain
@@ -200,6 +201,8 @@ def iterate_command(
     duration = (problem.ground_motion.n_samples - 1) * problem.design.time_step
     channels = {"stroke": stroke, "force": force, "flow": flow, "command_channel": command_channel}
     mapping = read_channels(measured, floors, problem.building.n_floors, duration=duration, **channels)
+    if delay is not None:  # a start outside the recording is refused before any work is said
+        check_covers(measured, float(delay), problem.ground_motion.n_samples - 1, problem.design.time_step, "delay")
     start = time.perf_counter()
     given = {"delay": delay, "command_channel": command_channel, "run_scale": run_scale, "highpass": highpass}
     observed, check, fit, observing = _observe_and_fit(
