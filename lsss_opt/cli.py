@@ -103,6 +103,7 @@ def _check_out(out: Path, field: str = "--out") -> None:
 
 def _design(args: argparse.Namespace) -> int:
     from .design import claim_line, design_command, design_report, fidelity_line, write_command_csv
+    from .design._html import beyond_capacity
     from .design.designer import installed_chain, settings_backend
     from .problem import load_problem
     from .solvers import check_solver
@@ -133,6 +134,9 @@ def _design(args: argparse.Namespace) -> int:
     print("wrote " + ", ".join(str(path) for path in written))
     print(fidelity_line(design, args.threshold))  # safe to play is not the same as reproducing the record
     print(claim_line(design))  # last: what "safe" was checked on (the model, plausible plants)
+    if beyond_capacity(design, args.threshold):  # within limits, yet not the record: the job asked is not done
+        print(f"lsss-opt: {fidelity_line(design, args.threshold).removeprefix('fidelity: ')}", file=sys.stderr)
+        return EXIT_FAILED
     return 0 if design.verified else EXIT_FAILED
 
 

@@ -277,3 +277,25 @@ def test_short_record_advice_is_the_first_modes(files, tmp_path, capsys):
     assert code == 2 and found and "\n" not in line, line
     assert abs(float(found.group(1)) / first - 1) < 0.03
     assert abs(float(found.group(2)) * first / 200 - 1) < 0.05
+
+
+@pytest.mark.parametrize("scale", [0.1, 1000.0])
+def test_a_record_beyond_capacity_is_said_not_reproduced_and_exits_3(scale, files, tmp_path, capsys):
+    """The soft two-story building on El Centro x 0.1 reproduces it (exit 0); x 1000 (the issue's 1e4 times)
+    the command is within limits but its NRMS is 0.999 on every floor: exit 3, said on stderr, pointed to check."""
+    source = files["iter_problem"].read_text()
+    problem = files["iter_problem"].parent / f"scale_{scale:g}.toml"
+    problem.write_text(source.replace("scale = 0.1\n", f"scale = {scale!r}\n"), encoding="utf-8")
+    code = main(["design", str(problem), "--out", str(tmp_path / "out"), "--quiet"])
+    captured = capsys.readouterr()
+    report = json.loads((tmp_path / "out" / "design.json").read_text())
+    worst = max(value for key, value in report["nrms"].items() if key.startswith("x"))
+    assert report["verified"] and report["beyond_capacity"] is (scale > 1), report["nrms"]
+    if scale < 1:
+        assert code == 0 and worst < 0.15 and captured.err == "", captured.err
+        assert "it reproduces the record" in captured.out
+        return
+    assert code == 3 and worst > 0.99, (code, report["nrms"])
+    lines = captured.err.splitlines()
+    assert len(lines) == 1 and "does not reproduce the record" in lines[0] and "lsss-opt check" in lines[0], lines
+    assert "NRMS 0.99" in lines[0]

@@ -31,6 +31,10 @@ __all__ = ["DEFAULT_NRMS_THRESHOLD", "design_figures", "design_report_html", "fi
 
 #: Largest per-floor displacement NRMS (Eq. 28) that counts as reproducing the record [-].
 DEFAULT_NRMS_THRESHOLD = 0.15
+#: A displacement NRMS (Eq. 28) from which a command within limits is said not to reproduce the
+#: record at all [-]: the error is half the target's RMS or more, and near 1 the shaker barely
+#: moves the building against the record's demand (a scale beyond its capacity).
+NOT_REPRODUCED_NRMS = 0.5
 
 _WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "oil flow"}
 
@@ -65,12 +69,26 @@ def nrms_max(design: CommandDesign) -> float | None:
     return max(values) if values and design.verification is not None else None
 
 
+def beyond_capacity(design: CommandDesign, nrms_threshold: float = DEFAULT_NRMS_THRESHOLD) -> bool:
+    """Whether a verified command does not reproduce the record at all: its largest displacement
+    NRMS is above ``nrms_threshold`` and at least :data:`NOT_REPRODUCED_NRMS` [-]."""
+    worst = nrms_max(design)
+    return design.verified and worst is not None and worst > nrms_threshold and worst >= NOT_REPRODUCED_NRMS
+
+
 def fidelity_line(design: CommandDesign, nrms_threshold: float = DEFAULT_NRMS_THRESHOLD) -> str:
     """One sentence: whether the command reproduces the record (apart from whether it is safe to play)."""
     worst = nrms_max(design)
     if worst is None:
         return "fidelity: not assessed (no command was verified)"
     floor = max((k for k in design.nrms if k.startswith("x")), key=design.nrms.get)[1:]
+    if beyond_capacity(design, nrms_threshold):
+        return (
+            f"fidelity: largest displacement NRMS {worst:.3f} (floor {floor}): within limits, but it does not"
+            " reproduce the record: an NRMS near 1 means the shaker barely moves the building against the"
+            " record's demand (the record is beyond its capacity at this scale); lsss-opt check gives the"
+            " largest scale it reproduces"
+        )
     if worst <= nrms_threshold:
         return (
             f"fidelity: largest displacement NRMS {worst:.3f} (floor {floor}) <= threshold {nrms_threshold:g}:"
