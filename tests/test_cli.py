@@ -182,7 +182,7 @@ def test_version():
 
 
 def test_every_subcommand_takes_quiet():
-    from lsss_opt.cli import _build_parser
+    from lsss_opt.cli._main import _build_parser
 
     parser = _build_parser()
     subcommands = next(action for action in parser._actions if action.dest == "command").choices

@@ -6,10 +6,9 @@ import argparse
 import sys
 
 from ..errors import InputError
+from ._common import EXIT_FAILED, check_out
 
-__all__ = ["add_parser"]
-
-EXIT_MISSING = 3
+__all__ = ["add_parser", "run"]
 
 
 def _list(text: str, option: str) -> list[str]:
@@ -35,14 +34,14 @@ def _band(text: str) -> tuple[float, float]:
     return low, high
 
 
-def _run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
+    """The handler: every check before any work."""
     import warnings
     from dataclasses import replace
     from pathlib import Path
 
-    from .._atomic import check_out_folder
+    from ..identify import identify, write_identification
     from ..recording import read_recording
-    from . import identify, write_identification
 
     floors = _list(args.floors, "--floors")
     force = args.force.strip() if args.force else None
@@ -55,7 +54,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.modes is not None and args.modes < 1:
         raise InputError("--modes", f"got {args.modes}; expected a whole number >= 1")
     out = Path(args.out)
-    check_out_folder(out)
+    check_out(out)
     channels = floors + ([force] if force else [])
     recording = read_recording(args.recording, rate=args.rate, channels=channels)
     with warnings.catch_warnings(record=True) as caught:
@@ -87,7 +86,7 @@ def _run(args: argparse.Namespace) -> int:
     print("wrote " + ", ".join(str(path) for path in written))
     if result.missing:
         print(f"lsss-opt: failed: fewer modes than asked: missing {'; '.join(result.missing)}", file=sys.stderr)
-        return EXIT_MISSING
+        return EXIT_FAILED
     return 0
 
 
@@ -114,4 +113,4 @@ def add_parser(commands) -> None:
     parser.add_argument(
         "--out", required=True, metavar="DIR", help="folder for building.toml, identification.json, report.html"
     )
-    parser.set_defaults(run=_run)
+    parser.set_defaults(run=run)

@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
-__all__ = ["add_parser"]
+from ._common import progress_printer
+
+__all__ = ["add_parser", "run"]
 
 
-def _run(args: argparse.Namespace) -> int:
-    from .campaign import load_campaign, run_campaign
+def run(args: argparse.Namespace) -> int:
+    from ..campaign import load_campaign, run_campaign
 
     campaign = load_campaign(args.campaign)
 
-    def progress(line: str) -> None:
-        if not args.quiet:  # and only once the inputs are accepted: run_campaign says the first line after its checks
-            print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
+    progress = progress_printer(args)  # run_campaign says its first line only once the inputs are accepted
 
     result = run_campaign(
         campaign,
@@ -51,4 +50,4 @@ def add_parser(commands: Any) -> None:
     parser.add_argument(
         "--retries", type=int, default=2, help="Dask retries of a case whose task raised unexpectedly (default 2)"
     )
-    parser.set_defaults(run=_run)
+    parser.set_defaults(run=run)

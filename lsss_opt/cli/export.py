@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-__all__ = ["add_parser"]
+__all__ = ["add_parser", "run"]
 
 
-def _run(args: argparse.Namespace) -> int:
-    from .export import export_drive
+def run(args: argparse.Namespace) -> int:
+    from ..export import export_drive
 
     drive = export_drive(
         args.command,
@@ -55,4 +55,4 @@ def add_parser(commands: Any) -> None:
         help="play the command at this fraction of its samples, '50%%' or 0.5 (default 100%%); in the file's header",
     )
     parser.add_argument("--out", required=True, metavar="FILE", help="the drive file")
-    parser.set_defaults(run=_run)
+    parser.set_defaults(run=run)

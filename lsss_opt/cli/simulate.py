@@ -126,8 +126,8 @@ def _band(text: str | None, default: tuple[float, float]) -> tuple[float, float]
 def run(args: argparse.Namespace) -> int:
     """The ``simulate`` handler: every check, then the test, then the file."""
     from .._atomic import check_out_file
+    from ..lab import Ambient, Command, ShakerRandom, ShakerSweep, load_plant, simulate_test
     from ..recording import FORMATS, write_recording
-    from . import Ambient, Command, ShakerRandom, ShakerSweep, load_plant, simulate_test
 
     out = Path(args.out)
     suffixes = [suffix for values in FORMATS.values() for suffix in values]

@@ -8,12 +8,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError
+from ..errors import InputError
+from ._common import EXIT_FAILED, check_out, progress_printer
 
-__all__ = ["add_iterate_parser"]
+__all__ = ["ITERATE_OUTPUTS", "add_parser", "run"]
 
 
-def add_iterate_parser(commands: Any) -> None:
+def add_parser(commands: Any) -> None:
     """Register the subcommand on ``lsss-opt``'s subparsers."""
     parser = commands.add_parser("iterate", help="the next command from a measured run (trial-run iteration)")
     parser.add_argument("problem", metavar="PROBLEM.toml", help="the design's problem file")
@@ -60,7 +61,7 @@ def add_iterate_parser(commands: Any) -> None:
         help="QP solver, tried alone (default: clarabel, then piqp, then osqp if one gives up)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    parser.set_defaults(run=run_iterate)
+    parser.set_defaults(run=run)
 
 
 def _floors(text: str) -> list[str] | dict[int, str]:
@@ -120,11 +121,10 @@ def _history(folders: list[str] | None) -> list[dict[str, Any]]:
     return sorted(rows, key=lambda row: row["iteration"])
 
 
-def run_iterate(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """The handler: every check before any work, nothing written on a refusal."""
-    from ._atomic import check_out_folder, write_outputs
-    from .cli import EXIT_FAILED
-    from .design import (
+    from .._atomic import write_outputs
+    from ..design import (
         DEFAULT_CHANGE_PENALTY,
         iterate_command,
         iteration_html,
@@ -132,14 +132,14 @@ def run_iterate(args: argparse.Namespace) -> int:
         read_command_samples,
         write_command_csv,
     )
-    from .problem import load_problem
-    from .recording import read_recording
-    from .solvers import check_solver
+    from ..problem import load_problem
+    from ..recording import read_recording
+    from ..solvers import check_solver
 
     if args.solver is not None:
         check_solver(args.solver)
     out = Path(args.out)
-    check_out_folder(out)
+    check_out(out)
     floors = _floors(args.floors)
     history = _history(args.history)
     problem = load_problem(args.problem)
@@ -151,9 +151,7 @@ def run_iterate(args: argparse.Namespace) -> int:
     previous = command_path.parent / "iteration.json"  # read after the command: its folder is settled
     iteration = _iteration_file(previous, "--command")["iteration"] + 1 if previous.is_file() else 1
 
-    def progress(line: str) -> None:
-        if not args.quiet:
-            print(f"lsss-opt: {line}", file=sys.stderr, flush=True)
+    progress = progress_printer(args)
 
     result = iterate_command(
         problem,
