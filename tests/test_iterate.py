@@ -21,7 +21,7 @@ from lsss_opt.design import (
     verify_command,
     write_command_csv,
 )
-from lsss_opt.design._measured import FLOW_CUTOFF, estimate_flow, integrate_error, lowpass
+from lsss_opt.design.iterate._measured import FLOW_CUTOFF, estimate_flow, integrate_error, lowpass
 from lsss_opt.design._models import build_design_model, reference_outputs
 from lsss_opt.design._qp import build_qp, build_tracked_outputs
 from lsss_opt.errors import InputError
@@ -120,7 +120,7 @@ def test_integration_from_rest_matches_closed_form():
 def test_playback_of_some_outputs_and_integration_of_several_are_as_one_at_a_time(short_problem, short_design):
     """What the plant fit's faster playback relies on: a subset of the outputs is those outputs of the whole
     playback, and errors integrated as columns are each integrated alone."""
-    from lsss_opt.design._playback import as_recorded
+    from lsss_opt.design.iterate._playback import as_recorded
 
     model = build_design_model(short_problem)
     whole = as_recorded(model, short_design.command, 0.01)

@@ -6,7 +6,6 @@ from __future__ import annotations
 from .._uncertainty import Scenario, UncertaintySet, build_scenarios, parse_uncertainty
 from ._claims import claim_line
 from ._html import design_figures, design_report_html, fidelity_line
-from ._iterate_report import iteration_html, iteration_json
 from ._report import (
     COMMAND_COLUMNS,
     command_columns,
@@ -26,6 +25,8 @@ from .iterate import (
     IterationResult,
     IterationStatus,
     iterate_command,
+    iteration_html,
+    iteration_json,
 )
 from .verify import Verification, verify_command
 

@@ -47,11 +47,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-from ..building import Building
-from ..problem import Problem
-from ..shaker import Shaker
+from ...building import Building
+from ...problem import Problem
+from ...shaker import Shaker
+from .._models import build_design_model
 from ._measured import MeasuredRun, integrate_error, lowpass
-from ._models import build_design_model
 from ._playback import as_recorded
 
 __all__ = ["MAX_FIT_MODES", "PlantFit", "fit_plant"]

@@ -19,8 +19,8 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize_scalar
 
-from ..errors import InputError
-from ..shaker import Shaker
+from ...errors import InputError
+from ...shaker import Shaker
 
 __all__ = [
     "MeasuredRun",

@@ -9,10 +9,10 @@ so the next command solves the design's own QP (same model, normalisation,
 limits, end conditions, inter-sample refinement, solver) with
 
 - the reference :math:`r` (the base-excited response aimed at: the building
-  re-estimated from the run's, by default, :mod:`._iterate_target`) replaced by
+  re-estimated from the run's, by default, :mod:`._target`) replaced by
   :math:`r - e` in every tracking term,
 - each limit row's bounds shifted by :math:`-e_\\ell` and lowered by the error
-  :math:`E_\\ell` a played peak may have against its prediction (:mod:`._iterate_peaks`):
+  :math:`E_\\ell` a played peak may have against its prediction (:mod:`._peaks`):
   :math:`|y_{mod,\\ell}(u) + e_\\ell| \\le (1 - m) L_\\ell - E_\\ell` on the samples and,
   with :math:`e_\\ell` interpolated linearly, between them,
 - penalties on the change and its roughness,
@@ -40,18 +40,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import InputError
-from ..problem import Problem
-from ..solvers import check_solver
-from ._iterate_result import IterationResult, IterationStatus, refused
-from ._iterate_run import RunCheck, check_run, read_channels
-from ._iterate_steps import Observed, find_start, observe
-from ._iterate_target import Target, check_target, iteration_targets, nrms_by_target
-from ._iterate_update import update
+from ...errors import InputError
+from ...problem import Problem
+from ...solvers import check_solver
+from .._models import build_design_model
+from .._solve import DEFAULT_CHAIN, Chain, installed_chain
 from ._measured import check_covers
-from ._models import build_design_model
 from ._plant_fit import PlantFit, fit_plant
-from ._solve import DEFAULT_CHAIN, Chain, installed_chain
+from ._result import IterationResult, IterationStatus, refused
+from ._run import RunCheck, check_run, read_channels
+from ._steps import Observed, find_start, observe
+from ._target import Target, check_target, iteration_targets, nrms_by_target
+from ._update import update
 
 __all__ = [
     "CONVERGED_TOLERANCE",
@@ -154,7 +154,7 @@ def iterate_command(
     command_channel
         A displacement channel recording the command as the controller played it:
         the recording is aligned on it, exactly, instead of on the stroke (which
-        takes the actuator's lag the model lacks for the start, :func:`._iterate_steps.find_start`).
+        takes the actuator's lag the model lacks for the start, :func:`._steps.find_start`).
     run_scale
         Level the run played the command at, 0 < s <= 1 [-] (0.25 for a 25 %
         trial); the next command is for full scale.
@@ -164,7 +164,7 @@ def iterate_command(
     target
         ``"fitted"``: aim at the base-excited response of the building
         re-estimated from the run (the problem model's when no estimate is
-        used); ``"problem"``: at the problem model's (:mod:`._iterate_target`).
+        used); ``"problem"``: at the problem model's (:mod:`._target`).
         Both are reported.
     change_penalty, change_smoothing, roughness
         :math:`\\rho, \\rho_2, \\rho_4` >= 0 [-]: weights of the penalties on the change, its second
@@ -189,7 +189,7 @@ def iterate_command(
     progress
         Called with a line of text at each stage.
 
-    Every predicted peak carries its error, estimated from the run (:mod:`._iterate_peaks`):
+    Every predicted peak carries its error, estimated from the run (:mod:`._peaks`):
     the limits are lowered by it so that the peak plus its error is within :math:`(1 - m) L`.
     """
     say = progress or (lambda _line: None)
@@ -231,7 +231,7 @@ def _observe_and_fit(
 ) -> tuple[Observed, RunCheck, PlantFit | None, dict[str, Any]]:
     """The run's start, the run against the problem's model, its guard, and (a run within its
     limits, ``model_update``) against the plant re-estimated from it when the estimate is used;
-    with the keywords of :func:`._iterate_steps.observe` found (``given``: the caller's ``delay``,
+    with the keywords of :func:`._steps.observe` found (``given``: the caller's ``delay``,
     ``command_channel``, ``run_scale`` and ``highpass``)."""
     delay, delay_estimated = find_start(
         build_design_model(problem),

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from ..problem import Problem
-from .iterate import IterationResult
+from ...problem import Problem
+from ._result import IterationResult
 
 __all__ = ["iteration_html", "iteration_json"]
 

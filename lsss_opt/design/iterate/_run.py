@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
-from ..problem import Problem
+from ...errors import InputError
+from ...problem import Problem
+from .._models import LIMIT_OUTPUTS
+from ..verify import LIMIT_KEYS
 from ._measured import MeasuredRun, channel_map, quiet_flow_noise, quiet_noise, window_peaks
-from ._models import LIMIT_OUTPUTS
-from .verify import LIMIT_KEYS
 
 __all__ = [
     "ESTIMATED_FLOW_TOLERANCE",

@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..metrics import floor_errors
-from ..problem import Problem
+from ...metrics import floor_errors
+from ...problem import Problem
 from ._measured import FLOW_CUTOFF, MeasuredRun, estimate_flow, integrate_error, resample_channels
 
 __all__ = ["measured_run", "model_error", "nrms", "terms", "tracking_objective", "tracking_offsets"]

@@ -12,21 +12,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..problem import Problem
-from ._iterate_errors import measured_run, model_error, tracking_offsets
-from ._iterate_target import Target
-from ._measured import MeasuredRun, align_delay, lowpass, resample_channels
-from ._models import LIMIT_OUTPUTS, DesignModel, build_design_model, reference_outputs
-from ._playback import as_recorded, model_outputs
-from ._qp import DesignQP, TrackedOutputs, build_qp, build_tracked_outputs
-from ._setup import (
+from ...problem import Problem
+from .._models import LIMIT_OUTPUTS, DesignModel, build_design_model, reference_outputs
+from .._qp import DesignQP, TrackedOutputs, build_qp, build_tracked_outputs
+from .._setup import (
     limit_arguments,
     post_roll_steps,
     record_amplitude,
     reference_base_shear,
     smoothing_acceleration,
 )
-from .verify import Verification, verify_command
+from ..verify import Verification, verify_command
+from ._errors import measured_run, model_error, tracking_offsets
+from ._measured import MeasuredRun, align_delay, lowpass, resample_channels
+from ._playback import as_recorded, model_outputs
+from ._target import Target
 
 __all__ = ["Observed", "find_start", "observe", "predict", "problem_amplitude", "update_qp"]
 
@@ -104,7 +104,7 @@ def observe(
     learning_cutoff: float,
 ) -> Observed:
     """The run's model error against ``problem``'s plant, carried to full scale
-    (floors from the acceleration error integrated, :func:`._iterate_errors.model_error`)."""
+    (floors from the acceleration error integrated, :func:`._errors.model_error`)."""
     dt = problem.design.time_step
     n_steps = problem.ground_motion.n_samples - 1
     model = build_design_model(problem)

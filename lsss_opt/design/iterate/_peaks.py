@@ -46,9 +46,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
-from ._iterate_run import ESTIMATED_FLOW_TOLERANCE
-from ._models import LIMIT_OUTPUTS, DesignModel
+from .._models import LIMIT_OUTPUTS, DesignModel
 from ._playback import RECORDED_FACTOR, fine_outputs
+from ._run import ESTIMATED_FLOW_TOLERANCE
 
 __all__ = [
     "PREDICTION_NOISE",

@@ -8,14 +8,14 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from ..problem import Problem
-from ..solvers import SolverResult, WarmStart
-from ._models import DesignModel
-from ._qp import DesignQP
-from ._result import CommandDesign, DesignStatus, SolveTry
-from ._setup import active_intervals, carried_error, intersample_violations
-from ._solve import Chain, polish_round, residuals
-from .verify import LIMIT_KEYS, Verification
+from ...problem import Problem
+from ...solvers import SolverResult, WarmStart
+from .._models import DesignModel
+from .._qp import DesignQP
+from .._result import CommandDesign, DesignStatus, SolveTry
+from .._setup import active_intervals, carried_error, intersample_violations
+from .._solve import Chain, polish_round, residuals
+from ..verify import LIMIT_KEYS, Verification
 
 __all__ = ["as_design", "solve_update"]
 

@@ -10,11 +10,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._iterate_peaks import ChangeError
-from ._iterate_run import RunCheck
-from ._iterate_target import Target
+from .._result import CommandDesign
+from ._peaks import ChangeError
 from ._plant_fit import PlantFit
-from ._result import CommandDesign
+from ._run import RunCheck
+from ._target import Target
 
 __all__ = ["IterationResult", "IterationStatus", "refused"]
 
@@ -89,7 +89,7 @@ class IterationResult:
         level, the new command's predicted peaks (fine grid), predicted / capacity.
     predicted_peak_error, predicted_peak_bound : dict
         The error a played peak may have against its prediction, estimated
-        from the run (:mod:`._iterate_peaks`), and the prediction plus it [SI].
+        from the run (:mod:`._peaks`), and the prediction plus it [SI].
     run_check : RunCheck or None
         The run's peaks against the capacities with their stated allowances.
     change_error : ChangeError or None

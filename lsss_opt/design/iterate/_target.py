@@ -21,10 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InputError
-from ..problem import Problem
-from ._iterate_errors import nrms
-from ._models import reference_outputs
+from ...errors import InputError
+from ...problem import Problem
+from .._models import reference_outputs
+from ._errors import nrms
 
 __all__ = ["TARGETS", "Target", "check_target", "iteration_targets", "nrms_by_target"]
 

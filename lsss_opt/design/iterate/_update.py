@@ -1,6 +1,6 @@
 """The update of an iteration (:func:`.iterate.iterate_command`) once its run is read and
 its plant fitted: the QP solved with the limits lowered by the predicted peaks' errors
-(:mod:`._iterate_peaks`), then refused, converged or updated."""
+(:mod:`._peaks`), then refused, converged or updated."""
 
 from __future__ import annotations
 
@@ -12,28 +12,28 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..discretize import simulate
-from ..metrics import floor_errors
-from ..problem import Problem
-from ..solvers import SolverResult, Status
-from ._iterate_errors import terms, tracking_objective
-from ._iterate_peaks import ChangeError, change_error, fine_run_error, peak_errors
-from ._iterate_result import IterationResult, IterationStatus, refused
-from ._iterate_solve import as_design, solve_update
-from ._iterate_steps import Observed, predict, problem_amplitude, update_qp
-from ._iterate_target import Target
+from ...discretize import simulate
+from ...metrics import floor_errors
+from ...problem import Problem
+from ...solvers import SolverResult, Status
+from .._models import LIMIT_OUTPUTS
+from .._qp import DesignQP, TrackedOutputs
+from .._result import SolveTry
+from .._setup import post_roll_steps
+from .._solve import Chain, accurate, residuals
+from ..verify import LIMIT_KEYS, Verification
+from ._errors import terms, tracking_objective
 from ._measured import quiet_flow_noise, quiet_noise
-from ._models import LIMIT_OUTPUTS
-from ._qp import DesignQP, TrackedOutputs
-from ._result import SolveTry
-from ._setup import post_roll_steps
-from ._solve import Chain, accurate, residuals
-from .verify import LIMIT_KEYS, Verification
+from ._peaks import ChangeError, change_error, fine_run_error, peak_errors
+from ._result import IterationResult, IterationStatus, refused
+from ._solve import as_design, solve_update
+from ._steps import Observed, predict, problem_amplitude, update_qp
+from ._target import Target
 
 __all__ = ["MAX_TIGHTENING", "PEAK_SLACK", "update"]
 
 #: Rounds of tightening the limits by the predicted peaks' errors after the
-#: first solve (:mod:`._iterate_peaks`).
+#: first solve (:mod:`._peaks`).
 MAX_TIGHTENING = 1
 #: A predicted peak plus its error counts as over a limit beyond this fraction of it
 #: (the solver's tolerance on the limit rows).
@@ -147,7 +147,7 @@ def update(
 def _change_error(
     problem: Problem, run: tuple[NDArray[np.float64], Any, Mapping[str, str], Observed], common: dict[str, Any]
 ) -> ChangeError:
-    """The run's estimate of a change's model error (:func:`._iterate_peaks.change_error`)."""
+    """The run's estimate of a change's model error (:func:`._peaks.change_error`)."""
     previous, measured, mapping, observed = run
     fine_error = fine_run_error(
         measured,
