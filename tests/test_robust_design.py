@@ -225,7 +225,7 @@ def test_design_json_reports_the_scenarios(short_robust):
 def test_the_worst_case_factor_reproduces_the_tracking_terms(paper):
     from lsss_opt.design._models import build_design_model, reference_outputs
     from lsss_opt.design._qp import build_qp, build_tracked_outputs
-    from lsss_opt.design._robust_socp import tracking_factor
+    from lsss_opt.design.robust._socp import tracking_factor
 
     problem = _short(paper.at_scale(0.3), 3.0, tail=1.0)
     model = build_design_model(problem)

@@ -1,5 +1,5 @@
 """Issue 11, the speed line: the robust mean-objective QP in the command alone
-(lsss_opt/design/_robust_reduced.py), checked against the stacked QP it reduces and against
+(lsss_opt/design/robust/_reduced.py), checked against the stacked QP it reduces and against
 Clarabel solving that stacked QP as it stands."""
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from test_robust_design import _short
 import lsss_opt
 from lsss_opt._uncertainty import parse_uncertainty
 from lsss_opt.design import design_command
-from lsss_opt.design._robust_reduced import ReducedQP, _dual_qp
-from lsss_opt.design._robust_stacked import build_stacked
 from lsss_opt.design._solve import accurate, residuals
+from lsss_opt.design.robust._reduced import ReducedQP, _dual_qp
+from lsss_opt.design.robust._stacked import build_stacked
 from lsss_opt.solvers import QuadraticProgram, solve_qp
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
@@ -179,7 +179,7 @@ def test_two_shakers_robust_in_the_command_alone():
 
 
 def test_a_long_record_keeps_the_stacked_qp():
-    from lsss_opt.design._robust import DENSE_COLUMNS, _dense_fits
+    from lsss_opt.design.robust._design import DENSE_COLUMNS, _dense_fits
 
     paper = lsss_opt.load_problem(PROBLEMS / "yu2005_elcentro.toml")
     assert _dense_fits(paper, 0)  # 3,619 columns: the command alone

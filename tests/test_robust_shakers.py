@@ -67,7 +67,7 @@ def _replay(building, shakers, floors, command, time_step, *, fine=10, post_roll
 
 
 def test_scenarios_perturb_every_shaker_alike_and_keep_them_on_their_floors(two):
-    from lsss_opt.design._robust_stacked import _scenario_problem
+    from lsss_opt.design.robust._stacked import _scenario_problem
 
     box = parse_uncertainty(
         {"flow_gain": [0.9, 1.1], "moving_mass": [0.98, 1.02], "scenarios": "vertices"},
@@ -105,8 +105,8 @@ def test_bad_input_with_several_shakers_is_refused_before_any_work(two):
 
 def test_stacked_qp_shares_every_command_and_keeps_each_scenarios_shaker_limits(two):
     from lsss_opt.design._qp import build_qp, build_tracked_outputs
-    from lsss_opt.design._robust_stacked import StackedQP, _scenario_problem
     from lsss_opt.design._setup import shaker_capacities as _capacities
+    from lsss_opt.design.robust._stacked import StackedQP, _scenario_problem
     from lsss_opt.model import build_design_model, reference_outputs
 
     problem = _short(two.at_scale(0.3), 1.0, tail=0.5)

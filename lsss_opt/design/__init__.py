@@ -16,7 +16,6 @@ from ._report import (
     write_command_csv,
 )
 from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
-from ._robust_result import RobustSummary, ScenarioOutcome
 from ._sensitivity import PlantChange, Sensitivity
 from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
 from .iterate import (
@@ -28,6 +27,7 @@ from .iterate import (
     iteration_html,
     iteration_json,
 )
+from .robust import RobustSummary, ScenarioOutcome
 from .verify import Verification, verify_command
 
 __all__ = [

@@ -1,6 +1,6 @@
 """Judging a solved design: the QP's solution unscaled, the command played through the
 continuous coupled model (:mod:`.verify`) and the verdict (:func:`finish`), shared by the
-nominal design (:mod:`.designer`) and the robust design (:mod:`._robust`)."""
+nominal design (:mod:`.designer`) and the robust design (:mod:`.robust`)."""
 
 from __future__ import annotations
 

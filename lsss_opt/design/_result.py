@@ -15,8 +15,8 @@ from .verify import Verification
 
 if TYPE_CHECKING:
     from ..problem import Problem
-    from ._robust_result import RobustSummary
     from ._sensitivity import Sensitivity
+    from .robust import RobustSummary
 
 __all__ = ["ActiveInterval", "CommandDesign", "DesignStatus", "SolveTry"]
 

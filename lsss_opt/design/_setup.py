@@ -1,7 +1,7 @@
 """What every design sets up before and around its QP: the record's amplitude, the shaker's
 capacities, the post-roll, the memory budget and the inter-sample refinement's points.
 
-Shared by the nominal design (:mod:`.designer`), the robust design (:mod:`._robust`,
+Shared by the nominal design (:mod:`.designer`), the robust design (:mod:`.robust`,
 :mod:`._robust_stacked`) and the iteration on measured runs (:mod:`.iterate`).
 """
 

@@ -109,7 +109,7 @@ def design_command(
     uncertainty
         An uncertainty set (``UncertaintySet``, or a mapping in the problem file's
         ``[design.uncertainty]`` form): one command for every model of the set
-        (:mod:`._robust`). None (the default) takes the problem's own table, if any.
+        (:mod:`.robust`). None (the default) takes the problem's own table, if any.
         Ignored with ``enforce_limits=False`` (the nominal unconstrained optimum).
     **settings
         Passed to the solver; unknown names are rejected before any work. With
@@ -132,7 +132,7 @@ def design_command(
 
     robust = _uncertainty_of(problem, uncertainty) if enforce_limits else None
     if robust is not None:
-        from ._robust import design_robust
+        from .robust import design_robust
 
         design = design_robust(problem, robust, solver=solver, progress=progress, **settings)
         return with_sensitivity(problem, design, say=progress or (lambda _line: None))

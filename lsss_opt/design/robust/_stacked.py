@@ -17,12 +17,12 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from .._uncertainty import Scenario, UncertaintySet, build_scenarios
-from ..problem import Problem
-from ..solvers import QuadraticProgram
-from . import _setup
-from ._models import build_design_model, reference_outputs
-from ._qp import DesignQP, build_qp, build_tracked_outputs
+from ..._uncertainty import Scenario, UncertaintySet, build_scenarios
+from ...problem import Problem
+from ...solvers import QuadraticProgram
+from .. import _setup
+from .._models import build_design_model, reference_outputs
+from .._qp import DesignQP, build_qp, build_tracked_outputs
 
 __all__ = ["StackedQP", "build_stacked"]
 
@@ -209,7 +209,7 @@ def _seed_intersample(parts: list[DesignQP], problem: Problem, say: Callable[[st
     point is the costly part of a robust design (a prediction: later rounds still add
     whatever a scenario's own solution needs).
     """
-    from ._solve import Chain, installed_chain
+    from .._solve import Chain, installed_chain
 
     nominal = parts[0]
     chain = Chain(installed_chain(), {})

@@ -1,6 +1,6 @@
 """The robust mean-objective QP solved in the command alone: the scenarios' states eliminated.
 
-The stacked QP (:class:`~._robust_stacked.StackedQP`) couples every scenario's states through the
+The stacked QP (:class:`~._stacked.StackedQP`) couples every scenario's states through the
 shared command at every step, so a sparse factorisation of it carries all S scenarios'
 states across each time boundary (about 1.3 s an interior-point iteration for 8 scenarios
 of the paper's example). Yet given the command :math:`\\hat u`, each scenario's states are
@@ -56,11 +56,11 @@ import scipy.sparse.linalg as spl
 from numpy.typing import NDArray
 from scipy.signal import fftconvolve
 
-from ..solvers import QuadraticProgram, SolverResult, Status
-from ._qp import command_penalty
+from ...solvers import QuadraticProgram, SolverResult, Status
+from .._qp import command_penalty
 
 if TYPE_CHECKING:
-    from ._robust_stacked import StackedQP
+    from ._stacked import StackedQP
 
 __all__ = ["ReducedQP", "solve_reduced"]
 

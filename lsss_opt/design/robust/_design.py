@@ -47,20 +47,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._uncertainty import Scenario, UncertaintySet, describe
-from ..errors import InputError
-from ..metrics import floor_errors
-from ..problem import Problem
-from ..solvers import SolverResult, Status, WarmStart, solve_qp
-from . import _setup
-from . import designer as _designer
-from ._models import base_response, build_design_model
-from ._qp import BASE_MEMORY, DesignQP, auto_segment, estimate_memory
-from ._result import CommandDesign, DesignStatus, SolveTry
-from ._robust_result import RobustSummary, ScenarioOutcome
-from ._robust_stacked import StackedQP, _build_parts, _seed_intersample, _symmetric, problem_scenarios
-from ._solve import RoundOutcome, accurate, attempts, polish_round, residuals
-from .verify import Verification, verify_command
+from ..._uncertainty import Scenario, UncertaintySet, describe
+from ...errors import InputError
+from ...metrics import floor_errors
+from ...problem import Problem
+from ...solvers import SolverResult, Status, WarmStart, solve_qp
+from .. import _setup
+from .. import designer as _designer
+from .._models import base_response, build_design_model
+from .._qp import BASE_MEMORY, DesignQP, auto_segment, estimate_memory
+from .._result import CommandDesign, DesignStatus, SolveTry
+from .._solve import RoundOutcome, accurate, attempts, polish_round, residuals
+from ..verify import Verification, verify_command
+from ._result import RobustSummary, ScenarioOutcome
+from ._stacked import StackedQP, _build_parts, _seed_intersample, _symmetric, problem_scenarios
 
 __all__ = ["design_robust", "robust_memory"]
 
@@ -150,7 +150,7 @@ def design_robust(
         _seed_intersample(parts, problem, say)
     stacked = StackedQP(parts, uncertainty.scenario_weights())
     if worst:
-        from ._robust_socp import WorstCaseProgram
+        from ._socp import WorstCaseProgram
 
         program: Any = WorstCaseProgram(stacked, [tracked for _, tracked in references])
     else:
@@ -225,7 +225,7 @@ def design_robust(
 
 def _reduced(stacked: StackedQP, say: Callable[[str], None]) -> Any:
     """The stacked QP in the command alone (:mod:`._robust_reduced`), or None where it does not apply."""
-    from ._robust_reduced import ReducedQP
+    from ._reduced import ReducedQP
 
     start = time.perf_counter()
     try:
@@ -247,7 +247,7 @@ def _solve_round_reduced(
 ) -> RoundOutcome:
     """The reduced QP first (:mod:`._robust_reduced`); its point is kept only if our residuals
     on the stacked QP confirm it, else the round goes to the solver chain (:func:`_solve_round`)."""
-    from ._robust_reduced import NAME, solve_reduced
+    from ._reduced import NAME, solve_reduced
 
     qp = stacked.program()
     row_maps = stacked.rows()[3]  # the rows program() stacked, kept until a scenario gains rows
@@ -315,8 +315,8 @@ def _solve_round(
 
 
 def _chain(solver: str | None, settings: dict[str, Any], robust: str) -> list[str]:
-    from ..solvers import check_solver
-    from ._solve import installed_chain, settings_backend
+    from ...solvers import check_solver
+    from .._solve import installed_chain, settings_backend
 
     if robust == "worst":
         if solver not in (None, "clarabel"):

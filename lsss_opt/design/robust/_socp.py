@@ -8,7 +8,7 @@
 with :math:`\\|F_s x_s - g_s\\|^2 = E_s` scenario s's weighted squared normalised tracking
 errors (one row a tracked output and step: :math:`\\sqrt{w_j}\\,(y_j(k) - r_j(k))`), :math:`R`
 the command-only regularisation and smoothing of the design QP, :math:`A` the
-stacked scenarios' rows (:class:`~._robust_stacked.StackedQP`). Each epigraph constraint is
+stacked scenarios' rows (:class:`~._stacked.StackedQP`). Each epigraph constraint is
 the second-order cone :math:`\\|(2 (F_s x_s - g_s),\\ t - 1)\\|_2 \\le t + 1`, which
 Clarabel takes directly (``SecondOrderConeT``); the QP backends cannot, so
 ``robust = "worst"`` is solved by Clarabel alone. Like every backend's answer,
@@ -26,14 +26,14 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from ..solvers import SolverResult, Status, check_solver
-from ..solvers.clarabel_ import STATUS_MAP
-from ._result import SolveTry
-from ._solve import PRIMAL_TOLERANCE, RESCUE_SETTINGS, STATIONARITY_TOLERANCE, RoundOutcome
+from ...solvers import SolverResult, Status, check_solver
+from ...solvers.clarabel_ import STATUS_MAP
+from .._result import SolveTry
+from .._solve import PRIMAL_TOLERANCE, RESCUE_SETTINGS, STATIONARITY_TOLERANCE, RoundOutcome
 
 if TYPE_CHECKING:
-    from ._qp import DesignQP, TrackedOutputs
-    from ._robust_stacked import StackedQP
+    from .._qp import DesignQP, TrackedOutputs
+    from ._stacked import StackedQP
 
 __all__ = ["WorstCaseProgram", "tracking_factor"]
 
@@ -67,10 +67,10 @@ def tracking_factor(part: DesignQP, tracked: TrackedOutputs) -> tuple[sp.csr_arr
 
 
 class WorstCaseProgram:
-    """The epigraph SOCP of a :class:`~._robust_stacked.StackedQP` (see the module docstring)."""
+    """The epigraph SOCP of a :class:`~._stacked.StackedQP` (see the module docstring)."""
 
     def __init__(self, stacked: StackedQP, tracked: list[TrackedOutputs]) -> None:
-        from ._robust_stacked import _symmetric
+        from ._stacked import _symmetric
 
         self.stacked = stacked
         self.factors = []
