@@ -13,12 +13,15 @@ that needs them. ``from lsss_opt import X`` works as usual.
 from __future__ import annotations
 
 from ._lazy import lazy_attributes
+from ._moved import install as _install_moved
 
 # Not `from typing import TYPE_CHECKING`: typing alone costs a good part of this module's import time. Type
 # checkers treat a constant of this name the same way.
 TYPE_CHECKING = False
 
 __version__ = "0.1.0"
+
+_install_moved()  # old module paths keep working, with a DeprecationWarning (lsss_opt._moved)
 
 #: Public name -> the module that defines it.
 _EXPORTS: dict[str, str] = {
