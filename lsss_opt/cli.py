@@ -102,7 +102,7 @@ def _check_out(out: Path, field: str = "--out") -> None:
 
 
 def _design(args: argparse.Namespace) -> int:
-    from .design import claim_line, design_command, design_report, fidelity_line, write_command_csv
+    from .design import claim_line, design_command, design_report, design_report_html, fidelity_line, write_command_csv
     from .design._html import beyond_capacity
     from .design.designer import installed_chain, settings_backend
     from .problem import load_problem
@@ -127,7 +127,7 @@ def _design(args: argparse.Namespace) -> int:
         files["command.csv"] = write_command_csv(design)
     if args.report:
         progress("drawing the design report...")
-        files["report.html"] = design.report_html(problem, nrms_threshold=args.threshold)
+        files["report.html"] = design_report_html(design, problem, nrms_threshold=args.threshold)
     # An earlier run's command or report left beside this run's design.json would be read as this run's.
     written = write_outputs(out, files, owned=DESIGN_OUTPUTS)
     print(design.message if design.verified else f"{design.status.value}: {design.message}")

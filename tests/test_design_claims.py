@@ -16,7 +16,7 @@ import pytest
 
 from lsss_opt import load_problem
 from lsss_opt._uncertainty import perturbed_building
-from lsss_opt.design import claim_line, design_command, design_report
+from lsss_opt.design import claim_line, design_command, design_report, design_report_html
 from lsss_opt.errors import InputError
 from lsss_opt.ground_motion import from_array
 from lsss_opt.lab import Command, Plant, simulate_test
@@ -161,7 +161,7 @@ def test_claims_in_design_json_report_and_cli_line(five_story, guarded):
         guarded.design_limits["force_n"] / guarded.limits["force_n"]
     )
     json.dumps(report)  # plain JSON types
-    page = guarded.report_html(five_story)
+    page = design_report_html(guarded, five_story)
     assert "Within limits on the model" in page and "not yet about the building" in page
     assert "valve delay +2 ms" in page and "first order over the box" in page
     assert claim_line(guarded).startswith("claim: within limits on the model; on plausible plants")
@@ -189,7 +189,7 @@ def test_robust_report_lists_its_scenarios(tmp_path):
     )
     design = design_command(problem, uncertainty=uncertainty)
     assert design.scenarios is not None and design.scenarios.count == 3
-    page = design.report_html(problem)
+    page = design_report_html(design, problem)
     assert "The scenarios it was checked on (3" in page
     for outcome in design.scenarios.outcomes:
         assert outcome.label in page and outcome.description in page

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from browser_helpers import render, summary_rows
 
-from lsss_opt.design import design_report_html, fidelity_line
+from lsss_opt.design import design_report_html, fidelity_line, fidelity_ok
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -85,17 +85,20 @@ def short_design(paper_problem):
 
 @pytest.mark.slow
 def test_command_design_helpers(short_design, tmp_path):
-    from lsss_opt.design import write_command_csv
+    from lsss_opt.design import design_figures, write_command_csv, write_design_report
 
     problem, design = short_design
     assert design.verified
     worst = max(v for k, v in design.nrms.items() if k.startswith("x"))
-    assert design.fidelity_ok(worst * 1.01) and not design.fidelity_ok(worst * 0.99)
-    assert design.fidelity_ok() is (worst <= 0.15)
-    assert design.to_csv() == write_command_csv(design)
-    figures = design.figures()
+    assert fidelity_ok(design, worst * 1.01) and not fidelity_ok(design, worst * 0.99)
+    assert fidelity_ok(design) is (worst <= 0.15)
+    text = write_command_csv(design)
+    assert text.splitlines()[0] == "time_s,xc_m,xsa_m,xs_m,force_n,flow_m3_s"
+    table = np.loadtxt(text.splitlines()[1:], delimiter=",")
+    np.testing.assert_allclose(table[:, 1], design.command, rtol=1e-9, atol=1e-15)
+    figures = design_figures(design)
     assert sorted(figures) == ["command.png", "responses.png"]
-    path = design.write_report(tmp_path / "new" / "folder", problem, nrms_threshold=worst * 0.99)
+    path = write_design_report(design, tmp_path / "new" / "folder", problem, nrms_threshold=worst * 0.99)
     assert path == tmp_path / "new" / "folder" / "report.html"
     text = html.unescape(path.read_text())
     assert "does not reproduce the record" in text and f"NRMS {worst:.3f}" in text
@@ -129,5 +132,5 @@ def test_unverified_design_report_says_do_not_play(paper_problem):
     page = design_report_html(failed, paper_problem)
     assert "do not play it" in html.unescape(page)
     assert fidelity_line(failed).startswith("fidelity:")
-    assert failed.fidelity_ok() is (failed.verification is not None and max(
+    assert fidelity_ok(failed) is (failed.verification is not None and max(
         v for k, v in failed.nrms.items() if k.startswith("x")) <= 0.15)  # fmt: skip

@@ -4,8 +4,8 @@ its iteration on measured runs (:func:`iterate_command`)."""
 from __future__ import annotations
 
 from .._uncertainty import Scenario, UncertaintySet, build_scenarios, parse_uncertainty
-from ._claims import claim_line
-from ._html import design_figures, design_report_html, fidelity_line
+from ._claims import claim_line, sensitivity_claim
+from ._html import design_figures, design_report_html, fidelity_line, fidelity_ok, write_design_report
 from ._iterate_report import iteration_html, iteration_json
 from ._report import (
     COMMAND_COLUMNS,
@@ -56,6 +56,7 @@ __all__ = [
     "design_report_html",
     "estimated_utilization",
     "fidelity_line",
+    "fidelity_ok",
     "iterate_command",
     "iteration_html",
     "iteration_json",
@@ -63,6 +64,8 @@ __all__ = [
     "read_command_csv",
     "read_command_samples",
     "read_command_table",
+    "sensitivity_claim",
     "verify_command",
     "write_command_csv",
+    "write_design_report",
 ]

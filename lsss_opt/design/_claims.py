@@ -8,11 +8,38 @@ import math
 from typing import TYPE_CHECKING
 
 from .._html import limit_header, table_html
+from ._sensitivity_result import PLAUSIBLE_TEXT
 
 if TYPE_CHECKING:
     from ._result import CommandDesign
+    from ._sensitivity_result import Sensitivity
 
-__all__ = ["claim_line", "headline", "scenarios_html", "sensitivity_html"]
+__all__ = ["claim_line", "headline", "scenarios_html", "sensitivity_claim", "sensitivity_html"]
+
+
+def sensitivity_claim(table: Sensitivity) -> str:
+    """What the table says about plausible plants, in one clause."""
+    unstable = [c.label for c in table.changes if not all(map(math.isfinite, c.utilization.values()))]
+    if unstable:
+        return (
+            f"on plausible plants ({PLAUSIBLE_TEXT}) the shaker's control loop is unstable with "
+            + ", ".join(unstable)
+            + ": no margin covers that"
+        )
+    worst = max(table.projected, key=table.projected.get)
+    if table.within:
+        return (
+            f"on plausible plants ({PLAUSIBLE_TEXT}): within capacity to first order over the box"
+            f" (worst {worst} {table.projected[worst]:.3f})"
+        )
+    over = [key for key, value in table.projected.items() if value > 1.0 + 1e-9]
+    return (
+        f"on plausible plants ({PLAUSIBLE_TEXT}): "
+        + ", ".join(f"{key} may reach {table.projected[key]:.3f}" for key in over)
+        + " of capacity to first order over the box; a margin of "
+        + ", ".join(f"{table.covering_margin[key]:.3f} on {key}" for key in over)
+        + " would cover it"
+    )
 
 
 def _where(design: CommandDesign) -> str:
@@ -27,7 +54,7 @@ def claim_line(design: CommandDesign) -> str:
         return f"claim: none ({design.status.value.replace('_', ' ')}): do not play it"
     line = f"claim: within limits {_where(design)}"
     if design.sensitivity is not None:
-        line += "; " + design.sensitivity.claim()
+        line += "; " + sensitivity_claim(design.sensitivity)
     return line
 
 
@@ -46,7 +73,7 @@ def headline(design: CommandDesign) -> list[str]:
     table = design.sensitivity
     if table is not None:
         sized = " Its design limits were sized by this table (a second design)." if table.guarded else ""
-        lines.append("By the sensitivity table below, " + table.claim() + "." + sized)
+        lines.append("By the sensitivity table below, " + sensitivity_claim(table) + "." + sized)
     return lines
 
 

@@ -6,6 +6,7 @@ solver got there."""
 from __future__ import annotations
 
 import html
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -27,7 +28,14 @@ if TYPE_CHECKING:
     from ..problem import Problem
     from ._result import CommandDesign
 
-__all__ = ["DEFAULT_NRMS_THRESHOLD", "design_figures", "design_report_html", "fidelity_line"]
+__all__ = [
+    "DEFAULT_NRMS_THRESHOLD",
+    "design_figures",
+    "design_report_html",
+    "fidelity_line",
+    "fidelity_ok",
+    "write_design_report",
+]
 
 #: Largest per-floor displacement NRMS (Eq. 28) that counts as reproducing the record [-].
 DEFAULT_NRMS_THRESHOLD = 0.15
@@ -67,6 +75,17 @@ def nrms_max(design: CommandDesign) -> float | None:
     """Largest floor-displacement NRMS of a verified command [-]; None without one."""
     values = [value for key, value in design.nrms.items() if key.startswith("x")]
     return max(values) if values and design.verification is not None else None
+
+
+def fidelity_ok(design: CommandDesign, nrms_threshold: float = DEFAULT_NRMS_THRESHOLD) -> bool:
+    """Whether the command reproduces the record: every floor's displacement
+    NRMS (Eq. 28) on the coupled model at most ``nrms_threshold`` [-].
+
+    Separate from ``design.verified`` (safe to play): a verified command may
+    still track the record poorly where a limit holds it back.
+    """
+    worst = nrms_max(design)
+    return worst is not None and worst <= nrms_threshold
 
 
 def beyond_capacity(design: CommandDesign, nrms_threshold: float = DEFAULT_NRMS_THRESHOLD) -> bool:
@@ -301,3 +320,13 @@ fidelity threshold {nrms_threshold:g} applies to the floor displacements.</p>
 <h2>Modelling notes</h2><ul class="note">{notes}</ul>
 </body></html>
 """
+
+
+def write_design_report(
+    design: CommandDesign, folder: str | Path, problem: Problem, *, nrms_threshold: float = DEFAULT_NRMS_THRESHOLD
+) -> Path:
+    """Write ``report.html`` (:func:`design_report_html`) into ``folder`` (created if needed); returns its path."""
+    path = Path(folder) / "report.html"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(design_report_html(design, problem, nrms_threshold=nrms_threshold), encoding="utf-8")
+    return path

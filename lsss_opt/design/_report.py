@@ -12,6 +12,7 @@ import numpy as np
 from .._signals import nest_per_shaker
 from ..errors import InputError
 from ..problem import Problem
+from ._html import beyond_capacity, fidelity_ok
 from ._result import CommandDesign
 
 if TYPE_CHECKING:
@@ -167,12 +168,10 @@ def read_command_samples(
 def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: float = 0.15) -> dict[str, Any]:
     """Everything ``design.json`` holds, as plain JSON types; ``fidelity_ok``
     says whether every floor's displacement NRMS is at most ``nrms_threshold``."""
-    from ._html import beyond_capacity
-
     report = {
         "status": design.status.value,
         "verified": design.verified,
-        "fidelity_ok": design.fidelity_ok(nrms_threshold),
+        "fidelity_ok": fidelity_ok(design, nrms_threshold),
         "beyond_capacity": beyond_capacity(design, nrms_threshold),
         "nrms_threshold": nrms_threshold,
         "message": design.message,

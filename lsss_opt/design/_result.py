@@ -1,10 +1,10 @@
-"""Result types of the command designer."""
+"""Result types of the command designer: data only; their writers (``design.json``, ``command.csv``,
+``report.html``) and verdicts are in :mod:`._report`, :mod:`._html` and :mod:`._claims`."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import Enum
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -14,9 +14,8 @@ from ..solvers import SolverResult, Status, WarmStart
 from .verify import Verification
 
 if TYPE_CHECKING:
-    from ..problem import Problem
     from ._robust_result import RobustSummary
-    from ._sensitivity import Sensitivity
+    from ._sensitivity_result import Sensitivity
 
 __all__ = ["ActiveInterval", "CommandDesign", "DesignStatus", "SolveTry"]
 
@@ -268,40 +267,3 @@ class CommandDesign:
     def verified(self) -> bool:
         """Whether the command may be played."""
         return self.status is DesignStatus.VERIFIED
-
-    def fidelity_ok(self, nrms_threshold: float = 0.15) -> bool:
-        """Whether the command reproduces the record: every floor's displacement
-        NRMS (Eq. 28) on the coupled model at most ``nrms_threshold`` [-].
-
-        Separate from :attr:`verified` (safe to play): a verified command may
-        still track the record poorly where a limit holds it back.
-        """
-        from ._html import nrms_max
-
-        worst = nrms_max(self)
-        return worst is not None and worst <= nrms_threshold
-
-    def to_csv(self) -> str:
-        """``command.csv``: the command and the coupled model's x_sa, stroke, force and flow (SI, header row)."""
-        from ._report import write_command_csv
-
-        return write_command_csv(self)
-
-    def figures(self, *, nrms_threshold: float = 0.15) -> dict[str, bytes]:
-        """The design report's figures as PNG bytes, by file name."""
-        from ._html import design_figures
-
-        return design_figures(self, nrms_threshold=nrms_threshold)
-
-    def report_html(self, problem: Problem, *, nrms_threshold: float = 0.15) -> str:
-        """The design report (``report.html``): one self-contained page, figures embedded."""
-        from ._html import design_report_html
-
-        return design_report_html(self, problem, nrms_threshold=nrms_threshold)
-
-    def write_report(self, folder: str | Path, problem: Problem, *, nrms_threshold: float = 0.15) -> Path:
-        """Write ``report.html`` into ``folder`` (created if needed); returns its path."""
-        path = Path(folder) / "report.html"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(self.report_html(problem, nrms_threshold=nrms_threshold), encoding="utf-8")
-        return path

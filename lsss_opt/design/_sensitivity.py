@@ -36,13 +36,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._signals import nest_per_shaker, shaker_suffix
+from .._signals import shaker_suffix
 from .._uncertainty import perturbed_building, perturbed_shaker
+from ._claims import sensitivity_claim
+from ._sensitivity_result import PlantChange, Sensitivity
 from .verify import LIMIT_KEYS, fine_grid, limit_key
 
 if TYPE_CHECKING:
@@ -67,11 +68,6 @@ PLAUSIBLE_CHANGES: tuple[tuple[str, float], ...] = (
     ("damping", 0.6),
     ("damping", 1.2),
 )
-#: The ranges in words, for the claims.
-PLAUSIBLE_TEXT = (
-    "valve delay +2 ms, moving mass +/-2 %, bulk modulus -20/+10 %, stiffness +/-5 %, flow gain +/-7 %,"
-    " damping x0.6/x1.2"
-)
 _WORDS = {
     "delay": "valve delay",
     "moving_mass": "moving mass",
@@ -80,123 +76,6 @@ _WORDS = {
     "flow_gain": "flow gain",
     "damping": "damping",
 }
-
-
-@dataclass(frozen=True)
-class PlantChange:
-    """The command replayed on the model with one parameter changed.
-
-    Attributes
-    ----------
-    parameter : str
-        ``delay``, ``moving_mass``, ``bulk_modulus``, ``stiffness``, ``flow_gain`` or ``damping``.
-    value : float
-        The factor on the model's value [-], or the delay added to the model's [s].
-    label : str
-        The change in words (``valve delay +2 ms``, ``moving mass x1.02``).
-    utilization : dict
-        Peak / capacity on the changed plant [-], keyed as the design's ``utilization``
-        (inf where the changed plant's control loop is unstable).
-    increase : dict
-        ``utilization`` less the model's [-].
-    """
-
-    parameter: str
-    value: float
-    label: str
-    utilization: dict[str, float]
-    increase: dict[str, float]
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON types (an unstable plant's utilisation as null)."""
-        finite = {key: value if math.isfinite(value) else None for key, value in self.utilization.items()}
-        rises = {key: value if math.isfinite(value) else None for key, value in self.increase.items()}
-        return {
-            "parameter": self.parameter,
-            "value": self.value,
-            "unit": "s (added)" if self.parameter == "delay" else "factor",
-            "label": self.label,
-            "utilization": nest_per_shaker(finite),
-            "increase": nest_per_shaker(rises),
-        }
-
-
-@dataclass(frozen=True)
-class Sensitivity:
-    """The sensitivity table of a command: each limited quantity's peak on each changed plant.
-
-    Attributes
-    ----------
-    changes : tuple of PlantChange
-        One a replay, in :data:`PLAUSIBLE_CHANGES` order.
-    nominal : dict
-        Peak / capacity on the model (the verification's) [-].
-    combined : dict
-        ``projected - nominal``: the first-order combined increase over the box [-].
-    projected : dict
-        :math:`\\hat u`: the first-order worst-case peak / capacity on a plausible plant [-]
-        (see the module docstring; inf if a changed plant's loop is unstable).
-    covering_margin : dict
-        :math:`m_{cover}`: the margin (1 - design limit / capacity) that covers the combined
-        increase [-] (see the module docstring).
-    design_fraction : dict
-        The design limit / capacity the command was designed with [-].
-    guarded : bool
-        The design limits were sized by this table's first pass (a redesign), not the margin alone.
-    """
-
-    changes: tuple[PlantChange, ...]
-    nominal: dict[str, float]
-    combined: dict[str, float]
-    projected: dict[str, float]
-    covering_margin: dict[str, float]
-    design_fraction: dict[str, float]
-    guarded: bool = False
-
-    @property
-    def within(self) -> bool:
-        """Every first-order plausible peak within its capacity."""
-        return all(value <= 1.0 + 1e-9 for value in self.projected.values())
-
-    def claim(self) -> str:
-        """What the table says about plausible plants, in one clause."""
-        unstable = [c.label for c in self.changes if not all(map(math.isfinite, c.utilization.values()))]
-        if unstable:
-            return (
-                f"on plausible plants ({PLAUSIBLE_TEXT}) the shaker's control loop is unstable with "
-                + ", ".join(unstable)
-                + ": no margin covers that"
-            )
-        worst = max(self.projected, key=self.projected.get)
-        if self.within:
-            return (
-                f"on plausible plants ({PLAUSIBLE_TEXT}): within capacity to first order over the box"
-                f" (worst {worst} {self.projected[worst]:.3f})"
-            )
-        over = [key for key, value in self.projected.items() if value > 1.0 + 1e-9]
-        return (
-            f"on plausible plants ({PLAUSIBLE_TEXT}): "
-            + ", ".join(f"{key} may reach {self.projected[key]:.3f}" for key in over)
-            + " of capacity to first order over the box; a margin of "
-            + ", ".join(f"{self.covering_margin[key]:.3f} on {key}" for key in over)
-            + " would cover it"
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        """``design.json``'s ``sensitivity``."""
-        return {
-            "method": "the command replayed on the continuous coupled model with one parameter changed at a time"
-            " (a delay by its Pade model); projected = the first-order worst case over the box, instant by instant",
-            "ranges": PLAUSIBLE_TEXT,
-            "guarded": self.guarded,
-            "within_capacity_first_order": self.within,
-            "nominal": nest_per_shaker(self.nominal),
-            "combined_increase": nest_per_shaker(self.combined),
-            "projected": nest_per_shaker(self.projected),
-            "covering_margin": nest_per_shaker(self.covering_margin),
-            "design_fraction": nest_per_shaker(self.design_fraction),
-            "changes": [change.to_dict() for change in self.changes],
-        }
 
 
 def _label(parameter: str, value: float) -> str:
@@ -376,7 +255,7 @@ def with_sensitivity(
             break  # an unstable changed plant: no margin covers it, the claim says so
         fractions = design_fractions(problem, table, previous)
         say(
-            f"a plausible plant may exceed a capacity ({table.claim()}); designing again with design limits "
+            f"a plausible plant may exceed a capacity ({sensitivity_claim(table)}); designing again with design limits "
             + ", ".join(f"{key} {value:.3f}" for key, value in fractions.items())
             + " of capacity"
         )
@@ -399,6 +278,6 @@ def with_sensitivity(
             ),
         )
         previous, table = table, plausible_sensitivity(problem, design, guarded=True)
-    message = design.message + "; " + table.claim()
+    message = design.message + "; " + sensitivity_claim(table)
     say(message)
     return dataclasses.replace(design, message=message, sensitivity=table)
