@@ -193,10 +193,11 @@ def main() -> None:
     # The command line end to end: read the CSV, identify, write building.toml, JSON and report.html.
     with tempfile.TemporaryDirectory() as folder:
         from lsss_opt.cli import main as cli
-        from lsss_opt.recording import Recording
+        from lsss_opt.recording import Recording, write_recording
 
         csv = Path(folder) / "ambient.csv"
-        Recording(time_step=step, names=tuple(floors), units=("m/s^2",) * 12, data=data).to_csv(csv)
+        recording = Recording(time_step=step, names=tuple(floors), units=("m/s^2",) * 12, data=data)
+        write_recording(recording, csv, format="csv")
         masses_text = ",".join(f"{m:.1f} kg" for m in masses)
         argv = ["identify", str(csv), "--kind", "ambient", "--floors", ",".join(floors), "--masses", masses_text,
                 "--out", str(Path(folder) / "out")]  # fmt: skip

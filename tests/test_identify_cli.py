@@ -13,7 +13,7 @@ from _modal_data import ambient_record, forced_record, shear_building
 from lsss_opt.cli import main
 from lsss_opt.identify import mac_matrix
 from lsss_opt.problem import problem_from_mapping
-from lsss_opt.recording import Recording
+from lsss_opt.recording import Recording, write_recording
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -28,7 +28,8 @@ def _write(path: Path, accelerations, step, force=None) -> Path:
     names = ["a1", "a2", "a3"] + (["force"] if force is not None else [])
     units = ["m/s^2"] * 3 + (["N"] if force is not None else [])
     data = accelerations if force is None else np.column_stack([accelerations, force])
-    Recording(time_step=step, names=tuple(names), units=tuple(units), data=data).to_csv(path)
+    recording = Recording(time_step=step, names=tuple(names), units=tuple(units), data=data)
+    write_recording(recording, path, format="csv")
     return path
 
 

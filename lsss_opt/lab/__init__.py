@@ -7,9 +7,10 @@ record it (floor accelerations, stroke, force, flow; sensor noise, the
 recorder's own rate, a start delay)::
 
     from lsss_opt.lab import ShakerRandom, load_plant, simulate_test
+    from lsss_opt.recording import write_recording
     plant = load_plant("plant.toml")
     recording = simulate_test(plant, ShakerRandom(level=0.002, band=(0.5, 30)), duration=180, noise=0.03, seed=1)
-    recording.to_csv("forced.csv")
+    write_recording(recording, "forced.csv")
 
 Names are imported on first use (PEP 562), so ``lsss-opt --help`` does not load the simulation.
 """

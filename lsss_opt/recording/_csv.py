@@ -11,11 +11,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InputError
-from ._raw import RawRecording
+from ._raw import TIME_COLUMN, RawRecording
 from ._recording import Recording
 from ._units import KIND_SI, known_suffixes, split_suffix, suffix_of, unit_kind
-
-TIME_COLUMN = "time_s"
 
 
 def read_table(path: Path, where: str) -> tuple[list[str], NDArray[np.float64]]:

@@ -9,8 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ._csv import TIME_COLUMN
-from ._raw import RawRecording
+from ._raw import TIME_COLUMN, RawRecording
 from ._recording import Recording
 from ._units import KIND_SI, known_suffixes, split_suffix, suffix_of, unit_kind
 

@@ -12,6 +12,9 @@ from ..units import to_si
 from ._recording import Recording, check_finite, check_selection, uniform_time_step
 from ._units import canonical_unit, unit_kind
 
+#: The time column of a CSV or MAT file [s]: every format reader's, so they need not import each other.
+TIME_COLUMN = "time_s"
+
 
 @dataclass
 class RawRecording:

@@ -1,10 +1,10 @@
-"""The :class:`Recording` dataclass: what a data acquisition system recorded."""
+"""The :class:`Recording` dataclass: what a data acquisition system recorded (data only, the bottom layer of
+:mod:`lsss_opt.recording`: the format readers and writers build on it, :mod:`._io` dispatches over them)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -147,12 +147,6 @@ class Recording:
             start_time=self.start_time,
             source=self.source,
         )
-
-    def to_csv(self, path: str | Path, *, in_si: bool = False) -> Path:
-        """Write the recording as CSV (see :func:`write_recording`)."""
-        from ._io import write_recording
-
-        return write_recording(self, path, format="csv", in_si=in_si)
 
 
 def check_finite(data: NDArray[np.float64], names: Sequence[str], where: str) -> None:
