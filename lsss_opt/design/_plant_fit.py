@@ -137,6 +137,98 @@ def _building(
     )
 
 
+class _RunMisfit:
+    """The run's misfit :math:`J(\\theta)` as a function of the fitted parameters :math:`\\theta`: the log
+    ratios of the low modes' frequencies, then of their damping ratios, then of the shaker's bulk modulus
+    and flow gain to the nominal values [-]; the nominal model is played back once, for the scales."""
+
+    def __init__(
+        self, problem: Problem, played: NDArray[np.float64], run: MeasuredRun, *, cutoff: float, highpass: float
+    ) -> None:
+        self.problem = problem
+        self.played = played
+        self.dt = problem.design.time_step
+        self.cutoff = cutoff
+        self.highpass = highpass
+        self.properties = problem.building.modal_properties()
+        self.modes = [i for i, f in enumerate(self.properties.frequencies) if f < cutoff][:MAX_FIT_MODES]
+        self.n_modes = len(self.modes)
+        self.n_parameters = 2 * self.n_modes + 2
+        self.floors = sorted(run.floors)
+        # The outputs the misfit compares (the other channels of a playback are not filtered).
+        self.compared = (*(f"{kind}{floor}" for floor in self.floors for kind in "ax"), "stroke", "force")
+        measured = {f"a{floor}": self.band(run.floors[floor]) for floor in self.floors}
+        measured["stroke"], measured["force"] = self.band(run.stroke), self.band(run.force)
+        self.banded = (*(f"a{floor}" for floor in self.floors), "stroke", "force")
+        self.measured_columns = np.column_stack([measured[name] for name in self.banded])
+        self.evaluations = 0
+        self.nominal_outputs = self.playback(np.zeros(self.n_parameters))
+        self.scales = self._scales(self.nominal_outputs)
+        self.norm = 1.0 / np.sqrt(played.size)
+
+    def band(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``values`` below the learning cutoff."""
+        return lowpass(values, self.dt, self.cutoff, 4)
+
+    def _scales(self, outputs: dict[str, NDArray[np.float64]]) -> dict[str, float]:
+        scales: dict[str, float] = {}
+        for floor in self.floors:
+            scales[f"a{floor}"] = _rms(self.band(outputs[f"a{floor}"]))
+            scales[f"x{floor}"] = _rms(outputs[f"x{floor}"])
+        scales["stroke"] = _rms(outputs["stroke"])
+        scales["force"] = _rms(outputs["force"])
+        return scales
+
+    def plant(self, theta: NDArray[np.float64]) -> tuple[Building, Shaker]:
+        """The building and shaker at ``theta``."""
+        building, shaker, n_modes = self.problem.building, self.problem.shaker, self.n_modes
+        ratios = np.exp(theta[:n_modes])
+        zetas = self.properties.damping_ratios[self.modes] * np.exp(theta[n_modes : 2 * n_modes])
+        fitted = _building(building, self.modes, ratios, zetas) if n_modes else building
+        changed = shaker.with_values(
+            bulk_modulus=shaker.bulk_modulus * float(np.exp(theta[2 * n_modes])),
+            flow_gain=shaker.flow_gain * float(np.exp(theta[2 * n_modes + 1])),
+        )
+        return fitted, changed
+
+    def playback(self, theta: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """The compared outputs of the played command on the plant at ``theta`` (one evaluation)."""
+        self.evaluations += 1
+        fitted, changed = self.plant(theta)
+        model = build_design_model(dataclasses.replace(self.problem, building=fitted, shaker=changed))
+        return as_recorded(model, self.played, self.dt, self.compared)
+
+    def terms(self, outputs: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
+        """The misfit's terms (without the prior): :math:`J` is their sum of squares."""
+        n_floors = len(self.floors)
+        # Every channel filtered and integrated at once, column by column (as one at a time).
+        errors = self.measured_columns - self.band(np.column_stack([outputs[name] for name in self.banded]))
+        _, displacements = integrate_error(errors[:, :n_floors], self.dt, self.highpass)
+        parts = []
+        for index, floor in enumerate(self.floors):
+            parts.append(errors[:, index] / self.scales[f"a{floor}"])
+            parts.append(displacements[:, index] / self.scales[f"x{floor}"])
+        parts.append(errors[:, n_floors] / self.scales["stroke"])
+        parts.append(errors[:, n_floors + 1] / self.scales["force"])
+        return self.norm * np.concatenate(parts)
+
+    def residual(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The least-squares residual: the misfit's terms and the prior's pull towards the nominal values."""
+        return np.concatenate([self.terms(self.playback(theta)), np.sqrt(PRIOR_WEIGHT) * theta])
+
+
+def _describe(building: Building, shaker: Shaker, modes: list[int]) -> dict[str, float]:
+    """``f<i>_hz`` [Hz] and ``zeta<i>`` [-] of each fitted mode, ``bulk_modulus_pa`` [Pa], ``flow_gain_m3_s_v``."""
+    props = building.modal_properties()
+    values: dict[str, float] = {}
+    for i in modes:
+        values[f"f{i + 1}_hz"] = float(props.frequencies[i])
+        values[f"zeta{i + 1}"] = float(props.damping_ratios[i])
+    values["bulk_modulus_pa"] = float(shaker.bulk_modulus)
+    values["flow_gain_m3_s_v"] = float(shaker.flow_gain)
+    return values
+
+
 def fit_plant(
     problem: Problem,
     played: NDArray[np.float64],
@@ -174,77 +266,15 @@ def fit_plant(
     (2.3 ms with the paper's gains) the fit did not converge.
     """
     start = time.perf_counter()
-    dt = problem.design.time_step
-    building, shaker = problem.building, problem.shaker
-    properties = building.modal_properties()
-    modes = [i for i, f in enumerate(properties.frequencies) if f < cutoff][:MAX_FIT_MODES]
-    n_modes = len(modes)
-    floors = sorted(run.floors)
-
-    def band(values: NDArray[np.float64]) -> NDArray[np.float64]:
-        return lowpass(values, dt, cutoff, 4)
-
-    # The outputs the misfit compares (the other channels of a playback are not filtered).
-    compared = (*(f"{kind}{floor}" for floor in floors for kind in "ax"), "stroke", "force")
-    measured = {f"a{floor}": band(run.floors[floor]) for floor in floors}
-    measured["stroke"], measured["force"] = band(run.stroke), band(run.force)
-    evaluations = 0
-
-    def plant(theta: NDArray[np.float64]) -> tuple[Building, Shaker]:
-        ratios = np.exp(theta[:n_modes])
-        zetas = properties.damping_ratios[modes] * np.exp(theta[n_modes : 2 * n_modes])
-        fitted = _building(building, modes, ratios, zetas) if n_modes else building
-        changed = shaker.with_values(
-            bulk_modulus=shaker.bulk_modulus * float(np.exp(theta[2 * n_modes])),
-            flow_gain=shaker.flow_gain * float(np.exp(theta[2 * n_modes + 1])),
-        )
-        return fitted, changed
-
-    def playback(theta: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
-        nonlocal evaluations
-        evaluations += 1
-        fitted, changed = plant(theta)
-        model = build_design_model(dataclasses.replace(problem, building=fitted, shaker=changed))
-        return as_recorded(model, played, dt, compared)
-
-    n_parameters = 2 * n_modes + 2
-    nominal_outputs = playback(np.zeros(n_parameters))
-    scales: dict[str, float] = {}
-    for floor in floors:
-        scales[f"a{floor}"] = _rms(band(nominal_outputs[f"a{floor}"]))
-        scales[f"x{floor}"] = _rms(nominal_outputs[f"x{floor}"])
-    scales["stroke"] = _rms(nominal_outputs["stroke"])
-    scales["force"] = _rms(nominal_outputs["force"])
-    norm = 1.0 / np.sqrt(played.size)
-
-    banded = (*(f"a{floor}" for floor in floors), "stroke", "force")
-    measured_columns = np.column_stack([measured[name] for name in banded])
-    n_floors = len(floors)
-
-    def misfit_terms(outputs: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
-        # Every channel filtered and integrated at once, column by column (as one at a time).
-        errors = measured_columns - band(np.column_stack([outputs[name] for name in banded]))
-        _, displacements = integrate_error(errors[:, :n_floors], dt, highpass)
-        parts = []
-        for index, floor in enumerate(floors):
-            parts.append(errors[:, index] / scales[f"a{floor}"])
-            parts.append(displacements[:, index] / scales[f"x{floor}"])
-        parts.append(errors[:, n_floors] / scales["stroke"])
-        parts.append(errors[:, n_floors + 1] / scales["force"])
-        return norm * np.concatenate(parts)
-
-    prior = np.sqrt(PRIOR_WEIGHT)
-
-    def residual(theta: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.concatenate([misfit_terms(playback(theta)), prior * theta])
-
+    misfit = _RunMisfit(problem, played, run, cutoff=cutoff, highpass=highpass)
+    n_modes, n_parameters = misfit.n_modes, misfit.n_parameters
     bound = np.concatenate(
         [np.full(n_modes, FREQUENCY_BOUND), np.full(n_modes, DAMPING_BOUND), np.full(2, SHAKER_BOUND)]
     )
-    initial = misfit_terms(nominal_outputs)
+    initial = misfit.terms(misfit.nominal_outputs)
     misfit_nominal = float(initial @ initial)
     solution = least_squares(
-        residual,
+        misfit.residual,
         np.zeros(n_parameters),
         bounds=(-bound, bound),
         method="trf",
@@ -254,22 +284,12 @@ def fit_plant(
         xtol=1e-6,
         max_nfev=max_evaluations,
     )
-    fitted_terms = misfit_terms(playback(solution.x))
+    fitted_terms = misfit.terms(misfit.playback(solution.x))
     misfit_fitted = float(fitted_terms @ fitted_terms)
-    fitted_building, fitted_shaker = plant(solution.x)
-
-    def describe(b: Building, s: Shaker) -> dict[str, float]:
-        props = b.modal_properties()
-        values: dict[str, float] = {}
-        for i in modes:
-            values[f"f{i + 1}_hz"] = float(props.frequencies[i])
-            values[f"zeta{i + 1}"] = float(props.damping_ratios[i])
-        values["bulk_modulus_pa"] = float(s.bulk_modulus)
-        values["flow_gain_m3_s_v"] = float(s.flow_gain)
-        return values
-
-    nominal = describe(building, shaker)
-    parameters = describe(fitted_building, fitted_shaker)
+    fitted_building, fitted_shaker = misfit.plant(solution.x)
+    building, shaker = problem.building, problem.shaker
+    nominal = _describe(building, shaker, misfit.modes)
+    parameters = _describe(fitted_building, fitted_shaker, misfit.modes)
     used = bool(misfit_fitted <= (1.0 - MIN_IMPROVEMENT) * misfit_nominal)
     changes = ", ".join(f"{key} {parameters[key] / nominal[key] - 1:+.1%}" for key in parameters)
     message = (
@@ -285,7 +305,7 @@ def fit_plant(
         nominal=nominal,
         misfit_nominal=misfit_nominal,
         misfit_fitted=misfit_fitted,
-        evaluations=evaluations,
+        evaluations=misfit.evaluations,
         fit_time=time.perf_counter() - start,
         message=message,
     )
