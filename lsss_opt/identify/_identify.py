@@ -242,6 +242,96 @@ def _unexplained_poles(data, load, step, fit, band, rules, max_order) -> list[tu
     ]
 
 
+def _floor_load(force: ArrayLike, n_samples: int) -> NDArray[np.float64]:
+    """The load on the shaker's floor, :math:`-F` [N], checked against the accelerations' samples."""
+    load = -np.asarray(force, dtype=float).ravel()
+    if load.size != n_samples:
+        raise InputError("force", f"has {load.size} samples; the accelerations have {n_samples}")
+    if not np.all(np.isfinite(load)):
+        raise InputError("force", f"sample {int(np.argmax(~np.isfinite(load)))} is not finite; expected finite")
+    if not np.any(load != 0):
+        raise InputError("force", "is zero throughout; expected the shaker force of a forced test")
+    return load
+
+
+def _shaker_floor(shaker_floor: int | None, n_floors: int) -> int:
+    """The 1-based floor the shaker stands on (default the roof), checked."""
+    floor = n_floors if shaker_floor is None else shaker_floor
+    if isinstance(floor, bool) or not isinstance(floor, (int, np.integer)) or not 1 <= floor <= n_floors:
+        raise InputError("shaker_floor", f"got {floor!r}; expected a floor number 1..{n_floors}")
+    return floor
+
+
+def _fit_with_residual_poles(data, load, step, frequencies, damping, *, band, rules, max_order, notes: list[str]):
+    """The modal fit from the SSI-cov poles, refitted (twice at most) with the poles its residual shows."""
+    fit = fit_forced(data, load, step, frequencies=frequencies, damping_ratios=damping, band=band)
+    for _ in range(2):
+        extra = _unexplained_poles(data, load, step, fit, band, rules, max_order)
+        if not extra:
+            break
+        notes.append("pole(s) at " + ", ".join(f"{f:.3f}" for f, _ in extra) + " Hz found in the fit's residual")
+        fit = fit_forced(
+            data,
+            load,
+            step,
+            frequencies=np.concatenate([fit.frequencies, [f for f, _ in extra]]),
+            damping_ratios=np.concatenate([fit.damping_ratios, [z for _, z in extra]]),
+            band=band,
+        )
+    return fit
+
+
+def _driven_modes(fit, drive: int, notes: list[str]) -> NDArray[np.intp]:
+    """Indices of the fitted poles that are structural modes the driving point scales; why the others dropped."""
+    driving = fit.constants[drive]
+    if np.all(driving < 0):
+        raise InputError(
+            "force",
+            "every driving-point modal constant is negative: the channel looks like the force on the floor;"
+            " expected m_s times the moving mass's acceleration (the floor feels minus it)",
+        )
+    physical = fit.damping_ratios < 0.9 * MAX_FIT_DAMPING
+    for index in np.flatnonzero(~physical):
+        notes.append(f"pole at {fit.frequencies[index]:.3f} Hz dropped: its damping ran to the fit's bound")
+    # The driving-point constant scales the shape (phi_s = sqrt(A_ss)); one not known to
+    # MAX_DRIVING_ERROR cannot mass-normalise it.
+    certain = fit.constant_std[drive] <= MAX_DRIVING_ERROR * np.abs(driving)
+    for index in np.flatnonzero(physical & (driving > 0) & ~certain):
+        notes.append(
+            f"mode at {fit.frequencies[index]:.3f} Hz dropped: the shaker's floor barely moves in it"
+            f" (driving-point constant {driving[index]:.3g} +/- {fit.constant_std[drive, index]:.2g} kg^-1),"
+            " so this test cannot scale its shape; an ambient test or another shaker floor can"
+        )
+    kept = np.flatnonzero((driving > 0) & physical & certain)
+    for index in np.flatnonzero((driving <= 0) & physical):
+        notes.append(
+            f"pole at {fit.frequencies[index]:.3f} Hz dropped: its driving-point modal constant is not positive"
+            " (the shaker floor does not move in it, or it is not a structural mode)"
+        )
+    return kept
+
+
+def _driving_point_shapes(
+    fit, kept: NDArray[np.intp], drive: int, requested: int | None, *, n_floors: int
+) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """The kept modes by frequency and their mass-normalised shapes :math:`A_{:,r} / \\sqrt{A_{ss,r}}`
+    (floors x modes); the ``requested`` strongest (driving-point constant over damping) when more."""
+    fitted_f = fit.frequencies[kept] if fit is not None else np.zeros(0)
+    order = np.argsort(fitted_f)
+    kept = kept[order]
+    modes = []
+    if fit is not None:
+        for index in kept:
+            constants = fit.constants[:, index]
+            modes.append(constants / np.sqrt(constants[drive]))
+    shapes = np.column_stack(modes) if modes else np.zeros((n_floors, 0))
+    if requested is not None and len(kept) > requested:
+        strength = np.array([fit.constants[drive, i] / fit.damping_ratios[i] for i in kept])
+        best = np.sort(np.argsort(-strength)[:requested])
+        kept, shapes = kept[best], shapes[:, best]
+    return kept, shapes
+
+
 def identify_forced(
     accelerations: ArrayLike,
     force: ArrayLike,
@@ -282,18 +372,10 @@ def identify_forced(
     """
     data, names = _accelerations(accelerations, floors)
     step = _time_step(time_step)
-    load = -np.asarray(force, dtype=float).ravel()
-    if load.size != data.shape[0]:
-        raise InputError("force", f"has {load.size} samples; the accelerations have {data.shape[0]}")
-    if not np.all(np.isfinite(load)):
-        raise InputError("force", f"sample {int(np.argmax(~np.isfinite(load)))} is not finite; expected finite")
-    if not np.any(load != 0):
-        raise InputError("force", "is zero throughout; expected the shaker force of a forced test")
+    load = _floor_load(force, data.shape[0])
     searched = _band(band, step, data.shape[0])
     requested = _n_modes(n_modes)
-    floor = data.shape[1] if shaker_floor is None else shaker_floor
-    if isinstance(floor, bool) or not isinstance(floor, (int, np.integer)) or not 1 <= floor <= data.shape[1]:
-        raise InputError("shaker_floor", f"got {floor!r}; expected a floor number 1..{data.shape[1]}")
+    floor = _shaker_floor(shaker_floor, data.shape[1])
     if segment is None:
         segment = int(2 ** np.floor(np.log2(data.shape[0] / 4.5)))
     rules = criteria or StabilityCriteria()
@@ -305,61 +387,12 @@ def identify_forced(
     notes: list[str] = []
     fit = None
     if chosen:
-        fit = fit_forced(data, load, step, frequencies=frequencies, damping_ratios=damping, band=searched)
-        for _ in range(2):
-            extra = _unexplained_poles(data, load, step, fit, searched, rules, max_order)
-            if not extra:
-                break
-            notes.append("pole(s) at " + ", ".join(f"{f:.3f}" for f, _ in extra) + " Hz found in the fit's residual")
-            fit = fit_forced(
-                data,
-                load,
-                step,
-                frequencies=np.concatenate([fit.frequencies, [f for f, _ in extra]]),
-                damping_ratios=np.concatenate([fit.damping_ratios, [z for _, z in extra]]),
-                band=searched,
-            )
+        fit = _fit_with_residual_poles(
+            data, load, step, frequencies, damping, band=searched, rules=rules, max_order=max_order, notes=notes
+        )
     drive = floor - 1
-    kept = np.arange(0 if fit is None else fit.frequencies.size)
-    if fit is not None:
-        driving = fit.constants[drive]
-        if np.all(driving < 0):
-            raise InputError(
-                "force",
-                "every driving-point modal constant is negative: the channel looks like the force on the floor;"
-                " expected m_s times the moving mass's acceleration (the floor feels minus it)",
-            )
-        physical = fit.damping_ratios < 0.9 * MAX_FIT_DAMPING
-        for index in np.flatnonzero(~physical):
-            notes.append(f"pole at {fit.frequencies[index]:.3f} Hz dropped: its damping ran to the fit's bound")
-        # The driving-point constant scales the shape (phi_s = sqrt(A_ss)); one not known to
-        # MAX_DRIVING_ERROR cannot mass-normalise it.
-        certain = fit.constant_std[drive] <= MAX_DRIVING_ERROR * np.abs(driving)
-        for index in np.flatnonzero(physical & (driving > 0) & ~certain):
-            notes.append(
-                f"mode at {fit.frequencies[index]:.3f} Hz dropped: the shaker's floor barely moves in it"
-                f" (driving-point constant {driving[index]:.3g} +/- {fit.constant_std[drive, index]:.2g} kg^-1),"
-                " so this test cannot scale its shape; an ambient test or another shaker floor can"
-            )
-        kept = np.flatnonzero((driving > 0) & physical & certain)
-        for index in np.flatnonzero((driving <= 0) & physical):
-            notes.append(
-                f"pole at {fit.frequencies[index]:.3f} Hz dropped: its driving-point modal constant is not positive"
-                " (the shaker floor does not move in it, or it is not a structural mode)"
-            )
-    fitted_f = fit.frequencies[kept] if fit is not None else np.zeros(0)
-    order = np.argsort(fitted_f)
-    kept = kept[order]
-    modes = []
-    if fit is not None:
-        for index in kept:
-            constants = fit.constants[:, index]
-            modes.append(constants / np.sqrt(constants[drive]))
-    shapes = np.column_stack(modes) if modes else np.zeros((data.shape[1], 0))
-    if requested is not None and len(kept) > requested:
-        strength = np.array([fit.constants[drive, i] / fit.damping_ratios[i] for i in kept])
-        best = np.sort(np.argsort(-strength)[:requested])
-        kept, shapes = kept[best], shapes[:, best]
+    kept = np.arange(0) if fit is None else _driven_modes(fit, drive, notes)
+    kept, shapes = _driving_point_shapes(fit, kept, drive, requested, n_floors=data.shape[1])
     missing: tuple[str, ...] = ()
     if requested is not None and len(kept) < requested:
         missing = tuple(f"mode {k + 1} of {requested}" for k in range(len(kept), requested))
