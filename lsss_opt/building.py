@@ -168,17 +168,8 @@ class Building:
         normalize
             Scale shapes to unit modal mass with respect to ``masses``.
         """
-        freqs = _vector(frequencies, "building.frequencies")
+        freqs = _modal_frequencies(frequencies)
         n = freqs.size
-        if np.any(freqs <= 0.0):
-            bad = int(np.argmax(freqs <= 0.0))
-            raise InputError(f"building.frequencies[{bad}]", f"got {freqs[bad]:g} Hz; expected > 0")
-        if np.any(np.diff(freqs) <= 0.0):
-            bad = int(np.argmax(np.diff(freqs) <= 0.0)) + 1
-            raise InputError(
-                f"building.frequencies[{bad}]",
-                f"got {freqs[bad]:g} Hz after {freqs[bad - 1]:g} Hz; expected strictly ascending",
-            )
         shapes = _matrix(mode_shapes, "building.mode_shapes")
         if shapes.shape != (n, n):
             raise InputError(
@@ -194,58 +185,9 @@ class Building:
                 "give either the unit the mode shapes are mass-orthonormal to or the floor masses",
             )
         if mass_normalized_unit is not None:
-            if normalize:
-                raise InputError(
-                    "building.normalize",
-                    "normalisation needs building.masses; shapes orthonormal to a unit mass matrix define that matrix",
-                )
-            if not np.isfinite(mass_normalized_unit) or mass_normalized_unit <= 0:
-                raise InputError(
-                    "building.mass_normalized_unit",
-                    f"got {mass_normalized_unit!r} kg; expected a positive mass unit",
-                )
-            gram = shapes @ shapes.T
-            if np.linalg.cond(gram) > 1e12:
-                raise InputError(
-                    "building.mode_shapes", "the shapes are linearly dependent; expected n independent modes"
-                )
-            mass_matrix = mass_normalized_unit * np.linalg.inv(gram)
-            mass_matrix = 0.5 * (mass_matrix + mass_matrix.T)
-            shapes_si = shapes / np.sqrt(mass_normalized_unit)
+            mass_matrix, shapes_si = _unit_mass_matrix(shapes, mass_normalized_unit, normalize=normalize)
         else:
-            floor_masses = _vector(masses, "building.masses")
-            if floor_masses.size != n:
-                raise InputError("building.masses", f"got {floor_masses.size} values; expected {n}, one a floor")
-            if np.any(floor_masses <= 0):
-                bad = int(np.argmax(floor_masses <= 0))
-                raise InputError(f"building.masses[{bad}]", f"got {floor_masses[bad]:g}; expected > 0")
-            mass_matrix = np.diag(floor_masses)
-            modal_masses = np.einsum("ij,i,ij->j", shapes, floor_masses, shapes)
-            scaled = shapes / np.sqrt(modal_masses)
-            gram = scaled.T @ mass_matrix @ scaled
-            off_diagonal = np.max(np.abs(gram - np.diag(np.diag(gram))))
-            if off_diagonal > _ORTHONORMAL_TOLERANCE:
-                raise InputError(
-                    "building.mode_shapes",
-                    f"shapes are not orthogonal to building.masses: largest normalised"
-                    f" off-diagonal of Phi^T M Phi is {off_diagonal:.3g}; expected <="
-                    f" {_ORTHONORMAL_TOLERANCE}",
-                )
-            deviation = np.max(np.abs(modal_masses - 1.0))
-            if not normalize and deviation > _ORTHONORMAL_TOLERANCE:
-                raise InputError(
-                    "building.mode_shapes",
-                    f"shapes are not orthonormal to building.masses: modal masses"
-                    f" {np.array2string(modal_masses, precision=4)}, expected 1 within"
-                    f" {_ORTHONORMAL_TOLERANCE}; set building.normalize = true to scale them",
-                )
-            if normalize:
-                notes.append(
-                    "mode shapes scaled to unit modal mass (factors "
-                    + ", ".join(f"{1 / np.sqrt(m):.6g}" for m in modal_masses)
-                    + ")"
-                )
-            shapes_si = scaled
+            mass_matrix, shapes_si = _floor_mass_matrix(shapes, masses, normalize=normalize, notes=notes)
         omega = 2.0 * np.pi * freqs
         force_shapes = mass_matrix @ shapes_si
         stiffness_matrix = force_shapes @ np.diag(omega**2) @ force_shapes.T
@@ -460,3 +402,84 @@ def _classical_damping(
     force_shapes = mass @ shapes
     damping = force_shapes @ np.diag(2.0 * ratios * circular) @ force_shapes.T
     return 0.5 * (damping + damping.T)
+
+
+def _modal_frequencies(frequencies: Sequence[float]) -> NDArray[np.float64]:
+    """Natural frequencies [Hz], checked positive and strictly ascending."""
+    freqs = _vector(frequencies, "building.frequencies")
+    if np.any(freqs <= 0.0):
+        bad = int(np.argmax(freqs <= 0.0))
+        raise InputError(f"building.frequencies[{bad}]", f"got {freqs[bad]:g} Hz; expected > 0")
+    if np.any(np.diff(freqs) <= 0.0):
+        bad = int(np.argmax(np.diff(freqs) <= 0.0)) + 1
+        raise InputError(
+            f"building.frequencies[{bad}]",
+            f"got {freqs[bad]:g} Hz after {freqs[bad - 1]:g} Hz; expected strictly ascending",
+        )
+    return freqs
+
+
+def _unit_mass_matrix(
+    shapes: NDArray[np.float64], mass_normalized_unit: float, *, normalize: bool
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The mass matrix :math:`M = u (\\Phi \\Phi^T)^{-1}` [kg] of shapes orthonormal to the unit ``u`` [kg],
+    and the shapes in SI (orthonormal to M)."""
+    if normalize:
+        raise InputError(
+            "building.normalize",
+            "normalisation needs building.masses; shapes orthonormal to a unit mass matrix define that matrix",
+        )
+    if not np.isfinite(mass_normalized_unit) or mass_normalized_unit <= 0:
+        raise InputError(
+            "building.mass_normalized_unit",
+            f"got {mass_normalized_unit!r} kg; expected a positive mass unit",
+        )
+    gram = shapes @ shapes.T
+    if np.linalg.cond(gram) > 1e12:
+        raise InputError("building.mode_shapes", "the shapes are linearly dependent; expected n independent modes")
+    mass_matrix = mass_normalized_unit * np.linalg.inv(gram)
+    mass_matrix = 0.5 * (mass_matrix + mass_matrix.T)
+    shapes_si = shapes / np.sqrt(mass_normalized_unit)
+    return mass_matrix, shapes_si
+
+
+def _floor_mass_matrix(
+    shapes: NDArray[np.float64], masses: Sequence[float] | None, *, normalize: bool, notes: list[str]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The diagonal mass matrix of the floor ``masses`` [kg] and the shapes orthonormal to it (checked, or
+    scaled to unit modal mass with ``normalize``, said in ``notes``)."""
+    n = shapes.shape[0]
+    floor_masses = _vector(masses, "building.masses")
+    if floor_masses.size != n:
+        raise InputError("building.masses", f"got {floor_masses.size} values; expected {n}, one a floor")
+    if np.any(floor_masses <= 0):
+        bad = int(np.argmax(floor_masses <= 0))
+        raise InputError(f"building.masses[{bad}]", f"got {floor_masses[bad]:g}; expected > 0")
+    mass_matrix = np.diag(floor_masses)
+    modal_masses = np.einsum("ij,i,ij->j", shapes, floor_masses, shapes)
+    scaled = shapes / np.sqrt(modal_masses)
+    gram = scaled.T @ mass_matrix @ scaled
+    off_diagonal = np.max(np.abs(gram - np.diag(np.diag(gram))))
+    if off_diagonal > _ORTHONORMAL_TOLERANCE:
+        raise InputError(
+            "building.mode_shapes",
+            f"shapes are not orthogonal to building.masses: largest normalised"
+            f" off-diagonal of Phi^T M Phi is {off_diagonal:.3g}; expected <="
+            f" {_ORTHONORMAL_TOLERANCE}",
+        )
+    deviation = np.max(np.abs(modal_masses - 1.0))
+    if not normalize and deviation > _ORTHONORMAL_TOLERANCE:
+        raise InputError(
+            "building.mode_shapes",
+            f"shapes are not orthonormal to building.masses: modal masses"
+            f" {np.array2string(modal_masses, precision=4)}, expected 1 within"
+            f" {_ORTHONORMAL_TOLERANCE}; set building.normalize = true to scale them",
+        )
+    if normalize:
+        notes.append(
+            "mode shapes scaled to unit modal mass (factors "
+            + ", ".join(f"{1 / np.sqrt(m):.6g}" for m in modal_masses)
+            + ")"
+        )
+    shapes_si = scaled
+    return mass_matrix, shapes_si
