@@ -108,6 +108,31 @@ def _scaled_point(scale: float, reference: float, demand: MethodDemand, nrms_max
     )
 
 
+def _checked_inputs(
+    problem: Problem, command: Sequence[float] | None, scales: Sequence[float] | None, nrms_threshold: float
+) -> tuple[NDArray | None, list[float] | None]:
+    """The threshold, the scales and a given command checked before any work: the command's samples [m]
+    (None without one) and the scales as floats [-]."""
+    if not (np.isfinite(nrms_threshold) and nrms_threshold > 0):
+        raise InputError("--threshold", f"got {nrms_threshold:g}; expected a positive NRMS")
+    if scales is not None:
+        scales = [float(s) for s in scales]
+        if not scales or any(not (np.isfinite(s) and s > 0) for s in scales):
+            raise InputError("--scales", f"got {', '.join(f'{s:g}' for s in scales)}; expected positive scales")
+    samples = None
+    if command is not None:
+        samples = np.asarray(command, dtype=float)
+        expected = problem.ground_motion.n_samples
+        shape = (expected,) if problem.n_shakers == 1 else (expected, problem.n_shakers)
+        if samples.shape != shape or not np.all(np.isfinite(samples)):
+            raise InputError(
+                "command",
+                f"got {samples.shape[0] if samples.ndim else 0} samples of {samples.shape[1:] or 1} command(s);"
+                f" expected {expected} finite samples of {problem.n_shakers} command(s) at the design steps [m]",
+            )
+    return samples, scales
+
+
 def check_capacity(
     problem: Problem,
     *,
@@ -143,23 +168,7 @@ def check_capacity(
     progress
         Called with a line of text at each stage.
     """
-    if not (np.isfinite(nrms_threshold) and nrms_threshold > 0):
-        raise InputError("--threshold", f"got {nrms_threshold:g}; expected a positive NRMS")
-    if scales is not None:
-        scales = [float(s) for s in scales]
-        if not scales or any(not (np.isfinite(s) and s > 0) for s in scales):
-            raise InputError("--scales", f"got {', '.join(f'{s:g}' for s in scales)}; expected positive scales")
-    samples = None
-    if command is not None:
-        samples = np.asarray(command, dtype=float)
-        expected = problem.ground_motion.n_samples
-        shape = (expected,) if problem.n_shakers == 1 else (expected, problem.n_shakers)
-        if samples.shape != shape or not np.all(np.isfinite(samples)):
-            raise InputError(
-                "command",
-                f"got {samples.shape[0] if samples.ndim else 0} samples of {samples.shape[1:] or 1} command(s);"
-                f" expected {expected} finite samples of {problem.n_shakers} command(s) at the design steps [m]",
-            )
+    samples, scales = _checked_inputs(problem, command, scales, nrms_threshold)
     check_solver(solver)
     say = progress or (lambda _line: None)
     say("demand of the paper's least-squares and transfer-function commands...")
