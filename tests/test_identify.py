@@ -12,7 +12,7 @@ import pytest
 from _modal_data import ambient_record, close_modes_building, forced_record, frame_building, shear_building
 
 from lsss_opt import Building, InputError
-from lsss_opt.identify import identify_ambient, identify_forced, mac_matrix
+from lsss_opt.identify import building_toml, identify_ambient, identify_forced, mac_matrix
 
 
 def _match(result, building: Building, *, below: float, modes=None):
@@ -102,7 +102,7 @@ def test_ambient_without_masses_shapes_are_unscaled_and_n_modes_reported():
     assert np.allclose(np.max(np.abs(result.mode_shapes), axis=0), 1.0)
     assert result.n_modes == 3
     assert result.missing == ("mode 4 of 4",)
-    assert result.building_toml() is None
+    assert building_toml(result) is None
 
 
 # ------------------------------------------------------------------- forced

@@ -28,6 +28,7 @@ _EXPORTS: dict[str, str] = {
     "ForcedFit": "_frf",
     "FrequencyResponse": "_frf",
     "ModalIdentification": "_result",
+    "building_toml": "_output",
     "StabilityCriteria": "_stabilization",
     "StabilizationDiagram": "_stabilization",
     "identify": "_identify",
@@ -43,6 +44,7 @@ __all__ = [
     "ModalIdentification",
     "StabilityCriteria",
     "StabilizationDiagram",
+    "building_toml",
     "identify",
     "identify_ambient",
     "identify_forced",
@@ -55,6 +57,6 @@ __getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS)
 if TYPE_CHECKING:
     from ._frf import ForcedFit, FrequencyResponse
     from ._identify import identify, identify_ambient, identify_forced
-    from ._output import write_identification
+    from ._output import building_toml, write_identification
     from ._result import ModalIdentification
     from ._stabilization import StabilityCriteria, StabilizationDiagram, mac_matrix

@@ -10,10 +10,30 @@ from ..errors import InputError
 from ._report import identification_figures, identification_html
 from ._result import ModalIdentification
 
-__all__ = ["IDENTIFY_OUTPUTS", "write_identification"]
+__all__ = ["IDENTIFY_OUTPUTS", "building_toml", "write_identification"]
 
 #: Every file an identification writes in its folder; a run removes those it does not write.
 IDENTIFY_OUTPUTS = ("building.toml", "identification.json", "report.html")
+
+
+def building_toml(result: ModalIdentification) -> str | None:
+    """building.toml text: a complete ``[building]`` table, or None (see :meth:`ModalIdentification.building_table`)."""
+    table = result.building_table()
+    if table is None:
+        return None
+    rows = ",\n    ".join("[" + ", ".join(f"{v:.10g}" for v in row) + "]" for row in table["mode_shapes"])
+    lines = [
+        f"# Identified ({result.kind} test) by lsss-opt identify from floors {', '.join(result.floors)}.",
+        '# Use it in a problem file as  [building]  from = "<this file>".',
+        "[building]",
+        'model = "modal"',
+        "frequencies = [" + ", ".join(f"{f:.10g}" for f in table["frequencies"]) + "]  # Hz",
+        "# One row a floor, bottom to roof; one column a mode; Phi^T M Phi = I with M in kg.",
+        f"mode_shapes = [\n    {rows},\n]",
+        "damping = [" + ", ".join(f"{z:.10g}" for z in table["damping"]) + "]",
+        'mass_normalized_unit = "kg"',
+    ]
+    return "\n".join(lines) + "\n"
 
 
 def write_identification(result: ModalIdentification, out: str | Path, *, source: str = "") -> list[Path]:
@@ -30,7 +50,7 @@ def write_identification(result: ModalIdentification, out: str | Path, *, source
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
         raise InputError("out", f"{str(folder)!r} exists and is not a folder")
-    toml = result.building_toml()
+    toml = building_toml(result)
     data = result.to_dict()
     if toml is None:
         reason = (

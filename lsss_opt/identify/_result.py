@@ -153,22 +153,3 @@ class ModalIdentification:
             "damping": self.damping_ratios.tolist(),
             "mass_normalized_unit": "kg",
         }
-
-    def building_toml(self) -> str | None:
-        """building.toml text: a complete ``[building]`` table, or None (see :meth:`building_table`)."""
-        table = self.building_table()
-        if table is None:
-            return None
-        rows = ",\n    ".join("[" + ", ".join(f"{v:.10g}" for v in row) + "]" for row in table["mode_shapes"])
-        lines = [
-            f"# Identified ({self.kind} test) by lsss-opt identify from floors {', '.join(self.floors)}.",
-            '# Use it in a problem file as  [building]  from = "<this file>".',
-            "[building]",
-            'model = "modal"',
-            "frequencies = [" + ", ".join(f"{f:.10g}" for f in table["frequencies"]) + "]  # Hz",
-            "# One row a floor, bottom to roof; one column a mode; Phi^T M Phi = I with M in kg.",
-            f"mode_shapes = [\n    {rows},\n]",
-            "damping = [" + ", ".join(f"{z:.10g}" for z in table["damping"]) + "]",
-            'mass_normalized_unit = "kg"',
-        ]
-        return "\n".join(lines) + "\n"
