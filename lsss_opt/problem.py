@@ -13,6 +13,8 @@ Keys and their meanings (paths are relative to the file)::
     # shear:    story_masses, mass_unit, story_stiffnesses, stiffness_unit, damping
     # matrices: mass, mass_unit, stiffness, stiffness_unit, and damping (ratio(s))
     #           or damping_matrix with damping_unit
+    # any model (or beside from): story_heights = "3.5 m" or ["4 m", "3.5 m", ...] (one a story,
+    #           bottom first), needed by [limits] story_drift_ratio
     [ground_motion]
     file, format = "at2" | "two-column" | "single-column" | "csv", unit, scale,
     time_step (single-column), columns (csv), name
@@ -42,6 +44,9 @@ Keys and their meanings (paths are relative to the file)::
                                   # plant (2 ms valve delay, moving mass +/-2 %, ...) would exceed it
     [design.weights]              # dimensionless, one value or one a floor
     displacement = 1.0, velocity = 0.0, acceleration = 0.0, drift = 0.0, base_shear = 0.0
+    [limits]                      # optional building-side limits, held like the shaker's (lsss_opt.limits)
+    story_drift_ratio = 0.002     # |x_i - x_{i-1}| / h_i of every story [-] (or a list, one a story)
+    floor_acceleration = "0.3 g"  # absolute floor acceleration of every floor (or a list, one a floor)
     [design.uncertainty]          # optional: a robust design over a set of models (lsss_opt._uncertainty)
     stiffness = [0.9, 1.1], damping = [0.03, 0.08], bulk_modulus = [0.75, 1.25], flow_gain = [0.9, 1.1],
     moving_mass = [0.98, 1.02], delay = ["0 ms", "5 ms"], scenarios = "vertices" | 8, seed = 0,
@@ -52,7 +57,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -62,6 +67,7 @@ from ._floors import check_one_shaker_a_floor
 from .building import Building
 from .errors import InputError
 from .ground_motion import GroundMotion, load_record
+from .limits import LimitSettings, parse_limits, parse_story_heights
 from .shaker import Shaker
 from .units import to_si, unit_factor
 
@@ -236,6 +242,9 @@ class Problem:
     other_shakers : tuple of (Shaker, int)
         Shakers 2..k and their floors (1-based), from ``[[shakers]]``; empty for
         one shaker. :attr:`shakers` and :attr:`shaker_floors` list all of them.
+    limits : LimitSettings
+        The building-side limits of ``[limits]`` and the story heights [m] of
+        ``[building] story_heights`` (:mod:`lsss_opt.limits`).
     """
 
     title: str
@@ -248,6 +257,7 @@ class Problem:
     source: Path | None = None
     scale: float = 1.0
     other_shakers: tuple[tuple[Shaker, int], ...] = ()
+    limits: LimitSettings = field(default_factory=LimitSettings)
 
     @property
     def shakers(self) -> tuple[Shaker, ...]:
@@ -327,14 +337,18 @@ def read_toml(path: str | Path, *, field: str) -> dict[str, Any]:
 
 def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Path | None = None) -> Problem:
     """A :class:`Problem` from an already-parsed mapping (see :func:`load_problem`)."""
-    _known(data, "", {"title", "building", "ground_motion", "shaker", "shakers", "design"})
+    _known(data, "", {"title", "building", "ground_motion", "shaker", "shakers", "design", "limits"})
     if "shaker" in data and "shakers" in data:
         raise InputError("shakers", "given together with [shaker]; expected [shaker] for one shaker or [[shakers]]")
     for section in ("building", "ground_motion", "shaker" if "shakers" not in data else "shakers", "design"):
         if section == "shakers" or isinstance(data.get(section), Mapping):
             continue
         raise InputError(section, f"missing [{section}] table" + (" (or [[shakers]])" if section == "shaker" else ""))
-    building = building_from_mapping(data["building"], base_dir=base_dir)
+    building_table = dict(data["building"])
+    heights_value = building_table.pop("story_heights", None)
+    building = building_from_mapping(building_table, base_dir=base_dir)
+    heights = () if heights_value is None else parse_story_heights(heights_value, building.n_floors)
+    limits = parse_limits(data.get("limits", {}), heights, building.n_floors)
     design = _design(data["design"], building.n_floors)
     if "shakers" in data:
         placements = _shakers(data["shakers"], building)
@@ -359,6 +373,7 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         source=source,
         scale=float(data["ground_motion"].get("scale", 1.0)),
         other_shakers=others,
+        limits=limits,
     )
 
 

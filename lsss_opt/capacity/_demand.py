@@ -84,6 +84,7 @@ def _play(
         fine_factor=problem.design.fine_factor,
         post_roll=problem.design.post_roll,
         pade_order=problem.design.pade_order,
+        limits=problem.limits,
     )
     binding = max(verification.utilization, key=verification.utilization.get)
     largest = verification.utilization[binding]

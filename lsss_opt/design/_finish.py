@@ -123,12 +123,14 @@ def finish(
         fine_factor=problem.design.fine_factor,
         post_roll=problem.design.post_roll,
         pade_order=problem.design.pade_order,
+        limits=problem.limits,
     )
     base_states, base_a = base_response(problem, ground)
     base_x = base_states[:, :n]
     verify_time = time.perf_counter() - verify_start
     nrms = floor_errors(base_x[1:], verification.displacement[1:], base_a[1:], verification.acceleration[1:])
-    active = active_intervals(design_qp, predicted, times, amplitude) if design_qp.design_limits else ()
+    limited = {**predicted, **_limited_outputs(model, states, inputs, predicted)}
+    active = active_intervals(design_qp, limited, times, amplitude) if design_qp.design_limits else ()
     status, message = _verdict(problem, result, checked, command, verification)
     say(message)
     return CommandDesign(
@@ -216,6 +218,21 @@ def _predicted(
     rows_a = [model.output_names.index(f"a{i + 1}") for i in range(n)]
     nrms = floor_errors(reference[1:, :n], outputs[1:, rows_x], reference[1:, 2 * n :], outputs[1:, rows_a])
     return predicted, nrms, problem.ground_motion.acceleration
+
+
+def _limited_outputs(
+    model: DesignModel,
+    states: NDArray[np.float64],
+    inputs: NDArray[np.float64],
+    predicted: dict[str, NDArray[np.float64]],
+) -> dict[str, NDArray[np.float64]]:
+    """The design model's limited outputs not among ``predicted`` (the building's) at the samples [SI]."""
+    values = {}
+    for name in model.limit_outputs:
+        if name not in predicted:
+            row, d = model.rows(name)
+            values[name] = states @ row + (inputs * d[0] if inputs.ndim == 1 else inputs @ d)
+    return values
 
 
 def _verdict(

@@ -204,6 +204,7 @@ def predict(
         post_roll=problem.design.post_roll,
         pade_order=problem.design.pade_order,
         offsets=dict(observed.limit_error),
+        limits=problem.limits,
     )
     predicted_x = verification.displacement.copy()
     predicted_a = verification.acceleration.copy()

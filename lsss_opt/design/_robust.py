@@ -409,6 +409,7 @@ def _finish(
             fine_factor=problem.design.fine_factor,
             post_roll=problem.design.post_roll,
             pade_order=problem.design.pade_order,
+            limits=problem.limits,
         )
         base_states, base_a = base_response(scenario_problem, ground)
         nrms = floor_errors(

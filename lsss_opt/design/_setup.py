@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._signals import shaker_suffix
+from ..limits import capacities
 from ..model import DesignModel
 from ..problem import Problem
 from ._qp import DesignQP
@@ -137,12 +137,9 @@ def available_memory() -> int:
 
 
 def shaker_capacities(problem: Problem) -> dict[str, float]:
-    """Capacity of each limited output (``stroke``, ``force``, ``flow``; ``stroke1``, ... with several shakers)."""
-    capacities = {}
-    for index, shaker in enumerate(problem.shakers):
-        tag = shaker_suffix(index, problem.n_shakers)
-        capacities.update({f"stroke{tag}": shaker.stroke, f"force{tag}": shaker.force, f"flow{tag}": shaker.flow})
-    return capacities
+    """Capacity of each limited output [SI] (``stroke``, ``force``, ``flow``; ``stroke1``, ... with several
+    shakers; then ``drift_ratio<i>``, ``a<i>`` where ``[limits]`` sets them): :func:`lsss_opt.limits.capacities`."""
+    return capacities(problem.shakers, problem.limits, problem.building.n_floors)
 
 
 def limit_arguments(

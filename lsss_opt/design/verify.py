@@ -5,7 +5,9 @@ interpolated, through the continuous coupled shaker-building model
 (:func:`lsss_opt.csi.coupled_model`), integrated by :func:`scipy.signal.lsim`
 on a grid ``fine_factor`` times finer than the design step and continued for a
 post-roll after the command ends (holding it at its last value). Peaks of
-stroke, force and flow are recomputed there. None of this shares code with the
+stroke, force and flow, and of the building-side limits a problem sets (each
+story's drift ratio from the floor displacements, each floor's acceleration;
+:mod:`lsss_opt.limits`), are recomputed there. None of this shares code with the
 QP builder or its discretisation.
 """
 
@@ -22,20 +24,10 @@ from .._signals import shaker_suffix
 from ..building import Building
 from ..csi import coupled_model
 from ..errors import InputError
+from ..limits import LIMIT_KEYS, SHAKER_KINDS, LimitSettings, building_traces, capacities, limit_key
 from ..shaker import Shaker
 
 __all__ = ["LIMIT_KEYS", "Verification", "fine_grid", "limit_key", "verify_command"]
-
-#: Output name in the coupled model -> key in reports.
-LIMIT_KEYS = {"stroke": "stroke_m", "force": "force_n", "flow": "flow_m3_s"}
-
-
-def limit_key(output: str) -> str:
-    """Report key of a limited output: ``stroke`` -> ``stroke_m`` (one shaker),
-    ``stroke2`` -> ``shaker2.stroke_m`` (several)."""
-    base = output.rstrip("0123456789")
-    number = output[len(base) :]
-    return LIMIT_KEYS[base] if not number else f"shaker{number}.{LIMIT_KEYS[base]}"
 
 
 #: Relative tolerance of the peak-within-limit check.
@@ -50,7 +42,9 @@ class Verification:
     ----------
     limits : dict
         Capacities ``stroke_m`` [m], ``force_n`` [N], ``flow_m3_s`` [m^3/s]; with
-        several shakers one set a shaker, keyed ``shaker1.stroke_m``, ...
+        several shakers one set a shaker, keyed ``shaker1.stroke_m``, ...; then the
+        building's where set: ``story1.drift_ratio`` [-], ``floor1.acceleration_m_s2``
+        [m/s^2], ... (:mod:`lsss_opt.limits`).
     peaks : dict
         Largest magnitude of each on the fine grid, same keys and units.
     peak_times : dict
@@ -102,6 +96,7 @@ def verify_command(
     post_roll: float = 2.0,
     pade_order: int = 4,
     offsets: Mapping[str, ArrayLike] | None = None,
+    limits: LimitSettings | None = None,
 ) -> Verification:
     """Play a displacement command through the continuous coupled model.
 
@@ -128,6 +123,10 @@ def verify_command(
         taken (linearly interpolated between samples, zero in the post-roll),
         and included in the returned traces: a measured run's model error, so
         the peaks are those predicted for the plant (iterating on trial runs).
+    limits
+        The building-side limits and story heights [m] (a problem's ``limits``): each
+        story's drift ratio :math:`(x_i - x_{i-1}) / h_i` and each floor's absolute
+        acceleration (the ground still) are checked on the fine grid too.
     """
     shakers = (shaker,) if isinstance(shaker, Shaker) else tuple(shaker)
     count = len(shakers)
@@ -147,26 +146,27 @@ def verify_command(
     _, outputs, _ = signal.lsim(model.state_space(), fine_command, fine_time, interp=True)
     outputs = np.atleast_2d(outputs)
     tags = [shaker_suffix(index, count) for index in range(count)]
-    limits: dict[str, float] = {}
-    for tag, one in zip(tags, shakers, strict=True):
-        for name, capacity in (("stroke", one.stroke), ("force", one.force), ("flow", one.flow)):
-            limits[limit_key(name + tag)] = capacity
-    peaks: dict[str, float] = {}
-    peak_times: dict[str, float] = {}
-    added = _fine_offsets(offsets, sample_time, fine_time, [name + tag for tag in tags for name in LIMIT_KEYS])
+    n = building.n_floors
+    capacity = capacities(shakers, limits, n)
+    shaker_outputs = [kind.output(index, count) for index in range(count) for kind in SHAKER_KINDS]
+    added = _fine_offsets(offsets, sample_time, fine_time, shaker_outputs)
     for name in added:
         outputs[:, model.output(name)] += added[name]
-    for tag in tags:
-        for name in LIMIT_KEYS:
-            key = limit_key(name + tag)
-            trace = np.abs(outputs[:, model.output(name + tag)])
-            index = int(np.argmax(trace))
-            peaks[key] = float(trace[index])
-            peak_times[key] = float(fine_time[index])
-    utilization = {key: peaks[key] / limits[key] for key in limits}
-    within = all(peaks[key] <= limits[key] * (1 + PEAK_TOLERANCE) for key in limits)
+    traces = {name: outputs[:, model.output(name)] for name in shaker_outputs}
+    floors_x = outputs[:, [model.output(f"x{i + 1}") for i in range(n)]]
+    floors_a = outputs[:, [model.output(f"a{i + 1}") for i in range(n)]]
+    traces.update(building_traces(floors_x, floors_a, limits))
+    peaks: dict[str, float] = {}
+    peak_times: dict[str, float] = {}
+    for name, values in traces.items():
+        trace = np.abs(values)
+        index = int(np.argmax(trace))
+        peaks[limit_key(name)] = float(trace[index])
+        peak_times[limit_key(name)] = float(fine_time[index])
+    limit_values = {limit_key(name): value for name, value in capacity.items()}
+    utilization = {key: peaks[key] / limit_values[key] for key in limit_values}
+    within = all(peaks[key] <= limit_values[key] * (1 + PEAK_TOLERANCE) for key in limit_values)
     at_samples = outputs[: (n_samples - 1) * fine_factor + 1 : fine_factor]
-    n = building.n_floors
     last_second = fine_time >= fine_time[-1] - 1.0
     residual = {}
     for tag in tags:
@@ -179,7 +179,7 @@ def verify_command(
         return at_samples[:, rows[0]] if count == 1 else at_samples[:, rows]
 
     return Verification(
-        limits=limits,
+        limits=limit_values,
         peaks=peaks,
         peak_times=peak_times,
         utilization=utilization,

@@ -28,6 +28,8 @@ from .._signals import NamedSignals, shaker_suffix
 from ..building import Building
 from ..csi import coupled_model
 from ..discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
+from ..limits import LIMIT_OUTPUTS, LimitSettings
+from ..limits import limit_outputs as _limit_outputs
 from ..problem import Problem
 
 __all__ = [
@@ -42,13 +44,10 @@ __all__ = [
     "shaker_load",
 ]
 
-#: The limited outputs of one shaker (several: ``stroke1, force1, flow1, stroke2, ...``).
-LIMIT_OUTPUTS = ("stroke", "force", "flow")
-
 
 def limit_outputs(n_shakers: int) -> tuple[str, ...]:
-    """Names of the limited outputs, shaker by shaker."""
-    return tuple(f"{name}{shaker_suffix(i, n_shakers)}" for i in range(n_shakers) for name in LIMIT_OUTPUTS)
+    """Names of the shakers' limited outputs, shaker by shaker (the table's, :mod:`lsss_opt.limits`)."""
+    return _limit_outputs(n_shakers)
 
 
 @dataclass(frozen=True)
@@ -87,6 +86,9 @@ class DesignModel(NamedSignals):
         Each shaker's floor, 1-based, in input order.
     n_floors : int
         Floors of the building.
+    limits : LimitSettings or None
+        The problem's building-side limits (:mod:`lsss_opt.limits`): their outputs
+        (``drift_ratio<i>`` among the outputs, ``a<i>``) are limited too.
     """
 
     kind: str
@@ -103,6 +105,7 @@ class DesignModel(NamedSignals):
     input_names: tuple[str, ...] = ()
     shaker_floors: tuple[int, ...] = ()
     n_floors: int = 0
+    limits: LimitSettings | None = None
 
     @property
     def n_inputs(self) -> int:
@@ -121,8 +124,9 @@ class DesignModel(NamedSignals):
 
     @property
     def limit_outputs(self) -> tuple[str, ...]:
-        """The limited outputs, shaker by shaker (``stroke``, ``force``, ``flow``; numbered for several)."""
-        return limit_outputs(self.n_shakers)
+        """The limited outputs, shaker by shaker (``stroke``, ``force``, ``flow``; numbered for several),
+        then the building's (``drift_ratio1``, ..., ``a1``, ...) where the problem sets them."""
+        return _limit_outputs(self.n_shakers, self.limits, self.n_floors)
 
     def shaker_tag(self, index: int) -> str:
         """What shaker ``index`` (0-based) appends to its signal names."""
@@ -184,6 +188,27 @@ def _floor_rows(building: Building, a_struct: NDArray[np.float64], b_struct: NDA
     return names, c_rows, d_rows
 
 
+def _with_drift_ratios(
+    problem: Problem, names: list[str], c: NDArray[np.float64], d: NDArray[np.float64]
+) -> tuple[list[str], NDArray[np.float64], NDArray[np.float64]]:
+    """The outputs with each story's drift ratio :math:`(x_i - x_{i-1}) / h_i` [-] appended
+    (``drift_ratio<i>``) when ``[limits] story_drift_ratio`` asks for them."""
+    if problem.limits.story_drift_ratio is None:
+        return names, c, d
+    heights = problem.limits.story_heights
+    extra_c, extra_d = [], []
+    for i in range(problem.building.n_floors):
+        above = names.index(f"x{i + 1}")
+        row_c, row_d = c[above].copy(), d[above].copy()
+        if i > 0:
+            below = names.index(f"x{i}")
+            row_c, row_d = row_c - c[below], row_d - d[below]
+        extra_c.append(row_c / heights[i])
+        extra_d.append(row_d / heights[i])
+    ratios = [f"drift_ratio{i + 1}" for i in range(problem.building.n_floors)]
+    return [*names, *ratios], np.vstack([c, extra_c]), np.vstack([d, extra_d])
+
+
 def build_design_model(problem: Problem) -> DesignModel:
     """The design model the problem's ``[design]`` table asks for."""
     settings = problem.design
@@ -209,6 +234,7 @@ def _coupled_model(problem: Problem) -> DesignModel:
     commands = [f"command{shaker_suffix(index, k)}" for index in range(k)]
     c = np.vstack([model.c[rows], np.zeros((k, model.a.shape[0]))])
     d = np.vstack([model.d[rows], np.eye(k)])
+    names, c, d = _with_drift_ratios(problem, [*keep, *commands], c, d)
     notes = ["coupled shaker-building model (Eqs. 2, 30-33), first-order hold on x_c"]
     if k > 1:
         notes.append(f"{k} shakers on floors {', '.join(map(str, problem.shaker_floors))}, one command each")
@@ -221,7 +247,7 @@ def _coupled_model(problem: Problem) -> DesignModel:
         continuous=(model.a, model.b),
         output_matrix=c,
         feedthrough=d,
-        output_names=(*keep, *commands),
+        output_names=tuple(names),
         state_scales=model.state_scales,
         input_scale=float(strokes[0]) if k == 1 else strokes,
         input_name="x_c [m]",
@@ -230,6 +256,7 @@ def _coupled_model(problem: Problem) -> DesignModel:
         input_names=model.input_names,
         shaker_floors=problem.shaker_floors,
         n_floors=problem.building.n_floors,
+        limits=problem.limits,
     )
 
 
@@ -301,12 +328,13 @@ def perfect_actuation_model(problem: Problem) -> DesignModel:
         state_names += [f"x_sa{tag}", f"v_sa{tag}"]
         scales.append(np.array([shaker.stroke, shaker.flow / shaker.piston_area]))
     accelerations = np.array([s.force / s.moving_mass for s in problem.shakers])
+    names, c, d = _with_drift_ratios(problem, names, np.array(c_rows), np.array(d_rows).reshape(len(names), k))
     return DesignModel(
         kind="perfect",
         system=exact_discretization(a, b, dt, hold="foh"),
         continuous=(a, b),
-        output_matrix=np.array(c_rows),
-        feedthrough=np.array(d_rows).reshape(len(names), k),
+        output_matrix=c,
+        feedthrough=d,
         output_names=tuple(names),
         state_scales=np.concatenate(scales),
         input_scale=float(accelerations[0]) if k == 1 else accelerations,
@@ -319,6 +347,7 @@ def perfect_actuation_model(problem: Problem) -> DesignModel:
         input_names=tuple(f"xdd_sa{shaker_suffix(i, k)}" for i in range(k)),
         shaker_floors=problem.shaker_floors,
         n_floors=n,
+        limits=problem.limits,
     )
 
 
