@@ -7,6 +7,8 @@ import base64
 import html
 from collections.abc import Iterable, Sequence
 
+from .limits import LIMIT_KINDS, kind_of_key, split_key
+
 __all__ = [
     "LIMIT_NAMES",
     "STYLE",
@@ -14,6 +16,7 @@ __all__ = [
     "floor_nrms_table",
     "limit_header",
     "limit_text",
+    "limit_unit",
     "limit_value",
     "response_name",
     "shakers_text",
@@ -37,11 +40,9 @@ figcaption { color: #555; font-size: 0.88em; }
 .note { color: #555; font-size: 0.88em; }
 """
 
-#: Limit key -> (name, display unit, factor from SI to that unit).
+#: Limit key -> (name, display unit, factor from SI to that unit): the table's (:mod:`lsss_opt.limits`).
 LIMIT_NAMES: dict[str, tuple[str, str, float]] = {
-    "stroke_m": ("stroke", "m", 1.0),
-    "force_n": ("force", "kN", 1e-3),
-    "flow_m3_s": ("flow", "lpm", 60000.0),
+    kind.key: (kind.word, kind.display_unit, kind.display_factor) for kind in LIMIT_KINDS
 }
 
 
@@ -59,32 +60,36 @@ def shakers_text(problem, *, limits_word: str) -> str:
 
 
 def split_shaker(key: str) -> tuple[str, str]:
-    """``("shaker 2 ", "stroke_m")`` for ``"shaker2.stroke_m"`` (several shakers), ``("", key)`` otherwise."""
-    prefix, dot, base = key.partition(".")
-    if dot and prefix.startswith("shaker") and prefix[6:].isdigit():
-        return f"shaker {prefix[6:]} ", base
-    return "", key
+    """``("shaker 2 ", "stroke_m")`` for ``"shaker2.stroke_m"`` (several shakers; ``"story 1 "`` for a story's
+    limit), ``("", key)`` otherwise (:func:`lsss_opt.limits.split_key`)."""
+    return split_key(key)
 
 
 def limit_header(key: str) -> str:
     """``"stroke [m]"`` for ``"stroke_m"``, ``"shaker 2 stroke [m]"`` for ``"shaker2.stroke_m"``."""
-    prefix, base = split_shaker(key)
+    prefix, base = split_key(key)
     name, unit, _ = LIMIT_NAMES[base]
     return f"{prefix}{name} [{unit}]"
 
 
 def limit_value(key: str, value: float) -> float:
-    """An SI value of a limit quantity in its display unit (kN, lpm)."""
-    return value * LIMIT_NAMES[split_shaker(key)[1]][2]
+    """An SI value of a limit quantity in its display unit (kN, lpm, g)."""
+    return value * kind_of_key(key).display_factor
 
 
-#: Digits a limit quantity is shown with in its display unit: mm, 0.1 kN, 1 lpm.
-LIMIT_DIGITS = {"stroke_m": ".3f", "force_n": ".1f", "flow_m3_s": ".0f"}
+#: Digits a limit quantity is shown with in its display unit: mm, 0.1 kN, 1 lpm, ...
+LIMIT_DIGITS = {kind.key: kind.digits for kind in LIMIT_KINDS}
+
+
+def limit_unit(key: str) -> str:
+    """A limit quantity's display unit after a value (``" kN"``; nothing for a ratio)."""
+    unit = kind_of_key(key).display_unit
+    return "" if unit == "-" else f" {unit}"
 
 
 def limit_text(key: str, value: float) -> str:
     """An SI value of a limit quantity as shown in tables: ``0.373``, ``65.4``, ``222``."""
-    return format(limit_value(key, value), LIMIT_DIGITS[split_shaker(key)[1]])
+    return format(limit_value(key, value), kind_of_key(key).digits)
 
 
 def response_name(key: str) -> str:

@@ -89,17 +89,24 @@ class NamedSignals:
 
 def nest_per_shaker(values: Mapping[str, Any]) -> dict[str, Any]:
     """``{"shaker1": {"stroke_m": ...}, ...}`` from ``{"shaker1.stroke_m": ...}`` (several shakers, as
-    ``design.json`` and ``capacity.json`` key them); one shaker's flat keys unchanged."""
-    if not any(key.startswith("shaker") and "." in key for key in values):
+    ``design.json`` and ``capacity.json`` key them; a story's or floor's limit likewise,
+    ``{"story1": {"drift_ratio": ...}}``); one shaker's flat keys unchanged."""
+    if not any(_owned(key) for key in values):
         return dict(values)
     nested: dict[str, Any] = {}
     for key, value in values.items():
         owner, dot, base = key.partition(".")
-        if dot:
+        if dot and _owned(key):
             nested.setdefault(owner, {})[base] = value
         else:
             nested[key] = value
     return nested
+
+
+def _owned(key: str) -> bool:
+    """Whether a key names its owner: ``shaker2.stroke_m``, ``story1.drift_ratio``, ``floor3.acceleration_m_s2``."""
+    owner, dot, _ = key.partition(".")
+    return bool(dot) and owner.rstrip("0123456789") in ("shaker", "story", "floor") and owner[-1:].isdigit()
 
 
 def shaker_suffix(index: int, count: int) -> str:

@@ -50,6 +50,7 @@ __all__ = [
     "kind_of_output",
     "limit_key",
     "limit_outputs",
+    "limit_row",
     "limit_word",
     "output_of_key",
     "parse_limits",
@@ -248,6 +249,23 @@ def limit_word(key: str, *, long: bool = False) -> str:
     prefix, base = split_key(key)
     kind = _BY_KEY[base]
     return prefix + (kind.long_word if long else kind.word)
+
+
+def limit_row(
+    name: str, row_of: Any, settings: LimitSettings | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(C_row, D_row)`` of a limited output from a model's ``row_of(output)``: its own row, or for
+    story i's drift ratio :math:`(x_i - x_{i-1}) / h_i` from the floors' rows (:math:`x_0 = 0`)."""
+    kind = kind_of_output(name)
+    if kind.name != "drift_ratio":
+        return row_of(name)
+    story = int(name[len(kind.name) :])
+    c_row, d_row = (np.array(value, dtype=float) for value in row_of(f"x{story}"))
+    if story > 1:
+        c_below, d_below = row_of(f"x{story - 1}")
+        c_row, d_row = c_row - c_below, d_row - d_below
+    height = settings.story_heights[story - 1]  # type: ignore[union-attr]
+    return c_row / height, d_row / height
 
 
 def building_traces(

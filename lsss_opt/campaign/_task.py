@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import LsssError
+from ..limits import limit_word
 from ._file import CampaignCase, CheckSettings
 
 __all__ = ["COLUMNS", "error_row", "run_case"]
@@ -30,7 +31,6 @@ COLUMNS = (
 #: Row statuses.
 REPRODUCIBLE, NOT_REPRODUCIBLE, ERROR = "reproducible", "not reproducible", "error"
 
-_LIMIT_WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "flow"}
 
 # A deterministic failure (bad numbers, a solver's refusal) is the case's result: retrying cannot
 # change it. Anything else (a worker out of memory, a lost file handle) propagates, so that Dask
@@ -39,9 +39,9 @@ _CASE_ERRORS = (LsssError, ValueError, ArithmeticError, np.linalg.LinAlgError)
 
 
 def _limit_word(key: str) -> str:
-    """``stroke`` for ``stroke_m``; ``shaker2 stroke`` for ``shaker2.stroke_m`` (several shakers)."""
-    owner, dot, base = key.partition(".")
-    return f"{owner} {_LIMIT_WORDS[base]}" if dot else _LIMIT_WORDS[key]
+    """``stroke`` for ``stroke_m``; ``shaker 2 stroke`` for ``shaker2.stroke_m`` (several shakers); ``story 1 drift
+    ratio`` for ``story1.drift_ratio`` (the table's words, :mod:`lsss_opt.limits`)."""
+    return limit_word(key)
 
 
 def error_row(case: CampaignCase, message: str, seconds: float | None = None) -> dict[str, Any]:

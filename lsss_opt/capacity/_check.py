@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from .._signals import nest_per_shaker
 from ..design import ActiveInterval, CommandDesign, DesignStatus, Verification, design_command
 from ..errors import InputError
+from ..limits import capacities, limit_key
 from ..metrics import floor_errors
 from ..model import base_response
 from ..problem import Problem
@@ -46,16 +47,7 @@ def _command_nrms(problem: Problem, verification: Verification) -> tuple[dict[st
 
 
 def _on_limit(verification: Verification) -> tuple[ActiveInterval, ...]:
-    traces = {}
-    for key, values in (
-        ("stroke_m", verification.stroke),
-        ("force_n", verification.force),
-        ("flow_m3_s", verification.flow),
-    ):
-        if values.ndim == 1:
-            traces[key] = values
-        else:  # several shakers: a column each
-            traces.update({f"shaker{i + 1}.{key}": column for i, column in enumerate(values.T)})
+    traces = verification.traces
     intervals = []
     for key, trace in traces.items():
         for side, sign in (("upper", 1.0), ("lower", -1.0)):
@@ -234,14 +226,10 @@ def check_capacity(
 
 
 def _limits(problem: Problem) -> dict[str, float]:
-    """Capacities by report key: ``stroke_m``, ... (one shaker), ``shaker1.stroke_m``, ... (several)."""
-    limits = {}
-    for index, shaker in enumerate(problem.shakers):
-        prefix = "" if problem.n_shakers == 1 else f"shaker{index + 1}."
-        limits.update(
-            {f"{prefix}stroke_m": shaker.stroke, f"{prefix}force_n": shaker.force, f"{prefix}flow_m3_s": shaker.flow}
-        )
-    return limits
+    """Capacities by report key: ``stroke_m``, ... (one shaker), ``shaker1.stroke_m``, ... (several), then
+    the building's (``story1.drift_ratio``, ...) where ``[limits]`` sets them (:mod:`lsss_opt.limits`)."""
+    values = capacities(problem.shakers, problem.limits, problem.building.n_floors)
+    return {limit_key(name): value for name, value in values.items()}
 
 
 def _given_curve(

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .._html import limit_text, split_shaker
+from .._html import limit_text, limit_unit, split_shaker
 from ..design import CommandDesign
+from ..limits import LIMIT_KINDS
+from ..limits import limit_word as _limit_word
 from ..problem import Problem
 from ._demand import MethodDemand
 
@@ -15,20 +17,19 @@ if TYPE_CHECKING:
 
 __all__ = ["LIMIT_WORDS", "limit_word", "peak_text", "shaker_demand_lines", "summary_lines"]
 
-LIMIT_WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "oil flow"}
-_UNITS = {"stroke_m": "m", "force_n": "kN", "flow_m3_s": "lpm"}
+#: Report key -> what the capacity report calls it (the table's, :mod:`lsss_opt.limits`).
+LIMIT_WORDS = {kind.key: kind.long_word for kind in LIMIT_KINDS}
 
 
 def limit_word(key: str) -> str:
-    """``"stroke"`` for ``"stroke_m"``, ``"shaker 2 stroke"`` for ``"shaker2.stroke_m"``."""
-    prefix, base = split_shaker(key)
-    return prefix + LIMIT_WORDS[base]
+    """``"stroke"`` for ``"stroke_m"``, ``"shaker 2 stroke"`` for ``"shaker2.stroke_m"``, ``"story 1 drift ratio"``."""
+    return _limit_word(key, long=True)
 
 
 def peak_text(key: str, peak: float, time: float, use: float | None = None) -> str:
     """``"stroke 0.362 m at 5.32 s (0.95 of capacity)"``."""
     share = "" if use is None else f" ({use:.2f} of capacity)"
-    return f"{limit_word(key)} {limit_text(key, peak)} {_UNITS[split_shaker(key)[1]]} at {time:.2f} s{share}"
+    return f"{limit_word(key)} {limit_text(key, peak)}{limit_unit(key)} at {time:.2f} s{share}"
 
 
 def _whose(key: str) -> str:

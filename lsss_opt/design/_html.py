@@ -11,16 +11,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._html import (
-    LIMIT_NAMES,
     STYLE,
     figure_html,
     floor_nrms_table,
     limit_header,
     limit_text,
+    limit_unit,
     shakers_text,
-    split_shaker,
     table_html,
 )
+from ..limits import limit_word
 from ._claims import headline, scenarios_html, sensitivity_html
 
 if TYPE_CHECKING:
@@ -35,8 +35,6 @@ DEFAULT_NRMS_THRESHOLD = 0.15
 #: record at all [-]: the error is half the target's RMS or more, and near 1 the shaker barely
 #: moves the building against the record's demand (a scale beyond its capacity).
 NOT_REPRODUCED_NRMS = 0.5
-
-_WORDS = {"stroke_m": "stroke", "force_n": "force", "flow_m3_s": "oil flow"}
 
 _TITLES = {
     "command.png": (
@@ -164,8 +162,7 @@ def _seconds(value: float) -> str:
 
 
 def _word(key: str) -> str:
-    prefix, base = split_shaker(key)
-    return prefix + _WORDS[base]
+    return limit_word(key, long=True)
 
 
 def _summary(design: CommandDesign, problem: Problem, nrms_threshold: float) -> list[str]:
@@ -181,7 +178,7 @@ def _summary(design: CommandDesign, problem: Problem, nrms_threshold: float) -> 
     keys = list(design.limits)
     if design.peaks:
         peaks = "; ".join(
-            f"{_word(k)} {limit_text(k, design.peaks[k])} {LIMIT_NAMES[split_shaker(k)[1]][1]}"
+            f"{_word(k)} {limit_text(k, design.peaks[k])}{limit_unit(k)}"
             f" at {design.peak_times[k]:.2f} s ({design.utilization[k]:.2f} of capacity)"
             for k in keys
         )

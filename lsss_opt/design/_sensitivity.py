@@ -41,9 +41,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._signals import nest_per_shaker, shaker_suffix
+from .._signals import nest_per_shaker
 from .._uncertainty import perturbed_building, perturbed_shaker
-from .verify import LIMIT_KEYS, fine_grid, limit_key
+from ..limits import capacities as limit_capacities
+from ..limits import limit_row
+from .verify import fine_grid, limit_key
 
 if TYPE_CHECKING:
     from ..problem import Problem
@@ -232,8 +234,9 @@ def replay_traces(
     from ..csi import coupled_model
 
     count = problem.n_shakers
-    names = [name + shaker_suffix(index, count) for index in range(count) for name in LIMIT_KEYS]
-    capacities = np.array([getattr(one, name) for one in problem.shakers for name in LIMIT_KEYS])
+    capacity = limit_capacities(problem.shakers, problem.limits, problem.building.n_floors)
+    names = list(capacity)
+    capacities = np.array(list(capacity.values()))
     settings = problem.design
     models = []
     for building, shakers in plants:
@@ -254,15 +257,23 @@ def replay_traces(
     # dense product of a 40-story building's 12 models (1,020 states) still took less (1.2 s against 2.1 s).
     group = [index for index, model in enumerate(models) if model is not None]
     if group:
-        rows = [[models[i].output(name) for name in names] for i in group]
+        rows = [[_row(models[i], name, problem) for name in names] for i in group]
         a = scipy.linalg.block_diag(*[models[i].a for i in group])
         b = np.vstack([models[i].b for i in group])
-        c = scipy.linalg.block_diag(*[models[i].c[index] for i, index in zip(group, rows, strict=True)])
-        d = np.vstack([models[i].d[index] for i, index in zip(group, rows, strict=True)])
+        c = scipy.linalg.block_diag(*[np.array([one[0] for one in index]) for index in rows])
+        d = np.vstack([np.array([one[1] for one in index]) for index in rows])
         _, outputs, _ = signal.lsim((a, b, c, d), fine_command, fine_time, interp=True)
         outputs = np.reshape(outputs, (fine_time.size, len(group), len(names)))
         traces[:, group, :] = outputs / capacities[None, None, :]
     return traces, [limit_key(name) for name in names]
+
+
+def _row(model: Any, name: str, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """A limited output's ``(C_row, D_row)`` in a coupled model (:func:`lsss_opt.limits.limit_row`)."""
+    def row_of(output: str) -> tuple[np.ndarray, np.ndarray]:
+        return model.c[model.output(output)], model.d[model.output(output)]
+
+    return limit_row(name, row_of, problem.limits)
 
 
 def plausible_sensitivity(problem: Problem, design: CommandDesign, *, guarded: bool = False) -> Sensitivity:

@@ -14,7 +14,7 @@ QP builder or its discretisation.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.signal as signal
@@ -67,6 +67,8 @@ class Verification:
         Largest |stroke| [m] and |moving-mass velocity| [m/s] over the post-roll's
         last second: how far from rest the shaker is once the command has ended
         (``shaker1.stroke_m``, ... with several).
+    traces : dict
+        Every limited output at the design samples (N+1,), by report key (as ``limits``) [SI].
     """
 
     limits: dict[str, float]
@@ -83,6 +85,7 @@ class Verification:
     force: NDArray[np.float64]
     flow: NDArray[np.float64]
     residual_motion: dict[str, float]
+    traces: dict[str, NDArray[np.float64]] = field(default_factory=dict)
 
 
 def verify_command(
@@ -193,6 +196,7 @@ def verify_command(
         force=trace_of("force"),
         flow=trace_of("flow"),
         residual_motion=residual,
+        traces={limit_key(name): values[::fine_factor][:n_samples] for name, values in traces.items()},
     )
 
 

@@ -28,7 +28,7 @@ from .._signals import NamedSignals, shaker_suffix
 from ..building import Building
 from ..csi import coupled_model
 from ..discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
-from ..limits import LIMIT_OUTPUTS, LimitSettings
+from ..limits import LIMIT_OUTPUTS, LimitSettings, limit_row
 from ..limits import limit_outputs as _limit_outputs
 from ..problem import Problem
 
@@ -195,16 +195,12 @@ def _with_drift_ratios(
     (``drift_ratio<i>``) when ``[limits] story_drift_ratio`` asks for them."""
     if problem.limits.story_drift_ratio is None:
         return names, c, d
-    heights = problem.limits.story_heights
-    extra_c, extra_d = [], []
-    for i in range(problem.building.n_floors):
-        above = names.index(f"x{i + 1}")
-        row_c, row_d = c[above].copy(), d[above].copy()
-        if i > 0:
-            below = names.index(f"x{i}")
-            row_c, row_d = row_c - c[below], row_d - d[below]
-        extra_c.append(row_c / heights[i])
-        extra_d.append(row_d / heights[i])
+    def row_of(output: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        index = names.index(output)
+        return c[index], d[index]
+
+    pairs = [limit_row(f"drift_ratio{i + 1}", row_of, problem.limits) for i in range(problem.building.n_floors)]
+    extra_c, extra_d = [pair[0] for pair in pairs], [pair[1] for pair in pairs]
     ratios = [f"drift_ratio{i + 1}" for i in range(problem.building.n_floors)]
     return [*names, *ratios], np.vstack([c, extra_c]), np.vstack([d, extra_d])
 
