@@ -12,12 +12,14 @@ reading's own uncertainty is wider than that margin the result says so.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import InputError
+from ..limits import building_traces, capacities, limit_key, limit_word
 from ..problem import Problem
 from ._measured import MeasuredRun, channel_map, quiet_flow_noise, quiet_noise, window_peaks
 from ._models import LIMIT_OUTPUTS
@@ -28,6 +30,7 @@ __all__ = [
     "NOISE_ALLOWANCE",
     "RUN_TOLERANCE",
     "RunCheck",
+    "building_overload",
     "check_run",
     "read_channels",
 ]
@@ -194,6 +197,36 @@ def check_run(
                 f" its allowance ({allowance[key] / limits[key]:.1%}): read as sensor noise"
             )
     return RunCheck(peaks, allowance, uncertainty, capped, sources, over, tuple(notes))
+
+
+def building_overload(
+    problem: Problem, displacement: NDArray[np.float64] | None, acceleration: NDArray[np.float64]
+) -> str | None:
+    """The one-line reason a run over a building-side limit (:mod:`lsss_opt.limits`) is refused, or None.
+
+    ``displacement`` and ``acceleration`` are the run's floor displacements [m] and absolute floor
+    accelerations [m/s^2], (T, n) a column a floor; without displacements (a measured run records
+    accelerations) the story drift ratios are not checked here.
+    """
+    n = problem.building.n_floors
+    settings = problem.limits
+    if displacement is None:
+        settings = replace(settings, story_drift_ratio=None)
+    traces = building_traces(
+        np.zeros_like(acceleration) if displacement is None else displacement, acceleration, settings
+    )
+    capacity = capacities((), settings, n)
+    over = []
+    for name, trace in traces.items():
+        peak = float(np.max(np.abs(trace)))
+        if peak > capacity[name] * (1 + RUN_TOLERANCE):
+            key = limit_key(name)
+            over.append(
+                f"{limit_word(key)} {peak:.4g} > {capacity[name]:.4g} ({peak / capacity[name]:.3f} of its limit)"
+            )
+    if not over:
+        return None
+    return f"the run exceeded a building limit: {', '.join(over)}; no update is made from it; play a lower level"
 
 
 def _uncertainty_parts(source: str) -> str:

@@ -41,6 +41,26 @@ from ..lifted import Lifting
 from ..model import DesignModel
 from ..problem import Problem
 from ..solvers import QuadraticProgram
+from ._objective import (
+    TrackedOutputs,
+    add_change_penalty,
+    add_roughness,
+    add_tracking,
+    build_tracked_outputs,
+    command_penalty,
+    smoothing_penalty_weights,
+    with_stroke_acceleration,
+)
+from ._rows import (
+    LimitRows,
+    Triplets,
+    auto_segment,
+    equality_rows,
+    estimate_memory,
+    post_roll_maps,
+    rate_rows,
+    state_groups,
+)
 from ._stagewise import StageForm
 
 __all__ = [
@@ -53,107 +73,6 @@ __all__ = [
     "intersample_matrices",
     "post_roll_maps",
 ]
-
-
-@dataclass(frozen=True)
-class TrackedOutputs:
-    """The objective's terms: output rows, their reference and weights.
-
-    Attributes
-    ----------
-    names : tuple of str
-        One a term.
-    rows : ndarray
-        :math:`C_t` (n_t, nz) on the model's states.
-    feedthrough : ndarray
-        :math:`D_t` (n_t,) with one input, (n_t, nu) with several.
-    reference : ndarray
-        :math:`r` (N, n_t) at steps 1..N.
-    weights : ndarray
-        :math:`w_j / (N \\sigma_j^2)` (n_t,) (or the paper's uniform weight).
-    """
-
-    names: tuple[str, ...]
-    rows: NDArray[np.float64]
-    feedthrough: NDArray[np.float64]
-    reference: NDArray[np.float64]
-    weights: NDArray[np.float64]
-
-
-def build_tracked_outputs(problem: Problem, model: DesignModel, reference: NDArray[np.float64]) -> TrackedOutputs:
-    """Terms of the objective for the problem's weights.
-
-    ``reference`` is what :func:`~lsss_opt.design._models.reference_outputs` gives:
-    for the ``paper`` model the Newmark states z(1..N); otherwise the base
-    responses [x, v, a] at samples 0..N (sample 0 is dropped here: both
-    responses start at rest).
-    """
-    if model.kind == "paper":
-        n_steps = reference.shape[0]
-        # Eq. 19 is unweighted; one common factor keeps the objective of order one.
-        weight = 1.0 / max(float(np.sum(reference**2)), np.finfo(float).tiny)
-        return TrackedOutputs(
-            names=model.output_names,
-            rows=model.output_matrix,
-            feedthrough=model.feedthrough[:, 0] if model.n_inputs == 1 else model.feedthrough,
-            reference=reference,
-            weights=np.full(reference.shape[1], weight),
-        )
-    building = problem.building
-    n = building.n_floors
-    weights_table = problem.design.weights
-    base = reference[1:]
-    x_ref, v_ref, a_ref = base[:, :n], base[:, n : 2 * n], base[:, 2 * n :]
-    names: list[str] = []
-    rows: list[NDArray[np.float64]] = []
-    feedthrough: list[float] = []
-    references: list[NDArray[np.float64]] = []
-    raw_weights: list[float] = []
-
-    def add(name: str, row: NDArray[np.float64], d, ref: NDArray[np.float64], weight: float) -> None:
-        if weight > 0:
-            names.append(name)
-            rows.append(row)
-            feedthrough.append(d)
-            references.append(ref)
-            raw_weights.append(weight)
-
-    for i in range(n):
-        for kind, ref, weights in (
-            ("x", x_ref, weights_table.displacement),
-            ("v", v_ref, weights_table.velocity),
-            ("a", a_ref, weights_table.acceleration),
-        ):
-            row, d = model.row(f"{kind}{i + 1}")
-            add(f"{kind}{i + 1}", row, d, ref[:, i], weights[i])
-    for i in range(n):
-        row, d = model.row(f"x{i + 1}")
-        ref = x_ref[:, i].copy()
-        if i > 0:
-            below, d_below = model.row(f"x{i}")
-            row, d, ref = row - below, d - d_below, ref - x_ref[:, i - 1]
-        add(f"drift{i + 1}", row, d, ref, weights_table.drift[i])
-    if weights_table.base_shear > 0:
-        stiffness_sum = np.ones(n) @ building.stiffness
-        damping_sum = np.ones(n) @ building.damping
-        row = sum(
-            stiffness_sum[i] * model.row(f"x{i + 1}")[0] + damping_sum[i] * model.row(f"v{i + 1}")[0] for i in range(n)
-        )
-        no_input = 0.0 if model.n_inputs == 1 else np.zeros(model.n_inputs)
-        add("base_shear", row, no_input, x_ref @ stiffness_sum + v_ref @ damping_sum, weights_table.base_shear)
-    reference_matrix = np.column_stack(references)
-    n_steps = reference_matrix.shape[0]
-    mean_square = np.mean(reference_matrix**2, axis=0)
-    if np.any(mean_square == 0):
-        zero = names[int(np.argmax(mean_square == 0))]
-        raise InputError("design.weights", f"the base-excitation response {zero!r} is zero: it cannot be normalised")
-    return TrackedOutputs(
-        names=tuple(names),
-        rows=np.array(rows),
-        feedthrough=np.array(feedthrough),
-        reference=reference_matrix,
-        weights=np.array(raw_weights) / (n_steps * mean_square),
-    )
 
 
 def intersample_matrices(
@@ -169,29 +88,6 @@ def intersample_matrices(
     (the input ramps by :math:`u(k+1) - u(k)` over the whole step).
     """
     return hold_matrices(a, b, time_step, fraction)
-
-
-class _Triplets:
-    """COO entries gathered in numpy batches, summed into one sparse matrix."""
-
-    def __init__(self) -> None:
-        self.rows: list[NDArray[np.int64]] = []
-        self.cols: list[NDArray[np.int64]] = []
-        self.data: list[NDArray[np.float64]] = []
-
-    def add(self, rows: NDArray[np.int64], cols: NDArray[np.int64], data: NDArray[np.float64]) -> None:
-        rows, cols, data = np.broadcast_arrays(rows, cols, data)
-        keep = data != 0.0
-        self.rows.append(rows[keep].ravel())
-        self.cols.append(cols[keep].ravel())
-        self.data.append(data[keep].ravel())
-
-    def matrix(self, shape: tuple[int, int]) -> sp.csc_array:
-        if not self.data:
-            return sp.csc_array(shape)
-        return sp.csc_array(
-            (np.concatenate(self.data), (np.concatenate(self.rows), np.concatenate(self.cols))), shape=shape
-        )
 
 
 @dataclass
@@ -345,7 +241,7 @@ class DesignQP:
         if not points:
             return
         lifting = self.lifting
-        triplets = _Triplets()
+        triplets = Triplets()
         bounds = np.empty(len(points))
         for index, (name, step, fraction) in enumerate(points):
             phi, gamma0, gamma1 = self._fraction(fraction)
@@ -380,13 +276,6 @@ class DesignQP:
         self.intersample.extend(points)
 
 
-def auto_segment(n_states: int) -> int:
-    """Segment length that was fastest here for both small and large models:
-    about a third of the state count, at least 4 (3,618 steps: 4-12 all alike
-    for 11 states; 5,000 steps with 45 states: 16 took 8.5 s, 4 took 12 s, 1 took 40 s)."""
-    return max(4, round(n_states / 3))
-
-
 def _state_scales(model: DesignModel, building_response: NDArray[np.float64] | None) -> NDArray[np.float64]:
     """The model's shaker-based state scales, the building's lowered to its response peaks.
 
@@ -406,92 +295,6 @@ def _state_scales(model: DesignModel, building_response: NDArray[np.float64] | N
     return scales
 
 
-def _terminal_rows(
-    model: DesignModel, state_scale: NDArray[np.float64]
-) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
-    """The shakers at rest at the end, on the scaled last block (rows, columns, values).
-
-    For every shaker, stroke and stroke velocity zero (the moving mass centred
-    and still on its floor); every actuator state and every input zero. The
-    building is left free: stopping every mode of a tall building through one
-    roof actuator is nearly rank-deficient (interior-point solvers stall on it),
-    and the base-excitation response it tracks is not at rest either; the
-    verification's post-roll checks what follows the last sample. The states
-    come from the model's names (:meth:`~lsss_opt.model.DesignModel.rest_pairs`,
-    :meth:`~lsss_opt.model.DesignModel.actuator_states`).
-    """
-    nz = model.system.n_states
-    rows: list[int] = []
-    columns: list[int] = []
-    values: list[float] = []
-    for row, (shaker_state, floor_state) in enumerate(model.rest_pairs()):
-        size = max(state_scale[shaker_state], state_scale[floor_state])
-        rows += [row, row]
-        columns += [shaker_state, floor_state]
-        values += [state_scale[shaker_state] / size, -state_scale[floor_state] / size]
-    first = len(model.rest_pairs())
-    zero = [*model.actuator_states(), *(nz + j for j in range(model.n_inputs))]  # actuator states, then the inputs
-    for row, column in enumerate(zero, start=first):
-        rows.append(row)
-        columns.append(column)
-        values.append(1.0)
-    return np.array(rows), np.array(columns), np.array(values)
-
-
-def _scaled_offset(
-    offsets: dict[str, NDArray[np.float64]] | None, name: str, n_steps: int, n_post: int, divisor: float
-) -> NDArray[np.float64]:
-    """An output's offsets at steps 1..N+P over its rows' divisor; with N values, zero in the post-roll
-    (as :func:`~lsss_opt.design.verify_command` takes them, so the QP holds what the verification checks)."""
-    if offsets is None or name not in offsets:
-        return np.zeros(n_steps + n_post)
-    offset = np.asarray(offsets[name], dtype=float)
-    if offset.shape not in ((n_steps,), (n_steps + n_post,)) or not np.all(np.isfinite(offset)):
-        expected = f"{n_steps}" if not n_post else f"{n_steps} or {n_steps + n_post}"
-        raise InputError(f"limit_offsets.{name}", f"got shape {offset.shape}; expected {expected} finite values")
-    if offset.size == n_steps and n_post:
-        offset = np.concatenate([offset, np.zeros(n_post)])
-    return offset / divisor
-
-
-def _add_change_penalty(
-    hessian: _Triplets,
-    linear: NDArray[np.float64],
-    lifting: Lifting,
-    scale: NDArray[np.float64],
-    weights: tuple[float, float],
-    previous_input: NDArray[np.float64] | None,
-) -> tuple[float, NDArray[np.float64]]:
-    """rho/N sum delta^2 + rho_2/N sum (second difference of delta)^2 on the
-    scaled inputs (see build_qp); returns its constant and its linear coefficients
-    of the scaled inputs u(0..N) (N + 1,)."""
-    n_steps = lifting.n_steps
-    previous = np.asarray(previous_input, dtype=float) if previous_input is not None else None
-    if previous is None or previous.shape != (n_steps + 1,) or not np.all(np.isfinite(previous)):
-        shape = None if previous is None else previous.shape
-        raise InputError("previous_input", f"got shape {shape}; expected {n_steps + 1} finite samples")
-    columns = np.array([lifting.input_column(step) for step in range(n_steps + 1)])
-    target = previous / scale[columns]
-    step_weight, smooth_weight = weights
-    second = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(max(n_steps - 1, 0), n_steps + 1))
-    matrix = sp.csr_array(step_weight * sp.eye(n_steps + 1) + smooth_weight * (second.T @ second)) / n_steps
-    upper = sp.triu(matrix, format="coo")
-    hessian.add(columns[upper.row], columns[upper.col], upper.data)
-    # As for the tracking terms: 2 x (1/2 x'Px + q'x) + constant is the sum.
-    gradient = matrix @ target
-    linear[columns] -= gradient
-    return float(target @ gradient), -gradient
-
-
-def _add_roughness(hessian: _Triplets, lifting: Lifting, weight: float) -> None:
-    """rho_4/N sum (fourth difference of the scaled input)^2 (see build_qp)."""
-    n_steps = lifting.n_steps
-    columns = np.array([lifting.input_column(step) for step in range(n_steps + 1)])
-    fourth = sp.diags([1.0, -4.0, 6.0, -4.0, 1.0], [0, 1, 2, 3, 4], shape=(max(n_steps - 3, 0), n_steps + 1))
-    upper = sp.triu(sp.csr_array(weight / n_steps * (fourth.T @ fourth)), format="coo")
-    hessian.add(columns[upper.row], columns[upper.col], upper.data)
-
-
 def _block_scales(
     lifting: Lifting, state_scale: NDArray[np.float64], input_scale: float | NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -504,52 +307,6 @@ def _block_scales(
     for start in lifting.block_start:
         scale[start : start + lifting.n_states] = state_scale
     return scale
-
-
-def post_roll_maps(system, post_steps: int) -> NDArray[np.float64]:
-    """:math:`M_j` with :math:`z(N + j) = M_j [z_N; u_N]`, j = 0..P, the inputs held at
-    :math:`u_N` (a first-order hold of a constant is a zero-order hold: :math:`B_0 + B_1`);
-    shape (P + 1, nz, nz + nu)."""
-    nz, nu = system.n_states, system.n_inputs
-    maps = np.zeros((post_steps + 1, nz, nz + nu))
-    maps[0, :, :nz] = np.eye(nz)
-    hold = system.input_matrix_start + system.input_matrix_end
-    for j in range(1, post_steps + 1):
-        maps[j, :, :nz] = system.state_matrix @ maps[j - 1, :, :nz]
-        if nu == 1:
-            maps[j, :, nz] = system.state_matrix @ maps[j - 1, :, nz] + hold[:, 0]
-        else:
-            maps[j, :, nz:] = system.state_matrix @ maps[j - 1, :, nz:] + hold
-    return maps
-
-
-def estimate_memory(n_steps: int, n_states: int, *, segment: int | None = None, post_steps: int = 0) -> int:
-    """Peak memory of a design [bytes], estimated from the QP's size before it is built.
-
-    The QP's non-zeros (dynamics, limit rows, Hessian blocks) times the bytes
-    each costs across our assembly, the solver's copy and its factorisation
-    (:data:`BYTES_PER_NONZERO`, measured here on the paper's example at
-    N = 3,618 and 50,000 and on 20 stories at N = 5,000), plus the per-step arrays (responses,
-    verification on the fine grid) and the interpreter.
-    """
-    length = segment or auto_segment(n_states)
-    width = n_states + length / 2.0 + 1.0
-    nonzeros = n_steps * (
-        n_states * (2.0 * n_states + length + 1.0) / length  # dynamics rows, one block a segment
-        + 3.0 * width  # stroke, force and flow rows
-        + (n_states + length + 1.0) ** 2 / (2.0 * length)  # the Hessian's upper triangle, one block a segment
-    )
-    nonzeros += post_steps * 3.0 * (n_states + 1.0)
-    per_step = 8.0 * (12.0 * n_states + 40.0)
-    return int(BYTES_PER_NONZERO * nonzeros + per_step * n_steps + BASE_MEMORY)
-
-
-#: Bytes a QP non-zero costs at the peak of a design (assembly, solver copy, factorisation): with 140 the
-#: estimate was 678 MiB for 20 stories at N = 5,000 (Clarabel's peak RSS 668 MiB, PIQP's 667) and 1,309 MiB
-#: for the paper's example at N = 50,000 (1,291 and 906 MiB); 328 MiB at N = 3,618 (240 MiB).
-BYTES_PER_NONZERO = 140.0
-#: The interpreter and the imported packages [bytes].
-BASE_MEMORY = 250 * 2**20
 
 
 def build_qp(
@@ -628,136 +385,65 @@ def build_qp(
     settings = problem.design
     system = model.system
     nz = system.n_states
-    dt = system.time_step
     n_steps = tracked.reference.shape[0]
     lifting = Lifting(system, n_steps, settings.segment or auto_segment(nz))
     state_scale = _state_scales(model, building_response)
     scale = _block_scales(lifting, state_scale, model.input_scale)
     n_vars = lifting.n_variables
     coupled = model.kind == "coupled"
+    end_at_rest = bool(settings.end_at_rest and model.kind != "paper")
     if smoothing_scale is not None and settings.smoothing > 0 and model.kind == "perfect":
-        tracked = _with_stroke_acceleration(model, tracked, settings.smoothing / (n_steps * smoothing_scale**2))
+        tracked = with_stroke_acceleration(model, tracked, settings.smoothing / (n_steps * smoothing_scale**2))
 
     nu = lifting.n_inputs
-    # Every step's state as map @ block columns: (steps, block starts, local columns, map, its inputs' slice).
-    groups = []
-    for position in range(1, lifting.segment):
-        steps, starts = lifting.interior(position)
-        if steps.size:
-            local = np.arange(nz + nu * (position + 1))
-            own = slice(nz + nu * position, nz + nu * (position + 1))
-            groups.append((steps, starts, local, lifting.interior_map(position), own))
-    steps, starts = lifting.nodes()
-    groups.append((steps, starts, np.arange(nz + nu), np.hstack([np.eye(nz), np.zeros((nz, nu))]), slice(nz, nz + nu)))
-    feedthrough = np.reshape(tracked.feedthrough, (len(tracked.names), nu))
-
-    hessian = _Triplets()
+    groups = state_groups(lifting)
+    hessian = Triplets()
     linear = np.zeros(n_vars)
-    limit_rows = {name: _Triplets() for name in (model.limit_outputs if limits is not None else ())}
-    design_limits = {name: limits[name] * (1.0 - settings.margin) for name in limit_rows} if limits else {}
-    divisors = {name: (limit_scales or design_limits)[name] for name in limit_rows}
-    for steps, starts, local, state_map, input_position in groups:
-        columns = starts[:, None] + local[None, :]  # (m, w)
-        local_scale = scale[columns[0]]  # identical in every block
-        outputs = tracked.rows @ state_map
-        outputs[:, input_position] += feedthrough
-        outputs *= local_scale[None, :]
-        weighted = outputs.T * tracked.weights[None, :]
-        block_hessian = np.triu(weighted @ outputs)
-        hessian.add(columns[:, :, None], columns[:, None, :], block_hessian[None, :, :])
-        np.add.at(linear, columns, -(tracked.reference[steps - 1] @ weighted.T))
-        for name, triplets in limit_rows.items():
-            row, d = model.rows(name)
-            coefficients = row @ state_map
-            coefficients[input_position] += d
-            triplets.add((steps - 1)[:, None], columns, (coefficients * local_scale / divisors[name])[None, :])
+    add_tracking(hessian, linear, tracked, groups, scale)
+    limited = model.limit_outputs if limits is not None else ()
+    design_limits = {name: limits[name] * (1.0 - settings.margin) for name in limited} if limits else {}
+    divisors = {name: (limit_scales or design_limits)[name] for name in limited}
+    limit_rows = LimitRows(model, design_limits, divisors)
+    limit_rows.add_groups(groups, scale)
     all_inputs = lifting.input_matrix()  # (N + 1, nu)
-    input_scales = model.input_scales
     regularization = settings.regularization if model.kind != "paper" else 0.0
-    smoothing = 0.0
-    smoothing_weights = np.zeros(nu)
-    if smoothing_scale is not None and settings.smoothing > 0 and coupled and n_steps >= 2:
-        for j in range(nu):
-            scale_j = model.input_scale if nu == 1 else float(input_scales[j])
-            smoothing_weights[j] = settings.smoothing / (n_steps + 1) * (scale_j / (dt**2 * smoothing_scale)) ** 2
-        smoothing = float(smoothing_weights[0])
+    weight = smoothing_scale is not None and settings.smoothing > 0 and coupled and n_steps >= 2
+    smoothing_weights = (
+        smoothing_penalty_weights(model, settings.smoothing, smoothing_scale, n_steps) if weight else np.zeros(nu)
+    )
+    smoothing = float(smoothing_weights[0])
     for j in range(nu):
         penalty = command_penalty(n_steps, regularization, float(smoothing_weights[j]))
         hessian.add(all_inputs[penalty.row, j], all_inputs[penalty.col, j], penalty.data)
     constant = float(np.sum(tracked.weights * np.sum(tracked.reference**2, axis=0)))
 
-    # Equalities: at rest at the start, the node dynamics, at rest at the end.
-    equalities = _Triplets()
-    n_rows = 0
-    equalities.add(np.arange(nz + nu), np.arange(nz + nu), np.ones(nz + nu))
-    n_rows += nz + nu
-    # Each dynamics row in units of its own state's scale: unit coefficient on z(k+1).
-    inverse_state = 1.0 / state_scale
-    for previous_columns, previous, current_columns, current in lifting.dynamics():
-        rows = n_rows + np.arange(nz)
-        equalities.add(
-            rows[:, None],
-            previous_columns[None, :],
-            previous * inverse_state[:, None] * scale[previous_columns][None, :],
-        )
-        equalities.add(
-            rows[:, None], current_columns[None, :], current * inverse_state[:, None] * scale[current_columns][None, :]
-        )
-        n_rows += nz
-    defining = np.concatenate([np.arange(nz), np.arange(nz + nu, n_rows)])
-    if settings.end_at_rest and model.kind != "paper":
-        rows, columns, values = _terminal_rows(model, state_scale)
-        equalities.add(n_rows + rows, lifting.block_start[-1] + columns, values)
-        n_rows += int(rows.max()) + 1
-    blocks = [equalities.matrix((n_rows, n_vars))]
-    lower = [np.zeros(n_rows)]
-    upper = [np.zeros(n_rows)]
-    post = post_roll_maps(system, post_steps if coupled and limit_rows else 0)
-    n_post = post.shape[0] - 1
+    equalities, defining = equality_rows(model, lifting, state_scale, scale, end_at_rest=end_at_rest)
+    blocks = [equalities]
+    lower = [np.zeros(equalities.shape[0])]
+    upper = [np.zeros(equalities.shape[0])]
+    post = post_roll_maps(system, post_steps if coupled and design_limits else 0)
     last = lifting.block_start[-1] + np.arange(nz + nu)
-    for name, triplets in limit_rows.items():
-        bound = design_limits[name] / divisors[name]
-        offset = _scaled_offset(limit_offsets, name, n_steps, n_post, divisors[name])
-        blocks.append(triplets.matrix((n_steps, n_vars)))
-        lower.append(-bound - offset[:n_steps])
-        upper.append(bound - offset[:n_steps])
-        if n_post:
-            row, d = model.rows(name)
-            coefficients = np.einsum("i,jik->jk", row, post[1:])
-            coefficients[:, nz:] += d[None, :]
-            blocks.append(sp.csc_array(coefficients * scale[last][None, :] / divisors[name]))
-            blocks[-1] = sp.hstack([sp.csc_array((n_post, last[0])), blocks[-1]], format="csc")
-            lower.append(-bound - offset[n_steps:])
-            upper.append(bound - offset[n_steps:])
-    if rate_limit is not None and coupled:
-        bound_rate = rate_limit * (1.0 - settings.margin)
-        divisor = rate_scale or bound_rate
-        k = np.arange(1, n_steps + 1)
-        for j in range(nu):  # one bound a command
-            factor = (model.input_scale if nu == 1 else float(input_scales[j])) / (dt * divisor)
-            rate_rows = _Triplets()
-            rate_rows.add(
-                np.concatenate([k - 1, k - 1]),
-                np.concatenate([all_inputs[k, j], all_inputs[k - 1, j]]),
-                np.concatenate([np.full(n_steps, factor), np.full(n_steps, -factor)]),
-            )
-            blocks.append(rate_rows.matrix((n_steps, n_vars)))
-            lower.append(np.full(n_steps, -bound_rate / divisor))
-            upper.append(np.full(n_steps, bound_rate / divisor))
+    for more, low, high in (
+        limit_rows.blocks(n_vars, n_steps, post, last, scale[last], limit_offsets),
+        _rate_blocks(model, all_inputs, n_vars, settings.margin, rate_limit, rate_scale) if coupled else ([], [], []),
+    ):
+        blocks += more
+        lower += low
+        upper += high
     if (change_penalty or change_smoothing or roughness) and nu > 1:
         raise InputError("shakers", f"got {nu} commands; iterating on measured runs takes one shaker")
     change_linear = None
     if change_penalty or change_smoothing:
-        change_constant, change_linear = _add_change_penalty(
+        change_constant, change_linear = add_change_penalty(
             hessian, linear, lifting, scale, (change_penalty, change_smoothing), previous_input
         )
         constant += change_constant
     if roughness:
-        _add_roughness(hessian, lifting, roughness)
+        add_roughness(hessian, lifting, roughness)
     return DesignQP(
         model=model,
         lifting=lifting,
-        end_at_rest=bool(settings.end_at_rest and model.kind != "paper"),
+        end_at_rest=end_at_rest,
         variable_scale=scale,
         design_limits=design_limits,
         hessian=sp.csc_array(sp.triu(hessian.matrix((n_vars, n_vars)), format="csc")),
@@ -780,49 +466,21 @@ def build_qp(
     )
 
 
-def command_penalty(n_steps: int, regularization: float, smoothing: float) -> sp.coo_array:
-    """One command's penalty in the objective, on its scaled samples :math:`\\hat u_0..\\hat u_N`:
-    the upper triangle of :math:`R` in :math:`\\tfrac12 \\hat u^T R \\hat u`,
-
-    .. math::
-
-        \\frac{\\varepsilon}{N} \\sum_{k=1}^{N} \\hat u_k^2
-        + w \\sum_{k=0}^{N} (\\hat u_{k+1} - 2 \\hat u_k + \\hat u_{k-1})^2,
-
-    with :math:`\\hat u_{-1} = 0` (at rest before the start) and :math:`\\hat u_{N+1} = \\hat u_N`
-    (held in the post-roll): the kinks at either end count too. ``smoothing`` is w
-    (:math:`\\lambda / (N + 1)` over :math:`(\\Delta t^2 a_{ref})^2` in the input's scale).
-    """
-    diagonal = sp.diags(np.concatenate([[0.0], np.full(n_steps, regularization / n_steps)]), format="csr")
-    matrix = sp.csr_array(diagonal)
-    if smoothing > 0 and n_steps >= 2:
-        main = np.full(n_steps + 1, -2.0)
-        main[-1] = -1.0  # u_{N+1} = u_N
-        ones = np.ones(n_steps)
-        second = sp.csr_array(sp.diags([ones, main, ones], [-1, 0, 1], shape=(n_steps + 1, n_steps + 1)))
-        matrix = matrix + smoothing * sp.csr_array(second.T @ second)
-    return sp.coo_array(sp.triu(matrix, format="coo"))
-
-
-def _with_stroke_acceleration(model: DesignModel, tracked: TrackedOutputs, weight: float) -> TrackedOutputs:
-    """The perfect-actuation model's smoothness term: the stroke's acceleration
-    :math:`\\ddot x_{sa} - \\ddot x_p` (the command there is the stroke) tracked to zero."""
-    names, rows, feedthrough = [], [], []
-    for index, floor in enumerate(model.shaker_floors):
-        row, d = model.rows(f"a{floor}")
-        own = np.zeros(model.n_inputs)
-        own[index] = 1.0
-        names.append(f"stroke_acceleration{model.shaker_tag(index)}")
-        rows.append(-row)
-        feedthrough.append(own - d)
-    extra = np.array(feedthrough)
-    k = len(names)
-    return TrackedOutputs(
-        names=(*tracked.names, *names),
-        rows=np.vstack([tracked.rows, *rows]),
-        feedthrough=np.concatenate([tracked.feedthrough, extra[:, 0]])
-        if model.n_inputs == 1
-        else np.vstack([tracked.feedthrough, extra]),
-        reference=np.hstack([tracked.reference, np.zeros((tracked.reference.shape[0], k))]),
-        weights=np.concatenate([tracked.weights, np.full(k, weight)]),
-    )
+def _rate_blocks(
+    model: DesignModel,
+    all_inputs: NDArray[np.int64],
+    n_variables: int,
+    margin: float,
+    rate_limit: float | None,
+    rate_scale: float | None,
+) -> tuple[list[sp.csc_array], list[NDArray[np.float64]], list[NDArray[np.float64]]]:
+    """The rate rows of :func:`build_qp` (none without a rate limit)."""
+    if rate_limit is None:
+        return [], [], []
+    bound_rate = rate_limit * (1.0 - margin)
+    divisor = rate_scale or bound_rate
+    dt = model.system.time_step
+    nu = all_inputs.shape[1]
+    scales = [model.input_scale] if nu == 1 else list(model.input_scales)
+    factors = np.array([float(scale) / (dt * divisor) for scale in scales])
+    return rate_rows(all_inputs, n_variables, factors, bound_rate / divisor)

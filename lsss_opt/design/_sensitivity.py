@@ -270,6 +270,7 @@ def replay_traces(
 
 def _row(model: Any, name: str, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     """A limited output's ``(C_row, D_row)`` in a coupled model (:func:`lsss_opt.limits.limit_row`)."""
+
     def row_of(output: str) -> tuple[np.ndarray, np.ndarray]:
         return model.c[model.output(output)], model.d[model.output(output)]
 

@@ -62,7 +62,11 @@ from numpy.typing import NDArray
 from ..solvers import StageStructure
 
 if TYPE_CHECKING:
-    from ._qp import DesignQP, TrackedOutputs
+    from ._objective import TrackedOutputs
+
+#: A :class:`~._qp.DesignQP` (not imported: :mod:`._qp` builds this module's :class:`StageForm`, so an
+#: import back would be a loop); what is read of it is its layout, scales, rows and inter-sample points.
+DesignQP = Any
 
 __all__ = ["StageForm"]
 

@@ -195,6 +195,7 @@ def _with_drift_ratios(
     (``drift_ratio<i>``) when ``[limits] story_drift_ratio`` asks for them."""
     if problem.limits.story_drift_ratio is None:
         return names, c, d
+
     def row_of(output: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         index = names.index(output)
         return c[index], d[index]

@@ -1,0 +1,204 @@
+"""The building-side limits (issue 19): ``[limits] story_drift_ratio`` and ``floor_acceleration``.
+
+On the bundled five-story problem (its building and story heights, the first seconds of its
+record), a limit set to 70 % of what the design without it reaches is held: the design is
+verified, and an independent replay (scipy's solve_ivp on the continuous coupled model, the
+command linearly interpolated, on a grid eight times finer than the design's, post-roll
+included) finds the limited quantity within it; ``lsss-opt check`` names it as binding at the
+largest reproducible scale. Bad inputs are one-line errors before any work.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lsss_opt.csi import coupled_model
+from lsss_opt.design import design_command
+from lsss_opt.limits import LimitSettings
+from lsss_opt.problem import load_problem
+
+ROOT = Path(__file__).resolve().parents[1]
+BUNDLED = ROOT / "problems" / "shear5_drift.toml"
+RECORD = ROOT / "problems" / "data" / "elcentro_1940_ns_g_dt0.02.txt"
+SECONDS = 6.0
+
+
+def _write_problem(
+    folder: Path, limits: str = "", heights: str = 'story_heights = ["4.0 m", "3.5 m", "3.5 m", "3.5 m", "3.5 m"]'
+) -> Path:
+    """The bundled building and shaker, the record's first seconds, the given [limits] lines."""
+    lines = RECORD.read_text().splitlines()
+    record = folder / "record.txt"
+    record.write_text("\n".join(line for line in lines if float(line.split()[0]) <= SECONDS) + "\n")
+    text = BUNDLED.read_text()
+    text = text.replace('file = "data/elcentro_1940_ns_g_dt0.02.txt"', f'file = "{record.name}"')
+    text = text.replace('story_heights = ["4.0 m", "3.5 m", "3.5 m", "3.5 m", "3.5 m"]', heights)
+    head, _, tail = text.partition("[limits]")
+    tail = tail[tail.index("[design]") :]
+    path = folder / "problem.toml"
+    path.write_text(
+        head
+        + ("[limits]\n" + limits + "\n\n" if limits else "")
+        + tail.replace('quiet_tail = "4 s"', 'quiet_tail = "3 s"')
+    )
+    return path
+
+
+def _replay(problem, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Floor displacements [m] and accelerations [m/s^2] of the continuous coupled model under the
+    command played linearly between samples and held 2 s after, on a grid dt / 8 (solve_ivp, RK45)."""
+    from scipy.integrate import solve_ivp
+
+    model = coupled_model(problem.building, problem.shaker, shaker_floor=problem.shaker_floor)
+    dt = problem.design.time_step
+    samples = np.arange(command.size) * dt
+    grid = np.arange(0.0, samples[-1] + 2.0, dt / 8)
+
+    def command_at(t: float) -> float:
+        return float(np.interp(t, samples, command))
+
+    def rate(t: float, z: np.ndarray) -> np.ndarray:
+        return model.a @ z + model.b[:, 0] * command_at(t)
+
+    solution = solve_ivp(
+        rate, (0.0, grid[-1]), np.zeros(model.a.shape[0]), t_eval=grid, max_step=dt / 4, rtol=1e-9, atol=1e-12
+    )
+    assert solution.success
+    inputs = np.interp(grid, samples, command)
+    outputs = model.c @ solution.y + model.d[:, :1] * inputs[None, :]
+    n = problem.building.n_floors
+    x = outputs[[model.output(f"x{i + 1}") for i in range(n)]].T
+    a = outputs[[model.output(f"a{i + 1}") for i in range(n)]].T
+    return x, a
+
+
+def _drift_ratios(problem, x: np.ndarray) -> np.ndarray:
+    below = np.hstack([np.zeros((x.shape[0], 1)), x[:, :-1]])
+    return np.max(np.abs(x - below), axis=0) / np.array(problem.limits.story_heights)
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("building_limits")
+
+
+@pytest.fixture(scope="module")
+def free(folder):
+    """The design without building limits and its replayed peaks."""
+    problem = load_problem(_write_problem(folder))
+    design = design_command(problem)
+    assert design.verified
+    x, a = _replay(problem, design.command)
+    return problem, float(np.max(_drift_ratios(problem, x))), float(np.max(np.abs(a)))
+
+
+def _limited(folder: Path, name: str, limits: str):
+    (folder / name).mkdir()
+    path = _write_problem(folder / name, limits)
+    problem = load_problem(path)
+    design = design_command(problem)
+    return path, problem, design
+
+
+@pytest.mark.slow
+def test_drift_ratio_held_and_binding(free, folder):
+    problem, largest, _ = free
+    limit = 0.7 * largest
+    path, problem, design = _limited(folder, "drift", f"story_drift_ratio = {limit!r}")
+    assert design.verified, design.message
+    x, _ = _replay(problem, design.command)
+    replayed = float(np.max(_drift_ratios(problem, x)))
+    assert replayed <= limit * (1 + 1e-4), (replayed, limit)
+    assert replayed >= 0.9 * limit  # it is held at the limit, not far below it
+    assert max(design.utilization[f"story{i}.drift_ratio"] for i in range(1, 6)) >= 0.97
+    out = path.parent / "check"
+    run = _cli(
+        "check", str(path), "--out", str(out), "--quiet", "--scales", f"{problem.scale:g},{1.2 * problem.scale:g}"
+    )
+    assert run.returncode == 0, run.stderr
+    capacity = json.loads((out / "capacity.json").read_text())
+    best = capacity["max_reproducible_scale"]
+    point = next(p for p in capacity["capacity_curve"] if p["scale"] == best)
+    assert any(key.endswith(".drift_ratio") for key in point["binding"]), point["binding"]
+
+
+@pytest.mark.slow
+def test_floor_acceleration_held_and_binding(free, folder):
+    problem, _, largest = free
+    limit = 0.7 * largest
+    path, problem, design = _limited(folder, "acceleration", f'floor_acceleration = "{limit:.6g} m/s**2"')
+    limit = float(f"{limit:.6g}")
+    assert design.verified, design.message
+    _, a = _replay(problem, design.command)
+    replayed = float(np.max(np.abs(a)))
+    assert replayed <= limit * (1 + 1e-4), (replayed, limit)
+    assert replayed >= 0.9 * limit
+    out = path.parent / "check"
+    run = _cli(
+        "check", str(path), "--out", str(out), "--quiet", "--scales", f"{problem.scale:g},{1.2 * problem.scale:g}"
+    )
+    assert run.returncode == 0, run.stderr
+    capacity = json.loads((out / "capacity.json").read_text())
+    point = next(p for p in capacity["capacity_curve"] if p["scale"] == capacity["max_reproducible_scale"])
+    assert any(key.endswith(".acceleration_m_s2") for key in point["binding"]), point["binding"]
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "lsss_opt.cli", *args], capture_output=True, text=True, env=env)
+
+
+@pytest.mark.parametrize(
+    ("limits", "heights", "field"),
+    [
+        ("story_drift_ratio = [0.002, 0.002, 0.002, 0.002, 0.002, 0.002]", None, "limits.story_drift_ratio[5]"),
+        ('floor_acceleration = "-0.3 g"', None, "limits.floor_acceleration"),
+        ("floor_acceleration = 0.3", None, "limits.floor_acceleration"),
+        ("story_drift_ratio = 0", None, "limits.story_drift_ratio"),
+        ("story_drift_ratio = -0.002", None, "limits.story_drift_ratio"),
+        ("story_drift_ratio = 0.002", 'story_heights = ["4 m", "3.5 m"]', "building.story_heights"),
+        ("story_drift_ratio = 0.002", "", "limits.story_drift_ratio"),
+        ('floor_acceleration = "0.3 m"', None, "limits.floor_acceleration"),
+    ],
+)
+def test_bad_limits_refused_before_any_work(tmp_path, limits, heights, field):
+    path = _write_problem(tmp_path, limits, **({} if heights is None else {"heights": heights}))
+    out = tmp_path / "out"
+    run = _cli("design", str(path), "--out", str(out))
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in run.stderr, run.stderr
+    assert not out.exists()
+
+
+def test_limits_parsed_in_si():
+    problem = load_problem(BUNDLED)
+    assert problem.limits.story_heights == (4.0, 3.5, 3.5, 3.5, 3.5)
+    assert problem.limits.story_drift_ratio == (0.0006,) * 5
+    assert problem.limits.floor_acceleration == pytest.approx((0.5 * 9.80665,) * 5)
+
+
+def test_overload_stop_refuses_a_run_over_a_building_limit():
+    """A simulated run's drift and acceleration checked against the limits (iterate's run check)."""
+    from lsss_opt.design._iterate_run import building_overload
+
+    problem = load_problem(BUNDLED)
+    dt = 0.01
+    t = np.arange(0, 2, dt)
+    x = np.column_stack([np.sin(2 * np.pi * t) * 1e-3 * (i + 1) for i in range(5)])
+    a = np.zeros_like(x)
+    within = replace(problem, limits=LimitSettings(story_drift_ratio=(1.0,) * 5, story_heights=(3.5,) * 5))
+    assert building_overload(within, x, a) is None
+    over = replace(problem, limits=LimitSettings(story_drift_ratio=(1e-4,) * 5, story_heights=(3.5,) * 5))
+    message = building_overload(over, x, a)
+    assert message is not None and "drift ratio" in message
+    shaking = replace(problem, limits=LimitSettings(floor_acceleration=(1.0,) * 5))
+    assert "acceleration" in building_overload(shaking, x, a + 2.0)
