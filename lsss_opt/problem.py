@@ -83,6 +83,7 @@ __all__ = [
     "DesignSettings",
     "Problem",
     "TrackingWeights",
+    "building_and_limits",
     "building_from_mapping",
     "load_problem",
     "problem_from_mapping",
@@ -344,11 +345,7 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         if section == "shakers" or isinstance(data.get(section), Mapping):
             continue
         raise InputError(section, f"missing [{section}] table" + (" (or [[shakers]])" if section == "shaker" else ""))
-    building_table = dict(data["building"])
-    heights_value = building_table.pop("story_heights", None)
-    building = building_from_mapping(building_table, base_dir=base_dir)
-    heights = () if heights_value is None else parse_story_heights(heights_value, building.n_floors)
-    limits = parse_limits(data.get("limits", {}), heights, building.n_floors)
+    building, limits = building_and_limits(data, base_dir=base_dir)
     design = _design(data["design"], building.n_floors)
     if "shakers" in data:
         placements = _shakers(data["shakers"], building)
@@ -375,6 +372,19 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         other_shakers=others,
         limits=limits,
     )
+
+
+def building_and_limits(data: Mapping[str, Any], *, base_dir: str | Path = ".") -> tuple[Building, LimitSettings]:
+    """The ``[building]`` table's :class:`Building` and the building-side limits: ``[limits]`` and
+    ``[building] story_heights`` (:func:`lsss_opt.limits.parse_limits`), checked against its floors."""
+    table = data["building"]
+    if not isinstance(table, Mapping):
+        raise InputError("building", f"got {table!r}; expected a [building] table")
+    building_table = dict(table)
+    heights_value = building_table.pop("story_heights", None)
+    building = building_from_mapping(building_table, base_dir=base_dir)
+    heights = () if heights_value is None else parse_story_heights(heights_value, building.n_floors)
+    return building, parse_limits(data.get("limits", {}), heights, building.n_floors)
 
 
 def _with_uncertainty(

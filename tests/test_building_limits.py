@@ -5,7 +5,9 @@ record), a limit set to 70 % of what the design without it reaches is held: the 
 verified, and an independent replay (scipy's solve_ivp on the continuous coupled model, the
 command linearly interpolated, on a grid eight times finer than the design's, post-roll
 included) finds the limited quantity within it; ``lsss-opt check`` names it as binding at the
-largest reproducible scale. Bad inputs are one-line errors before any work.
+largest reproducible scale (the file's margin alone: with ``plausible_margin`` the sensitivity
+table sizes each limit's margin, and a drift ratio's is wide). Bad inputs are one-line errors
+before any work.
 """
 
 from __future__ import annotations
@@ -28,27 +30,28 @@ from lsss_opt.problem import load_problem
 ROOT = Path(__file__).resolve().parents[1]
 BUNDLED = ROOT / "problems" / "shear5_drift.toml"
 RECORD = ROOT / "problems" / "data" / "elcentro_1940_ns_g_dt0.02.txt"
-SECONDS = 6.0
+SECONDS = 5.0
 
 
-def _write_problem(
-    folder: Path, limits: str = "", heights: str = 'story_heights = ["4.0 m", "3.5 m", "3.5 m", "3.5 m", "3.5 m"]'
-) -> Path:
+HEIGHTS = 'story_heights = ["4.0 m", "3.5 m", "3.5 m", "3.5 m", "3.5 m"]'
+
+
+def _write_problem(folder: Path, limits: str = "", heights: str = HEIGHTS) -> Path:
     """The bundled building and shaker, the record's first seconds, the given [limits] lines."""
     lines = RECORD.read_text().splitlines()
     record = folder / "record.txt"
     record.write_text("\n".join(line for line in lines if float(line.split()[0]) <= SECONDS) + "\n")
     text = BUNDLED.read_text()
     text = text.replace('file = "data/elcentro_1940_ns_g_dt0.02.txt"', f'file = "{record.name}"')
-    text = text.replace('story_heights = ["4.0 m", "3.5 m", "3.5 m", "3.5 m", "3.5 m"]', heights)
+    text = text.replace(HEIGHTS, heights)
     head, _, tail = text.partition("[limits]")
     tail = tail[tail.index("[design]") :]
     path = folder / "problem.toml"
-    path.write_text(
-        head
-        + ("[limits]\n" + limits + "\n\n" if limits else "")
-        + tail.replace('quiet_tail = "4 s"', 'quiet_tail = "3 s"')
-    )
+    section = "[limits]\n" + limits + "\n\n" if limits else ""
+    # The margin is the file's 2 % alone (no plausible-plant sizing), so a held limit sits at 0.98 of it.
+    design = tail.replace('quiet_tail = "4 s"', 'quiet_tail = "2 s"\nplausible_margin = false')
+    design = design.replace('time_step = "0.01 s"', 'time_step = "0.02 s"')
+    path.write_text(head + section + design)
     return path
 
 
@@ -91,11 +94,18 @@ def folder(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def free(folder):
-    """The design without building limits and its replayed peaks."""
+def free_design(folder):
+    """The design without building limits."""
     problem = load_problem(_write_problem(folder))
     design = design_command(problem)
     assert design.verified
+    return problem, design
+
+
+@pytest.fixture(scope="module")
+def free(free_design):
+    """The design without building limits and its replayed peaks: largest drift ratio, acceleration."""
+    problem, design = free_design
     x, a = _replay(problem, design.command)
     return problem, float(np.max(_drift_ratios(problem, x))), float(np.max(np.abs(a)))
 
@@ -120,14 +130,13 @@ def test_drift_ratio_held_and_binding(free, folder):
     assert replayed >= 0.9 * limit  # it is held at the limit, not far below it
     assert max(design.utilization[f"story{i}.drift_ratio"] for i in range(1, 6)) >= 0.97
     out = path.parent / "check"
-    run = _cli(
-        "check", str(path), "--out", str(out), "--quiet", "--scales", f"{problem.scale:g},{1.2 * problem.scale:g}"
-    )
+    run = _cli("check", str(path), "--out", str(out), "--quiet")
     assert run.returncode == 0, run.stderr
     capacity = json.loads((out / "capacity.json").read_text())
     best = capacity["max_reproducible_scale"]
     point = next(p for p in capacity["capacity_curve"] if p["scale"] == best)
     assert any(key.endswith(".drift_ratio") for key in point["binding"]), point["binding"]
+    assert "drift ratio" in " ".join(capacity["summary"])
 
 
 @pytest.mark.slow
@@ -142,13 +151,12 @@ def test_floor_acceleration_held_and_binding(free, folder):
     assert replayed <= limit * (1 + 1e-4), (replayed, limit)
     assert replayed >= 0.9 * limit
     out = path.parent / "check"
-    run = _cli(
-        "check", str(path), "--out", str(out), "--quiet", "--scales", f"{problem.scale:g},{1.2 * problem.scale:g}"
-    )
+    run = _cli("check", str(path), "--out", str(out), "--quiet")
     assert run.returncode == 0, run.stderr
     capacity = json.loads((out / "capacity.json").read_text())
     point = next(p for p in capacity["capacity_curve"] if p["scale"] == capacity["max_reproducible_scale"])
     assert any(key.endswith(".acceleration_m_s2") for key in point["binding"]), point["binding"]
+    assert "acceleration" in " ".join(capacity["summary"])
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
@@ -187,18 +195,43 @@ def test_limits_parsed_in_si():
 
 
 def test_overload_stop_refuses_a_run_over_a_building_limit():
-    """A simulated run's drift and acceleration checked against the limits (iterate's run check)."""
+    """Iterate's run check on a run's floor traces against the building-side limits."""
     from lsss_opt.design._iterate_run import building_overload
 
     problem = load_problem(BUNDLED)
-    dt = 0.01
-    t = np.arange(0, 2, dt)
-    x = np.column_stack([np.sin(2 * np.pi * t) * 1e-3 * (i + 1) for i in range(5)])
+    t = np.arange(0, 2, 0.01)
+    x = np.column_stack([np.sin(2 * np.pi * t) * 1e-3 * (i + 1) for i in range(5)])  # 1 mm a story
     a = np.zeros_like(x)
-    within = replace(problem, limits=LimitSettings(story_drift_ratio=(1.0,) * 5, story_heights=(3.5,) * 5))
+    heights = (3.5,) * 5
+    within = replace(problem, limits=LimitSettings(story_drift_ratio=(1e-3 / 3.5 * 1.01,) * 5, story_heights=heights))
     assert building_overload(within, x, a) is None
-    over = replace(problem, limits=LimitSettings(story_drift_ratio=(1e-4,) * 5, story_heights=(3.5,) * 5))
+    over = replace(problem, limits=LimitSettings(story_drift_ratio=(1e-3 / 3.5 * 0.9,) * 5, story_heights=heights))
     message = building_overload(over, x, a)
     assert message is not None and "drift ratio" in message
     shaking = replace(problem, limits=LimitSettings(floor_acceleration=(1.0,) * 5))
-    assert "acceleration" in building_overload(shaking, x, a + 2.0)
+    assert building_overload(shaking, None, a + 0.99) is None
+    assert "floor 1 acceleration" in building_overload(shaking, None, a + 1.01)
+
+
+@pytest.mark.slow
+def test_lab_refuses_a_simulated_run_over_a_building_limit(free_design, free):
+    """The virtual lab's overload stop: the free design's command played on its plant, with a
+    limit below what it does (refused) and above (recorded, the floors' channels only)."""
+    from lsss_opt.lab import CapacityExceeded, Command, Plant, simulate_test
+
+    problem, design = free_design
+    _, drift, acceleration = free
+    command = Command(design.command, problem.design.time_step)
+    heights = problem.limits.story_heights
+    for limits, word in (
+        (LimitSettings(story_drift_ratio=(0.9 * drift,) * 5, story_heights=heights), "drift ratio"),
+        (LimitSettings(floor_acceleration=(0.9 * acceleration,) * 5), "acceleration"),
+    ):
+        plant = Plant.from_problem(replace(problem, limits=limits))
+        with pytest.raises(CapacityExceeded, match=word):
+            simulate_test(plant, command, rate=200)
+    relaxed = LimitSettings(
+        story_drift_ratio=(1.1 * drift,) * 5, floor_acceleration=(1.1 * acceleration,) * 5, story_heights=heights
+    )
+    recording = simulate_test(Plant.from_problem(replace(problem, limits=relaxed)), command, rate=200)
+    assert recording.names == ("a1", "a2", "a3", "a4", "a5", "stroke", "force", "flow")

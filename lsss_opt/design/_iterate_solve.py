@@ -8,6 +8,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from ..limits import capacities, limit_key, output_of_key
 from ..problem import Problem
 from ..solvers import SolverResult, WarmStart
 from ._models import DesignModel
@@ -15,7 +16,7 @@ from ._qp import DesignQP
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._setup import active_intervals, carried_error, intersample_violations
 from ._solve import Chain, polish_round, residuals
-from .verify import LIMIT_KEYS, Verification
+from .verify import Verification
 
 __all__ = ["as_design", "solve_update"]
 
@@ -108,7 +109,8 @@ def as_design(
         "force": verification.force,
         "flow": verification.flow,
     }
-    capacities = {"stroke_m": problem.shaker.stroke, "force_n": problem.shaker.force, "flow_m3_s": problem.shaker.flow}
+    capacity = capacities(problem.shakers, problem.limits, problem.building.n_floors)
+    limits = {limit_key(name): value for name, value in capacity.items()}
     return CommandDesign(
         status=DesignStatus.VERIFIED,
         message=message,
@@ -124,12 +126,17 @@ def as_design(
         reference_acceleration=target_a,
         nrms=predicted_nrms,
         nrms_predicted=predicted_nrms,
-        limits=capacities,
-        design_limits={LIMIT_KEYS[name]: value * amplitude for name, value in design_qp.design_limits.items()},
+        limits=limits,
+        design_limits={limit_key(name): value * amplitude for name, value in design_qp.design_limits.items()},
         peaks=dict(verification.peaks),
         peak_times=dict(verification.peak_times),
         utilization=dict(verification.utilization),
-        active=active_intervals(design_qp, predicted, verification.time, amplitude),
+        active=active_intervals(
+            design_qp,
+            {**predicted, **{output_of_key(key): trace for key, trace in verification.traces.items()}},
+            verification.time,
+            amplitude,
+        ),
         objective=objective,
         build_time=build_time,
         solve_time=solve_time,

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..discretize import simulate
+from ..limits import output_of_key
 from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import SolverResult, Status
@@ -260,9 +261,10 @@ def _keeps_the_margin(
     if common["run_scale"] == 1.0:
         check = common["run_check"]
         return all(check.peaks[key] - check.allowance[key] <= limits[key] * (1 - margin) * (1 + 1e-3) for key in limits)
-    return all(
-        verification.peaks[LIMIT_KEYS[name]] + errors[name] <= limits[LIMIT_KEYS[name]] * (1 - margin) * (1 + 1e-3)
-        for name in LIMIT_OUTPUTS
+    return all(  # every limit the prediction checks, the building's too (no carried error there)
+        verification.peaks[key] + errors.get(output_of_key(key), 0.0)
+        <= verification.limits[key] * (1 - margin) * (1 + 1e-3)
+        for key in verification.limits
     )
 
 

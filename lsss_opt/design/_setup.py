@@ -213,7 +213,7 @@ def carried_error(
 ) -> NDArray[np.float64]:
     """An output's carried model error at samples 0..N+P [SI]: ``error[name]`` (0..N), zero after
     (and everywhere without one)."""
-    if error is None:
+    if error is None or name not in error:  # a building-side limit: no carried error
         return np.zeros(total + 1)
     return np.concatenate([error[name], np.zeros(total - n_steps)])
 

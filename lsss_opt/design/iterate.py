@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
+from ..limits import SHAKER_KINDS
 from ..problem import Problem
 from ..solvers import check_solver
 from ._iterate_result import IterationResult, IterationStatus, refused
@@ -368,7 +369,7 @@ def _common(
         "measured_nrms_by_target": by_target,
         "measured_peaks": dict(check.peaks),
         "run_check": check,
-        "limits": {"stroke_m": shaker.stroke, "force_n": shaker.force, "flow_m3_s": shaker.flow},
+        "limits": {kind.key: getattr(shaker, kind.source) for kind in SHAKER_KINDS},  # the run check's
         "flow_source": observed.run.flow_source,
         "highpass_hz": highpass,
         "model_error": {

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..building import Building
 from ..errors import InputError
-from ..problem import Problem, building_from_mapping, read_toml
+from ..limits import LimitSettings
+from ..problem import Problem, building_and_limits, read_toml
 from ..shaker import Shaker
 
 
@@ -26,12 +27,16 @@ class Plant:
         Floor the shaker stands on, 1-based (the roof unless set).
     source : str
         Where it came from.
+    limits : LimitSettings
+        The building-side limits the lab's overload stop holds besides the shaker's capacities
+        (``[limits]`` and ``[building] story_heights`` [m], :mod:`lsss_opt.limits`).
     """
 
     building: Building
     shaker: Shaker | None = None
     shaker_floor: int | None = None
     source: str = ""
+    limits: LimitSettings = field(default_factory=LimitSettings)
 
     def __post_init__(self) -> None:
         if not isinstance(self.building, Building):
@@ -57,6 +62,7 @@ class Plant:
             shaker=problem.shaker,
             shaker_floor=problem.shaker_floor,
             source=str(problem.source) if problem.source else problem.title,
+            limits=problem.limits,
         )
 
     def require_shaker(self, what: str) -> Shaker:
@@ -79,10 +85,10 @@ def load_plant(path: str | Path) -> Plant:
     table = data.get("building")
     if not isinstance(table, Mapping):
         raise InputError("building", f"{file} has no [building] table; expected the plant's building")
-    building = building_from_mapping(table, base_dir=file.parent)
+    building, limits = building_and_limits(data, base_dir=file.parent)
     shaker = None
     if "shaker" in data:
         if not isinstance(data["shaker"], Mapping):
             raise InputError("shaker", f"got {data['shaker']!r}; expected a [shaker] table")
         shaker = Shaker.from_mapping(data["shaker"])
-    return Plant(building=building, shaker=shaker, source=str(file))
+    return Plant(building=building, shaker=shaker, source=str(file), limits=limits)

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from ..csi import coupled_model
 from ..discretize import structural_state_space
 from ..errors import InputError, LsssError
+from ..limits import LimitSettings, building_traces, capacities, kind_of_output, limit_key, limit_word
 from ..recording import Recording
 from ._checks import _check_size, _duration, _noise_floor, _positive, _warm_up
 from ._plant import Plant
@@ -25,8 +26,8 @@ _CHANNEL_UNITS = {"stroke": "m", "force": "N", "flow": "m^3/s", "command": "m"}
 
 
 class CapacityExceeded(LsssError):
-    """The test would take the shaker past its stroke, force or flow capacity
-    (a real controller would trip its interlocks)."""
+    """The test would take the shaker past its stroke, force or flow capacity, or the building past
+    a limit of the plant's ``[limits]`` (a real controller would trip its interlocks)."""
 
 
 @dataclass(frozen=True)
@@ -59,7 +60,7 @@ def _building_model(plant: Plant) -> _LabModel:
     return _LabModel(a, b, c, d, inputs, tuple(f"a{i + 1}" for i in range(n)))
 
 
-def _coupled_lab_model(plant: Plant, *, record_command: bool) -> _LabModel:
+def _coupled_lab_model(plant: Plant, *, record_command: bool, floor_displacements: bool = False) -> _LabModel:
     shaker = plant.require_shaker("a test with the shaker")
     building = plant.building
     n = building.n_floors
@@ -79,6 +80,8 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool) -> _LabModel:
         b[state(f"v{i + 1}"), 2 : 2 + n] = mass_inverse[i]
     b[state("v_sa"), 1] = -1.0
     names = [f"a{i + 1}" for i in range(n)] + ["stroke", "force", "flow"] + (["command"] if record_command else [])
+    # Floor displacements (relative to the base) for the overload stop's drift ratios, after the recorded channels.
+    names += [f"x{i + 1}" for i in range(n)] if floor_displacements else []
     c = np.zeros((len(names), n_states))
     d = np.zeros((len(names), len(inputs)))
     for row, name in enumerate(names):
@@ -87,7 +90,7 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool) -> _LabModel:
             continue
         c[row] = model.c[model.output(name)]
         d[row, 0] = model.d[model.output(name), 0]
-        if name.startswith("a"):
+        if name[0] == "a":
             # The model's a_i is the relative acceleration less the ground term, i.e. the absolute one.
             d[row, 2 : 2 + n] = mass_inverse[int(name[1:]) - 1]
     if not delayed:
@@ -311,7 +314,9 @@ def simulate_test(
         Also record the controller's command ``command`` [m] (shaker tests).
     check_limits
         Raise :class:`CapacityExceeded` when the stroke, force or flow on the
-        fine grid exceed the shaker's capacities (False: record anyway).
+        fine grid exceed the shaker's capacities, or a story's drift ratio or a
+        floor's absolute acceleration exceeds the plant's ``limits``
+        (:attr:`Plant.limits`; shaker tests) (False: record anyway).
 
     Returns
     -------
@@ -334,9 +339,18 @@ def simulate_test(
     floors = plant.building.n_floors
     if with_shaker:
         _check_stable(plant)
-    model = _coupled_lab_model(plant, record_command=record_command) if with_shaker else _building_model(plant)
-    channel_units = [("m/s^2" if name.startswith("a") else _CHANNEL_UNITS[name]) for name in model.output_names]
-    floor_noise = _noise_floor(noise_floor, model.output_names, channel_units)
+    building_check = with_shaker and check_limits and not ambient and plant.limits.any
+    drifts = building_check and plant.limits.story_drift_ratio is not None
+    model = (
+        _coupled_lab_model(plant, record_command=record_command, floor_displacements=drifts)
+        if with_shaker
+        else _building_model(plant)
+    )
+    n_recorded = len(model.output_names) - (floors if drifts else 0)
+    channel_units = [
+        ("m/s^2" if name.startswith("a") else _CHANNEL_UNITS[name]) for name in model.output_names[:n_recorded]
+    ]
+    floor_noise = _noise_floor(noise_floor, model.output_names[:n_recorded], channel_units)
 
     record_step = 1.0 / rate
     limit = _fine_limit(model, excitation, record_step)
@@ -353,13 +367,15 @@ def simulate_test(
     outputs = _run(model, inputs, fine_step)
     if with_shaker and check_limits:
         _check_capacities(outputs[n_warm:], time[n_warm:], model.output_names, shaker)
-    recorded = outputs[n_warm::factor][:n_record].copy()
+    if building_check:
+        _check_building(outputs[n_warm:], time[n_warm:], model.output_names, plant.limits)
+    recorded = outputs[n_warm::factor][:n_record, :n_recorded].copy()
     rms = np.sqrt(np.mean(recorded**2, axis=0))
     spread = np.sqrt((noise * rms) ** 2 + floor_noise**2)
     recorded += rng.standard_normal(recorded.shape) * spread
     return Recording(
         time_step=record_step,
-        names=model.output_names,
+        names=model.output_names[:n_recorded],
         units=tuple(channel_units),
         data=recorded,
         start_time=0.0,
@@ -476,4 +492,26 @@ def _check_capacities(outputs: NDArray[np.float64], time: NDArray[np.float64], n
             raise CapacityExceeded(
                 f"the test takes the shaker's {name} to {trace[index]:.4g} {unit} at t = {time[index]:.3f} s,"
                 f" over its capacity {capacity:.4g} {unit}; lower the level (or allow the overload)"
+            )
+
+
+def _check_building(
+    outputs: NDArray[np.float64], time: NDArray[np.float64], names: tuple[str, ...], limits: LimitSettings
+) -> None:
+    """The building-side limits on the fine grid (:func:`lsss_opt.limits.building_traces`): each story's
+    drift ratio from the floor displacements, each floor's absolute acceleration."""
+    n = sum(1 for name in names if name[0] == "a" and name[1:].isdigit())
+    acceleration = outputs[:, [names.index(f"a{i + 1}") for i in range(n)]]
+    has_x = "x1" in names
+    displacement = outputs[:, [names.index(f"x{i + 1}") for i in range(n)]] if has_x else np.zeros_like(acceleration)
+    capacity = capacities((), limits, n)
+    for name, trace in building_traces(displacement, acceleration, limits).items():
+        index = int(np.argmax(np.abs(trace)))
+        peak = float(abs(trace[index]))
+        if peak > capacity[name]:
+            kind = kind_of_output(name)
+            raise CapacityExceeded(
+                f"the test takes the {limit_word(limit_key(name))} to {peak:.4g} {kind.unit or '(ratio)'}"
+                f" at t = {time[index]:.3f} s, over its limit {capacity[name]:.4g}; lower the level"
+                " (or allow the overload)"
             )
