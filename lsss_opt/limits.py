@@ -53,6 +53,7 @@ __all__ = [
     "limit_row",
     "limit_word",
     "output_of_key",
+    "oversample",
     "parse_limits",
     "parse_story_heights",
     "split_key",
@@ -88,6 +89,11 @@ class LimitKind:
         From SI to ``display_unit``.
     digits : str
         Format of a value in ``display_unit`` in tables.
+    oversample : int
+        How many times finer than the verification's grid (and the QP's inter-sample points,
+        ``design.fine_factor`` a step) this kind is checked. A floor's acceleration carries the
+        servo loop's fast force transients: on the five-story frame at 0.02 s design steps the
+        roof's peak fell between the points of a step / 4 grid, 1 % over its limit.
     """
 
     name: str
@@ -101,6 +107,7 @@ class LimitKind:
     display_unit: str
     display_factor: float
     digits: str
+    oversample: int = 1
 
     def output(self, number: int, count: int) -> str:
         """Design-model output of owner ``number`` (0-based) of ``count`` (``stroke2``, ``a3``)."""
@@ -120,7 +127,7 @@ LIMIT_KINDS: tuple[LimitKind, ...] = (
     ),
     LimitKind(
         "a", "acceleration_m_s2", "building", "floor", "floor_acceleration", "m/s**2", "acceleration",
-        "acceleration", "g", 1.0 / 9.80665, ".3f",
+        "acceleration", "g", 1.0 / 9.80665, ".3f", 4,
     ),
 )  # fmt: skip
 SHAKER_KINDS = tuple(kind for kind in LIMIT_KINDS if kind.side == "shaker")
@@ -202,6 +209,13 @@ def capacities(shakers: Sequence[Any], settings: LimitSettings | None, n_floors:
         kind = kind_of_output(name)
         values[name] = float(settings.value(kind.source)[int(name[len(kind.name) :]) - 1])  # type: ignore[index]
     return values
+
+
+def oversample(settings: LimitSettings | None) -> int:
+    """How many times finer than ``design.fine_factor`` the limits in use are checked (the largest
+    :attr:`LimitKind.oversample` of the shaker's and of the building's that ``settings`` sets)."""
+    kinds = (*SHAKER_KINDS, *(kind for kind in BUILDING_KINDS if settings and settings.value(kind.source)))
+    return max(kind.oversample for kind in kinds)
 
 
 def kind_of_output(output: str) -> LimitKind:

@@ -13,15 +13,19 @@ from numpy.typing import NDArray
 from ..errors import InputError
 from ..lifted import Lifting
 from ..model import DesignModel
-from ..problem import Problem
+from ..problem import DesignSettings, Problem
 from ._rows import Triplets
 
 __all__ = [
     "TrackedOutputs",
     "add_change_penalty",
+    "add_command_penalties",
+    "add_iteration_penalties",
     "add_roughness",
+    "add_tracking",
     "build_tracked_outputs",
     "command_penalty",
+    "smoothing_penalty_weights",
     "with_stroke_acceleration",
 ]
 
@@ -246,3 +250,68 @@ def smoothing_penalty_weights(
     nu = model.n_inputs
     scales = [model.input_scale] if nu == 1 else [float(value) for value in model.input_scales]
     return np.array([smoothing / (n_steps + 1) * (scale / (dt**2 * smoothing_scale)) ** 2 for scale in scales])
+
+
+def add_iteration_penalties(
+    hessian: Triplets,
+    linear: NDArray[np.float64],
+    lifting: Lifting,
+    scale: NDArray[np.float64],
+    weights: tuple[float, float, float],
+    previous_input: NDArray[np.float64] | None,
+) -> tuple[float, NDArray[np.float64] | None]:
+    """An iteration's penalties (:func:`._qp.build_qp`'s ``change_penalty``, ``change_smoothing``,
+    ``roughness``): the change's and its roughness (:func:`add_change_penalty`), the command's
+    roughness (:func:`add_roughness`).
+
+    Parameters
+    ----------
+    weights
+        :math:`(\\rho, \\rho_2, \\rho_4)` [-]. With :math:`\\delta_k = (u_k - u_{old,k}) / s_u`
+        (:math:`s_u` the input's scale, the stroke for :math:`x_c`), adds
+        :math:`\\frac{\\rho}{N} \\sum_k \\delta_k^2 + \\frac{\\rho_2}{N} \\sum_k
+        (\\delta_{k+1} - 2 \\delta_k + \\delta_{k-1})^2` to the objective (a step penalty and a
+        penalty on the change's roughness, iterating on measured runs) and
+        :math:`\\frac{\\rho_4}{N} \\sum_k (\\Delta^4 u_k / s_u)^2`, the command's own fourth
+        difference: 16^2 times a slow one's weight at the design step's Nyquist frequency per
+        (omega dt)^8 at frequency omega, so sample-to-sample wiggles go and the record's band is left alone.
+    previous_input
+        :math:`u_{old}(0..N)` [the input's unit].
+
+    Returns
+    -------
+    tuple
+        The objective's constant and the change's linear coefficients (None without a change penalty).
+    """
+    change_penalty, change_smoothing, roughness = weights
+    if (change_penalty or change_smoothing or roughness) and lifting.n_inputs > 1:
+        raise InputError("shakers", f"got {lifting.n_inputs} commands; iterating on measured runs takes one shaker")
+    constant, change_linear = 0.0, None
+    if change_penalty or change_smoothing:
+        constant, change_linear = add_change_penalty(
+            hessian, linear, lifting, scale, (change_penalty, change_smoothing), previous_input
+        )
+    if roughness:
+        add_roughness(hessian, lifting, roughness)
+    return constant, change_linear
+
+
+def add_command_penalties(
+    hessian: Triplets,
+    model: DesignModel,
+    all_inputs: NDArray[np.int64],
+    settings: DesignSettings,
+    smoothing_scale: float | None,
+) -> tuple[float, NDArray[np.float64]]:
+    """Every command's own penalty (:func:`command_penalty`) on its columns ``all_inputs`` (N + 1, nu):
+    the regularisation (none for the paper's objective) and, for the coupled model with a
+    ``smoothing_scale`` :math:`a_{ref}` [m/s^2], the smoothness term. Returns the regularisation
+    and the smoothness weights w, one a command (:func:`smoothing_penalty_weights`)."""
+    n_steps, nu = all_inputs.shape[0] - 1, all_inputs.shape[1]
+    regularization = settings.regularization if model.kind != "paper" else 0.0
+    smooth = smoothing_scale is not None and settings.smoothing > 0 and model.kind == "coupled" and n_steps >= 2
+    weights = smoothing_penalty_weights(model, settings.smoothing, smoothing_scale, n_steps) if smooth else np.zeros(nu)
+    for j in range(nu):
+        penalty = command_penalty(n_steps, regularization, float(weights[j]))
+        hessian.add(all_inputs[penalty.row, j], all_inputs[penalty.col, j], penalty.data)
+    return regularization, weights

@@ -43,12 +43,11 @@ from ..problem import Problem
 from ..solvers import QuadraticProgram
 from ._objective import (
     TrackedOutputs,
-    add_change_penalty,
-    add_roughness,
+    add_command_penalties,
+    add_iteration_penalties,
     add_tracking,
     build_tracked_outputs,
     command_penalty,
-    smoothing_penalty_weights,
     with_stroke_acceleration,
 )
 from ._rows import (
@@ -369,23 +368,13 @@ def build_qp(
         model error, for iterating). Divided by the rows' divisor
         (``limit_scales``) like the rows; with N values, zero in the post-roll
         rows, as :func:`~lsss_opt.design.verify_command` takes its offsets.
-    change_penalty, change_smoothing, previous_input
-        :math:`\\rho`, :math:`\\rho_2` [-] and :math:`u_{old}(0..N)` [the input's
-        unit]: with :math:`\\delta_k = (u_k - u_{old,k}) / s_u` (:math:`s_u` the
-        input's scale, the stroke for :math:`x_c`), adds
-        :math:`\\frac{\\rho}{N} \\sum_k \\delta_k^2 + \\frac{\\rho_2}{N} \\sum_k
-        (\\delta_{k+1} - 2 \\delta_k + \\delta_{k-1})^2` to the objective: a step
-        penalty and a penalty on the change's roughness (iterating on measured runs).
-    roughness
-        :math:`\\rho_4` [-]: adds :math:`\\frac{\\rho_4}{N} \\sum_k (\\Delta^4 u_k / s_u)^2`,
-        the command's own fourth difference: 16^2 times a slow one's weight at
-        the design step's Nyquist frequency per (omega dt)^8 at frequency omega,
-        so sample-to-sample wiggles go and the record's band is left alone.
+    change_penalty, change_smoothing, previous_input, roughness
+        :math:`\\rho`, :math:`\\rho_2`, :math:`\\rho_4` [-] and :math:`u_{old}(0..N)` [the input's unit]:
+        an iteration's penalties on the change and the command's roughness
+        (:func:`._objective.add_iteration_penalties`).
     """
-    settings = problem.design
-    system = model.system
+    settings, system, n_steps = problem.design, model.system, tracked.reference.shape[0]
     nz = system.n_states
-    n_steps = tracked.reference.shape[0]
     lifting = Lifting(system, n_steps, settings.segment or auto_segment(nz))
     state_scale = _state_scales(model, building_response)
     scale = _block_scales(lifting, state_scale, model.input_scale)
@@ -394,52 +383,26 @@ def build_qp(
     end_at_rest = bool(settings.end_at_rest and model.kind != "paper")
     if smoothing_scale is not None and settings.smoothing > 0 and model.kind == "perfect":
         tracked = with_stroke_acceleration(model, tracked, settings.smoothing / (n_steps * smoothing_scale**2))
-
-    nu = lifting.n_inputs
-    groups = state_groups(lifting)
-    hessian = Triplets()
-    linear = np.zeros(n_vars)
+    nu, groups = lifting.n_inputs, state_groups(lifting)
+    hessian, linear = Triplets(), np.zeros(n_vars)
     add_tracking(hessian, linear, tracked, groups, scale)
-    limited = model.limit_outputs if limits is not None else ()
-    design_limits = {name: limits[name] * (1.0 - settings.margin) for name in limited} if limits else {}
-    divisors = {name: (limit_scales or design_limits)[name] for name in limited}
-    limit_rows = LimitRows(model, design_limits, divisors)
+    limit_rows = LimitRows.for_limits(model, limits, limit_scales, settings.margin)
     limit_rows.add_groups(groups, scale)
+    design_limits = limit_rows.design_limits
     all_inputs = lifting.input_matrix()  # (N + 1, nu)
-    regularization = settings.regularization if model.kind != "paper" else 0.0
-    weight = smoothing_scale is not None and settings.smoothing > 0 and coupled and n_steps >= 2
-    smoothing_weights = (
-        smoothing_penalty_weights(model, settings.smoothing, smoothing_scale, n_steps) if weight else np.zeros(nu)
-    )
-    smoothing = float(smoothing_weights[0])
-    for j in range(nu):
-        penalty = command_penalty(n_steps, regularization, float(smoothing_weights[j]))
-        hessian.add(all_inputs[penalty.row, j], all_inputs[penalty.col, j], penalty.data)
+    regularization, smoothing_weights = add_command_penalties(hessian, model, all_inputs, settings, smoothing_scale)
     constant = float(np.sum(tracked.weights * np.sum(tracked.reference**2, axis=0)))
-
     equalities, defining = equality_rows(model, lifting, state_scale, scale, end_at_rest=end_at_rest)
-    blocks = [equalities]
-    lower = [np.zeros(equalities.shape[0])]
-    upper = [np.zeros(equalities.shape[0])]
     post = post_roll_maps(system, post_steps if coupled and design_limits else 0)
     last = lifting.block_start[-1] + np.arange(nz + nu)
+    blocks, lower, upper = [equalities], [np.zeros(equalities.shape[0])], [np.zeros(equalities.shape[0])]
     for more, low, high in (
         limit_rows.blocks(n_vars, n_steps, post, last, scale[last], limit_offsets),
         _rate_blocks(model, all_inputs, n_vars, settings.margin, rate_limit, rate_scale) if coupled else ([], [], []),
     ):
-        blocks += more
-        lower += low
-        upper += high
-    if (change_penalty or change_smoothing or roughness) and nu > 1:
-        raise InputError("shakers", f"got {nu} commands; iterating on measured runs takes one shaker")
-    change_linear = None
-    if change_penalty or change_smoothing:
-        change_constant, change_linear = add_change_penalty(
-            hessian, linear, lifting, scale, (change_penalty, change_smoothing), previous_input
-        )
-        constant += change_constant
-    if roughness:
-        add_roughness(hessian, lifting, roughness)
+        blocks, lower, upper = blocks + more, lower + low, upper + high
+    penalties = (change_penalty, change_smoothing, roughness)
+    change_constant, change_linear = add_iteration_penalties(hessian, linear, lifting, scale, penalties, previous_input)
     return DesignQP(
         model=model,
         lifting=lifting,
@@ -448,18 +411,18 @@ def build_qp(
         design_limits=design_limits,
         hessian=sp.csc_array(sp.triu(hessian.matrix((n_vars, n_vars)), format="csc")),
         linear=linear,
-        objective_constant=constant,
+        objective_constant=constant + change_constant,
         base_rows=sp.vstack(blocks, format="csc"),
         base_lower=np.concatenate(lower),
         base_upper=np.concatenate(upper),
-        limit_scales=divisors,
+        limit_scales=limit_rows.divisors,
         post_maps=post,
         stage_form=StageForm(
             tracked,
             regularization,
-            smoothing if nu == 1 else smoothing_weights,
+            float(smoothing_weights[0]) if nu == 1 else smoothing_weights,
             rate_limit is not None and coupled,
-            change_weights=(change_penalty / n_steps, change_smoothing / n_steps, roughness / n_steps),
+            change_weights=tuple(weight / n_steps for weight in penalties),
             change_linear=None if change_linear is None else change_linear[:, None],
         ),
         defining_rows=defining.astype(np.int64),

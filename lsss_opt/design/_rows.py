@@ -64,6 +64,16 @@ class LimitRows:
         self.divisors = divisors
         self.triplets = {name: Triplets() for name in design_limits}
 
+    @classmethod
+    def for_limits(
+        cls, model: DesignModel, limits: dict[str, float] | None, limit_scales: dict[str, float] | None, margin: float
+    ) -> LimitRows:
+        """The rows of every limited output of the model (none when ``limits`` is None): design limits
+        ``limits`` x (1 - ``margin``) [SI], divisors ``limit_scales`` (default: the design limits)."""
+        limited = model.limit_outputs if limits is not None else ()
+        design_limits = {name: limits[name] * (1.0 - margin) for name in limited} if limits else {}
+        return cls(model, design_limits, {name: (limit_scales or design_limits)[name] for name in limited})
+
     def add(
         self,
         steps: NDArray[np.int64],

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..limits import capacities
+from ..limits import capacities, kind_of_output
 from ..model import DesignModel
 from ..problem import Problem
 from ._qp import DesignQP
@@ -179,11 +179,12 @@ def intersample_violations(
     predicted plant, as :func:`~.verify.verify_command` takes its offsets)."""
     points = []
     known = set(design_qp.intersample)
-    fractions = [j / fine_factor for j in range(1, fine_factor)]
     any_over = False
     total = states.shape[0] - 1  # N, or N + P with the post-roll (see DesignQP.extended)
     n_steps = design_qp.n_steps
     for name in design_qp.model.limit_outputs:
+        points_a_step = fine_factor * kind_of_output(name).oversample  # as the verification checks it
+        fractions = [j / points_a_step for j in range(1, points_a_step)]
         limit = design_qp.design_limits[name]
         offset = carried_error(error, name, n_steps, total)
         over = np.zeros(total, dtype=bool)

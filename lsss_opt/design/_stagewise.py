@@ -241,6 +241,52 @@ class StageForm:
         last = lifting.block_start[-1]
         index[last : last + nz + nu] = n_steps * width + model_part
 
+        rows, stages, states, inputs, layout_known = self._rows(design_qp, nx, u_cols, model_part)
+        n_segments = lifting.n_segments
+        dynamics_rows = nz + nu + np.arange(n_segments * nz)
+        dynamics_stage = np.repeat(lifting.node_steps + lifting.lengths - 1, nz)
+        dynamics_component = np.tile(np.arange(nz), n_segments)
+        constraint_rows = np.concatenate(rows)
+        initial_rows = np.full(nx, -1, dtype=np.int64)
+        initial_rows[model_part] = np.arange(nz + nu)
+        return {
+            "rows_of": design_qp.base_rows,
+            "layout_known": bool(layout_known),
+            "nx": nx,
+            "nu": nu,
+            "u_of": u_of,
+            "u_cols": u_cols,
+            "model_part": model_part,
+            "A": a,
+            "B": b,
+            "Q": body[:nx, :nx],
+            "QN": final,
+            "R": body[nx:, nx:],
+            "S": body[nx:, :nx],
+            "leading": leading,
+            "q": linear,
+            "variable_index": index,
+            "initial_rows": initial_rows,
+            "dynamics_rows": dynamics_rows,
+            "dynamics_stage": dynamics_stage,
+            "dynamics_component": dynamics_component,
+            "rows": constraint_rows,
+            "stage": np.concatenate(stages),
+            "state": np.vstack(states),
+            "input": np.vstack(inputs),
+        }
+
+    def _rows(
+        self, design_qp: DesignQP, nx: int, u_cols: NDArray[np.int64], model_part: NDArray[np.int64]
+    ) -> tuple[list, list, list, list, bool]:
+        """The QP's inequality and terminal rows as stage rows: (QP rows, stages, state coefficients,
+        input coefficients, whether the QP's rows are laid out as expected)."""
+        model, lifting = design_qp.model, design_qp.lifting
+        nz, nu = model.system.n_states, model.system.n_inputs
+        n_steps = lifting.n_steps
+        state_scale = design_qp.variable_scale[:nz]
+        input_scales = design_qp.variable_scale[lifting.input_columns(0)]
+        last = lifting.block_start[-1]
         # Rows in build_qp's order: x(0) fixed, the segment dynamics, the terminal rows, each limit over 1..N
         # then over the post-roll N+1..N+P, then the rate rows.
         matrix = sp.csr_array(design_qp.base_rows)
@@ -249,9 +295,6 @@ class StageForm:
         n_rate = n_steps * nu if self.rate_rows else 0
         n_equalities = matrix.shape[0] - n_limits * (n_steps + n_post) - n_rate
         n_segments = lifting.n_segments
-        dynamics_rows = nz + nu + np.arange(n_segments * nz)
-        dynamics_stage = np.repeat(lifting.node_steps + lifting.lengths - 1, nz)
-        dynamics_component = np.tile(np.arange(nz), n_segments)
         terminal = np.arange(nz + nu + n_segments * nz, max(n_equalities, nz + nu + n_segments * nz))
         layout_known = matrix.shape[1] == lifting.n_variables and n_equalities >= nz + nu + n_segments * nz
         rows, stages, states = [terminal], [np.full(terminal.size, n_steps)], []
@@ -294,35 +337,7 @@ class StageForm:
             stages.append(np.arange(n_steps))
             states.append(rate_states)
             inputs.append(rate_inputs)
-        constraint_rows = np.concatenate(rows)
-        initial_rows = np.full(nx, -1, dtype=np.int64)
-        initial_rows[model_part] = np.arange(nz + nu)
-        return {
-            "rows_of": design_qp.base_rows,
-            "layout_known": bool(layout_known),
-            "nx": nx,
-            "nu": nu,
-            "u_of": u_of,
-            "u_cols": u_cols,
-            "model_part": model_part,
-            "A": a,
-            "B": b,
-            "Q": body[:nx, :nx],
-            "QN": final,
-            "R": body[nx:, nx:],
-            "S": body[nx:, :nx],
-            "leading": leading,
-            "q": linear,
-            "variable_index": index,
-            "initial_rows": initial_rows,
-            "dynamics_rows": dynamics_rows,
-            "dynamics_stage": dynamics_stage,
-            "dynamics_component": dynamics_component,
-            "rows": constraint_rows,
-            "stage": np.concatenate(stages),
-            "state": np.vstack(states),
-            "input": np.vstack(inputs),
-        }
+        return rows, stages, states, inputs, bool(layout_known)
 
     @staticmethod
     def _on_last_block(

@@ -24,7 +24,7 @@ from .._signals import shaker_suffix
 from ..building import Building
 from ..csi import coupled_model
 from ..errors import InputError
-from ..limits import LIMIT_KEYS, SHAKER_KINDS, LimitSettings, building_traces, capacities, limit_key
+from ..limits import LIMIT_KEYS, SHAKER_KINDS, LimitSettings, building_traces, capacities, limit_key, oversample
 from ..shaker import Shaker
 
 __all__ = ["LIMIT_KEYS", "Verification", "fine_grid", "limit_key", "verify_command"]
@@ -115,7 +115,8 @@ def verify_command(
     shaker_floor
         Floor the shaker stands on, 1-based (one a shaker for several).
     fine_factor
-        Grid points a design step (>= 4).
+        Grid points a design step (>= 4); times the largest
+        :attr:`~lsss_opt.limits.LimitKind.oversample` of the limits in use.
     post_roll
         Simulated time after the last sample, command held [s].
     pade_order
@@ -142,6 +143,7 @@ def verify_command(
     if isinstance(fine_factor, bool) or not isinstance(fine_factor, int) or fine_factor < 4:
         raise InputError("design.fine_factor", f"got {fine_factor!r}; expected a whole number >= 4")
     model = coupled_model(building, shakers, shaker_floor=shaker_floor, pade_order=pade_order)
+    fine_factor *= oversample(limits)  # a floor acceleration limit is checked on a finer grid
     n_samples = samples.shape[0]
     fine_time, fine_command = fine_grid(samples, time_step, fine_factor=fine_factor, post_roll=post_roll)
     fine_step = time_step / fine_factor

@@ -22,7 +22,7 @@ TYPE_CHECKING = False  # typing's costs import time; type checkers read this con
 
 _EXPORTS: dict[str, str] = {
     "Ambient": "_signals",
-    "CapacityExceeded": "_simulate",
+    "CapacityExceeded": "_checks",
     "Command": "_signals",
     "Excitation": "_signals",
     "Plant": "_plant",
@@ -47,6 +47,7 @@ __all__ = [
 __getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
+    from ._checks import CapacityExceeded
     from ._plant import Plant, load_plant
     from ._signals import Ambient, Command, Excitation, ShakerRandom, ShakerSweep
-    from ._simulate import CapacityExceeded, simulate_test
+    from ._simulate import simulate_test

@@ -7,7 +7,8 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InputError
+from ..errors import InputError, LsssError
+from ..limits import SHAKER_KINDS, LimitSettings, building_traces, capacities, kind_of_output, limit_key, limit_word
 from ._plant import Plant
 from ._signals import Command, Excitation, ShakerRandom, ShakerSweep
 from ._signals import _level as _positive  # one check of a level, for signals and tests alike
@@ -91,3 +92,51 @@ def _noise_floor(
             )
         floors[matched] = level
     return floors
+
+
+class CapacityExceeded(LsssError):
+    """The test would take the shaker past its stroke, force or flow capacity, or the building past
+    a limit of the plant's ``[limits]`` (a real controller would trip its interlocks)."""
+
+
+def _check_capacities(
+    outputs: NDArray[np.float64],
+    time: NDArray[np.float64],
+    names: tuple[str, ...],
+    shaker,
+    limits: LimitSettings | None = None,
+) -> None:
+    """The shaker's capacities on the fine grid, then the building's ``limits`` when given."""
+    for kind in SHAKER_KINDS:  # the table's (lsss_opt.limits): stroke, force, flow
+        name, capacity, unit = kind.name, getattr(shaker, kind.source), kind.unit.replace("**", "^")
+        trace = np.abs(outputs[:, names.index(name)])
+        index = int(np.argmax(trace))
+        if trace[index] > capacity:
+            raise CapacityExceeded(
+                f"the test takes the shaker's {name} to {trace[index]:.4g} {unit} at t = {time[index]:.3f} s,"
+                f" over its capacity {capacity:.4g} {unit}; lower the level (or allow the overload)"
+            )
+    if limits is not None:
+        _check_building(outputs, time, names, limits)
+
+
+def _check_building(
+    outputs: NDArray[np.float64], time: NDArray[np.float64], names: tuple[str, ...], limits: LimitSettings
+) -> None:
+    """The building-side limits on the fine grid (:func:`lsss_opt.limits.building_traces`): each story's
+    drift ratio from the floor displacements, each floor's absolute acceleration."""
+    n = sum(1 for name in names if name[0] == "a" and name[1:].isdigit())
+    acceleration = outputs[:, [names.index(f"a{i + 1}") for i in range(n)]]
+    has_x = "x1" in names
+    displacement = outputs[:, [names.index(f"x{i + 1}") for i in range(n)]] if has_x else np.zeros_like(acceleration)
+    capacity = capacities((), limits, n)
+    for name, trace in building_traces(displacement, acceleration, limits).items():
+        index = int(np.argmax(np.abs(trace)))
+        peak = float(abs(trace[index]))
+        if peak > capacity[name]:
+            kind = kind_of_output(name)
+            raise CapacityExceeded(
+                f"the test takes the {limit_word(limit_key(name))} to {peak:.4g} {kind.unit or '(ratio)'}"
+                f" at t = {time[index]:.3f} s, over its limit {capacity[name]:.4g}; lower the level"
+                " (or allow the overload)"
+            )

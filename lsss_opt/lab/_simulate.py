@@ -14,20 +14,21 @@ from numpy.typing import NDArray
 
 from ..csi import coupled_model
 from ..discretize import structural_state_space
-from ..errors import InputError, LsssError
-from ..limits import LimitSettings, building_traces, capacities, kind_of_output, limit_key, limit_word
+from ..errors import InputError
 from ..recording import Recording
-from ._checks import _check_size, _duration, _noise_floor, _positive, _warm_up
+from ._checks import (
+    _check_capacities,
+    _check_size,
+    _duration,
+    _noise_floor,
+    _positive,
+    _warm_up,
+)
 from ._plant import Plant
 from ._signals import Ambient, Command, Excitation, ShakerRandom, ShakerSweep, band_limited_noise, ramps, sweep
 
 #: Recorded channel -> (SI unit, kind).
 _CHANNEL_UNITS = {"stroke": "m", "force": "N", "flow": "m^3/s", "command": "m"}
-
-
-class CapacityExceeded(LsssError):
-    """The test would take the shaker past its stroke, force or flow capacity, or the building past
-    a limit of the plant's ``[limits]`` (a real controller would trip its interlocks)."""
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,17 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool, floor_displacement
     d[flow_row] = 0.0
     d[flow_row, -1] = 1.0
     return _LabModel(a, b, c, d, inputs, tuple(names), shaker.delay, flow_c, flow_d)
+
+
+def _lab_model(plant: Plant, with_shaker: bool, record_command: bool, building_check: bool) -> tuple[_LabModel, int]:
+    """The test's model and how many of its outputs are recorded (the floors' displacements for the
+    overload stop's drift ratios come after them, not recorded)."""
+    if not with_shaker:
+        model = _building_model(plant)
+        return model, len(model.output_names)
+    drifts = building_check and plant.limits.story_drift_ratio is not None
+    model = _coupled_lab_model(plant, record_command=record_command, floor_displacements=drifts)
+    return model, len(model.output_names) - (plant.building.n_floors if drifts else 0)
 
 
 def _run(model: _LabModel, inputs: NDArray[np.float64], time_step: float) -> NDArray[np.float64]:
@@ -313,10 +325,8 @@ def simulate_test(
     record_command
         Also record the controller's command ``command`` [m] (shaker tests).
     check_limits
-        Raise :class:`CapacityExceeded` when the stroke, force or flow on the
-        fine grid exceed the shaker's capacities, or a story's drift ratio or a
-        floor's absolute acceleration exceeds the plant's ``limits``
-        (:attr:`Plant.limits`; shaker tests) (False: record anyway).
+        Raise :class:`CapacityExceeded` when the stroke, force or flow on the fine grid exceed the
+        shaker's capacities, or a drift ratio or floor acceleration the plant's limits (False: record anyway).
 
     Returns
     -------
@@ -340,17 +350,10 @@ def simulate_test(
     if with_shaker:
         _check_stable(plant)
     building_check = with_shaker and check_limits and not ambient and plant.limits.any
-    drifts = building_check and plant.limits.story_drift_ratio is not None
-    model = (
-        _coupled_lab_model(plant, record_command=record_command, floor_displacements=drifts)
-        if with_shaker
-        else _building_model(plant)
-    )
-    n_recorded = len(model.output_names) - (floors if drifts else 0)
-    channel_units = [
-        ("m/s^2" if name.startswith("a") else _CHANNEL_UNITS[name]) for name in model.output_names[:n_recorded]
-    ]
-    floor_noise = _noise_floor(noise_floor, model.output_names[:n_recorded], channel_units)
+    model, n_recorded = _lab_model(plant, with_shaker, record_command, building_check)
+    names = model.output_names[:n_recorded]  # (the floors' displacements after them only for the check)
+    channel_units = [("m/s^2" if name.startswith("a") else _CHANNEL_UNITS[name]) for name in names]
+    floor_noise = _noise_floor(noise_floor, names, channel_units)
 
     record_step = 1.0 / rate
     limit = _fine_limit(model, excitation, record_step)
@@ -366,16 +369,15 @@ def simulate_test(
     inputs = _inputs(excitation, model, time, fine_step, start_delay, duration, floors, rng)
     outputs = _run(model, inputs, fine_step)
     if with_shaker and check_limits:
-        _check_capacities(outputs[n_warm:], time[n_warm:], model.output_names, shaker)
-    if building_check:
-        _check_building(outputs[n_warm:], time[n_warm:], model.output_names, plant.limits)
+        building = plant.limits if building_check else None
+        _check_capacities(outputs[n_warm:], time[n_warm:], model.output_names, shaker, building)
     recorded = outputs[n_warm::factor][:n_record, :n_recorded].copy()
     rms = np.sqrt(np.mean(recorded**2, axis=0))
     spread = np.sqrt((noise * rms) ** 2 + floor_noise**2)
     recorded += rng.standard_normal(recorded.shape) * spread
     return Recording(
         time_step=record_step,
-        names=model.output_names[:n_recorded],
+        names=names,
         units=tuple(channel_units),
         data=recorded,
         start_time=0.0,
@@ -478,40 +480,3 @@ def _check_stable(plant: Plant) -> None:
             f"the shaker's control loop on this building is unstable (a mode grows at {growth:.3g} 1/s"
             f"{f' with its {shaker.delay:g} s valve delay' if shaker.delay else ''}); expected a stable plant",
         )
-
-
-def _check_capacities(outputs: NDArray[np.float64], time: NDArray[np.float64], names: tuple[str, ...], shaker) -> None:
-    for name, capacity, unit in (
-        ("stroke", shaker.stroke, "m"),
-        ("force", shaker.force, "N"),
-        ("flow", shaker.flow, "m^3/s"),
-    ):
-        trace = np.abs(outputs[:, names.index(name)])
-        index = int(np.argmax(trace))
-        if trace[index] > capacity:
-            raise CapacityExceeded(
-                f"the test takes the shaker's {name} to {trace[index]:.4g} {unit} at t = {time[index]:.3f} s,"
-                f" over its capacity {capacity:.4g} {unit}; lower the level (or allow the overload)"
-            )
-
-
-def _check_building(
-    outputs: NDArray[np.float64], time: NDArray[np.float64], names: tuple[str, ...], limits: LimitSettings
-) -> None:
-    """The building-side limits on the fine grid (:func:`lsss_opt.limits.building_traces`): each story's
-    drift ratio from the floor displacements, each floor's absolute acceleration."""
-    n = sum(1 for name in names if name[0] == "a" and name[1:].isdigit())
-    acceleration = outputs[:, [names.index(f"a{i + 1}") for i in range(n)]]
-    has_x = "x1" in names
-    displacement = outputs[:, [names.index(f"x{i + 1}") for i in range(n)]] if has_x else np.zeros_like(acceleration)
-    capacity = capacities((), limits, n)
-    for name, trace in building_traces(displacement, acceleration, limits).items():
-        index = int(np.argmax(np.abs(trace)))
-        peak = float(abs(trace[index]))
-        if peak > capacity[name]:
-            kind = kind_of_output(name)
-            raise CapacityExceeded(
-                f"the test takes the {limit_word(limit_key(name))} to {peak:.4g} {kind.unit or '(ratio)'}"
-                f" at t = {time[index]:.3f} s, over its limit {capacity[name]:.4g}; lower the level"
-                " (or allow the overload)"
-            )
