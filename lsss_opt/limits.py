@@ -118,16 +118,26 @@ class LimitKind:
 
 #: The table of limit kinds, shaker side first (the QP's rows and the reports follow its order).
 LIMIT_KINDS: tuple[LimitKind, ...] = (
-    LimitKind("stroke", "stroke_m", "shaker", "shaker", "stroke", "m", "stroke", "stroke", "m", 1.0, ".3f"),
-    LimitKind("force", "force_n", "shaker", "shaker", "force", "N", "force", "force", "kN", 1e-3, ".1f"),
-    LimitKind("flow", "flow_m3_s", "shaker", "shaker", "flow", "m**3/s", "flow", "oil flow", "lpm", 60000.0, ".0f"),
     LimitKind(
-        "drift_ratio", "drift_ratio", "building", "story", "story_drift_ratio", "", "drift ratio", "drift ratio",
-        "-", 1.0, ".5f",
+        name="stroke", key="stroke_m", side="shaker", owner="shaker", source="stroke", unit="m",
+        word="stroke", long_word="stroke", display_unit="m", display_factor=1.0, digits=".3f",
     ),
     LimitKind(
-        "a", "acceleration_m_s2", "building", "floor", "floor_acceleration", "m/s**2", "acceleration",
-        "acceleration", "g", 1.0 / 9.80665, ".3f", 4,
+        name="force", key="force_n", side="shaker", owner="shaker", source="force", unit="N",
+        word="force", long_word="force", display_unit="kN", display_factor=1e-3, digits=".1f",
+    ),
+    LimitKind(
+        name="flow", key="flow_m3_s", side="shaker", owner="shaker", source="flow", unit="m**3/s",
+        word="flow", long_word="oil flow", display_unit="lpm", display_factor=60000.0, digits=".0f",
+    ),
+    LimitKind(
+        name="drift_ratio", key="drift_ratio", side="building", owner="story", source="story_drift_ratio", unit="",
+        word="drift ratio", long_word="drift ratio", display_unit="-", display_factor=1.0, digits=".5f",
+    ),
+    LimitKind(
+        name="a", key="acceleration_m_s2", side="building", owner="floor", source="floor_acceleration",
+        unit="m/s**2", word="acceleration", long_word="acceleration", display_unit="g",
+        display_factor=1.0 / 9.80665, digits=".3f", oversample=4,
     ),
 )  # fmt: skip
 SHAKER_KINDS = tuple(kind for kind in LIMIT_KINDS if kind.side == "shaker")

@@ -235,3 +235,21 @@ def test_lab_refuses_a_simulated_run_over_a_building_limit(free_design, free):
     )
     recording = simulate_test(Plant.from_problem(replace(problem, limits=relaxed)), command, rate=200)
     assert recording.names == ("a1", "a2", "a3", "a4", "a5", "stroke", "force", "flow")
+
+
+@pytest.mark.slow
+def test_iterate_refuses_a_run_over_a_floor_acceleration_limit(free_design, free):
+    """Iterate's run check: a (simulated) run whose floors' recorded accelerations exceed the
+    problem's floor_acceleration is refused, before any model update or design."""
+    from lsss_opt.design import iterate_command
+    from lsss_opt.design._iterate_result import IterationStatus
+    from lsss_opt.lab import Command, Plant, simulate_test
+
+    problem, design = free_design
+    _, _, acceleration = free
+    recording = simulate_test(Plant.from_problem(problem), Command(design.command, problem.design.time_step), rate=200)
+    floors = [f"a{i + 1}" for i in range(5)]
+    limited = replace(problem, limits=LimitSettings(floor_acceleration=(0.8 * acceleration,) * 5))
+    result = iterate_command(limited, design.command, recording, floors=floors, delay=0.0)
+    assert result.status is IterationStatus.RUN_EXCEEDED, result.message
+    assert "acceleration" in result.message and "building limit" in result.message

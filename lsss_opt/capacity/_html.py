@@ -5,6 +5,7 @@ from __future__ import annotations
 import html
 
 from .._html import STYLE, figure_html, floor_nrms_table, limit_header, limit_text, shakers_text, table_html
+from ..limits import oversample
 from ._figures import FIGURE_TITLES
 from ._summary import limit_word
 from ._types import CapacityReport
@@ -99,6 +100,7 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
     )
     reach = "the given command scaled with the record" if checked.given else "constrained designs, one a scale"
     shakers = shakers_text(problem, limits_word="limits")
+    grid = problem.design.fine_factor * oversample(problem.limits)  # as the verification's
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>Capacity check: {html.escape(problem.title)}</title>
 <style>{STYLE}</style></head><body>
@@ -107,7 +109,7 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
 design step {problem.design.time_step:g} s. This report is about {about}.</p>
 <div id="summary"><ul>{summary}</ul></div>
 <h2>Demand against the limits</h2>
-<p class="note">Peaks from the continuous coupled model on a grid {problem.design.fine_factor}x finer than the design
+<p class="note">Peaks from the continuous coupled model on a grid {grid}x finer than the design
 step, with the time of each peak; "of capacity" = peak / capacity (red above 1); "fits up to scale" = the largest
 record scale at which the command fits every design limit, capacity x (1 - margin) = {1 - problem.design.margin:.3g}
 of capacity, the limit every design is held to (exact: the response is linear in the scale). Force

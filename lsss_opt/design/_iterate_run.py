@@ -115,6 +115,8 @@ class RunCheck:
     notes : tuple of str
         One line each: an uncertainty wider than the margin, a peak over its
         capacity but within its allowance.
+    building_overload : str or None
+        Why the run exceeded a building-side limit (:func:`building_overload`), or None.
     """
 
     peaks: dict[str, float]
@@ -124,6 +126,12 @@ class RunCheck:
     sources: dict[str, str]
     over: tuple[str, ...]
     notes: tuple[str, ...]
+    building_overload: str | None = None
+
+    @property
+    def refused(self) -> bool:
+        """Whether the run exceeded a capacity or a building-side limit."""
+        return bool(self.over or self.building_overload)
 
     def refusal(self, limits: Mapping[str, float]) -> str:
         """The one-line reason a run over a capacity is refused."""
@@ -132,6 +140,8 @@ class RunCheck:
             f" ({self.peaks[key] / limits[key]:.3f} of capacity; allowance {self.allowance[key] / limits[key]:.1%})"
             for key in self.over
         )
+        if not self.over:
+            return str(self.building_overload)
         return f"the measured run exceeded a limit: {details}; no update is made from it; play a lower level"
 
     def to_dict(self, limits: Mapping[str, float]) -> dict[str, Any]:
@@ -196,7 +206,11 @@ def check_run(
                 f"{key} ({sources[key]}) peaked at {peaks[key] / limits[key]:.3f} of capacity, over it by less than"
                 f" its allowance ({allowance[key] / limits[key]:.1%}): read as sensor noise"
             )
-    return RunCheck(peaks, allowance, uncertainty, capped, sources, over, tuple(notes))
+    floors = run.floors
+    building = None
+    if problem.limits.any and sorted(floors) == list(range(1, problem.building.n_floors + 1)):
+        building = building_overload(problem, None, np.column_stack([floors[i] for i in sorted(floors)]))
+    return RunCheck(peaks, allowance, uncertainty, capped, sources, over, tuple(notes), building)
 
 
 def building_overload(

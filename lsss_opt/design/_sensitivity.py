@@ -44,7 +44,7 @@ import numpy as np
 from .._signals import nest_per_shaker
 from .._uncertainty import perturbed_building, perturbed_shaker
 from ..limits import capacities as limit_capacities
-from ..limits import limit_row
+from ..limits import limit_row, oversample
 from .verify import fine_grid, limit_key
 
 if TYPE_CHECKING:
@@ -250,7 +250,10 @@ def replay_traces(
         models.append(model if stable else None)
     samples = np.asarray(command, dtype=float)
     fine_time, fine_command = fine_grid(
-        samples, settings.time_step, fine_factor=settings.fine_factor, post_roll=settings.post_roll
+        samples,
+        settings.time_step,
+        fine_factor=settings.fine_factor * oversample(problem.limits),  # the verification's grid
+        post_roll=settings.post_roll,
     )
     traces = np.full((fine_time.size, len(models), len(names)), np.nan)
     # One block-diagonal system, not one lsim a plant: its cost is one Python step a grid point, and the

@@ -45,7 +45,7 @@ from ..limits import SHAKER_KINDS
 from ..problem import Problem
 from ..solvers import check_solver
 from ._iterate_result import IterationResult, IterationStatus, refused
-from ._iterate_run import RunCheck, building_overload, check_run, read_channels
+from ._iterate_run import RunCheck, check_run, read_channels
 from ._iterate_steps import Observed, find_start, observe
 from ._iterate_target import Target, check_target, iteration_targets, nrms_by_target
 from ._iterate_update import update
@@ -212,14 +212,9 @@ def iterate_command(
     aim, targets = iteration_targets(problem, observed.problem if fit is not None and fit.used else None, target)
     say(f"aiming at {aim.description}")
     common = _common(problem, previous, observed, check, fit, aim, targets, iteration=iteration, **observing)
-    floors = observed.run.floors
-    overload = None
-    if problem.limits.any and len(floors) == problem.building.n_floors:
-        overload = building_overload(problem, None, np.column_stack([floors[i + 1] for i in range(len(floors))]))
-    if check.over or overload:
+    if check.refused:
         elapsed = time.perf_counter() - start
-        reason = check.refusal(common["limits"]) if check.over else overload
-        return refused(common, IterationStatus.RUN_EXCEEDED, reason, elapsed)
+        return refused(common, IterationStatus.RUN_EXCEEDED, check.refusal(common["limits"]), elapsed)
     run = (previous, measured, mapping, observed)
     keywords = {"start": start, "converged_tolerance": converged_tolerance, "penalties": penalties, "say": say}
     return update(problem, run, (aim, targets), common, chain=chain, **keywords)
@@ -262,7 +257,7 @@ def _observe_and_fit(
     check = check_run(problem, measured, mapping, observed.run, observing["delay"])
     for note in check.notes:
         say(f"  {note}")
-    if check.over or not model_update:
+    if check.refused or not model_update:
         return observed, check, None, observing
     say("re-estimating the building's low modes and the shaker's bulk modulus and flow gain from the run...")
     fit = fit_plant(problem, played, observed.run, cutoff=observing["learning_cutoff"], highpass=observing["highpass"])
