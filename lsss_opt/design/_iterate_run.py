@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InputError
-from ..limits import building_traces, capacities, limit_key, limit_word
+from ..limits import SHAKER_KINDS, building_traces, capacities, limit_key, limit_word
 from ..problem import Problem
 from ._measured import MeasuredRun, channel_map, quiet_flow_noise, quiet_noise, window_peaks
 from ._models import LIMIT_OUTPUTS
@@ -172,7 +172,7 @@ def check_run(
     n_steps = problem.ground_motion.n_samples - 1
     shaker = problem.shaker
     margin = problem.design.margin
-    limits = {"stroke_m": shaker.stroke, "force_n": shaker.force, "flow_m3_s": shaker.flow}
+    limits = {kind.key: getattr(shaker, kind.source) for kind in SHAKER_KINDS}
     limited = {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}
     raw = window_peaks(recording, limited, delay, n_steps * dt)
     noise = quiet_noise(recording, limited, delay, dt, filtered=False)

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..discretize import simulate
-from ..limits import output_of_key
+from ..limits import SHAKER_KINDS, output_of_key
 from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import SolverResult, Status
@@ -269,8 +269,7 @@ def _keeps_the_margin(
 
 
 def _capacities(problem: Problem) -> dict[str, float]:
-    shaker = problem.shaker
-    return {"stroke": shaker.stroke, "force": shaker.force, "flow": shaker.flow}
+    return {kind.name: getattr(problem.shaker, kind.source) for kind in SHAKER_KINDS}
 
 
 def _run_noise(recording: Any, mapping: Mapping[str, str], delay: float, problem: Problem) -> dict[str, float]:

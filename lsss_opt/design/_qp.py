@@ -51,6 +51,8 @@ from ._objective import (
     with_stroke_acceleration,
 )
 from ._rows import (
+    BASE_MEMORY,
+    BYTES_PER_NONZERO,
     LimitRows,
     Triplets,
     auto_segment,
@@ -63,8 +65,11 @@ from ._rows import (
 from ._stagewise import StageForm
 
 __all__ = [
+    "BASE_MEMORY",
+    "BYTES_PER_NONZERO",
     "DesignQP",
     "TrackedOutputs",
+    "auto_segment",
     "build_qp",
     "build_tracked_outputs",
     "command_penalty",
