@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._signals import shaker_suffix
+from ..limits import capacities, kind_of_output
 from ..model import DesignModel
 from ..problem import Problem
 from ._qp import DesignQP
@@ -137,12 +137,9 @@ def available_memory() -> int:
 
 
 def shaker_capacities(problem: Problem) -> dict[str, float]:
-    """Capacity of each limited output (``stroke``, ``force``, ``flow``; ``stroke1``, ... with several shakers)."""
-    capacities = {}
-    for index, shaker in enumerate(problem.shakers):
-        tag = shaker_suffix(index, problem.n_shakers)
-        capacities.update({f"stroke{tag}": shaker.stroke, f"force{tag}": shaker.force, f"flow{tag}": shaker.flow})
-    return capacities
+    """Capacity of each limited output [SI] (``stroke``, ``force``, ``flow``; ``stroke1``, ... with several
+    shakers; then ``drift_ratio<i>``, ``a<i>`` where ``[limits]`` sets them): :func:`lsss_opt.limits.capacities`."""
+    return capacities(problem.shakers, problem.limits, problem.building.n_floors)
 
 
 def limit_arguments(
@@ -182,11 +179,12 @@ def intersample_violations(
     predicted plant, as :func:`~.verify.verify_command` takes its offsets)."""
     points = []
     known = set(design_qp.intersample)
-    fractions = [j / fine_factor for j in range(1, fine_factor)]
     any_over = False
     total = states.shape[0] - 1  # N, or N + P with the post-roll (see DesignQP.extended)
     n_steps = design_qp.n_steps
     for name in design_qp.model.limit_outputs:
+        points_a_step = fine_factor * kind_of_output(name).oversample  # as the verification checks it
+        fractions = [j / points_a_step for j in range(1, points_a_step)]
         limit = design_qp.design_limits[name]
         offset = carried_error(error, name, n_steps, total)
         over = np.zeros(total, dtype=bool)
@@ -216,7 +214,7 @@ def carried_error(
 ) -> NDArray[np.float64]:
     """An output's carried model error at samples 0..N+P [SI]: ``error[name]`` (0..N), zero after
     (and everywhere without one)."""
-    if error is None:
+    if error is None or name not in error:  # a building-side limit: no carried error
         return np.zeros(total + 1)
     return np.concatenate([error[name], np.zeros(total - n_steps)])
 

@@ -14,19 +14,21 @@ from numpy.typing import NDArray
 
 from ..csi import coupled_model
 from ..discretize import structural_state_space
-from ..errors import InputError, LsssError
+from ..errors import InputError
 from ..recording import Recording
-from ._checks import _check_size, _duration, _noise_floor, _positive, _warm_up
+from ._checks import (
+    _check_capacities,
+    _check_size,
+    _duration,
+    _noise_floor,
+    _positive,
+    _warm_up,
+)
 from ._plant import Plant
 from ._signals import Ambient, Command, Excitation, ShakerRandom, ShakerSweep, band_limited_noise, ramps, sweep
 
 #: Recorded channel -> (SI unit, kind).
 _CHANNEL_UNITS = {"stroke": "m", "force": "N", "flow": "m^3/s", "command": "m"}
-
-
-class CapacityExceeded(LsssError):
-    """The test would take the shaker past its stroke, force or flow capacity
-    (a real controller would trip its interlocks)."""
 
 
 @dataclass(frozen=True)
@@ -59,7 +61,7 @@ def _building_model(plant: Plant) -> _LabModel:
     return _LabModel(a, b, c, d, inputs, tuple(f"a{i + 1}" for i in range(n)))
 
 
-def _coupled_lab_model(plant: Plant, *, record_command: bool) -> _LabModel:
+def _coupled_lab_model(plant: Plant, *, record_command: bool, floor_displacements: bool = False) -> _LabModel:
     shaker = plant.require_shaker("a test with the shaker")
     building = plant.building
     n = building.n_floors
@@ -79,6 +81,8 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool) -> _LabModel:
         b[state(f"v{i + 1}"), 2 : 2 + n] = mass_inverse[i]
     b[state("v_sa"), 1] = -1.0
     names = [f"a{i + 1}" for i in range(n)] + ["stroke", "force", "flow"] + (["command"] if record_command else [])
+    # Floor displacements (relative to the base) for the overload stop's drift ratios, after the recorded channels.
+    names += [f"x{i + 1}" for i in range(n)] if floor_displacements else []
     c = np.zeros((len(names), n_states))
     d = np.zeros((len(names), len(inputs)))
     for row, name in enumerate(names):
@@ -87,7 +91,7 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool) -> _LabModel:
             continue
         c[row] = model.c[model.output(name)]
         d[row, 0] = model.d[model.output(name), 0]
-        if name.startswith("a"):
+        if name[0] == "a":
             # The model's a_i is the relative acceleration less the ground term, i.e. the absolute one.
             d[row, 2 : 2 + n] = mass_inverse[int(name[1:]) - 1]
     if not delayed:
@@ -106,6 +110,17 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool) -> _LabModel:
     d[flow_row] = 0.0
     d[flow_row, -1] = 1.0
     return _LabModel(a, b, c, d, inputs, tuple(names), shaker.delay, flow_c, flow_d)
+
+
+def _lab_model(plant: Plant, with_shaker: bool, record_command: bool, building_check: bool) -> tuple[_LabModel, int]:
+    """The test's model and how many of its outputs are recorded (the floors' displacements for the
+    overload stop's drift ratios come after them, not recorded)."""
+    if not with_shaker:
+        model = _building_model(plant)
+        return model, len(model.output_names)
+    drifts = building_check and plant.limits.story_drift_ratio is not None
+    model = _coupled_lab_model(plant, record_command=record_command, floor_displacements=drifts)
+    return model, len(model.output_names) - (plant.building.n_floors if drifts else 0)
 
 
 def _run(model: _LabModel, inputs: NDArray[np.float64], time_step: float) -> NDArray[np.float64]:
@@ -310,8 +325,8 @@ def simulate_test(
     record_command
         Also record the controller's command ``command`` [m] (shaker tests).
     check_limits
-        Raise :class:`CapacityExceeded` when the stroke, force or flow on the
-        fine grid exceed the shaker's capacities (False: record anyway).
+        Raise :class:`CapacityExceeded` when the stroke, force or flow on the fine grid exceed the
+        shaker's capacities, or a drift ratio or floor acceleration the plant's limits (False: record anyway).
 
     Returns
     -------
@@ -334,9 +349,11 @@ def simulate_test(
     floors = plant.building.n_floors
     if with_shaker:
         _check_stable(plant)
-    model = _coupled_lab_model(plant, record_command=record_command) if with_shaker else _building_model(plant)
-    channel_units = [("m/s^2" if name.startswith("a") else _CHANNEL_UNITS[name]) for name in model.output_names]
-    floor_noise = _noise_floor(noise_floor, model.output_names, channel_units)
+    building_check = with_shaker and check_limits and not ambient and plant.limits.any
+    model, n_recorded = _lab_model(plant, with_shaker, record_command, building_check)
+    names = model.output_names[:n_recorded]  # (the floors' displacements after them only for the check)
+    channel_units = [("m/s^2" if name.startswith("a") else _CHANNEL_UNITS[name]) for name in names]
+    floor_noise = _noise_floor(noise_floor, names, channel_units)
 
     record_step = 1.0 / rate
     limit = _fine_limit(model, excitation, record_step)
@@ -352,14 +369,15 @@ def simulate_test(
     inputs = _inputs(excitation, model, time, fine_step, start_delay, duration, floors, rng)
     outputs = _run(model, inputs, fine_step)
     if with_shaker and check_limits:
-        _check_capacities(outputs[n_warm:], time[n_warm:], model.output_names, shaker)
-    recorded = outputs[n_warm::factor][:n_record].copy()
+        building = plant.limits if building_check else None
+        _check_capacities(outputs[n_warm:], time[n_warm:], model.output_names, shaker, building)
+    recorded = outputs[n_warm::factor][:n_record, :n_recorded].copy()
     rms = np.sqrt(np.mean(recorded**2, axis=0))
     spread = np.sqrt((noise * rms) ** 2 + floor_noise**2)
     recorded += rng.standard_normal(recorded.shape) * spread
     return Recording(
         time_step=record_step,
-        names=model.output_names,
+        names=names,
         units=tuple(channel_units),
         data=recorded,
         start_time=0.0,
@@ -462,18 +480,3 @@ def _check_stable(plant: Plant) -> None:
             f"the shaker's control loop on this building is unstable (a mode grows at {growth:.3g} 1/s"
             f"{f' with its {shaker.delay:g} s valve delay' if shaker.delay else ''}); expected a stable plant",
         )
-
-
-def _check_capacities(outputs: NDArray[np.float64], time: NDArray[np.float64], names: tuple[str, ...], shaker) -> None:
-    for name, capacity, unit in (
-        ("stroke", shaker.stroke, "m"),
-        ("force", shaker.force, "N"),
-        ("flow", shaker.flow, "m^3/s"),
-    ):
-        trace = np.abs(outputs[:, names.index(name)])
-        index = int(np.argmax(trace))
-        if trace[index] > capacity:
-            raise CapacityExceeded(
-                f"the test takes the shaker's {name} to {trace[index]:.4g} {unit} at t = {time[index]:.3f} s,"
-                f" over its capacity {capacity:.4g} {unit}; lower the level (or allow the overload)"
-            )

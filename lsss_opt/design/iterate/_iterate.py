@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ...errors import InputError
+from ...limits import SHAKER_KINDS
 from ...problem import Problem
 from ...solvers import check_solver
 from .._models import build_design_model
@@ -211,7 +212,7 @@ def iterate_command(
     aim, targets = iteration_targets(problem, observed.problem if fit is not None and fit.used else None, target)
     say(f"aiming at {aim.description}")
     common = _common(problem, previous, observed, check, fit, aim, targets, iteration=iteration, **observing)
-    if check.over:
+    if check.refused:
         elapsed = time.perf_counter() - start
         return refused(common, IterationStatus.RUN_EXCEEDED, check.refusal(common["limits"]), elapsed)
     run = (previous, measured, mapping, observed)
@@ -256,7 +257,7 @@ def _observe_and_fit(
     check = check_run(problem, measured, mapping, observed.run, observing["delay"])
     for note in check.notes:
         say(f"  {note}")
-    if check.over or not model_update:
+    if check.refused or not model_update:
         return observed, check, None, observing
     say("re-estimating the building's low modes and the shaker's bulk modulus and flow gain from the run...")
     fit = fit_plant(problem, played, observed.run, cutoff=observing["learning_cutoff"], highpass=observing["highpass"])
@@ -363,7 +364,7 @@ def _common(
         "measured_nrms_by_target": by_target,
         "measured_peaks": dict(check.peaks),
         "run_check": check,
-        "limits": {"stroke_m": shaker.stroke, "force_n": shaker.force, "flow_m3_s": shaker.flow},
+        "limits": {kind.key: getattr(shaker, kind.source) for kind in SHAKER_KINDS},  # the run check's
         "flow_source": observed.run.flow_source,
         "highpass_hz": highpass,
         "model_error": {

@@ -12,12 +12,14 @@ reading's own uncertainty is wider than that margin the result says so.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ...errors import InputError
+from ...limits import SHAKER_KINDS, building_traces, capacities, limit_key, limit_word
 from ...problem import Problem
 from .._models import LIMIT_OUTPUTS
 from ..verify import LIMIT_KEYS
@@ -28,6 +30,7 @@ __all__ = [
     "NOISE_ALLOWANCE",
     "RUN_TOLERANCE",
     "RunCheck",
+    "building_overload",
     "check_run",
     "read_channels",
 ]
@@ -112,6 +115,8 @@ class RunCheck:
     notes : tuple of str
         One line each: an uncertainty wider than the margin, a peak over its
         capacity but within its allowance.
+    building_overload : str or None
+        Why the run exceeded a building-side limit (:func:`building_overload`), or None.
     """
 
     peaks: dict[str, float]
@@ -121,6 +126,12 @@ class RunCheck:
     sources: dict[str, str]
     over: tuple[str, ...]
     notes: tuple[str, ...]
+    building_overload: str | None = None
+
+    @property
+    def refused(self) -> bool:
+        """Whether the run exceeded a capacity or a building-side limit."""
+        return bool(self.over or self.building_overload)
 
     def refusal(self, limits: Mapping[str, float]) -> str:
         """The one-line reason a run over a capacity is refused."""
@@ -129,6 +140,8 @@ class RunCheck:
             f" ({self.peaks[key] / limits[key]:.3f} of capacity; allowance {self.allowance[key] / limits[key]:.1%})"
             for key in self.over
         )
+        if not self.over:
+            return str(self.building_overload)
         return f"the measured run exceeded a limit: {details}; no update is made from it; play a lower level"
 
     def to_dict(self, limits: Mapping[str, float]) -> dict[str, Any]:
@@ -159,7 +172,7 @@ def check_run(
     n_steps = problem.ground_motion.n_samples - 1
     shaker = problem.shaker
     margin = problem.design.margin
-    limits = {"stroke_m": shaker.stroke, "force_n": shaker.force, "flow_m3_s": shaker.flow}
+    limits = {kind.key: getattr(shaker, kind.source) for kind in SHAKER_KINDS}
     limited = {name: mapping[name] for name in LIMIT_OUTPUTS if name in mapping}
     raw = window_peaks(recording, limited, delay, n_steps * dt)
     noise = quiet_noise(recording, limited, delay, dt, filtered=False)
@@ -193,7 +206,41 @@ def check_run(
                 f"{key} ({sources[key]}) peaked at {peaks[key] / limits[key]:.3f} of capacity, over it by less than"
                 f" its allowance ({allowance[key] / limits[key]:.1%}): read as sensor noise"
             )
-    return RunCheck(peaks, allowance, uncertainty, capped, sources, over, tuple(notes))
+    floors = run.floors
+    building = None
+    if problem.limits.any and sorted(floors) == list(range(1, problem.building.n_floors + 1)):
+        building = building_overload(problem, None, np.column_stack([floors[i] for i in sorted(floors)]))
+    return RunCheck(peaks, allowance, uncertainty, capped, sources, over, tuple(notes), building)
+
+
+def building_overload(
+    problem: Problem, displacement: NDArray[np.float64] | None, acceleration: NDArray[np.float64]
+) -> str | None:
+    """The one-line reason a run over a building-side limit (:mod:`lsss_opt.limits`) is refused, or None.
+
+    ``displacement`` and ``acceleration`` are the run's floor displacements [m] and absolute floor
+    accelerations [m/s^2], (T, n) a column a floor; without displacements (a measured run records
+    accelerations) the story drift ratios are not checked here.
+    """
+    n = problem.building.n_floors
+    settings = problem.limits
+    if displacement is None:
+        settings = replace(settings, story_drift_ratio=None)
+    traces = building_traces(
+        np.zeros_like(acceleration) if displacement is None else displacement, acceleration, settings
+    )
+    capacity = capacities((), settings, n)
+    over = []
+    for name, trace in traces.items():
+        peak = float(np.max(np.abs(trace)))
+        if peak > capacity[name] * (1 + RUN_TOLERANCE):
+            key = limit_key(name)
+            over.append(
+                f"{limit_word(key)} {peak:.4g} > {capacity[name]:.4g} ({peak / capacity[name]:.3f} of its limit)"
+            )
+    if not over:
+        return None
+    return f"the run exceeded a building limit: {', '.join(over)}; no update is made from it; play a lower level"
 
 
 def _uncertainty_parts(source: str) -> str:
