@@ -16,14 +16,15 @@ from ..metrics import floor_errors
 from ..model import DesignModel, base_response
 from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart
+from ..solvers._types import confirms
 from ._content import force_content
+from ._pipeline import Refined, Scaling, replay
 from ._qp import DesignQP
 from ._result import CommandDesign, DesignStatus
 from ._setup import active_intervals, shaker_capacities
-from ._solve import accurate, residuals
-from .verify import PEAK_TOLERANCE, limit_key, verify_command
+from .verify import PEAK_TOLERANCE, limit_key
 
-__all__ = ["finish"]
+__all__ = ["failure", "finish", "inaccurate"]
 
 
 def _paper_command(
@@ -62,33 +63,37 @@ def finish(
     problem: Problem,
     model: DesignModel,
     design_qp: DesignQP,
-    result: SolverResult,
+    refined: Refined,
+    scaling: Scaling,
     reference: NDArray[np.float64],
     build_time: float,
-    solve_time: float,
-    iterations: int,
-    refinements: int,
     say: Callable[[str], None],
     *,
     extra: dict[str, Any],
+    result: SolverResult | None = None,
 ) -> CommandDesign:
-    """Unscale, verify and judge the last round's solution (the QP's numbers are at
-    unit record amplitude; everything returned is at the problem's own scale)."""
-    amplitude = float(extra["record_amplitude"])
+    """Unscale (:meth:`~._pipeline.Scaling.invert`), verify (:func:`~._pipeline.replay`) and judge
+    the last round's solution (``refined.result``, or ``result`` on ``design_qp`` where that is
+    one part of a larger program, as the robust design's nominal scenario is). The QP's numbers,
+    ``reference`` among them, are at unit record amplitude; everything returned is at the
+    problem's own scale."""
+    result = refined.result if result is None else result
+    amplitude = scaling.amplitude
     n = problem.building.n_floors
     dt = problem.design.time_step
     capacities = {limit_key(name): value for name, value in shaker_capacities(problem).items()}
-    design_limits = {limit_key(name): value * amplitude for name, value in design_qp.design_limits.items()}
     common: dict[str, Any] = {
         "solver": result.solver,
         "solver_status": result.raw_status,
         "solver_result_status": result.status,
         "limits": capacities,
-        "design_limits": design_limits,
+        "design_limits": scaling.design_limits(design_qp),
         "build_time": build_time,
-        "solve_time": solve_time,
-        "iterations": iterations,
-        "refinements": refinements,
+        "solve_time": refined.solve_time,
+        "iterations": refined.iterations,
+        "refinements": refined.refinements,
+        "tries": refined.tries,
+        "record_amplitude": amplitude,
         "intersample_constraints": len(design_qp.intersample),
         "solver_settings": dict(result.settings),
         "solution": None
@@ -99,13 +104,13 @@ def finish(
         **extra,
     }
     if result.x is None or result.status is not Status.OPTIMAL:
-        status, message = _failure(result)
+        status, message = failure(result)
         say(f"no verified command: {message}")
         return _without_command(status, message, n, common)
-    states, inputs = design_qp.unscale(result.x)
-    states, inputs = states * amplitude, inputs * amplitude
-    reference = reference * amplitude
-    checked = residuals(design_qp.program(), result)
+    states, inputs = scaling.invert(design_qp, result.x)
+    reference = scaling.to_full(reference)
+    # The verdict stored with the result was computed on the QP it was solved on, which is this one.
+    checked = result.verdict if result.verdict is not None else result.residuals(design_qp.program())
     objective = 2.0 * float(result.objective) + design_qp.objective_constant
     predicted, nrms_predicted, ground = _predicted(problem, model, states, inputs, reference)
     commands = [predicted.pop(f"command{model.shaker_tag(index)}") for index in range(problem.n_shakers)]
@@ -113,17 +118,7 @@ def finish(
     times = np.arange(command.shape[0]) * dt
     say("verifying: playing the command through the continuous coupled model...")
     verify_start = time.perf_counter()
-    one = problem.n_shakers == 1
-    verification = verify_command(
-        problem.building,
-        problem.shaker if one else problem.shakers,
-        command,
-        dt,
-        shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
-        fine_factor=problem.design.fine_factor,
-        post_roll=problem.design.post_roll,
-        pade_order=problem.design.pade_order,
-    )
+    verification = replay(problem, command)
     base_states, base_a = base_response(problem, ground)
     base_x = base_states[:, :n]
     verify_time = time.perf_counter() - verify_start
@@ -225,11 +220,8 @@ def _verdict(
     dt = problem.design.time_step
     rate = problem.design.command_rate_limit
     rate_used = float(np.max(np.abs(np.diff(command, axis=0)))) / dt if rate is not None and command.size > 1 else 0.0
-    if not accurate(checked):
-        return DesignStatus.INACCURATE, (
-            f"{result.solver} reported an optimum but its residuals are too large (primal {checked['primal']:.2g},"
-            f" stationarity {checked.get('stationarity', float('nan')):.2g}); not passed off as solved"
-        )
+    if not confirms(checked):
+        return DesignStatus.INACCURATE, inaccurate(result, checked)
     if rate is not None and rate_used > rate * (1 + PEAK_TOLERANCE):
         return DesignStatus.LIMITS_EXCEEDED, (
             f"the command's rate reaches {rate_used:.4g} m/s, over design.command_rate_limit {rate:.4g} m/s"
@@ -247,7 +239,17 @@ def _verdict(
     )
 
 
-def _failure(result: SolverResult) -> tuple[DesignStatus, str]:
+def inaccurate(result: SolverResult, checked: dict[str, float], of: str = "") -> str:
+    """Why a reported optimum is not passed off as solved: our residuals ``checked`` (``of`` names
+    the program, e.g. " of the robust QP")."""
+    return (
+        f"{result.solver} reported an optimum{of} but its residuals are too large (primal {checked['primal']:.2g},"
+        f" stationarity {checked.get('stationarity', float('nan')):.2g}); not passed off as solved"
+    )
+
+
+def failure(result: SolverResult) -> tuple[DesignStatus, str]:
+    """The status and the sentence of a solve that gave no optimum (infeasible, inaccurate, failed)."""
     if result.status is Status.PRIMAL_INFEASIBLE:
         return DesignStatus.INFEASIBLE, (
             "no command satisfies the shaker's limits with the start and end conditions"

@@ -9,13 +9,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..problem import Problem
-from ..solvers import SolverResult, WarmStart
+from ..solvers import SolverResult
 from ._models import DesignModel
+from ._pipeline import Intersample, Refined, Scaling, solve_and_refine
 from ._qp import DesignQP
 from ._result import CommandDesign, DesignStatus, SolveTry
-from ._setup import active_intervals, carried_error, intersample_violations
-from ._solve import Chain, polish_round, residuals
-from .verify import LIMIT_KEYS, Verification
+from ._setup import active_intervals
+from ._solve import Chain, polish_round
+from .verify import Verification
 
 __all__ = ["as_design", "solve_update"]
 
@@ -26,56 +27,19 @@ def solve_update(
     problem: Problem,
     chain: Chain,
     say: Callable[[str], None],
-) -> tuple[SolverResult, float, list[SolveTry]]:
-    """The designer's solve (its fallback chain over backends and settings, our
-    residual check), with inter-sample rows where the predicted plant (model
-    plus carried error, both at unit record amplitude) exceeds a limit between
-    samples."""
-    tries: list[SolveTry] = []
-    refinements = 0
-    warm: WarmStart | None = None
-    while True:
-        outcome = chain.solve_round(design_qp, refinements + 1, warm, say)
-        tries += outcome.tries
-        result = outcome.result
-        if not outcome.confirmed or result.x is None:
-            return result, _seconds(tries), tries
+) -> Refined:
+    """The designer's solve (:func:`~._pipeline.solve_and_refine`: its fallback chain over
+    backends and settings, our residual check), with inter-sample rows where the predicted
+    plant (model plus carried error ``error``, both at unit record amplitude) exceeds a limit
+    between samples."""
+    return solve_and_refine(
+        Intersample(design_qp, fine_factor=problem.design.fine_factor, tolerance=1e-7, error=error, predicted=True),
+        solve_round=lambda number, warm: chain.solve_round(design_qp, number, warm, say),
+        max_refinements=problem.design.max_refinements,
+        say=say,
         # as design_command: the exact optimum where no limit is active
-        result = polish_round(design_qp.program(), result, refinements + 1, tries, say)
-        states, inputs = design_qp.extended(*design_qp.unscale(result.x))
-        points, offsets = _violations(design_qp, states, inputs, error, problem.design.fine_factor)
-        if not points or refinements >= problem.design.max_refinements:
-            return result, _seconds(tries), tries
-        refinements += 1
-        say(f"  a predicted limit is exceeded between samples: constraining {len(points)} inter-sample points")
-        design_qp.add_intersample(points, offsets)
-        warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
-
-
-def _seconds(tries: list[SolveTry]) -> float:
-    """Set-up and solve time of every try so far [s]."""
-    return sum(entry.setup_time + entry.solve_time for entry in tries)
-
-
-def _violations(
-    design_qp: DesignQP,
-    states: NDArray[np.float64],
-    inputs: NDArray[np.float64],
-    error: dict[str, NDArray[np.float64]],
-    fine_factor: int,
-) -> tuple[list[tuple[str, int, float]], NDArray[np.float64]]:
-    """Inter-sample points to constrain next, as the designer chooses them
-    (:func:`~._setup.intersample_violations`) on the predicted plant (the model's
-    output plus the carried error), and each point's carried error [SI]."""
-    points = intersample_violations(design_qp, states, inputs, fine_factor, error=error)
-    total = states.shape[0] - 1  # N + P
-    n_steps = design_qp.n_steps
-    offsets = {name: carried_error(error, name, n_steps, total) for name in design_qp.model.limit_outputs}
-    values = [
-        (1.0 - fraction) * offsets[name][step - 1] + fraction * offsets[name][step] if step <= n_steps else 0.0
-        for name, step, fraction in points
-    ]
-    return points, np.array(values)
+        polish=lambda result, number, tries: polish_round(design_qp.program(), result, number, tries, say),
+    )
 
 
 def as_design(
@@ -125,7 +89,7 @@ def as_design(
         nrms=predicted_nrms,
         nrms_predicted=predicted_nrms,
         limits=capacities,
-        design_limits={LIMIT_KEYS[name]: value * amplitude for name, value in design_qp.design_limits.items()},
+        design_limits=Scaling(amplitude).design_limits(design_qp),
         peaks=dict(verification.peaks),
         peak_times=dict(verification.peak_times),
         utilization=dict(verification.utilization),
@@ -137,7 +101,7 @@ def as_design(
         iterations=result.iterations,
         refinements=0,
         intersample_constraints=len(design_qp.intersample),
-        residuals=residuals(design_qp.program(), result),
+        residuals=result.verdict if result.verdict is not None else result.residuals(design_qp.program()),
         tries=tries,
         solver_chain=chain,
         record_amplitude=amplitude,

@@ -24,10 +24,11 @@ from ._iterate_steps import Observed, predict, problem_amplitude, update_qp
 from ._iterate_target import Target
 from ._measured import quiet_flow_noise, quiet_noise
 from ._models import LIMIT_OUTPUTS
+from ._pipeline import Scaling
 from ._qp import DesignQP, TrackedOutputs
 from ._result import SolveTry
 from ._setup import post_roll_steps
-from ._solve import Chain, accurate, residuals
+from ._solve import Chain
 from .verify import LIMIT_KEYS, Verification
 
 __all__ = ["MAX_TIGHTENING", "PEAK_SLACK", "update"]
@@ -197,7 +198,8 @@ def _solve_rounds(
     penalty = dict(zip(("change_penalty", "change_smoothing", "roughness"), penalties, strict=True))
     solve_time = 0.0
     all_tries: list[SolveTry] = []
-    unit_error = {name: values / amplitude for name, values in observed.limit_error.items()}
+    scaling = Scaling(amplitude)
+    unit_error = {name: scaling.to_unit(values) for name, values in observed.limit_error.items()}
     for round_ in range(MAX_TIGHTENING + 1):
         built = time.perf_counter()
         design_qp, corrected = update_qp(
@@ -210,15 +212,12 @@ def _solve_rounds(
         )
         # Everything before the solves (the fit included) is build time.
         common.update(build_time=time.perf_counter() - start - solve_time)
-        result, seconds, tries = solve_update(design_qp, unit_error, problem, chain, say)
-        solve_time += seconds
-        all_tries += tries
+        refined = solve_update(design_qp, unit_error, problem, chain, say)
+        result = refined.result
+        solve_time += refined.solve_time
+        all_tries += refined.tries
         common.update(solve_time=solve_time)
-        if (
-            result.x is None
-            or result.status is not Status.OPTIMAL
-            or not accurate(residuals(design_qp.program(), result))
-        ):
+        if result.x is None or result.status is not Status.OPTIMAL or not result.accurate:
             infeasible = result.status is Status.PRIMAL_INFEASIBLE
             return refused(
                 common,
@@ -229,8 +228,7 @@ def _solve_rounds(
                 0.0,
                 keep_times=True,
             )
-        states, inputs = design_qp.unscale(result.x)
-        states, inputs = states * amplitude, inputs * amplitude
+        states, inputs = scaling.invert(design_qp, result.x)
         new_outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
         new_command = new_outputs[:, model.output_names.index("command")]
         prediction = predict(problem, observed, new_command)

@@ -52,15 +52,24 @@ from ..errors import InputError
 from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart, solve_qp
+from ..solvers._types import confirms
 from . import _setup
-from . import designer as _designer
+from ._finish import finish, inaccurate
 from ._models import base_response, build_design_model
+from ._pipeline import Refined, Scaling, intersample_tolerance, replay, solve_and_refine
 from ._qp import BASE_MEMORY, DesignQP, auto_segment, estimate_memory
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
-from ._robust_stacked import StackedQP, _build_parts, _seed_intersample, _symmetric, problem_scenarios
-from ._solve import RoundOutcome, accurate, attempts, polish_round, residuals
-from .verify import Verification, verify_command
+from ._robust_stacked import (
+    StackedIntersample,
+    StackedQP,
+    _build_parts,
+    _seed_intersample,
+    _symmetric,
+    problem_scenarios,
+)
+from ._solve import RoundOutcome, attempts, polish_round
+from .verify import Verification
 
 __all__ = ["design_robust", "robust_memory"]
 
@@ -141,7 +150,7 @@ def design_robust(
         f"robust design over {len(scenarios)} scenarios ({uncertainty.sampling}, objective the {uncertainty.robust}"
         f" of their tracking errors): " + ", ".join(r.name for r in uncertainty.ranges)
     )
-    parts, problems, references, nominal_model, amplitude = _build_parts(problem, scenarios)
+    parts, problems, references, nominal_model, scaling = _build_parts(problem, scenarios)
     worst = uncertainty.robust == "worst"
     # The reduced QP's rounds reuse its factor and rows, so seeding (which saves the stacked QP's
     # costly interior point a round) is only for the solver chain.
@@ -162,64 +171,45 @@ def design_robust(
         f" {qp.n_constraints:,} constraints, {qp.A.nnz:,} non-zeros ({build_time:.2f} s,"
         f" estimated {memory / 2**20:,.0f} MiB)"
     )
-    tries: list[SolveTry] = []
-    refinements = 0
-    tolerance = _setup.INTERSAMPLE_SHARE * problem.design.margin
     reduced = _reduced(stacked, say) if in_command_alone else None
-    while True:
+
+    def solve_round(number: int, _warm: WarmStart | None) -> RoundOutcome:
         if worst:
-            outcome = program.solve_round(refinements + 1, say, settings)
-        elif reduced is not None:
-            outcome = _solve_round_reduced(reduced, stacked, chain_names, settings, refinements + 1, say)
-        else:
-            outcome = _solve_round(program, chain_names, settings, refinements + 1, say)
-        tries += outcome.tries
-        result = outcome.result
-        if not outcome.confirmed or result.x is None:
-            break
-        if not worst and result.solver != "reduced":  # the reduced QP's point is its exact optimum already
-            result = polish_round(stacked.program(), result, refinements + 1, tries, say, " on any scenario")
-        added = 0
-        pending = []
-        for index, part in enumerate(parts):
-            states, inputs = part.extended(*part.unscale(stacked.part(result.x, index)))
-            points = _setup.intersample_violations(part, states, inputs, problem.design.fine_factor, tolerance)
-            pending.append(points)
-            added += len(points)
-        if not added or refinements >= problem.design.max_refinements:
-            break
-        refinements += 1
-        hit = sum(1 for points in pending if points)
-        say(
-            f"  a limit is exceeded between samples on {hit} scenario(s): constraining {added} inter-sample points"
-            " there and solving again"
-        )
-        for part, points in zip(parts, pending, strict=True):
-            part.add_intersample(points)
-    solve_time = sum(entry.setup_time + entry.solve_time for entry in tries)
-    iterations = sum(entry.iterations or 0 for entry in tries)
+            return program.solve_round(number, say, settings)
+        if reduced is not None:
+            return _solve_round_reduced(reduced, stacked, chain_names, settings, number, say)
+        return _solve_round(program, chain_names, settings, number, say)
+
+    def polish(result: SolverResult, number: int, tries: list[SolveTry]) -> SolverResult:
+        if worst or result.solver == "reduced":  # the reduced QP's point is its exact optimum already
+            return result
+        return polish_round(stacked.program(), result, number, tries, say, " on any scenario")
+
+    refined = solve_and_refine(
+        StackedIntersample(
+            stacked,
+            fine_factor=problem.design.fine_factor,
+            tolerance=intersample_tolerance(problem),
+        ),
+        solve_round=solve_round,
+        max_refinements=problem.design.max_refinements,
+        say=say,
+        polish=polish,
+        carry_warm=False,
+    )
     return _finish(
         problem,
         problems,
         scenarios,
         uncertainty,
         stacked,
-        program,
-        result,
+        refined,
         references,
         nominal_model,
-        amplitude,
+        scaling,
         say,
         build_time=build_time,
-        solve_time=solve_time,
-        iterations=iterations,
-        refinements=refinements,
-        extra={
-            "tries": tuple(tries),
-            "solver_chain": tuple(chain_names),
-            "record_amplitude": amplitude,
-            "memory_estimate": memory,
-        },
+        extra={"solver_chain": tuple(chain_names), "memory_estimate": memory},
     )
 
 
@@ -255,8 +245,9 @@ def _solve_round_reduced(
     solved = solve_reduced(reduced, qp, row_maps, say, reduced.working)
     if solved is not None:
         result, working = solved
-        checked = residuals(qp, result)
-        confirmed = accurate(checked)
+        result = result.checked(qp)
+        checked = result.verdict
+        confirmed = result.accurate
         say(
             f"  {result.raw_status}, {result.solve_time:.2f} s; on the stacked QP: primal {checked['primal']:.1e},"
             f" stationarity {checked.get('stationarity', float('nan')):.1e}"
@@ -290,9 +281,9 @@ def _solve_round(
     for name in names:
         for extra in attempts(name, settings):  # the designer's fast settings, the defaults, the rescue
             say(f"solving with {name} {extra or ''}(round {round_number})...")
-            result = solve_qp(qp, solver=name, **settings, **extra)
-            checked = residuals(qp, result)
-            confirmed = result.status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and accurate(checked)
+            result = solve_qp(qp, solver=name, **settings, **extra).checked(qp)
+            checked = result.verdict
+            confirmed = result.status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and result.accurate
             seconds = result.setup_time + result.solve_time
             say(f"  {result.raw_status} after {result.iterations} iterations, {seconds:.2f} s")
             tries.append(
@@ -349,67 +340,53 @@ def _finish(
     scenarios: tuple[Scenario, ...],
     uncertainty: UncertaintySet,
     stacked: StackedQP,
-    program: Any,
-    result: SolverResult,
+    refined: Refined,
     references: list[tuple[NDArray[np.float64], Any]],
     nominal_model: Any,
-    amplitude: float,
+    scaling: Scaling,
     say: Callable[[str], None],
     *,
     build_time: float,
-    solve_time: float,
-    iterations: int,
-    refinements: int,
     extra: dict[str, Any],
 ) -> CommandDesign:
-    """The nominal scenario's design (:func:`~.designer._finish`), then every other
+    """The nominal scenario's design (:func:`~._finish.finish`), then every other
     scenario verified; the status, peaks and utilisation are the worst over all."""
     nominal_part = stacked.parts[0]
+    result = refined.result
     if result.x is None:
         nominal_result = result
     else:
         x0 = stacked.part(result.x, 0)
         objective = _scenario_objective(nominal_part, x0)
         nominal_result = dataclasses.replace(
-            result, x=x0, y=None, objective=0.5 * (objective - nominal_part.objective_constant)
+            result, x=x0, y=None, objective=0.5 * (objective - nominal_part.objective_constant), verdict=None
         )
-    reference0 = references[0][0]
-    design = _designer._finish(
+    design = finish(
         problem,
         nominal_model,
         nominal_part,
-        nominal_result,
-        reference0,
+        refined,
+        scaling,
+        references[0][0],
         build_time,
-        solve_time,
-        iterations,
-        refinements,
         lambda _line: None,
         extra=extra,
+        result=nominal_result,
     )
     intersample = sum(len(part.intersample) for part in stacked.parts)
     solution = None if result.x is None else WarmStart(x=result.x, y=None)
     if design.verification is None:  # no solution: the nominal's failure says why
         say(f"no verified command: {design.message}")
         return dataclasses.replace(design, intersample_constraints=intersample, solution=solution)
-    checked = program.residuals(result) if hasattr(program, "residuals") else residuals(stacked.program(), result)
+    # Stored with the last round's result: on the stacked QP as it stands (the worst case's: its SOCP).
+    checked = result.verdict if result.verdict is not None else result.residuals(stacked.program())
     say(f"verifying: playing the command through {len(scenarios)} scenarios' continuous coupled models...")
     verify_start = time.perf_counter()
     outcomes = [_outcome(scenarios[0], design.verification, design.nrms, uncertainty, nominal_part, nominal_result.x)]
     ground = problem.ground_motion.acceleration
     n = problem.building.n_floors
-    one = problem.n_shakers == 1
     for scenario, scenario_problem, part in zip(scenarios[1:], problems[1:], stacked.parts[1:], strict=True):
-        verification = verify_command(
-            scenario.building,
-            scenario.shaker if one else scenario.shakers,
-            design.command,
-            problem.design.time_step,
-            shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
-            fine_factor=problem.design.fine_factor,
-            post_roll=problem.design.post_roll,
-            pade_order=problem.design.pade_order,
-        )
+        verification = replay(problem, design.command, building=scenario.building, shakers=scenario.shakers)
         base_states, base_a = base_response(scenario_problem, ground)
         nrms = floor_errors(
             base_states[1:, :n], verification.displacement[1:], base_a[1:], verification.acceleration[1:]
@@ -426,13 +403,9 @@ def _finish(
         peak_times[key] = worst.peak_times[key]
     exceeded = [outcome for outcome in outcomes if not outcome.within_limits]
     status, message = design.status, design.message
-    if not accurate(checked):
+    if not confirms(checked):
         status = DesignStatus.INACCURATE
-        message = (
-            f"{result.solver} reported an optimum of the robust QP but its residuals are too large (primal"
-            f" {checked['primal']:.2g}, stationarity {checked.get('stationarity', float('nan')):.2g});"
-            " not passed off as solved"
-        )
+        message = inaccurate(result, checked, " of the robust QP")
     elif status is DesignStatus.VERIFIED and exceeded:
         first = exceeded[0]
         key = max(first.utilization, key=first.utilization.get)

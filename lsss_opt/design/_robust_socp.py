@@ -12,7 +12,8 @@ stacked scenarios' rows (:class:`~._robust_stacked.StackedQP`). Each epigraph co
 the second-order cone :math:`\\|(2 (F_s x_s - g_s),\\ t - 1)\\|_2 \\le t + 1`, which
 Clarabel takes directly (``SecondOrderConeT``); the QP backends cannot, so
 ``robust = "worst"`` is solved by Clarabel alone. Like every backend's answer,
-Clarabel's is checked by our own residuals (:meth:`WorstCaseProgram.residuals`).
+Clarabel's is checked by our own residuals (:meth:`WorstCaseProgram._check`, stored as the
+result's ``verdict``).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from numpy.typing import NDArray
 from ..solvers import SolverResult, Status, check_solver
 from ..solvers.clarabel_ import STATUS_MAP
 from ._result import SolveTry
-from ._solve import PRIMAL_TOLERANCE, RESCUE_SETTINGS, STATIONARITY_TOLERANCE, RoundOutcome
+from ._solve import RESCUE_SETTINGS, RoundOutcome
 
 if TYPE_CHECKING:
     from ._qp import DesignQP, TrackedOutputs
@@ -161,10 +162,9 @@ class WorstCaseProgram:
             message="worst-case epigraph SOCP",
         )
         checked = self._check(result, hessian, linear, matrix, np.asarray(solution.z, dtype=float))
-        self._last = checked
+        result = dataclasses.replace(result, verdict=checked)  # the SOCP's, not a QP's: stored with its point
         # AlmostSolved counts where our own residuals confirm the point (see _robust._solve_round).
-        confirmed = status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and checked["primal"] <= PRIMAL_TOLERANCE
-        confirmed &= checked.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
+        confirmed = status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and result.accurate
         say(f"  {raw} after {result.iterations} iterations, {setup + solve_time:.2f} s")
         if confirmed and status is not Status.OPTIMAL:
             say(f"  {raw}: our residuals confirm the point (primal {checked['primal']:.1e})")
@@ -210,5 +210,5 @@ class WorstCaseProgram:
         return {"primal": primal, "stationarity": float(np.max(np.abs(stationarity))) / scale}
 
     def residuals(self, result: SolverResult) -> dict[str, float]:
-        """The last round's residuals (see :meth:`_check`)."""
-        return getattr(self, "_last", {"primal": float("inf")})
+        """The residuals stored with a round's result (see :meth:`_check`)."""
+        return result.verdict if result.verdict is not None else {"primal": float("inf")}

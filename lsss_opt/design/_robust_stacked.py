@@ -22,9 +22,10 @@ from ..problem import Problem
 from ..solvers import QuadraticProgram
 from . import _setup
 from ._models import build_design_model, reference_outputs
+from ._pipeline import Intersample, Scaling, intersample_tolerance, solve_and_refine
 from ._qp import DesignQP, build_qp, build_tracked_outputs
 
-__all__ = ["StackedQP", "build_stacked"]
+__all__ = ["StackedIntersample", "StackedQP", "build_stacked"]
 
 
 class StackedQP:
@@ -148,23 +149,23 @@ def _symmetric(upper: sp.csc_array) -> sp.csc_array:
 
 def _build_parts(
     problem: Problem, scenarios: tuple[Scenario, ...]
-) -> tuple[list[DesignQP], list[Problem], list[tuple[NDArray[np.float64], Any]], Any, float]:
+) -> tuple[list[DesignQP], list[Problem], list[tuple[NDArray[np.float64], Any]], Any, Scaling]:
     """Every scenario's design QP at the nominal's record amplitude, smoothing scale and limits;
-    their problems, (reference, tracked outputs), the nominal model and the amplitude."""
+    their problems, (reference, tracked outputs), the nominal model and the scaling."""
     nominal_model = build_design_model(problem)
     nominal_reference = reference_outputs(problem)
-    shear = _setup.reference_base_shear(problem, nominal_reference, nominal_model.kind)
-    amplitude = _setup.record_amplitude(problem, shear)
-    smoothing_scale = _setup.smoothing_acceleration(problem, shear, amplitude)
+    scaling = Scaling.of(problem, nominal_model.kind, nominal_reference)
+    smoothing_scale = scaling.smoothing(problem)
     capacities = _setup.shaker_capacities(problem)
     post_steps = _setup.post_roll_steps(problem, nominal_model, True)
-    rate = problem.design.command_rate_limit
+    limits = scaling.limits(problem, capacities, problem.design.command_rate_limit)
     parts, problems, references = [], [], []
     for scenario in scenarios:
         scenario_problem = _scenario_problem(problem, scenario)
-        unit = scenario_problem.scaled(1.0 / amplitude) if amplitude != 1.0 else scenario_problem
         model = nominal_model if scenario.index == 0 else build_design_model(scenario_problem)
-        reference = (nominal_reference if scenario.index == 0 else reference_outputs(scenario_problem)) / amplitude
+        unit, reference = scaling.apply(
+            scenario_problem, nominal_reference if scenario.index == 0 else reference_outputs(scenario_problem)
+        )
         tracked = build_tracked_outputs(unit, model, reference)
         part = build_qp(
             unit,
@@ -173,12 +174,12 @@ def _build_parts(
             building_response=reference,
             post_steps=post_steps,
             smoothing_scale=smoothing_scale,
-            **_setup.limit_arguments(problem, capacities, amplitude, rate),
+            **limits,
         )
         parts.append(part)
         problems.append(scenario_problem)
         references.append((reference, tracked))
-    return parts, problems, references, nominal_model, amplitude
+    return parts, problems, references, nominal_model, scaling
 
 
 def build_stacked(problem: Problem, uncertainty: UncertaintySet) -> StackedQP:
@@ -204,32 +205,59 @@ def _seed_intersample(parts: list[DesignQP], problem: Problem, say: Callable[[st
     """Constrain, on every scenario, the inter-sample points the nominal design alone needs.
 
     The nominal QP alone is cheap (its stage-wise form, ``hpipm`` where installed); its
-    refinement finds where the command peaks between samples, and the scenarios peak
+    refinement (:func:`~._pipeline.solve_and_refine`, without the last solve: only its rows
+    are wanted) finds where the command peaks between samples, and the scenarios peak
     there too. Seeding those points saves a round of the stacked QP, whose interior
     point is the costly part of a robust design (a prediction: later rounds still add
     whatever a scenario's own solution needs).
     """
     from ._solve import Chain, installed_chain
 
+    if problem.design.max_refinements < 1:
+        return 0
     nominal = parts[0]
     chain = Chain(installed_chain(), {})
-    tolerance = _setup.INTERSAMPLE_SHARE * problem.design.margin
-    points: list[tuple[str, int, float]] = []
-    for round_number in range(1, problem.design.max_refinements + 1):
-        outcome = chain.solve_round(nominal, round_number, None, lambda _line: None)
-        if not outcome.confirmed or outcome.result.x is None:
-            break
-        states, inputs = nominal.extended(*nominal.unscale(outcome.result.x))
-        found = _setup.intersample_violations(nominal, states, inputs, problem.design.fine_factor, tolerance)
-        if not found:
-            break
-        nominal.add_intersample(found)
-        points += found
+    before = len(nominal.intersample)
+    silent: Callable[[str], None] = lambda _line: None  # noqa: E731 - the seeding's rounds are not reported
+    solve_and_refine(
+        Intersample(nominal, fine_factor=problem.design.fine_factor, tolerance=intersample_tolerance(problem)),
+        solve_round=lambda number, _warm: chain.solve_round(nominal, number, None, silent),
+        max_refinements=problem.design.max_refinements,
+        say=silent,
+        carry_warm=False,
+        settle_last=False,
+    )
+    points = list(nominal.intersample[before:])
     for part in parts[1:]:
         part.add_intersample(points)
     if points:
         say(f"seeded every scenario with the {len(points)} inter-sample points the nominal design needs")
     return len(points)
+
+
+class StackedIntersample:
+    """The stacked QP's inter-sample refinement for :func:`~._pipeline.solve_and_refine`: each
+    scenario's own (:class:`~._pipeline.Intersample` on its part of the solution), the points
+    found one list a scenario."""
+
+    def __init__(self, stacked: StackedQP, *, fine_factor: int, tolerance: float) -> None:
+        self.stacked = stacked
+        self.parts = [Intersample(part, fine_factor=fine_factor, tolerance=tolerance) for part in stacked.parts]
+
+    def violations(self, x: NDArray[np.float64]) -> list[list[tuple[str, int, float]]]:
+        pending = [one.violations(self.stacked.part(x, index)) for index, one in enumerate(self.parts)]
+        return pending if any(pending) else []
+
+    def add(self, found: list[list[tuple[str, int, float]]]) -> int:
+        return sum(one.add(points) for one, points in zip(self.parts, found, strict=True))
+
+    def describe(self, found: list[list[tuple[str, int, float]]]) -> str:
+        hit = sum(1 for points in found if points)
+        added = sum(len(points) for points in found)
+        return (
+            f"  a limit is exceeded between samples on {hit} scenario(s): constraining {added} inter-sample points"
+            " there and solving again"
+        )
 
 
 def _scenario_problem(problem: Problem, scenario: Scenario) -> Problem:

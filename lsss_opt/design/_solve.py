@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..solvers import QuadraticProgram, SolverNotInstalledError, SolverResult, Status, WarmStart, check_solver, solve_qp
+from ..solvers._types import PRIMAL_TOLERANCE, confirms
 from ._qp import DesignQP
 from ._result import SolveTry
 
@@ -45,10 +46,6 @@ DEFAULT_CHAIN: list[str] = ["hpipm", "clarabel", "piqp", "osqp"]
 #: Backends that solve only a QP written stage-wise (``QuadraticProgram.stages``).
 STAGEWISE_ONLY = frozenset({"hpipm"})
 
-#: Largest scaled equality residual and relative stationarity residual accepted
-#: as an optimum, whatever the solver says.
-PRIMAL_TOLERANCE = 1e-5
-STATIONARITY_TOLERANCE = 1e-4
 #: Settings the designer tries first, where the user has not set them; a solve the
 #: residual check does not confirm is repeated with the solver's own defaults.
 #: Clarabel's iterative refinement took about 40 % of its time on these problems
@@ -119,25 +116,13 @@ def attempts(solver: str, settings: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def accurate(values: dict[str, float]) -> bool:
-    """Whether our residuals confirm an optimum."""
-    return values["primal"] <= PRIMAL_TOLERANCE and values.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
+    """Whether our residuals confirm an optimum (:func:`~lsss_opt.solvers._types.confirms`)."""
+    return confirms(values)
 
 
 def residuals(qp: QuadraticProgram, result: SolverResult) -> dict[str, float]:
-    """Our own check of the solver's point: largest scaled constraint violation
-    and relative KKT stationarity residual (when duals are given)."""
-    x = result.x
-    if x is None:
-        return {"primal": float("inf")}
-    activity = qp.A @ x
-    primal = float(np.max(np.concatenate([activity - qp.u, qp.l - activity, [0.0]])))
-    values = {"primal": primal}
-    if result.y is not None:
-        gradient = qp.gradient(x)
-        stationarity = gradient + qp.A.T @ result.y
-        scale = max(float(np.max(np.abs(gradient))), float(np.max(np.abs(qp.q))), 1e-12)
-        values["stationarity"] = float(np.max(np.abs(stationarity))) / scale
-    return values
+    """Our own check of the solver's point (:meth:`~lsss_opt.solvers.SolverResult.residuals`)."""
+    return result.residuals(qp)
 
 
 class RoundOutcome:
@@ -180,9 +165,9 @@ class Chain:
             say(f"solving with {solver} (round {round_number})...")
             options = self.tries[solver]
             for index, extra in enumerate(options):
-                result = solve_qp(qp, solver=solver, warm_start=warm, **self.settings, **extra)
-                checked = residuals(qp, result)
-                confirmed = result.status is Status.OPTIMAL and accurate(checked)
+                result = solve_qp(qp, solver=solver, warm_start=warm, **self.settings, **extra).checked(qp)
+                checked = result.verdict
+                confirmed = result.status is Status.OPTIMAL and result.accurate
                 tries.append(
                     SolveTry.of(
                         result,
@@ -285,9 +270,9 @@ def polish_inactive(
         solve_time=exact.solve_time,
         settings=result.settings,
         message="no limit active: the equality-constrained optimum by a sparse LU (scipy)",
-    )
-    checked = residuals(qp, full)
-    confirmed = accurate(checked)
+    ).checked(qp)
+    checked = full.verdict
+    confirmed = full.accurate
     activity = qp.A @ exact.x
     within = bool(np.all(activity <= qp.u + PRIMAL_TOLERANCE) and np.all(activity >= qp.l - PRIMAL_TOLERANCE))
     entry = SolveTry.of(

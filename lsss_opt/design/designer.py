@@ -23,19 +23,15 @@ from ..model import DesignModel, build_design_model, reference_outputs
 from ..problem import Problem
 from ..solvers import WarmStart, check_solver
 from ._finish import finish as _finish
+from ._pipeline import NO_REFINEMENT, Intersample, Scaling, intersample_tolerance, solve_and_refine
 from ._qp import auto_segment, build_qp, build_tracked_outputs, estimate_memory
-from ._result import CommandDesign, SolveTry
+from ._result import CommandDesign
 from ._setup import (
-    INTERSAMPLE_SHARE,
     MEMORY_SHARE,
     available_memory,
-    intersample_violations,
-    limit_arguments,
     post_roll_steps,
-    record_amplitude,
     reference_base_shear,
     shaker_capacities,
-    smoothing_acceleration,
     utilization_estimate,
 )
 from ._solve import (
@@ -183,12 +179,10 @@ def _design_once(
     post_steps = post_roll_steps(problem, model, enforce_limits)
     memory = _check_memory(problem, model, post_steps)
     reference = reference_outputs(problem)
-    shear = reference_base_shear(problem, reference, model.kind)
-    amplitude = record_amplitude(problem, shear)
-    unit = problem.scaled(1.0 / amplitude) if amplitude != 1.0 else problem
-    if model.kind == "paper" and amplitude != 1.0:
+    scaling = Scaling.of(problem, model.kind, reference)
+    unit, reference = scaling.apply(problem, reference)
+    if model.kind == "paper" and scaling.amplitude != 1.0:
         model = build_design_model(unit)  # its state scales come from the record
-    reference = reference / amplitude
     tracked = build_tracked_outputs(unit, model, reference)
     capacities = None if model.kind == "paper" or not enforce_limits else shaker_capacities(problem)
     rate = problem.design.command_rate_limit if enforce_limits else None
@@ -198,8 +192,8 @@ def _design_once(
         tracked,
         building_response=reference,
         post_steps=post_steps,
-        smoothing_scale=None if model.kind == "paper" else smoothing_acceleration(problem, shear, amplitude),
-        **_limits(problem, capacities, amplitude, rate, fractions),
+        smoothing_scale=None if model.kind == "paper" else scaling.smoothing(problem),
+        **_limits(problem, capacities, scaling, rate, fractions),
     )
     build_time = time.perf_counter() - start
     qp = design_qp.program()
@@ -209,51 +203,33 @@ def _design_once(
         f" estimated {memory / 2**20:,.0f} MiB)"
     )
     chain = Chain(chain_names, settings)
-    tries: list[SolveTry] = []
-    refinements = 0
     warm = _fitting(warm_start, qp)
     if seed and capacities is not None:
         design_qp.add_intersample(list(seed))
         warm = None  # the seeded rows change the QP's size
-    while True:
-        outcome = chain.solve_round(design_qp, refinements + 1, warm, say)
-        tries += outcome.tries
-        result = outcome.result
-        if not outcome.confirmed or result.x is None or model.continuous is None or capacities is None:
-            break
-        result = polish_round(design_qp.program(), result, refinements + 1, tries, say)
-        states, inputs = design_qp.extended(*design_qp.unscale(result.x))
-        points = intersample_violations(
-            design_qp, states, inputs, problem.design.fine_factor, INTERSAMPLE_SHARE * problem.design.margin
-        )
-        if not points or refinements >= problem.design.max_refinements:
-            break
-        refinements += 1
-        say(
-            f"  a limit is exceeded between samples: constraining {len(points)} inter-sample points"
-            " there and solving again"
-        )
-        design_qp.add_intersample(points)
-        warm = WarmStart(x=result.x, y=None if result.y is None else np.concatenate([result.y, np.zeros(len(points))]))
-    solve_time = sum(entry.setup_time + entry.solve_time for entry in tries)
-    iterations = sum(entry.iterations or 0 for entry in tries)
+    refine = model.continuous is not None and capacities is not None
+    refined = solve_and_refine(
+        Intersample(design_qp, fine_factor=problem.design.fine_factor, tolerance=intersample_tolerance(problem))
+        if refine
+        else NO_REFINEMENT,
+        solve_round=lambda number, start_from: chain.solve_round(design_qp, number, start_from, say),
+        max_refinements=problem.design.max_refinements,
+        say=say,
+        polish=(lambda result, number, tries: polish_round(design_qp.program(), result, number, tries, say))
+        if refine
+        else None,
+        warm_start=warm,
+    )
     design = _finish(
         problem,
         model,
         design_qp,
-        result,
+        refined,
+        scaling,
         reference,
         build_time,
-        solve_time,
-        iterations,
-        refinements,
         say,
-        extra={
-            "tries": tuple(tries),
-            "solver_chain": tuple(chain_names),
-            "record_amplitude": amplitude,
-            "memory_estimate": memory,
-        },
+        extra={"solver_chain": tuple(chain_names), "memory_estimate": memory},
     )
     return design, list(design_qp.intersample)
 
@@ -261,13 +237,13 @@ def _design_once(
 def _limits(
     problem: Problem,
     capacities: dict[str, float] | None,
-    amplitude: float,
+    scaling: Scaling,
     rate: float | None,
     fractions: dict[str, float] | None,
 ) -> dict[str, Any]:
-    """:func:`~._setup.limit_arguments`, each limit in ``fractions`` at that fraction of its capacity
-    (the rows' scales unchanged, so only the bounds move)."""
-    arguments = limit_arguments(problem, capacities, amplitude, rate)
+    """:meth:`Scaling.limits <._pipeline.Scaling.limits>`, each limit in ``fractions`` at that fraction
+    of its capacity (the rows' scales unchanged, so only the bounds move)."""
+    arguments = scaling.limits(problem, capacities, rate)
     if fractions and arguments["limits"] is not None:
         keep = 1.0 - problem.design.margin
         arguments["limits"] = {

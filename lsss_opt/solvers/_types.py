@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import Any
 
@@ -13,7 +13,22 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InputError, LsssError
 from ._stages import StageStructure
 
-__all__ = ["QuadraticProgram", "SolverNotInstalledError", "SolverResult", "StageStructure", "Status", "WarmStart"]
+__all__ = [
+    "PRIMAL_TOLERANCE",
+    "STATIONARITY_TOLERANCE",
+    "QuadraticProgram",
+    "SolverNotInstalledError",
+    "SolverResult",
+    "StageStructure",
+    "Status",
+    "WarmStart",
+    "confirms",
+]
+
+#: Largest scaled constraint violation and relative stationarity (dual) residual accepted
+#: as an optimum, whatever the solver says (:meth:`SolverResult.residuals`).
+PRIMAL_TOLERANCE = 1e-5
+STATIONARITY_TOLERANCE = 1e-4
 
 
 class SolverNotInstalledError(LsssError):
@@ -287,3 +302,55 @@ class SolverResult:
     solve_time: float
     settings: dict[str, Any]
     message: str = ""
+    verdict: dict[str, float] | None = field(default=None, compare=False, repr=False)
+
+    def residuals(self, qp: QuadraticProgram) -> dict[str, float]:
+        """Our own check of this point on ``qp``, as qpsolvers' ``Solution`` has it (never the
+        backend's own figures): ``primal``, the largest constraint violation
+        :math:`\\max(\\max(Ax - u, l - Ax), 0)` (relative to a bound where the rows are scaled by
+        it, as the design's are); with duals, ``stationarity``, the dual residual
+        :math:`\\|P x + q + A^T y\\|_\\infty / \\max(\\|P x + q\\|_\\infty, \\|q\\|_\\infty)`, and
+        ``gap``, the relative duality gap
+        :math:`|x^T P x + q^T x + u^T y^+ + l^T y^-| / \\max(|x^T P x|, |q^T x|, |u^T y^+|, |l^T y^-|)`
+        (reported; :func:`confirms` decides on the first two). ``primal`` is inf without a point."""
+        x = self.x
+        if x is None:
+            return {"primal": float("inf")}
+        activity = qp.A @ x
+        primal = float(np.max(np.concatenate([activity - qp.u, qp.l - activity, [0.0]])))
+        values = {"primal": primal}
+        if self.y is not None:
+            gradient = qp.gradient(x)
+            stationarity = gradient + qp.A.T @ self.y
+            scale = max(float(np.max(np.abs(gradient))), float(np.max(np.abs(qp.q))), 1e-12)
+            values["stationarity"] = float(np.max(np.abs(stationarity))) / scale
+            values["gap"] = _duality_gap(qp, x, self.y)
+        return values
+
+    def checked(self, qp: QuadraticProgram) -> SolverResult:
+        """This result with its verdict on ``qp`` (:meth:`residuals`) computed once and stored."""
+        return replace(self, verdict=self.residuals(qp))
+
+    @property
+    def accurate(self) -> bool:
+        """Whether the stored verdict (:meth:`checked`) confirms an optimum (:func:`confirms`);
+        False when none was computed."""
+        return self.verdict is not None and confirms(self.verdict)
+
+
+def confirms(residuals: dict[str, float]) -> bool:
+    """Whether residuals (:meth:`SolverResult.residuals`) confirm an optimum: the point within
+    :data:`PRIMAL_TOLERANCE` of every row and, with duals, stationary within
+    :data:`STATIONARITY_TOLERANCE`."""
+    return residuals["primal"] <= PRIMAL_TOLERANCE and residuals.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
+
+
+def _duality_gap(qp: QuadraticProgram, x: NDArray[np.float64], y: NDArray[np.float64]) -> float:
+    """The relative duality gap of (x, y) (see :meth:`SolverResult.residuals`); rows without the
+    bound a multiplier's sign points at count zero (their multiplier should be)."""
+    upper = np.where((y > 0) & np.isfinite(qp.u), qp.u, 0.0) @ np.maximum(y, 0.0)
+    lower = np.where((y < 0) & np.isfinite(qp.l), qp.l, 0.0) @ np.minimum(y, 0.0)
+    curvature = float(x @ qp.hessian_times(x))
+    linear = float(qp.q @ x)
+    scale = max(abs(curvature), abs(linear), abs(float(upper)), abs(float(lower)), 1e-12)
+    return abs(curvature + linear + float(upper) + float(lower)) / scale
