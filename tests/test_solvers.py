@@ -459,3 +459,50 @@ def test_row_properties():
     assert qp.has_inequalities
     only_equalities = QuadraticProgram(**_data(l=np.array([0.0, -np.inf]), u=np.array([0.0, np.inf])))
     assert not only_equalities.has_inequalities
+
+
+# ----------------------------------------------------------------- the optimality verdict
+def _one_bound_qp():
+    """min 1/2 x^2 - x s.t. x <= 0.5: x* = 0.5 and, from P x + q + A^T y = 0, y* = 0.5."""
+    return QuadraticProgram(P=[[1.0]], q=[-1.0], A=[[1.0]], l=[-np.inf], u=[0.5])
+
+
+def _claimed(x, y):
+    """A result that says optimal whatever its point: the verdict must not take its word."""
+    return SolverResult(
+        solver="claim", status=Status.OPTIMAL, raw_status="Solved", x=np.array(x), y=None if y is None else np.array(y),
+        objective=None, iterations=1, setup_time=0.0, solve_time=0.0, settings={},
+    )  # fmt: skip
+
+
+def test_the_verdict_is_recomputed_not_taken_from_the_status():
+    qp = _one_bound_qp()
+    exact = _claimed([0.5], [0.5]).checked(qp)
+    assert exact.verdict == pytest.approx({"primal": 0.0, "stationarity": 0.0, "gap": 0.0}, abs=1e-15)
+    assert exact.accurate
+    # 0.1 over the bound: primal 0.1 although the status says optimal.
+    over = _claimed([0.6], [0.4]).checked(qp)
+    assert over.verdict["primal"] == pytest.approx(0.1) and not over.accurate
+    # Feasible but its dual 0.1 short: gradient -0.5, stationarity |-0.5 + 0.4| / max(0.5, 1) = 0.1;
+    # gap |x P x + q x + u y| = |0.25 - 0.5 + 0.2| = 0.05 over max(0.25, 0.5, 0.2): 0.1.
+    short = _claimed([0.5], [0.4]).checked(qp)
+    assert short.verdict["stationarity"] == pytest.approx(0.1) and short.verdict["gap"] == pytest.approx(0.1)
+    assert not short.accurate
+    # Without duals only the primal side is known; without a point, nothing is confirmed.
+    assert _claimed([0.5], None).residuals(qp) == {"primal": 0.0}
+    assert not _claimed([0.5], None).accurate  # never checked: no verdict, not accurate
+    assert _wrappers_agree(exact, qp)
+
+
+def _wrappers_agree(result, qp) -> bool:
+    """A backend's verdict on its own point agrees with the design's wrappers (design/_solve.py)."""
+    from lsss_opt.design._solve import accurate, residuals
+
+    return residuals(qp, result) == result.verdict and accurate(result.verdict) == result.accurate
+
+
+@pytest.mark.parametrize("solver", WITH_LIMITS)
+def test_every_backend_point_is_confirmed_by_the_verdict(solver):
+    result = solve_qp(_one_bound_qp(), solver=solver).checked(_one_bound_qp())
+    assert result.accurate, result.verdict
+    assert result.x[0] == pytest.approx(0.5, abs=_tolerance(solver))

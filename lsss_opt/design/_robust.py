@@ -237,12 +237,13 @@ def _solve_round_reduced(
 ) -> RoundOutcome:
     """The reduced QP first (:mod:`._robust_reduced`); its point is kept only if our residuals
     on the stacked QP confirm it, else the round goes to the solver chain (:func:`_solve_round`)."""
-    from ._robust_reduced import NAME, solve_reduced
+    from ._robust_reduced import NAME
 
     qp = stacked.program()
     row_maps = stacked.rows()[3]  # the rows program() stacked, kept until a scenario gains rows
     say(f"solving the robust QP in the command alone (round {round_number})...")
-    solved = solve_reduced(reduced, qp, row_maps, say, reduced.working)
+    reduced.prepare(qp, row_maps)  # the stacked QP as it stands, inter-sample rows included
+    solved = reduced.solve(say, reduced.working)
     if solved is not None:
         result, working = solved
         result = result.checked(qp)
@@ -272,8 +273,8 @@ def _solve_round(
     The stacked QP is degenerate where a limit binds: every scenario's stroke row is nearly
     the same function of the command, so several almost parallel rows are active together.
     Clarabel then often stops at ``AlmostSolved`` (its reduced tolerances) with a point our
-    residual check (:func:`~._solve.residuals`, primal 1e-5, stationarity 1e-4) confirms;
-    such a point is kept, and every scenario's verification decides as for any other.
+    residual check (:meth:`~lsss_opt.solvers.SolverResult.residuals`, primal 1e-5, stationarity
+    1e-4) confirms; such a point is kept, and every scenario's verification decides as for any other.
     """
     qp = stacked.program()
     tries: list[SolveTry] = []

@@ -36,8 +36,9 @@ each row block), until none does.
 
 The point is not taken on trust: it is lifted back to the stacked QP's variables (every
 scenario's states from its own dynamics), the dynamics rows' multipliers come from the
-adjoint :math:`E_s^T \\mu_s = -(\\nabla_z f + A_z^T y)`, and :func:`~._solve.residuals`
-checks primal feasibility and stationarity of the stacked QP itself. Anything this
+adjoint :math:`E_s^T \\mu_s = -(\\nabla_z f + A_z^T y)`, and our residuals
+(:meth:`~lsss_opt.solvers.SolverResult.residuals`) check primal feasibility and stationarity
+of the stacked QP itself. Anything this
 module cannot handle (a Hessian that is not positive definite, a working set that
 does not settle) returns None and the stacked QP goes to the solver
 chain as before.
@@ -62,7 +63,7 @@ from ._qp import command_penalty
 if TYPE_CHECKING:
     from ._robust_stacked import StackedQP
 
-__all__ = ["ReducedQP", "solve_reduced"]
+__all__ = ["ReducedQP"]
 
 NAME = "reduced"
 #: A row is added when the command exceeds it by more than this (scaled rows: 1 is the design limit).
@@ -186,13 +187,10 @@ class ReducedQP:
         candidate = ~self.defining
         equality = candidate & (lower == upper)
         # Inputs a single-column equality fixes at zero (at rest at the start and the end).
-        fixed_rows, fixed_columns = [], []
-        for row in np.flatnonzero(equality):
-            start_index, stop = self.matrix.indptr[row], self.matrix.indptr[row + 1]
-            columns = self.matrix.indices[start_index:stop]
-            if columns.size == 1 and columns[0] < self.n_inputs and lower[row] == 0.0:
-                fixed_rows.append(row)
-                fixed_columns.append(int(columns[0]))
+        indptr, indices = self.matrix.indptr, self.matrix.indices
+        fixed_rows = np.flatnonzero(equality & (np.diff(indptr) == 1) & (lower == 0.0))
+        fixed_rows = fixed_rows[indices[indptr[fixed_rows]] < self.n_inputs]
+        fixed_columns = indices[indptr[fixed_rows]]
         fixed = np.zeros(self.n_inputs, dtype=bool)
         fixed[fixed_columns] = True
         free = np.flatnonzero(~fixed)
@@ -209,12 +207,9 @@ class ReducedQP:
         _, factor, f = self._cholesky
         equality_rows = np.flatnonzero(equality)
         rows_cache = self._whitened
-        working_rows: dict[int, int] = {}  # stacked row -> side (+1 upper, -1 lower)
-        for key, side in (working or {}).items():
-            row = self.row_of.get(key)
-            if row is not None and inequality[row]:
-                working_rows[row] = side
-        working = working_rows
+        earlier = {self.row_of.get(key): side for key, side in (working or {}).items()}
+        # stacked row -> side (+1 upper, -1 lower): the earlier solve's rows that are still limits
+        working = {row: side for row, side in earlier.items() if row is not None and inequality[row]}
 
         def whitened(rows: list[int]) -> NDArray[np.float64]:
             missing = [row for row in rows if self.key(row) not in rows_cache]
@@ -288,18 +283,6 @@ class ReducedQP:
             ),
             kept,
         )
-
-
-def solve_reduced(
-    reduced: ReducedQP,
-    program: QuadraticProgram,
-    row_maps: list[NDArray[np.int64]],
-    say: Callable[[str], None],
-    working: dict[int, int] | None = None,
-) -> tuple[SolverResult, dict[int, int]] | None:
-    """:meth:`ReducedQP.solve` on the stacked QP as it stands (inter-sample rows included)."""
-    reduced.prepare(program, row_maps)
-    return reduced.solve(say, working)
 
 
 # --------------------------------------------------------------------- the objective

@@ -1,7 +1,8 @@
 """One round of the design QP: the backends and settings tried, in order, each try recorded.
 
 A backend's "solved" is a claim: a try counts only if its status is optimal and
-our own residuals (:func:`residuals`) confirm it. Within a backend the fast
+our own residuals (:meth:`~lsss_opt.solvers.SolverResult.residuals`, stored with the
+result as its ``verdict``) confirm it. Within a backend the fast
 settings are tried first, then its defaults, then a rescue; when a backend
 gives no confirmed optimum the next one of the chain is tried
 (:data:`DEFAULT_CHAIN`), unless the user named a solver, which is then tried
