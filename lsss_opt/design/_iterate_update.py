@@ -77,10 +77,11 @@ def update(
     aim, targets = aiming
     model = observed.model
     amplitude = problem_amplitude(problem, model.kind)
+    scaling = Scaling(amplitude)  # the design's: the QP at unit record amplitude
     estimate = _change_error(problem, run, common)
     chain_names = tuple(chain.solvers)
     solved = _solve_rounds(
-        problem, observed, aim, previous, estimate, amplitude, chain, penalties, common, start=start, say=say
+        problem, observed, aim, previous, estimate, scaling, chain, penalties, common, start=start, say=say
     )
     if isinstance(solved, IterationResult):
         return solved
@@ -177,7 +178,7 @@ def _solve_rounds(
     aim: Target,
     previous: NDArray[np.float64],
     estimate: ChangeError,
-    amplitude: float,
+    scaling: Scaling,
     chain: Chain,
     penalties: tuple[float, float, float],
     common: dict[str, Any],
@@ -198,12 +199,11 @@ def _solve_rounds(
     penalty = dict(zip(("change_penalty", "change_smoothing", "roughness"), penalties, strict=True))
     solve_time = 0.0
     all_tries: list[SolveTry] = []
-    scaling = Scaling(amplitude)
     unit_error = {name: scaling.to_unit(values) for name, values in observed.limit_error.items()}
     for round_ in range(MAX_TIGHTENING + 1):
         built = time.perf_counter()
         design_qp, corrected = update_qp(
-            problem, aim, observed, previous, amplitude=amplitude, tightening=tightening, **penalty
+            problem, aim, observed, previous, amplitude=scaling.amplitude, tightening=tightening, **penalty
         )
         qp = design_qp.program()
         say(

@@ -68,7 +68,7 @@ from ._robust_stacked import (
     _symmetric,
     problem_scenarios,
 )
-from ._solve import RoundOutcome, attempts, polish_round
+from ._solve import RoundOutcome, attempts, polish_round, solver_chain
 from .verify import Verification
 
 __all__ = ["design_robust", "robust_memory"]
@@ -308,7 +308,6 @@ def _solve_round(
 
 def _chain(solver: str | None, settings: dict[str, Any], robust: str) -> list[str]:
     from ..solvers import check_solver
-    from ._solve import installed_chain, settings_backend
 
     if robust == "worst":
         if solver not in (None, "clarabel"):
@@ -318,15 +317,9 @@ def _chain(solver: str | None, settings: dict[str, Any], robust: str) -> list[st
             )
         check_solver("clarabel", settings)
         return ["clarabel"]
-    if solver is not None:
-        check_solver(solver, settings)
-        return [solver]
     # hpipm needs a stage-wise form; the stacked one has S n_z + 2 states a stage, and its Riccati
     # recursion took 2.3 s an iteration on 8 scenarios of the paper's example (Clarabel 0.8 s).
-    names = [name for name in installed_chain() if name != "hpipm"]
-    if not names:
-        raise InputError("solver", "none of the default solvers is installed")
-    return [settings_backend(names, settings)] if settings else names
+    return solver_chain(solver, settings, without=("hpipm",))
 
 
 def _scenario_objective(part: DesignQP, x: NDArray[np.float64]) -> float:

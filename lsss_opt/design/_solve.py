@@ -34,6 +34,7 @@ __all__ = [
     "polish_round",
     "residuals",
     "settings_backend",
+    "solver_chain",
 ]
 
 #: Backends tried in this order when the user names none; those not installed are
@@ -82,6 +83,26 @@ def installed_chain(chain: list[str] | None = None) -> list[str]:
             continue
         names.append(name)
     return names
+
+
+def solver_chain(solver: str | None, settings: dict[str, Any], *, without: tuple[str, ...] = ()) -> list[str]:
+    """The backends a design tries, in order: ``solver`` alone (checked with its ``settings``), or
+    the installed ones of :data:`DEFAULT_CHAIN` but those ``without`` (with ``settings``, the first
+    that takes them all, alone: :func:`settings_backend`).
+
+    Raises
+    ------
+    InputError
+        An unknown solver or setting, or no default solver installed; before any work.
+    """
+    if solver is not None:
+        check_solver(solver, settings)
+        return [solver]
+    names = [name for name in installed_chain() if name not in without]
+    if not names:
+        raise InputError("solver", f"none of the default solvers ({', '.join(DEFAULT_CHAIN)}) is installed")
+    # settings are one backend's options: the chain's first that takes them, tried alone
+    return [settings_backend(names, settings)] if settings else names
 
 
 def settings_backend(chain: list[str], settings: dict[str, Any]) -> str:

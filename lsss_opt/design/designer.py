@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import InputError
 from ..model import DesignModel, build_design_model, reference_outputs
 from ..problem import Problem
-from ..solvers import WarmStart, check_solver
+from ..solvers import WarmStart
 from ._finish import finish as _finish
 from ._pipeline import NO_REFINEMENT, Intersample, Scaling, intersample_tolerance, solve_and_refine
 from ._qp import auto_segment, build_qp, build_tracked_outputs, estimate_memory
@@ -40,9 +40,10 @@ from ._solve import (
     RESCUE_SETTINGS,
     Chain,
     attempts,
-    installed_chain,
+    installed_chain,  # noqa: F401 - the CLI's checks before any work import these from here
     polish_round,
-    settings_backend,
+    settings_backend,  # noqa: F401
+    solver_chain,
 )
 from .verify import limit_key
 
@@ -132,15 +133,7 @@ def design_command(
 
         design = design_robust(problem, robust, solver=solver, progress=progress, **settings)
         return with_sensitivity(problem, design, say=progress or (lambda _line: None))
-    if solver is None:
-        chain_names = installed_chain()
-        if not chain_names:
-            raise InputError("solver", f"none of the default solvers ({', '.join(DEFAULT_CHAIN)}) is installed")
-        if settings:  # settings are one backend's options: the chain's first that takes them, tried alone
-            chain_names = [settings_backend(chain_names, settings)]
-    else:
-        check_solver(solver, settings)
-        chain_names = [solver]
+    chain_names = solver_chain(solver, settings)
     say = progress or (lambda _line: None)
     design, points = _design_once(problem, chain_names, settings, enforce_limits, warm_start, say)
     if not enforce_limits:
