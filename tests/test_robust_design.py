@@ -309,3 +309,23 @@ def test_a_robust_design_with_several_shakers_refuses_bad_input_before_any_work(
         design_command(dataclasses.replace(problem, design=dataclasses.replace(problem.design, csi=False)),
                        uncertainty={"stiffness": [0.9, 1.1]})  # fmt: skip
     assert error.value.field == "design.uncertainty"
+
+
+def test_the_seeding_constrains_the_points_the_nominal_design_adds(paper):
+    """One refinement loop (design/_pipeline.py solve_and_refine): the robust design's seeding
+    (without the last solve) constrains every scenario at exactly the inter-sample points the
+    nominal design's own refinement adds; with max_refinements = 0 neither adds any."""
+    from lsss_opt.design._robust_stacked import _build_parts, _seed_intersample, problem_scenarios
+    from lsss_opt.design._solve import installed_chain
+    from lsss_opt.design.designer import _design_once
+
+    problem = _short(paper, 6.0).scaled(2.0)  # stroke and flow bind, and between samples
+    uncertainty = _parse(problem, {"stiffness": [0.9, 1.1]})
+    for refinements in (problem.design.max_refinements, 0):
+        case = dataclasses.replace(problem, design=dataclasses.replace(problem.design, max_refinements=refinements))
+        design, points = _design_once(case, installed_chain(), {}, True, None, lambda _line: None)
+        assert design.verified and design.refinements == (1 if refinements else 0)
+        parts = _build_parts(case, problem_scenarios(case, uncertainty))[0]
+        assert _seed_intersample(parts, case, lambda _line: None) == len(points)
+        assert all(part.intersample == points for part in parts)
+        assert (len(points) > 100) == bool(refinements)

@@ -49,6 +49,7 @@ __all__ = [
     "Refinable",
     "Refined",
     "Scaling",
+    "built_line",
     "intersample_tolerance",
     "replay",
     "solve_and_refine",
@@ -294,6 +295,15 @@ def solve_and_refine(
             y = None if result.y is None else np.concatenate([result.y, np.zeros(added)])
             warm = WarmStart(x=result.x, y=y)
     return Refined(result, refinements, tuple(tries))
+
+
+def built_line(name: str, qp: Any, n_steps: int, build_time: float, memory: int, detail: str = "") -> str:
+    """The progress line that says a design's QP is built: its size, time and estimated memory."""
+    return (
+        f"built the {name}: {detail}N = {n_steps:,} steps, {qp.n_variables:,} variables,"
+        f" {qp.n_constraints:,} constraints, {qp.A.nnz:,} non-zeros ({build_time:.2f} s,"
+        f" estimated {memory / 2**20:,.0f} MiB)"
+    )
 
 
 def replay(

@@ -56,7 +56,7 @@ from ..solvers._types import confirms
 from . import _setup
 from ._finish import finish, inaccurate
 from ._models import base_response, build_design_model
-from ._pipeline import Refined, Scaling, intersample_tolerance, replay, solve_and_refine
+from ._pipeline import Refined, Scaling, built_line, intersample_tolerance, replay, solve_and_refine
 from ._qp import BASE_MEMORY, DesignQP, auto_segment, estimate_memory
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
@@ -166,11 +166,7 @@ def design_robust(
         program = stacked
     build_time = time.perf_counter() - start
     qp = stacked.program()
-    say(
-        f"built the robust QP: {len(parts)} scenarios, N = {stacked.n_steps:,} steps, {qp.n_variables:,} variables,"
-        f" {qp.n_constraints:,} constraints, {qp.A.nnz:,} non-zeros ({build_time:.2f} s,"
-        f" estimated {memory / 2**20:,.0f} MiB)"
-    )
+    say(built_line("robust QP", qp, stacked.n_steps, build_time, memory, f"{len(parts)} scenarios, "))
     reduced = _reduced(stacked, say) if in_command_alone else None
 
     def solve_round(number: int, _warm: WarmStart | None) -> RoundOutcome:

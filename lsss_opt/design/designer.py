@@ -7,7 +7,9 @@ inter-sample limit constraints where the solution exceeds a design limit between
 samples by more than a tenth of the margin and solves again, then plays the
 command through the continuous coupled model (:mod:`.verify`) and returns it
 as ``verified`` only if a solver reported an optimum, our own optimality
-residuals confirm it, and every verified peak is within its limit.
+residuals confirm it, and every verified peak is within its limit. Those steps
+are the design pipeline's (:mod:`._pipeline`), which the robust design and the
+iteration take too.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from ..model import DesignModel, build_design_model, reference_outputs
 from ..problem import Problem
 from ..solvers import WarmStart
 from ._finish import finish as _finish
-from ._pipeline import NO_REFINEMENT, Intersample, Scaling, intersample_tolerance, solve_and_refine
+from ._pipeline import NO_REFINEMENT, Intersample, Scaling, built_line, intersample_tolerance, solve_and_refine
 from ._qp import auto_segment, build_qp, build_tracked_outputs, estimate_memory
 from ._result import CommandDesign
 from ._setup import (
@@ -190,11 +192,7 @@ def _design_once(
     )
     build_time = time.perf_counter() - start
     qp = design_qp.program()
-    say(
-        f"built the {model.kind} model QP: N = {design_qp.n_steps:,} steps, {qp.n_variables:,} variables,"
-        f" {qp.n_constraints:,} constraints, {qp.A.nnz:,} non-zeros ({build_time:.2f} s,"
-        f" estimated {memory / 2**20:,.0f} MiB)"
-    )
+    say(built_line(f"{model.kind} model QP", qp, design_qp.n_steps, build_time, memory))
     chain = Chain(chain_names, settings)
     warm = _fitting(warm_start, qp)
     if seed and capacities is not None:
