@@ -71,7 +71,8 @@ class Scaling:
     """The design QP at unit record amplitude: the record, its reference response and the limits
     divided by the amplitude :math:`a \\le 1` (:func:`~._setup.record_amplitude`), the solution
     multiplied back by it. Where no limit is active the command at scale :math:`s` is then exactly
-    :math:`s` times the command at scale 1.
+    :math:`s` times the command at scale 1. The QP's own solution (``CommandDesign.solution``)
+    stays at unit amplitude: it warm-starts a design of the problem at another scale as it is.
 
     Attributes
     ----------
