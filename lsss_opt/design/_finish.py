@@ -18,7 +18,7 @@ from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart
 from ..solvers._types import confirms
 from ._content import force_content
-from ._pipeline import Refined, Scaling, replay
+from ._pipeline import Refined, Scaling, replay, verdict
 from ._qp import DesignQP
 from ._result import CommandDesign, DesignStatus
 from ._setup import active_intervals, shaker_capacities
@@ -109,8 +109,7 @@ def finish(
         return _without_command(status, message, n, common)
     states, inputs = scaling.invert(design_qp, result.x)
     reference = scaling.to_full(reference)
-    # The verdict stored with the result was computed on the QP it was solved on, which is this one.
-    checked = result.verdict if result.verdict is not None else result.residuals(design_qp.program())
+    checked = verdict(result, design_qp.program)
     objective = 2.0 * float(result.objective) + design_qp.objective_constant
     predicted, nrms_predicted, ground = _predicted(problem, model, states, inputs, reference)
     commands = [predicted.pop(f"command{model.shaker_tag(index)}") for index in range(problem.n_shakers)]

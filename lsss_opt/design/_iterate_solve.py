@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from ..problem import Problem
 from ..solvers import SolverResult
 from ._models import DesignModel
-from ._pipeline import Intersample, Refined, Scaling, solve_and_refine
+from ._pipeline import Intersample, Refined, Scaling, solve_and_refine, verdict
 from ._qp import DesignQP
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._setup import active_intervals
@@ -101,7 +101,7 @@ def as_design(
         iterations=result.iterations,
         refinements=0,
         intersample_constraints=len(design_qp.intersample),
-        residuals=result.verdict if result.verdict is not None else result.residuals(design_qp.program()),
+        residuals=verdict(result, design_qp.program),
         tries=tries,
         solver_chain=chain,
         record_amplitude=amplitude,

@@ -28,7 +28,7 @@ from ..building import Building
 from ..model import reference_outputs
 from ..problem import Problem
 from ..shaker import Shaker
-from ..solvers import SolverResult, WarmStart
+from ..solvers import QuadraticProgram, SolverResult, WarmStart
 from ._qp import DesignQP
 from ._result import SolveTry
 from ._setup import (
@@ -53,6 +53,7 @@ __all__ = [
     "intersample_tolerance",
     "replay",
     "solve_and_refine",
+    "verdict",
 ]
 
 #: An inter-sample point: (limited output, step k in 1..N+P, fraction of the step).
@@ -296,6 +297,12 @@ def solve_and_refine(
             y = None if result.y is None else np.concatenate([result.y, np.zeros(added)])
             warm = WarmStart(x=result.x, y=y)
     return Refined(result, refinements, tuple(tries))
+
+
+def verdict(result: SolverResult, program: Callable[[], QuadraticProgram]) -> dict[str, float]:
+    """Our residuals of the design's last round: stored with its result (on the QP it was solved on,
+    which a round's refinement does not change after it), else computed on ``program()``."""
+    return result.verdict if result.verdict is not None else result.residuals(program())
 
 
 def built_line(name: str, qp: Any, n_steps: int, build_time: float, memory: int, detail: str = "") -> str:

@@ -56,7 +56,7 @@ from ..solvers._types import confirms
 from . import _setup
 from ._finish import finish, inaccurate
 from ._models import base_response, build_design_model
-from ._pipeline import Refined, Scaling, built_line, intersample_tolerance, replay, solve_and_refine
+from ._pipeline import Refined, Scaling, built_line, intersample_tolerance, replay, solve_and_refine, verdict
 from ._qp import BASE_MEMORY, DesignQP, auto_segment, estimate_memory
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
@@ -368,8 +368,7 @@ def _finish(
     if design.verification is None:  # no solution: the nominal's failure says why
         say(f"no verified command: {design.message}")
         return dataclasses.replace(design, intersample_constraints=intersample, solution=solution)
-    # Stored with the last round's result: on the stacked QP as it stands (the worst case's: its SOCP).
-    checked = result.verdict if result.verdict is not None else result.residuals(stacked.program())
+    checked = verdict(result, stacked.program)  # on the stacked QP (the worst case's: its SOCP's)
     say(f"verifying: playing the command through {len(scenarios)} scenarios' continuous coupled models...")
     verify_start = time.perf_counter()
     outcomes = [_outcome(scenarios[0], design.verification, design.nrms, uncertainty, nominal_part, nominal_result.x)]
