@@ -13,12 +13,12 @@ from numpy.typing import NDArray
 
 from .._signals import shaker_suffix
 from ..metrics import floor_errors
-from ..model import DesignModel, base_response
+from ..model import DesignModel
 from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart
 from ..solvers._types import confirms
 from ._content import force_content
-from ._pipeline import Refined, Scaling, replay, verdict
+from ._pipeline import Refined, Scaling, replay, replay_nrms, verdict
 from ._qp import DesignQP
 from ._result import CommandDesign, DesignStatus
 from ._setup import active_intervals, shaker_capacities
@@ -118,10 +118,8 @@ def finish(
     say("verifying: playing the command through the continuous coupled model...")
     verify_start = time.perf_counter()
     verification = replay(problem, command)
-    base_states, base_a = base_response(problem, ground)
-    base_x = base_states[:, :n]
+    nrms, base_x, base_a = replay_nrms(problem, verification, ground)
     verify_time = time.perf_counter() - verify_start
-    nrms = floor_errors(base_x[1:], verification.displacement[1:], base_a[1:], verification.acceleration[1:])
     active = active_intervals(design_qp, predicted, times, amplitude) if design_qp.design_limits else ()
     status, message = _verdict(problem, result, checked, command, verification)
     say(message)

@@ -25,7 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..building import Building
-from ..model import reference_outputs
+from ..metrics import floor_errors
+from ..model import base_response, reference_outputs
 from ..problem import Problem
 from ..shaker import Shaker
 from ..solvers import QuadraticProgram, SolverResult, WarmStart
@@ -52,6 +53,7 @@ __all__ = [
     "built_line",
     "intersample_tolerance",
     "replay",
+    "replay_nrms",
     "solve_and_refine",
     "verdict",
 ]
@@ -337,3 +339,17 @@ def replay(
         post_roll=problem.design.post_roll,
         pade_order=problem.design.pade_order,
     )
+
+
+def replay_nrms(
+    problem: Problem, verification: Verification, ground: NDArray[np.float64]
+) -> tuple[dict[str, float], NDArray[np.float64], NDArray[np.float64]]:
+    """The replay's floor NRMS against the problem's base-excited response to ``ground`` [m/s^2]
+    (:func:`~lsss_opt.metrics.floor_errors`, from sample 1), and that response's floor
+    displacements [m] and accelerations [m/s^2]."""
+    states, acceleration = base_response(problem, ground)
+    displacement = states[:, : problem.building.n_floors]
+    nrms = floor_errors(
+        displacement[1:], verification.displacement[1:], acceleration[1:], verification.acceleration[1:]
+    )
+    return nrms, displacement, acceleration

@@ -49,14 +49,22 @@ from numpy.typing import NDArray
 
 from .._uncertainty import Scenario, UncertaintySet, describe
 from ..errors import InputError
-from ..metrics import floor_errors
 from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart, solve_qp
 from ..solvers._types import confirms
 from . import _setup
 from ._finish import finish, inaccurate
-from ._models import base_response, build_design_model
-from ._pipeline import Refined, Scaling, built_line, intersample_tolerance, replay, solve_and_refine, verdict
+from ._models import build_design_model
+from ._pipeline import (
+    Refined,
+    Scaling,
+    built_line,
+    intersample_tolerance,
+    replay,
+    replay_nrms,
+    solve_and_refine,
+    verdict,
+)
 from ._qp import BASE_MEMORY, DesignQP, auto_segment, estimate_memory
 from ._result import CommandDesign, DesignStatus, SolveTry
 from ._robust_result import RobustSummary, ScenarioOutcome
@@ -372,43 +380,15 @@ def _finish(
     say(f"verifying: playing the command through {len(scenarios)} scenarios' continuous coupled models...")
     verify_start = time.perf_counter()
     outcomes = [_outcome(scenarios[0], design.verification, design.nrms, uncertainty, nominal_part, nominal_result.x)]
-    ground = problem.ground_motion.acceleration
-    n = problem.building.n_floors
     for scenario, scenario_problem, part in zip(scenarios[1:], problems[1:], stacked.parts[1:], strict=True):
         verification = replay(problem, design.command, building=scenario.building, shakers=scenario.shakers)
-        base_states, base_a = base_response(scenario_problem, ground)
-        nrms = floor_errors(
-            base_states[1:, :n], verification.displacement[1:], base_a[1:], verification.acceleration[1:]
-        )
+        nrms = replay_nrms(scenario_problem, verification, problem.ground_motion.acceleration)[0]
         outcomes.append(
             _outcome(scenario, verification, nrms, uncertainty, part, stacked.part(result.x, scenario.index))
         )
     verify_time = design.verify_time + time.perf_counter() - verify_start
-    peaks, peak_times, utilization = {}, {}, {}
-    for key in outcomes[0].utilization:  # stroke_m, ... or shaker1.stroke_m, ... with several shakers
-        worst = max(outcomes, key=lambda outcome: outcome.utilization[key])
-        utilization[key] = worst.utilization[key]
-        peaks[key] = worst.peaks[key]
-        peak_times[key] = worst.peak_times[key]
-    exceeded = [outcome for outcome in outcomes if not outcome.within_limits]
-    status, message = design.status, design.message
-    if not confirms(checked):
-        status = DesignStatus.INACCURATE
-        message = inaccurate(result, checked, " of the robust QP")
-    elif status is DesignStatus.VERIFIED and exceeded:
-        first = exceeded[0]
-        key = max(first.utilization, key=first.utilization.get)
-        status = DesignStatus.LIMITS_EXCEEDED
-        message = (
-            f"{len(exceeded)} of {len(outcomes)} scenarios exceed a limit: on {first.label}"
-            f" ({first.description}) {key} at {first.utilization[key]:.3f} of its limit; the command must not be played"
-        )
-    elif status is DesignStatus.VERIFIED:
-        message = (
-            f"verified on all {len(outcomes)} scenarios: every peak within its limit on the fine grid (worst "
-            + ", ".join(f"{key} {value:.3f}" for key, value in utilization.items())
-            + " of capacity)"
-        )
+    peaks, peak_times, utilization = _worst(outcomes)
+    status, message = _robust_verdict(design, result, checked, outcomes, utilization)
     say(message)
     objectives = np.array([outcome.objective for outcome in outcomes])
     summary = RobustSummary(
@@ -432,6 +412,47 @@ def _finish(
         objective=summary.objective,
         scenarios=summary,
         notes=(*design.notes, f"robust over {len(outcomes)} scenarios ({uncertainty.sampling}, {uncertainty.robust})"),
+    )
+
+
+def _worst(
+    outcomes: list[ScenarioOutcome],
+) -> tuple[dict[str, float], dict[str, float], dict[str, float]]:
+    """Each limit's worst peak over the scenarios [SI], its time [s] and its utilisation [-]."""
+    peaks, peak_times, utilization = {}, {}, {}
+    for key in outcomes[0].utilization:  # stroke_m, ... or shaker1.stroke_m, ... with several shakers
+        worst = max(outcomes, key=lambda outcome: outcome.utilization[key])
+        utilization[key] = worst.utilization[key]
+        peaks[key] = worst.peaks[key]
+        peak_times[key] = worst.peak_times[key]
+    return peaks, peak_times, utilization
+
+
+def _robust_verdict(
+    design: CommandDesign,
+    result: SolverResult,
+    checked: dict[str, float],
+    outcomes: list[ScenarioOutcome],
+    utilization: dict[str, float],
+) -> tuple[DesignStatus, str]:
+    """The nominal scenario's verdict, unless our residuals on the stacked QP refuse its optimum
+    or a scenario exceeds a limit; the sentence that says so."""
+    exceeded = [outcome for outcome in outcomes if not outcome.within_limits]
+    if not confirms(checked):
+        return DesignStatus.INACCURATE, inaccurate(result, checked, " of the robust QP")
+    if design.status is not DesignStatus.VERIFIED:
+        return design.status, design.message
+    if exceeded:
+        first = exceeded[0]
+        key = max(first.utilization, key=first.utilization.get)
+        return DesignStatus.LIMITS_EXCEEDED, (
+            f"{len(exceeded)} of {len(outcomes)} scenarios exceed a limit: on {first.label}"
+            f" ({first.description}) {key} at {first.utilization[key]:.3f} of its limit; the command must not be played"
+        )
+    return DesignStatus.VERIFIED, (
+        f"verified on all {len(outcomes)} scenarios: every peak within its limit on the fine grid (worst "
+        + ", ".join(f"{key} {value:.3f}" for key, value in utilization.items())
+        + " of capacity)"
     )
 
 
