@@ -11,8 +11,13 @@ reductions do (``apply`` on the way in, ``invert`` on the way out):
    :class:`~._robust_stacked.StackedIntersample`, one per scenario), solved again;
 3. :class:`Scaling` ``invert``: the scaled solution back to states and inputs in SI at the
    problem's own scale;
-4. :func:`replay`: the command played through the continuous coupled model (:mod:`.verify`), the
-   independent check every returned command gets, then the verdict (:mod:`._finish`).
+4. :func:`replay` and :func:`replay_nrms`: the command played through the continuous coupled
+   model (:mod:`.verify`), the independent check every returned command gets, and its NRMS;
+5. :func:`verdict`: our own residuals of the last round's point
+   (:meth:`~lsss_opt.solvers.SolverResult.residuals`, never the backend's status alone), then the
+   status and its sentence (:mod:`._finish`: :func:`~._finish.failure`, :func:`~._finish.inaccurate`).
+
+The backends a design tries are chosen once too (:func:`~._solve.solver_chain`).
 """
 
 from __future__ import annotations
