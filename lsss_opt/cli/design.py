@@ -42,9 +42,17 @@ def add_parser(commands: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """The handler: every check before any work, nothing written on a refusal."""
     from .._atomic import write_outputs
-    from ..design import claim_line, design_command, design_report, design_report_html, fidelity_line, write_command_csv
-    from ..design._html import beyond_capacity
-    from ..design.designer import installed_chain, settings_backend
+    from ..design import (
+        beyond_capacity,
+        claim_line,
+        design_command,
+        design_report,
+        design_report_html,
+        fidelity_line,
+        installed_chain,
+        settings_backend,
+        write_command_csv,
+    )
     from ..problem import load_problem
     from ..solvers import check_solver
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from .._uncertainty import Scenario, UncertaintySet, build_scenarios, parse_uncertainty
 from ._claims import claim_line, sensitivity_claim
-from ._html import design_figures, design_report_html, fidelity_line, fidelity_ok, write_design_report
+from ._html import beyond_capacity, design_figures, design_report_html, fidelity_line, fidelity_ok, write_design_report
 from ._report import (
     COMMAND_COLUMNS,
     command_columns,
@@ -17,6 +17,7 @@ from ._report import (
 )
 from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
 from ._sensitivity import PlantChange, Sensitivity
+from ._solve import installed_chain, settings_backend
 from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
 from .iterate import (
     DEFAULT_CHANGE_PENALTY,
@@ -48,6 +49,7 @@ __all__ = [
     "SolveTry",
     "UncertaintySet",
     "Verification",
+    "beyond_capacity",
     "build_scenarios",
     "claim_line",
     "command_columns",
@@ -58,6 +60,7 @@ __all__ = [
     "estimated_utilization",
     "fidelity_line",
     "fidelity_ok",
+    "installed_chain",
     "iterate_command",
     "iteration_html",
     "iteration_json",
@@ -66,6 +69,7 @@ __all__ = [
     "read_command_samples",
     "read_command_table",
     "sensitivity_claim",
+    "settings_backend",
     "verify_command",
     "write_command_csv",
     "write_design_report",

@@ -1,7 +1,8 @@
 """One round of the design QP: the backends and settings tried, in order, each try recorded.
 
 A backend's "solved" is a claim: a try counts only if its status is optimal and
-our own residuals (:func:`residuals`) confirm it. Within a backend the fast
+our own residuals (:meth:`~lsss_opt.solvers.SolverResult.residuals`, stored with the
+result as its ``verdict``) confirm it. Within a backend the fast
 settings are tried first, then its defaults, then a rescue; when a backend
 gives no confirmed optimum the next one of the chain is tried
 (:data:`DEFAULT_CHAIN`), unless the user named a solver, which is then tried
@@ -16,7 +17,17 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..solvers import QuadraticProgram, SolverNotInstalledError, SolverResult, Status, WarmStart, check_solver, solve_qp
+from ..solvers import (
+    PRIMAL_TOLERANCE,
+    QuadraticProgram,
+    SolverNotInstalledError,
+    SolverResult,
+    Status,
+    WarmStart,
+    check_solver,
+    confirms,
+    solve_qp,
+)
 from ._qp import DesignQP
 from ._result import SolveTry
 
@@ -32,6 +43,7 @@ __all__ = [
     "polish_round",
     "residuals",
     "settings_backend",
+    "solver_chain",
 ]
 
 #: Backends tried in this order when the user names none; those not installed are
@@ -45,10 +57,6 @@ DEFAULT_CHAIN: list[str] = ["hpipm", "clarabel", "piqp", "osqp"]
 #: Backends that solve only a QP written stage-wise (``QuadraticProgram.stages``).
 STAGEWISE_ONLY = frozenset({"hpipm"})
 
-#: Largest scaled equality residual and relative stationarity residual accepted
-#: as an optimum, whatever the solver says.
-PRIMAL_TOLERANCE = 1e-5
-STATIONARITY_TOLERANCE = 1e-4
 #: Settings the designer tries first, where the user has not set them; a solve the
 #: residual check does not confirm is repeated with the solver's own defaults.
 #: Clarabel's iterative refinement took about 40 % of its time on these problems
@@ -86,6 +94,26 @@ def installed_chain(chain: list[str] | None = None) -> list[str]:
     return names
 
 
+def solver_chain(solver: str | None, settings: dict[str, Any], *, without: tuple[str, ...] = ()) -> list[str]:
+    """The backends a design tries, in order: ``solver`` alone (checked with its ``settings``), or
+    the installed ones of :data:`DEFAULT_CHAIN` but those ``without`` (with ``settings``, the first
+    that takes them all, alone: :func:`settings_backend`).
+
+    Raises
+    ------
+    InputError
+        An unknown solver or setting, or no default solver installed; before any work.
+    """
+    if solver is not None:
+        check_solver(solver, settings)
+        return [solver]
+    names = [name for name in installed_chain() if name not in without]
+    if not names:
+        raise InputError("solver", f"none of the default solvers ({', '.join(DEFAULT_CHAIN)}) is installed")
+    # settings are one backend's options: the chain's first that takes them, tried alone
+    return [settings_backend(names, settings)] if settings else names
+
+
 def settings_backend(chain: list[str], settings: dict[str, Any]) -> str:
     """The first backend of ``chain`` that takes every one of ``settings``.
 
@@ -119,25 +147,13 @@ def attempts(solver: str, settings: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def accurate(values: dict[str, float]) -> bool:
-    """Whether our residuals confirm an optimum."""
-    return values["primal"] <= PRIMAL_TOLERANCE and values.get("stationarity", 0.0) <= STATIONARITY_TOLERANCE
+    """Whether our residuals confirm an optimum (:func:`~lsss_opt.solvers._types.confirms`)."""
+    return confirms(values)
 
 
 def residuals(qp: QuadraticProgram, result: SolverResult) -> dict[str, float]:
-    """Our own check of the solver's point: largest scaled constraint violation
-    and relative KKT stationarity residual (when duals are given)."""
-    x = result.x
-    if x is None:
-        return {"primal": float("inf")}
-    activity = qp.A @ x
-    primal = float(np.max(np.concatenate([activity - qp.u, qp.l - activity, [0.0]])))
-    values = {"primal": primal}
-    if result.y is not None:
-        gradient = qp.gradient(x)
-        stationarity = gradient + qp.A.T @ result.y
-        scale = max(float(np.max(np.abs(gradient))), float(np.max(np.abs(qp.q))), 1e-12)
-        values["stationarity"] = float(np.max(np.abs(stationarity))) / scale
-    return values
+    """Our own check of the solver's point (:meth:`~lsss_opt.solvers.SolverResult.residuals`)."""
+    return result.residuals(qp)
 
 
 class RoundOutcome:
@@ -180,9 +196,9 @@ class Chain:
             say(f"solving with {solver} (round {round_number})...")
             options = self.tries[solver]
             for index, extra in enumerate(options):
-                result = solve_qp(qp, solver=solver, warm_start=warm, **self.settings, **extra)
-                checked = residuals(qp, result)
-                confirmed = result.status is Status.OPTIMAL and accurate(checked)
+                result = solve_qp(qp, solver=solver, warm_start=warm, **self.settings, **extra).checked(qp)
+                checked = result.verdict
+                confirmed = result.status is Status.OPTIMAL and result.accurate
                 tries.append(
                     SolveTry.of(
                         result,
@@ -285,9 +301,9 @@ def polish_inactive(
         solve_time=exact.solve_time,
         settings=result.settings,
         message="no limit active: the equality-constrained optimum by a sparse LU (scipy)",
-    )
-    checked = residuals(qp, full)
-    confirmed = accurate(checked)
+    ).checked(qp)
+    checked = full.verdict
+    confirmed = full.accurate
     activity = qp.A @ exact.x
     within = bool(np.all(activity <= qp.u + PRIMAL_TOLERANCE) and np.all(activity >= qp.l - PRIMAL_TOLERANCE))
     entry = SolveTry.of(

@@ -36,9 +36,19 @@ from typing import Any
 
 from ..errors import InputError
 from . import clarabel_, cvxpy_, hpipm_, osqp_, piqp_, scipy_
-from ._types import QuadraticProgram, SolverNotInstalledError, SolverResult, StageStructure, Status, WarmStart
+from ._types import (
+    PRIMAL_TOLERANCE,
+    QuadraticProgram,
+    SolverNotInstalledError,
+    SolverResult,
+    StageStructure,
+    Status,
+    WarmStart,
+    confirms,
+)
 
 __all__ = [
+    "PRIMAL_TOLERANCE",
     "QuadraticProgram",
     "SolverNotInstalledError",
     "SolverResult",
@@ -47,6 +57,7 @@ __all__ = [
     "WarmStart",
     "available_solvers",
     "check_solver",
+    "confirms",
     "known_solvers",
     "solve_qp",
 ]

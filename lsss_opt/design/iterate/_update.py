@@ -18,10 +18,11 @@ from ...metrics import floor_errors
 from ...problem import Problem
 from ...solvers import SolverResult, Status
 from .._models import LIMIT_OUTPUTS
+from .._pipeline import Scaling
 from .._qp import DesignQP, TrackedOutputs
 from .._result import SolveTry
 from .._setup import post_roll_steps
-from .._solve import Chain, accurate, residuals
+from .._solve import Chain
 from ..verify import LIMIT_KEYS, Verification
 from ._errors import terms, tracking_objective
 from ._measured import quiet_flow_noise, quiet_noise
@@ -77,10 +78,11 @@ def update(
     aim, targets = aiming
     model = observed.model
     amplitude = problem_amplitude(problem, model.kind)
+    scaling = Scaling(amplitude)  # the design's: the QP at unit record amplitude
     estimate = _change_error(problem, run, common)
     chain_names = tuple(chain.solvers)
     solved = _solve_rounds(
-        problem, observed, aim, previous, estimate, amplitude, chain, penalties, common, start=start, say=say
+        problem, observed, aim, previous, estimate, scaling, chain, penalties, common, start=start, say=say
     )
     if isinstance(solved, IterationResult):
         return solved
@@ -177,7 +179,7 @@ def _solve_rounds(
     aim: Target,
     previous: NDArray[np.float64],
     estimate: ChangeError,
-    amplitude: float,
+    scaling: Scaling,
     chain: Chain,
     penalties: tuple[float, float, float],
     common: dict[str, Any],
@@ -198,11 +200,11 @@ def _solve_rounds(
     penalty = dict(zip(("change_penalty", "change_smoothing", "roughness"), penalties, strict=True))
     solve_time = 0.0
     all_tries: list[SolveTry] = []
-    unit_error = {name: values / amplitude for name, values in observed.limit_error.items()}
+    unit_error = {name: scaling.to_unit(values) for name, values in observed.limit_error.items()}
     for round_ in range(MAX_TIGHTENING + 1):
         built = time.perf_counter()
         design_qp, corrected = update_qp(
-            problem, aim, observed, previous, amplitude=amplitude, tightening=tightening, **penalty
+            problem, aim, observed, previous, amplitude=scaling.amplitude, tightening=tightening, **penalty
         )
         qp = design_qp.program()
         say(
@@ -211,15 +213,12 @@ def _solve_rounds(
         )
         # Everything before the solves (the fit included) is build time.
         common.update(build_time=time.perf_counter() - start - solve_time)
-        result, seconds, tries = solve_update(design_qp, unit_error, problem, chain, say)
-        solve_time += seconds
-        all_tries += tries
+        refined = solve_update(design_qp, unit_error, problem, chain, say)
+        result = refined.result
+        solve_time += refined.solve_time
+        all_tries += refined.tries
         common.update(solve_time=solve_time)
-        if (
-            result.x is None
-            or result.status is not Status.OPTIMAL
-            or not accurate(residuals(design_qp.program(), result))
-        ):
+        if result.x is None or result.status is not Status.OPTIMAL or not result.accurate:
             infeasible = result.status is Status.PRIMAL_INFEASIBLE
             return refused(
                 common,
@@ -230,8 +229,7 @@ def _solve_rounds(
                 0.0,
                 keep_times=True,
             )
-        states, inputs = design_qp.unscale(result.x)
-        states, inputs = states * amplitude, inputs * amplitude
+        states, inputs = scaling.invert(design_qp, result.x)
         new_outputs = states @ model.output_matrix.T + inputs[:, None] * model.feedthrough[:, 0][None, :]
         new_command = new_outputs[:, model.output_names.index("command")]
         prediction = predict(problem, observed, new_command)
