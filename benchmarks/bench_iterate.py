@@ -115,8 +115,8 @@ def _true_nrms(problem, plant, command):
     import dataclasses
 
     from lsss_opt.design import verify_command
-    from lsss_opt.design._models import reference_outputs
     from lsss_opt.metrics import floor_errors
+    from lsss_opt.model import reference_outputs
 
     played = verify_command(
         plant.building, plant.shaker, command, problem.design.time_step, shaker_floor=plant.shaker_floor

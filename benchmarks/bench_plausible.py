@@ -39,8 +39,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_robust import lab_utilization  # noqa: E402
 
 from lsss_opt import load_problem  # noqa: E402
-from lsss_opt._uncertainty import parse_uncertainty  # noqa: E402
 from lsss_opt.design import design_command  # noqa: E402
+from lsss_opt.problem import parse_uncertainty  # noqa: E402
 
 #: Issue 23's box of plausible plants, in the ``[design.uncertainty]`` form.
 PLAUSIBLE_BOX = {

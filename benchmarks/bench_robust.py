@@ -36,9 +36,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from lsss_opt import load_problem  # noqa: E402
-from lsss_opt._uncertainty import perturbed_building, perturbed_shaker  # noqa: E402
 from lsss_opt.design import design_command  # noqa: E402
 from lsss_opt.lab import Command, Plant, simulate_test  # noqa: E402
+from lsss_opt.problem import perturbed_building, perturbed_shaker  # noqa: E402
 
 
 def lab_utilization(problem, command, values) -> dict[str, float]:

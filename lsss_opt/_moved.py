@@ -1,9 +1,10 @@
 """Old module paths that users may hold, kept working with a :class:`DeprecationWarning`.
 
 The house issue (19) moved modules into the ``cli``, ``problem``, ``design.iterate`` and ``design.robust``
-packages. An import of an old path finds the module at its new place, warns once, and is the same module
-object (``lsss_opt.design._robust is lsss_opt.design.robust._design``), so names patched or read on one are
-those of the other. The package's own code never uses these paths (``tests/test_layout.py`` checks).
+packages and folded two re-export modules away. An import of an old path finds the module at its new place,
+warns, and is the same module object (``lsss_opt.design._robust is lsss_opt.design.robust._design``), so
+names patched or read on one are those of the other. The package's own code never uses these paths
+(``tests/test_layout.py`` checks).
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ __all__ = ["MOVED", "install"]
 
 #: Old module path -> where it lives now.
 MOVED: dict[str, str] = {
+    "lsss_opt._uncertainty": "lsss_opt.problem",
+    "lsss_opt._floors": "lsss_opt.problem",
     "lsss_opt._cli_iterate": "lsss_opt.cli.iterate",
     "lsss_opt._cli_placements": "lsss_opt.cli.check",
     "lsss_opt._campaign_cli": "lsss_opt.cli.campaign",
@@ -39,6 +42,8 @@ MOVED: dict[str, str] = {
     "lsss_opt.design._measured": "lsss_opt.design.iterate._measured",
     "lsss_opt.design._plant_fit": "lsss_opt.design.iterate._plant_fit",
     "lsss_opt.design._playback": "lsss_opt.design.iterate._playback",
+    "lsss_opt.design._models": "lsss_opt.model",
+    "lsss_opt.design._lifting": "lsss_opt.lifted",
     "lsss_opt.design._robust": "lsss_opt.design.robust._design",
     "lsss_opt.design._robust_reduced": "lsss_opt.design.robust._reduced",
     "lsss_opt.design._robust_socp": "lsss_opt.design.robust._socp",

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from lsss_opt import load_problem
-from lsss_opt._uncertainty import perturbed_building
 from lsss_opt.design import claim_line, design_command, design_report, design_report_html
 from lsss_opt.errors import InputError
 from lsss_opt.ground_motion import from_array
 from lsss_opt.lab import Command, Plant, simulate_test
+from lsss_opt.problem import perturbed_building
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -180,7 +180,7 @@ def test_plausible_margin_key_is_checked(tmp_path):
 
 def test_robust_report_lists_its_scenarios(tmp_path):
     problem = _short(load_problem(PROBLEMS / "yu2005_elcentro.toml").scaled(2.0), 6.0)
-    from lsss_opt._uncertainty import parse_uncertainty
+    from lsss_opt.problem import parse_uncertainty
 
     uncertainty = parse_uncertainty(
         {"bulk_modulus": [0.8, 1.1], "stiffness": [0.95, 1.05], "scenarios": 3, "seed": 1},

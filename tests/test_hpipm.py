@@ -141,8 +141,8 @@ def test_stage_form_is_the_same_problem_as_the_lifted_qp(name):
 def _iteration_qp(problem, *, step=1e-4, smooth=100.0, rough=100.0, design_smoothing=True, seed=3):
     """The update QP of an iteration (``iterate_command``'s terms) at a random smooth previous command, with
     random carried errors in the limit rows; the iteration's default weights unless given."""
-    from lsss_opt.design._models import build_design_model, reference_outputs
     from lsss_opt.design._qp import build_qp, build_tracked_outputs
+    from lsss_opt.model import build_design_model, reference_outputs
 
     model = build_design_model(problem)
     reference = reference_outputs(problem)

@@ -21,12 +21,12 @@ from lsss_opt.design import (
     verify_command,
     write_command_csv,
 )
-from lsss_opt.design._models import build_design_model, reference_outputs
 from lsss_opt.design._qp import build_qp, build_tracked_outputs
 from lsss_opt.design.iterate._measured import FLOW_CUTOFF, estimate_flow, integrate_error, lowpass
 from lsss_opt.errors import InputError
 from lsss_opt.lab import Command, Plant, simulate_test
 from lsss_opt.metrics import floor_errors
+from lsss_opt.model import build_design_model, reference_outputs
 from lsss_opt.recording import Recording, write_recording
 from lsss_opt.solvers import available_solvers
 

@@ -21,9 +21,9 @@ from test_iterate import UNTUNED, _reference_design, _short, play, true_plant
 from lsss_opt import Building, from_array, load_problem
 from lsss_opt.cli import main
 from lsss_opt.design import IterationStatus, design_command, iterate_command, verify_command, write_command_csv
-from lsss_opt.design._models import base_response
 from lsss_opt.lab import Plant
 from lsss_opt.metrics import floor_errors
+from lsss_opt.model import base_response
 from lsss_opt.recording import write_recording
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"

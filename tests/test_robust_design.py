@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import lsss_opt
-from lsss_opt._uncertainty import build_scenarios, parse_uncertainty, perturbed_building, perturbed_shaker
 from lsss_opt.building import Building
 from lsss_opt.design import design_command, design_report
 from lsss_opt.errors import InputError
 from lsss_opt.lab import Command, Plant, simulate_test
+from lsss_opt.problem import build_scenarios, parse_uncertainty, perturbed_building, perturbed_shaker
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -223,9 +223,9 @@ def test_design_json_reports_the_scenarios(short_robust):
 
 
 def test_the_worst_case_factor_reproduces_the_tracking_terms(paper):
-    from lsss_opt.design._models import build_design_model, reference_outputs
     from lsss_opt.design._qp import build_qp, build_tracked_outputs
     from lsss_opt.design.robust._socp import tracking_factor
+    from lsss_opt.model import build_design_model, reference_outputs
 
     problem = _short(paper.at_scale(0.3), 3.0, tail=1.0)
     model = build_design_model(problem)

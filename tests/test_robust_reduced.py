@@ -12,11 +12,11 @@ import pytest
 from test_robust_design import _short
 
 import lsss_opt
-from lsss_opt._uncertainty import parse_uncertainty
 from lsss_opt.design import design_command
 from lsss_opt.design._solve import accurate, residuals
 from lsss_opt.design.robust._reduced import ReducedQP, _dual_qp
 from lsss_opt.design.robust._stacked import build_stacked
+from lsss_opt.problem import parse_uncertainty
 from lsss_opt.solvers import QuadraticProgram, solve_qp
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"

@@ -16,10 +16,10 @@ import pytest
 import scipy.signal as signal
 
 import lsss_opt
-from lsss_opt._uncertainty import build_scenarios, parse_uncertainty
 from lsss_opt.csi import coupled_model
 from lsss_opt.design import design_command, design_report
 from lsss_opt.errors import InputError
+from lsss_opt.problem import build_scenarios, parse_uncertainty
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: A small set: story stiffness +/-10 % and the oil's bulk modulus +/-25 % (every shaker alike), 2 scenarios.

@@ -42,10 +42,9 @@ from typing import Any
 
 import numpy as np
 
-from .._floors import check_one_shaker_a_floor
 from ..errors import InputError
 from ..ground_motion import load_record
-from ..problem import Problem, problem_from_mapping
+from ..problem import Problem, check_one_shaker_a_floor, problem_from_mapping
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -3,7 +3,7 @@ its iteration on measured runs (:func:`iterate_command`)."""
 
 from __future__ import annotations
 
-from .._uncertainty import Scenario, UncertaintySet, build_scenarios, parse_uncertainty
+from ..problem import Scenario, UncertaintySet, build_scenarios, parse_uncertainty
 from ._claims import claim_line, sensitivity_claim
 from ._html import beyond_capacity, design_figures, design_report_html, fidelity_line, fidelity_ok, write_design_report
 from ._report import (

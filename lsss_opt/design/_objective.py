@@ -58,7 +58,7 @@ class TrackedOutputs:
 def build_tracked_outputs(problem: Problem, model: DesignModel, reference: NDArray[np.float64]) -> TrackedOutputs:
     """Terms of the objective for the problem's weights.
 
-    ``reference`` is what :func:`~lsss_opt.design._models.reference_outputs` gives:
+    ``reference`` is what :func:`~lsss_opt.model.reference_outputs` gives:
     for the ``paper`` model the Newmark states z(1..N); otherwise the base
     responses [x, v, a] at samples 0..N (sample 0 is dropped here: both
     responses start at rest).

@@ -40,9 +40,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._uncertainty import perturbed_building, perturbed_shaker
 from ..limits import capacities as limit_capacities
 from ..limits import limit_row, oversample
+from ..problem import perturbed_building, perturbed_shaker
 from ._claims import sensitivity_claim
 from ._sensitivity_result import PlantChange, Sensitivity
 from .verify import fine_grid, limit_key

@@ -249,7 +249,7 @@ def _uncertainty_of(problem: Problem, uncertainty: Any) -> Any:
         return problem.design.uncertainty
     from collections.abc import Mapping
 
-    from .._uncertainty import UncertaintySet, parse_uncertainty
+    from ..problem import UncertaintySet, parse_uncertainty
 
     if isinstance(uncertainty, UncertaintySet):
         return uncertainty

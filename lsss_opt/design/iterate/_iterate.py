@@ -42,9 +42,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ...errors import InputError
 from ...limits import SHAKER_KINDS
+from ...model import build_design_model
 from ...problem import Problem
 from ...solvers import check_solver
-from .._models import build_design_model
 from .._solve import DEFAULT_CHAIN, Chain, installed_chain
 from ._measured import check_covers
 from ._plant_fit import PlantFit, fit_plant

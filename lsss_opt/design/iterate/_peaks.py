@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
-from .._models import LIMIT_OUTPUTS, DesignModel
+from ...model import LIMIT_OUTPUTS, DesignModel
 from ._playback import RECORDED_FACTOR, fine_outputs
 from ._run import ESTIMATED_FLOW_TOLERANCE
 

@@ -48,9 +48,9 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from ...building import Building
+from ...model import build_design_model
 from ...problem import Problem
 from ...shaker import Shaker
-from .._models import build_design_model
 from ._measured import MeasuredRun, integrate_error, lowpass
 from ._playback import as_recorded
 

@@ -7,7 +7,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...discretize import exact_discretization, simulate
-from .._models import DesignModel
+from ...model import DesignModel
 from ._measured import ANTI_ALIAS_FRACTION, ANTI_ALIAS_ORDER, lowpass
 
 __all__ = ["RECORDED_FACTOR", "as_recorded", "fine_outputs", "model_outputs"]

@@ -20,8 +20,8 @@ from numpy.typing import NDArray
 
 from ...errors import InputError
 from ...limits import SHAKER_KINDS, building_traces, capacities, limit_key, limit_word
+from ...model import LIMIT_OUTPUTS
 from ...problem import Problem
-from .._models import LIMIT_OUTPUTS
 from ..verify import LIMIT_KEYS
 from ._measured import MeasuredRun, channel_map, quiet_flow_noise, quiet_noise, window_peaks
 

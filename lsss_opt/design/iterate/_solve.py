@@ -9,9 +9,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...limits import capacities, limit_key, output_of_key
+from ...model import DesignModel
 from ...problem import Problem
 from ...solvers import SolverResult
-from .._models import DesignModel
 from .._pipeline import Intersample, Refined, Scaling, solve_and_refine, verdict
 from .._qp import DesignQP
 from .._result import CommandDesign, DesignStatus, SolveTry

@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ...model import LIMIT_OUTPUTS, DesignModel, build_design_model, reference_outputs
 from ...problem import Problem
-from .._models import LIMIT_OUTPUTS, DesignModel, build_design_model, reference_outputs
 from .._qp import DesignQP, TrackedOutputs, build_qp, build_tracked_outputs
 from .._setup import (
     limit_arguments,

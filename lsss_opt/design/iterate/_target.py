@@ -22,8 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InputError
+from ...model import reference_outputs
 from ...problem import Problem
-from .._models import reference_outputs
 from ._errors import nrms
 
 __all__ = ["TARGETS", "Target", "check_target", "iteration_targets", "nrms_by_target"]

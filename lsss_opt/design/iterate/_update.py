@@ -15,9 +15,9 @@ from numpy.typing import NDArray
 from ...discretize import simulate
 from ...limits import SHAKER_KINDS, output_of_key
 from ...metrics import floor_errors
+from ...model import LIMIT_OUTPUTS
 from ...problem import Problem
 from ...solvers import SolverResult, Status
-from .._models import LIMIT_OUTPUTS
 from .._pipeline import Scaling
 from .._qp import DesignQP, TrackedOutputs
 from .._result import SolveTry

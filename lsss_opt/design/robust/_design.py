@@ -47,13 +47,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..._uncertainty import Scenario, UncertaintySet, describe
 from ...errors import InputError
-from ...problem import Problem
+from ...model import build_design_model
+from ...problem import Problem, Scenario, UncertaintySet, describe
 from ...solvers import SolverResult, Status, WarmStart, confirms, solve_qp
 from .. import _setup
 from .._finish import finish, inaccurate
-from .._models import build_design_model
 from .._pipeline import (
     Refined,
     Scaling,

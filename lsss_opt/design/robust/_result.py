@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..._signals import nest_per_shaker
-from ..._uncertainty import UncertaintySet
+from ...problem import UncertaintySet
 
 __all__ = ["RobustSummary", "ScenarioOutcome"]
 

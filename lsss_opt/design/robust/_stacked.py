@@ -17,11 +17,10 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from ..._uncertainty import Scenario, UncertaintySet, build_scenarios
-from ...problem import Problem
+from ...model import build_design_model, reference_outputs
+from ...problem import Problem, Scenario, UncertaintySet, build_scenarios
 from ...solvers import QuadraticProgram
 from .. import _setup
-from .._models import build_design_model, reference_outputs
 from .._pipeline import Intersample, Scaling, intersample_tolerance, solve_and_refine
 from .._qp import DesignQP, build_qp, build_tracked_outputs
 
