@@ -196,7 +196,7 @@ def test_limits_parsed_in_si():
 
 def test_overload_stop_refuses_a_run_over_a_building_limit():
     """Iterate's run check on a run's floor traces against the building-side limits."""
-    from lsss_opt.design._iterate_run import building_overload
+    from lsss_opt.design.iterate._run import building_overload
 
     problem = load_problem(BUNDLED)
     t = np.arange(0, 2, 0.01)
@@ -241,7 +241,7 @@ def test_lab_refuses_a_simulated_run_over_a_building_limit(free_design, free):
 def test_iterate_refuses_a_run_over_a_floor_acceleration_limit(free_design, free):
     """Iterate's run check: a (simulated) run whose floors' recorded accelerations exceed the
     problem's floor_acceleration is refused, before any model update or design."""
-    from lsss_opt.design._iterate_result import IterationStatus
+    from lsss_opt.design.iterate._result import IterationStatus
 
     from lsss_opt.design import iterate_command
     from lsss_opt.lab import Command, Plant, simulate_test
