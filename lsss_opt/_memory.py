@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import os
+
 from .errors import InputError
 
-__all__ = ["check_samples", "sample_budget"]
+__all__ = ["MEMORY_SHARE", "available_memory", "check_samples", "sample_budget"]
+
+#: Share of the available memory a design or a signal may be estimated to take.
+MEMORY_SHARE = 0.8
 
 #: Bytes a sample of one channel costs while a signal is built and written (the array, its temporaries) [B].
 BYTES_PER_VALUE = 64
@@ -14,8 +19,6 @@ MAX_SAMPLES = 2**31
 
 def sample_budget(n_channels: int) -> float:
     """The most samples a signal of ``n_channels`` may have: memory's share, and :data:`MAX_SAMPLES`."""
-    from .design._setup import MEMORY_SHARE, available_memory
-
     return min(float(MAX_SAMPLES), MEMORY_SHARE * available_memory() / (max(n_channels, 1) * BYTES_PER_VALUE))
 
 
@@ -33,8 +36,6 @@ def check_samples(n_samples: float, n_channels: int, *, field: str, value: str, 
     advice
         What to change, e.g. "a --rate of at most 10 kHz" (see :func:`sample_budget`).
     """
-    from .design._setup import MEMORY_SHARE, available_memory
-
     most = sample_budget(n_channels)
     if n_samples > most:
         needed = float(n_samples) * max(n_channels, 1) * BYTES_PER_VALUE
@@ -45,6 +46,21 @@ def check_samples(n_samples: float, n_channels: int, *, field: str, value: str, 
             f" {most:.3g} samples fit in the {_size(budget)} available (and {MAX_SAMPLES:.3g} at most):"
             f" expected {advice}",
         )
+
+
+def available_memory() -> int:
+    """Memory the system has available now [B] (``MemAvailable``, else the free pages; 2**62 if unknown)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as stream:
+            for line in stream:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return 2**62
 
 
 def _size(size: float) -> str:

@@ -48,6 +48,14 @@ def _targets(module: str, node: ast.Import | ast.ImportFrom) -> set[str]:
     return found
 
 
+def _absolute(module: str, node: ast.ImportFrom) -> str:
+    if not node.level:
+        return node.module or ""
+    base = module.split(".")
+    base = base[: len(base) - node.level + (1 if MODULES[module].name == "__init__.py" else 0)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
 def _graph() -> tuple[dict[str, set[str]], list[tuple[int, str]]]:
     edges: dict[str, set[str]] = {name: set() for name in MODULES}
     functions = []
@@ -160,3 +168,28 @@ def test_an_old_module_path_still_imports_with_a_deprecation_warning(old):
         module = importlib.import_module(old)
     assert module is importlib.import_module(MOVED[old])
     assert any(issubclass(item.category, DeprecationWarning) and MOVED[old] in str(item.message) for item in caught)
+
+
+def test_no_package_imports_another_packages_private_module():
+    # A module may import its own package's private modules and its parents' (lsss_opt's own helpers such as
+    # _atomic and _signals are shared); another package's are its business: ask its public face.
+    crossings = []
+    for name, path in MODULES.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            target = _absolute(name, node)
+            if not target.startswith("lsss_opt"):
+                continue
+            for full in [target] + [
+                f"{target}.{alias.name}" for alias in node.names if f"{target}.{alias.name}" in MODULES
+            ]:
+                parts = full.split(".")
+                for depth, part in enumerate(parts[1:], start=1):
+                    if part.startswith("_"):
+                        owner = ".".join(parts[:depth])
+                        if owner != "lsss_opt" and package != owner and not package.startswith(owner + "."):
+                            crossings.append(f"{name} -> {full}")
+                        break
+    assert crossings == []

@@ -7,12 +7,12 @@ Shared by the nominal design (:mod:`.designer`), the robust design (:mod:`.robus
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .._memory import MEMORY_SHARE, available_memory
 from ..limits import capacities, kind_of_output
 from ..model import DesignModel
 from ..problem import Problem
@@ -48,8 +48,6 @@ NEIGHBOURS = 3
 #: interior-point solve as long as the first; constraining every step's mid-point up front (a prediction)
 #: also saved the second round at 0.3 of El Centro but made the one round and the build slower.
 INTERSAMPLE_SHARE = 0.1
-#: Share of the available memory a design may be estimated to take.
-MEMORY_SHARE = 0.8
 
 
 def post_roll_steps(problem: Problem, model: DesignModel, enforce_limits: bool) -> int:
@@ -120,20 +118,6 @@ def smoothing_acceleration(problem: Problem, shear: NDArray[np.float64], amplitu
     moving_mass = sum(shaker.moving_mass for shaker in problem.shakers)  # one shaker: its own
     value = float(np.sqrt(np.mean(shear**2))) / moving_mass / amplitude if shear.size else 0.0
     return value if value > 0 and np.isfinite(value) else None
-
-
-def available_memory() -> int:
-    try:
-        with open("/proc/meminfo", encoding="ascii") as stream:
-            for line in stream:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return 2**62
 
 
 def shaker_capacities(problem: Problem) -> dict[str, float]:
