@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from ..errors import InputError
 from ._common import EXIT_FAILED, check_out
@@ -90,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parser(commands) -> None:
+def add_parser(commands: Any) -> None:
     """Register ``identify`` on the CLI's sub-command parsers."""
     parser = commands.add_parser("identify", help="identify the building's modes from an ambient or forced test")
     parser.add_argument("recording", metavar="RECORDING", help="CSV, RPC III (.rsp/.tim/.drv) or MAT recording")
