@@ -4,6 +4,7 @@ verification (qpbenchmark's way: not by the solver's word)."""
 
 from __future__ import annotations
 
+from ._backends import benchmarked
 from ._fuzz import FuzzCase, capacity_scale, fuzz_case, fuzz_family
 from ._instances import Instance, build_instance, parse_instance
 from ._plan import FAMILY, QUICK_INSTANCES, full_plan
@@ -22,6 +23,7 @@ __all__ = [
     "Instance",
     "Run",
     "benchmark_figures",
+    "benchmarked",
     "build_instance",
     "capacity_scale",
     "full_plan",

@@ -170,10 +170,11 @@ def binding_scale(name: str, problems_dir: Path, *, progress: Callable[[str], No
     """
     from ..design import design_command
     from ..solvers import available_solvers
+    from ._backends import benchmarked
     from ._check import judge
 
     say = progress or (lambda _line: None)
-    solvers = ("clarabel", "piqp") if "piqp" in available_solvers() else ("clarabel",)
+    solvers = benchmarked("full", available_solvers())
     family = family_key(name)
     problem = _problem(_reference(name), problems_dir)
     unconstrained = design_command(problem, solver="scipy", enforce_limits=False)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from ..solvers import backend_info
+from ._backends import benchmarked
 from ._instances import parse_instance
-from ._runner import DENSE, PROFILES, Run
+from ._runner import DENSE, Run
 
 __all__ = ["FAMILY", "FUZZ_KINDS", "QUICK_INSTANCES", "full_plan"]
 
@@ -43,39 +45,38 @@ FAMILY = tuple(
         key=lambda name: (parse_instance(name).n_steps, parse_instance(name).n_stories, name),
     )
 )
-#: Solvers too slow on these QPs for the large horizons: run on the 1,000-step paper and 3-story instances.
-_GENERIC = ("osqp", "cvxpy:CLARABEL", "cvxpy:OSQP", "cvxpy:SCS")
 
 
 def full_plan(solvers: list[str]) -> list[Run]:
-    """The full benchmark over :data:`FAMILY` for the installed ``solvers``.
+    """The full benchmark over :data:`FAMILY` for the installed ``solvers``, each where its
+    ``INFO.benchmark`` says (:func:`benchmarked`).
 
-    Default profile: Clarabel and PIQP on every instance, SciPy's KKT solve on the
-    loose ones (it takes no inequalities), the dense Eq. 23 baseline up to 6,000
-    steps. High and low profiles for Clarabel and PIQP up to 6,000 steps (not the
-    40-story building). OSQP and the cvxpy backends at all three profiles (cvxpy:HIGHS at its
-    defaults) on the 1,000-step paper and 3-story instances, 120 s a run. The
-    fuzz kinds (:data:`FUZZ_KINDS`) at the default profile only.
+    Default profile: the ``"full"`` backends (Clarabel, PIQP) on every instance, the
+    ``"equality"`` ones (SciPy's KKT solve, which takes no inequalities) on the loose ones,
+    the dense Eq. 23 baseline up to 6,000 steps. High and low profiles for the ``"full"``
+    backends up to 6,000 steps (not the 40-story building). The ``"small"`` ones (OSQP and
+    the cvxpy backends) at the default profile and each profile they map (cvxpy:HIGHS at its
+    defaults only) on the 1,000-step paper and 3-story instances, 120 s a run. The fuzz kinds
+    (:data:`FUZZ_KINDS`) at the default profile only.
     """
+    full = benchmarked("full", solvers)
+    equality = benchmarked("equality", solvers)
+    small = {solver: backend_info(solver).profiles for solver in benchmarked("small", solvers)}
     runs: list[Run] = []
     for name in FAMILY:
         instance = parse_instance(name)
-        for solver in ("clarabel", "piqp"):
-            if solver in solvers:
-                runs.append(Run(name, solver))
-        if "scipy" in solvers and instance.limits == "loose":
-            runs.append(Run(name, "scipy"))
+        runs += [Run(name, solver) for solver in full]
+        if instance.limits == "loose":
+            runs += [Run(name, solver) for solver in equality]
         dense_variant = name.endswith("-csi-binding") or (name.startswith("paper") and name.endswith("-nocsi-loose"))
         if instance.n_steps <= 6000 and dense_variant and instance.n_stories <= 20:
             runs.append(Run(name, DENSE, time_limit=900.0))
     for name in FAMILY:
         instance = parse_instance(name)
         if instance.n_steps <= 6000 and instance.n_stories <= 20 and name not in FUZZ_KINDS:
-            runs += [Run(name, s, p) for p in ("high", "low") for s in ("clarabel", "piqp") if s in solvers]
+            runs += [Run(name, s, p) for p in ("high", "low") for s in full]
     for name in FAMILY:
         instance = parse_instance(name)
         if instance.n_steps == 1000 and instance.n_stories == 3:
-            runs += [Run(name, s, p, 120.0) for s in _GENERIC if s in solvers for p in PROFILES]
-            if "cvxpy:HIGHS" in solvers:  # no profile mapping: HiGHS's QP solver at its defaults
-                runs.append(Run(name, "cvxpy:HIGHS", "default", 120.0))
+            runs += [Run(name, s, p, 120.0) for s, profiles in small.items() for p in ("default", *profiles)]
     return runs

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from ..solvers import backend_infos
+from ..solvers.cvxpy_ import DISTRIBUTIONS as CVXPY_DISTRIBUTIONS
 from ._runner import COLUMNS, DENSE, TOLERANCES
 
 __all__ = ["benchmark_figures", "results_csv", "results_markdown"]
@@ -29,7 +31,9 @@ def results_csv(rows: list[dict[str, Any]]) -> str:
 
 
 def _versions() -> str:
-    names = ("numpy", "scipy", "clarabel", "osqp", "piqp", "cvxpy", "scs", "highspy")
+    # every backend's package (its INFO.distribution), each once, after the core numerics
+    native = [info.distribution for info in backend_infos() if not info.name.startswith("cvxpy:")]
+    names = dict.fromkeys(["numpy", "scipy", *native, *CVXPY_DISTRIBUTIONS])
     found = []
     for name in names:
         try:

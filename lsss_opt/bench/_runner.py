@@ -18,32 +18,19 @@ from typing import Any
 
 import numpy as np
 
+from ..solvers import backend_infos
 from ._instances import family_key, instance_scale, parse_instance
 
 __all__ = ["COLUMNS", "DENSE", "PROFILES", "REFERENCE_PRIMAL", "TOLERANCES", "Run", "run_benchmark", "summarize"]
 
-#: Tolerance profiles, mapped onto each solver's own setting names.
-PROFILES: dict[str, dict[str, dict[str, Any]]] = {
-    "default": {},
-    "high": {
-        "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
-        "piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10},
-        "osqp": {"eps_abs": 1e-8, "eps_rel": 1e-8},
-        "cvxpy:CLARABEL": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
-        "cvxpy:OSQP": {"eps_abs": 1e-8, "eps_rel": 1e-8},
-        "cvxpy:SCS": {"eps_abs": 1e-8, "eps_rel": 1e-8},
-    },
-    "low": {
-        "clarabel": {"tol_gap_abs": 1e-5, "tol_gap_rel": 1e-5, "tol_feas": 1e-6},
-        "piqp": {"eps_abs": 1e-5, "eps_rel": 1e-5},
-        "osqp": {"eps_abs": 1e-4, "eps_rel": 1e-4},
-        "cvxpy:CLARABEL": {"tol_gap_abs": 1e-5, "tol_gap_rel": 1e-5, "tol_feas": 1e-6},
-        "cvxpy:OSQP": {"eps_abs": 1e-4, "eps_rel": 1e-4},
-        "cvxpy:SCS": {"eps_abs": 1e-4, "eps_rel": 1e-4},
-    },
-}
-#: Largest relative objective gap to the best verified objective that counts as a success.
+#: Largest relative objective gap to the best verified objective that counts as a success, by profile.
 TOLERANCES = {"default": 1e-4, "high": 1e-6, "low": 1e-2}
+#: Tolerance profiles, mapped onto each solver's own setting names: a backend's ``INFO.profiles``
+#: (:func:`lsss_opt.solvers.backend_infos`); at ``"default"``, and where it has none, its defaults.
+PROFILES: dict[str, dict[str, dict[str, Any]]] = {
+    profile: {info.name: dict(info.profiles[profile]) for info in backend_infos() if profile in info.profiles}
+    for profile in TOLERANCES
+}
 #: A run's point is accurate enough to set an instance's reference objective when its
 #: largest scaled constraint violation (dynamics included) is below this.
 REFERENCE_PRIMAL = 1e-8

@@ -28,7 +28,8 @@ def add_parser(commands: Any) -> None:
     parser.add_argument(
         "--solvers",
         metavar="A,B",
-        help="solvers (default: every installed one; --quick: clarabel and, if installed, piqp)",
+        help="solvers (default: every installed one; --quick: the installed ones the full benchmark runs on every"
+        " instance)",
     )
     parser.add_argument("--instances", metavar="A,B", help="instance names, e.g. shear10-n5000-csi-binding")
     parser.add_argument(
@@ -48,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
         QUICK_INSTANCES,
         Run,
         benchmark_figures,
+        benchmarked,
         full_plan,
         parse_instance,
         results_csv,
@@ -58,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     from ..solvers import available_solvers, check_solver
 
     installed = available_solvers()
-    quick = [solver for solver in ("clarabel", "piqp") if solver in installed]
+    quick = benchmarked("full", installed)
     solvers = args.solvers.split(",") if args.solvers else (quick if args.quick else installed)
     for solver in solvers:
         if solver != DENSE:

@@ -26,8 +26,8 @@ def add_parser(commands: Any) -> None:
     parser.add_argument(
         "--solver",
         default=None,
-        help="QP solver, tried alone (default: clarabel, then piqp, then osqp if one gives up;"
-        " with --setting: clarabel alone)",
+        help="QP solver, tried alone (default: the installed backends of the default chain, each in turn until one"
+        " confirms an optimum; with --setting: the first of them that takes every setting, alone)",
     )
     parser.add_argument(
         "--setting", action="append", metavar="NAME=VALUE", help="solver setting, repeatable (e.g. max_iter=500)"

@@ -58,7 +58,8 @@ def add_parser(commands: Any) -> None:
     parser.add_argument(
         "--solver",
         default=None,
-        help="QP solver, tried alone (default: clarabel, then piqp, then osqp if one gives up)",
+        help="QP solver, tried alone (default: the installed backends of the default chain, each in turn until one"
+        " confirms an optimum)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     parser.set_defaults(run=run)

@@ -24,8 +24,10 @@ from ..solvers import (
     SolverResult,
     Status,
     WarmStart,
+    backend_infos,
     check_solver,
     confirms,
+    default_chain,
     solve_qp,
 )
 from ._qp import DesignQP
@@ -46,36 +48,25 @@ __all__ = [
     "solver_chain",
 ]
 
-#: Backends tried in this order when the user names none; those not installed are
-#: skipped. HPIPM (the ``hpipm`` extra: casadi's libhpipm) first where installed:
-#: its Riccati interior point solves the design QP stage-wise, about twice as fast
-#: as Clarabel here (BENCHMARKS.md); it is skipped where the QP has no stage-wise
-#: form. Clarabel (a core dependency) next: fastest of the core ones on these QPs;
-#: PIQP and OSQP solved every problem Clarabel gave up on in the fuzz family
-#: (benchmarks/fuzz_design.py).
-DEFAULT_CHAIN: list[str] = ["hpipm", "clarabel", "piqp", "osqp"]
-#: Backends that solve only a QP written stage-wise (``QuadraticProgram.stages``).
-STAGEWISE_ONLY = frozenset({"hpipm"})
+# Every table below is read off the backends' own modules (their ``INFO``, :mod:`lsss_opt.solvers`), where the
+# reasons for each entry are given.
 
-#: Settings the designer tries first, where the user has not set them; a solve the
-#: residual check does not confirm is repeated with the solver's own defaults.
-#: Clarabel's iterative refinement took about 40 % of its time on these problems
-#: without changing the optimum (3e-8). PIQP's Ruiz scaling of the cost as well as
-#: the constraints: its defaults stopped at 250 iterations on the paper's example
-#: and on tall buildings with CSI off, where this takes 20-40.
+#: Backends tried in this order when the user names none (:func:`lsss_opt.solvers.default_chain`:
+#: ``hpipm``, ``clarabel``, ``piqp``, ``osqp``); those not installed are skipped.
+DEFAULT_CHAIN: list[str] = default_chain()
+#: Backends that solve only a QP written stage-wise (``QuadraticProgram.stages``); skipped where it has none.
+STAGEWISE_ONLY = frozenset(info.name for info in backend_infos() if info.stagewise_only)
+
+#: Settings the designer tries first, where the user has not set them (a backend's
+#: ``INFO.fast_settings``); a solve the residual check does not confirm is repeated with
+#: the solver's own defaults.
 FAST_SETTINGS: dict[str, dict[str, Any]] = {
-    "clarabel": {"iterative_refinement_enable": False},
-    "piqp": {"preconditioner_scale_cost": True},
+    info.name: dict(info.fast_settings) for info in backend_infos() if info.fast_settings
 }
 #: Settings tried last, where the user has not set them, when the solver's defaults
-#: give no confirmed optimum either: Clarabel stopped at AlmostSolved on a 40-story
-#: building, which a larger static regularisation solved in 29 iterations.
-#: HPIPM's partial condensing (16-step blocks) stopped at MAX_ITER, or said SUCCESS 2e-5 short of
-#: the optimum (refused by our residual check), on 16 of the 300 fuzz problems; without condensing
-#: (plain Riccati, ``block_size`` 1) it solved every one of them in 5-17 iterations.
+#: give no confirmed optimum either (a backend's ``INFO.rescue_settings``).
 RESCUE_SETTINGS: dict[str, dict[str, Any]] = {
-    "clarabel": {"static_regularization_constant": 1e-7},
-    "hpipm": {"block_size": 1},
+    info.name: dict(info.rescue_settings) for info in backend_infos() if info.rescue_settings
 }
 _DEFAULTS: dict[str, Any] = {}
 

@@ -24,6 +24,14 @@ name                backend                                               packag
 
 Every backend returns a :class:`SolverResult` with its status mapped onto
 :class:`Status` and its duals in OSQP's sign convention.
+
+A backend is one module plus its entry in :data:`_NATIVE_MODULES` (and its row
+above). The module holds the adapter (``NAME``, ``check_installed``,
+``prepare_settings``, ``solve``) and, as data, every fact the rest of the
+package needs about it: its ``INFO``, a :class:`BackendInfo` (package and pip
+extra, place in the design's default chain, the settings the design tries
+with it, the benchmark's tolerance profiles), read by :func:`backend_info`,
+:func:`backend_infos` and :func:`default_chain`.
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ from typing import Any
 
 from ..errors import InputError
 from . import clarabel_, cvxpy_, hpipm_, osqp_, piqp_, scipy_
+from ._info import BackendInfo
 from ._types import (
     PRIMAL_TOLERANCE,
     QuadraticProgram,
@@ -49,6 +58,7 @@ from ._types import (
 
 __all__ = [
     "PRIMAL_TOLERANCE",
+    "BackendInfo",
     "QuadraticProgram",
     "SolverNotInstalledError",
     "SolverResult",
@@ -56,8 +66,11 @@ __all__ = [
     "Status",
     "WarmStart",
     "available_solvers",
+    "backend_info",
+    "backend_infos",
     "check_solver",
     "confirms",
+    "default_chain",
     "known_solvers",
     "solve_qp",
 ]
@@ -82,7 +95,9 @@ def _through_cvxpy(solver: str) -> _Backend:
     )
 
 
-_NATIVE: dict[str, _Backend] = {module.NAME: _native(module) for module in (clarabel_, osqp_, piqp_, hpipm_, scipy_)}
+#: The registry: every native backend's module, in the order :func:`known_solvers` lists them.
+_NATIVE_MODULES: tuple[ModuleType, ...] = (clarabel_, osqp_, piqp_, hpipm_, scipy_)
+_NATIVE: dict[str, _Backend] = {module.NAME: _native(module) for module in _NATIVE_MODULES}
 
 
 def _registry() -> dict[str, _Backend]:
@@ -101,6 +116,35 @@ def known_solvers() -> list[str]:
     then any other QP-capable solver that cvxpy finds installed.
     """
     return list(_registry())
+
+
+def backend_infos() -> list[BackendInfo]:
+    """The facts of every backend that has some, installed or not: the native ones in
+    :func:`known_solvers`' order, then the cvxpy-routed ones of :data:`.cvxpy_.INFOS`
+    (without importing cvxpy)."""
+    return [*(module.INFO for module in _NATIVE_MODULES), *cvxpy_.INFOS.values()]
+
+
+def backend_info(solver: str) -> BackendInfo:
+    """A registered backend's facts (its module's ``INFO``).
+
+    Raises
+    ------
+    InputError
+        Naming ``solver`` for a name :func:`known_solvers` does not list.
+    """
+    for info in backend_infos():
+        if info.name == solver:
+            return info
+    _lookup(solver)
+    return cvxpy_.info(solver.removeprefix(cvxpy_.PREFIX))
+
+
+def default_chain() -> list[str]:
+    """The backends a design tries, in order, when the user names none: those with a
+    :attr:`BackendInfo.chain_rank`, lowest first, installed or not."""
+    ranked = [info for info in backend_infos() if info.chain_rank is not None]
+    return [info.name for info in sorted(ranked, key=lambda info: info.chain_rank or 0)]
 
 
 def _installed(backend: _Backend) -> bool:

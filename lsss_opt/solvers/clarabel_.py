@@ -25,14 +25,31 @@ from ._common import (
     exception_result,
     make_result,
     merge_settings,
-    not_installed,
     split_rows,
 )
+from ._info import BackendInfo
 from ._types import QuadraticProgram, SolverResult, Status, WarmStart
 
-__all__ = ["NAME", "STATUS_MAP", "check_installed", "prepare_settings", "setting_names", "solve"]
+__all__ = ["INFO", "NAME", "STATUS_MAP", "check_installed", "prepare_settings", "setting_names", "solve"]
 
 NAME = "clarabel"
+
+#: Second in the design's chain (a core dependency; after ``hpipm`` where that is installed): the fastest of the
+#: core backends on these QPs. Its iterative refinement took about 40 % of its time on them without changing the
+#: optimum (3e-8), so the design tries without it first. It stopped at AlmostSolved on a 40-story building, which a
+#: larger static regularisation solved in 29 iterations: the rescue.
+INFO = BackendInfo(
+    name=NAME,
+    distribution="clarabel",
+    chain_rank=20,
+    fast_settings={"iterative_refinement_enable": False},
+    rescue_settings={"static_regularization_constant": 1e-7},
+    profiles={
+        "high": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+        "low": {"tol_gap_abs": 1e-5, "tol_gap_rel": 1e-5, "tol_feas": 1e-6},
+    },
+    benchmark="full",
+)
 
 #: ``clarabel.SolverStatus`` member name -> :class:`Status`; a name not listed maps to ``SOLVER_ERROR``.
 STATUS_MAP: dict[str, Status] = {
@@ -57,7 +74,7 @@ def _import() -> ModuleType:
     try:
         import clarabel
     except ImportError as error:
-        raise not_installed(NAME, "clarabel", "pip install lsss-opt (or pip install clarabel)") from error
+        raise INFO.not_installed() from error
     return clarabel
 
 

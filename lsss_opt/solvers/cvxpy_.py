@@ -33,13 +33,17 @@ from ._common import (
     not_installed,
     split_rows,
 )
+from ._info import BackendInfo
 from ._types import QuadraticProgram, SolverNotInstalledError, SolverResult, Status, WarmStart
 
 __all__ = [
     "CORE_SOLVERS",
+    "DISTRIBUTIONS",
+    "INFOS",
     "PREFIX",
     "STATUS_MAP",
     "check_installed",
+    "info",
     "installed_qp_solvers",
     "prepare_settings",
     "solve",
@@ -49,6 +53,35 @@ PREFIX = "cvxpy:"
 
 #: cvxpy solvers always listed (by :func:`lsss_opt.solvers.known_solvers`), with the package that provides each.
 CORE_SOLVERS: dict[str, str] = {"CLARABEL": "clarabel", "OSQP": "osqp", "SCS": "scs"}
+
+#: The cvxpy-routed solvers the package has facts on (:class:`~lsss_opt.solvers._info.BackendInfo`): the
+#: core ones at the benchmark's tolerance profiles (cvxpy passes the settings through, so Clarabel's and OSQP's are
+#: the native backends'), HiGHS at its defaults (no profile mapping). None is in the design's chain; the benchmark
+#: runs them on its small instances only.
+INFOS: dict[str, BackendInfo] = {
+    f"{PREFIX}CLARABEL": BackendInfo(
+        name=f"{PREFIX}CLARABEL", distribution="clarabel", profiles=clarabel_.INFO.profiles, benchmark="small"
+    ),
+    f"{PREFIX}OSQP": BackendInfo(
+        name=f"{PREFIX}OSQP", distribution="osqp", profiles=osqp_.INFO.profiles, benchmark="small"
+    ),
+    f"{PREFIX}SCS": BackendInfo(
+        name=f"{PREFIX}SCS",
+        distribution="scs",
+        profiles={"high": {"eps_abs": 1e-8, "eps_rel": 1e-8}, "low": {"eps_abs": 1e-4, "eps_rel": 1e-4}},
+        benchmark="small",
+    ),
+    f"{PREFIX}HIGHS": BackendInfo(name=f"{PREFIX}HIGHS", distribution="highspy", benchmark="small"),
+}
+#: Distributions whose versions the benchmark reports for the cvxpy-routed solvers, cvxpy's own first.
+DISTRIBUTIONS = ("cvxpy", *dict.fromkeys(info.distribution for info in INFOS.values()))
+
+
+def info(solver: str) -> BackendInfo:
+    """The facts on ``cvxpy:<solver>``: those of :data:`INFOS`, else its name and package alone."""
+    name = f"{PREFIX}{solver}"
+    return INFOS.get(name) or BackendInfo(name=name, distribution=CORE_SOLVERS.get(solver, solver.lower()))
+
 
 #: cvxpy status -> :class:`Status`. ``user_limit`` is split by :func:`_status`; anything else is ``SOLVER_ERROR``.
 STATUS_MAP: dict[str, Status] = {

@@ -34,14 +34,29 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from ..errors import InputError
-from ._common import describe_exception, exception_result, make_result, merge_settings, not_installed
+from ._common import describe_exception, exception_result, make_result, merge_settings
 from ._hpipm_lib import MODES, PART_COND_STRUCT_BYTES, STATUS_NAMES, _Owner, library
+from ._info import BackendInfo
 from ._stages import StageStructure
 from ._types import QuadraticProgram, SolverResult, Status, WarmStart
 
-__all__ = ["NAME", "STATUS_MAP", "check_installed", "prepare_settings", "solve"]
+__all__ = ["INFO", "NAME", "STATUS_MAP", "check_installed", "prepare_settings", "solve"]
 
 NAME = "hpipm"
+
+#: First in the design's chain where installed: its Riccati interior point solves the design QP stage-wise, about
+#: twice as fast as Clarabel here (BENCHMARKS.md); skipped where the QP has no stage-wise form. Its partial
+#: condensing (16-step blocks) stopped at MAX_ITER, or said SUCCESS 2e-5 short of the optimum (refused by our
+#: residual check), on 16 of the 300 fuzz problems; without condensing (plain Riccati, ``block_size`` 1) it solved
+#: every one of them in 5-17 iterations: the rescue.
+INFO = BackendInfo(
+    name=NAME,
+    distribution="casadi",
+    extra="hpipm",
+    chain_rank=10,
+    stagewise_only=True,
+    rescue_settings={"block_size": 1},
+)
 
 #: HPIPM's ``enum hpipm_status`` name -> :class:`Status`. HPIPM has no infeasibility detection beyond
 #: inconsistent equalities; an infeasible inequality system ends at ``MAX_ITER`` or ``MIN_STEP``.
@@ -74,7 +89,7 @@ def check_installed() -> None:
     try:
         library()
     except (OSError, AttributeError) as error:
-        raise not_installed(NAME, "casadi", "pip install 'lsss-opt[hpipm]'") from error
+        raise INFO.not_installed() from error
 
 
 def prepare_settings(user: Mapping[str, Any]) -> dict[str, Any]:

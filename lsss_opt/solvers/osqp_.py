@@ -17,11 +17,23 @@ import scipy.sparse as sp
 
 from ..errors import InputError
 from ._common import describe_exception, exception_result, make_result, merge_settings, not_installed
+from ._info import BackendInfo
 from ._types import QuadraticProgram, SolverResult, Status, WarmStart
 
-__all__ = ["NAME", "STATUS_MAP", "check_installed", "prepare_settings", "setting_names", "solve"]
+__all__ = ["INFO", "NAME", "STATUS_MAP", "check_installed", "prepare_settings", "setting_names", "solve"]
 
 NAME = "osqp"
+
+#: Last in the design's chain: like PIQP it solved every problem Clarabel gave up on in the fuzz family, more
+#: slowly. A first-order method, too slow for the benchmark's large horizons.
+INFO = BackendInfo(
+    name=NAME,
+    distribution="osqp",
+    requirement="osqp>=1",
+    chain_rank=40,
+    profiles={"high": {"eps_abs": 1e-8, "eps_rel": 1e-8}, "low": {"eps_abs": 1e-4, "eps_rel": 1e-4}},
+    benchmark="small",
+)
 
 #: ``osqp.SolverStatus`` member name -> :class:`Status`; a name not listed maps to ``SOLVER_ERROR``.
 STATUS_MAP: dict[str, Status] = {
@@ -61,7 +73,7 @@ def _import() -> ModuleType:
     try:
         import osqp
     except ImportError as error:
-        raise not_installed(NAME, "osqp", "pip install lsss-opt (or pip install 'osqp>=1')") from error
+        raise INFO.not_installed() from error
     if not hasattr(osqp, "SolverStatus"):
         # osqp 0.6 has other setting names (polish, warm_start) and status codes; this adapter speaks 1.x only.
         version = getattr(osqp, "__version__", "< 1.0")

@@ -19,12 +19,27 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from ._common import describe_exception, exception_result, make_result, merge_settings, not_installed, split_rows
+from ._common import describe_exception, exception_result, make_result, merge_settings, split_rows
+from ._info import BackendInfo
 from ._types import QuadraticProgram, SolverResult, Status, WarmStart
 
-__all__ = ["NAME", "STATUS_MAP", "check_installed", "prepare_settings", "solve"]
+__all__ = ["INFO", "NAME", "STATUS_MAP", "check_installed", "prepare_settings", "solve"]
 
 NAME = "piqp"
+
+#: Third in the design's chain: it solved every problem Clarabel gave up on in the fuzz family
+#: (benchmarks/fuzz_design.py). The design tries first with its Ruiz scaling of the cost as well as the
+#: constraints: its defaults stopped at 250 iterations on the paper's example and on tall buildings with CSI off,
+#: where this takes 20-40.
+INFO = BackendInfo(
+    name=NAME,
+    distribution="piqp",
+    extra="piqp",
+    chain_rank=30,
+    fast_settings={"preconditioner_scale_cost": True},
+    profiles={"high": {"eps_abs": 1e-10, "eps_rel": 1e-10}, "low": {"eps_abs": 1e-5, "eps_rel": 1e-5}},
+    benchmark="full",
+)
 
 #: ``piqp.Status`` member name -> :class:`Status`; a name not listed maps to ``SOLVER_ERROR``.
 STATUS_MAP: dict[str, Status] = {
@@ -44,7 +59,7 @@ def _import() -> ModuleType:
     try:
         import piqp
     except ImportError as error:
-        raise not_installed(NAME, "piqp", "pip install 'lsss-opt[piqp]'") from error
+        raise INFO.not_installed() from error
     return piqp
 
 

@@ -25,11 +25,15 @@ import scipy.sparse.linalg as spla
 
 from ..errors import InputError
 from ._common import describe_exception, make_result, merge_settings, split_rows
+from ._info import BackendInfo
 from ._types import QuadraticProgram, SolverResult, Status, WarmStart
 
-__all__ = ["NAME", "PERMC_SPECS", "RESIDUAL_TOLERANCE", "check_installed", "prepare_settings", "solve"]
+__all__ = ["INFO", "NAME", "PERMC_SPECS", "RESIDUAL_TOLERANCE", "check_installed", "prepare_settings", "solve"]
 
 NAME = "scipy"
+
+#: Not in the design's chain (it takes no inequalities): the design's polish of a point with no limit active.
+INFO = BackendInfo(name=NAME, distribution="scipy", benchmark="equality")
 
 #: Column orderings :func:`scipy.sparse.linalg.splu` accepts.
 PERMC_SPECS = ("COLAMD", "MMD_AT_PLUS_A", "MMD_ATA", "NATURAL")
