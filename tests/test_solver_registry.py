@@ -104,10 +104,12 @@ def test_the_default_chain_is_ranked_on_the_modules():
     ranks = [info.chain_rank for info in NATIVE if info.chain_rank is not None]
     assert len(set(ranks)) == len(ranks)
     assert all(info.chain_rank is None for info in INFOS if info not in NATIVE)
-    # today's chain, the design's and the registry's the same list
-    assert default_chain() == design_solve.DEFAULT_CHAIN == ["hpipm", "clarabel", "piqp", "osqp"]
-    assert design_solve.STAGEWISE_ONLY == {info.name for info in NATIVE if info.stagewise_only} == {"hpipm"}
-    assert benchmarked("full", known_solvers()) == ["clarabel", "piqp"]
+    # the design's chain is the registry's; today's backends keep their order in it (a new one may come in anywhere)
+    assert design_solve.DEFAULT_CHAIN == default_chain()
+    today = ["hpipm", "clarabel", "piqp", "osqp"]
+    assert [name for name in default_chain() if name in today] == today
+    assert design_solve.STAGEWISE_ONLY == {info.name for info in NATIVE if info.stagewise_only} >= {"hpipm"}
+    assert [name for name in benchmarked("full", known_solvers()) if name in today] == ["clarabel", "piqp"]
 
 
 @pytest.mark.parametrize("info", NATIVE, ids=_ids(NATIVE))

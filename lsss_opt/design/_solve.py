@@ -51,7 +51,7 @@ __all__ = [
 # Every table below is read off the backends' own modules (their ``INFO``, :mod:`lsss_opt.solvers`), where the
 # reasons for each entry are given.
 
-#: Backends tried in this order when the user names none (:func:`lsss_opt.solvers.default_chain`:
+#: Backends tried in this order when the user names none (:func:`lsss_opt.solvers.default_chain`, today
 #: ``hpipm``, ``clarabel``, ``piqp``, ``osqp``); those not installed are skipped.
 DEFAULT_CHAIN: list[str] = default_chain()
 #: Backends that solve only a QP written stage-wise (``QuadraticProgram.stages``); skipped where it has none.
