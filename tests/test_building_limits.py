@@ -241,9 +241,8 @@ def test_lab_refuses_a_simulated_run_over_a_building_limit(free_design, free):
 def test_iterate_refuses_a_run_over_a_floor_acceleration_limit(free_design, free):
     """Iterate's run check: a (simulated) run whose floors' recorded accelerations exceed the
     problem's floor_acceleration is refused, before any model update or design."""
-    from lsss_opt.design.iterate._result import IterationStatus
-
     from lsss_opt.design import iterate_command
+    from lsss_opt.design.iterate._result import IterationStatus
     from lsss_opt.lab import Command, Plant, simulate_test
 
     problem, design = free_design

@@ -315,10 +315,9 @@ def test_the_seeding_constrains_the_points_the_nominal_design_adds(paper):
     """One refinement loop (design/_pipeline.py solve_and_refine): the robust design's seeding
     (without the last solve) constrains every scenario at exactly the inter-sample points the
     nominal design's own refinement adds; with max_refinements = 0 neither adds any."""
-    from lsss_opt.design.robust._stacked import _build_parts, _seed_intersample, problem_scenarios
-
     from lsss_opt.design._solve import installed_chain
     from lsss_opt.design.designer import _design_once
+    from lsss_opt.design.robust._stacked import _build_parts, _seed_intersample, problem_scenarios
 
     problem = _short(paper, 6.0).scaled(2.0)  # stroke and flow bind, and between samples
     uncertainty = _parse(problem, {"stiffness": [0.9, 1.1]})
