@@ -22,7 +22,7 @@ The backends a design tries are chosen once too (:func:`~._solve.solver_chain`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, TypeVar
 
@@ -328,10 +328,13 @@ def replay(
     *,
     building: Building | None = None,
     shakers: Sequence[Shaker] | None = None,
+    offsets: Mapping[str, NDArray[np.float64]] | None = None,
 ) -> Verification:
     """The command played through the continuous coupled model of the problem (or of ``building``
-    and ``shakers``, a scenario's, each shaker on the problem's floor) on the design's fine grid
-    and post-roll (:func:`~.verify.verify_command`): the independent check of every command."""
+    and ``shakers``, a scenario's or a fitted plant's, each shaker on the problem's floor) on the
+    design's fine grid and post-roll (:func:`~.verify.verify_command`): the independent check of
+    every command. ``offsets`` (an iteration's carried model error at the samples [SI]) are
+    added to the limited outputs before the peaks are taken: the predicted plant's."""
     building = problem.building if building is None else building
     shakers = problem.shakers if shakers is None else tuple(shakers)
     one = problem.n_shakers == 1
@@ -344,6 +347,7 @@ def replay(
         fine_factor=problem.design.fine_factor,
         post_roll=problem.design.post_roll,
         pade_order=problem.design.pade_order,
+        offsets=offsets,
         limits=problem.limits,
     )
 

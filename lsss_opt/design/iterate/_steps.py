@@ -13,22 +13,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...problem import Problem
-from .._models import LIMIT_OUTPUTS, DesignModel, build_design_model, reference_outputs
+from .._models import LIMIT_OUTPUTS, DesignModel, build_design_model
+from .._pipeline import Scaling, replay
 from .._qp import DesignQP, TrackedOutputs, build_qp, build_tracked_outputs
-from .._setup import (
-    limit_arguments,
-    post_roll_steps,
-    record_amplitude,
-    reference_base_shear,
-    smoothing_acceleration,
-)
-from ..verify import Verification, verify_command
+from .._setup import post_roll_steps
+from ..verify import Verification
 from ._errors import measured_run, model_error, tracking_offsets
 from ._measured import MeasuredRun, align_delay, lowpass, resample_channels
 from ._playback import as_recorded, model_outputs
 from ._target import Target
 
-__all__ = ["Observed", "find_start", "observe", "predict", "problem_amplitude", "update_qp"]
+__all__ = ["Observed", "find_start", "observe", "predict", "update_qp"]
 
 
 def find_start(
@@ -127,19 +122,13 @@ def observe(
     return Observed(problem, model, outputs, run, error, limit_error, measured_x, measured_a)
 
 
-def problem_amplitude(problem: Problem, kind: str) -> float:
-    """The designer's record amplitude for the problem (its own model's target), so that
-    an iteration's QP is scaled as the design's was."""
-    return record_amplitude(problem, reference_base_shear(problem, reference_outputs(problem), kind))
-
-
 def update_qp(
     problem: Problem,
     target: Target,
     observed: Observed,
     previous: NDArray[np.float64],
     *,
-    amplitude: float,
+    scaling: Scaling,
     tightening: Mapping[str, float],
     change_penalty: float,
     change_smoothing: float,
@@ -147,42 +136,41 @@ def update_qp(
 ) -> tuple[DesignQP, TrackedOutputs]:
     """The update's QP at unit record amplitude and the tracked terms it aims with (full scale).
 
-    As :func:`~.designer.design_command`: the QP at unit record amplitude, the
-    target, the carried errors, the previous command and the limits all
-    divided by :math:`a`, the rows by the capacities at a = 1. Each limit is
-    lowered by its ``tightening`` [SI] (the predicted peak's error), so that
-    the predicted peak plus that error stays within the design limit.
+    As :func:`~.designer.design_command`, through the design's ``scaling``
+    (:meth:`~._pipeline.Scaling.of` of the problem, :meth:`~._pipeline.Scaling.apply`): the
+    target, the carried errors, the previous command and the limits all divided by :math:`a`,
+    the rows by the capacities at a = 1. Each limit is lowered by its ``tightening`` [SI] (the
+    predicted peak's error), so that the predicted peak plus that error stays within the design limit.
     """
     model = observed.model
     reference = target.reference
     tracked = build_tracked_outputs(target.problem, model, reference)
     offsets = tracking_offsets(tracked.names, observed.error, target.problem)
     corrected = dataclasses.replace(tracked, reference=tracked.reference - offsets[1:])
-    unit = target.problem.scaled(1.0 / amplitude) if amplitude != 1.0 else target.problem
-    unit_tracked = build_tracked_outputs(unit, model, reference / amplitude)
-    unit_tracked = dataclasses.replace(unit_tracked, reference=unit_tracked.reference - offsets[1:] / amplitude)
+    unit_target, unit_target_reference = scaling.apply(target.problem, reference)
+    unit_tracked = build_tracked_outputs(unit_target, model, unit_target_reference)
+    unit_tracked = dataclasses.replace(unit_tracked, reference=unit_tracked.reference - scaling.to_unit(offsets[1:]))
     shaker = problem.shaker
     capacities = {"stroke": shaker.stroke, "force": shaker.force, "flow": shaker.flow}
-    limits = limit_arguments(problem, capacities, amplitude, problem.design.command_rate_limit)
+    limits = scaling.limits(problem, capacities, problem.design.command_rate_limit)
     margin = problem.design.margin
     # (1 - m) L' = (1 - m) L - E: the design limit lowered by the error, the rows' divisors kept.
     limits["limits"] = {
-        name: (value - tightening.get(name, 0.0) / (1.0 - margin)) / amplitude for name, value in capacities.items()
+        name: scaling.to_unit(value - tightening.get(name, 0.0) / (1.0 - margin)) for name, value in capacities.items()
     }
+    unit, unit_reference = scaling.apply(problem, reference)
     design_qp = build_qp(
-        problem.scaled(1.0 / amplitude) if amplitude != 1.0 else problem,
+        unit,
         model,
         unit_tracked,
-        building_response=reference / amplitude,
+        building_response=unit_reference,
         post_steps=post_roll_steps(problem, model, True),
-        smoothing_scale=smoothing_acceleration(
-            problem, reference_base_shear(problem, reference_outputs(problem), model.kind), amplitude
-        ),
+        smoothing_scale=scaling.smoothing(problem),
         **limits,
-        limit_offsets={name: values[1:] / amplitude for name, values in observed.limit_error.items()},
+        limit_offsets={name: scaling.to_unit(values[1:]) for name, values in observed.limit_error.items()},
         change_penalty=change_penalty,
         change_smoothing=change_smoothing,
-        previous_input=previous / amplitude,
+        previous_input=scaling.to_unit(previous),
         roughness=roughness,
     )
     return design_qp, corrected
@@ -192,19 +180,10 @@ def predict(
     problem: Problem, observed: Observed, command: NDArray[np.float64]
 ) -> tuple[Verification, NDArray[np.float64], NDArray[np.float64]]:
     """A command played through the continuous plant model on the fine grid with the
-    carried error added (:func:`~.verify.verify_command`), and its floors [m], [m/s^2]."""
+    carried error added (:func:`~._pipeline.replay` on the observed plant), and its floors [m], [m/s^2]."""
     plant = observed.problem
-    verification = verify_command(
-        plant.building,
-        plant.shaker,
-        command,
-        problem.design.time_step,
-        shaker_floor=problem.shaker_floor,
-        fine_factor=problem.design.fine_factor,
-        post_roll=problem.design.post_roll,
-        pade_order=problem.design.pade_order,
-        offsets=dict(observed.limit_error),
-        limits=problem.limits,
+    verification = replay(
+        problem, command, building=plant.building, shakers=(plant.shaker,), offsets=dict(observed.limit_error)
     )
     predicted_x = verification.displacement.copy()
     predicted_a = verification.acceleration.copy()

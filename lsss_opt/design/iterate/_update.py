@@ -29,7 +29,7 @@ from ._measured import quiet_flow_noise, quiet_noise
 from ._peaks import ChangeError, change_error, fine_run_error, peak_errors
 from ._result import IterationResult, IterationStatus, refused
 from ._solve import as_design, solve_update
-from ._steps import Observed, predict, problem_amplitude, update_qp
+from ._steps import Observed, predict, update_qp
 from ._target import Target
 
 __all__ = ["MAX_TIGHTENING", "PEAK_SLACK", "update"]
@@ -77,8 +77,7 @@ def update(
     previous, observed = run[0], run[3]
     aim, targets = aiming
     model = observed.model
-    amplitude = problem_amplitude(problem, model.kind)
-    scaling = Scaling(amplitude)  # the design's: the QP at unit record amplitude
+    scaling = Scaling.of(problem, model.kind)  # the design's: the QP at unit record amplitude
     estimate = _change_error(problem, run, common)
     chain_names = tuple(chain.solvers)
     solved = _solve_rounds(
@@ -139,7 +138,7 @@ def update(
             predicted_x,
             predicted_a,
             aim,
-            amplitude,
+            scaling,
         ),
         tries=solved.tries,
         chain_names=chain_names,
@@ -204,7 +203,7 @@ def _solve_rounds(
     for round_ in range(MAX_TIGHTENING + 1):
         built = time.perf_counter()
         design_qp, corrected = update_qp(
-            problem, aim, observed, previous, amplitude=scaling.amplitude, tightening=tightening, **penalty
+            problem, aim, observed, previous, scaling=scaling, tightening=tightening, **penalty
         )
         qp = design_qp.program()
         say(
@@ -341,7 +340,7 @@ def _decide(
 ) -> IterationResult:
     """Refused (over a capacity with the peaks' errors, or worse beyond the tolerance),
     converged (within it: the command kept) or updated."""
-    model, design_qp, result, verification, command, predicted_x, predicted_a, aim, amplitude = design
+    model, design_qp, result, verification, command, predicted_x, predicted_a, aim, scaling = design
     limits, bound = common["limits"], common["predicted_peak_bound"]
     margin = problem.design.margin
     solve_time = common["solve_time"]
@@ -407,7 +406,7 @@ def _decide(
         common["build_time"],
         solve_time,
         message,
-        amplitude=amplitude,
+        scaling=scaling,
         tries=tries,
         chain=chain_names,
         notes=(
