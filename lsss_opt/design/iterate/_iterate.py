@@ -43,9 +43,8 @@ from numpy.typing import ArrayLike, NDArray
 from ...errors import InputError
 from ...limits import SHAKER_KINDS
 from ...problem import Problem
-from ...solvers import check_solver
 from .._models import build_design_model
-from .._solve import DEFAULT_CHAIN, Chain, installed_chain
+from .._solve import Chain, solver_chain
 from ._measured import check_covers
 from ._plant_fit import PlantFit, fit_plant
 from ._result import IterationResult, IterationStatus, refused
@@ -269,19 +268,11 @@ def _observe_and_fit(
 
 
 def _solver_chain(problem: Problem, solver: str | None, settings: dict[str, Any]) -> Chain:
-    """The designer's chain of solvers (``solver`` alone when named), and the problem's own checks."""
+    """The designs' chain of solvers (:func:`~.._solve.solver_chain`: ``solver`` alone when named),
+    after the iteration's own check of the problem's shakers and before that of its model."""
     if len(problem.shakers) > 1:
         raise InputError("shakers", f"got {len(problem.shakers)} shakers; iterating on measured runs takes one shaker")
-    if solver is None:
-        chain_names = installed_chain()
-        if not chain_names:
-            raise InputError("solver", f"none of the default solvers ({', '.join(DEFAULT_CHAIN)}) is installed")
-        if settings:  # as design_command: settings name the chain's first backend, tried alone
-            chain_names = chain_names[:1]
-            check_solver(chain_names[0], settings)
-    else:
-        check_solver(solver, settings)
-        chain_names = [solver]
+    chain_names = solver_chain(solver, settings)
     if not (problem.design.csi and problem.design.objective == "tracking"):
         raise InputError(
             "design.csi", "iterating plays the coupled shaker-building model; expected csi = true, objective tracking"
