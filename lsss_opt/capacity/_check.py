@@ -11,10 +11,9 @@ from numpy.typing import NDArray
 
 from .._signals import nest_per_shaker
 from ..design import ActiveInterval, CommandDesign, DesignStatus, Verification, design_command
+from ..design._pipeline import replay_nrms
 from ..errors import InputError
 from ..limits import capacities, limit_key
-from ..metrics import floor_errors
-from ..model import base_response
 from ..problem import Problem
 from ..solvers import check_solver
 from ._demand import MethodDemand, _play, paper_method_demands
@@ -31,19 +30,6 @@ MAX_DOUBLINGS = 8
 ON_LIMIT_FRACTION = 0.999
 #: Label of the constrained design in tables and figures.
 DESIGN_LABEL = "constrained design (QP, verified)"
-
-
-def _command_nrms(problem: Problem, verification: Verification) -> tuple[dict[str, float], NDArray, NDArray]:
-    states, acceleration = base_response(problem, problem.ground_motion.acceleration)
-    n = problem.building.n_floors
-    steps = min(states.shape[0], verification.displacement.shape[0])
-    nrms = floor_errors(
-        states[1:steps, :n],
-        verification.displacement[1:steps],
-        acceleration[1:steps],
-        verification.acceleration[1:steps],
-    )
-    return nrms, states[:steps, :n], acceleration[:steps]
 
 
 def _on_limit(verification: Verification) -> tuple[ActiveInterval, ...]:
@@ -172,7 +158,8 @@ def check_capacity(
         say(f"playing the {command_label} through the coupled model...")
         demand = _play(problem, "given", samples, (command_label,), linear=True)
         methods["given"] = demand
-        nrms, reference_x, reference_a = _command_nrms(problem, demand.verification)
+        # against the record's base-excited response, as a design's NRMS is (the command has N + 1 samples)
+        nrms, reference_x, reference_a = replay_nrms(problem, demand.verification, problem.ground_motion.acceleration)
         checked = CheckedCommand(
             command_label,
             True,

@@ -13,9 +13,9 @@ actuation. From it:
   fit nothing); before the transform it is held and brought back to zero over
   a 2 s half-cosine, which is then part of the command.
 
-Each command is played through the continuous coupled model by
-:func:`~lsss_opt.design.verify_command`; the response is linear in the record's
-scale, so the largest scale at which a command fits every design limit is exact:
+Each command is played through the continuous coupled model as every designed command is
+(:func:`~lsss_opt.design._pipeline.replay`, :func:`~lsss_opt.design.verify_command`); the
+response is linear in the record's scale, so the largest scale at which a command fits every design limit is exact:
 (scale of the problem) x (1 - margin) / (largest utilisation), the same design limits
 (capacity x (1 - margin)) the constrained design is held to.
 """
@@ -29,7 +29,8 @@ import scipy.fft
 from numpy.typing import NDArray
 
 from ..csi import coupled_model, csi_corrected_filter, default_lowpass_frequency, h_csi
-from ..design import Verification, verify_command
+from ..design import Verification
+from ..design._pipeline import replay
 from ..least_squares import solve_sparse
 from ..model import newmark_models, perfect_actuation_model, simulate
 from ..problem import Problem
@@ -74,18 +75,7 @@ class MethodDemand:
 def _play(
     problem: Problem, method: str, command: NDArray[np.float64], notes: tuple[str, ...], linear: bool
 ) -> MethodDemand:
-    one = problem.n_shakers == 1
-    verification = verify_command(
-        problem.building,
-        problem.shaker if one else problem.shakers,
-        command,
-        problem.design.time_step,
-        shaker_floor=problem.shaker_floor if one else problem.shaker_floors,
-        fine_factor=problem.design.fine_factor,
-        post_roll=problem.design.post_roll,
-        pade_order=problem.design.pade_order,
-        limits=problem.limits,
-    )
+    verification = replay(problem, command)
     binding = max(verification.utilization, key=verification.utilization.get)
     largest = verification.utilization[binding]
     # One margin everywhere: a scale is found at the design limit, as the constrained design's curve is.
