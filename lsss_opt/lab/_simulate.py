@@ -16,6 +16,7 @@ from ..csi import coupled_model
 from ..discretize import structural_state_space
 from ..errors import InputError
 from ..recording import Recording
+from ..shaker import Shaker
 from ._checks import (
     _check_capacities,
     _check_size,
@@ -338,13 +339,8 @@ def simulate_test(
     """
     rate, noise, start_delay = _check_request(plant, excitation, rate, noise, start_delay, seed)
     ambient = isinstance(excitation, Ambient)
-    with_shaker = not ambient or excitation.with_shaker
-    if with_shaker:
-        shaker = plant.require_shaker("a shaker test" if not ambient else "an ambient test with the shaker mounted")
-    if ambient and start_delay:
-        raise InputError("start_delay", "ambient excitation is always present; a start delay is for shaker tests")
-    if record_command and not with_shaker:
-        raise InputError("record_command", "an ambient test without the shaker has no command to record")
+    shaker = _test_shaker(plant, excitation, start_delay, record_command)
+    with_shaker = shaker is not None
     duration = _duration(excitation, duration, start_delay)
     floors = plant.building.n_floors
     if with_shaker:
@@ -368,21 +364,45 @@ def simulate_test(
     rng = np.random.default_rng(seed)
     inputs = _inputs(excitation, model, time, fine_step, start_delay, duration, floors, rng)
     outputs = _run(model, inputs, fine_step)
-    if with_shaker and check_limits:
+    if shaker is not None and check_limits:
         building = plant.limits if building_check else None
         _check_capacities(outputs[n_warm:], time[n_warm:], model.output_names, shaker, building)
-    recorded = outputs[n_warm::factor][:n_record, :n_recorded].copy()
-    rms = np.sqrt(np.mean(recorded**2, axis=0))
-    spread = np.sqrt((noise * rms) ** 2 + floor_noise**2)
-    recorded += rng.standard_normal(recorded.shape) * spread
+    recorded = outputs[n_warm::factor][:n_record, :n_recorded]
     return Recording(
         time_step=record_step,
         names=names,
         units=tuple(channel_units),
-        data=recorded,
+        data=_with_sensor_noise(recorded, noise, floor_noise, rng),
         start_time=0.0,
         source=f"virtual lab: {_describe(excitation)} on {plant.source or 'a plant'}",
     )
+
+
+def _test_shaker(plant: Plant, excitation: Excitation, start_delay: float, record_command: bool) -> Shaker | None:
+    """The shaker a test drives or has mounted (None for an ambient test of the building alone),
+    its requests checked: a start delay only for shaker tests, a recorded command only with a shaker."""
+    ambient = isinstance(excitation, Ambient)
+    with_shaker = not ambient or excitation.with_shaker
+    shaker = None
+    if with_shaker:
+        shaker = plant.require_shaker("a shaker test" if not ambient else "an ambient test with the shaker mounted")
+    if ambient and start_delay:
+        raise InputError("start_delay", "ambient excitation is always present; a start delay is for shaker tests")
+    if record_command and not with_shaker:
+        raise InputError("record_command", "an ambient test without the shaker has no command to record")
+    return shaker
+
+
+def _with_sensor_noise(
+    recorded: NDArray[np.float64], noise: float, floor_noise: NDArray[np.float64], rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """The recorded channels [SI] with the sensors' white Gaussian noise: RMS ``noise`` times each
+    channel's noise-free RMS [-], in quadrature with its noise floor ``floor_noise`` [SI]."""
+    recorded = recorded.copy()
+    rms = np.sqrt(np.mean(recorded**2, axis=0))
+    spread = np.sqrt((noise * rms) ** 2 + floor_noise**2)
+    recorded += rng.standard_normal(recorded.shape) * spread
+    return recorded
 
 
 def _check_request(
