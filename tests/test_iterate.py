@@ -286,6 +286,27 @@ def test_a_subset_of_floors_and_a_measured_flow(short_problem, short_design):
     assert set(result.predicted_nrms) == {f"{k}{i}" for k in "xa" for i in (1, 2, 3)}
 
 
+def test_the_iteration_takes_the_designs_backends(short_problem, short_design):
+    # One choice of backends for every design (_solve.solver_chain): a setting goes to the
+    # first backend of the chain that takes it (Clarabel's max_iter, past HPIPM), as
+    # design_command sends it, and a setting none takes is refused with the design's words.
+    plant = true_plant(short_problem)
+    recording = play(plant, short_design.command, 0.01, seed=5)
+    floors = ["a1", "a2", "a3"]
+    with pytest.raises(InputError) as refused:
+        iterate_command(short_problem, short_design.command, recording, floors=floors, not_a_setting=1)
+    with pytest.raises(InputError) as designed:
+        design_command(short_problem, not_a_setting=1)
+    assert str(refused.value) == str(designed.value)
+    design = design_command(short_problem, max_iter=400)
+    result = iterate_command(
+        short_problem, short_design.command, recording, floors=floors, delay=0.3, model_update=False, max_iter=400
+    )
+    assert result.updated, result.message
+    assert result.design.solver_chain == design.solver_chain == ("clarabel",)
+    assert result.design.solver == "clarabel" and result.design.solver_settings["max_iter"] == 400
+
+
 # ------------------------------------------------------------------ bad input and refusals
 def test_bad_input_before_any_work(short_problem, short_design):
     plant = true_plant(short_problem)
