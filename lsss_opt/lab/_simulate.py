@@ -17,14 +17,7 @@ from ..discretize import structural_state_space
 from ..errors import InputError
 from ..recording import Recording
 from ..shaker import Shaker
-from ._checks import (
-    _check_capacities,
-    _check_size,
-    _duration,
-    _noise_floor,
-    _positive,
-    _warm_up,
-)
+from ._checks import _check_capacities, _check_size, _duration, _noise_floor, _positive, _warm_up
 from ._plant import Plant
 from ._signals import Ambient, Command, Excitation, ShakerRandom, ShakerSweep, band_limited_noise, ramps, sweep
 
@@ -337,9 +330,8 @@ def simulate_test(
         floor receives :math:`-F`) [N],
         ``flow`` [m^3/s] (and ``command`` [m]); start time 0.
     """
-    rate, noise, start_delay = _check_request(plant, excitation, rate, noise, start_delay, seed)
+    rate, noise, start_delay, shaker = _check_request(plant, excitation, rate, noise, start_delay, seed, record_command)
     ambient = isinstance(excitation, Ambient)
-    shaker = _test_shaker(plant, excitation, start_delay, record_command)
     with_shaker = shaker is not None
     duration = _duration(excitation, duration, start_delay)
     floors = plant.building.n_floors
@@ -378,21 +370,6 @@ def simulate_test(
     )
 
 
-def _test_shaker(plant: Plant, excitation: Excitation, start_delay: float, record_command: bool) -> Shaker | None:
-    """The shaker a test drives or has mounted (None for an ambient test of the building alone),
-    its requests checked: a start delay only for shaker tests, a recorded command only with a shaker."""
-    ambient = isinstance(excitation, Ambient)
-    with_shaker = not ambient or excitation.with_shaker
-    shaker = None
-    if with_shaker:
-        shaker = plant.require_shaker("a shaker test" if not ambient else "an ambient test with the shaker mounted")
-    if ambient and start_delay:
-        raise InputError("start_delay", "ambient excitation is always present; a start delay is for shaker tests")
-    if record_command and not with_shaker:
-        raise InputError("record_command", "an ambient test without the shaker has no command to record")
-    return shaker
-
-
 def _with_sensor_noise(
     recorded: NDArray[np.float64], noise: float, floor_noise: NDArray[np.float64], rng: np.random.Generator
 ) -> NDArray[np.float64]:
@@ -406,10 +383,18 @@ def _with_sensor_noise(
 
 
 def _check_request(
-    plant: Plant, excitation: Excitation, rate: float, noise: float, start_delay: float, seed: int | None
-) -> tuple[float, float, float]:
-    """The plant and excitation's types, the band against the rate's Nyquist frequency, the loaded floors;
-    the rate [Hz], noise [-] and start delay [s] as floats."""
+    plant: Plant,
+    excitation: Excitation,
+    rate: float,
+    noise: float,
+    start_delay: float,
+    seed: int | None,
+    record_command: bool,
+) -> tuple[float, float, float, Shaker | None]:
+    """The plant and excitation's types, the band against the rate's Nyquist frequency, the loaded floors,
+    a start delay only for shaker tests and a recorded command only with a shaker; the rate [Hz], noise [-]
+    and start delay [s] as floats, and the shaker the test drives or has mounted (None for an ambient
+    test of the building alone)."""
     if not isinstance(plant, Plant):
         raise InputError("plant", f"got {type(plant).__name__}; expected a Plant (see load_plant)")
     if not isinstance(excitation, (Ambient, ShakerRandom, ShakerSweep, Command)):
@@ -431,7 +416,15 @@ def _check_request(
     if isinstance(excitation, Ambient) and excitation.force_floors is not None:
         for floor in excitation.force_floors:
             plant.building.floor_index(floor, field_name="ambient.force_floors")
-    return rate, noise, start_delay
+    ambient = isinstance(excitation, Ambient)
+    shaker = None
+    if not ambient or excitation.with_shaker:
+        shaker = plant.require_shaker("a shaker test" if not ambient else "an ambient test with the shaker mounted")
+    if ambient and start_delay:
+        raise InputError("start_delay", "ambient excitation is always present; a start delay is for shaker tests")
+    if record_command and shaker is None:
+        raise InputError("record_command", "an ambient test without the shaker has no command to record")
+    return rate, noise, start_delay, shaker
 
 
 def _fine_limit(model: _LabModel, excitation: Excitation, record_step: float) -> float:
