@@ -1,23 +1,27 @@
 """One design pipeline: the steps every design takes around its QP, written once.
 
-The nominal design (:mod:`.designer`), the robust design (:mod:`._robust`, :mod:`._robust_stacked`)
-and the iteration on measured runs (:mod:`._iterate_update`) go through the same steps, as cvxpy's
-reductions do (``apply`` on the way in, ``invert`` on the way out):
+The nominal design (:mod:`.designer`), the robust design (:mod:`.robust._design`,
+:mod:`.robust._stacked`) and the iteration on measured runs (:mod:`.iterate._update`,
+:mod:`.iterate._steps`, :mod:`.iterate._solve`) go through the same steps, as cvxpy's reductions
+do (``apply`` on the way in, ``invert`` on the way out):
 
 1. :class:`Scaling` ``apply``: the problem and its reference at unit record amplitude (the QP's
    numbers of order one at any record scale), the limits and the smoothing scale with them;
 2. :func:`solve_and_refine`: a round of the solver chain, then inter-sample rows where the solution
    exceeds a design limit between samples (:class:`Intersample`, or the robust design's
-   :class:`~._robust_stacked.StackedIntersample`, one per scenario), solved again;
+   :class:`~.robust._stacked.StackedIntersample`, one per scenario), solved again;
 3. :class:`Scaling` ``invert``: the scaled solution back to states and inputs in SI at the
    problem's own scale;
 4. :func:`replay` and :func:`replay_nrms`: the command played through the continuous coupled
-   model (:mod:`.verify`), the independent check every returned command gets, and its NRMS;
+   model (:mod:`.verify`), the independent check every returned command gets, and its NRMS (a
+   scenario's plant for the robust design, the fitted plant plus the carried error for the
+   iteration's prediction; the capacity check plays the paper's commands and a given one so too);
 5. :func:`verdict`: our own residuals of the last round's point
    (:meth:`~lsss_opt.solvers.SolverResult.residuals`, never the backend's status alone), then the
    status and its sentence (:mod:`._finish`: :func:`~._finish.failure`, :func:`~._finish.inaccurate`).
 
-The backends a design tries are chosen once too (:func:`~._solve.solver_chain`).
+The backends a design tries are chosen once too (:func:`~._solve.solver_chain`), the iteration's
+as the designs'.
 """
 
 from __future__ import annotations
