@@ -1,28 +1,32 @@
 """One design pipeline: the steps every design takes around its QP, written once.
 
-The nominal design (:mod:`.designer`), the robust design (:mod:`._robust`, :mod:`._robust_stacked`)
-and the iteration on measured runs (:mod:`._iterate_update`) go through the same steps, as cvxpy's
-reductions do (``apply`` on the way in, ``invert`` on the way out):
+The nominal design (:mod:`.designer`), the robust design (:mod:`.robust._design`,
+:mod:`.robust._stacked`) and the iteration on measured runs (:mod:`.iterate._update`,
+:mod:`.iterate._steps`, :mod:`.iterate._solve`) go through the same steps, as cvxpy's reductions
+do (``apply`` on the way in, ``invert`` on the way out):
 
 1. :class:`Scaling` ``apply``: the problem and its reference at unit record amplitude (the QP's
    numbers of order one at any record scale), the limits and the smoothing scale with them;
 2. :func:`solve_and_refine`: a round of the solver chain, then inter-sample rows where the solution
    exceeds a design limit between samples (:class:`Intersample`, or the robust design's
-   :class:`~._robust_stacked.StackedIntersample`, one per scenario), solved again;
+   :class:`~.robust._stacked.StackedIntersample`, one per scenario), solved again;
 3. :class:`Scaling` ``invert``: the scaled solution back to states and inputs in SI at the
    problem's own scale;
 4. :func:`replay` and :func:`replay_nrms`: the command played through the continuous coupled
-   model (:mod:`.verify`), the independent check every returned command gets, and its NRMS;
+   model (:mod:`.verify`), the independent check every returned command gets, and its NRMS (a
+   scenario's plant for the robust design, the fitted plant plus the carried error for the
+   iteration's prediction; the capacity check plays the paper's commands and a given one so too);
 5. :func:`verdict`: our own residuals of the last round's point
    (:meth:`~lsss_opt.solvers.SolverResult.residuals`, never the backend's status alone), then the
    status and its sentence (:mod:`._finish`: :func:`~._finish.failure`, :func:`~._finish.inaccurate`).
 
-The backends a design tries are chosen once too (:func:`~._solve.solver_chain`).
+The backends a design tries are chosen once too (:func:`~._solve.solver_chain`), the iteration's
+as the designs'.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, TypeVar
 
@@ -328,10 +332,13 @@ def replay(
     *,
     building: Building | None = None,
     shakers: Sequence[Shaker] | None = None,
+    offsets: Mapping[str, NDArray[np.float64]] | None = None,
 ) -> Verification:
     """The command played through the continuous coupled model of the problem (or of ``building``
-    and ``shakers``, a scenario's, each shaker on the problem's floor) on the design's fine grid
-    and post-roll (:func:`~.verify.verify_command`): the independent check of every command."""
+    and ``shakers``, a scenario's or a fitted plant's, each shaker on the problem's floor) on the
+    design's fine grid and post-roll (:func:`~.verify.verify_command`): the independent check of
+    every command. ``offsets`` (an iteration's carried model error at the samples [SI]) are
+    added to the limited outputs before the peaks are taken: the predicted plant's."""
     building = problem.building if building is None else building
     shakers = problem.shakers if shakers is None else tuple(shakers)
     one = problem.n_shakers == 1
@@ -344,6 +351,7 @@ def replay(
         fine_factor=problem.design.fine_factor,
         post_roll=problem.design.post_roll,
         pade_order=problem.design.pade_order,
+        offsets=offsets,
         limits=problem.limits,
     )
 
