@@ -10,8 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._signals import nest_per_shaker
-from ..design import ActiveInterval, CommandDesign, DesignStatus, Verification, design_command
-from ..design._pipeline import replay_nrms
+from ..design import ActiveInterval, CommandDesign, DesignStatus, Verification, design_command, replay_nrms
 from ..errors import InputError
 from ..limits import capacities, limit_key
 from ..problem import Problem

@@ -14,7 +14,7 @@ actuation. From it:
   a 2 s half-cosine, which is then part of the command.
 
 Each command is played through the continuous coupled model as every designed command is
-(:func:`~lsss_opt.design._pipeline.replay`, :func:`~lsss_opt.design.verify_command`); the
+(:func:`~lsss_opt.design.replay`, :func:`~lsss_opt.design.verify_command`); the
 response is linear in the record's scale, so the largest scale at which a command fits every design limit is exact:
 (scale of the problem) x (1 - margin) / (largest utilisation), the same design limits
 (capacity x (1 - margin)) the constrained design is held to.
@@ -29,8 +29,7 @@ import scipy.fft
 from numpy.typing import NDArray
 
 from ..csi import coupled_model, csi_corrected_filter, default_lowpass_frequency, h_csi
-from ..design import Verification
-from ..design._pipeline import replay
+from ..design import Verification, replay
 from ..least_squares import solve_sparse
 from ..model import newmark_models, perfect_actuation_model, simulate
 from ..problem import Problem

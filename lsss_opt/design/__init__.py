@@ -6,6 +6,7 @@ from __future__ import annotations
 from ..problem import Scenario, UncertaintySet, build_scenarios, parse_uncertainty
 from ._claims import claim_line, sensitivity_claim
 from ._html import beyond_capacity, design_figures, design_report_html, fidelity_line, fidelity_ok, write_design_report
+from ._pipeline import replay, replay_nrms
 from ._report import (
     COMMAND_COLUMNS,
     command_columns,
@@ -68,6 +69,8 @@ __all__ = [
     "read_command_csv",
     "read_command_samples",
     "read_command_table",
+    "replay",
+    "replay_nrms",
     "sensitivity_claim",
     "settings_backend",
     "verify_command",
