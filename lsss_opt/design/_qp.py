@@ -1,6 +1,6 @@
 """The command-design QP on the sparse lifted system, nondimensionalised.
 
-Variables: node states and inputs in short segments (:mod:`._lifting`), with
+Variables: node states and inputs in short segments (:mod:`lsss_opt.lifted`), with
 :math:`z_0 = 0, u_0 = 0` (at rest). Each is scaled by a typical magnitude
 (:math:`z = S_z \\hat z`, :math:`u = s_u \\hat u`) and each constraint row by
 its own scale, so that every number the solver sees is of order one.

@@ -2,7 +2,7 @@
 capacities, the post-roll, the memory budget and the inter-sample refinement's points.
 
 Shared by the nominal design (:mod:`.designer`), the robust design (:mod:`.robust`,
-:mod:`._robust_stacked`) and the iteration on measured runs (:mod:`.iterate`).
+:mod:`.robust`) and the iteration on measured runs (:mod:`.iterate`).
 """
 
 from __future__ import annotations

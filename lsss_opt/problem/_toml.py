@@ -47,7 +47,7 @@ Keys and their meanings (paths are relative to the file)::
     [limits]                      # optional building-side limits, held like the shaker's (lsss_opt.limits)
     story_drift_ratio = 0.002     # |x_i - x_{i-1}| / h_i of every story [-] (or a list, one a story)
     floor_acceleration = "0.3 g"  # absolute floor acceleration of every floor (or a list, one a floor)
-    [design.uncertainty]          # optional: a robust design over a set of models (lsss_opt._uncertainty)
+    [design.uncertainty]          # optional: a robust design over a set of models (lsss_opt.problem._uncertainty)
     stiffness = [0.9, 1.1], damping = [0.03, 0.08], bulk_modulus = [0.75, 1.25], flow_gain = [0.9, 1.1],
     moving_mass = [0.98, 1.02], delay = ["0 ms", "5 ms"], scenarios = "vertices" | 8, seed = 0,
     robust = "mean" | "worst"; or from_identification = "identification.json" with sigmas = 2

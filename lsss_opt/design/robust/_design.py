@@ -20,8 +20,8 @@ nominal design does). :math:`J_s = E_s + R` is the
 nominal design's objective on scenario s: its weighted squared normalised
 tracking errors :math:`E_s` against its own base-excitation response and the
 command-only regularisation and smoothing :math:`R`. The worst case is a
-second-order-cone program (:mod:`._robust_socp`, Clarabel). By default the mean-objective
-QP is solved in the command alone (:mod:`._robust_reduced`: every scenario's states eliminated
+second-order-cone program (:mod:`._socp`, Clarabel). By default the mean-objective
+QP is solved in the command alone (:mod:`._reduced`: every scenario's states eliminated
 through its own dynamics rows, the point confirmed by our residuals on the stacked QP, else the
 solver chain takes the round); an explicit ``solver``, the worst case and a dense Hessian past
 :data:`DENSE_COLUMNS` or the memory budget solve the stacked QP. The command is then
@@ -30,7 +30,7 @@ and is ``verified`` only if every peak on every scenario is within its limit.
 
 With k shakers (``[[shakers]]``) the shared columns are all k commands
 (:meth:`~lsss_opt.lifted.Lifting.input_matrix`), every scenario perturbs every shaker
-alike (:mod:`lsss_opt._uncertainty`) and holds each shaker's own stroke, force and flow
+alike (:mod:`lsss_opt.problem`) and holds each shaker's own stroke, force and flow
 limits (``stroke1``, ``force1``, ..., the model's ``limit_outputs``) at the samples and
 between them; the worst case's tracking factor carries the k feedthroughs; each
 scenario's verification plays the (N+1, k) command with every shaker on its floor, and
@@ -216,7 +216,7 @@ def design_robust(
 
 
 def _reduced(stacked: StackedQP, say: Callable[[str], None]) -> Any:
-    """The stacked QP in the command alone (:mod:`._robust_reduced`), or None where it does not apply."""
+    """The stacked QP in the command alone (:mod:`._reduced`), or None where it does not apply."""
     from ._reduced import ReducedQP
 
     start = time.perf_counter()
@@ -237,7 +237,7 @@ def _solve_round_reduced(
     round_number: int,
     say: Callable[[str], None],
 ) -> RoundOutcome:
-    """The reduced QP first (:mod:`._robust_reduced`); its point is kept only if our residuals
+    """The reduced QP first (:mod:`._reduced`); its point is kept only if our residuals
     on the stacked QP confirm it, else the round goes to the solver chain (:func:`_solve_round`)."""
     from ._reduced import NAME
 

@@ -3,7 +3,7 @@
 :class:`StackedQP` keeps each scenario's :func:`~._qp.build_qp` as it is and stacks them
 block-diagonally, their input columns shared (the variables are the command once and every
 scenario's own states); :func:`build_stacked` builds it for a problem and an uncertainty set
-as :func:`~._robust.design_robust` does, and :func:`_seed_intersample` constrains every
+as :func:`~._design.design_robust` does, and :func:`_seed_intersample` constrains every
 scenario at the inter-sample points the nominal design alone needs.
 """
 
