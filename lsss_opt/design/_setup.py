@@ -1,8 +1,8 @@
 """What every design sets up before and around its QP: the record's amplitude, the shaker's
 capacities, the post-roll, the memory budget and the inter-sample refinement's points.
 
-Shared by the nominal design (:mod:`.designer`), the robust design (:mod:`.robust`,
-:mod:`.robust`) and the iteration on measured runs (:mod:`.iterate`).
+Shared by the nominal design (:mod:`.designer`), the robust design
+(:mod:`.robust`) and the iteration on measured runs (:mod:`.iterate`).
 """
 
 from __future__ import annotations
