@@ -33,6 +33,7 @@ RECORD = ROOT / "problems" / "data" / "elcentro_1940_ns_g_dt0.02.txt"
 SECONDS = 5.0
 
 
+CHECK_SCALES = "0.07,0.09,0.11,0.13"
 HEIGHTS = 'story_heights = ["4.0 m", "3.5 m", "3.5 m", "3.5 m", "3.5 m"]'
 
 
@@ -130,7 +131,9 @@ def test_drift_ratio_held_and_binding(free, folder):
     assert replayed >= 0.9 * limit  # it is held at the limit, not far below it
     assert max(design.utilization[f"story{i}.drift_ratio"] for i in range(1, 6)) >= 0.97
     out = path.parent / "check"
-    run = _cli("check", str(path), "--out", str(out), "--quiet")
+    # A grid around the bundled record's answer (about 0.1) instead of the default doublings from the problem's
+    # scale: the bisection between its points still finds the largest reproducible scale to 1 %.
+    run = _cli("check", str(path), "--out", str(out), "--quiet", "--scales", CHECK_SCALES)
     assert run.returncode == 0, run.stderr
     capacity = json.loads((out / "capacity.json").read_text())
     best = capacity["max_reproducible_scale"]
@@ -151,7 +154,9 @@ def test_floor_acceleration_held_and_binding(free, folder):
     assert replayed <= limit * (1 + 1e-4), (replayed, limit)
     assert replayed >= 0.9 * limit
     out = path.parent / "check"
-    run = _cli("check", str(path), "--out", str(out), "--quiet")
+    # A grid around the bundled record's answer (about 0.1) instead of the default doublings from the problem's
+    # scale: the bisection between its points still finds the largest reproducible scale to 1 %.
+    run = _cli("check", str(path), "--out", str(out), "--quiet", "--scales", CHECK_SCALES)
     assert run.returncode == 0, run.stderr
     capacity = json.loads((out / "capacity.json").read_text())
     point = next(p for p in capacity["capacity_curve"] if p["scale"] == capacity["max_reproducible_scale"])

@@ -176,7 +176,9 @@ class Chain:
         say: Callable[[str], None],
     ) -> RoundOutcome:
         """Solve the QP as it stands with the first backend that confirms an optimum."""
-        qp = design_qp.program()
+        # The stage-wise form costs a pass over every inter-sample row: written only while a backend that needs it
+        # is still in play.
+        qp = design_qp.program(stages=any(name in STAGEWISE_ONLY for name in self.solvers))
         tries: list[SolveTry] = []
         result: SolverResult | None = None
         for solver in list(self.solvers):

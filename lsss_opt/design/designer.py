@@ -191,7 +191,7 @@ def _design_once(
         **_limits(problem, capacities, scaling, rate, fractions),
     )
     build_time = time.perf_counter() - start
-    qp = design_qp.program()
+    qp = design_qp.program(stages=False)  # for its sizes: the chain writes the stage form where a backend needs it
     say(built_line(f"{model.kind} model QP", qp, design_qp.n_steps, build_time, memory))
     chain = Chain(chain_names, settings)
     warm = _fitting(warm_start, qp)
@@ -206,7 +206,7 @@ def _design_once(
         solve_round=lambda number, start_from: chain.solve_round(design_qp, number, start_from, say),
         max_refinements=problem.design.max_refinements,
         say=say,
-        polish=(lambda result, number, tries: polish_round(design_qp.program(), result, number, tries, say))
+        polish=(lambda result, number, tries: polish_round(design_qp.program(stages=False), result, number, tries, say))
         if refine
         else None,
         warm_start=warm,

@@ -39,7 +39,7 @@ def solve_update(
         max_refinements=problem.design.max_refinements,
         say=say,
         # as design_command: the exact optimum where no limit is active
-        polish=lambda result, number, tries: polish_round(design_qp.program(), result, number, tries, say),
+        polish=lambda result, number, tries: polish_round(design_qp.program(stages=False), result, number, tries, say),
     )
 
 

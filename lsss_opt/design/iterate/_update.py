@@ -205,7 +205,7 @@ def _solve_rounds(
         design_qp, corrected = update_qp(
             problem, aim, observed, previous, scaling=scaling, tightening=tightening, **penalty
         )
-        qp = design_qp.program()
+        qp = design_qp.program(stages=False)  # for its sizes
         say(
             f"built the iteration QP: {qp.n_variables:,} variables, {qp.n_constraints:,} constraints"
             f" ({time.perf_counter() - built:.2f} s)"
