@@ -29,6 +29,7 @@ __all__ = [
     "exact_discretization",
     "hold_matrices",
     "newmark_explicit",
+    "play_foh",
     "simulate",
     "structural_state_space",
 ]
@@ -305,6 +306,57 @@ def _simulate_blocked(
     states[0] = 0.0
     states[1:] = (starts @ np.hstack(powers[1:]) + forced).reshape(blocks * length, nz)[:n]
     return states
+
+
+def play_foh(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    c: NDArray[np.float64],
+    d: NDArray[np.float64],
+    inputs: ArrayLike,
+    time_step: float,
+) -> NDArray[np.float64]:
+    """Outputs of :math:`\\dot x = a x + b u,\\ y = c x + d u` from rest, the input linearly
+    interpolated between its samples: the exact first-order-hold solution on the samples' grid.
+
+    What :func:`scipy.signal.lsim` with ``interp=True`` computes, by lsim's own formula: one
+    exponential of :math:`[[a \\Delta t, b \\Delta t, 0], [0, 0, I], [0, 0, 0]]` gives
+    :math:`A_d` and :math:`B_1` (its last block column), :math:`B_0` = its middle block minus
+    :math:`B_1`; the recursion then runs in blocks (:func:`simulate`) rather than one Python step a
+    sample. The exponential is taken here, not by :func:`hold_matrices`, so that the verification
+    does not share the design's discretisation. Equal to lsim to rounding
+    (``tests/test_discretize.py``).
+
+    Parameters
+    ----------
+    a, b, c, d
+        Continuous state-space matrices, (nx, nx), (nx, nu), (ny, nx), (ny, nu).
+    inputs
+        Input samples, (n,) or (n, nu), a step ``time_step`` apart.
+    time_step
+        The samples' spacing [s].
+
+    Returns
+    -------
+    ndarray
+        Outputs (n, ny).
+    """
+    _check_time_step(time_step)
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    nx = a.shape[0]
+    u = np.asarray(inputs, dtype=float)
+    u = u.reshape(u.shape[0], -1)
+    nu = u.shape[1]
+    b = np.asarray(b, dtype=float).reshape(nx, nu)
+    augmented = np.zeros((nx + 2 * nu, nx + 2 * nu))
+    augmented[:nx, :nx] = a * time_step
+    augmented[:nx, nx : nx + nu] = b * time_step
+    augmented[nx : nx + nu, nx + nu :] = np.eye(nu)
+    exponential = expm(augmented)
+    end = exponential[:nx, nx + nu :]
+    system = DiscreteSystem(exponential[:nx, :nx], exponential[:nx, nx : nx + nu] - end, end, float(time_step), "foh")
+    states = simulate(system, u)
+    return states @ np.asarray(c, dtype=float).T + u @ np.asarray(d, dtype=float).reshape(-1, u.shape[1]).T
 
 
 def _check_time_step(time_step: float) -> None:

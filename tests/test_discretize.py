@@ -149,3 +149,24 @@ def test_simulate_blocked_is_the_step_by_step_recursion(problem_file, n_samples,
     # Each state against its own peak: the sums are the loop's, in another order.
     peaks = np.max(np.abs(expected), axis=0)
     assert np.max(np.abs(states - expected) / peaks) < 1e-9
+
+
+@pytest.mark.parametrize(("n_states", "n_inputs", "seed"), [(3, 1, 0), (14, 1, 1), (26, 2, 2), (60, 3, 3)])
+def test_play_foh_is_lsims_first_order_hold(n_states, n_inputs, seed):
+    """The verification's playback against scipy's lsim (interp=True) on random stable systems
+    with direct feedthrough, inputs that wander (a random walk) over 4,001 samples."""
+    from lsss_opt.discretize import play_foh
+
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(n_states, n_states))
+    a -= (np.max(np.linalg.eigvals(a).real) + rng.uniform(0.05, 1.0)) * np.eye(n_states)
+    b = rng.normal(size=(n_states, n_inputs))
+    c = rng.normal(size=(5, n_states))
+    d = rng.normal(size=(5, n_inputs))
+    time_step = rng.uniform(0.001, 0.01)
+    inputs = np.cumsum(rng.normal(size=(4001, n_inputs)), axis=0)
+    time = np.arange(inputs.shape[0]) * time_step
+    _, expected, _ = signal.lsim((a, b, c, d), inputs[:, 0] if n_inputs == 1 else inputs, time, interp=True)
+    played = play_foh(a, b, c, d, inputs, time_step)
+    assert played.shape == (inputs.shape[0], 5)
+    assert np.max(np.abs(played - expected)) <= 1e-11 * np.max(np.abs(expected))

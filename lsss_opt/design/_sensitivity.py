@@ -5,9 +5,9 @@ by amounts a test engineer can name: an unmodelled servovalve delay, a moving ma
 couple of per cent, the oil's bulk modulus (entrained air), the stories' stiffness, the valve's
 flow gain, the damping. The command is replayed on the model with one of them changed at a
 time, to each end of its plausible range (:data:`PLAUSIBLE_CHANGES`), through the continuous
-coupled model as the verification plays it (:func:`~.verify.fine_grid`, :func:`scipy.signal.lsim`;
-a delay by its Padé model), the model itself and every changed plant in one block-diagonal
-simulation. Per limited quantity (stroke, force, flow), with :math:`y_0(t)` its trace on the model
+coupled model as the verification plays it (:func:`~.verify.fine_grid`, :func:`lsss_opt.discretize.play_foh`;
+a delay by its Padé model), the model itself and every changed plant.
+Per limited quantity (stroke, force, flow), with :math:`y_0(t)` its trace on the model
 and :math:`\\Delta y_{p,e}(t)` the change with parameter p at end e, the first-order worst case over
 the box (every parameter at its worse end, or left at the model's, at each instant):
 
@@ -104,12 +104,10 @@ def replay_traces(
 ) -> tuple[np.ndarray, list[str]]:
     """Every limited quantity over its capacity [-] when ``command`` [m] is played on each plant
     (building, shakers), through its continuous coupled model on the verification's grid, every
-    plant in one block-diagonal :func:`scipy.signal.lsim`: (grid points, plants, limits), signed,
+    plant by :func:`lsss_opt.discretize.play_foh`, lsim's exact first-order hold: (grid points, plants, limits), signed,
     NaN for a plant whose control loop is unstable; and the limits' keys (as ``utilization``)."""
-    import scipy.linalg
-    import scipy.signal as signal
-
     from ..csi import coupled_model
+    from ..discretize import play_foh
 
     count = problem.n_shakers
     capacity = limit_capacities(problem.shakers, problem.limits, problem.building.n_floors)
@@ -134,18 +132,15 @@ def replay_traces(
         post_roll=settings.post_roll,
     )
     traces = np.full((fine_time.size, len(models), len(names)), np.nan)
-    # One block-diagonal system, not one lsim a plant: its cost is one Python step a grid point, and the
-    # dense product of a 40-story building's 12 models (1,020 states) still took less (1.2 s against 2.1 s).
-    group = [index for index, model in enumerate(models) if model is not None]
-    if group:
-        rows = [[_row(models[i], name, problem) for name in names] for i in group]
-        a = scipy.linalg.block_diag(*[models[i].a for i in group])
-        b = np.vstack([models[i].b for i in group])
-        c = scipy.linalg.block_diag(*[np.array([one[0] for one in index]) for index in rows])
-        d = np.vstack([np.array([one[1] for one in index]) for index in rows])
-        _, outputs, _ = signal.lsim((a, b, c, d), fine_command, fine_time, interp=True)
-        outputs = np.reshape(outputs, (fine_time.size, len(group), len(names)))
-        traces[:, group, :] = outputs / capacities[None, None, :]
+    fine_step = settings.time_step / (settings.fine_factor * oversample(problem.limits))
+    for index, model in enumerate(models):
+        if model is None:
+            continue
+        rows = [_row(model, name, problem) for name in names]
+        c = np.array([row[0] for row in rows])
+        d = np.array([row[1] for row in rows]).reshape(len(names), -1)
+        outputs = play_foh(model.a, model.b, c, d, fine_command, fine_step)
+        traces[:, index, :] = outputs / capacities[None, :]
     return traces, [limit_key(name) for name in names]
 
 

@@ -2,7 +2,9 @@
 
 The command samples are played the way the controller plays them, linearly
 interpolated, through the continuous coupled shaker-building model
-(:func:`lsss_opt.csi.coupled_model`), integrated by :func:`scipy.signal.lsim`
+(:func:`lsss_opt.csi.coupled_model`), integrated exactly for that input
+(:func:`lsss_opt.discretize.play_foh`: scipy.signal.lsim's first-order hold, its own matrix
+exponential, the recursion in blocks; equal to lsim to rounding)
 on a grid ``fine_factor`` times finer than the design step and continued for a
 post-roll after the command ends (holding it at its last value). Peaks of
 stroke, force and flow, and of the building-side limits a problem sets (each
@@ -17,12 +19,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.signal as signal
 from numpy.typing import ArrayLike, NDArray
 
 from .._signals import shaker_suffix
 from ..building import Building
 from ..csi import coupled_model
+from ..discretize import play_foh
 from ..errors import InputError
 from ..limits import LIMIT_KEYS, SHAKER_KINDS, LimitSettings, building_traces, capacities, limit_key, oversample
 from ..shaker import Shaker
@@ -148,8 +150,7 @@ def verify_command(
     fine_time, fine_command = fine_grid(samples, time_step, fine_factor=fine_factor, post_roll=post_roll)
     fine_step = time_step / fine_factor
     sample_time = np.arange(n_samples) * time_step
-    _, outputs, _ = signal.lsim(model.state_space(), fine_command, fine_time, interp=True)
-    outputs = np.atleast_2d(outputs)
+    outputs = play_foh(model.a, model.b, model.c, model.d, fine_command, fine_step)
     tags = [shaker_suffix(index, count) for index in range(count)]
     n = building.n_floors
     capacity = capacities(shakers, limits, n)
