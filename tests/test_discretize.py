@@ -3,6 +3,8 @@ against scipy.signal on the continuous model and closed-form properties."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import scipy.signal as signal
@@ -170,3 +172,29 @@ def test_play_foh_is_lsims_first_order_hold(n_states, n_inputs, seed):
     played = play_foh(a, b, c, d, inputs, time_step)
     assert played.shape == (inputs.shape[0], 5)
     assert np.max(np.abs(played - expected)) <= 1e-11 * np.max(np.abs(expected))
+
+
+def test_play_foh_on_the_coupled_model_matches_lsim_on_the_balanced_model():
+    """The coupled model mixes metres with pascals (entries of its state matrix from 1e-3 to 1e10):
+    lsim on it as written is off by up to ~3e-7 of an acceleration's peak (its exponential of the
+    transposed augmented matrix), lsim on the diagonally balanced model is not. The verification's
+    playback agrees with the balanced lsim to 1e-10 on every output."""
+    import scipy.linalg
+
+    from lsss_opt.csi import coupled_model
+    from lsss_opt.discretize import play_foh
+    from lsss_opt.problem import load_problem
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "problems" / "shear5_stiff_elcentro.toml")
+    model = coupled_model(problem.building, problem.shaker, shaker_floor=problem.shaker_floor, pade_order=2)
+    rng = np.random.default_rng(7)
+    time_step = 0.0025
+    command = 0.02 * np.cumsum(rng.normal(size=3001)) / np.sqrt(3001)
+    time = np.arange(command.size) * time_step
+    _, scale = scipy.linalg.matrix_balance(model.a, permute=False, separate=True)
+    scale = scale[0]
+    balanced = (model.a * scale[None, :] / scale[:, None], model.b / scale[:, None], model.c * scale[None, :], model.d)
+    _, expected, _ = signal.lsim(balanced, command, time, interp=True)
+    played = play_foh(model.a, model.b, model.c, model.d, command, time_step)
+    error = np.max(np.abs(played - expected), axis=0) / np.max(np.abs(expected), axis=0)
+    assert np.max(error) <= 1e-10, dict(zip(model.output_names, error, strict=True))
