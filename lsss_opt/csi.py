@@ -23,9 +23,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-import scipy.signal as signal
 from numpy.typing import ArrayLike, NDArray
 
 from ._signals import NamedSignals, Signals, shaker_suffix
@@ -101,8 +101,10 @@ class CoupledModel(NamedSignals):
         """Row of an output by name."""
         return Signals(self.output_names, kind="output").index(name)
 
-    def state_space(self) -> signal.StateSpace:
+    def state_space(self) -> Any:
         """The model as a :class:`scipy.signal.StateSpace`."""
+        import scipy.signal as signal  # lazily: scipy.signal takes a second to import, the design never needs it
+
         return signal.StateSpace(self.a, self.b, self.c, self.d)
 
 
@@ -131,7 +133,24 @@ def pade_delay(delay: float, order: int) -> tuple[NDArray[np.float64], ...]:
     ]
     numerator = [(-1) ** k * coefficients[k] * delay**k for k in range(order + 1)][::-1]
     denominator = [coefficients[k] * delay**k for k in range(order + 1)][::-1]
-    return signal.tf2ss(numerator, denominator)
+    return _controllable_form(np.array(numerator), np.array(denominator))
+
+
+def _controllable_form(
+    numerator: NDArray[np.float64], denominator: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], ...]:
+    """(A, B, C, D) of a proper SISO transfer function in controllable canonical form, the
+    operations of :func:`scipy.signal.tf2ss` in its order (bit for bit the same matrices,
+    ``tests/test_csi.py``) without importing scipy.signal (a second of a command's start)."""
+    numerator = numerator / denominator[0]
+    denominator = denominator / denominator[0]
+    order = denominator.size - 1
+    numerator = np.hstack((np.zeros(denominator.size - numerator.size), numerator))[None, :]
+    state = np.r_[-np.array([denominator[1:]]), np.eye(order - 1, order)]
+    inputs = np.eye(order, 1)
+    outputs = numerator[:, 1:] - np.outer(numerator[:, 0], denominator[1:])
+    feedthrough = np.atleast_2d(numerator[:, 0]).reshape((outputs.shape[0], inputs.shape[1]))
+    return state, inputs, outputs, feedthrough
 
 
 def coupled_model(

@@ -21,7 +21,13 @@ __all__ = ["to_si", "unit_factor"]
 
 @lru_cache(maxsize=1)
 def _registry() -> pint.UnitRegistry:
-    registry = pint.UnitRegistry()
+    # pint parses its definitions file on every start (half a second, more than a design of the paper's
+    # example); with its cache folder (the user's cache directory) a later start reads them parsed. Where that
+    # folder cannot be used, the registry is built as before: the units are the same either way.
+    try:
+        registry = pint.UnitRegistry(cache_folder=":auto:")
+    except Exception:
+        registry = pint.UnitRegistry()
     # Oil-flow units of hydraulics data sheets; pint has gallon and liter but
     # not these two abbreviations.
     registry.define("gpm = gallon / minute")

@@ -130,3 +130,27 @@ def test_default_lowpass_where_h_csi_falls_below_half(paper_problem):
         paper_problem.building, paper_problem.shaker, shaker_floor=3, frequencies=[cutoff - 0.1, cutoff + 0.1]
     )
     assert abs(below) >= 0.5 > abs(above)
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 6])
+@pytest.mark.parametrize("delay", [0.5e-3, 2e-3, 0.03])
+def test_pade_delay_is_scipys_tf2ss_bit_for_bit(order, delay):
+    """The Padé state space without scipy.signal: the same matrices as tf2ss of the same polynomials."""
+    import math
+
+    c = [
+        math.factorial(2 * order - k) * math.factorial(order)
+        / (math.factorial(2 * order) * math.factorial(k) * math.factorial(order - k))
+        for k in range(order + 1)
+    ]  # fmt: skip
+    numerator = [(-1) ** k * c[k] * delay**k for k in range(order + 1)][::-1]
+    denominator = [c[k] * delay**k for k in range(order + 1)][::-1]
+    for ours, theirs in zip(pade_delay(delay, order), signal.tf2ss(numerator, denominator), strict=True):
+        assert ours.shape == theirs.shape and np.array_equal(ours, theirs)
+    # and it is the delay: the phase at 10 Hz is -omega tau to the Padé's accuracy
+    a, b, cc, d = pade_delay(delay, order)
+    omega = 2 * np.pi * 10.0
+    response = (cc @ np.linalg.solve(1j * omega * np.eye(order) - a, b) + d)[0, 0]
+    assert abs(response) == pytest.approx(1.0, rel=1e-12)
+    if omega * delay < 1.0:
+        assert np.angle(response) == pytest.approx(-omega * delay, abs=1e-3)

@@ -1,36 +1,59 @@
 """Command design: the constrained QP with CSI, verified before it is returned, and
-its iteration on measured runs (:func:`iterate_command`)."""
+its iteration on measured runs (:func:`iterate_command`).
+Names are imported on first use (PEP 562): a design loads neither the iteration nor the robust
+design, nor scipy.signal, which only they and the reports need.
+"""
 
 from __future__ import annotations
 
-from ..problem import Scenario, UncertaintySet, build_scenarios, parse_uncertainty
-from ._claims import claim_line, sensitivity_claim
-from ._html import beyond_capacity, design_figures, design_report_html, fidelity_line, fidelity_ok, write_design_report
-from ._pipeline import replay, replay_nrms
-from ._report import (
-    COMMAND_COLUMNS,
-    command_columns,
-    design_report,
-    read_command_csv,
-    read_command_samples,
-    read_command_table,
-    write_command_csv,
-)
-from ._result import ActiveInterval, CommandDesign, DesignStatus, SolveTry
-from ._sensitivity import PlantChange, Sensitivity
-from ._solve import installed_chain, settings_backend
-from .designer import DEFAULT_CHAIN, design_command, estimated_utilization
-from .iterate import (
-    DEFAULT_CHANGE_PENALTY,
-    DEFAULT_CHANGE_SMOOTHING,
-    IterationResult,
-    IterationStatus,
-    iterate_command,
-    iteration_html,
-    iteration_json,
-)
-from .robust import RobustSummary, ScenarioOutcome
-from .verify import Verification, verify_command
+from .._lazy import lazy_attributes
+
+#: Public name -> the module (relative to this package) that defines it.
+_EXPORTS: dict[str, str] = {
+    "Scenario": ".problem",
+    "UncertaintySet": ".problem",
+    "build_scenarios": ".problem",
+    "parse_uncertainty": ".problem",
+    "claim_line": "_claims",
+    "sensitivity_claim": "_claims",
+    "beyond_capacity": "_html",
+    "design_figures": "_html",
+    "design_report_html": "_html",
+    "fidelity_line": "_html",
+    "fidelity_ok": "_html",
+    "write_design_report": "_html",
+    "replay": "_pipeline",
+    "replay_nrms": "_pipeline",
+    "COMMAND_COLUMNS": "_report",
+    "command_columns": "_report",
+    "design_report": "_report",
+    "read_command_csv": "_report",
+    "read_command_samples": "_report",
+    "read_command_table": "_report",
+    "write_command_csv": "_report",
+    "ActiveInterval": "_result",
+    "CommandDesign": "_result",
+    "DesignStatus": "_result",
+    "SolveTry": "_result",
+    "PlantChange": "_sensitivity",
+    "Sensitivity": "_sensitivity",
+    "installed_chain": "_solve",
+    "settings_backend": "_solve",
+    "DEFAULT_CHAIN": "designer",
+    "design_command": "designer",
+    "estimated_utilization": "designer",
+    "DEFAULT_CHANGE_PENALTY": "iterate",
+    "DEFAULT_CHANGE_SMOOTHING": "iterate",
+    "IterationResult": "iterate",
+    "IterationStatus": "iterate",
+    "iterate_command": "iterate",
+    "iteration_html": "iterate",
+    "iteration_json": "iterate",
+    "RobustSummary": "robust",
+    "ScenarioOutcome": "robust",
+    "Verification": "verify",
+    "verify_command": "verify",
+}
 
 __all__ = [
     "COMMAND_COLUMNS",
@@ -77,3 +100,5 @@ __all__ = [
     "write_command_csv",
     "write_design_report",
 ]
+
+__getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS)

@@ -55,7 +55,6 @@ import scipy.linalg as sl
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 from numpy.typing import NDArray
-from scipy.signal import fftconvolve
 
 from ...solvers import QuadraticProgram, SolverResult, Status
 from .._qp import command_penalty
@@ -289,6 +288,8 @@ class ReducedQP:
 def _objective(stacked: StackedQP) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """:math:`H` and :math:`g` of the mean objective in the scaled commands, (N + 1) k square and long,
     step by step (the stacked QP's input columns: :math:`\\hat u_0^{(1..k)}, \\hat u_1^{(1..k)}, \\dots`)."""
+    from scipy.signal import fftconvolve  # lazily: scipy.signal takes a second to import
+
     parts = stacked.parts
     n = stacked.n_steps
     k = parts[0].lifting.n_inputs
