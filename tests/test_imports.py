@@ -9,6 +9,7 @@ import json
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -65,6 +66,28 @@ def test_design_and_capacity_check_load_neither_cvxpy_nor_matplotlib():
         """
     )
     assert loaded["numpy"] and not loaded["cvxpy"] and not loaded["matplotlib"], loaded
+
+
+def test_a_design_loads_neither_the_iteration_nor_scipy_signal():
+    """``lsss-opt design``'s start (issue 22): a nominal design of the paper's example, Padé delay included,
+    imports neither scipy.signal (a second) nor the iteration or robust packages."""
+    script = textwrap.dedent(
+        """
+        import json, sys
+        from pathlib import Path
+        from lsss_opt.design import design_command
+        from lsss_opt.problem import load_problem
+        problem = load_problem(Path(sys.argv[1]))
+        design = design_command(problem, solver="clarabel")
+        assert design.verified, design.message
+        print(json.dumps([name for name in ("scipy.signal", "lsss_opt.design.iterate", "lsss_opt.design.robust")
+                          if name in sys.modules]))
+        """
+    )
+    problem = Path(__file__).resolve().parents[1] / "problems" / "yu2005_elcentro.toml"
+    result = subprocess.run([sys.executable, "-c", script, str(problem)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout.strip().splitlines()[-1]) == []
 
 
 @pytest.mark.slow
