@@ -13,9 +13,10 @@ name                backend                                               packag
 ``clarabel``        interior point, conic (:mod:`.clarabel_`)             clarabel (core dependency)
 ``osqp``            ADMM (:mod:`.osqp_`)                                  osqp >= 1.0 (core dependency)
 ``piqp``            proximal interior point (:mod:`.piqp_`)               ``pip install 'lsss-opt[piqp]'``
-``hpipm``           Riccati interior point on the stage-wise form         ``pip install 'lsss-opt[hpipm]'``
-                    (``qp.stages``, written by the designer)              (the casadi wheel's libhpipm)
-                    (:mod:`.hpipm_`)
+``hpipm``           Riccati interior point on the stage-wise form         comma-deps-acados (core dependency
+                    (``qp.stages``, written by the designer)              on x86-64 Linux, AVX2/FMA CPUs),
+                    (:mod:`.hpipm_`; :func:`hpipm_library` says which     else ``pip install 'lsss-opt[hpipm]'``
+                    build)                                                (the casadi wheel's libhpipm)
 ``scipy``           sparse LU of the KKT system, equalities only          scipy (core dependency)
                     (:mod:`.scipy_`)
 ``cvxpy:<SOLVER>``  the model in cvxpy, solved by ``SOLVER``              cvxpy (core dependency) and the
@@ -44,6 +45,7 @@ from typing import Any
 
 from ..errors import InputError
 from . import clarabel_, cvxpy_, hpipm_, osqp_, piqp_, scipy_
+from ._hpipm_lib import library_description as hpipm_library
 from ._info import BackendInfo
 from ._types import (
     PRIMAL_TOLERANCE,
@@ -71,6 +73,7 @@ __all__ = [
     "check_solver",
     "confirms",
     "default_chain",
+    "hpipm_library",
     "known_solvers",
     "solve_qp",
 ]

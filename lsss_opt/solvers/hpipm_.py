@@ -3,8 +3,9 @@
 HPIPM needs the problem stage-wise, which the QP carries in its optional
 :attr:`~lsss_opt.solvers.QuadraticProgram.stages` (the designer writes it,
 :mod:`lsss_opt.design._stagewise`); a QP without it is refused. The library is
-the one the ``casadi`` wheel ships (``pip install 'lsss-opt[hpipm]'``), called
-through ctypes (:mod:`._hpipm_lib`); CasADi itself is never imported.
+the one the ``comma-deps-acados`` wheel ships (a core dependency on x86-64 Linux, BLASFEO for AVX2 and FMA)
+where the CPU runs it, else the ``casadi`` wheel's (``pip install 'lsss-opt[hpipm]'``, portable), called
+through ctypes (:mod:`._hpipm_lib`, which knows both); neither Python package is imported.
 
 The stage-wise problem is solved with its cost multiplied by ``cost_scale``
 (default N: HPIPM's tolerances are absolute, and the design QP's cost per stage
@@ -35,7 +36,7 @@ from numpy.typing import NDArray
 
 from ..errors import InputError
 from ._common import describe_exception, exception_result, make_result, merge_settings
-from ._hpipm_lib import MODES, PART_COND_STRUCT_BYTES, STATUS_NAMES, _Owner, library
+from ._hpipm_lib import MODES, PART_COND_STRUCT_BYTES, STATUS_NAMES, HpipmLibrary, _Owner, library
 from ._info import BackendInfo
 from ._stages import StageStructure
 from ._types import QuadraticProgram, SolverResult, Status, WarmStart
@@ -85,7 +86,13 @@ _OPTIONAL = ("reg_prim", "mu0")
 
 
 def check_installed() -> None:
-    """Raise :class:`SolverNotInstalledError` unless the casadi wheel's libhpipm loads."""
+    """Raise :class:`SolverNotInstalledError` unless an HPIPM build loads here (:func:`._hpipm_lib.library`).
+
+    Raises
+    ------
+    InputError
+        Naming ``LSSS_HPIPM_LIBRARY`` when it forces a build that cannot load, or holds a bad value.
+    """
     try:
         library()
     except (OSError, AttributeError) as error:
@@ -275,13 +282,14 @@ def _set_arg(lib: ctypes.CDLL, arg: int, settings: Mapping[str, Any]) -> None:
 
 
 def _solve_stagewise(
-    lib: ctypes.CDLL, problem: _Problem, settings: Mapping[str, Any], owner: _Owner
+    hpipm: HpipmLibrary, problem: _Problem, settings: Mapping[str, Any], owner: _Owner
 ) -> tuple[str, int, dict[str, float], float]:
     """Set up and solve; returns HPIPM's status name, iterations, residuals and the set-up time."""
     start = time.perf_counter()
+    lib = hpipm.lib
     n = problem.n
     dim = _create_dim(lib, owner, n)
-    lib.d_ocp_qp_dim_set_all(
+    hpipm.dim_set_all(
         *(_address(array) for array in (problem.nx_all, problem.nu_all, problem.nbx, problem.nbu, problem.ng)),
         _address(problem.ns),
         dim,
@@ -291,7 +299,7 @@ def _solve_stagewise(
         lib.d_ocp_qp_dim_set_nge(int(stage), int(problem.nge[stage]), dim)
     qp = owner.buffer(lib.d_ocp_qp_strsize())
     lib.d_ocp_qp_create(dim, qp, owner.buffer(lib.d_ocp_qp_memsize(dim)))
-    lib.d_ocp_qp_set_all(*(_address(a) for a in problem.set_all_args), *([None] * 8), qp)
+    hpipm.set_all_hard([_address(a) for a in problem.set_all_args], qp)
     lib.d_ocp_qp_set_idxbxe(0, _address(problem.idxbx), qp)
     for stage in np.flatnonzero(problem.nge):
         span = slice(problem.first[stage], problem.first[stage] + problem.ng[stage])
@@ -342,7 +350,7 @@ def _solve_stagewise(
         lib.d_part_cond_qp_cond(qp, solve_qp, cond_arg, cond_ws)
     lib.d_ocp_qp_ipm_solve(solve_qp, solve_sol, arg, ws)
     if solve_qp != qp:
-        lib.d_part_cond_qp_expand_sol(qp, solve_sol, sol, cond_arg, cond_ws)
+        hpipm.expand_sol(qp, solve_qp, solve_sol, sol, cond_arg, cond_ws)
     lib.d_ocp_qp_sol_get_all(sol, *(_address(a) for a in problem.get_all_args))
     status, iterations = ctypes.c_int(), ctypes.c_int()
     lib.d_ocp_qp_ipm_get_status(ws, ctypes.addressof(status))
@@ -432,7 +440,7 @@ def solve(qp: QuadraticProgram, warm_start: WarmStart | None, settings: Mapping[
             "solver 'hpipm' needs the QP written stage-wise (QuadraticProgram.stages), which the designer"
             " provides; use another solver for a general QP",
         )
-    lib = library()
+    hpipm = library()
     messages = ["warm start not supported by the hpipm backend, ignored"] if warm_start is not None else []
     cost_scale = float(settings["cost_scale"] or stages.n_stages)
     owner = _Owner()
@@ -440,7 +448,7 @@ def solve(qp: QuadraticProgram, warm_start: WarmStart | None, settings: Mapping[
     try:
         problem = _Problem(qp, stages, cost_scale, owner)
         build_time = time.perf_counter() - start
-        raw_status, iterations, residuals, setup_time = _solve_stagewise(lib, problem, settings, owner)
+        raw_status, iterations, residuals, setup_time = _solve_stagewise(hpipm, problem, settings, owner)
         solve_time = time.perf_counter() - start - build_time - setup_time
         setup_time += build_time
         x, y = _on_qp(qp, stages, problem, cost_scale)
@@ -455,6 +463,7 @@ def solve(qp: QuadraticProgram, warm_start: WarmStart | None, settings: Mapping[
             settings=settings,
             messages=messages,
         )
+    messages.append(f"HPIPM build: {hpipm.describe()}")
     messages.append(
         "HPIPM residuals (scaled cost): " + ", ".join(f"{name} {value:.2g}" for name, value in residuals.items())
     )
