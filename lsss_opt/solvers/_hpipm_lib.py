@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ._hpipm_headers import header_mismatch, include_directory
 
 __all__ = [
     "BUILDS",
@@ -232,10 +233,15 @@ def _names() -> tuple[str, str]:
 
 @cache
 def _load(build: str) -> HpipmLibrary:
-    """``build``'s libhpipm with its BLASFEO, typed; raises OSError where it is not installed."""
+    """``build``'s libhpipm with its BLASFEO, typed; raises OSError where it is not installed, or where its
+    headers declare a bound function with other arguments (:mod:`._hpipm_headers`)."""
     directory = library_directory(build)
     if directory is None:
         raise OSError(f"the {BUILDS[build]} package is not installed")
+    signatures = _SIGNATURES | _BUILD_SIGNATURES[build]
+    mismatch = header_mismatch(include_directory(build, directory), signatures)
+    if mismatch:
+        raise OSError(f"the {BUILDS[build]} package's HPIPM is a version this package does not know: {mismatch}")
     blasfeo_name, hpipm_name = _names()
     # BLASFEO is loaded privately (not RTLD_GLOBAL) by its path before libhpipm: its soname then satisfies
     # libhpipm's dependency (the acados libhpipm has no RUNPATH), and each libhpipm binds its own BLASFEO even
@@ -243,7 +249,7 @@ def _load(build: str) -> HpipmLibrary:
     mode = ctypes.RTLD_LOCAL if sys.platform.startswith("linux") else ctypes.RTLD_GLOBAL
     blasfeo = ctypes.CDLL(str(directory / blasfeo_name), mode=mode)
     lib = ctypes.CDLL(str(directory / hpipm_name))
-    for name, (restype, argtypes) in (_SIGNATURES | _BUILD_SIGNATURES[build]).items():
+    for name, (restype, argtypes) in signatures.items():
         function = getattr(lib, name)
         function.restype = restype
         function.argtypes = argtypes
