@@ -178,7 +178,10 @@ def test_version():
     import lsss_opt
 
     result = _run("--version")
-    assert result.returncode == 0 and result.stdout.strip() == f"lsss-opt {lsss_opt.__version__}"
+    lines = result.stdout.strip().splitlines()
+    assert result.returncode == 0 and lines[0] == f"lsss-opt {lsss_opt.__version__}"
+    assert lines[1].startswith("backends: ") and "clarabel" in lines[1]
+    assert lines[2].startswith("hpipm library: ")
 
 
 def test_every_subcommand_takes_quiet():

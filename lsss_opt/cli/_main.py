@@ -31,6 +31,45 @@ __all__ = ["SUBCOMMANDS", "main"]
 SUBCOMMANDS = (table2, design, check, bench, simulate, iterate, identify, campaign, export)
 
 
+def version_text() -> str:
+    """``--version``'s text: the package, the native backends installed here, and the HPIPM build in use.
+
+    The cvxpy-routed backends are not listed: finding them imports cvxpy (seconds), for a line nobody needs.
+    """
+    from ..solvers import SolverNotInstalledError, backend_infos, check_solver, hpipm_library
+
+    installed = []
+    hpipm = hpipm_library() or "none (the default chain starts at clarabel)"
+    for info in backend_infos():
+        if info.name.startswith("cvxpy:"):
+            continue
+        try:
+            check_solver(info.name)
+        except SolverNotInstalledError:
+            continue
+        except InputError as error:  # LSSS_HPIPM_LIBRARY naming a build that cannot load, or no build
+            hpipm = f"none: {error}" if info.name == "hpipm" else hpipm
+            continue
+        installed.append(info.name)
+    return "\n".join(
+        [
+            f"lsss-opt {__version__}",
+            f"backends: {', '.join(installed)} (and cvxpy:<SOLVER> through cvxpy)",
+            f"hpipm library: {hpipm}",
+        ]
+    )
+
+
+class _Version(argparse.Action):
+    # argparse's own version action formats its text when the parser is built; this one looks the backends up
+    # only when --version is asked, so that no other command pays for loading them.
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS, **kwargs: object) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help="print versions and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object) -> NoReturn:
+        parser.exit(0, version_text() + "\n")
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         # One line, like every other input error; argparse's default prints usage too.
@@ -39,7 +78,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="lsss-opt", description="Shaker commands for LSSS testing (Yu et al. 2005).")
-    parser.add_argument("--version", action="version", version=f"lsss-opt {__version__}")
+    parser.add_argument("--version", action=_Version)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for module in SUBCOMMANDS:
         module.add_parser(commands)

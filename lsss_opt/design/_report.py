@@ -12,6 +12,7 @@ import numpy as np
 from .._signals import nest_per_shaker
 from ..errors import InputError
 from ..problem import Problem
+from ..solvers import hpipm_library
 from ._html import beyond_capacity, fidelity_ok
 from ._result import CommandDesign
 
@@ -179,6 +180,8 @@ def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: fl
         "solver_status": design.solver_status,
         "solver_status_mapped": design.solver_result_status.value,
         "solver_chain": list(design.solver_chain),
+        # which HPIPM (the AVX2/FMA acados build or the portable casadi one) where the design tried hpipm
+        "hpipm_library": hpipm_library() if "hpipm" in {design.solver, *(t.solver for t in design.tries)} else None,
         "solver_tries": [entry.to_dict() for entry in design.tries],
         "record_amplitude": design.record_amplitude,
         "memory_estimate_bytes": design.memory_estimate,
