@@ -28,7 +28,7 @@ from lsss_opt.solvers import QuadraticProgram, SolverNotInstalledError, Status, 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
 needs_hpipm = pytest.mark.skipif(
-    "hpipm" not in available_solvers(), reason="hpipm needs casadi's libhpipm: pip install 'lsss-opt[hpipm]'"
+    "hpipm" not in available_solvers(), reason="no HPIPM build loads here: pip install 'lsss-opt[hpipm]'"
 )
 
 
@@ -416,15 +416,16 @@ def test_iteration_limit_is_not_passed_off_as_optimal():
 def test_missing_casadi_names_the_pip_extra(monkeypatch):
     from lsss_opt.solvers import _hpipm_lib
 
-    monkeypatch.setattr(_hpipm_lib, "library_directory", lambda: None)
+    monkeypatch.setattr(_hpipm_lib, "library_directory", lambda build="casadi": None)  # neither build installed
+    monkeypatch.delenv(_hpipm_lib.ENV_VARIABLE, raising=False)
     monkeypatch.setitem(sys.modules, "casadi", None)
-    _hpipm_lib.library.cache_clear()
+    _hpipm_lib._load.cache_clear()
     try:
         with pytest.raises(SolverNotInstalledError, match=r"lsss-opt\[hpipm\]"):
             design_command(_problem("yu2005_elcentro"), solver="hpipm")
         assert "hpipm" not in available_solvers()
     finally:
-        _hpipm_lib.library.cache_clear()
+        _hpipm_lib._load.cache_clear()
 
 
 # ----------------------------------------------------------------- hpipm first in the designer's chain
