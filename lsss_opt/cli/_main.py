@@ -67,7 +67,8 @@ class _Version(argparse.Action):
         super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help="print versions and exit")
 
     def __call__(self, parser: argparse.ArgumentParser, *args: object) -> NoReturn:
-        parser.exit(0, version_text() + "\n")
+        print(version_text())  # on stdout, as argparse's own version action prints (exit's message goes to stderr)
+        parser.exit(0)
 
 
 class _Parser(argparse.ArgumentParser):
