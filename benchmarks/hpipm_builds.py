@@ -42,21 +42,20 @@ TIGHT = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 
 def _installed_bytes(distribution: str) -> tuple[int, int]:
     """(every file the distribution installed, its libhpipm + libblasfeo) [bytes]."""
-    files = metadata.files(distribution) or []
+    # The sizes the RECORD declares, not the files on disk: comma-deps-acados also installs a slim casadi/ into
+    # the directory of the casadi wheel, so with both installed the files on disk are one or the other's.
     total = libraries = 0
-    for file in files:
-        path = Path(file.locate())
-        if path.is_file():
-            size = path.stat().st_size
-            total += size
-            libraries += size if path.name in ("libhpipm.so", "libblasfeo.so") else 0
+    for file in metadata.files(distribution) or []:
+        size = file.size or 0
+        total += size
+        libraries += size if file.name in ("libhpipm.so", "libblasfeo.so") else 0
     return total, libraries
 
 
 def _sizes(wheel_dirs: list[Path]) -> list[str]:
     lines = [
         "",
-        "| build | distribution | wheel [MB] | installed [MB] | libhpipm + libblasfeo [MB] |",
+        "| build | distribution | wheel [MB] | installed [MB] (RECORD) | libhpipm + libblasfeo [MB] |",
         "|---|---|---|---|---|",
     ]
     for build, distribution in (("acados", "comma-deps-acados"), ("casadi", "casadi")):
