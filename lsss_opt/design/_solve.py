@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..solvers import (
+    HPIPM_ENV_VARIABLE,
     PRIMAL_TOLERANCE,
     QuadraticProgram,
     SolverNotInstalledError,
@@ -79,7 +80,11 @@ def installed_chain(chain: list[str] | None = None) -> list[str]:
     for name in DEFAULT_CHAIN if chain is None else chain:
         try:
             check_solver(name)
-        except (SolverNotInstalledError, InputError):
+        except SolverNotInstalledError:
+            continue
+        except InputError as error:
+            if error.field == HPIPM_ENV_VARIABLE:
+                raise  # a build the user forced that cannot load is said, not skipped
             continue
         names.append(name)
     return names

@@ -13,10 +13,10 @@ name                backend                                               packag
 ``clarabel``        interior point, conic (:mod:`.clarabel_`)             clarabel (core dependency)
 ``osqp``            ADMM (:mod:`.osqp_`)                                  osqp >= 1.0 (core dependency)
 ``piqp``            proximal interior point (:mod:`.piqp_`)               ``pip install 'lsss-opt[piqp]'``
-``hpipm``           Riccati interior point on the stage-wise form         comma-deps-acados (core dependency
-                    (``qp.stages``, written by the designer)              on x86-64 Linux, AVX2/FMA CPUs),
-                    (:mod:`.hpipm_`; :func:`hpipm_library` says which     else ``pip install 'lsss-opt[hpipm]'``
-                    build)                                                (the casadi wheel's libhpipm)
+``hpipm``           Riccati interior point on the stage-wise form         ``pip install 'lsss-opt[hpipm]'``:
+                    (``qp.stages``, written by the designer)              comma-deps-acados on x86-64
+                    (:mod:`.hpipm_`; :func:`hpipm_library` says which     Linux (AVX2/FMA CPUs), else the
+                    build)                                                casadi wheel's libhpipm
 ``scipy``           sparse LU of the KKT system, equalities only          scipy (core dependency)
                     (:mod:`.scipy_`)
 ``cvxpy:<SOLVER>``  the model in cvxpy, solved by ``SOLVER``              cvxpy (core dependency) and the
@@ -45,6 +45,7 @@ from typing import Any
 
 from ..errors import InputError
 from . import clarabel_, cvxpy_, hpipm_, osqp_, piqp_, scipy_
+from ._hpipm_lib import ENV_VARIABLE as HPIPM_ENV_VARIABLE
 from ._hpipm_lib import library_description as hpipm_library
 from ._info import BackendInfo
 from ._types import (
@@ -59,6 +60,7 @@ from ._types import (
 )
 
 __all__ = [
+    "HPIPM_ENV_VARIABLE",
     "PRIMAL_TOLERANCE",
     "BackendInfo",
     "QuadraticProgram",

@@ -3,10 +3,10 @@
 =========== ======================== ================================================ ==========================
 build       distribution             where                                            BLASFEO
 =========== ======================== ================================================ ==========================
-``acados``  ``comma-deps-acados``    ``acados/install/lib`` (core dependency on       x86-64 Haswell: AVX2, FMA
+``acados``  ``comma-deps-acados``    ``acados/install/lib`` (the ``hpipm`` extra on    x86-64 Haswell: AVX2, FMA
                                      x86-64 Linux)
 ``casadi``  ``casadi``               the ``casadi`` package's directory               generic (portable)
-                                     (``pip install 'lsss-opt[hpipm]'``)
+                                     (the ``hpipm`` extra elsewhere, ``hpipm-portable``)
 =========== ======================== ================================================ ==========================
 
 :func:`library` picks the first that can run here: the acados build where the

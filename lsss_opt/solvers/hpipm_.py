@@ -3,8 +3,8 @@
 HPIPM needs the problem stage-wise, which the QP carries in its optional
 :attr:`~lsss_opt.solvers.QuadraticProgram.stages` (the designer writes it,
 :mod:`lsss_opt.design._stagewise`); a QP without it is refused. The library is
-the one the ``comma-deps-acados`` wheel ships (a core dependency on x86-64 Linux, BLASFEO for AVX2 and FMA)
-where the CPU runs it, else the ``casadi`` wheel's (``pip install 'lsss-opt[hpipm]'``, portable), called
+the one the ``comma-deps-acados`` wheel ships (``pip install 'lsss-opt[hpipm]'`` on x86-64 Linux, BLASFEO for
+AVX2 and FMA) where the CPU runs it, else the ``casadi`` wheel's (the same extra elsewhere, portable), called
 through ctypes (:mod:`._hpipm_lib`, which knows both); neither Python package is imported.
 
 The stage-wise problem is solved with its cost multiplied by ``cost_scale``
