@@ -117,7 +117,7 @@ def check_capacity(
     command_label: str = "given command",
     scales: Sequence[float] | None = None,
     nrms_threshold: float = 0.15,
-    solver: str = "clarabel",
+    solver: str | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> CapacityReport:
     """Check what the shaker can reproduce of the problem's record.
@@ -141,12 +141,14 @@ def check_capacity(
     nrms_threshold
         Largest acceptable per-floor displacement NRMS [-], > 0.
     solver
-        QP solver for the designs.
+        QP solver for the designs; None (default) for the designer's chain (:data:`lsss_opt.design.DEFAULT_CHAIN`:
+        hpipm where installed, then clarabel, ...).
     progress
         Called with a line of text at each stage.
     """
     samples, scales = _checked_inputs(problem, command, scales, nrms_threshold)
-    check_solver(solver)
+    if solver is not None:
+        check_solver(solver)
     say = progress or (lambda _line: None)
     say("demand of the paper's least-squares and transfer-function commands...")
     methods = paper_method_demands(problem)
@@ -244,7 +246,7 @@ def _design_curve(
     unconstrained_max: float,
     scales: Sequence[float] | None,
     threshold: float,
-    solver: str,
+    solver: str | None,
     say: Callable[[str], None],
 ) -> tuple[tuple[CurvePoint, ...], float | None]:
     margin = problem.design.margin

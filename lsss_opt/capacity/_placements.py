@@ -97,7 +97,7 @@ def compare_placements(
     *,
     scales: Sequence[float] | None = None,
     nrms_threshold: float = 0.15,
-    solver: str = "clarabel",
+    solver: str | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> PlacementComparison:
     """The capacity check (:func:`~lsss_opt.capacity.check_capacity`) of each placement.

@@ -30,7 +30,7 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--command", metavar="command.csv", help="check this command instead of designing one")
     parser.add_argument("--scales", metavar="S1,S2,...", help="record scales for the capacity curve")
     parser.add_argument("--threshold", type=float, default=0.15, help="largest displacement NRMS (default 0.15)")
-    parser.add_argument("--solver", default="clarabel", help="QP solver (default: clarabel)")
+    parser.add_argument("--solver", default=None, help="QP solver (default: the design chain, hpipm first)")
     parser.add_argument("--placements", metavar="3;5;3,5", help="compare shaker placements: floors, ';' between them")
     parser.set_defaults(run=run)
 
