@@ -198,7 +198,8 @@ def check_capacity(
             design.reference_displacement,
             design.reference_acceleration,
         )
-        curve, best = _design_curve(problem, design, unconstrained_max, scales, nrms_threshold, solver, say)
+        free = _free_scale(problem, unconstrained)
+        curve, best = _design_curve(problem, design, unconstrained_max, scales, nrms_threshold, solver, say, free=free)
     limits = _limits(problem)
     stopped_by, summary = summary_lines(
         problem, methods, checked, design, unconstrained_max, best, nrms_threshold, curve
@@ -229,6 +230,52 @@ def _limits(problem: Problem) -> dict[str, float]:
     return {limit_key(name): value for name, value in values.items()}
 
 
+def _free_scale(problem: Problem, unconstrained: CommandDesign) -> tuple[float, CommandDesign] | None:
+    """The largest scale [-] at which the unconstrained optimum, scaled with the record, reaches no design
+    limit (capacity x (1 - margin), on the verification's fine grid) and no plausible plant's first-order
+    peak exceeds a capacity: below it the constrained design is that optimum (the coupled model is linear, every
+    peak and projection scales with the record, the NRMS does not), so the capacity curve needs no design there.
+
+    None where that does not hold: a robust design (its objective is another), a command rate limit (not in
+    the unconstrained optimum's peaks), or no verification of the optimum. 0.1 % below the bound, so that a
+    design the QP's tolerance would put on a limit is designed."""
+    settings = problem.design
+    if settings.uncertainty is not None or settings.command_rate_limit is not None:
+        return None
+    verification = unconstrained.verification
+    if verification is None or not verification.utilization:
+        return None
+    from ..design import plausible_sensitivity
+
+    keep = 1.0 - settings.margin
+    ratios = [keep / value for value in verification.utilization.values() if value > 0]
+    if settings.plausible_margin:
+        projected = plausible_sensitivity(problem, unconstrained).projected.values()
+        if not all(np.isfinite(value) for value in projected):
+            return None
+        ratios += [1.0 / value for value in projected if value > 0]
+    if not ratios:
+        return None
+    return problem.scale * min(ratios) * (1.0 - 1e-3), unconstrained
+
+
+def _free_point(scale: float, reference: float, unconstrained: CommandDesign) -> CurvePoint:
+    """The capacity curve at a scale where no limit is reached: the unconstrained optimum scaled (no binding
+    limit; peaks and utilisations in proportion, the NRMS the optimum's)."""
+    factor = scale / reference
+    verification = unconstrained.verification
+    assert verification is not None
+    return CurvePoint(
+        scale,
+        max(value for key, value in unconstrained.nrms.items() if key.startswith("x")),
+        DesignStatus.VERIFIED.value,
+        (),
+        {key: value * factor for key, value in verification.peaks.items()},
+        dict(verification.peak_times),
+        {key: value * factor for key, value in verification.utilization.items()},
+    )
+
+
 def _given_curve(
     problem: Problem, demand: MethodDemand, nrms_max: float, scales: Sequence[float] | None, threshold: float
 ) -> tuple[tuple[CurvePoint, ...], float | None]:
@@ -248,6 +295,8 @@ def _design_curve(
     threshold: float,
     solver: str | None,
     say: Callable[[str], None],
+    *,
+    free: tuple[float, CommandDesign] | None = None,
 ) -> tuple[tuple[CurvePoint, ...], float | None]:
     margin = problem.design.margin
     cache: dict[float, CurvePoint] = {_rounded(problem.scale): _design_point(_rounded(problem.scale), design, margin)}
@@ -256,6 +305,9 @@ def _design_curve(
 
     def point(scale: float) -> CurvePoint:
         scale = _rounded(scale)
+        if scale not in cache and free is not None and scale <= free[0]:
+            cache[scale] = _free_point(scale, problem.scale, free[1])
+            say(f"  scale {scale:.4g}: below {free[0]:.4g}, no limit reached: the unconstrained optimum scaled")
         if scale not in cache:
             result = design_command(problem.at_scale(scale), solver=solver, warm_start=warm[0])
             warm[0] = result.solution or warm[0]
