@@ -135,7 +135,7 @@ def test_capacity_json_keys(report):
         assert set(data["methods"][name]["utilization"]) == set(data["limits"])
     assert data["max_reproducible_scale"] == report.max_reproducible_scale
     assert data["nrms_threshold"] == 0.15
-    keys = {"scale", "nrms_max", "status", "binding", "peaks", "peak_times_s", "utilization"}
+    keys = {"scale", "nrms_max", "status", "binding", "peaks", "peak_times_s", "utilization", "source"}
     assert all(set(p) == keys for p in data["capacity_curve"])
     assert data["stopped_by"] == "fidelity" and data["given_command"] is False
 

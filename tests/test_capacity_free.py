@@ -35,7 +35,7 @@ def test_points_below_the_free_scale_are_the_designs_there(tmp_path, monkeypatch
         assert point.nrms_max == pytest.approx(nrms, rel=1e-4)
         for key, value in design.utilization.items():
             assert point.utilization[key] == pytest.approx(value, abs=2e-3 * max(1.0, value)), key
-        assert point.binding == ()
+        assert point.binding == () and point.source == "unconstrained optimum scaled"
     # Without the shortcut: every point designed, the same answer and the same designed points.
     monkeypatch.setattr(check_module, "_free_scale", lambda *_: None)
     slow = check_capacity(problem)

@@ -82,6 +82,7 @@ def _scaled_point(scale: float, reference: float, demand: MethodDemand, nrms_max
         {key: value * factor for key, value in verification.peaks.items()},
         dict(verification.peak_times),
         utilization,
+        source="command scaled",
     )
 
 
@@ -273,6 +274,7 @@ def _free_point(scale: float, reference: float, unconstrained: CommandDesign) ->
         {key: value * factor for key, value in verification.peaks.items()},
         dict(verification.peak_times),
         {key: value * factor for key, value in verification.utilization.items()},
+        source="unconstrained optimum scaled",
     )
 
 
@@ -396,6 +398,7 @@ def capacity_json(report: CapacityReport) -> dict[str, Any]:
                 "peaks": nest_per_shaker(p.peaks),
                 "peak_times_s": nest_per_shaker(p.peak_times),
                 "utilization": nest_per_shaker(p.utilization),
+                "source": p.source,
             }
             for p in report.capacity_curve
         ],

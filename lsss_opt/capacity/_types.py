@@ -34,6 +34,9 @@ class CurvePoint:
     peaks, peak_times, utilization : dict
         Of the command at this scale, keys ``stroke_m``, ``force_n``,
         ``flow_m3_s``: [m], [N], [m^3/s]; [s]; [-]. Empty without a command.
+    source : str
+        ``design`` (a design at this scale), ``unconstrained optimum scaled`` (below the scale where it reaches
+        no limit, where the design is that optimum) or ``command scaled`` (a given command).
     """
 
     scale: float
@@ -43,6 +46,7 @@ class CurvePoint:
     peaks: dict[str, float] = field(default_factory=dict)
     peak_times: dict[str, float] = field(default_factory=dict)
     utilization: dict[str, float] = field(default_factory=dict)
+    source: str = "design"
 
     def reproducible(self, threshold: float) -> bool:
         """Verified and within the fidelity threshold."""
