@@ -152,10 +152,23 @@ def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     import dask
     from dask.distributed import Client, LocalCluster
 
+    from ._warm import SPAWN_ENV, THREAD_PINS, WORKER_CONFIG, WarmUp
+
     if scheduler is not None:
-        return _client(scheduler if "://" in scheduler else f"tcp://{scheduler}"), None
+        client = _client(scheduler if "://" in scheduler else f"tcp://{scheduler}")
+        client.register_plugin(WarmUp())  # on the workers there now and on those that join later
+        return client, None
     n_workers = workers or os.cpu_count() or 1
-    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+    # The pins set before each worker process starts, so that numpy's OpenBLAS reads them when it
+    # loads (Dask pins OpenMP, MKL and OpenBLAS by default, but not Rayon; a value in this process's
+    # environment is kept, Dask's rule), and set again in the worker once it runs (``env``).
+    spawn = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **SPAWN_ENV}
+    settings = {
+        "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+        "distributed.nanny.pre-spawn-environ": spawn,
+        **WORKER_CONFIG,
+    }
+    with dask.config.set(settings):
         cluster = LocalCluster(
             n_workers=n_workers,
             threads_per_worker=1,
@@ -164,8 +177,11 @@ def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
             scheduler_port=0,
             dashboard_address="127.0.0.1:0",  # no fixed port to collide with another cluster
             silence_logs=logging.ERROR,
+            env=THREAD_PINS,
         )
-    return Client(cluster, set_as_default=False), cluster
+    client = Client(cluster, set_as_default=False)
+    client.register_plugin(WarmUp())
+    return client, cluster
 
 
 def _check_run(
