@@ -21,7 +21,10 @@ def _worker_state() -> dict:
     return {
         "env": {name: os.environ.get(name) for name in names},
         "profile": dask.config.get("distributed.worker.profile.enabled"),
-        "warm": all(f"lsss_opt.{name}" in sys.modules for name in ("capacity", "design", "least_squares")),
+        "warm": all(
+            f"lsss_opt.{name}" in sys.modules
+            for name in ("capacity._check", "design.designer", "design.verify", "least_squares")
+        ),
     }
 
 

@@ -49,4 +49,13 @@ class WarmUp(WorkerPlugin):
         for key, value in THREAD_PINS.items():
             os.environ.setdefault(key, value)  # read by each library when it first loads
         # What the first check loads lazily (0.4 s of a 2-s case here), for the worker's cases to come.
-        from .. import capacity, csi, design, least_squares, lifted, metrics  # noqa: F401
+        # The packages import their names on first use: the names a check calls are asked for, so that their
+        # modules load here. A worker of a user's scheduler that cannot import lsss_opt is left alone: its
+        # cases fail one by one with the reason in their rows, as they did before this plugin.
+        try:
+            from .. import capacity, design, least_squares
+
+            _ = (capacity.check_capacity, capacity.paper_method_demands, design.design_command, design.verify_command)
+            _ = least_squares.solve_sparse
+        except ImportError:
+            return
