@@ -3,6 +3,7 @@ to what scale, and which limit stops it?"""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -67,10 +68,12 @@ def _design_point(scale: float, design: CommandDesign, margin: float) -> CurvePo
     )
 
 
-def _scaled_point(scale: float, reference: float, demand: MethodDemand, nrms_max: float, margin: float) -> CurvePoint:
-    # The coupled model is linear: the command scaled with the record scales every peak.
+def _scaled_point(
+    scale: float, reference: float, verification: Verification, nrms_max: float, margin: float
+) -> CurvePoint:
+    """A command's point at another scale: the coupled model is linear, so the command scaled with the record
+    scales every peak; the NRMS is unchanged."""
     factor = scale / reference
-    verification = demand.verification
     utilization = {key: value * factor for key, value in verification.utilization.items()}
     # Held to the design limit, capacity x (1 - margin), as the constrained design's curve is.
     fits = all(value <= (1 - margin) * (1 + 1e-6) for value in utilization.values())
@@ -260,22 +263,13 @@ def _free_scale(problem: Problem, unconstrained: CommandDesign) -> tuple[float, 
     return problem.scale * min(ratios) * (1.0 - 1e-3), unconstrained
 
 
-def _free_point(scale: float, reference: float, unconstrained: CommandDesign) -> CurvePoint:
-    """The capacity curve at a scale where no limit is reached: the unconstrained optimum scaled (no binding
-    limit; peaks and utilisations in proportion, the NRMS the optimum's)."""
-    factor = scale / reference
-    verification = unconstrained.verification
-    assert verification is not None
-    return CurvePoint(
-        scale,
-        max(value for key, value in unconstrained.nrms.items() if key.startswith("x")),
-        DesignStatus.VERIFIED.value,
-        (),
-        {key: value * factor for key, value in verification.peaks.items()},
-        dict(verification.peak_times),
-        {key: value * factor for key, value in verification.utilization.items()},
-        source="unconstrained optimum scaled",
-    )
+def _free_point(
+    scale: float, reference: float, unconstrained: CommandDesign, nrms_max: float, margin: float
+) -> CurvePoint:
+    """The capacity curve at a scale where no limit is reached: the unconstrained optimum scaled, on no limit."""
+    assert unconstrained.verification is not None
+    point = _scaled_point(scale, reference, unconstrained.verification, nrms_max, margin)
+    return dataclasses.replace(point, binding=(), source="unconstrained optimum scaled")
 
 
 def _given_curve(
@@ -285,7 +279,7 @@ def _given_curve(
     grid = set(scales) if scales is not None else {_rounded(s) for s in np.linspace(0.2 * fits, 2 * fits, 10)}
     grid |= {_rounded(problem.scale), _rounded(fits)}
     margin = problem.design.margin
-    curve = tuple(_scaled_point(s, problem.scale, demand, nrms_max, margin) for s in sorted(grid))
+    curve = tuple(_scaled_point(s, problem.scale, demand.verification, nrms_max, margin) for s in sorted(grid))
     return curve, (fits if nrms_max <= threshold else None)
 
 
@@ -308,7 +302,7 @@ def _design_curve(
     def point(scale: float) -> CurvePoint:
         scale = _rounded(scale)
         if scale not in cache and free is not None and scale <= free[0]:
-            cache[scale] = _free_point(scale, problem.scale, free[1])
+            cache[scale] = _free_point(scale, problem.scale, free[1], unconstrained_max, margin)
             say(f"  scale {scale:.4g}: below {free[0]:.4g}, no limit reached: the unconstrained optimum scaled")
         if scale not in cache:
             result = design_command(problem.at_scale(scale), solver=solver, warm_start=warm[0])
