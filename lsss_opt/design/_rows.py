@@ -246,17 +246,31 @@ def equality_rows(
     n_rows += nz + nu
     # Each dynamics row in units of its own state's scale: unit coefficient on z(k+1).
     inverse_state = 1.0 / state_scale
-    for previous_columns, previous, current_columns, current in lifting.dynamics():
-        rows = n_rows + np.arange(nz)
+    for segments, previous_columns, previous, current in lifting.dynamics_groups():
+        # Segment by segment, the previous block's entries then the current block's, as one loop over
+        # segments would add them (the same matrix, bit for bit), in one broadcast a segment length.
+        count = segments.size
+        rows = (n_rows + nz * segments)[:, None, None] + np.arange(nz)[None, :, None]
+        current_columns = lifting.block_start[segments + 1][:, None] + np.arange(nz + nu)[None, :]
+        previous_values = (previous * inverse_state[:, None])[None] * scale[previous_columns][:, None, :]
+        current_values = (current * inverse_state[:, None])[None] * scale[current_columns][:, None, :]
+        shape_previous, shape_current = previous_values.shape, current_values.shape
         equalities.add(
-            rows[:, None],
-            previous_columns[None, :],
-            previous * inverse_state[:, None] * scale[previous_columns][None, :],
+            np.hstack(
+                [
+                    np.broadcast_to(rows, shape_previous).reshape(count, -1),
+                    np.broadcast_to(rows, shape_current).reshape(count, -1),
+                ]
+            ).ravel(),
+            np.hstack(
+                [
+                    np.broadcast_to(previous_columns[:, None, :], shape_previous).reshape(count, -1),
+                    np.broadcast_to(current_columns[:, None, :], shape_current).reshape(count, -1),
+                ]
+            ).ravel(),
+            np.hstack([previous_values.reshape(count, -1), current_values.reshape(count, -1)]).ravel(),
         )
-        equalities.add(
-            rows[:, None], current_columns[None, :], current * inverse_state[:, None] * scale[current_columns][None, :]
-        )
-        n_rows += nz
+    n_rows += nz * lifting.n_segments
     defining = np.concatenate([np.arange(nz), np.arange(nz + nu, n_rows)])
     if end_at_rest:
         rows, columns, values = terminal_rows(model, state_scale)
