@@ -30,6 +30,7 @@ __all__ = [
     "hold_matrices",
     "newmark_explicit",
     "play_foh",
+    "play_foh_between",
     "simulate",
     "structural_state_space",
 ]
@@ -357,6 +358,93 @@ def play_foh(
     system = DiscreteSystem(exponential[:nx, :nx], exponential[:nx, nx : nx + nu] - end, end, float(time_step), "foh")
     states = simulate(system, u)
     return states @ np.asarray(c, dtype=float).T + u @ np.asarray(d, dtype=float).reshape(-1, u.shape[1]).T
+
+
+def play_foh_between(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    c: NDArray[np.float64],
+    d: NDArray[np.float64],
+    inputs: ArrayLike,
+    time_step: float,
+    *,
+    fine_factor: int,
+) -> NDArray[np.float64]:
+    """:func:`play_foh` of the samples linearly interpolated onto ``fine_factor`` points a step, without
+    running the recursion on the fine grid: the same outputs to rounding, at the fine grid's
+    :math:`t_k + j h`, :math:`h` = ``time_step`` / ``fine_factor``.
+
+    One exponential (lsim's augmented matrix, as :func:`play_foh`, at the fine step :math:`h`) gives
+    :math:`A_h, B_{0,h}, B_{1,h}`. Within step k the input is
+    :math:`u_k + (j / F)(u_{k+1} - u_k)`, so the fine recursion's states are
+    :math:`z(t_k + j h) = A_h^j z_k + P_j u_k + Q_j u_{k+1}` with
+
+    .. math::
+
+        P_{j+1} = A_h P_j + (1 - j/F) B_{0,h} + (1 - (j+1)/F) B_{1,h}, \\qquad
+        Q_{j+1} = A_h Q_j + (j/F) B_{0,h} + ((j+1)/F) B_{1,h},
+
+    the recursion runs on the samples (:math:`z_{k+1} = A_h^F z_k + P_F u_k + Q_F u_{k+1}`), and every
+    fine output is one product of the sampled states with :math:`[C A_h^j]_j`: the cost of the
+    recursion drops by F and the outputs cost :math:`n_y n_z` a fine point (the verification's
+    independent playback at the samples' price; ``tests/test_discretize.py`` against :func:`play_foh`).
+
+    Parameters
+    ----------
+    a, b, c, d
+        Continuous state-space matrices, (nx, nx), (nx, nu), (ny, nx), (ny, nu).
+    inputs
+        Input samples, (n,) or (n, nu), a step ``time_step`` [s] apart.
+    time_step
+        The samples' spacing [s].
+    fine_factor
+        Fine points a step F (>= 1).
+
+    Returns
+    -------
+    ndarray
+        Outputs ((n - 1) F + 1, ny) on the fine grid.
+    """
+    _check_time_step(time_step)
+    if isinstance(fine_factor, bool) or not isinstance(fine_factor, (int, np.integer)) or fine_factor < 1:
+        raise InputError("fine_factor", f"got {fine_factor!r}; expected a whole number >= 1")
+    factor = int(fine_factor)
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    nx = a.shape[0]
+    u = np.asarray(inputs, dtype=float)
+    u = u.reshape(u.shape[0], -1)
+    nu = u.shape[1]
+    b = np.asarray(b, dtype=float).reshape(nx, nu)
+    c = np.asarray(c, dtype=float).reshape(-1, nx)
+    d = np.asarray(d, dtype=float).reshape(c.shape[0], nu)
+    fine_step = time_step / factor
+    augmented = np.zeros((nx + 2 * nu, nx + 2 * nu))
+    augmented[:nx, :nx] = a * fine_step
+    augmented[:nx, nx : nx + nu] = b * fine_step
+    augmented[nx : nx + nu, nx + nu :] = np.eye(nu)
+    exponential = expm(augmented)
+    a_fine = exponential[:nx, :nx]
+    b1 = exponential[:nx, nx + nu :]
+    b0 = exponential[:nx, nx : nx + nu] - b1
+    power, start, end = np.eye(nx), np.zeros((nx, nu)), np.zeros((nx, nu))
+    state_maps, start_maps, end_maps = [], [], []  # C A^j, C P_j + D (1 - j/F), C Q_j + D j/F, j = 0..F-1
+    for j in range(factor):
+        weight = j / factor
+        state_maps.append(c @ power)
+        start_maps.append(c @ start + d * (1.0 - weight))
+        end_maps.append(c @ end + d * weight)
+        following = (j + 1) / factor
+        start = a_fine @ start + b0 * (1.0 - weight) + b1 * (1.0 - following)
+        end = a_fine @ end + b0 * weight + b1 * following
+        power = a_fine @ power
+    states = simulate(DiscreteSystem(power, start, end, float(time_step), "foh"), u)
+    ny, n = c.shape[0], u.shape[0]
+    outputs = np.empty(((n - 1) * factor + 1, ny))
+    # Column j ny + i of each product is output i at t_k + j h: rows k, then j, then i, in time order.
+    inner = states[:-1] @ np.vstack(state_maps).T + u[:-1] @ np.vstack(start_maps).T + u[1:] @ np.vstack(end_maps).T
+    outputs[:-1] = inner.reshape((n - 1) * factor, ny)
+    outputs[-1] = c @ states[-1] + d @ u[-1]
+    return outputs
 
 
 def _check_time_step(time_step: float) -> None:

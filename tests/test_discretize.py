@@ -198,3 +198,27 @@ def test_play_foh_on_the_coupled_model_matches_lsim_on_the_balanced_model():
     played = play_foh(model.a, model.b, model.c, model.d, command, time_step)
     error = np.max(np.abs(played - expected), axis=0) / np.max(np.abs(expected), axis=0)
     assert np.max(error) <= 1e-10, dict(zip(model.output_names, error, strict=True))
+
+
+@pytest.mark.parametrize(
+    ("n_states", "n_inputs", "fine_factor", "seed"), [(3, 1, 4, 0), (14, 1, 8, 1), (26, 2, 5, 2), (9, 3, 1, 3)]
+)
+def test_play_foh_between_is_lsim_on_the_interpolated_fine_grid(n_states, n_inputs, fine_factor, seed):
+    """The fine grid's outputs from the sampled states (the verification's playback) against scipy's
+    lsim of the samples linearly interpolated onto the fine grid, random stable systems with feedthrough."""
+    from lsss_opt.discretize import play_foh_between
+
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(n_states, n_states))
+    a -= (np.max(np.linalg.eigvals(a).real) + rng.uniform(0.05, 1.0)) * np.eye(n_states)
+    b = rng.normal(size=(n_states, n_inputs))
+    c = rng.normal(size=(4, n_states))
+    d = rng.normal(size=(4, n_inputs))
+    time_step = rng.uniform(0.002, 0.02)
+    inputs = np.cumsum(rng.normal(size=(701, n_inputs)), axis=0)
+    fine_time = np.arange(700 * fine_factor + 1) * (time_step / fine_factor)
+    fine_inputs = np.column_stack([np.interp(fine_time, np.arange(701) * time_step, col) for col in inputs.T])
+    _, expected, _ = signal.lsim((a, b, c, d), fine_inputs[:, 0] if n_inputs == 1 else fine_inputs, fine_time)
+    played = play_foh_between(a, b, c, d, inputs, time_step, fine_factor=fine_factor)
+    assert played.shape == (fine_time.size, 4)
+    assert np.max(np.abs(played - expected)) <= 1e-10 * np.max(np.abs(expected))

@@ -5,7 +5,7 @@ by amounts a test engineer can name: an unmodelled servovalve delay, a moving ma
 couple of per cent, the oil's bulk modulus (entrained air), the stories' stiffness, the valve's
 flow gain, the damping. The command is replayed on the model with one of them changed at a
 time, to each end of its plausible range (:data:`PLAUSIBLE_CHANGES`), through the continuous
-coupled model as the verification plays it (:func:`~.verify.fine_grid`, :func:`lsss_opt.discretize.play_foh`;
+coupled model as the verification plays it (:func:`~.verify.held_samples`, :func:`lsss_opt.discretize.play_foh_between`;
 a delay by its Padé model), the model itself and every changed plant.
 Per limited quantity (stroke, force, flow), with :math:`y_0(t)` its trace on the model
 and :math:`\\Delta y_{p,e}(t)` the change with parameter p at end e, the first-order worst case over
@@ -45,7 +45,7 @@ from ..limits import limit_row, oversample
 from ..problem import perturbed_building, perturbed_shaker
 from ._claims import sensitivity_claim
 from ._sensitivity_result import PlantChange, Sensitivity
-from .verify import fine_grid, limit_key
+from .verify import held_samples, limit_key
 
 if TYPE_CHECKING:
     from ..problem import Problem
@@ -104,10 +104,11 @@ def replay_traces(
 ) -> tuple[np.ndarray, list[str]]:
     """Every limited quantity over its capacity [-] when ``command`` [m] is played on each plant
     (building, shakers), through its continuous coupled model on the verification's grid, every
-    plant by :func:`lsss_opt.discretize.play_foh`, lsim's exact first-order hold: (grid points, plants, limits), signed,
-    NaN for a plant whose control loop is unstable; and the limits' keys (as ``utilization``)."""
+    plant by :func:`lsss_opt.discretize.play_foh_between`, lsim's exact first-order hold: (grid points,
+    plants, limits), signed, NaN for a plant whose control loop is unstable; and the limits' keys (as
+    ``utilization``)."""
     from ..csi import coupled_model
-    from ..discretize import play_foh
+    from ..discretize import play_foh_between
 
     count = problem.n_shakers
     capacity = limit_capacities(problem.shakers, problem.limits, problem.building.n_floors)
@@ -125,21 +126,16 @@ def replay_traces(
         stable = float(np.max(np.linalg.eigvals(model.a).real)) < 0
         models.append(model if stable else None)
     samples = np.asarray(command, dtype=float)
-    fine_time, fine_command = fine_grid(
-        samples,
-        settings.time_step,
-        fine_factor=settings.fine_factor * oversample(problem.limits),  # the verification's grid
-        post_roll=settings.post_roll,
-    )
-    traces = np.full((fine_time.size, len(models), len(names)), np.nan)
-    fine_step = settings.time_step / (settings.fine_factor * oversample(problem.limits))
+    fine_factor = settings.fine_factor * oversample(problem.limits)  # the verification's grid
+    held = held_samples(samples, settings.time_step, post_roll=settings.post_roll)
+    traces = np.full(((held.shape[0] - 1) * fine_factor + 1, len(models), len(names)), np.nan)
     for index, model in enumerate(models):
         if model is None:
             continue
         rows = [_row(model, name, problem) for name in names]
         c = np.array([row[0] for row in rows])
         d = np.array([row[1] for row in rows]).reshape(len(names), -1)
-        outputs = play_foh(model.a, model.b, c, d, fine_command, fine_step)
+        outputs = play_foh_between(model.a, model.b, c, d, held, settings.time_step, fine_factor=fine_factor)
         traces[:, index, :] = outputs / capacities[None, :]
     return traces, [limit_key(name) for name in names]
 

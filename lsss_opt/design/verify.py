@@ -3,8 +3,9 @@
 The command samples are played the way the controller plays them, linearly
 interpolated, through the continuous coupled shaker-building model
 (:func:`lsss_opt.csi.coupled_model`), integrated exactly for that input
-(:func:`lsss_opt.discretize.play_foh`: scipy.signal.lsim's first-order hold, its own matrix
-exponential, the recursion in blocks; equal to lsim to rounding)
+(:func:`lsss_opt.discretize.play_foh_between`: scipy.signal.lsim's first-order hold, its own matrix
+exponential at the fine step, the recursion on the samples and the fine points from the sampled
+states; equal to lsim to rounding)
 on a grid ``fine_factor`` times finer than the design step and continued for a
 post-roll after the command ends (holding it at its last value). Peaks of
 stroke, force and flow, and of the building-side limits a problem sets (each
@@ -24,12 +25,12 @@ from numpy.typing import ArrayLike, NDArray
 from .._signals import shaker_suffix
 from ..building import Building
 from ..csi import coupled_model
-from ..discretize import play_foh
+from ..discretize import play_foh_between
 from ..errors import InputError
 from ..limits import LIMIT_KEYS, SHAKER_KINDS, LimitSettings, building_traces, capacities, limit_key, oversample
 from ..shaker import Shaker
 
-__all__ = ["LIMIT_KEYS", "Verification", "fine_grid", "limit_key", "verify_command"]
+__all__ = ["LIMIT_KEYS", "Verification", "fine_grid", "held_samples", "limit_key", "verify_command"]
 
 
 #: Relative tolerance of the peak-within-limit check.
@@ -147,10 +148,11 @@ def verify_command(
     model = coupled_model(building, shakers, shaker_floor=shaker_floor, pade_order=pade_order)
     fine_factor *= oversample(limits)  # a floor acceleration limit is checked on a finer grid
     n_samples = samples.shape[0]
-    fine_time, fine_command = fine_grid(samples, time_step, fine_factor=fine_factor, post_roll=post_roll)
     fine_step = time_step / fine_factor
+    held = held_samples(samples, time_step, post_roll=post_roll)
+    fine_time = np.arange((held.shape[0] - 1) * fine_factor + 1) * fine_step
     sample_time = np.arange(n_samples) * time_step
-    outputs = play_foh(model.a, model.b, model.c, model.d, fine_command, fine_step)
+    outputs = play_foh_between(model.a, model.b, model.c, model.d, held, time_step, fine_factor=fine_factor)
     tags = [shaker_suffix(index, count) for index in range(count)]
     n = building.n_floors
     capacity = capacities(shakers, limits, n)
@@ -217,6 +219,13 @@ def fine_grid(
     if samples.ndim == 1:
         return fine_time, np.interp(fine_time, sample_time, samples)  # holds the last value after the end
     return fine_time, np.column_stack([np.interp(fine_time, sample_time, column) for column in samples.T])
+
+
+def held_samples(samples: NDArray[np.float64], time_step: float, *, post_roll: float) -> NDArray[np.float64]:
+    """The samples [m] followed by their last value held over the post-roll (``post_roll`` [s] rounded up to
+    whole design steps ``time_step`` [s]): linear between these samples is :func:`fine_grid`'s command."""
+    post_steps = int(np.ceil(post_roll / time_step))
+    return np.concatenate([samples, np.repeat(samples[-1:], post_steps, axis=0)], axis=0)
 
 
 def _fine_offsets(
