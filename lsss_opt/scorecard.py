@@ -17,11 +17,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError
+
+if TYPE_CHECKING:
+    from .problem import Problem
 
 __all__ = [
     "DEFAULT_PERIODS",
@@ -29,6 +33,7 @@ __all__ = [
     "Scorecard",
     "pseudo_acceleration_spectrum",
     "score_floors",
+    "score_problem",
 ]
 
 #: Oscillator periods of the spectra [s]: 0.05-10 s, 60 log-spaced.
@@ -67,6 +72,23 @@ def _oscillator_steps(
         b0[index] = from_value - from_slope / time_step
         b1[index] = from_slope / time_step
     return a_matrices, b0, b1
+
+
+def _free_response(
+    step: NDArray[np.float64], start: NDArray[np.float64], steps: NDArray[np.int_]
+) -> NDArray[np.float64]:
+    """First component of ``step**k @ start`` for every k in ``steps``, in closed form from the
+    eigenvalues of the 2 x 2 ``step`` (real arithmetic for a complex pair: ``|l|^k`` and ``cos``/``sin``
+    of ``k arg l``, much faster than complex powers)."""
+    eigenvalues, vectors = np.linalg.eig(step)
+    weights = np.linalg.solve(vectors, start.astype(complex))
+    coefficients = vectors[0] * weights
+    if abs(eigenvalues[0].imag) > 0:  # a conjugate pair: twice the real part of one term
+        radius, angle = np.abs(eigenvalues[0]), np.angle(eigenvalues[0])
+        c = 2.0 * coefficients[0]
+        decay = np.exp(steps * np.log(radius))
+        return decay * (c.real * np.cos(steps * angle) - c.imag * np.sin(steps * angle))
+    return np.real(coefficients[None, :] * eigenvalues[None, :] ** steps[:, None]).sum(axis=1)
 
 
 def pseudo_acceleration_spectrum(
@@ -113,7 +135,7 @@ def pseudo_acceleration_spectrum(
         raise InputError("periods", "expected positive finite oscillator periods [s]")
     if not (np.isfinite(damping) and 0 <= damping < 1):
         raise InputError("damping", f"got {damping!r}; expected a damping ratio in [0, 1)")
-    from scipy.signal import lfilter, ss2tf
+    from scipy.signal import lfilter
 
     a_matrices, b0, b1 = _oscillator_steps(chosen, damping, time_step)
     steps = np.arange(values.shape[0])
@@ -123,13 +145,14 @@ def pseudo_acceleration_spectrum(
         # s_{k+1} = A s_k + B0 a_k + B1 a_{k+1} with r_k = s_k - B1 a_k becomes a standard
         # r_{k+1} = A r_k + (A B1 + B0) a_k, u_k = r_k[0] + B1[0] a_k: a recursive filter
         # from rest plus the free response of r_0 = -B1 a_0 (the oscillator itself starts at rest).
-        numerator, denominator = ss2tf(a_step, (a_step @ second + first)[:, None], np.array([[1.0, 0.0]]),
-                                       np.array([[second[0]]]))  # fmt: skip
-        forced = lfilter(numerator[0], denominator, values, axis=0)
-        eigenvalues, vectors = np.linalg.eig(a_step)
-        weights = np.linalg.solve(vectors, -second.astype(complex))  # r_0 / a_0 in the eigenbasis
-        free = np.real((vectors[0] * weights)[None, :] * eigenvalues[None, :] ** steps[:, None]).sum(axis=1)
-        displacement = forced + free[:, None] * values[0][None, :]
+        # Its transfer function in closed form (2 x 2): d + c adj(zI - A) b / det(zI - A), c = (1, 0).
+        gain = a_step @ second + first
+        denominator = np.array([1.0, -np.trace(a_step), np.linalg.det(a_step)])
+        numerator = second[0] * denominator + np.array([0.0, gain[0], a_step[0, 1] * gain[1] - a_step[1, 1] * gain[0]])
+        forced = lfilter(numerator, denominator, values, axis=0)
+        displacement = forced
+        if np.any(values[0] != 0.0):
+            displacement = forced + _free_response(a_step, -second, steps)[:, None] * values[0][None, :]
         peak[index] = np.max(np.abs(displacement), axis=0)
     spectrum = (2.0 * np.pi / chosen)[:, None] ** 2 * peak
     return spectrum[:, 0] if single else spectrum
@@ -143,6 +166,9 @@ class FloorScore:
     ----------
     floor : int
         Floor number, 1 at the first floor above the base [-].
+    nrms_displacement, nrms_acceleration : float
+        Normalised RMS error (Eq. 28) of the floor displacement relative to the base and of the
+        absolute floor acceleration [-].
     spectrum_target, spectrum_reproduced : ndarray
         5 %-damped pseudo-acceleration spectra of the absolute floor acceleration (P,) [m/s^2].
     outside_band : dict
@@ -150,9 +176,9 @@ class FloorScore:
         is outside 1 +/- band [-] (``{0.1: 0.05, 0.2: 0.0}``).
     peak_acceleration_ratio : float
         max |a_reproduced| / max |a_target| of the absolute floor acceleration [-].
-    peak_drift_target, peak_drift_reproduced : float
-        Largest |x_i - x_{i-1}| of the story below the floor [m].
-    residual_drift_target, residual_drift_reproduced : float
+    peak_drift_target, peak_drift_reproduced : float or None
+        Largest |x_i - x_{i-1}| of the story below the floor [m]; None where the floor below is not scored.
+    residual_drift_target, residual_drift_reproduced : float or None
         That story's drift at the end of the record [m].
     story_height : float or None
         Height of the story below the floor [m], when known; then the ``*_ratio`` properties apply.
@@ -163,21 +189,47 @@ class FloorScore:
     spectrum_reproduced: NDArray[np.float64]
     outside_band: dict[float, float]
     peak_acceleration_ratio: float
-    peak_drift_target: float
-    peak_drift_reproduced: float
-    residual_drift_target: float
-    residual_drift_reproduced: float
+    peak_drift_target: float | None
+    peak_drift_reproduced: float | None
+    residual_drift_target: float | None
+    residual_drift_reproduced: float | None
     story_height: float | None = None
+    nrms_displacement: float = float("nan")
+    nrms_acceleration: float = float("nan")
+
+    def _ratio(self, drift: float | None) -> float | None:
+        return None if self.story_height is None or drift is None else drift / self.story_height
 
     @property
     def peak_drift_ratio_target(self) -> float | None:
         """Peak story drift over story height of the target [-]."""
-        return None if self.story_height is None else self.peak_drift_target / self.story_height
+        return self._ratio(self.peak_drift_target)
 
     @property
     def peak_drift_ratio_reproduced(self) -> float | None:
         """Peak story drift over story height of the reproduced motion [-]."""
-        return None if self.story_height is None else self.peak_drift_reproduced / self.story_height
+        return self._ratio(self.peak_drift_reproduced)
+
+    @property
+    def residual_drift_ratio_target(self) -> float | None:
+        """Residual story drift over story height of the target [-]."""
+        return self._ratio(self.residual_drift_target)
+
+    @property
+    def residual_drift_ratio_reproduced(self) -> float | None:
+        """Residual story drift over story height of the reproduced motion [-]."""
+        return self._ratio(self.residual_drift_reproduced)
+
+    @property
+    def peak_drift_reproduced_over_target(self) -> float | None:
+        """Peak story drift reproduced / target [-]."""
+        if self.peak_drift_target is None or self.peak_drift_reproduced is None or self.peak_drift_target == 0:
+            return None
+        return self.peak_drift_reproduced / self.peak_drift_target
+
+
+def _number(value: float | None) -> float | None:
+    return None if value is None or not np.isfinite(value) else float(value)
 
 
 @dataclass(frozen=True)
@@ -198,36 +250,64 @@ class Scorecard:
     band: tuple[float, float]
     floors: tuple[FloorScore, ...]
 
+    @property
+    def drift_unit(self) -> str:
+        """``"ratio"`` where every scored story has its height, else ``"m"``."""
+        return "ratio" if self.floors and all(f.story_height is not None for f in self.floors) else "m"
+
+    def summary(self) -> dict[str, float | None]:
+        """The worst floor of each score, plain JSON types: the largest shares outside +/-10 % and
+        +/-20 % [-], the smallest and largest peak floor acceleration ratio [-], the largest peak
+        drift reproduced / target [-], the largest displacement and absolute acceleration NRMS [-]."""
+        shares = {band: [f.outside_band[band] for f in self.floors] for band in BANDS}
+        ratios = [f.peak_acceleration_ratio for f in self.floors]
+        drifts = [v for f in self.floors if (v := f.peak_drift_reproduced_over_target) is not None]
+        return {
+            **{f"outside_{round(100 * band)}pct_max": _number(max(values)) for band, values in shares.items()},
+            "peak_acceleration_ratio_min": _number(min(ratios)),
+            "peak_acceleration_ratio_max": _number(max(ratios)),
+            "peak_drift_over_target_max": _number(max(drifts)) if drifts else None,
+            "nrms_displacement_max": _number(max(f.nrms_displacement for f in self.floors)),
+            "nrms_absolute_acceleration_max": _number(max(f.nrms_acceleration for f in self.floors)),
+        }
+
     def to_dict(self) -> dict[str, object]:
-        """Plain JSON types; spectra in m/s^2, drifts in m."""
+        """Plain JSON types; spectra in m/s^2, drifts in m (and as ratios where story heights are known)."""
         return {
             "periods_s": [float(p) for p in self.periods],
             "modal_band_s": [float(b) for b in self.band],
             "spectrum_damping": SPECTRUM_DAMPING,
-            "floors": [
-                {
-                    "floor": score.floor,
-                    "spectrum_target_m_s2": [float(v) for v in score.spectrum_target],
-                    "spectrum_reproduced_m_s2": [float(v) for v in score.spectrum_reproduced],
-                    "outside_band": {f"{band:g}": share for band, share in score.outside_band.items()},
-                    "peak_acceleration_ratio": score.peak_acceleration_ratio,
-                    "peak_drift_target_m": score.peak_drift_target,
-                    "peak_drift_reproduced_m": score.peak_drift_reproduced,
-                    "residual_drift_target_m": score.residual_drift_target,
-                    "residual_drift_reproduced_m": score.residual_drift_reproduced,
-                    **(
-                        {
-                            "story_height_m": score.story_height,
-                            "peak_drift_ratio_target": score.peak_drift_ratio_target,
-                            "peak_drift_ratio_reproduced": score.peak_drift_ratio_reproduced,
-                        }
-                        if score.story_height is not None
-                        else {}
-                    ),
-                }
-                for score in self.floors
-            ],
+            "spectrum_of": "absolute floor acceleration (target: the base-excited relative acceleration plus the"
+            " record's; reproduced: under the shaker, the base at rest)",
+            "drift_unit": self.drift_unit,
+            "summary": self.summary(),
+            "floors": [_floor_dict(score) for score in self.floors],
         }
+
+
+def _floor_dict(score: FloorScore) -> dict[str, object]:
+    entry: dict[str, object] = {
+        "floor": score.floor,
+        "nrms_displacement": _number(score.nrms_displacement),
+        "nrms_absolute_acceleration": _number(score.nrms_acceleration),
+        "spectrum_target_m_s2": [float(v) for v in score.spectrum_target],
+        "spectrum_reproduced_m_s2": [float(v) for v in score.spectrum_reproduced],
+        "outside_band": {f"{band:g}": share for band, share in score.outside_band.items()},
+        "peak_acceleration_ratio": score.peak_acceleration_ratio,
+        "peak_drift_target_m": _number(score.peak_drift_target),
+        "peak_drift_reproduced_m": _number(score.peak_drift_reproduced),
+        "residual_drift_target_m": _number(score.residual_drift_target),
+        "residual_drift_reproduced_m": _number(score.residual_drift_reproduced),
+    }
+    if score.story_height is not None:
+        entry.update(
+            story_height_m=score.story_height,
+            peak_drift_ratio_target=score.peak_drift_ratio_target,
+            peak_drift_ratio_reproduced=score.peak_drift_ratio_reproduced,
+            residual_drift_ratio_target=score.residual_drift_ratio_target,
+            residual_drift_ratio_reproduced=score.residual_drift_ratio_reproduced,
+        )
+    return entry
 
 
 def _history(values: ArrayLike, field: str, shape: tuple[int, ...] | None) -> NDArray[np.float64]:
@@ -240,6 +320,35 @@ def _history(values: ArrayLike, field: str, shape: tuple[int, ...] | None) -> ND
     return array
 
 
+def _nrms(target: NDArray[np.float64], reproduced: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Eq. 28 a column; NaN for an identically zero target."""
+    norm = np.sqrt(np.sum(target**2, axis=0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(norm > 0, np.sqrt(np.sum((target - reproduced) ** 2, axis=0)) / norm, np.nan)
+
+
+def _checked_floors(floors: Sequence[int] | None, n: int) -> list[int]:
+    numbers = list(range(1, n + 1)) if floors is None else [int(f) for f in floors]
+    if len(numbers) != n or len(set(numbers)) != n or any(f < 1 for f in numbers) or numbers != sorted(numbers):
+        raise InputError("floors", f"got {list(floors or [])!r}; expected {n} increasing floor numbers >= 1")
+    return numbers
+
+
+def _drifts(x: NDArray[np.float64], numbers: list[int]) -> tuple[NDArray[np.float64], list[bool]]:
+    """Each column's story drift (the floor below from its column, the base at 0) and whether it is known."""
+    below = np.zeros_like(x)
+    known = []
+    for column, floor in enumerate(numbers):
+        if floor == 1:
+            known.append(True)
+        elif floor - 1 in numbers:
+            below[:, column] = x[:, numbers.index(floor - 1)]
+            known.append(True)
+        else:
+            known.append(False)
+    return x - below, known
+
+
 def score_floors(
     target_displacement: ArrayLike,
     target_acceleration: ArrayLike,
@@ -250,6 +359,7 @@ def score_floors(
     modal_periods: Sequence[float],
     story_heights: Sequence[float] | None = None,
     periods: ArrayLike | None = None,
+    floors: Sequence[int] | None = None,
 ) -> Scorecard:
     """Score a reproduced motion against its target, floor by floor.
 
@@ -266,9 +376,12 @@ def score_floors(
         The building's natural periods [s]; the ``outside_band`` shares count the spectral ordinates
         between the shortest and the longest of them.
     story_heights
-        Story heights bottom up [m] (one a floor) for the drift ratios; None: drifts in metres only.
+        Story heights bottom up [m], one a column (the story below each scored floor) for the drift
+        ratios; None: drifts in metres only.
     periods
         Oscillator periods of the spectra [s] (default 0.05-10 s, 60 log-spaced).
+    floors
+        The floor number of each column (default 1..n); a story's drift needs the floor below scored too.
     """
     x_target = _history(target_displacement, "target_displacement", None)
     shape = x_target.shape
@@ -279,37 +392,84 @@ def score_floors(
     if modes.size == 0 or not np.all(np.isfinite(modes) & (modes > 0)):
         raise InputError("modal_periods", f"got {list(modes)!r}; expected the building's natural periods [s] > 0")
     n = shape[1]
+    numbers = _checked_floors(floors, n)
     heights = None
     if story_heights is not None:
         heights = np.asarray(story_heights, dtype=float).reshape(-1)
         if heights.size != n or not np.all(np.isfinite(heights) & (heights > 0)):
             raise InputError("story_heights", f"got {list(heights)!r}; expected {n} positive heights [m]")
     chosen = DEFAULT_PERIODS if periods is None else np.asarray(periods, dtype=float).reshape(-1)
-    spectra_target = pseudo_acceleration_spectrum(a_target, time_step, periods=chosen)
-    spectra_reproduced = pseudo_acceleration_spectrum(a_reproduced, time_step, periods=chosen)
+    spectra = pseudo_acceleration_spectrum(np.hstack([a_target, a_reproduced]), time_step, periods=chosen)
+    spectra_target, spectra_reproduced = spectra[:, :n], spectra[:, n:]
     band = (float(np.min(modes)), float(np.max(modes)))
     inside = (chosen >= band[0] * (1 - 1e-9)) & (chosen <= band[1] * (1 + 1e-9))
     if not inside.any():  # a band narrower than the grid's spacing: its nearest ordinate
-        inside = np.abs(np.log(chosen / np.sqrt(band[0] * band[1]))) == np.min(
-            np.abs(np.log(chosen / np.sqrt(band[0] * band[1])))
-        )
-    drifts_target = np.diff(np.hstack([np.zeros((shape[0], 1)), x_target]), axis=1)
-    drifts_reproduced = np.diff(np.hstack([np.zeros((shape[0], 1)), x_reproduced]), axis=1)
-    floors = []
+        distance = np.abs(np.log(chosen / np.sqrt(band[0] * band[1])))
+        inside = distance == np.min(distance)
+    drifts_target, known = _drifts(x_target, numbers)
+    drifts_reproduced, _ = _drifts(x_reproduced, numbers)
+    nrms_x, nrms_a = _nrms(x_target, x_reproduced), _nrms(a_target, a_reproduced)
+    scores = []
     for i in range(n):
         ratio = spectra_reproduced[inside, i] / spectra_target[inside, i]
-        floors.append(
+        drift = known[i]
+        scores.append(
             FloorScore(
-                floor=i + 1,
+                floor=numbers[i],
                 spectrum_target=spectra_target[:, i],
                 spectrum_reproduced=spectra_reproduced[:, i],
                 outside_band={band_: float(np.mean(np.abs(ratio - 1.0) > band_)) for band_ in BANDS},
                 peak_acceleration_ratio=float(np.max(np.abs(a_reproduced[:, i])) / np.max(np.abs(a_target[:, i]))),
-                peak_drift_target=float(np.max(np.abs(drifts_target[:, i]))),
-                peak_drift_reproduced=float(np.max(np.abs(drifts_reproduced[:, i]))),
-                residual_drift_target=float(drifts_target[-1, i]),
-                residual_drift_reproduced=float(drifts_reproduced[-1, i]),
+                peak_drift_target=float(np.max(np.abs(drifts_target[:, i]))) if drift else None,
+                peak_drift_reproduced=float(np.max(np.abs(drifts_reproduced[:, i]))) if drift else None,
+                residual_drift_target=float(drifts_target[-1, i]) if drift else None,
+                residual_drift_reproduced=float(drifts_reproduced[-1, i]) if drift else None,
                 story_height=None if heights is None else float(heights[i]),
+                nrms_displacement=float(nrms_x[i]),
+                nrms_acceleration=float(nrms_a[i]),
             )
         )
-    return Scorecard(periods=chosen, band=band, floors=tuple(floors))
+    return Scorecard(periods=chosen, band=band, floors=tuple(scores))
+
+
+def score_problem(
+    problem: Problem,
+    *,
+    target_displacement: ArrayLike,
+    target_acceleration: ArrayLike,
+    ground_acceleration: ArrayLike,
+    displacement: ArrayLike,
+    acceleration: ArrayLike,
+    floors: Sequence[int] | None = None,
+) -> Scorecard:
+    """:func:`score_floors` of a reproduction of ``problem``'s record: the target's absolute floor
+    acceleration is its base-excited relative acceleration plus ``ground_acceleration`` (the record
+    at the same samples [m/s^2]); the band of the shares is the building's modal periods; the
+    story heights those of ``[building] story_heights`` where given (drifts in metres otherwise).
+
+    Parameters
+    ----------
+    target_displacement, target_acceleration
+        The base-excited response, relative to the base (N, n) [m], [m/s^2].
+    displacement, acceleration
+        The reproduced floor motion under the shaker, the base at rest (N, n) [m], [m/s^2].
+    floors
+        Floor numbers of the columns (default every floor, bottom to roof).
+    """
+    ground = np.asarray(ground_acceleration, dtype=float).reshape(-1)
+    relative = np.asarray(target_acceleration, dtype=float)
+    relative = relative[:, None] if relative.ndim == 1 else relative
+    if ground.size != relative.shape[0]:
+        raise InputError("ground_acceleration", f"got {ground.size} samples; expected {relative.shape[0]}")
+    numbers = list(range(1, relative.shape[1] + 1)) if floors is None else [int(f) for f in floors]
+    heights = problem.limits.story_heights
+    return score_floors(
+        target_displacement,
+        relative + ground[:, None],
+        displacement,
+        acceleration,
+        problem.design.time_step,
+        modal_periods=1.0 / problem.building.modal_properties().frequencies,
+        story_heights=[heights[f - 1] for f in numbers] if heights else None,
+        floors=numbers,
+    )

@@ -15,6 +15,7 @@ from .._signals import shaker_suffix
 from ..metrics import floor_errors
 from ..model import DesignModel
 from ..problem import Problem
+from ..scorecard import score_problem
 from ..solvers import SolverResult, Status, WarmStart, confirms
 from ._content import force_content
 from ._pipeline import Refined, Scaling, replay, replay_nrms, verdict
@@ -119,6 +120,14 @@ def finish(
     verification = replay(problem, command)
     nrms, base_x, base_a = replay_nrms(problem, verification, ground)
     verify_time = time.perf_counter() - verify_start
+    scorecard = score_problem(
+        problem,
+        target_displacement=base_x,
+        target_acceleration=base_a,
+        ground_acceleration=ground,
+        displacement=verification.displacement,
+        acceleration=verification.acceleration,
+    )
     limited = {**predicted, **_limited_outputs(model, states, inputs, predicted)}
     active = active_intervals(design_qp, limited, times, amplitude) if design_qp.design_limits else ()
     status, message = _verdict(problem, result, checked, command, verification)
@@ -143,6 +152,7 @@ def finish(
         verify_time=verify_time,
         residuals=checked,
         verification=verification,
+        scorecard=scorecard,
         force_content=force_content(verification.force, dt)
         if verification.force.ndim == 1
         else {f"shaker{i + 1}": force_content(column, dt) for i, column in enumerate(verification.force.T)},

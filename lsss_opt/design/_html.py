@@ -21,6 +21,7 @@ from .._html import (
     shakers_text,
     table_html,
 )
+from .._scorecard_report import scorecard_html
 from ..limits import limit_word
 from ._claims import headline, scenarios_html, sensitivity_html
 
@@ -311,6 +312,7 @@ def design_report_html(
 <p class="note">Top- against base-excitation response, each normalised by the base-excitation RMS; the
 fidelity threshold {nrms_threshold:g} applies to the floor displacements.</p>
 {nrms_table}
+{scorecard_html(design.scorecard, label=LABEL)}
 <h2>Figures</h2>{images}
 <h2>Solver and timings</h2>
 {solver_table}

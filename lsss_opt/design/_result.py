@@ -14,6 +14,7 @@ from ..solvers import SolverResult, Status, WarmStart
 from .verify import Verification
 
 if TYPE_CHECKING:
+    from ..scorecard import Scorecard
     from ._sensitivity_result import Sensitivity
     from .robust import RobustSummary
 
@@ -220,6 +221,13 @@ class CommandDesign:
     scenarios : RobustSummary or None
         A robust design's scenarios (each one's values, utilisation and NRMS); ``peaks``,
         ``utilization`` and ``status`` are then the worst over them. None for a nominal design.
+    sensitivity : Sensitivity or None
+        The verified command replayed on plausible plants (:mod:`._sensitivity`).
+    scorecard : Scorecard or None
+        The verified responses scored as earthquake engineers do (:mod:`lsss_opt.scorecard`): per floor,
+        displacement and absolute acceleration NRMS, floor response spectra against the target's with the
+        share outside +/-10 % and +/-20 %, the peak floor acceleration ratio, peak and residual drifts.
+        None without a verified command.
     """
 
     status: DesignStatus
@@ -262,6 +270,7 @@ class CommandDesign:
     memory_estimate: int = 0
     scenarios: RobustSummary | None = None
     sensitivity: Sensitivity | None = None
+    scorecard: Scorecard | None = None
 
     @property
     def verified(self) -> bool:
