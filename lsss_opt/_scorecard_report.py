@@ -79,8 +79,12 @@ def _drift(score: FloorScore, which: str) -> str:
     return f"<td>{factor * value:{digits}} / {factor * target:{digits}}</td>"
 
 
+#: A score outside its tolerance (its own class: the reports' ``over`` marks limits and thresholds).
+_OFF = ' class="off" style="color: #b00; font-weight: bold"'
+
+
 def _ratio_cell(value: float, low: float, high: float) -> str:
-    css = ' class="over"' if not (low <= value <= high) else ""
+    css = _OFF if not (low <= value <= high) else ""
     return f"<td{css}>{value:.2f}</td>"
 
 
@@ -102,7 +106,7 @@ def scorecard_table(scorecard: Scorecard) -> str:
     top = max(score.floor for score in scorecard.floors)
     for score in reversed(scorecard.floors):
         share = score.outside_band[0.2]
-        over = ' class="over"' if share > MARK_OUTSIDE_20 else ""
+        over = _OFF if share > MARK_OUTSIDE_20 else ""
         drift = score.peak_drift_reproduced_over_target
         rows.append(
             [
@@ -120,8 +124,16 @@ def scorecard_table(scorecard: Scorecard) -> str:
     return table_html(header, rows)
 
 
-def scorecard_html(scorecard: Scorecard | None, *, label: str, heading: str = "h2", figure: bool = True) -> str:
-    """The scorecard's section: what it scores, the table, and (``figure``) the spectra embedded."""
+def scorecard_html(
+    scorecard: Scorecard | None,
+    *,
+    label: str,
+    heading: str = "h2",
+    title: str = "Fidelity as earthquake engineers score it",
+    figure: bool = True,
+) -> str:
+    """The scorecard's section: what it scores, the table, and (``figure``) the spectra embedded;
+    nothing without a scorecard."""
     if scorecard is None:
         return ""
     low, high = scorecard.band
@@ -142,7 +154,7 @@ def scorecard_html(scorecard: Scorecard | None, *, label: str, heading: str = "h
         if figure
         else ""
     )
-    return f"""<{heading}>Fidelity as earthquake engineers score it</{heading}>
+    return f"""<{heading}>{html.escape(title)}</{heading}>
 <p class="note">Per floor: the displacement NRMS (Eq. 28) and that of the absolute floor acceleration; the
 share of the 5 %-damped floor response spectrum's ordinates within the building's modal band
 ({low:.3f}-{high:.3f} s) whose ratio to the target's is outside &plusmn;10 % and &plusmn;20 %; the peak floor

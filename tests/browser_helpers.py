@@ -44,3 +44,37 @@ def summary_rows(pixels: np.ndarray) -> np.ndarray:
     """Rows of the screen where the summary box's background fills over 30 % of the width."""
     summary = np.all(np.abs(pixels - SUMMARY_BACKGROUND) < 0.01, axis=2)
     return np.flatnonzero(summary.mean(axis=1) > 0.3)
+
+
+def overflow_at(html_path: Path, work: Path, *, width: int = 1400, height: int = 900) -> tuple[np.ndarray, int]:
+    """A screenshot of ``html_path`` in a ``width`` x ``height`` window (RGB pixels in 0..1) and the page's
+    scroll width [px] there, measured by Chromium (a copy of the page writes it into its DOM).
+
+    Skips the test where Chromium is not installed (CI installs it).
+    """
+    import matplotlib.image
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("chromium is not installed here (CI installs it): the browser check did not run")
+    flags = [
+        "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        "--hide-scrollbars", f"--user-data-dir={work / 'profile'}", f"--window-size={width},{height}",
+    ]  # fmt: skip
+    shot = work / "overflow.png"
+    done = subprocess.run([browser, *flags, f"--screenshot={shot}", html_path.as_uri()], capture_output=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-500:]
+    probe = work / f"{html_path.stem}.probe.html"
+    measure = (
+        "<script>window.addEventListener('load', function () { var p = document.createElement('pre');"
+        " p.id = 'scroll-width'; p.textContent = document.documentElement.scrollWidth;"
+        " document.body.appendChild(p); });</script></body>"
+    )
+    probe.write_text(html_path.read_text(encoding="utf-8").replace("</body>", measure), encoding="utf-8")
+    dom = subprocess.run(
+        [browser, *flags, "--dump-dom", probe.as_uri()], capture_output=True, timeout=120, text=True
+    )
+    assert dom.returncode == 0, dom.stderr[-500:]
+    scroll = int(dom.stdout.split('<pre id="scroll-width">')[1].split("</pre>")[0])
+    return matplotlib.image.imread(shot)[:, :, :3], scroll

@@ -18,6 +18,7 @@ from lsss_opt.design import (
     IterationStatus,
     design_command,
     iterate_command,
+    iteration_json,
     verify_command,
     write_command_csv,
 )
@@ -284,6 +285,18 @@ def test_a_subset_of_floors_and_a_measured_flow(short_problem, short_design):
     assert set(result.measured_nrms) == {"x1", "x3", "a1", "a3"}
     assert result.flow_source.startswith("measured")
     assert set(result.predicted_nrms) == {f"{k}{i}" for k in "xa" for i in (1, 2, 3)}
+    # The run's scorecard (issue 24) covers the measured floors: the roof's story drift needs floor 2, not measured.
+    data = iteration_json(result, short_problem)["scorecard"]
+    measured = {entry["floor"]: entry for entry in data["measured"]["floors"]}
+    assert set(measured) == {1, 3} and measured[3]["peak_drift_target_m"] is None
+    ground = short_problem.ground_motion.acceleration
+    for floor, entry in measured.items():
+        target = result.target_acceleration[:, floor - 1] + ground  # absolute: relative plus the record's
+        ratio = np.max(np.abs(result.measured_acceleration[floor])) / np.max(np.abs(target))
+        assert entry["peak_acceleration_ratio"] == pytest.approx(ratio, rel=1e-9)
+    drift = np.max(np.abs(result.measured_displacement[1]))
+    assert measured[1]["peak_drift_reproduced_m"] == pytest.approx(drift, rel=1e-9)
+    assert [entry["floor"] for entry in data["predicted"]["floors"]] == [1, 2, 3]
 
 
 def test_the_iteration_takes_the_designs_backends(short_problem, short_design):

@@ -16,7 +16,7 @@ from .._atomic import OutputError, check_out_folder, write_atomic
 from ..errors import InputError, LsssError
 from ._file import Campaign, CampaignCase
 from ._html import campaign_html
-from ._task import COLUMNS, ERROR, error_row, run_case
+from ._task import COLUMNS, ERROR, SCORE_COLUMNS, error_row, run_case
 
 __all__ = ["CONNECT_TIMEOUT", "RETRIES", "CampaignResult", "read_rows", "run_campaign"]
 
@@ -74,7 +74,18 @@ def _csv_line(row: dict[str, Any]) -> str:
     return buffer.getvalue()
 
 
-_NUMERIC = {"max_reproducible_scale", "ls_max_scale", "nrms_at_max", "max_scale_tried", "seconds"}
+_NUMERIC = {
+    "max_reproducible_scale",
+    "ls_max_scale",
+    "nrms_at_max",
+    "max_scale_tried",
+    "max_reproducible_pga_g",
+    *SCORE_COLUMNS,
+    "seconds",
+}
+#: The columns of a ``campaign.csv`` written before the scorecard's (issue 24): its rows are kept by
+#: ``--resume``, the new columns blank.
+_EARLIER_COLUMNS = tuple(c for c in COLUMNS if c not in {"max_reproducible_pga_g", *SCORE_COLUMNS})
 
 
 def read_rows(path: str | Path) -> list[dict[str, Any]]:
@@ -88,12 +99,12 @@ def read_rows(path: str | Path) -> list[dict[str, Any]]:
     rows = []
     if lines:
         header = lines[0]
-        if tuple(header) != COLUMNS:
+        if tuple(header) not in (COLUMNS, _EARLIER_COLUMNS):
             raise InputError("--out", f"{path} is not a campaign.csv (header {','.join(header)!r})")
         for values in lines[1:]:
-            if len(values) != len(COLUMNS):
+            if len(values) != len(header):
                 continue
-            row: dict[str, Any] = dict(zip(COLUMNS, values, strict=True))
+            row: dict[str, Any] = dict.fromkeys(COLUMNS, "") | dict(zip(header, values, strict=True))
             try:
                 for key in _NUMERIC:
                     row[key] = float(row[key]) if row[key] != "" else None
@@ -270,7 +281,8 @@ def run_campaign(
     progress: Callable[[str], None] | None = None,
 ) -> CampaignResult:
     """Run every case of a campaign on Dask and write ``DIR/campaign.csv``,
-    ``DIR/cases/<case>/capacity.json`` and ``DIR/campaign.html``.
+    ``DIR/cases/<case>/capacity.json`` and ``report.html`` (the case's check report) and
+    ``DIR/campaign.html`` (linking each case's report).
 
     Parameters
     ----------
@@ -321,11 +333,15 @@ def run_campaign(
             say(f"resuming: {len(done)} of {len(campaign.cases)} cases already in {csv_path}")
         with csv_path.open("ab", buffering=0) as stream:
 
-            def record(row: dict[str, Any], capacity: dict[str, Any] | None, case: CampaignCase) -> None:
+            def record(
+                row: dict[str, Any], capacity: dict[str, Any] | None, case: CampaignCase, report: str | None = None
+            ) -> None:
                 if capacity is not None:  # before the row: a row in campaign.csv means the case is complete
                     folder = out / "cases" / case.slug
                     folder.mkdir(exist_ok=True)
                     write_atomic(folder / "capacity.json", json.dumps(capacity, indent=2) + "\n")
+                    if report is not None:
+                        write_atomic(folder / "report.html", report)
                 done[case.key] = row
                 _append(stream, csv_path, _csv_line(row).encode("utf-8"))
 
@@ -353,7 +369,7 @@ def run_campaign(
     rows = tuple(done[case.key] for case in campaign.cases if case.key in done)
     write_atomic(csv_path, ",".join(COLUMNS) + "\n" + "".join(_csv_line(row) for row in rows))
     html_path = out / "campaign.html"
-    write_atomic(html_path, campaign_html(campaign, rows))
+    write_atomic(html_path, campaign_html(campaign, rows, folder=out))
     return CampaignResult(rows=rows, ran=len(todo), csv_path=csv_path, html_path=html_path)
 
 
@@ -397,7 +413,7 @@ def _run_on_dask(
     cases: Iterable[CampaignCase],
     campaign: Campaign,
     retries: int,
-    record: Callable[[dict[str, Any], dict[str, Any] | None, CampaignCase], None],
+    record: Callable[[dict[str, Any], dict[str, Any] | None, CampaignCase, str | None], None],
     say: Callable[[str], None],
     already: int,
     already_failed: int,
@@ -425,14 +441,14 @@ def _run_on_dask(
             case = futures[future]
             if future.status == "finished":
                 result = future.result()
-                row, capacity = result["row"], result["capacity"]
+                row, capacity, report = result["row"], result["capacity"], result.get("report")
             elif future.status == "error":
-                row, capacity = error_row(case, _failure(future.exception(), retries)), None
+                row, capacity, report = error_row(case, _failure(future.exception(), retries)), None, None
             else:  # cancelled: the scheduler or the connection went; nothing to say about the case
                 lost += 1
                 continue
             failed += row["status"] == ERROR
-            record(row, capacity, case)
+            record(row, capacity, case, report)
             last = f"; last: {' x '.join(case.key)}: " + (
                 "error" if row["status"] == ERROR else _number(row["max_reproducible_scale"], row["binding_limit"])
             )

@@ -15,6 +15,7 @@ from ..design import ActiveInterval, CommandDesign, DesignStatus, Verification, 
 from ..errors import InputError
 from ..limits import capacities, limit_key
 from ..problem import Problem
+from ..scorecard import score_problem
 from ..solvers import check_solver
 from ._demand import MethodDemand, _play, paper_method_demands
 from ._summary import shaker_demand_lines, summary_lines
@@ -176,6 +177,14 @@ def check_capacity(
             reference_x,
             reference_a,
             demand.max_scale,
+            score_problem(
+                problem,
+                target_displacement=reference_x,
+                target_acceleration=reference_a,
+                ground_acceleration=problem.ground_motion.acceleration,
+                displacement=demand.verification.displacement,
+                acceleration=demand.verification.acceleration,
+            ),
         )
         design = None
         curve, best = _given_curve(problem, demand, checked.nrms_max, scales, nrms_threshold)
@@ -201,6 +210,7 @@ def check_capacity(
             design.active,
             design.reference_displacement,
             design.reference_acceleration,
+            scorecard=design.scorecard,
         )
         free = _free_scale(problem, unconstrained)
         curve, best = _design_curve(problem, design, unconstrained_max, scales, nrms_threshold, solver, say, free=free)
@@ -382,6 +392,7 @@ def capacity_json(report: CapacityReport) -> dict[str, Any]:
             {"limit": a.limit, "start_s": a.start, "end_s": a.end, "side": a.side} for a in checked.active
         ],
         "command_nrms": report.command_nrms,
+        "scorecard": None if checked.scorecard is None else checked.scorecard.to_dict(),
         "unconstrained_nrms": report.unconstrained_nrms,
         "capacity_curve": [
             {

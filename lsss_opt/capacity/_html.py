@@ -5,6 +5,7 @@ from __future__ import annotations
 import html
 
 from .._html import STYLE, figure_html, floor_nrms_table, limit_header, limit_text, shakers_text, table_html
+from .._scorecard_report import scorecard_html
 from ..limits import oversample
 from ._figures import FIGURE_TITLES
 from ._summary import limit_word
@@ -123,6 +124,7 @@ this objective allows.</p>
 <h3>Where the {html.escape(checked.label)} sits on a limit</h3>
 <p class="note">{on_limit}</p>
 {active_table}
+{scorecard_html(checked.scorecard, label=checked.label)}
 <h2>Capacity curve</h2>
 <p class="note">{reach}; at each scale, the limit the command sits on and every peak with its time.</p>
 {curve_table}

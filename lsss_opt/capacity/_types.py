@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 
 from ..design import ActiveInterval, CommandDesign, DesignStatus, Verification
 from ..problem import Problem
+from ..scorecard import Scorecard
 from ._demand import MethodDemand
 
 __all__ = ["CapacityReport", "CheckedCommand", "CurvePoint"]
@@ -78,6 +79,9 @@ class CheckedCommand:
         A given command: the largest record scale at which it, scaled with the
         record, fits every design limit, capacity x (1 - margin), as the
         constrained design's curve does (exact: linear) [-]; None for the design.
+    scorecard : Scorecard or None
+        Its verified responses scored as earthquake engineers do (:mod:`lsss_opt.scorecard`), at the
+        problem's scale; None without a verified command.
     """
 
     label: str
@@ -90,6 +94,7 @@ class CheckedCommand:
     reference_displacement: NDArray[np.float64]
     reference_acceleration: NDArray[np.float64]
     max_scale: float | None = None
+    scorecard: Scorecard | None = None
 
     @property
     def nrms_max(self) -> float:

@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     )
     print(
         f"{len(result.rows)} cases ({result.ran} run now), {result.failed} failed;"
-        f" wrote {result.csv_path}, {result.html_path} and cases/*/capacity.json"
+        f" wrote {result.csv_path}, {result.html_path} and cases/*/capacity.json, report.html"
     )
     return 0
 

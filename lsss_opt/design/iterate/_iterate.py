@@ -44,6 +44,7 @@ from ...errors import InputError
 from ...limits import SHAKER_KINDS
 from ...model import build_design_model
 from ...problem import Problem
+from ...scorecard import Scorecard, score_problem
 from .._solve import Chain, solver_chain
 from ._measured import check_covers
 from ._plant_fit import PlantFit, fit_plant
@@ -364,4 +365,22 @@ def _common(
         },
         "channels": observed.run.channels,
         "plant_fit": fit,
+        "measured_scorecard": _measured_scorecard(problem, observed, aim),
     }
+
+
+def _measured_scorecard(problem: Problem, observed: Observed, aim: Target) -> Scorecard | None:
+    """The run's measured floors against the target aimed at (:func:`~lsss_opt.scorecard.score_problem`)."""
+    floors = sorted(set(observed.measured_displacement) & set(observed.measured_acceleration))
+    if not floors:
+        return None
+    columns = [floor - 1 for floor in floors]
+    return score_problem(
+        problem,
+        target_displacement=aim.displacement[:, columns],
+        target_acceleration=aim.acceleration[:, columns],
+        ground_acceleration=problem.ground_motion.acceleration,
+        displacement=np.column_stack([observed.measured_displacement[floor] for floor in floors]),
+        acceleration=np.column_stack([observed.measured_acceleration[floor] for floor in floors]),
+        floors=floors,
+    )

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._scorecard_report import scorecard_html
 from ...problem import Problem
 from ._result import IterationResult
 
@@ -69,6 +70,12 @@ def iteration_json(result: IterationResult, problem: Problem) -> dict[str, Any]:
         ),
         "channels": result.channels,
         "model_update": None if result.plant_fit is None else result.plant_fit.to_dict(),
+        "scorecard": {
+            "measured": None if result.measured_scorecard is None else result.measured_scorecard.to_dict(),
+            "predicted": None
+            if result.design is None or result.design.scorecard is None
+            else result.design.scorecard.to_dict(),
+        },
         "build_time_s": result.build_time,
         "solve_time_s": result.solve_time,
         "problem": {
@@ -184,6 +191,18 @@ def _figures(result: IterationResult, history: Sequence[dict[str, Any]]) -> dict
     return figures
 
 
+def _scorecards(result: IterationResult) -> str:
+    """The run's scorecard against the target aimed at (with its spectra) and the next command's predicted one."""
+    predicted = None if result.design is None else result.design.scorecard
+    return scorecard_html(
+        result.measured_scorecard,
+        label="measured run (full scale)",
+        title=f"Fidelity of the run as earthquake engineers score it (against {result.target})",
+    ) + scorecard_html(
+        predicted, label="predicted, next command", heading="h3", title="The next command, predicted", figure=False
+    )
+
+
 def iteration_html(result: IterationResult, problem: Problem, history: Sequence[dict[str, Any]] = ()) -> str:
     """The page: the outcome, a table of NRMS and peaks, and the figures (PNG embedded)."""
     figures = _figures(result, history)
@@ -264,6 +283,7 @@ img {{ max-width: 100%; border: 1px solid #ddd; }}
 <th>its error</th><th>utilization, next</th><th>with its error</th></tr>
 {peak_rows}</table>
 {f"<ul>{check_notes}</ul>" if check_notes else ""}
+{_scorecards(result)}
 {history_table}
 {images}
 <p class="note">Measured displacements: the model's displacement plus the acceleration error (measured - model)

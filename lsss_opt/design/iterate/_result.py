@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ...scorecard import Scorecard
 from .._result import CommandDesign
 from ._peaks import ChangeError
 from ._plant_fit import PlantFit
@@ -119,6 +120,9 @@ class IterationResult:
         ``verification`` traces the predicted plant (model plus carried error).
     solve_time, build_time : float
         [s].
+    measured_scorecard : Scorecard or None
+        The run's measured floors (full scale) scored against the target aimed at as earthquake
+        engineers do (:mod:`lsss_opt.scorecard`); the new command's predicted one is ``design.scorecard``.
     """
 
     status: IterationStatus
@@ -162,6 +166,7 @@ class IterationResult:
     predicted_peak_bound: dict[str, float] = field(default_factory=dict)
     run_check: RunCheck | None = None
     change_error: ChangeError | None = None
+    measured_scorecard: Scorecard | None = None
 
     @property
     def updated(self) -> bool:

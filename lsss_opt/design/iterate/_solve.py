@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from ...limits import capacities, limit_key, output_of_key
 from ...model import DesignModel
 from ...problem import Problem
+from ...scorecard import score_problem
 from ...solvers import SolverResult
 from .._pipeline import Intersample, Refined, Scaling, solve_and_refine, verdict
 from .._qp import DesignQP
@@ -121,4 +122,12 @@ def as_design(
             *notes,
         ),
         verification=verification,
+        scorecard=score_problem(
+            problem,
+            target_displacement=target_x,
+            target_acceleration=target_a,
+            ground_acceleration=problem.ground_motion.acceleration,
+            displacement=predicted_x,
+            acceleration=predicted_a,
+        ),
     )
