@@ -63,7 +63,8 @@ def overflow_at(html_path: Path, work: Path, *, width: int = 1400, height: int =
         "--hide-scrollbars", f"--user-data-dir={work / 'profile'}", f"--window-size={width},{height}",
     ]  # fmt: skip
     shot = work / "overflow.png"
-    done = subprocess.run([browser, *flags, f"--screenshot={shot}", html_path.as_uri()], capture_output=True, timeout=120)
+    command = [browser, *flags, f"--screenshot={shot}", html_path.as_uri()]
+    done = subprocess.run(command, capture_output=True, timeout=120)
     assert done.returncode == 0, done.stderr[-500:]
     probe = work / f"{html_path.stem}.probe.html"
     measure = (
@@ -72,9 +73,7 @@ def overflow_at(html_path: Path, work: Path, *, width: int = 1400, height: int =
         " document.body.appendChild(p); });</script></body>"
     )
     probe.write_text(html_path.read_text(encoding="utf-8").replace("</body>", measure), encoding="utf-8")
-    dom = subprocess.run(
-        [browser, *flags, "--dump-dom", probe.as_uri()], capture_output=True, timeout=120, text=True
-    )
+    dom = subprocess.run([browser, *flags, "--dump-dom", probe.as_uri()], capture_output=True, timeout=120, text=True)
     assert dom.returncode == 0, dom.stderr[-500:]
     scroll = int(dom.stdout.split('<pre id="scroll-width">')[1].split("</pre>")[0])
     return matplotlib.image.imread(shot)[:, :, :3], scroll

@@ -40,7 +40,8 @@ def write_campaign(folder: Path, *, records: str = 'glob = "records/*.txt"') -> 
     parts.append(f'[[records]]\n{records}\nformat = "two-column"\nunit = "g"\nscale = 0.1\n')
     parts.append(f'[[placements]]\nname = "roof"\nshakers = [{PLACEMENT}]\n')
     parts.append(f"[design]\n{DESIGN}")
-    parts.append(f"[check]\nthreshold = 0.15\nscales = {SCALES}\n")
+    # figures = false: each case's report.html without the check's figures (seconds a case in the tests)
+    parts.append(f"[check]\nthreshold = 0.15\nscales = {SCALES}\nfigures = false\n")
     path = folder / "campaign.toml"
     path.write_text("\n".join(parts), encoding="utf-8")
     return path

@@ -15,6 +15,12 @@ from lsss_opt.campaign import COLUMNS, campaign_html, load_campaign, read_rows
 from lsss_opt.errors import InputError
 from lsss_opt.problem import load_problem
 
+#: campaign.csv's columns before the scorecard's (issue 24).
+EARLIER_COLUMNS = (
+    "building", "record", "placement", "status", "max_reproducible_scale", "binding_limit", "ls_max_scale",
+    "nrms_at_max", "max_scale_tried", "seconds", "error",
+)  # fmt: skip
+
 
 def test_cases_are_buildings_x_records_x_placements(tmp_path):
     campaign = load_campaign(write_campaign(tmp_path))
@@ -137,16 +143,22 @@ def test_html_heat_map_and_table(tmp_path):
     assert ">0.5<" in heat and heat.count(">error<") == 2
     table = page.split('<table id="rows">')[1].split("</table>")[0]
     assert table.count("<tr>") == 1 + len(rows)
-    assert all(f"<th>{column}</th>" in table for column in COLUMNS)
+    assert all(f"<th>{column}</th>" in table.replace("\u200b", "") for column in COLUMNS)  # may break after a _
     assert "addEventListener('click'" in page and "<script src" not in page and "http" not in page
 
 
 def test_read_rows_drops_a_line_cut_short(tmp_path):
     path = tmp_path / "campaign.csv"
     full = "soft,a,roof,reproducible,0.25,stroke,0.04,0.149,0.4,1.5,\n"
-    path.write_text(",".join(COLUMNS) + "\n" + full + "stiff,a,roof,reprodu", encoding="utf-8")
+    path.write_text(",".join(EARLIER_COLUMNS) + "\n" + full + "stiff,a,roof,reprodu", encoding="utf-8")
     rows = read_rows(path)
     assert len(rows) == 1 and rows[0]["max_reproducible_scale"] == 0.25 and rows[0]["error"] == ""
+    # A campaign.csv from before the scorecard's columns (issue 24) is read, those columns blank.
+    assert rows[0]["spectrum_outside_20pct"] is None and set(rows[0]) == set(COLUMNS)
+    now = ",".join(COLUMNS) + "\n" + full.replace("0.4,1.5,", "0.4,0.0312,0.25,0.35,0.9,1.1,1.02,1.5,")
+    path.write_text(now, encoding="utf-8")
+    row = read_rows(path)[0]
+    assert row["max_reproducible_pga_g"] == 0.0312 and row["peak_drift_over_target_max"] == 1.02
 
 
 def test_fingerprints_follow_what_a_case_depends_on(tmp_path):
@@ -168,9 +180,10 @@ def test_resume_refuses_rows_of_another_campaign(tmp_path):
     out.mkdir()
     (out / "campaign.json").write_text(
         '{"design": {"time_step": "0.02 s", "quiet_tail": "1 s"}, "check": '
-        + f'{{"threshold": 0.15, "scales": {[0.1, 0.2, 0.4]}, "solver": "clarabel"}}}}'
+        + f'{{"threshold": 0.15, "scales": {[0.1, 0.2, 0.4]}, "solver": "clarabel", "figures": false}}}}'
     )
-    (out / "campaign.csv").write_text(",".join(COLUMNS) + "\nother,elcentro-a,roof,reproducible,0.2,force,,,,1.0,\n")
+    earlier = ",".join(EARLIER_COLUMNS) + "\nother,elcentro-a,roof,reproducible,0.2,force,,,,1.0,\n"
+    (out / "campaign.csv").write_text(earlier)
     with pytest.raises(InputError, match="other x elcentro-a x roof, which is not in this campaign") as caught:
         run_campaign(campaign, out, resume=True)
     assert caught.value.field == "--resume"

@@ -66,7 +66,8 @@ def test_design_report_beside_command_and_fidelity_stated(designed):
     assert text.count('<td class="over">') == sum(v[f"x{f}"] > 0.05 for v in (nrms, predicted) for f in (1, 2, 3))
     assert f"<td>{report['solver']}</td>" in text and "solve time [s]" in text
     assert "does not reproduce the record to the threshold 0.05" in text
-    assert page.count("data:image/png;base64,") == 2  # command against limits, every floor's responses
+    # command against limits, every floor's responses, the scorecard's floor response spectra
+    assert page.count("data:image/png;base64,") == 3
 
 
 @pytest.fixture(scope="module")
@@ -119,8 +120,8 @@ def test_design_report_first_screen_shows_the_summary(designed, tmp_path):
     rows = summary_rows(pixels)
     assert rows.size > 50 and rows.max() < 800
     assert "Within limits on the model:" in text and "Fidelity, separately:" in text
-    # Both figures decode and render at a readable size in the browser's DOM.
-    assert text.count("<img") == 2
+    # The three figures decode and render at a readable size in the browser's DOM.
+    assert text.count("<img") == 3
 
 
 @pytest.mark.slow

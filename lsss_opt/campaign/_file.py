@@ -24,6 +24,7 @@
     threshold = 0.15              # largest displacement NRMS [-]
     scales = [0.05, 0.1, 0.2]     # capacity-curve scales [-] (default: chosen by the check)
     solver = "clarabel"
+    figures = true                # each case's report.html with its figures (false: its tables only, faster)
 
 Every case's problem is built here, on the client, with its record read from
 disk: a case travels to a worker with its data and needs no shared filesystem.
@@ -55,7 +56,7 @@ __all__ = ["Campaign", "CampaignCase", "CheckSettings", "load_campaign"]
 
 _RECORD_KEYS = {"name", "file", "glob", "format", "unit", "scale", "time_step", "columns"}
 _TOP_KEYS = {"title", "buildings", "records", "placements", "design", "check"}
-_CHECK_KEYS = {"threshold", "scales", "solver"}
+_CHECK_KEYS = {"threshold", "scales", "solver", "figures"}
 
 
 @dataclass(frozen=True)
@@ -70,18 +71,23 @@ class CheckSettings:
         Record scales of the capacity curve [-]; None lets the check choose.
     solver : str
         QP solver.
+    figures : bool
+        Each case's ``report.html`` with the check's figures (False: its tables and scores only, a few
+        seconds less a case).
     """
 
     threshold: float = 0.15
     scales: tuple[float, ...] | None = None
     solver: str = "clarabel"
+    figures: bool = True
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain JSON types."""
+        """Plain JSON types (``figures`` only where off: a report's figures change no row)."""
         return {
             "threshold": self.threshold,
             "scales": list(self.scales) if self.scales else None,
             "solver": self.solver,
+            **({} if self.figures else {"figures": False}),
         }
 
 
@@ -398,4 +404,7 @@ def _check(table: Any) -> CheckSettings:
         check_solver(solver)
     except InputError as exc:
         raise InputError("check.solver", exc.message) from None
-    return CheckSettings(threshold=float(threshold), scales=scales, solver=solver)
+    figures = table.get("figures", True)
+    if not isinstance(figures, bool):
+        raise InputError("check.figures", f"got {figures!r}; expected true or false")
+    return CheckSettings(threshold=float(threshold), scales=scales, solver=solver, figures=figures)

@@ -29,9 +29,10 @@ th:first-child, td:first-child { text-align: left; }
 .legend span.swatch { display: inline-block; min-width: 4.2em; padding: 0.2em 0.4em; border: 1px solid #ccc;
   text-align: center; }
 #rows { font-size: 0.8em; }
-#rows th { cursor: pointer; background: #f2f6fa; user-select: none; overflow-wrap: anywhere; min-width: 3.5em; }
+#rows th { cursor: pointer; background: #f2f6fa; user-select: none; overflow-wrap: anywhere; }
+#rows th, #rows td { padding: 0.2em 0.4em; }
 #rows th:after { content: " \\2195"; color: #999; }
-#rows td.text { max-width: 22em; overflow-wrap: anywhere; text-align: left; }
+#rows td.text { max-width: 10em; white-space: nowrap; overflow: hidden; text-overflow: ellipsis; text-align: left; }
 .note { color: #555; font-size: 0.88em; }
 """
 
@@ -139,18 +140,21 @@ def campaign_html(campaign: Campaign, rows: Sequence[dict[str, Any]], *, folder:
             f'<h2>Placement {html.escape(placement)}</h2><div class="wide"><table class="heat"><thead><tr>'
             f"<th>record \\ building</th>{head}</tr></thead><tbody>{''.join(body)}</tbody></table></div>"
         )
-    header = "".join(f"<th>{html.escape(c)}</th>" for c in COLUMNS) + "<th>report</th>"
+    # A header may break after an underscore (a zero-width space there): the table fits the page.
+    header = "".join(f"<th>{html.escape(c).replace('_', '_' + chr(0x200B))}</th>" for c in COLUMNS)
+    header += "<th>report</th>"
     lines = []
     for row in rows:
         cells = []
         for column in COLUMNS:
             value = row.get(column)
+            # Four digits on the page (campaign.csv has them all); an error cut to a line, whole on hover.
             text = (
-                _number(value, ".2f" if column == "seconds" else ".6g")
+                _number(value, ".1f" if column == "seconds" else ".4g")
                 if isinstance(value, float) or value is None
                 else str(value)
             )
-            css = ' class="text"' if column == "error" else ""
+            css = f' class="text" title="{html.escape(text)}"' if column == "error" and text else ""
             cells.append(f"<td{css}>{html.escape(text)}</td>")
         link = links.get((row["building"], row["record"], row["placement"]))
         cells.append("<td></td>" if link is None else f'<td><a href="{html.escape(link)}">report</a></td>')
@@ -168,7 +172,8 @@ def campaign_html(campaign: Campaign, rows: Sequence[dict[str, Any]], *, folder:
         " report, hover for the binding limit. Grey: the case failed (hover for why).</p>"
         + _legend(top)
         + "".join(panels)
-        + '<h2>All cases</h2><p class="note">Click a column to sort. The scorecard\'s columns'
+        + '<h2>All cases</h2><p class="note">Click a column to sort; hover over an error for all of it;'
+        " every digit is in campaign.csv. The scorecard's columns"
         " (<code>spectrum_outside_20pct</code>: the worst floor's share of the floor response spectrum's ordinates in"
         " the modal band outside &plusmn;20 % of the target's; <code>pfa_ratio_min</code>, <code>pfa_ratio_max</code>:"
         " peak floor acceleration reproduced / target; <code>peak_drift_over_target_max</code>) are those of the"

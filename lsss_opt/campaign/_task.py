@@ -102,7 +102,7 @@ def run_case(case: CampaignCase, check: CheckSettings) -> dict[str, Any]:
             binding = _limit_word(max(active, key=active.__getitem__)) if active else "none"
             nrms = next(p.nrms_max for p in report.capacity_curve if p.scale == best)
             scored = (best, design.scorecard)
-        page = report_html(report, report_figures(report))
+        page = report_html(report, report_figures(report) if check.figures else {}, spectra=check.figures)
     except _CASE_ERRORS as exc:
         row = error_row(case, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
         return {"row": row, "capacity": None, "report": None}

@@ -31,8 +31,9 @@ def _optional(value: float | None, digits: str = ".3f") -> str:
     return "" if value is None else format(value, digits)
 
 
-def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
-    """The page: the summary first (the three questions), then tables and figures."""
+def report_html(report: CapacityReport, figures: dict[str, bytes], *, spectra: bool = True) -> str:
+    """The page: the summary first (the three questions), then tables and figures (``spectra``: the
+    scorecard's floor response spectra too)."""
     problem = report.problem
     limits = report.limits
     checked = report.checked
@@ -124,7 +125,7 @@ this objective allows.</p>
 <h3>Where the {html.escape(checked.label)} sits on a limit</h3>
 <p class="note">{on_limit}</p>
 {active_table}
-{scorecard_html(checked.scorecard, label=checked.label)}
+{scorecard_html(checked.scorecard, label=checked.label, figure=spectra)}
 <h2>Capacity curve</h2>
 <p class="note">{reach}; at each scale, the limit the command sits on and every peak with its time.</p>
 {curve_table}
