@@ -75,8 +75,12 @@ def _drift(score: FloorScore, which: str) -> str:
     target = getattr(score, f"{which}_drift_{'ratio_' if score.story_height is not None else ''}target")
     if value is None or target is None:
         return "<td></td>"
-    factor, digits = (100.0, ".3f") if score.story_height is not None else (1000.0, ".2f")
-    return f"<td>{factor * value:{digits}} / {factor * target:{digits}}</td>"
+    factor, places = (100.0, 3) if score.story_height is not None else (1000.0, 2)
+
+    def shown(number: float) -> str:
+        return f"{round(factor * number, places) + 0.0:.{places}f}"  # + 0.0: no "-0.000"
+
+    return f"<td>{shown(value)} / {shown(target)}</td>"
 
 
 #: A score outside its tolerance (its own class: the reports' ``over`` marks limits and thresholds).
@@ -110,7 +114,10 @@ def scorecard_table(scorecard: Scorecard) -> str:
         drift = score.peak_drift_reproduced_over_target
         rows.append(
             [
-                f"floor {score.floor}" + (" (roof)" if score.floor == top and len(scorecard.floors) > 1 else ""),
+                '<td style="white-space: nowrap">'
+                + f"floor {score.floor}"
+                + (" (roof)" if score.floor == top and len(scorecard.floors) > 1 else "")
+                + "</td>",
                 f"{score.nrms_displacement:.3f}",
                 f"{score.nrms_acceleration:.3f}",
                 f"{score.outside_band[0.1]:.0%}",
@@ -160,7 +167,8 @@ share of the 5 %-damped floor response spectrum's ordinates within the building'
 ({low:.3f}-{high:.3f} s) whose ratio to the target's is outside &plusmn;10 % and &plusmn;20 %; the peak floor
 acceleration ratio (reproduced / target, absolute); {html.escape(drifts)}. The target's absolute
 acceleration is its base-excited relative acceleration plus the record's; under the shaker the base is at
-rest, so the record's own acceleration is what the shaker cannot add (it shows at short periods). Worst
+rest: the reproduced floor acceleration lacks the record's own and carries what the shaker adds at high
+frequencies, both of which show at short periods. Worst
 floor: {_share(summary["outside_20pct_max"])} of the band outside &plusmn;20 %, peak floor acceleration
 ratio {summary["peak_acceleration_ratio_min"]:.2f}-{summary["peak_acceleration_ratio_max"]:.2f}.</p>
 {scorecard_table(scorecard)}

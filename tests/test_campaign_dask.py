@@ -123,9 +123,14 @@ def test_local_cluster_matches_single_checks(local_run, single_checks, folder):
         broken = rows[(building, "broken")]
         assert broken["status"] == "error" and "broken.txt" in broken["error"] and "line 2" in broken["error"]
     # Per case, its capacity.json, with the same answer as the row.
+    page = (folder / "local" / "campaign.html").read_text()
     for key, scale in single_checks.items():
         data = json.loads((folder / "local" / "cases" / f"{key[0]}__{key[1]}__roof" / "capacity.json").read_text())
         assert data["max_reproducible_scale"] == scale and data["case"]["building"] == key[0]
+        # and its report, linked from the campaign's page (issue 24)
+        report = folder / "local" / "cases" / f"{key[0]}__{key[1]}__roof" / "report.html"
+        assert "Fidelity as earthquake engineers score it" in report.read_text()
+        assert f'href="cases/{key[0]}__{key[1]}__roof/report.html"' in page
     # Progress on the futures: done, running and failed as they change.
     assert any("6/6 cases done, 0 running, 2 failed" in line for line in lines)
     assert any("/6 cases done, " in line and "6/6" not in line and " 0 running" not in line for line in lines)

@@ -156,7 +156,7 @@ def test_check_writes_capacity_json(tmp_path):
     assert "may go further" in result.stdout
     page = (out / "report.html").read_text()
     assert data["summary"][0].split(" at scale")[0].replace("'", "&#x27;") in page
-    assert page.count("data:image/png;base64,") == 6
+    assert page.count("data:image/png;base64,") == 7  # the six files' and the scorecard's spectra (embedded only)
     assert sorted(p.name for p in out.glob("*.png")) == [
         "capacity_curve.png", "command.png", "envelope.png", "filters.png", "h_csi.png", "responses.png",
     ]  # fmt: skip
