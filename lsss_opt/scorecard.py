@@ -293,7 +293,7 @@ def _floor_dict(score: FloorScore) -> dict[str, object]:
         "spectrum_target_m_s2": [float(v) for v in score.spectrum_target],
         "spectrum_reproduced_m_s2": [float(v) for v in score.spectrum_reproduced],
         "outside_band": {f"{band:g}": share for band, share in score.outside_band.items()},
-        "peak_acceleration_ratio": score.peak_acceleration_ratio,
+        "peak_acceleration_ratio": _number(score.peak_acceleration_ratio),
         "peak_drift_target_m": _number(score.peak_drift_target),
         "peak_drift_reproduced_m": _number(score.peak_drift_reproduced),
         "residual_drift_target_m": _number(score.residual_drift_target),

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .._scorecard_report import GRAVITY
 from ..errors import LsssError
 from ..limits import limit_word
 from ._file import CampaignCase, CheckSettings
@@ -36,8 +37,6 @@ COLUMNS = (
 #: The scorecard's columns (:mod:`lsss_opt.scorecard`, the worst floor of the design at ``scored_at_scale``:
 #: the largest reproducible scale, else the campaign's own): blank in a row without a verified design.
 SCORE_COLUMNS = COLUMNS[COLUMNS.index("scored_at_scale") : COLUMNS.index("seconds")]
-#: Standard gravity [m/s^2].
-GRAVITY = 9.80665
 
 #: Row statuses.
 REPRODUCIBLE, NOT_REPRODUCIBLE, ERROR = "reproducible", "not reproducible", "error"

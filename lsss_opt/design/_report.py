@@ -235,8 +235,7 @@ def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: fl
         },
     }
     report["checked_on"] = checked_on(design)
-    if design.scorecard is not None:
-        report["scorecard"] = design.scorecard.to_dict()
+    report["scorecard"] = None if design.scorecard is None else design.scorecard.to_dict()
     if design.sensitivity is not None:
         report["sensitivity"] = design.sensitivity.to_dict()
     if design.scenarios is not None:
