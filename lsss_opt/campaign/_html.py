@@ -106,6 +106,9 @@ def _heat_cell(row: dict[str, Any], top: float, link: str | None) -> str:
         text = f"{value:.4g}" + ("" if pga is None else f'<br><span class="pga">PGA {pga:.3g} g</span>')
         style = f' style="{_colour(value, top)}"'
         tip = f"binding: {row['binding_limit']}; NRMS {_number(row['nrms_at_max'], '.3f')}"
+        share = row.get("spectrum_outside_20pct")
+        if share is not None:
+            tip += f"; floor spectra outside \u00b120 %: up to {share:.0%} of the modal band"
     if link is not None:
         text = f'<a href="{html.escape(link)}">{text}</a>'
     return f'<td{style} title="{html.escape(tip)}">{text}</td>'
