@@ -138,9 +138,10 @@ def scorecard_html(
     heading: str = "h2",
     title: str = "Fidelity as earthquake engineers score it",
     figure: bool = True,
+    explain: bool = True,
 ) -> str:
-    """The scorecard's section: what it scores, the table, and (``figure``) the spectra embedded;
-    nothing without a scorecard."""
+    """The scorecard's section: what it scores (``explain``), the table, and (``figure``) the spectra
+    embedded; nothing without a scorecard."""
     if scorecard is None:
         return ""
     low, high = scorecard.band
@@ -161,6 +162,16 @@ def scorecard_html(
         if figure
         else ""
     )
+    low_ratio, high_ratio = summary["peak_acceleration_ratio_min"], summary["peak_acceleration_ratio_max"]
+    worst = (
+        f"Worst floor: {_share(summary['outside_20pct_max'])} of the band outside &plusmn;20 %, peak floor"
+        f" acceleration ratio {low_ratio:.2f}-{high_ratio:.2f}."
+    )
+    if not explain:
+        return f"""<{heading}>{html.escape(title)}</{heading}>
+<p class="note">{worst}</p>
+{scorecard_table(scorecard)}
+{spectra}"""
     return f"""<{heading}>{html.escape(title)}</{heading}>
 <p class="note">Per floor: the displacement NRMS (Eq. 28) and that of the absolute floor acceleration; the
 share of the 5 %-damped floor response spectrum's ordinates within the building's modal band
@@ -168,9 +179,7 @@ share of the 5 %-damped floor response spectrum's ordinates within the building'
 acceleration ratio (reproduced / target, absolute); {html.escape(drifts)}. The target's absolute
 acceleration is its base-excited relative acceleration plus the record's; under the shaker the base is at
 rest: the reproduced floor acceleration lacks the record's own and carries what the shaker adds at high
-frequencies, both of which show at short periods. Worst
-floor: {_share(summary["outside_20pct_max"])} of the band outside &plusmn;20 %, peak floor acceleration
-ratio {summary["peak_acceleration_ratio_min"]:.2f}-{summary["peak_acceleration_ratio_max"]:.2f}.</p>
+frequencies, both of which show at short periods. {worst}</p>
 {scorecard_table(scorecard)}
 {spectra}"""
 

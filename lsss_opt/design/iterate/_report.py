@@ -199,7 +199,12 @@ def _scorecards(result: IterationResult) -> str:
         label="measured run (full scale)",
         title=f"Fidelity of the run as earthquake engineers score it (against {result.target})",
     ) + scorecard_html(
-        predicted, label="predicted, next command", heading="h3", title="The next command, predicted", figure=False
+        predicted,
+        label="predicted, next command",
+        heading="h3",
+        title="The next command, predicted",
+        figure=False,
+        explain=False,
     )
 
 
