@@ -39,7 +39,12 @@ def add_parser(commands: Any) -> None:
         "campaign", help="capacity checks of buildings x records x placements on a Dask cluster"
     )
     parser.add_argument("campaign", metavar="CAMPAIGN.toml", help="campaign file")
-    parser.add_argument("--out", required=True, metavar="DIR", help="folder for campaign.csv, campaign.html, cases/")
+    parser.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="folder for campaign.csv, campaign.html, cases/*/capacity.json and report.html",
+    )
     parser.add_argument(
         "--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: local)"
     )
