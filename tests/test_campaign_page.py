@@ -50,6 +50,7 @@ def _rows(campaign, case, result):
     return rows
 
 
+@pytest.mark.slow  # the fixture runs a case's whole check: 3-9 s
 def test_a_case_reports_its_scorecard_and_pga(campaign_folder):
     _, _, result, out = campaign_folder
     row, capacity = result["row"], result["capacity"]
