@@ -227,7 +227,7 @@ class CommandDesign:
         The verified responses scored as earthquake engineers do (:mod:`lsss_opt.scorecard`): per floor,
         displacement and absolute acceleration NRMS, floor response spectra against the target's with the
         share outside +/-10 % and +/-20 %, the peak floor acceleration ratio, peak and residual drifts.
-        None without a verified command.
+        None without a command (the solver stopped short); a command over a limit is scored too.
     """
 
     status: DesignStatus
