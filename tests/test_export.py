@@ -183,7 +183,7 @@ def _expected_two(command, step, rate):
     ("kwargs", "field", "words"),
     [
         ({"rate": 50.0}, "--rate", "designed at 100 Hz"),
-        ({"rate": 200.0, "unit": "ft"}, "--unit", "expected one of m, mm, in"),
+        ({"rate": 200.0, "unit": "ft"}, "--unit", "expected one of m, cm, mm, in"),
         ({"rate": 200.0, "format": "wav"}, "--format", "expected one of rpc3, mat, csv"),
         ({"rate": 200.0, "precision": "float64"}, "--precision", "expected one of int16, float32"),
         ({"rate": float("nan")}, "--rate", "positive"),
@@ -198,6 +198,25 @@ def test_bad_export_input(run, tmp_path, kwargs, field, words):
         export_drive(folder / "command.csv", out, **options)
     assert caught.value.field == field and words in caught.value.message
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_documented_values_in_either_case_and_no_silent_overwrite(run, tmp_path):
+    """Issue 24: ``RPC3`` and ``CM`` are the documented rpc3 and cm; an existing drive is replaced only with
+    ``overwrite`` (``--force``), else one error naming --out and leaving the file as it was."""
+    folder = run[0]
+    out = tmp_path / "drive.rsp"
+    drive = export_drive(folder / "command.csv", out, format="RPC3", rate=200, unit="CM", precision="Float32")
+    assert (drive.format, drive.precision, drive.signal.unit) == ("rpc3", "float32", "cm")
+    samples = np.asarray(rpc3.read(str(out))[0][0].data, dtype=float)
+    np.testing.assert_allclose(samples * 1e-2, _expected(folder, 200.0), rtol=1e-6, atol=1e-9)
+    before = out.read_bytes()
+    with pytest.raises(InputError) as caught:
+        export_drive(folder / "command.csv", out, format="csv", rate=200)
+    assert caught.value.field == "--out" and "exists" in caught.value.message and "--force" in caught.value.message
+    assert out.read_bytes() == before
+    export_drive(folder / "command.csv", out, format="rpc3", rate=200, unit="mm", precision="float32", overwrite=True)
+    replaced = np.asarray(rpc3.read(str(out))[0][0].data, dtype=float)
+    np.testing.assert_allclose(replaced, samples * 10, rtol=1e-6, atol=1e-9)
 
 
 @pytest.mark.slow

@@ -64,7 +64,7 @@ def lab(tmp_path_factory) -> dict[str, list[str]]:
         "design": ["design", str(problem), "--report"],
         "identify": ["identify", str(record), "--kind", "ambient", "--floors", "a1,a2", "--masses", "30 t,25 t"],
         "simulate": ["simulate", str(plant), "--ambient", "--ground-rms", "0.002 g", "--duration", "120"],
-        "export": ["export", str(command), "--format", "rpc3", "--rate", "20000"],
+        "export": ["export", str(command), "--format", "rpc3", "--rate", "20000", "--force"],
         "iterate": [*iterate, str(trial["recording"]), "--floors", "a1,a2", "--run-scale", "0.5"],
     }
 

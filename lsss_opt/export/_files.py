@@ -165,13 +165,21 @@ def _check_channels(format: str, channels: Sequence[str]) -> None:
             raise InputError("--channel", f"got {name!r}; a CSV column name holds no comma, quote or line break")
 
 
-def _check_format(format: str, precision: str | None) -> str:
-    if format not in FORMATS:
+def _check_format(format: str, precision: str | None) -> tuple[str, str]:
+    """The format and precision as FORMATS spells them (either case is taken: "RPC3", "Float32")."""
+    name = format.lower() if isinstance(format, str) else format
+    if name not in FORMATS:
         raise InputError("--format", f"got {format!r}; expected one of {', '.join(FORMATS)}")
-    precision = precision or FORMATS[format][0]
-    if precision not in FORMATS[format]:
-        raise InputError("--precision", f"got {precision!r} for {format}; expected one of {', '.join(FORMATS[format])}")
-    return precision
+    chosen = (precision or FORMATS[name][0]).lower()
+    if chosen not in FORMATS[name]:
+        raise InputError("--precision", f"got {precision!r} for {name}; expected one of {', '.join(FORMATS[name])}")
+    return name, chosen
+
+
+def _check_new(out: Path, overwrite: bool) -> None:
+    """A drive file on disk is a test's input: replaced only when asked (``--force``)."""
+    if out.exists() and not out.is_dir() and not overwrite:
+        raise InputError("--out", f"{str(out)!r} exists; expected a new file name, or --force to replace it")
 
 
 def write_drive(signal: DriveSignal, path: str | Path, *, format: str, precision: str | None = None) -> DriveFile:
@@ -194,7 +202,7 @@ def write_drive(signal: DriveSignal, path: str | Path, *, format: str, precision
         channel's peak / 32752) or ``float32``; mat: ``float64`` (default),
         ``float32`` or ``int16`` (counts, times ``scale``); csv: ``float64``.
     """
-    precision = _check_format(format, precision)
+    format, precision = _check_format(format, precision)
     path = Path(path)
     check_out_file(path)
     _check_channels(format, signal.channels)
@@ -219,15 +227,18 @@ def export_drive(
     ramp: float = 0.0,
     channels: Sequence[str] | None = None,
     level: float | str = 1.0,
+    overwrite: bool = False,
 ) -> DriveFile:
     """A designed ``command.csv`` as a drive file at a controller's rate.
 
     See :func:`drive_signal` (resampling, unit, ramp, level) and :func:`write_drive`
-    (formats, precisions). Every input is checked before the file is written.
+    (formats, precisions; either case is taken). Every input is checked before the
+    file is written; an existing ``out`` is refused unless ``overwrite``.
     """
-    _check_format(format, precision)
+    format, precision = _check_format(format, precision)
     parse_level(level)  # before the file is read
     check_out_file(out)
+    _check_new(Path(out), overwrite)
     if channels is not None:
         _check_channels(format, channels)
     time_step, commands = read_command_csv(command_csv)

@@ -22,7 +22,7 @@ from ..errors import InputError
 __all__ = ["UNITS", "DriveSignal", "drive_signal", "read_command_csv"]
 
 #: Units a drive file may carry, as metres per unit.
-UNITS = {"m": 1.0, "mm": 1e-3, "in": 0.0254}
+UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "in": 0.0254}
 
 #: A command end within this of zero [m] is at rest (the design ends at zero to solver precision).
 REST_TOLERANCE = 1e-9
@@ -163,7 +163,7 @@ def drive_signal(
     rate
         Controller sample rate [Hz], at least the design's ``1 / design_time_step``.
     unit
-        ``m``, ``mm`` or ``in``.
+        ``m``, ``cm``, ``mm`` or ``in`` (either case).
     ramp
         Length of a cosine ramp [s] from rest to the command's first value and
         from its last value back to rest, added only at an end where the command
@@ -193,8 +193,9 @@ def drive_signal(
         names = list(channels)
     if columns.ndim != 2 or columns.shape[0] < 2 or not np.all(np.isfinite(columns)):
         raise InputError("command", "expected at least two finite samples a channel [m]")
+    given, unit = unit, unit.lower() if isinstance(unit, str) else unit  # "MM" is mm: no drive unit is upper-case
     if unit not in UNITS:
-        raise InputError("--unit", f"got {unit!r}; expected one of {', '.join(UNITS)}")
+        raise InputError("--unit", f"got {given!r}; expected one of {', '.join(UNITS)}")
     if not (isinstance(design_time_step, (int, float)) and design_time_step > 0):
         raise InputError("design_time_step", f"got {design_time_step!r}; expected a positive step [s]")
     design_rate = 1.0 / design_time_step
