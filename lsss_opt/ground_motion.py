@@ -353,7 +353,7 @@ def load_record(
     ----------
     path : str or os.PathLike
         File to read.
-    format : {"at2", "two-column", "single-column", "csv"}
+    format : {"at2", "two-column", "single-column", "csv"} (either case: "AT2")
         ``"at2"``: PEER NGA file, either NPTS/DT header form; ``"two-column"``:
         time and acceleration, whitespace or comma separated;
         ``"single-column"``: accelerations in order, any number a line;
@@ -376,8 +376,11 @@ def load_record(
     GroundMotion
         The record, in m/s**2.
     """
+    given_format, format = format, format.lower() if isinstance(format, str) else format  # "AT2" is at2
     if format not in _FORMATS:
-        raise InputError("ground_motion.format", f"got {format!r}; expected one of {', '.join(map(repr, _FORMATS))}")
+        raise InputError(
+            "ground_motion.format", f"got {given_format!r}; expected one of {', '.join(map(repr, _FORMATS))}"
+        )
     path = Path(path)
     given = (
         None

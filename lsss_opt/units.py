@@ -35,11 +35,40 @@ def _registry() -> pint.UnitRegistry:
     return registry
 
 
-def _parse(text: str, field: str) -> pint.Quantity:
+def _close_units(text: str, name: str, target: str | None) -> list[str]:
+    """Unit names spelled like ``name`` ("gpm" for "gmp"), those that give ``text`` ``target``'s dimension first.
+
+    Only on the error path (difflib over the registry's names, then a parse of each near one in place).
+    """
+    import difflib
+    import re
+
+    registry = _registry()
+    near = difflib.get_close_matches(name, sorted(set(dir(registry))), n=12, cutoff=0.6)
+    if target is None:
+        return near[:3]
+    wanted = registry.Quantity(target).dimensionality
+    fitting = []
+    for candidate in near:
+        try:
+            replaced = re.sub(rf"\b{re.escape(name)}\b", candidate, text)
+            if registry.Quantity(replaced).dimensionality == wanted:
+                fitting.append(candidate)
+        except Exception:  # an attribute of the registry that is not a unit, or the text still unreadable
+            continue
+    return fitting[:3]
+
+
+def _parse(text: str, field: str, target: str | None = None) -> pint.Quantity:
     # pint's parser also fails with AssertionError ("15 m /", " "), tokenize.TokenError
     # ("((") and ZeroDivisionError ("1/0 m").
     try:
         return _registry().Quantity(text)
+    except pint.errors.UndefinedUnitError as exc:
+        unknown = ", ".join(repr(name) for name in exc.unit_names)
+        close = [name for unit in exc.unit_names for name in _close_units(text, unit, target)]
+        hint = f"; did you mean {' or '.join(repr(name) for name in close)}?" if close else ""
+        raise InputError(field, f"cannot read {text!r} as a quantity: unknown unit {unknown}{hint}") from None
     except (
         pint.errors.PintError,
         ValueError,
@@ -78,7 +107,7 @@ def unit_factor(unit: str, target: str, *, field: str) -> float:
     """
     if not isinstance(unit, str) or not unit.strip():
         raise InputError(field, f"got {unit!r}; expected a unit name such as {target!r}")
-    quantity = _parse(unit, field)
+    quantity = _parse(unit, field, target)
     try:
         return _float(quantity.to(target).magnitude, unit, field)
     except pint.errors.DimensionalityError:
@@ -129,7 +158,7 @@ def to_si(value: Any, *, field: str, unit: str, default_unit: str | None = None)
             raise InputError(field, f"got the bare number {value!r}; give it with a unit, e.g. '{value} {unit}'")
         magnitude = _float(value, value, field) * unit_factor(default_unit, unit, field=field)
     elif isinstance(value, str):
-        quantity = _parse(value, field)
+        quantity = _parse(value, field, unit)
         if isinstance(quantity, (int, float)) or (
             quantity.dimensionless and not _registry().Quantity(unit).dimensionless
         ):

@@ -263,7 +263,7 @@ def test_unknown_key_in_each_section(tmp_path, after, field):
     assert "unknown key" in str(info.value)
 
 
-@pytest.mark.parametrize("section", ["building", "ground_motion", "shaker", "design"])
+@pytest.mark.parametrize("section", ["building", "ground_motion", "shaker"])
 def test_missing_section(tmp_path, section):
     text = _paper_text()
     start, end = _section(text, section)
@@ -271,6 +271,20 @@ def test_missing_section(tmp_path, section):
         load_problem(_write(tmp_path, text[:start] + text[end:]))
     _check_error(info, section)
     assert f"[{section}]" in str(info.value)
+
+
+def test_design_table_is_optional_and_format_takes_either_case(tmp_path, paper):
+    """Issue 24: every [design] key has a default (the time step the record's own, 0.02 s), so the table may be
+    left out; a documented format name in capitals ("TWO-COLUMN", as "AT2") is that format."""
+    text = _paper_text()
+    start, end = _section(text, "design")
+    text = _replace(text[:start] + text[end:], 'format = "two-column"', 'format = "TWO-COLUMN"')
+    problem = load_problem(_write(tmp_path, text))
+    assert problem.design.time_step == pytest.approx(0.02)
+    np.testing.assert_allclose(problem.record.acceleration, paper.record.acceleration)
+    assert problem.design.margin == paper.design.margin and problem.design.csi == paper.design.csi
+    no_step = _replace(_paper_text(), 'time_step = "0.01 s"', "")
+    assert load_problem(_write(tmp_path, no_step, "no_step.toml")).design.time_step == pytest.approx(0.02)
 
 
 @pytest.mark.parametrize(
@@ -292,7 +306,6 @@ def test_missing_section(tmp_path, section):
         ('time_step = "0.01 s"', 'time_step = "0.01 m"', "design.time_step"),
         ('time_step = "0.01 s"', "time_step = true", "design.time_step"),
         ('time_step = "0.01 s"', 'time_step = "40 s"', "design.time_step"),  # longer than the record
-        ('time_step = "0.01 s"', "", "design.time_step"),
         ('quiet_tail = "5 s"', 'quiet_tail = "-2 s"', "design.quiet_tail"),
         ('preset = "nees-ucla"', 'preset = "nees"', "shaker.preset"),
         ('preset = "nees-ucla"', 'preset = "nees-ucla"\nstroke = 15', "shaker.stroke"),

@@ -220,3 +220,18 @@ def test_circular_frequency_must_say_rad_per_s(text):
         to_si(text, field="shaker.controller_pole", unit="rad/s")
     assert "rad/s" in str(info.value)
     assert to_si("8 rad/s", field="shaker.controller_pole", unit="rad/s") == 8.0
+
+
+@pytest.mark.parametrize(
+    ("value", "unit", "hint"),
+    [("90 gmp", "m**3/s", "did you mean 'gpm'?"), ("15 kipp", "N", "did you mean 'kip'?"), ("3 inn", "m", "'in'")],
+)
+def test_a_misspelt_unit_gets_the_close_names_of_its_dimension(value, unit, hint):
+    """Issue 24: pint's "not defined" becomes one line naming the unknown unit and the near names that fit."""
+    with pytest.raises(InputError, match="^shaker.flow: ") as info:
+        to_si(value, field="shaker.flow", unit=unit)
+    message = str(info.value)
+    assert "unknown unit" in message and hint in message and "\n" not in message
+    with pytest.raises(InputError) as info:  # near in spelling, but not a volume flow: no suggestion
+        to_si("90 gmp", field="shaker.flow", unit="m")
+    assert "did you mean" not in str(info.value)

@@ -23,8 +23,8 @@ Keys and their meanings (paths are relative to the file)::
     # or several shakers, one [[shakers]] table each (floor required), in command order:
     #   [[shakers]]  preset = "nees-ucla", floor = 3
     #   [[shakers]]  preset = "nees-ucla", floor = 5
-    [design]
-    time_step = "0.01 s"          # the record is resampled to it (linear interpolation, reported)
+    [design]                      # optional: every key has a default
+    time_step = "0.01 s"          # the record is resampled to it (default: the record's own step)
     quiet_tail = "5 s"            # zeros appended so the building comes to rest
     csi = true                    # design through the coupled shaker-building model
     objective = "tracking"        # or "paper": Newmark explicit + Eq. 19 (needs csi = false)
@@ -116,12 +116,17 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
     _known(data, "", {"title", "building", "ground_motion", "shaker", "shakers", "design", "limits"})
     if "shaker" in data and "shakers" in data:
         raise InputError("shakers", "given together with [shaker]; expected [shaker] for one shaker or [[shakers]]")
-    for section in ("building", "ground_motion", "shaker" if "shakers" not in data else "shakers", "design"):
+    for section in ("building", "ground_motion", "shaker" if "shakers" not in data else "shakers"):
         if section == "shakers" or isinstance(data.get(section), Mapping):
             continue
         raise InputError(section, f"missing [{section}] table" + (" (or [[shakers]])" if section == "shaker" else ""))
+    # [design] is optional: every key has a default, the time step the record's own (as in a campaign).
+    table = data.get("design", {})
+    if not isinstance(table, Mapping):
+        raise InputError("design", f"got {table!r:.40}; expected a [design] table")
     building, limits = building_and_limits(data, base_dir=base_dir)
-    design = _design(data["design"], building.n_floors)
+    record = None if "time_step" in table else _record(data["ground_motion"], base_dir)
+    design = _design(table, building.n_floors, default_time_step=None if record is None else record.time_step)
     if "shakers" in data:
         placements = _shakers(data["shakers"], building)
     else:
@@ -130,9 +135,9 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         building.floor_index(floor, field_name="shaker.floor")
         placements = ((shaker, floor),)
     (shaker, floor), others = placements[0], placements[1:]
-    if "uncertainty" in data["design"]:
-        design = _with_uncertainty(design, data["design"]["uncertainty"], building, shaker, base_dir)
-    record = _record(data["ground_motion"], base_dir)
+    if "uncertainty" in table:
+        design = _with_uncertainty(design, table["uncertainty"], building, shaker, base_dir)
+    record = record or _record(data["ground_motion"], base_dir)
     ground_motion = record.resampled(design.time_step).padded(design.quiet_tail)
     return Problem(
         title=str(data.get("title", source.stem if source else "problem")),
@@ -207,10 +212,13 @@ _DESIGN_KEYS = {
 }  # fmt: skip
 
 
-def _design(table: Mapping[str, Any], n_floors: int) -> DesignSettings:
+def _design(table: Mapping[str, Any], n_floors: int, *, default_time_step: float | None) -> DesignSettings:
     _known(table, "design", _DESIGN_KEYS)
     defaults = DesignSettings(time_step=1.0)
-    time_step = to_si(_required(table, "design", "time_step"), field="design.time_step", unit="s", default_unit="s")
+    given = table.get("time_step", default_time_step)
+    if given is None:
+        given = _required(table, "design", "time_step")
+    time_step = to_si(given, field="design.time_step", unit="s", default_unit="s")
     if time_step <= 0:
         raise InputError("design.time_step", f"got {time_step!r} s; expected > 0")
     durations = {}
