@@ -130,13 +130,19 @@ def check_out_folder(out: str | Path, field: str = "--out") -> None:
     _probe(existing, out, field)
 
 
-def check_out_file(out: str | Path, field: str = "--out") -> None:
-    """Refuse an ``--out`` file whose folder is missing or unwritable, or that is a folder, before any work."""
+def check_out_file(out: str | Path, field: str = "--out", *, create: bool = False) -> None:
+    """Refuse an ``--out`` file whose folder is missing or unwritable, or that is a folder, before any work.
+
+    With ``create`` a missing folder is accepted where it can be made (the writer makes it).
+    """
     from .errors import InputError
 
     out = Path(out)
     if out.is_dir():
         raise InputError(field, f"{str(out)!r} is a folder; expected a file name")
+    if create and not out.parent.exists():
+        check_out_folder(out.parent, field)
+        return
     if not out.parent.is_dir():
         what = "is a file, not a folder" if out.parent.exists() else "does not exist"
         raise InputError(field, f"folder {str(out.parent)!r} {what}")

@@ -239,7 +239,7 @@ def test_lab_refuses_a_simulated_run_over_a_building_limit(free_design, free):
         story_drift_ratio=(1.1 * drift,) * 5, floor_acceleration=(1.1 * acceleration,) * 5, story_heights=heights
     )
     recording = simulate_test(Plant.from_problem(replace(problem, limits=relaxed)), command, rate=200)
-    assert recording.names == ("a1", "a2", "a3", "a4", "a5", "stroke", "force", "flow")
+    assert recording.channels == ("a1", "a2", "a3", "a4", "a5", "stroke", "force", "flow")
 
 
 @pytest.mark.slow

@@ -28,7 +28,7 @@ def _write(path: Path, accelerations, step, force=None) -> Path:
     names = ["a1", "a2", "a3"] + (["force"] if force is not None else [])
     units = ["m/s^2"] * 3 + (["N"] if force is not None else [])
     data = accelerations if force is None else np.column_stack([accelerations, force])
-    recording = Recording(time_step=step, names=tuple(names), units=tuple(units), data=data)
+    recording = Recording(time_step=step, channels=tuple(names), units=tuple(units), data=data)
     write_recording(recording, path, format="csv")
     return path
 

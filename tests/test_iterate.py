@@ -314,7 +314,7 @@ def test_bad_input_before_any_work(short_problem, short_design):
     floors = ["a1", "a2", "a3"]
     cut = Recording(
         time_step=recording.time_step,
-        names=recording.names,
+        channels=recording.channels,
         units=recording.units,
         data=recording.data[: recording.n_samples // 2],
     )
@@ -322,7 +322,7 @@ def test_bad_input_before_any_work(short_problem, short_design):
         iterate_command(short_problem, short_design.command, cut, floors=floors)
     late = Recording(
         time_step=recording.time_step,
-        names=recording.names,
+        channels=recording.channels,
         units=recording.units,
         data=recording.data[: int(0.3 * 200) + short_design.command.size * 2 - 40],
     )

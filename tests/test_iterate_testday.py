@@ -137,7 +137,7 @@ def test_an_estimated_flow_states_its_allowance_and_that_it_exceeds_the_margin(s
     # No flow channel: the estimate's uncertainty (4.5 sigma of its noise + 3 % for the model's oil
     # stiffness) is wider than the 2 % margin; the guard allows only the margin and says so.
     recording = play(true_plant(short_problem), short_design.command, 0.01, seed=5)
-    without_flow = recording.select([name for name in recording.names if name != "flow"])
+    without_flow = recording.select([name for name in recording.channels if name != "flow"])
     result = iterate_command(
         short_problem, short_design.command, without_flow, floors=["a1", "a2", "a3"], model_update=False
     )

@@ -84,7 +84,7 @@ def test_ambient_spectrum_peaks_at_the_plants_natural_frequencies() -> None:
     building = Building.from_shear(rng.uniform(25e3, 45e3, 3), rng.uniform(30e6, 60e6, 3), 0.02)
     plant = Plant(building)
     recording = simulate_test(plant, Ambient(ground_rms=0.02, band=(0.2, 40.0)), duration=300.0, rate=100, seed=2)
-    assert recording.names == ("a1", "a2", "a3")
+    assert recording.channels == ("a1", "a2", "a3")
     frequencies, psd = signal.welch(recording.channel("a3"), fs=recording.rate, nperseg=4096)
     resolution = frequencies[1]
     for natural in building.modal_properties().frequencies:
@@ -166,7 +166,7 @@ def test_sensor_noise_as_stated() -> None:
     clean = simulate_test(plant, sweep, duration=60.0, rate=200, seed=9)
     noisy = simulate_test(plant, sweep, duration=60.0, rate=200, seed=9, noise=0.05)
     floor = simulate_test(plant, sweep, duration=60.0, rate=200, seed=9, noise_floor={"acceleration": 2e-3})
-    for name in clean.names:
+    for name in clean.channels:
         signal_rms = np.sqrt(np.mean(clean.channel(name) ** 2))
         residual = noisy.channel(name) - clean.channel(name)
         assert np.sqrt(np.mean(residual**2)) == pytest.approx(0.05 * signal_rms, rel=0.03)
@@ -261,12 +261,12 @@ def test_cli_simulate(tmp_path: Path) -> None:
     )  # fmt: skip
     assert code == 0
     recording = read_recording(out)
-    assert recording.names == ("a1", "a2", "stroke", "force", "flow") and recording.rate == pytest.approx(256)
+    assert recording.channels == ("a1", "a2", "stroke", "force", "flow") and recording.rate == pytest.approx(256)
     ambient = tmp_path / "ambient.csv"
     code = main(
         ["simulate", str(plant), "--ambient", "--ground-rms", "0.001 g", "--duration", "20", "--out", str(ambient)]
     )
-    assert code == 0 and read_recording(ambient).names == ("a1", "a2")
+    assert code == 0 and read_recording(ambient).channels == ("a1", "a2")
     for bad in (
         ["--ambient", "--duration", "10"],
         ["--random", "0.1 g", "--duration", "10"],
@@ -307,3 +307,31 @@ def test_plant_from_problem(paper_problem) -> None:
     plant = Plant.from_problem(paper_problem)
     assert plant.shaker_floor == 3 and plant.shaker == paper_problem.shaker
     assert np.array_equal(plant.building.mass, paper_problem.building.mass)
+
+
+def test_cli_simulate_quiet_overload_and_new_folder(tmp_path: Path, capsys) -> None:
+    """Issue 24: --quiet prints nothing; --allow-overload records the overload and says so on stderr (the force
+    the test reaches, over the capacity: the same sentence the refusal gives); a missing folder of --out is
+    made, as design and iterate make theirs."""
+    from lsss_opt.cli import main
+
+    plant = tmp_path / "plant.toml"
+    plant.write_text(
+        '[building]\nmodel = "shear"\nstory_masses = [30, 20]\nmass_unit = "t"\n'
+        'story_stiffnesses = [40, 30]\nstiffness_unit = "MN/m"\ndamping = 0.02\n[shaker]\npreset = "nees-ucla"\n'
+    )
+    quiet = tmp_path / "new" / "deeper" / "quiet.csv"
+    argv = ["simulate", str(plant), "--random", "0.1 mm", "--duration", "12", "--seed", "2"]
+    assert main([*argv, "--out", str(quiet), "--quiet"]) == 0
+    assert capsys.readouterr().out == "" and read_recording(quiet).n_samples == 2400
+    over = tmp_path / "over.csv"
+    overload = ["simulate", str(plant), "--random", "5 mm", "--duration", "20", "--seed", "1", "--out", str(over)]
+    assert main([*overload, "--quiet"]) == 3
+    refused = capsys.readouterr().err
+    assert main([*overload, "--quiet", "--allow-overload"]) == 0
+    warned = capsys.readouterr().err.strip().splitlines()
+    assert warned and all(line.startswith("lsss-opt: warning: the test takes the shaker's") for line in warned)
+    force = next(line for line in warned if "force" in line)
+    peak = float(force.split("force to ")[1].split()[0])
+    assert peak > SHAKER.force and f"force to {peak:.4g}" in refused
+    assert np.max(np.abs(read_recording(over).channel("force"))) == pytest.approx(peak, rel=0.05)

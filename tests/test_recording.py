@@ -23,7 +23,7 @@ def recording() -> Recording:
     data = rng.standard_normal((700, 6)) * np.array([0.3, 0.5, 2e4, 0.01, 0.02, 1e-3])
     return Recording(
         time_step=1 / 256,
-        names=("a1", "a2", "force", "stroke", "x2", "flow"),
+        channels=("a1", "a2", "force", "stroke", "x2", "flow"),
         units=("g", "m/s^2", "kip", "mm", "in", "m^3/s"),
         data=data,
         start_time=-0.25,
@@ -34,7 +34,7 @@ def recording() -> Recording:
 def test_round_trip_keeps_names_units_rate_start_and_data(tmp_path: Path, recording: Recording, extension: str) -> None:
     path = write_recording(recording, tmp_path / f"run.{extension}")
     back = read_recording(path)
-    assert back.names == recording.names
+    assert back.channels == recording.channels
     assert back.units == recording.units
     assert back.time_step == pytest.approx(recording.time_step, rel=1e-9)
     assert back.start_time == pytest.approx(recording.start_time, abs=1e-12)
@@ -72,7 +72,7 @@ def test_csv_rate_instead_of_time_column_and_selection(tmp_path: Path) -> None:
     path = tmp_path / "norate.csv"
     path.write_text("# roof test, 2026-12-14\na1_m_s2,a2_m_s2,force_n\n" + "1,2,3\n4,5,6\n7,8,9\n")
     rec = read_recording(path, rate="100 Hz", channels=["force", "a1"])
-    assert rec.names == ("force", "a1")
+    assert rec.channels == ("force", "a1")
     assert rec.time_step == pytest.approx(0.01)
     assert np.array_equal(rec.channel("force"), [3, 6, 9])
     assert np.array_equal(read_recording(path, rate=50, channels="a2").channel("a2"), [2, 5, 8])
@@ -91,7 +91,7 @@ def test_rpc_written_by_a_controller_with_header_units(tmp_path: Path) -> None:
     path = tmp_path / "run01.rsp"
     rpc.write(str(path), channels, datatype=int, overwrite=True)  # 16-bit integers, as controllers write
     rec = read_recording(path)
-    assert rec.names == ("Roof Accel", "Actuator Force", "Stroke")
+    assert rec.channels == ("Roof Accel", "Actuator Force", "Stroke")
     assert rec.units == ("m/s^2", "lbf", "in")
     assert rec.rate == pytest.approx(500)
     assert rec.n_samples == 2000
@@ -106,7 +106,7 @@ def test_mat_from_matlab_layout(tmp_path: Path) -> None:
     path = tmp_path / "m.mat"
     scipy.io.savemat(path, {"a1_g": np.ones((5, 1)), "force_kn": np.arange(5.0), "rate_hz": 100.0, "note": "ambient"})
     rec = read_recording(path)
-    assert set(rec.names) == {"a1", "force"}
+    assert set(rec.channels) == {"a1", "force"}
     assert rec.channel("a1")[0] == pytest.approx(G)
     assert rec.channel("force")[4] == pytest.approx(4000.0)
     assert rec.time_step == pytest.approx(0.01)
@@ -200,7 +200,7 @@ def test_file_and_format_errors(tmp_path: Path, recording: Recording) -> None:
         read_recording(tmp_path / "data.txt")
     with pytest.raises(InputError, match="folder"):
         write_recording(recording, tmp_path / "nowhere" / "x.csv")
-    spaced = Recording(time_step=0.1, names=("Roof Accel",), units=("g",), data=np.ones((3, 1)))
+    spaced = Recording(time_step=0.1, channels=("Roof Accel",), units=("g",), data=np.ones((3, 1)))
     with pytest.raises(InputError, match="MATLAB variable name"):
         write_recording(spaced, tmp_path / "x.mat")
     assert not list(tmp_path.iterdir())
@@ -208,25 +208,38 @@ def test_file_and_format_errors(tmp_path: Path, recording: Recording) -> None:
 
 def test_recording_checks_its_own_fields() -> None:
     with pytest.raises(InputError, match="channel 'a1'.*appears twice"):
-        Recording(time_step=0.1, names=("a1", "a1"), units=("g", "g"), data=np.ones((3, 2)))
+        Recording(time_step=0.1, channels=("a1", "a1"), units=("g", "g"), data=np.ones((3, 2)))
     with pytest.raises(InputError, match="time_step"):
-        Recording(time_step=0.0, names=("a1",), units=("g",), data=np.ones((3, 1)))
+        Recording(time_step=0.0, channels=("a1",), units=("g",), data=np.ones((3, 1)))
     with pytest.raises(InputError, match="channel 'a1'.*'V'"):
-        Recording(time_step=0.1, names=("a1",), units=("V",), data=np.ones((3, 1)))
+        Recording(time_step=0.1, channels=("a1",), units=("V",), data=np.ones((3, 1)))
     with pytest.raises(InputError, match="1 names and 1 units for 2"):
-        Recording(time_step=0.1, names=("a1",), units=("g",), data=np.ones((3, 2)))
-    rec = Recording(time_step=0.1, names=("a1", "f"), units=("g", "kN"), data=[[1, 2], [3, 4]])
+        Recording(time_step=0.1, channels=("a1",), units=("g",), data=np.ones((3, 2)))
+    rec = Recording(time_step=0.1, channels=("a1", "f"), units=("g", "kN"), data=[[1, 2], [3, 4]])
     with pytest.raises(InputError, match="channel 'a9'.*not recorded.*a1, f"):
         rec.channel("a9")
-    assert rec.select(["f"]).names == ("f",) and rec.kind("f") == "force"
+    assert rec.select(["f"]).channels == ("f",) and rec.kind("f") == "force"
     assert np.allclose(rec.time, [0.0, 0.1]) and rec.duration == pytest.approx(0.2)
 
 
 def test_rpc_names_must_fit_the_header(tmp_path: Path) -> None:
-    long_name = Recording(time_step=0.1, names=("x" * 97,), units=("g",), data=np.ones((3, 1)))
+    long_name = Recording(time_step=0.1, channels=("x" * 97,), units=("g",), data=np.ones((3, 1)))
     with pytest.raises(InputError, match="96 Latin-1"):
         write_recording(long_name, tmp_path / "x.rsp")
-    chinese = Recording(time_step=0.1, names=("\u4e001",), units=("g",), data=np.ones((3, 1)))
+    chinese = Recording(time_step=0.1, channels=("\u4e001",), units=("g",), data=np.ones((3, 1)))
     with pytest.raises(InputError, match="channel .\u4e001.*Latin-1"):
         write_recording(chinese, tmp_path / "x.drv")
     assert not list(tmp_path.iterdir())
+
+
+def test_channels_is_the_name_and_names_a_deprecated_alias(recording):
+    """Issue 24: ``Recording.channels`` (as iterate's --floors and select() call them); ``names`` still works,
+    as argument and attribute, with a DeprecationWarning."""
+    assert recording.channels == ("a1", "a2", "force", "stroke", "x2", "flow")
+    with pytest.warns(DeprecationWarning, match="channels"):
+        assert recording.names == recording.channels
+    with pytest.warns(DeprecationWarning, match="channels"):
+        old = Recording(time_step=0.1, names=("a1",), units=("g",), data=np.ones((3, 1)))
+    assert old.channels == ("a1",) and old.channel("a1")[0] == 1.0
+    with pytest.raises(TypeError):
+        Recording(time_step=0.1, channels=("a1",), names=("a1",), units=("g",), data=np.ones((3, 1)))

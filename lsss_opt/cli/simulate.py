@@ -80,7 +80,7 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--seed", type=int, metavar="N", help="seed of the excitation and the noise")
     parser.add_argument("--record-command", action="store_true", help="also record the command channel (m)")
     parser.add_argument(
-        "--allow-overload", action="store_true", help="record even past the shaker's stroke, force or flow capacity"
+        "--allow-overload", action="store_true", help="record even past the shaker's stroke, force or flow capacity (each overload warned on stderr)"
     )
     parser.set_defaults(run=run)
 
@@ -126,14 +126,14 @@ def _band(text: str | None, default: tuple[float, float]) -> tuple[float, float]
 def run(args: argparse.Namespace) -> int:
     """The ``simulate`` handler: every check, then the test, then the file."""
     from .._atomic import check_out_file
-    from ..lab import Ambient, Command, ShakerRandom, ShakerSweep, load_plant, simulate_test
+    from ..lab import Ambient, Command, OverloadWarning, ShakerRandom, ShakerSweep, load_plant, simulate_test
     from ..recording import FORMATS, write_recording
 
     out = Path(args.out)
     suffixes = [suffix for values in FORMATS.values() for suffix in values]
     if out.suffix.lower() not in suffixes:
         raise InputError("--out", f"got {str(out)!r}; expected a file ending in {', '.join(suffixes)}")
-    check_out_file(out)
+    check_out_file(out, create=True)  # as design and iterate do, a missing folder is made (when the file is written)
     if not args.ambient:
         for option in ("ground_rms", "force_rms", "force_floors"):
             if getattr(args, option) is not None:
@@ -190,6 +190,7 @@ def run(args: argparse.Namespace) -> int:
     duration = _si(args.duration, "--duration", "s") if args.duration else None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
+        warnings.simplefilter("always", OverloadWarning)
         try:
             recording = simulate_test(
                 plant,
@@ -204,21 +205,31 @@ def run(args: argparse.Namespace) -> int:
                 check_limits=not args.allow_overload,
             )
         except InputError:
-            if caught:  # the numbers ran out of range: say which input does that, not numpy's line
+            if _numeric(caught):  # the numbers ran out of range: say which input does that, not numpy's line
                 raise InputError(
                     "excitation",
                     f"the test's signals overflow floating point ({caught[0].message}); expected a level a test"
                     " can have (the --ground-rms, --force-rms, --random or --sweep level, or the command)",
                 ) from None
             raise
+    out.parent.mkdir(parents=True, exist_ok=True)
     write_recording(recording, out)
-    if caught and not args.quiet:
-        print(f"lsss-opt: note: the simulation met {caught[0].message}; check the recording", file=sys.stderr)
-    if not args.quiet:
+    numeric = _numeric(caught)
+    for warning in caught:  # an allowed overload is said even with --quiet: the recording is not a safe test's
+        if issubclass(warning.category, OverloadWarning):
+            print(f"lsss-opt: warning: {warning.message}", file=sys.stderr)
+    if numeric and not args.quiet:
+        print(f"lsss-opt: note: the simulation met {numeric[0].message}; check the recording", file=sys.stderr)
+    if not args.quiet:  # --quiet: nothing but warnings and errors
         print(f"lsss-opt: {recording.source}", file=sys.stderr)
-    print(
-        f"recorded {recording.n_channels} channels ({', '.join(recording.names)}), {recording.duration:g} s at"
-        f" {recording.rate:g} Hz"
-    )
-    print(f"wrote {out}")
+        print(
+            f"recorded {recording.n_channels} channels ({', '.join(recording.channels)}), {recording.duration:g} s"
+            f" at {recording.rate:g} Hz"
+        )
+        print(f"wrote {out}")
     return 0
+
+
+def _numeric(caught: list[warnings.WarningMessage]) -> list[warnings.WarningMessage]:
+    """numpy's floating-point warnings among those a simulation met (not the overloads it was allowed)."""
+    return [warning for warning in caught if issubclass(warning.category, RuntimeWarning)]

@@ -82,7 +82,7 @@ def read_command_csv(path: str | Path) -> Recording:
     from ..recording import read_recording
 
     recording = read_recording(path, format="csv")
-    if "xc" not in recording.names and "xc1" not in recording.names:
+    if "xc" not in recording.channels and "xc1" not in recording.channels:
         raise InputError(f"command {path}", "has no 'xc_m' column; expected a command.csv written by 'lsss-opt design'")
     return recording
 

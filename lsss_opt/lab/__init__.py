@@ -26,6 +26,7 @@ _EXPORTS: dict[str, str] = {
     "CapacityExceeded": "_checks",
     "Command": "_signals",
     "Excitation": "_signals",
+    "OverloadWarning": "_checks",
     "Plant": "_plant",
     "ShakerRandom": "_signals",
     "ShakerSweep": "_signals",
@@ -38,6 +39,7 @@ __all__ = [
     "CapacityExceeded",
     "Command",
     "Excitation",
+    "OverloadWarning",
     "Plant",
     "ShakerRandom",
     "ShakerSweep",
@@ -48,7 +50,7 @@ __all__ = [
 __getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
-    from ._checks import CapacityExceeded
+    from ._checks import CapacityExceeded, OverloadWarning
     from ._plant import Plant, load_plant
     from ._signals import Ambient, Command, Excitation, ShakerRandom, ShakerSweep
     from ._simulate import simulate_test

@@ -99,30 +99,56 @@ class CapacityExceeded(LsssError):
     a limit of the plant's ``[limits]`` (a real controller would trip its interlocks)."""
 
 
+class OverloadWarning(UserWarning):
+    """A test recorded with ``check_limits=False`` went past a capacity or limit: what it would have raised."""
+
+
 def _check_capacities(
     outputs: NDArray[np.float64],
     time: NDArray[np.float64],
     names: tuple[str, ...],
     shaker,
     limits: LimitSettings | None = None,
+    *,
+    allow: bool = False,
 ) -> None:
-    """The shaker's capacities on the fine grid, then the building's ``limits`` when given."""
+    """The shaker's capacities on the fine grid, then the building's ``limits`` when given: the first overload
+    raised as :class:`CapacityExceeded`, or with ``allow`` every one warned as an :class:`OverloadWarning`."""
+    import warnings
+
+    found = _overloads(outputs, time, names, shaker, limits)
+    if found and not allow:
+        raise CapacityExceeded(f"{found[0]}; lower the level (or allow the overload)")
+    for message in found:
+        warnings.warn(OverloadWarning(f"{message} (recorded as allowed)"), stacklevel=3)
+
+
+def _overloads(
+    outputs: NDArray[np.float64],
+    time: NDArray[np.float64],
+    names: tuple[str, ...],
+    shaker,
+    limits: LimitSettings | None,
+) -> list[str]:
+    """One sentence for each of the shaker's limits, then each building limit, that the test exceeds."""
+    found = []
     for kind in SHAKER_KINDS:  # the table's (lsss_opt.limits): stroke, force, flow
         name, capacity, unit = kind.name, getattr(shaker, kind.source), kind.unit.replace("**", "^")
         trace = np.abs(outputs[:, names.index(name)])
         index = int(np.argmax(trace))
         if trace[index] > capacity:
-            raise CapacityExceeded(
+            found.append(
                 f"the test takes the shaker's {name} to {trace[index]:.4g} {unit} at t = {time[index]:.3f} s,"
-                f" over its capacity {capacity:.4g} {unit}; lower the level (or allow the overload)"
+                f" over its capacity {capacity:.4g} {unit}"
             )
     if limits is not None:
-        _check_building(outputs, time, names, limits)
+        found.extend(_building_overloads(outputs, time, names, limits))
+    return found
 
 
-def _check_building(
+def _building_overloads(
     outputs: NDArray[np.float64], time: NDArray[np.float64], names: tuple[str, ...], limits: LimitSettings
-) -> None:
+) -> list[str]:
     """The building-side limits on the fine grid (:func:`lsss_opt.limits.building_traces`): each story's
     drift ratio from the floor displacements, each floor's absolute acceleration."""
     n = sum(1 for name in names if name[0] == "a" and name[1:].isdigit())
@@ -130,13 +156,14 @@ def _check_building(
     has_x = "x1" in names
     displacement = outputs[:, [names.index(f"x{i + 1}") for i in range(n)]] if has_x else np.zeros_like(acceleration)
     capacity = capacities((), limits, n)
+    found = []
     for name, trace in building_traces(displacement, acceleration, limits).items():
         index = int(np.argmax(np.abs(trace)))
         peak = float(abs(trace[index]))
         if peak > capacity[name]:
             kind = kind_of_output(name)
-            raise CapacityExceeded(
+            found.append(
                 f"the test takes the {limit_word(limit_key(name))} to {peak:.4g} {kind.unit or '(ratio)'}"
-                f" at t = {time[index]:.3f} s, over its limit {capacity[name]:.4g}; lower the level"
-                " (or allow the overload)"
+                f" at t = {time[index]:.3f} s, over its limit {capacity[name]:.4g}"
             )
+    return found

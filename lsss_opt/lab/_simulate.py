@@ -320,7 +320,8 @@ def simulate_test(
         Also record the controller's command ``command`` [m] (shaker tests).
     check_limits
         Raise :class:`CapacityExceeded` when the stroke, force or flow on the fine grid exceed the
-        shaker's capacities, or a drift ratio or floor acceleration the plant's limits (False: record anyway).
+        shaker's capacities, or a drift ratio or floor acceleration the plant's limits (False: record anyway,
+        each overload warned as an :class:`OverloadWarning`).
 
     Returns
     -------
@@ -337,7 +338,7 @@ def simulate_test(
     floors = plant.building.n_floors
     if with_shaker:
         _check_stable(plant)
-    building_check = with_shaker and check_limits and not ambient and plant.limits.any
+    building_check = with_shaker and not ambient and plant.limits.any
     model, n_recorded = _lab_model(plant, with_shaker, record_command, building_check)
     names = model.output_names[:n_recorded]  # (the floors' displacements after them only for the check)
     channel_units = [("m/s^2" if name.startswith("a") else _CHANNEL_UNITS[name]) for name in names]
@@ -356,13 +357,15 @@ def simulate_test(
     rng = np.random.default_rng(seed)
     inputs = _inputs(excitation, model, time, fine_step, start_delay, duration, floors, rng)
     outputs = _run(model, inputs, fine_step)
-    if shaker is not None and check_limits:
+    if shaker is not None:
         building = plant.limits if building_check else None
-        _check_capacities(outputs[n_warm:], time[n_warm:], model.output_names, shaker, building)
+        _check_capacities(
+            outputs[n_warm:], time[n_warm:], model.output_names, shaker, building, allow=not check_limits
+        )
     recorded = outputs[n_warm::factor][:n_record, :n_recorded]
     return Recording(
         time_step=record_step,
-        names=names,
+        channels=names,
         units=tuple(channel_units),
         data=_with_sensor_noise(recorded, noise, floor_noise, rng),
         start_time=0.0,

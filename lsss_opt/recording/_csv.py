@@ -89,7 +89,7 @@ def format_csv(recording: Recording, *, in_si: bool) -> str:
     header = [TIME_COLUMN]
     columns = [recording.time]
     for name, unit, kind, values in zip(
-        recording.names, recording.units, recording.kinds, recording.data.T, strict=True
+        recording.channels, recording.units, recording.kinds, recording.data.T, strict=True
     ):
         suffix = None if in_si else suffix_of(unit)
         if suffix is None:

@@ -113,14 +113,14 @@ def write_recording(recording: Recording, path: str | Path, *, format: str | Non
     kind = _format(file, format, f"recording {file}")
     if not file.parent.is_dir():
         raise InputError(f"recording {file}", f"folder {str(file.parent)!r} does not exist")
-    for name in recording.names:
+    for name in recording.channels:
         if kind == "mat" and not _MAT_NAME.fullmatch(name):
             raise InputError(
                 f"recording {file}: channel {name!r}", "is not a MATLAB variable name; expected letters, digits and _"
             )
         if kind == "rpc":
             _check_rpc_text(name, file, name)
-            _check_rpc_text(name, file, recording.units[recording.names.index(name)])
+            _check_rpc_text(name, file, recording.units[recording.channels.index(name)])
         if kind == "csv" and any(character in name for character in ',"\n\r'):
             raise InputError(f"recording {file}: channel {name!r}", "holds a comma, quote or line break")
     if kind == "rpc":

@@ -61,7 +61,7 @@ def write_mat(recording: Recording, path: Path, *, in_si: bool) -> None:
 
     variables: dict[str, np.ndarray] = {TIME_COLUMN: recording.time[:, None], RATE_VARIABLE: np.array(recording.rate)}
     for name, unit, kind, values in zip(
-        recording.names, recording.units, recording.kinds, recording.data.T, strict=True
+        recording.channels, recording.units, recording.kinds, recording.data.T, strict=True
     ):
         suffix = None if in_si else suffix_of(unit)
         if suffix is None:

@@ -76,7 +76,7 @@ class RawRecording:
         time_step, start_time = self._time_step(rate)
         return Recording(
             time_step=time_step,
-            names=tuple(self.names[i] for i in selected),
+            channels=tuple(self.names[i] for i in selected),
             units=tuple(self.units[i] for i in selected),
             data=data * np.array(factors),
             start_time=start_time,

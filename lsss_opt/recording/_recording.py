@@ -16,7 +16,7 @@ from ._units import KIND_SI, canonical_unit, unit_kind
 UNIFORM_TOLERANCE = 1e-3
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class Recording:
     """A multi-channel recording at a uniform rate, in SI units.
 
@@ -24,8 +24,9 @@ class Recording:
     ----------
     time_step : float
         Sampling interval [s].
-    names : tuple of str
-        Channel names without their unit suffix (``"a1"``, ``"force"``).
+    channels : tuple of str
+        Channel names without their unit suffix (``"a1"``, ``"force"``); ``names`` is
+        the old spelling, kept as a deprecated alias (argument and attribute).
     units : tuple of str
         The unit each channel was recorded in (``"g"``, ``"m/s^2"``, ``"kip"``);
         :attr:`data` is already converted from it to SI.
@@ -39,16 +40,50 @@ class Recording:
     """
 
     time_step: float
-    names: tuple[str, ...]
+    channels: tuple[str, ...]
     units: tuple[str, ...]
     data: NDArray[np.float64]
     start_time: float = 0.0
     source: str = ""
-    kinds: tuple[str, ...] = field(init=False, repr=False)
+    kinds: tuple[str, ...] = field(repr=False, default=())
+
+    def __init__(
+        self,
+        time_step: float,
+        channels: Sequence[str] | None = None,
+        units: Sequence[str] = (),
+        data: NDArray[np.float64] | Sequence[Sequence[float]] = (),
+        start_time: float = 0.0,
+        source: str = "",
+        *,
+        names: Sequence[str] | None = None,
+    ) -> None:
+        if names is not None:
+            import warnings
+
+            if channels is not None:
+                raise TypeError("Recording: give channels, not channels and names (its old spelling) together")
+            warnings.warn("Recording(names=...) is now Recording(channels=...)", DeprecationWarning, stacklevel=2)
+            channels = names
+        if channels is None:
+            raise TypeError("Recording: missing the channel names (channels=...)")
+        for name, value in (("time_step", time_step), ("channels", tuple(channels)), ("units", units)):
+            object.__setattr__(self, name, value)
+        for name, value in (("data", data), ("start_time", start_time), ("source", source)):
+            object.__setattr__(self, name, value)
+        self.__post_init__()
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Deprecated: :attr:`channels`."""
+        import warnings
+
+        warnings.warn("Recording.names is now Recording.channels", DeprecationWarning, stacklevel=2)
+        return self.channels
 
     def __post_init__(self) -> None:
         where = f"recording {self.source}" if self.source else "recording"
-        names = tuple(str(name) for name in self.names)
+        names = tuple(str(name) for name in self.channels)
         units = tuple(canonical_unit(str(unit)) for unit in self.units)
         data = np.array(self.data, dtype=float, copy=True)
         if data.ndim == 1:
@@ -78,7 +113,7 @@ class Recording:
         )
         check_finite(data, names, where)
         data.setflags(write=False)
-        object.__setattr__(self, "names", names)
+        object.__setattr__(self, "channels", names)
         object.__setattr__(self, "units", units)
         object.__setattr__(self, "data", data)
         object.__setattr__(self, "time_step", float(self.time_step))
@@ -120,11 +155,11 @@ class Recording:
     def index(self, name: str) -> int:
         """Column of a channel by name."""
         try:
-            return self.names.index(name)
+            return self.channels.index(name)
         except ValueError:
             where = f"recording {self.source}" if self.source else "recording"
             raise InputError(
-                f"{where}: channel {name!r}", f"not recorded; expected one of {', '.join(self.names)}"
+                f"{where}: channel {name!r}", f"not recorded; expected one of {', '.join(self.channels)}"
             ) from None
 
     def channel(self, name: str) -> NDArray[np.float64]:
@@ -137,11 +172,11 @@ class Recording:
 
     def select(self, names: Sequence[str]) -> Recording:
         """A recording of only these channels, in this order."""
-        names = check_selection(names, self.names, f"recording {self.source}" if self.source else "recording")
+        names = check_selection(names, self.channels, f"recording {self.source}" if self.source else "recording")
         columns = [self.index(name) for name in names]
         return Recording(
             time_step=self.time_step,
-            names=tuple(names),
+            channels=tuple(names),
             units=tuple(self.units[i] for i in columns),
             data=self.data[:, columns],
             start_time=self.start_time,

@@ -63,7 +63,7 @@ def write_rpc(recording: Recording, path: Path, *, in_si: bool) -> None:
     rpc3 = _rpc3()
     channels = []
     for name, unit, kind, values in zip(
-        recording.names, recording.units, recording.kinds, recording.data.T, strict=True
+        recording.channels, recording.units, recording.kinds, recording.data.T, strict=True
     ):
         if in_si:
             text, scaled = KIND_SI[kind][0], values

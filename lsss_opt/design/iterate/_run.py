@@ -66,7 +66,7 @@ def read_channels(
     (a named channel that is missing is an error, a missing default is estimated);
     the command channel checked; a recording shorter than the command's ``duration``
     [s] refused."""
-    if flow is None and DEFAULT_FLOW_CHANNEL in recording.names and recording.kind(DEFAULT_FLOW_CHANNEL) == "flow":
+    if flow is None and DEFAULT_FLOW_CHANNEL in recording.channels and recording.kind(DEFAULT_FLOW_CHANNEL) == "flow":
         if command_channel != DEFAULT_FLOW_CHANNEL:
             flow = DEFAULT_FLOW_CHANNEL
     mapping = channel_map(recording, floors, n_floors, stroke=stroke, force=force, flow=flow)
