@@ -201,3 +201,28 @@ def test_table2_quiet_prints_the_table_and_nothing_on_stderr():
     assert loud.returncode == quiet.returncode == 0
     assert "Table II: least_squares" in loud.stderr and quiet.stderr == ""
     assert quiet.stdout == loud.stdout
+
+
+def test_the_verdict_of_a_design_beyond_capacity_is_said_once(tmp_path, capsys):
+    """Issue 24: 4 s of El Centro x2 on a 3-story frame is beyond the shaker (exit 3): the fidelity line is
+    printed once, on stdout, with the design's largest displacement NRMS."""
+    import numpy as np
+
+    from lsss_opt.cli import main
+
+    np.savetxt(tmp_path / "record.txt", np.loadtxt(PROBLEMS / "data" / "elcentro_1940_ns_g_dt0.02.txt")[:200])
+    problem = tmp_path / "problem.toml"
+    problem.write_text(
+        '[building]\nmodel = "shear"\nstory_masses = [60, 50, 40]\nmass_unit = "t"\n'
+        'story_stiffnesses = [120, 100, 80]\nstiffness_unit = "MN/m"\ndamping = 0.04\n'
+        '[ground_motion]\nfile = "record.txt"\nformat = "two-column"\nunit = "g"\nscale = 2.0\n'
+        '[shaker]\npreset = "nees-ucla"\n[design]\ntime_step = "0.02 s"\nquiet_tail = "2 s"\n'
+    )
+    code = main(["design", str(problem), "--out", str(tmp_path / "out"), "--quiet"])
+    captured = capsys.readouterr()
+    assert code == 3, captured.err
+    said = (captured.out + captured.err).splitlines()
+    fidelity = [line for line in said if "does not reproduce" in line]
+    assert len(fidelity) == 1 and fidelity[0] in captured.out.splitlines() and captured.err == "", said
+    nrms = json.loads((tmp_path / "out" / "design.json").read_text())["nrms"]
+    assert f"{max(nrms[f'x{floor}'] for floor in (1, 2, 3)):.3f}" in fidelity[0]

@@ -20,6 +20,7 @@ __all__ = [
     "EXIT_FAILED",
     "EXIT_INPUT",
     "EXIT_WRITE",
+    "WRITES",
     "check_out",
     "check_threshold",
     "parse_scales",
@@ -32,7 +33,29 @@ EXIT_INPUT = 2
 EXIT_FAILED = 3
 #: Every file ``check`` (and ``check --placements``) writes in --out besides its figures
 #: (capacity.FIGURE_TITLES); a run removes those it does not write.
-CHECK_OUTPUTS = ("report.html", "capacity.json", "placements.json", "placements.txt")
+CHECK_OUTPUTS = ("report.html", "capacity.json", "placements.json", "placements.txt", "placements.html")
+#: The figures ``check`` draws (capacity.FIGURE_TITLES, named here so that --help needs no numpy; a test holds
+#: the two alike); with several shakers command.png is command1.png, command2.png, ...
+CHECK_FIGURES = (
+    "envelope.png", "command.png", "responses.png", "responses_displacement.png", "responses_acceleration.png",
+    "nrms.png", "capacity_curve.png", "h_csi.png", "filters.png",
+)  # fmt: skip
+
+#: What each subcommand writes, the end of its --help (one place: every parser's epilog is made from it).
+WRITES = {
+    "table2": "the table on stdout; with --json FILE, that file",
+    "design": "in --out: design.json; command.csv (a verified command only); report.html (with --report)",
+    "check": "in --out: report.html, capacity.json and the figures (those the run draws): "
+    + ", ".join(CHECK_FIGURES)
+    + "; with --placements instead: placements.html, placements.json and placements.txt",
+    "bench": "in --out: results.csv, report.md, runs.jsonl, instances.json, solve_time_vs_n.png, success_rate.png",
+    "simulate": "the recording --out (CSV, RPC III or MAT by its extension), its folder made if missing",
+    "iterate": "in --out: command.csv, iteration.json, report.html and drive_NNN.csv (the next command, numbered"
+    " by run: drive_001.csv after the first run)",
+    "identify": "in --out: building.toml, identification.json, report.html",
+    "campaign": "in --out: campaign.json, campaign.csv, campaign.html and cases/<case>/capacity.json",
+    "export": "the drive file --out (refused if it exists, unless --force)",
+}
 
 
 def progress_printer(args: argparse.Namespace) -> Callable[[str], None]:

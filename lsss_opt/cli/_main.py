@@ -21,7 +21,7 @@ from .. import __version__
 from .._atomic import OutputError
 from ..errors import InputError, LsssError
 from . import bench, campaign, check, design, export, identify, iterate, simulate, table2
-from ._common import EXIT_FAILED, EXIT_INPUT, EXIT_WRITE
+from ._common import EXIT_FAILED, EXIT_INPUT, EXIT_WRITE, WRITES
 
 __all__ = ["SUBCOMMANDS", "main"]
 
@@ -83,10 +83,19 @@ def _build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for module in SUBCOMMANDS:
         module.add_parser(commands)
-    for subcommand in commands.choices.values():
+    for name, subcommand in commands.choices.items():
         if "--quiet" not in subcommand._option_string_actions:
             subcommand.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+        _add_writes(subcommand, WRITES[name])
     return parser
+
+
+def _add_writes(parser: argparse.ArgumentParser, writes: str) -> None:
+    """End ``parser``'s --help with the files the subcommand writes (wrapped here: some epilogs are raw text)."""
+    import textwrap
+
+    text = textwrap.fill(f"writes {writes}.", width=100)
+    parser.epilog = f"{parser.epilog.rstrip()}\n\n{text}" if parser.epilog else text
 
 
 def _on_signal(signum: int, _frame: object) -> NoReturn:

@@ -19,9 +19,8 @@ def add_parser(commands: Any) -> None:
         "check",
         help="capacity check: what fits, up to what scale, which limit stops it",
         description="Capacity check: can this shaker play this record on this building, up to what scale, and"
-        " which limit stops it? Writes, in --out: report.html (the answers, tables and figures on one page),"
-        " capacity.json (every number), and the figures as PNG files: envelope.png, h_csi.png, filters.png,"
-        " capacity_curve.png, and, when the design is verified, responses.png and command.png.",
+        " which limit stops it? report.html holds the answers, tables and figures on one page, capacity.json every"
+        " number.",
     )
     parser.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
     parser.add_argument(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -82,6 +81,5 @@ def run(args: argparse.Namespace) -> int:
     print(fidelity_line(design, args.threshold))  # safe to play is not the same as reproducing the record
     print(claim_line(design))  # last: what "safe" was checked on (the model, plausible plants)
     if beyond_capacity(design, args.threshold):  # within limits, yet not the record: the job asked is not done
-        print(f"lsss-opt: {fidelity_line(design, args.threshold).removeprefix('fidelity: ')}", file=sys.stderr)
-        return EXIT_FAILED
+        return EXIT_FAILED  # (the fidelity line above says why: once, on stdout with the other results)
     return 0 if design.verified else EXIT_FAILED
