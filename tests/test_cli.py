@@ -226,3 +226,27 @@ def test_the_verdict_of_a_design_beyond_capacity_is_said_once(tmp_path, capsys):
     assert len(fidelity) == 1 and fidelity[0] in captured.out.splitlines() and captured.err == "", said
     nrms = json.loads((tmp_path / "out" / "design.json").read_text())["nrms"]
     assert f"{max(nrms[f'x{floor}'] for floor in (1, 2, 3)):.3f}" in fidelity[0]
+
+
+def test_a_stopped_campaign_says_resume(tmp_path, capsys, monkeypatch):
+    """Issue 24: SIGTERM (SystemExit 143 from cli._main's handler) in the middle of a campaign says where the
+    finished cases are and that --resume runs the rest; the exit code stays the signal's."""
+    import lsss_opt.campaign
+    from campaign_helpers import write_campaign, write_records
+
+    from lsss_opt.cli import main
+
+    write_records(tmp_path)
+    out = tmp_path / "out"
+
+    def stopped(campaign, folder, **_options):
+        (out / "campaign.csv").parent.mkdir(parents=True)
+        (out / "campaign.csv").write_text("building,record\n")
+        raise SystemExit(143)  # as the SIGTERM handler does mid-run
+
+    monkeypatch.setattr(lsss_opt.campaign, "run_campaign", stopped)
+    with pytest.raises(SystemExit) as caught:
+        main(["campaign", str(write_campaign(tmp_path)), "--out", str(out)])
+    assert caught.value.code == 143
+    (line,) = capsys.readouterr().err.splitlines()
+    assert str(out / "campaign.csv") in line and "--resume" in line

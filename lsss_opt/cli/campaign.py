@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 from typing import Any
 
 from ._common import progress_printer
@@ -17,15 +19,22 @@ def run(args: argparse.Namespace) -> int:
 
     progress = progress_printer(args)  # run_campaign says its first line only once the inputs are accepted
 
-    result = run_campaign(
-        campaign,
-        args.out,
-        scheduler=args.scheduler,
-        workers=args.workers,
-        resume=args.resume,
-        retries=args.retries,
-        progress=progress,
-    )
+    try:
+        result = run_campaign(
+            campaign,
+            args.out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            resume=args.resume,
+            retries=args.retries,
+            progress=progress,
+        )
+    except (KeyboardInterrupt, SystemExit) as stop:  # Ctrl-C, SIGTERM, SIGHUP (cli._main makes them SystemExit)
+        if isinstance(stop, KeyboardInterrupt) or stop.code in (129, 143):
+            csv = Path(args.out) / "campaign.csv"
+            if csv.is_file():  # the rows are appended as cases finish: none finished is lost
+                print(f"lsss-opt: stopped; the finished cases are in {csv}: run again with --resume", file=sys.stderr)
+        raise
     print(
         f"{len(result.rows)} cases ({result.ran} run now), {result.failed} failed;"
         f" wrote {result.csv_path}, {result.html_path} and cases/*/capacity.json"
