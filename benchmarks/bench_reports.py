@@ -61,10 +61,10 @@ def main() -> None:
         print(f"| {floors} | {len(figures)} | {a:.2f} | {b:.2f} | {b / a:.1f}x |")
 
     from lsss_opt import load_problem
-    from lsss_opt._resources import example_problem
+    from lsss_opt._resources import example_problem_path
     from lsss_opt.capacity import envelope_demand, paper_method_demands
 
-    problem = load_problem(example_problem("yu2005_elcentro"))
+    problem = load_problem(example_problem_path("yu2005_elcentro"))
     least = paper_method_demands(problem)["least_squares"]
     times = []
     for _ in range(args.repeats):

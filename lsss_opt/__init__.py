@@ -49,6 +49,7 @@ _EXPORTS: dict[str, str] = {
     "design_command": "design",
     "exact_discretization": "discretize",
     "example_problem": "_resources",
+    "example_problem_path": "_resources",
     "format_table2": "table2",
     "from_array": "ground_motion",
     "iterate_command": "design",
@@ -124,6 +125,7 @@ __all__ = [
     "design_command",
     "exact_discretization",
     "example_problem",
+    "example_problem_path",
     "export_drive",
     "format_table2",
     "from_array",
@@ -151,7 +153,7 @@ __getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS, _MODULES)
 
 
 if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from __getattr__
-    from ._resources import example_problem
+    from ._resources import example_problem, example_problem_path
     from .building import Building, ModalProperties
     from .campaign import load_campaign, run_campaign
     from .capacity import CapacityReport, check_capacity

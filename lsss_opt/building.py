@@ -251,8 +251,14 @@ class Building:
 
     # ------------------------------------------------------------------ analysis
     def modal_properties(self) -> ModalProperties:
-        """Natural frequencies, mass-orthonormal shapes and modal damping ratios."""
+        """Natural frequencies, mass-orthonormal shapes and modal damping ratios.
+
+        An eigensolver's signs are arbitrary: each shape is signed so that its largest-magnitude entry is
+        positive (a first mode's roof entry, for a building of uniform-ish stories).
+        """
         circular, shapes = _eigen(self.mass, self.stiffness)
+        signs = np.sign(shapes[np.argmax(np.abs(shapes), axis=0), np.arange(shapes.shape[1])])
+        shapes = shapes * np.where(signs == 0, 1.0, signs)
         modal_damping = np.einsum("ij,ik,kj->j", shapes, self.damping, shapes)
         with np.errstate(divide="ignore", invalid="ignore"):
             ratios = np.where(circular > 0, modal_damping / (2.0 * circular), np.nan)

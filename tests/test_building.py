@@ -521,3 +521,19 @@ def test_floor_index_names_the_given_field():
         _paper().floor_index(4, field_name="metrics.floor")
     _check_error(info, "metrics.floor")
     assert "1..3" in str(info.value)
+
+
+@pytest.mark.parametrize(("masses", "stiffnesses"), [([60e3, 50e3, 40e3], [120e6, 100e6, 80e6]), ([3e4] * 7, [9e7] * 7)])
+def test_mode_shapes_are_signed_with_their_largest_entry_positive(masses, stiffnesses):
+    """Issue 24: the first mode is all positive (roof largest) for a shear building; every shape's largest-
+    magnitude entry is positive; the shapes stay mass-orthonormal and solve K phi = w^2 M phi (scipy's eigh)."""
+    building = Building.from_shear(masses, stiffnesses, 0.05)
+    modes = building.modal_properties()
+    shapes = modes.shapes
+    assert np.all(shapes[:, 0] > 0) and np.argmax(shapes[:, 0]) == len(masses) - 1
+    biggest = shapes[np.argmax(np.abs(shapes), axis=0), np.arange(shapes.shape[1])]
+    assert np.all(biggest > 0)
+    np.testing.assert_allclose(shapes.T @ building.mass @ shapes, np.eye(len(masses)), atol=1e-9)
+    values, vectors = eigh(building.stiffness, building.mass)
+    np.testing.assert_allclose((2 * np.pi * modes.frequencies) ** 2, values, rtol=1e-10)
+    np.testing.assert_allclose(np.abs(shapes), np.abs(vectors), atol=1e-9)

@@ -412,3 +412,18 @@ def test_record_file_must_be_a_string(tmp_path):
     text = _replace(_paper_text(), f"file = {str(RECORD.resolve())!r}", "file = 3")
     with _raises("ground_motion.file"):
         load_problem(_write(tmp_path, text))
+
+
+def test_example_problem_is_a_problem_and_its_path_has_its_own_name(paper):
+    """Issue 24: ``example_problem()`` returns the loaded Problem; ``example_problem_path()`` the file; code that
+    still calls load_problem on the result gets the problem with a DeprecationWarning."""
+    import lsss_opt
+
+    problem = lsss_opt.example_problem()
+    assert isinstance(problem, lsss_opt.Problem) and problem.title == paper.title
+    np.testing.assert_allclose(problem.ground_motion.acceleration, paper.ground_motion.acceleration)
+    assert lsss_opt.example_problem_path().resolve() == PAPER_FILE.resolve()
+    with pytest.warns(DeprecationWarning, match="example_problem_path"):
+        assert load_problem(problem) is problem
+    with _raises("problem"):
+        lsss_opt.example_problem("no_such_example")

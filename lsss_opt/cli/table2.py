@@ -32,11 +32,11 @@ def add_parser(commands: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """The handler."""
     from .._atomic import write_atomic
-    from .._resources import example_problem
+    from .._resources import example_problem_path
     from ..problem import load_problem
     from ..table2 import format_table2, reproduce_table2, table2_json
 
-    path = Path(args.problem) if args.problem else example_problem("yu2005_elcentro")
+    path = Path(args.problem) if args.problem else example_problem_path("yu2005_elcentro")
     json_path = Path(args.json) if args.json else None
     if json_path is not None and not json_path.parent.is_dir():
         raise InputError("--json", f"folder {str(json_path.parent)!r} does not exist")

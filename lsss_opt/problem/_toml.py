@@ -93,6 +93,15 @@ def load_problem(path: str | Path) -> Problem:
     Every error names the offending key (``building.frequencies[1]: ...``) and
     is raised before any work is done.
     """
+    if isinstance(path, Problem):  # example_problem() returned a path until issue 24: load_problem(example_problem())
+        import warnings
+
+        warnings.warn(
+            "load_problem got a Problem (example_problem() now returns one; example_problem_path() is its file)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return path
     file = Path(path)
     return problem_from_mapping(read_toml(file, field="problem"), base_dir=file.parent, source=file)
 
