@@ -4,6 +4,7 @@ constrained design's reach, against independent computations."""
 from __future__ import annotations
 
 import dataclasses
+import html
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from lsss_opt import newmark_explicit, simulate, solve_sparse
 from lsss_opt.capacity import capacity_json, check_capacity, paper_method_demands
 from lsss_opt.csi import h_building, h_csi
 from lsss_opt.errors import InputError
+from lsss_opt.limits import limit_word
 
 
 @pytest.fixture(scope="module")
@@ -114,7 +116,9 @@ def test_constrained_design_reaches_a_larger_scale(report):
     # threshold, so fidelity stops it; the summary says so and names the limits the design sits on.
     first = min(above, key=lambda p: p.scale)
     assert first.status == "verified" and first.nrms_max > report.nrms_threshold
-    assert report.stopped_by == "fidelity" and report.summary[3].startswith("Fidelity stops it, not a capacity")
+    assert report.stopped_by == "fidelity" and report.summary[3].startswith("Fidelity stops it: at scale")
+    assert "not a capacity" not in report.summary[3]  # issue 24: it said so while naming the limits holding it back
+    assert f"stays within every limit, held to the {limit_word(first.binding[0], long=True)}" in report.summary[3]
     at_best = next(p for p in report.capacity_curve if p.scale == report.max_reproducible_scale)
     assert "stroke_m" in at_best.binding
     assert f"stroke {at_best.peaks['stroke_m']:.3f} m at {at_best.peak_times['stroke_m']:.2f} s" in report.summary[3]
@@ -145,7 +149,8 @@ def test_nothing_fits_is_said_plainly(paper_problem):
     tiny = dataclasses.replace(paper_problem, shaker=paper_problem.shaker.with_values(stroke=0.001))
     result = check_capacity(tiny, scales=[0.15])
     assert result.max_reproducible_scale is None
-    assert any("Nothing fits" in line for line in result.summary)
+    (line,) = [line for line in result.summary if "Nothing fits" in line]
+    assert "lsss-opt check --placements '2;3;2,3'" in line  # issue 24: where to look next
 
 
 @pytest.mark.parametrize(
@@ -177,6 +182,12 @@ def test_report_html_first_screen_shows_the_summary(report, tmp_path):
     rows = summary_rows(pixels)
     assert rows.size > 50 and rows.max() < 800
     assert report.summary[0].split(";")[0] in text
+    from lsss_opt.capacity import write_capacity_report  # issue 24: the design's writer shape, for the check
+
+    written = write_capacity_report(report, tmp_path / "new" / "folder")
+    assert written == tmp_path / "new" / "folder" / "report.html"
+    again = written.read_text(encoding="utf-8")
+    assert again.count("<img") == page.count("<img") == len(figures) and report.summary[0] in html.unescape(again)
 
 
 @pytest.mark.slow

@@ -23,6 +23,8 @@ _EXPORTS: dict[str, str] = {
     "PlacementComparison": "_placements",
     "compare_placements": "_placements",
     "parse_placements": "_placements",
+    "placements_figure": "_figures",
+    "placements_html": "_html",
     "placements_json": "_placements",
     "capacity_json": "_check",
     "capacity_lines": "_envelope",
@@ -32,6 +34,7 @@ _EXPORTS: dict[str, str] = {
     "paper_method_demands": "_demand",
     "report_figures": "_figures",
     "report_html": "_html",
+    "write_capacity_report": "_html",
 }
 
 __all__ = [
@@ -51,9 +54,12 @@ __all__ = [
     "envelope_demands",
     "paper_method_demands",
     "parse_placements",
+    "placements_figure",
+    "placements_html",
     "placements_json",
     "report_figures",
     "report_html",
+    "write_capacity_report",
 ]
 
 __getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS)
@@ -62,7 +68,7 @@ if TYPE_CHECKING:
     from ._check import capacity_json, check_capacity
     from ._demand import MethodDemand, paper_method_demands
     from ._envelope import EnvelopeDemand, capacity_lines, envelope_demand
-    from ._figures import FIGURE_TITLES, envelope_demands, report_figures
-    from ._html import report_html
+    from ._figures import FIGURE_TITLES, envelope_demands, placements_figure, report_figures
+    from ._html import placements_html, report_html, write_capacity_report
     from ._placements import Placement, PlacementComparison, compare_placements, parse_placements, placements_json
     from ._types import CapacityReport, CheckedCommand, CurvePoint

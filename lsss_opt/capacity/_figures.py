@@ -14,7 +14,11 @@ from ..transfer_function import transfer_function_filter
 from ._envelope import MEASURED, EnvelopeDemand, capacity_lines, envelope_demand
 from ._types import CapacityReport
 
-__all__ = ["FIGURE_TITLES", "envelope_demands", "report_figures"]
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from ._placements import PlacementComparison
+
+__all__ = ["FIGURE_TITLES", "envelope_demands", "placements_figure", "report_figures"]
 
 #: File name -> (heading, caption) in the report.
 FIGURE_TITLES = {
@@ -267,3 +271,33 @@ def report_figures(report: CapacityReport) -> dict[str, bytes]:
         figures["h_csi.png"] = _csi(report)
         figures["filters.png"] = _filters(report)
     return figures
+
+
+def placements_figure(comparison: PlacementComparison) -> bytes:
+    """Each placement's capacity curve (its verified designs' largest floor-displacement NRMS against the
+    record's scale) on one axis, with the threshold: where each crosses it is its largest reproducible scale."""
+    plt = pyplot()
+    figure, axis = plt.subplots(figsize=(9, 4.6), layout="constrained")
+    values = [comparison.nrms_threshold]
+    for index, placement in enumerate(comparison.placements):
+        points = sorted(
+            (p for p in placement.report.capacity_curve if p.nrms_max is not None and p.status == "verified"),
+            key=lambda p: p.scale,
+        )
+        best = placement.report.max_reproducible_scale
+        label = f"floor{'s' if len(placement.floors) > 1 else ''} {placement.label}: " + (
+            "no reproducible scale" if best is None else f"reproducible to {best:.4g}"
+        )
+        if points:
+            axis.plot([p.scale for p in points], [p.nrms_max for p in points], "o-", ms=4, color=f"C{index}",
+                      label=label)  # fmt: skip
+            values += [p.nrms_max for p in points]
+        else:
+            axis.plot([], [], "o-", color=f"C{index}", label=label + " (no verified design)")
+    axis.axhline(comparison.nrms_threshold, color="0.2", ls="--", label=f"threshold {comparison.nrms_threshold}")
+    axis.set_xlabel("ground-motion scale [-]")
+    axis.set_ylabel("largest floor displacement NRMS [-]")
+    axis.set_ylim(0, 1.15 * max(values))
+    axis.grid(True, alpha=0.3)
+    axis.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)  # outside the curves
+    return png(figure)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import html
+from pathlib import Path
 
 from .._html import STYLE, figure_html, floor_nrms_table, limit_header, limit_text, shakers_text, table_html
 from ..limits import oversample
@@ -10,7 +11,11 @@ from ._figures import FIGURE_TITLES
 from ._summary import limit_word
 from ._types import CapacityReport
 
-__all__ = ["report_html"]
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from ._placements import PlacementComparison
+
+__all__ = ["placements_html", "report_html", "write_capacity_report"]
 
 METHOD_NAMES = {
     "least_squares": "least squares (Eq. 23)",
@@ -117,8 +122,9 @@ F = m_s xdd_sa.</p>
 {demand_table}
 <h2>Fidelity of the {html.escape(checked.label)}</h2>
 <p class="note">Normalised RMS errors (Eq. 28) of each floor's response against base excitation; red: a floor
-displacement above the threshold {report.nrms_threshold:g}. The unconstrained optimum ignores the limits: the best
-this objective allows.</p>
+displacement above the threshold {report.nrms_threshold:g}. The unconstrained optimum ignores the limits and
+minimises the design's objective, a weighted sum of the floors' squared errors; the verdict is the worst floor's
+NRMS, so a constrained command may do better than it on that floor (and worse on the sum).</p>
 {nrms_table}
 <h3>Where the {html.escape(checked.label)} sits on a limit</h3>
 <p class="note">{on_limit}</p>
@@ -128,5 +134,76 @@ this objective allows.</p>
 {curve_table}
 <h2>Figures</h2>{images}
 <h2>How each command was made</h2><ul class="note">{notes}</ul>
+</body></html>
+"""
+
+
+def write_capacity_report(report: CapacityReport, folder: str | Path) -> Path:
+    """Write ``report.html`` (:func:`report_html`, its figures embedded) into ``folder`` (created if needed);
+    returns its path. The capacity check's twin of :func:`lsss_opt.design.write_design_report`."""
+    from ._figures import report_figures
+
+    path = Path(folder) / "report.html"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(report_html(report, report_figures(report)), encoding="utf-8")
+    return path
+
+
+def placements_html(comparison: PlacementComparison, figure: bytes | None = None) -> str:
+    """``check --placements``' page: which floors reproduce the record to what scale, the table of
+    ``placements.txt`` with what stops each placement, its curve figure and each placement's summary."""
+    from ..limits import limit_word as _limit_word
+
+    best = comparison.best()
+    problem = comparison.placements[0].report.problem
+    if best is None:
+        verdict = f"No placement tried reproduces the record (displacement NRMS <= {comparison.nrms_threshold:g})."
+    else:
+        verdict = (
+            f"Largest reproducible scale: floor{'s' if len(best.floors) > 1 else ''} {best.label}, to"
+            f" {best.report.max_reproducible_scale:.4g} (displacement NRMS <= {comparison.nrms_threshold:g})."
+        )
+    rows = []
+    for placement in comparison.placements:
+        report = placement.report
+        scale = report.max_reproducible_scale
+        at = [p for p in report.capacity_curve if scale is not None and p.scale == scale]
+        binding = ", ".join(_limit_word(key, long=True) for key in at[0].binding) if at else ""
+        rows.append(
+            [
+                html.escape(placement.label),
+                _optional(placement.nrms_max, ".4f") or "-",
+                "none" if scale is None else f"{scale:.4g}",
+                html.escape(report.stopped_by or "-"),
+                html.escape(binding or "-"),
+            ]
+        )
+    header = ["floors", f"NRMS at scale {comparison.scale:g}", "largest reproducible scale", "stopped by",
+              "limits it sits on there"]  # fmt: skip
+    image = figure_html(
+        "Each placement's capacity curve",
+        "Largest floor-displacement NRMS of the verified design at each scale tried; dashed: the threshold.",
+        figure,
+        alt="capacity curves of the placements",
+    ) if figure else ""  # fmt: skip
+    details = "".join(
+        f"<h3>Floor{'s' if len(p.floors) > 1 else ''} {html.escape(p.label)}</h3><ul>"
+        + "".join(f"<li>{html.escape(line)}</li>" for line in p.report.summary)
+        + "</ul>"
+        for p in comparison.placements
+    )
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>Shaker placements: {html.escape(problem.title)}</title>
+<style>{STYLE}</style></head><body>
+<h1>Shaker placements</h1>
+<p class="note">{html.escape(problem.title)} &mdash; every placement's shakers are the problem's first shaker
+({html.escape(problem.shaker.name)}) on the floors named; record {html.escape(problem.ground_motion.name)} at scale
+{comparison.scale:g}.</p>
+<div id="summary"><ul><li>{html.escape(verdict)}</li></ul></div>
+<h2>Placements</h2>
+{table_html(header, rows)}
+{image}
+<h2>Each placement's capacity check</h2>
+{details}
 </body></html>
 """

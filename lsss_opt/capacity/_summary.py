@@ -65,10 +65,11 @@ def _stops(best: float, curve: tuple[CurvePoint, ...], threshold: float) -> tupl
         return "", f"Nothing stops it within the scales tried (the largest is {best:.4g}){where}."
     first = min(above, key=lambda p: p.scale)
     if first.status == "verified" and first.nrms_max is not None:
-        cause = f", {_limits(first.binding)} holding it back" if first.binding else ""
+        # No limit is exceeded there, yet the limits the command is held to are why it cannot follow the record.
+        held = f", held to {_limits(first.binding)}," if first.binding else ""
         return "fidelity", (
-            f"Fidelity stops it, not a capacity: at scale {first.scale:.4g} the command is verified within every limit"
-            f" but its largest displacement NRMS is {first.nrms_max:.4f} > {threshold}{cause}{where}."
+            f"Fidelity stops it: at scale {first.scale:.4g} the command stays within every limit{held} but its largest"
+            f" displacement NRMS is {first.nrms_max:.4f} > {threshold}{where}."
         )
     if first.status == "limits_exceeded" and first.utilization:
         over = [k for k, v in first.utilization.items() if v > 1 + 1e-6]
@@ -83,6 +84,20 @@ def _stops(best: float, curve: tuple[CurvePoint, ...], threshold: float) -> tupl
             f" ends at rest (the QP is infeasible){where}."
         )
     return "solver", f"The solver stops it: at scale {first.scale:.4g} the design ended {first.status}{where}."
+
+
+def _placements_hint(problem: Problem) -> str:
+    """Where to look next: other floors for the shaker (``lsss-opt check --placements``), with floors of this
+    building as the example."""
+    floors = problem.building.n_floors
+    if floors < 2:
+        return "A larger shaker, or a lower threshold, is what is left to try."
+    middle = max(1, (floors + 1) // 2)
+    example = f"{middle};{floors};{middle},{floors}" if middle != floors else f"{floors - 1};{floors}"
+    return (
+        f"Another floor may reproduce it: lsss-opt check --placements '{example}' compares the largest reproducible"
+        " scale of each placement."
+    )
 
 
 def shaker_demand_lines(problem: Problem, checked: CheckedCommand) -> tuple[str, ...]:
@@ -121,10 +136,11 @@ def summary_lines(
     within = f"every design limit ({allowed:.3g} of capacity, margin {problem.design.margin:g})"
     least = methods["least_squares"]
     use = least.verification.utilization[least.binding]
-    verdict = "exceeds" if use > 1 else "fits"
+    verdict = "exceeds" if use > 1 else "stays within"
     lines.append(
         f"The paper's least-squares command {verdict} {_whose(least.binding)}{limit_word(least.binding)} limit at scale"
-        f" {problem.scale:g} ({use:.2f} of capacity); it fits {within} up to scale {least.max_scale:.4g}."
+        f" {problem.scale:g} (its largest use: {use:.2f} of capacity); it fits {within} up to scale"
+        f" {least.max_scale:.4g}."
     )
     verification = checked.verification
     if checked.given:
@@ -168,11 +184,16 @@ def summary_lines(
     elif unconstrained_max > threshold:
         stopped_by = "fidelity"
         lines.append(
-            f"Even the unconstrained optimum misses the fidelity threshold ({unconstrained_max:.3f} > {threshold}):"
-            " no scale is reproducible with this objective."
+            f"Even the unconstrained optimum misses the fidelity threshold on its worst floor ({unconstrained_max:.3f}"
+            f" > {threshold}): no scale is reproducible from this shaker placement (the optimum minimises the"
+            " objective, a weighted sum over the floors; the verdict is the worst floor's NRMS). "
+            + _placements_hint(problem)
         )
     elif best is None:
-        lines.append(f"Nothing fits: no scale tried gives a verified command with displacement NRMS <= {threshold}.")
+        lines.append(
+            f"Nothing fits: no scale tried gives a verified command with displacement NRMS <= {threshold}. "
+            + _placements_hint(problem)
+        )
         stopped_by, sentence = _stops(0.0, curve, threshold)
         lines.append(sentence)
     else:

@@ -81,7 +81,14 @@ def run(args: argparse.Namespace) -> int:
 def _placements(args: argparse.Namespace) -> int:
     """Capacity check of every placement; writes ``placements.json`` and ``placements.txt`` to ``--out``."""
     from .._atomic import write_outputs
-    from ..capacity import FIGURE_TITLES, compare_placements, parse_placements, placements_json
+    from ..capacity import (
+        FIGURE_TITLES,
+        compare_placements,
+        parse_placements,
+        placements_figure,
+        placements_html,
+        placements_json,
+    )
     from ..problem import load_problem
 
     placements = parse_placements(args.placements)
@@ -107,6 +114,7 @@ def _placements(args: argparse.Namespace) -> int:
     files = {
         "placements.json": json.dumps(placements_json(comparison), indent=2) + "\n",
         "placements.txt": table + "\n",
+        "placements.html": placements_html(comparison, placements_figure(comparison)),
     }
     # A single check's report in the same folder would be read as this comparison's.
     write_outputs(out, files, owned=(*CHECK_OUTPUTS, *FIGURE_TITLES))
@@ -114,5 +122,5 @@ def _placements(args: argparse.Namespace) -> int:
     best = comparison.best()
     if best is not None:
         print(f"largest reproducible scale: floors {best.label} ({best.report.max_reproducible_scale:.4g})")
-    print(f"wrote {out / 'placements.json'} and {out / 'placements.txt'}")
+    print(f"wrote {out / 'placements.html'}, {out / 'placements.json'} and {out / 'placements.txt'}")
     return 0
