@@ -141,9 +141,37 @@ def _thin(time: NDArray[np.float64], values: NDArray[np.float64], buckets: int) 
     return time[index], values[index]
 
 
-def _label(axis: Any, text: str) -> None:
+#: Where a panel's label may go, as (x, y, ha, va) in axes fractions: the four corners.
+_CORNERS = ((0.01, 0.95, "left", "top"), (0.99, 0.95, "right", "top"), (0.01, 0.05, "left", "bottom"),
+            (0.99, 0.05, "right", "bottom"))  # fmt: skip
+
+
+def _quiet_corner(axis: Any, series: Sequence[tuple[NDArray, NDArray]], width: float, height: float) -> int:
+    """The corner (index into _CORNERS) whose ``width`` x ``height`` box (axes fractions) covers the fewest
+    of the plotted samples: an earthquake's strong early peaks are not hidden behind a label."""
+    (x0, x1), (y0, y1) = axis.get_xlim(), axis.get_ylim()  # the limits autoscaling settled on
+    counts = []
+    for x, y, ha, va in _CORNERS:
+        left = x - width if ha == "right" else x
+        bottom = y - height if va == "top" else y
+        count = 0
+        for times, values in series:
+            u = (np.asarray(times) - x0) / (x1 - x0)
+            v = (np.asarray(values) - y0) / (y1 - y0)
+            count += int(np.count_nonzero((u >= left) & (u <= left + width) & (v >= bottom) & (v <= bottom + height)))
+        counts.append(count)
+    return int(np.argmin(counts))  # the first (upper left) among equals
+
+
+def _label(axis: Any, text: str, series: Sequence[tuple[NDArray, NDArray]] = ()) -> None:
+    """A panel's label, in the corner where the traces ``series`` are quietest."""
+    box = axis.get_position()  # the panel's size [figure fractions]; a constrained layout only refines it
+    inches = box.width * axis.figure.get_figwidth(), box.height * axis.figure.get_figheight()
+    width = min(0.95, 0.55 * 7.5 / 72 * len(text) / inches[0])  # a character ~0.55 em wide
+    height = min(0.5, 1.5 * 7.5 / 72 / inches[1])
+    x, y, ha, va = _CORNERS[_quiet_corner(axis, series, width, height)] if series else _CORNERS[0]
     axis.text(
-        0.01, 0.95, text, transform=axis.transAxes, va="top", fontsize=7.5,
+        x, y, text, transform=axis.transAxes, ha=ha, va=va, fontsize=7.5,
         bbox={"facecolor": "white", "alpha": 0.8, "lw": 0, "pad": 1},
     )  # fmt: skip
 
@@ -196,7 +224,7 @@ def response_figures(
         axis.plot(*top, color="C1", lw=0.7, label=label)
         axis.grid(True, alpha=0.3)
         axis.tick_params(labelsize=7)
-        _label(axis, f"floor {floor}: NRMS {nrms.get(f'{kind}{floor}', float('nan')):.3f}")
+        _label(axis, f"floor {floor}: NRMS {nrms.get(f'{kind}{floor}', float('nan')):.3f}", (base, top))
 
     if n <= ROWS_SIDE_BY_SIDE:
         figure, axes = plt.subplots(
@@ -209,7 +237,7 @@ def response_figures(
         for column, (_, word, unit, _) in enumerate(kinds):
             axes[0, column].set_title(f"{word} relative to the base [{unit}]", fontsize=10)
             axes[-1, column].set_xlabel("time [s]")
-        axes[0, 0].legend(fontsize=8, loc="upper right")
+        # No legend: the title names the colours, and a legend inside a panel covers a floor's trace.
         figure.suptitle(f"Every floor, roof first. Orange: {label}; black: base excitation")
         return {f"{name}.png": png(figure)}
     figures = {}
@@ -231,9 +259,11 @@ def response_figures(
             draw(axes.flat[index], kind, floor, factor)
         for axis in axes.flat[n:]:
             axis.set_visible(False)
-        for axis in axes[-1]:
-            axis.set_xlabel("time [s]", fontsize=8)
-        axes[0, 0].legend(fontsize=7, loc="lower right")
+        for column in range(GRID_COLUMNS):  # each column's lowest panel has the time axis, above an empty slot too
+            lowest = axes[(n - 1 - column) // GRID_COLUMNS, column] if column < n else None
+            if lowest is not None:
+                lowest.xaxis.set_tick_params(labelbottom=True)
+                lowest.set_xlabel("time [s]", fontsize=8)
         figure.suptitle(
             f"Floor {word} relative to the base [{unit}], roof first. Orange: {label}; black: base excitation"
         )

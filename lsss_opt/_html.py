@@ -13,6 +13,7 @@ __all__ = [
     "LIMIT_NAMES",
     "STYLE",
     "figure_html",
+    "figure_titles",
     "floor_nrms_table",
     "limit_header",
     "limit_text",
@@ -110,6 +111,21 @@ def table_html(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
         for row in rows
     )
     return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def figure_titles(titles: dict[str, tuple[str, str]], name: str) -> tuple[str, str]:
+    """A figure's heading and caption by file name: ``command2.png`` (one a shaker) is shaker 2's
+    ``command.png``, never its file name as a heading."""
+    import re
+
+    if name in titles:
+        return titles[name]
+    match = re.fullmatch(r"command(\d+)\.png", name)
+    if match and "command.png" in titles:
+        heading, caption = titles["command.png"]
+        return f"Shaker {match.group(1)}: {heading[0].lower()}{heading[1:]}", caption
+    stem = name.rsplit(".", 1)[0].replace("_", " ")
+    return stem[:1].upper() + stem[1:], ""
 
 
 def figure_html(heading: str, caption: str, data: bytes, *, alt: str) -> str:

@@ -134,3 +134,51 @@ def test_unverified_design_report_says_do_not_play(paper_problem):
     assert fidelity_line(failed).startswith("fidelity:")
     assert fidelity_ok(failed) is (failed.verification is not None and max(
         v for k, v in failed.nrms.items() if k.startswith("x")) <= 0.15)  # fmt: skip
+
+
+@pytest.mark.parametrize("floors", [3, 7])
+def test_panel_labels_sit_where_the_traces_are_quiet_and_every_column_has_a_time_axis(monkeypatch, floors):
+    """Issue 24: a floor's "floor N: NRMS" label covers none of the samples drawn (the strong motion comes
+    early, the label goes where the trace is quiet), and in the small multiples of a 7-story building the
+    floor-4 panel, above an empty slot, has its own time axis like every column's lowest panel."""
+    import lsss_opt._figures as figures
+
+    drawn = []
+    monkeypatch.setattr(figures, "png", lambda figure: drawn.append(figure) or b"")
+    time = np.arange(0.0, 30.0, 0.01)
+    envelope = np.exp(-(((time - 4.0) / 2.5) ** 2))  # the strong motion in the first seconds, then quiet
+    shapes = np.arange(1, floors + 1)
+    x = envelope[:, None] * np.sin(2 * np.pi * 1.2 * time)[:, None] * shapes * 1e-3
+    a = envelope[:, None] * np.sin(2 * np.pi * 3.1 * time)[:, None] * shapes
+    nrms = {f"{kind}{floor}": 0.1 for kind in "xa" for floor in shapes}
+    figures.response_figures(time, {"x": 1.05 * x, "a": 1.05 * a}, {"x": x, "a": a}, nrms, label="design")
+    assert len(drawn) == (1 if floors <= figures.ROWS_SIDE_BY_SIDE else 2)
+    for figure in drawn:
+        figure.canvas.draw()
+        renderer = figure.canvas.get_renderer()
+        panels = [axis for axis in figure.axes if axis.get_visible()]
+        assert len(panels) == (2 * floors if len(drawn) == 1 else floors)
+        for axis in panels:
+            (label,) = [text for text in axis.texts if text.get_text().startswith("floor ")]
+            box = label.get_window_extent(renderer)
+            for line in axis.get_lines():
+                points = axis.transData.transform(np.column_stack(line.get_data()))
+                inside = (points[:, 0] >= box.x0) & (points[:, 0] <= box.x1)
+                inside &= (points[:, 1] >= box.y0) & (points[:, 1] <= box.y1)
+                assert not inside.any(), (label.get_text(), int(inside.sum()))
+        if len(drawn) == 2:
+            by_floor = {int(axis.texts[0].get_text().split()[1].rstrip(":")): axis for axis in panels}
+            ticks = [tick for tick in by_floor[4].get_xticklabels() if tick.get_visible() and tick.get_text()]
+            assert ticks and by_floor[4].get_xlabel() == "time [s]"
+    figures.pyplot().close("all")
+
+
+def test_a_shakers_figure_is_headed_by_its_shaker_not_its_file_name():
+    """Issue 24: a two-shaker report headed its command figures "command1.png", "command2.png"."""
+    from lsss_opt._html import figure_titles
+    from lsss_opt.capacity import FIGURE_TITLES
+
+    heading, caption = figure_titles(FIGURE_TITLES, "command2.png")
+    assert heading.startswith("Shaker 2: ") and "command" in heading and caption == FIGURE_TITLES["command.png"][1]
+    assert figure_titles(FIGURE_TITLES, "nrms.png") == FIGURE_TITLES["nrms.png"]
+    assert ".png" not in figure_titles({}, "error_spectra.png")[0]

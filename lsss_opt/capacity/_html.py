@@ -5,7 +5,7 @@ from __future__ import annotations
 import html
 from pathlib import Path
 
-from .._html import STYLE, figure_html, floor_nrms_table, limit_header, limit_text, shakers_text, table_html
+from .._html import STYLE, figure_html, figure_titles, floor_nrms_table, limit_header, limit_text, shakers_text, table_html
 from ..limits import oversample
 from ._figures import FIGURE_TITLES
 from ._summary import limit_word
@@ -85,7 +85,7 @@ def report_html(report: CapacityReport, figures: dict[str, bytes]) -> str:
         threshold=report.nrms_threshold,
     )
     images = "".join(
-        figure_html(*FIGURE_TITLES.get(name, (name, "")), data, alt=FIGURE_TITLES.get(name, (name,))[0])
+        figure_html(*figure_titles(FIGURE_TITLES, name), data, alt=figure_titles(FIGURE_TITLES, name)[0])
         for name, data in figures.items()
     )
     notes = "".join(

@@ -14,6 +14,7 @@ import numpy as np
 from .._html import (
     STYLE,
     figure_html,
+    figure_titles,
     floor_nrms_table,
     limit_header,
     limit_text,
@@ -286,7 +287,7 @@ def design_report_html(
     ]
     solver_table = table_html(["", "value"], solver_rows)
     images = "".join(
-        figure_html(*_TITLES.get(name, (name, "")), data, alt=_TITLES.get(name, (name,))[0])
+        figure_html(*figure_titles(_TITLES, name), data, alt=figure_titles(_TITLES, name)[0])
         for name, data in figures.items()
     )
     notes = "".join(f"<li>{html.escape(note)}</li>" for note in design.notes)
