@@ -47,7 +47,11 @@ def records(tmp_path_factory):
     }
 
 
-def test_forced_files_and_model(records, tmp_path):
+def test_forced_files_and_model(records, tmp_path, monkeypatch):
+    import lsss_opt.identify._report as report
+
+    drawn, real = [], report._png
+    monkeypatch.setattr(report, "_png", lambda figure: (drawn.append(figure), figure.canvas.draw(), real(figure))[2])
     out = tmp_path / "identified"
     code = main(["identify", str(records["forced"]), "--kind", "forced", "--floors", "a1,a2,a3", "--force", "force",
                  "--band", "0.5 Hz,25 Hz", "--out", str(out)])  # fmt: skip
@@ -72,6 +76,17 @@ def test_forced_files_and_model(records, tmp_path):
     assert np.allclose(problem.building.modal_properties().frequencies, truth.frequencies, rtol=0.005)
     page = (out / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 3 and "Auto-MAC" in page
+    # Issue 24: headings in sentence case, never a file name; the stabilisation legend covers no pole.
+    headings = [part.split("</h2>")[0] for part in page.split("<h2>")[1:]]
+    assert headings[:2] == ["Modes", "Auto-MAC"] and "Stabilisation diagram" in headings
+    assert all(heading[0].isupper() and ".png" not in heading for heading in headings), headings
+    axis = drawn[0].axes[0]
+    legend = axis.get_legend().get_window_extent()
+    for line in axis.get_lines():
+        points = axis.transData.transform(np.column_stack(line.get_data()))
+        if len(points) and line.get_transform() == axis.transData:  # (not the mode lines, drawn in axes heights)
+            assert not np.any((points[:, 0] >= legend.x0) & (points[:, 0] <= legend.x1)
+                              & (points[:, 1] >= legend.y0) & (points[:, 1] <= legend.y1)), line.get_label()  # fmt: skip
 
 
 def test_ambient_masses_and_missing_modes_exit_3(records, tmp_path):

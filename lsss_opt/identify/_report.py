@@ -11,7 +11,14 @@ import numpy as np
 from ._frf import synthesize
 from ._result import ModalIdentification
 
-__all__ = ["identification_figures", "identification_html"]
+__all__ = ["FIGURE_HEADINGS", "identification_figures", "identification_html"]
+
+#: Each figure's heading in the report (sentence case, as every report's headings).
+FIGURE_HEADINGS = {
+    "stabilization.png": "Stabilisation diagram",
+    "frf.png": "Accelerances: measured and the modal fit",
+    "shapes.png": "Mode shapes",
+}
 
 
 def _png(figure) -> bytes:
@@ -26,7 +33,7 @@ def _png(figure) -> bytes:
 
 def _stabilization(result: ModalIdentification, plt) -> bytes:
     diagram = result.diagram
-    figure, axis = plt.subplots(figsize=(9, 5))
+    figure, axis = plt.subplots(figsize=(9, 5.6))
     frequency = diagram.stable_frequency
     stable = diagram.stable
     unstable = ~(frequency | stable)
@@ -39,8 +46,18 @@ def _stabilization(result: ModalIdentification, plt) -> bytes:
     chosen = diagram.cluster >= 0
     label = "chosen modes' poles" if result.kind == "ambient" else "modes that start the forced fit"
     axis.plot(diagram.frequencies[chosen], diagram.orders[chosen], "o", color="C2", ms=4, label=label)
-    for f in result.frequencies:  # the identified modes
-        axis.axvline(f, color="C2", lw=0.8, alpha=0.6)
+    for index, f in enumerate(result.frequencies):  # the identified modes
+        axis.axvline(f, color="C2", lw=0.8, alpha=0.6, label="identified modes" if index == 0 else None)
+    # A mode the forced fit found in its residual has no stable pole on the diagram: marked, not only noted.
+    near = diagram.frequencies[chosen]
+    lonely = [f for f in result.frequencies if not np.any(np.abs(near - f) <= 0.03 * f)]
+    if lonely:
+        top = float(np.max(diagram.orders)) if diagram.orders.size else 1.0
+        axis.plot(lonely, [top] * len(lonely), "v", color="C3", ms=10, clip_on=False, zorder=5,
+                  label="mode of the forced fit without stable poles")  # fmt: skip
+        for f in lonely:
+            axis.annotate(f"{f:.3f} Hz", (f, top), xytext=(6, -4), textcoords="offset points", fontsize=8,
+                          color="C3", va="top")  # fmt: skip
     if result.spectra:
         twin = axis.twinx()
         twin.semilogy(result.spectra[0], result.spectra[1], color="k", lw=0.8, alpha=0.6)
@@ -49,7 +66,8 @@ def _stabilization(result: ModalIdentification, plt) -> bytes:
     axis.set_xlabel("frequency [Hz]")
     axis.set_ylabel("model order")
     axis.set_title("SSI-cov stabilisation diagram")
-    axis.legend(loc="upper left", fontsize=8)
+    # Below the axes: inside, any corner may hold a mode's poles (the first mode's sit at the left edge).
+    axis.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, fontsize=8, frameon=False)
     return _png(figure)
 
 
@@ -71,7 +89,7 @@ def _frf(result: ModalIdentification, plt) -> bytes:
         for fr in result.frequencies:
             axis.axvline(fr, color="C2", lw=0.6, alpha=0.6)
     axes[0, 0].legend(fontsize=8, loc="upper right")
-    axes[0, 0].set_title(f"accelerances, load on floor {result.shaker_floor} (H1, {frf.averages} averages)")
+    axes[0, 0].set_title(f"Accelerances, load on floor {result.shaker_floor} (H1, {frf.averages} averages)")
     axes[-1, 0].set_xlabel("frequency [Hz]")
     return _png(figure)
 
@@ -89,7 +107,7 @@ def _shapes(result: ModalIdentification, plt) -> bytes:
         axis.axvline(0, color="0.7", lw=0.8)
         axis.set_xlim(-1.15, 1.15)
     axes[0, 0].set_yticks(levels, ["base", *result.floors])
-    figure.suptitle("mode shapes (each scaled to its largest component)", fontsize=10)
+    figure.suptitle("Mode shapes (each scaled to its largest component)", fontsize=10)
     return _png(figure)
 
 
@@ -127,8 +145,8 @@ def identification_html(result: ModalIdentification, figures: dict[str, bytes], 
     )
     notes = "".join(f"<li>{html.escape(note)}</li>" for note in result.notes)
     images = "".join(
-        f'<h2>{html.escape(name.removesuffix(".png"))}</h2><img alt="{html.escape(name)}" '
-        f'src="data:image/png;base64,{base64.b64encode(data).decode("ascii")}">'
+        f'<h2>{html.escape(FIGURE_HEADINGS.get(name, name))}</h2><img alt="{html.escape(FIGURE_HEADINGS.get(name, name))}"'
+        f' src="data:image/png;base64,{base64.b64encode(data).decode("ascii")}">'
         for name, data in figures.items()
     )
     method = (
@@ -139,7 +157,7 @@ def identification_html(result: ModalIdentification, figures: dict[str, bytes], 
     )
     status = '<p class="miss">Missing: ' + html.escape("; ".join(result.missing)) + "</p>" if result.missing else ""
     return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>identification: {html.escape(source)}</title>
+<html lang="en"><head><meta charset="utf-8"><title>Identification: {html.escape(source)}</title>
 <style>
 body {{ font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 62em; color: #222; }}
 #summary {{ background: #f2f6fa; border-left: 5px solid #2a6fb0; padding: 0.6em 1em; }}
@@ -148,7 +166,7 @@ th, td {{ border: 1px solid #ccc; padding: 0.2em 0.5em; text-align: right; }}
 img {{ max-width: 100%; border: 1px solid #ddd; }}
 .miss {{ color: #b00; font-weight: bold; }}
 </style></head><body>
-<h1>System identification ({html.escape(result.kind)})</h1>
+<h1>System identification: {html.escape(result.kind)} test</h1>
 <div id="summary"><p>{html.escape(result.message)}</p>
 <p>Recording {html.escape(source)}: {result.duration:.1f} s at {1 / result.time_step:g} Hz,
 band {result.band[0]:.3g}-{result.band[1]:.3g} Hz. Method: {html.escape(method)}.</p>{status}
