@@ -523,7 +523,9 @@ def test_floor_index_names_the_given_field():
     assert "1..3" in str(info.value)
 
 
-@pytest.mark.parametrize(("masses", "stiffnesses"), [([60e3, 50e3, 40e3], [120e6, 100e6, 80e6]), ([3e4] * 7, [9e7] * 7)])
+@pytest.mark.parametrize(
+    ("masses", "stiffnesses"), [([60e3, 50e3, 40e3], [120e6, 100e6, 80e6]), ([3e4] * 7, [9e7] * 7)]
+)
 def test_mode_shapes_are_signed_with_their_largest_entry_positive(masses, stiffnesses):
     """Issue 24: the first mode is all positive (roof largest) for a shear building; every shape's largest-
     magnitude entry is positive; the shapes stay mass-orthonormal and solve K phi = w^2 M phi (scipy's eigh)."""

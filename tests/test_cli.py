@@ -231,9 +231,9 @@ def test_the_verdict_of_a_design_beyond_capacity_is_said_once(tmp_path, capsys):
 def test_a_stopped_campaign_says_resume(tmp_path, capsys, monkeypatch):
     """Issue 24: SIGTERM (SystemExit 143 from cli._main's handler) in the middle of a campaign says where the
     finished cases are and that --resume runs the rest; the exit code stays the signal's."""
-    import lsss_opt.campaign
     from campaign_helpers import write_campaign, write_records
 
+    import lsss_opt.campaign
     from lsss_opt.cli import main
 
     write_records(tmp_path)

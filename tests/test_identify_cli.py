@@ -85,8 +85,9 @@ def test_forced_files_and_model(records, tmp_path, monkeypatch):
     for line in axis.get_lines():
         points = axis.transData.transform(np.column_stack(line.get_data()))
         if len(points) and line.get_transform() == axis.transData:  # (not the mode lines, drawn in axes heights)
-            assert not np.any((points[:, 0] >= legend.x0) & (points[:, 0] <= legend.x1)
-                              & (points[:, 1] >= legend.y0) & (points[:, 1] <= legend.y1)), line.get_label()  # fmt: skip
+            inside = (points[:, 0] >= legend.x0) & (points[:, 0] <= legend.x1)
+            inside &= (points[:, 1] >= legend.y0) & (points[:, 1] <= legend.y1)
+            assert not inside.any(), line.get_label()
 
 
 def test_ambient_masses_and_missing_modes_exit_3(records, tmp_path):

@@ -398,6 +398,17 @@ def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, paper_problem
     assert "data:image/png;base64," in page and "<script" not in page
     header = (out / "command.csv").read_text().splitlines()[0]
     assert header == "time_s,xc_m,xsa_m,xs_m,force_n,flow_m3_s"
+    # Issue 24: the design report's units, not raw keys; each floor desired against measured; the error's
+    # spectrum in iteration.json; the next command as run 2's drive, sample for sample.
+    assert "<td>force [kN]</td>" in page and "<td>flow [lpm]</td>" in page and "force_n" not in page
+    assert "desired against measured" in page and "error spectra, run by run" in page
+    spectra = report["error_spectra"]
+    assert {"a1", "a2", "a3"} <= set(spectra) and len(spectra["a3"]) == len(spectra["frequencies_hz"]) > 10
+    import rpc3
+
+    channels, _ = rpc3.read(str(out / "drive_002.drv"))
+    played = np.loadtxt(out / "command.csv", delimiter=",", skiprows=1)[:, 1]
+    np.testing.assert_allclose(np.asarray(channels[0].data, dtype=float), played, rtol=1e-6, atol=1e-9)
 
     # A command file at another time step: exit 2, nothing written.
     wrong = tmp_path / "wrong"
@@ -440,6 +451,7 @@ def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, paper_problem
     )
     assert json.loads((second / "iteration.json").read_text())["iteration"] == 2
     assert "NRMS history" in (second / "report.html").read_text()
+    assert sorted(path.name for path in second.glob("drive_*")) == ["drive_003.drv"]  # versioned by run
 
 
 # ------------------------------------------------------------------ the loop on the virtual lab
@@ -769,3 +781,21 @@ def test_a_building_and_record_the_tests_were_not_tuned_to(tmp_path):
     assert history[-1] < best + 0.02
     for result in results:
         assert result.plant_fit.used and max(result.utilization.values()) <= 1.0
+
+
+def test_error_band_rms_is_parseval_and_a_sine_sits_in_its_band():
+    """The iteration's error spectra (third-octave band RMS): a sine of amplitude A puts A / sqrt(2) in the band
+    holding its frequency and next to nothing elsewhere; any signal's bands add in quadrature to its RMS."""
+    from lsss_opt.design.iterate._overlays import band_rms
+
+    step = 0.01
+    time = np.arange(4096) * step
+    frequency = 100 / (4096 * step)  # on a DFT bin: no leakage
+    centres, rms = band_rms(0.3 * np.sin(2 * np.pi * frequency * time) + 0.1, step)
+    home = int(np.argmin(np.abs(np.log(centres / frequency))))
+    assert rms[home] == pytest.approx(0.3 / np.sqrt(2), rel=1e-9)
+    assert np.sqrt(np.sum(np.delete(rms, home) ** 2)) < 1e-9
+    noise = np.random.default_rng(3).standard_normal(3001)
+    centres, rms = band_rms(noise, step)
+    assert np.sqrt(np.sum(rms**2)) == pytest.approx(np.std(noise), rel=1e-12)
+    assert centres[0] < 1 / (3001 * step) * 1.2 and centres[-1] < 50.0 and np.all(np.diff(centres) > 0)

@@ -122,8 +122,9 @@ def test_a_recorded_flow_over_capacity_is_refused_without_naming_the_channel(tmp
     out = tmp_path / "next"
     assert _iterate_cli(problem_path, run, out) == 3
     error = capsys.readouterr().err
-    assert "refused (run_exceeded)" in error and "flow_m3_s (channel 'flow')" in error
-    assert f"{flow_peak:.3f} of capacity" in error and "stroke_m" not in error.split("exceeded a limit")[1]
+    assert "refused (run_exceeded)" in error and "oil flow (channel 'flow')" in error and " lpm > " in error
+    assert f"{flow_peak:.3f} of capacity" in error and "stroke" not in error.split("exceeded a limit")[1]
+    assert "flow_m3_s" not in error  # issue 24: the design report's words and units, not raw keys and SI
     assert not out.exists()
     # The same through the API: the check states each allowance, none wider than the margin.
     result = iterate_command(problem, design.command, recording, floors=["a1", "a2", "a3"])

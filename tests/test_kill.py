@@ -75,7 +75,7 @@ OUTPUTS = {
     "identify": ("building.toml", "identification.json", "report.html"),
     "simulate": ("run.csv",),
     "export": ("drive.rsp",),
-    "iterate": ("command.csv", "iteration.json", "report.html"),
+    "iterate": ("command.csv", "iteration.json", "report.html", "drive_002.drv"),
 }
 
 

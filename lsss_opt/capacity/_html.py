@@ -5,7 +5,16 @@ from __future__ import annotations
 import html
 from pathlib import Path
 
-from .._html import STYLE, figure_html, figure_titles, floor_nrms_table, limit_header, limit_text, shakers_text, table_html
+from .._html import (
+    STYLE,
+    figure_html,
+    figure_titles,
+    floor_nrms_table,
+    limit_header,
+    limit_text,
+    shakers_text,
+    table_html,
+)
 from ..limits import oversample
 from ._figures import FIGURE_TITLES
 from ._summary import limit_word

@@ -50,8 +50,8 @@ WRITES = {
     + "; with --placements instead: placements.html, placements.json and placements.txt",
     "bench": "in --out: results.csv, report.md, runs.jsonl, instances.json, solve_time_vs_n.png, success_rate.png",
     "simulate": "the recording --out (CSV, RPC III or MAT by its extension), its folder made if missing",
-    "iterate": "in --out: command.csv, iteration.json, report.html and drive_NNN.csv (the next command, numbered"
-    " by run: drive_001.csv after the first run)",
+    "iterate": "in --out: command.csv, iteration.json, report.html and drive_NNN.drv (the next command as an RPC III"
+    " drive at the design's rate, NNN the run it is for: drive_002.drv after run 1)",
     "identify": "in --out: building.toml, identification.json, report.html",
     "campaign": "in --out: campaign.json, campaign.csv, campaign.html and cases/<case>/capacity.json",
     "export": "the drive file --out (refused if it exists, unless --force)",

@@ -11,7 +11,7 @@ from typing import Any
 from ..errors import InputError
 from ._common import EXIT_FAILED, check_out, progress_printer
 
-__all__ = ["ITERATE_OUTPUTS", "add_parser", "run"]
+__all__ = ["ITERATE_OUTPUTS", "add_parser", "drive_name", "run"]
 
 
 def add_parser(commands: Any) -> None:
@@ -49,7 +49,9 @@ def add_parser(commands: Any) -> None:
         action="store_true",
         help="compute the next command on the problem's model (default: the plant re-estimated from the run)",
     )
-    parser.add_argument("--out", required=True, metavar="NEXT_DIR", help="folder for command.csv, iteration.json")
+    parser.add_argument(
+        "--out", required=True, metavar="NEXT_DIR", help="folder for command.csv, iteration.json, report.html, drive"
+    )
     parser.add_argument("--run-scale", type=float, default=1.0, help="level the run played the command at (0.25)")
     parser.add_argument("--delay", type=float, metavar="S", help="recorder time of the command's start [s]")
     parser.add_argument("--rate", metavar="HZ", help="recording rate, for a CSV without a time_s column")
@@ -176,12 +178,35 @@ def run(args: argparse.Namespace) -> int:
         print(f"lsss-opt: refused ({result.status.value}): {result.message}", file=sys.stderr)
         return EXIT_FAILED
     assert result.design is not None
+    drive = drive_name(iteration + 1)
     files = {
         "command.csv": write_command_csv(result.design),
         "iteration.json": json.dumps(iteration_json(result, problem), indent=2) + "\n",
         "report.html": iteration_html(result, problem, history),
+        drive: _drive_bytes(result.design.command, problem.design.time_step, iteration + 1),
     }
-    write_outputs(out, files, owned=ITERATE_OUTPUTS)
+    # An earlier iteration's drive in this folder is another run's: it goes with the rest of that run's files.
+    earlier = tuple(path.name for path in out.glob("drive_[0-9][0-9][0-9].drv")) if out.is_dir() else ()
+    write_outputs(out, files, owned=(*ITERATE_OUTPUTS, drive, *earlier))
     print(result.message)
-    print(f"wrote {out / 'command.csv'}, {out / 'iteration.json'} and {out / 'report.html'}")
+    print(f"wrote {out / 'command.csv'}, {out / 'iteration.json'}, {out / 'report.html'} and {out / drive}")
     return 0
+
+
+def drive_name(run: int) -> str:
+    """The drive file of run ``run`` (1 = the design's): ``drive_002.drv`` for the command iteration 1 makes."""
+    return f"drive_{run:03d}.drv"
+
+
+def _drive_bytes(command: Any, time_step: float, run: int) -> bytes:
+    """The next command as an RPC III drive (32-bit floats, metres, at the design's rate: the very samples, the
+    controller interpolating between them as it was designed to), named by the run it is for."""
+    import tempfile
+
+    from ..export import drive_signal, write_drive
+
+    signal = drive_signal(command, time_step, rate=1.0 / time_step, channels=["shaker"])
+    with tempfile.TemporaryDirectory(prefix=".lsss-drive-") as folder:
+        path = Path(folder) / drive_name(run)
+        write_drive(signal, path, format="rpc3", precision="float32")
+        return path.read_bytes()

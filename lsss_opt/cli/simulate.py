@@ -80,7 +80,9 @@ def add_parser(commands: Any) -> None:
     parser.add_argument("--seed", type=int, metavar="N", help="seed of the excitation and the noise")
     parser.add_argument("--record-command", action="store_true", help="also record the command channel (m)")
     parser.add_argument(
-        "--allow-overload", action="store_true", help="record even past the shaker's stroke, force or flow capacity (each overload warned on stderr)"
+        "--allow-overload",
+        action="store_true",
+        help="record even past the shaker's stroke, force or flow capacity (each overload warned on stderr)",
     )
     parser.set_defaults(run=run)
 

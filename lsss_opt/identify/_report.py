@@ -144,8 +144,9 @@ def identification_html(result: ModalIdentification, figures: dict[str, bytes], 
         for i in range(result.n_modes)
     )
     notes = "".join(f"<li>{html.escape(note)}</li>" for note in result.notes)
+    headings = {name: html.escape(FIGURE_HEADINGS.get(name, name)) for name in figures}
     images = "".join(
-        f'<h2>{html.escape(FIGURE_HEADINGS.get(name, name))}</h2><img alt="{html.escape(FIGURE_HEADINGS.get(name, name))}"'
+        f'<h2>{headings[name]}</h2><img alt="{headings[name]}"'
         f' src="data:image/png;base64,{base64.b64encode(data).decode("ascii")}">'
         for name, data in figures.items()
     )

@@ -359,9 +359,7 @@ def simulate_test(
     outputs = _run(model, inputs, fine_step)
     if shaker is not None:
         building = plant.limits if building_check else None
-        _check_capacities(
-            outputs[n_warm:], time[n_warm:], model.output_names, shaker, building, allow=not check_limits
-        )
+        _check_capacities(outputs[n_warm:], time[n_warm:], model.output_names, shaker, building, allow=not check_limits)
     recorded = outputs[n_warm::factor][:n_record, :n_recorded]
     return Recording(
         time_step=record_step,

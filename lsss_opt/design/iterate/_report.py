@@ -10,7 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from ..._html import limit_header, limit_text, limit_unit
+from ...limits import limit_word
 from ...problem import Problem
+from ._overlays import error_spectra, overlay_figure, spectra_figure
 from ._result import IterationResult
 
 __all__ = ["iteration_html", "iteration_json"]
@@ -68,6 +71,7 @@ def iteration_json(result: IterationResult, problem: Problem) -> dict[str, Any]:
             " (zero-phase Butterworth)"
         ),
         "channels": result.channels,
+        "error_spectra": error_spectra(result),
         "model_update": None if result.plant_fit is None else result.plant_fit.to_dict(),
         "build_time_s": result.build_time,
         "solve_time_s": result.solve_time,
@@ -86,6 +90,41 @@ def _allowance(result: IterationResult, key: str) -> str:
         return ""
     fraction = result.run_check.allowance[key] / result.limits[key]
     return f"{fraction:.1%}" + (" (capped at the margin)" if result.run_check.capped[key] else "")
+
+
+def _peak_row(result: IterationResult, key: str) -> str:
+    """One limit's row, in the design report's units (mm... kN, l/min: :mod:`lsss_opt._html`); a measured
+    peak over its capacity, or a next command's over it with its error, in red."""
+    nan = float("nan")
+    limit = result.limits[key]
+
+    def value(number: float, *, over: bool = False) -> str:
+        css = ' class="over"' if over else ""
+        return f"<td{css}>{limit_text(key, number)}</td>" if np.isfinite(number) else "<td></td>"
+
+    measured = result.measured_peaks.get(key, nan)
+    bound = result.predicted_peak_bound.get(key, nan) / limit
+    bound_css = ' class="over"' if bound > 1 else ""
+    return (
+        f"<tr><td>{html.escape(limit_header(key))}</td>{value(limit)}{value(measured, over=measured > limit)}"
+        f"<td>{_allowance(result, key)}</td>{value(result.predicted_peaks.get(key, nan))}"
+        f"{value(result.predicted_peak_error.get(key, nan))}<td>{result.utilization.get(key, nan):.3f}</td>"
+        f"<td{bound_css}>{bound:.3f}</td></tr>"
+    )
+
+
+def _overloads(result: IterationResult) -> str:
+    """A red line for every measured peak over its capacity (within the allowance, or the run is refused)."""
+    over = [key for key, peak in result.measured_peaks.items() if key in result.limits and peak > result.limits[key]]
+    if not over:
+        return ""
+    words = "; ".join(
+        f"{limit_word(key, long=True)} {limit_text(key, result.measured_peaks[key])}{limit_unit(key)} >"
+        f" {limit_text(key, result.limits[key])}{limit_unit(key)}"
+        f" ({result.measured_peaks[key] / result.limits[key]:.3f} of capacity)"
+        for key in over
+    )
+    return f'<p class="over">The measured run went over a capacity: {html.escape(words)}.</p>'
 
 
 def _largest(nrms: dict[str, float | None]) -> float:
@@ -160,6 +199,13 @@ def _figures(result: IterationResult, history: Sequence[dict[str, Any]]) -> dict
         axes[-1, 0].set_xlabel("time [s]")
         figures["Predicted stroke, force and flow against the limits"] = _png(figure)
 
+    overlay = overlay_figure(result, plt)
+    if overlay is not None:
+        figures["Each floor's acceleration: desired against measured"] = _png(overlay)
+    spectra = spectra_figure(error_spectra(result), result.iteration, history, plt)
+    if spectra is not None:
+        figures["Acceleration error spectra, run by run"] = _png(spectra)
+
     rows = [*history, {"iteration": result.iteration, "measured_nrms": result.measured_nrms}]
     points = [
         (
@@ -210,16 +256,8 @@ def iteration_html(result: IterationResult, problem: Problem, history: Sequence[
         f"{' (the update aims at this one)' if name == result.target else ''}</li>"
         for name, target in result.targets.items()
     )
-    peak_rows = "".join(
-        f"<tr><td>{key}</td><td>{result.limits[key]:.5g}</td>"
-        f"<td>{result.measured_peaks.get(key, nan):.5g}</td>"
-        f"<td>{_allowance(result, key)}</td>"
-        f"<td>{result.predicted_peaks.get(key, nan):.5g}</td>"
-        f"<td>{result.predicted_peak_error.get(key, nan):.3g}</td>"
-        f"<td>{result.utilization.get(key, nan):.3f}</td>"
-        f"<td>{result.predicted_peak_bound.get(key, nan) / result.limits[key]:.3f}</td></tr>"
-        for key in result.limits
-    )
+    peak_rows = "".join(_peak_row(result, key) for key in result.limits)
+    overloads = _overloads(result)
     check_notes = "".join(
         f"<li>{html.escape(note)}</li>" for note in (() if result.run_check is None else result.run_check.notes)
     )
@@ -250,6 +288,7 @@ th, td {{ border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }}
 th:first-child, td:first-child {{ text-align: left; }}
 img {{ max-width: 100%; border: 1px solid #ddd; }}
 .note {{ color: #555; font-size: 0.88em; }}
+.over {{ color: #b00; font-weight: bold; }}
 </style></head><body>
 <h1>Iteration {result.iteration}: {html.escape(problem.title)}</h1>
 <div id="summary"><p><b>{html.escape(result.status.value)}</b>: {html.escape(result.message)}</p>
@@ -259,7 +298,7 @@ img {{ max-width: 100%; border: 1px solid #ddd; }}
 <h2>Normalised RMS errors (Eq. 28)</h2>
 <ul>{target_lines}</ul>
 <table><tr><th>response</th>{nrms_header}</tr>{nrms_rows}</table>
-<h2>Peaks</h2>
+<h2>Peaks</h2>{overloads}
 <table><tr><th>limit</th><th>capacity</th><th>measured run</th><th>allowance (of capacity)</th><th>predicted, next</th>
 <th>its error</th><th>utilization, next</th><th>with its error</th></tr>
 {peak_rows}</table>

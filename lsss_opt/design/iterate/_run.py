@@ -135,8 +135,11 @@ class RunCheck:
 
     def refusal(self, limits: Mapping[str, float]) -> str:
         """The one-line reason a run over a capacity is refused."""
+        from ..._html import limit_text, limit_unit  # the design report's units: mm... kN, l/min
+
         details = ", ".join(
-            f"{key} ({self.sources[key]}) {self.peaks[key]:.4g} > {limits[key]:.4g}"
+            f"{limit_word(key, long=True)} ({self.sources[key]}) {limit_text(key, self.peaks[key])}{limit_unit(key)}"
+            f" > {limit_text(key, limits[key])}{limit_unit(key)}"
             f" ({self.peaks[key] / limits[key]:.3f} of capacity; allowance {self.allowance[key] / limits[key]:.1%})"
             for key in self.over
         )
