@@ -44,3 +44,54 @@ def summary_rows(pixels: np.ndarray) -> np.ndarray:
     """Rows of the screen where the summary box's background fills over 30 % of the width."""
     summary = np.all(np.abs(pixels - SUMMARY_BACKGROUND) < 0.01, axis=2)
     return np.flatnonzero(summary.mean(axis=1) > 0.3)
+
+
+#: Run in the page once laid out: the document's width against the window's, and every image's and table's
+#: right edge (what overflows at this width), written into the DOM for --dump-dom to return.
+_LAYOUT_SCRIPT = """<script>
+window.addEventListener("load", () => {
+  const boxes = [...document.querySelectorAll("img, table")].map(e => {
+    const r = e.getBoundingClientRect();
+    return {tag: e.tagName.toLowerCase(), left: r.left, right: r.right, top: r.top, bottom: r.bottom};
+  });
+  const out = document.createElement("pre");
+  out.id = "lsss-layout";
+  out.textContent = JSON.stringify({window: window.innerWidth, document: document.documentElement.scrollWidth,
+                                    boxes: boxes});
+  document.body.appendChild(out);
+});
+</script>"""
+
+
+def layout(html_path: Path, work: Path, *, width: int = 1400) -> dict:
+    """The page laid out by Chromium at ``width`` px: ``window`` and ``document`` widths [px] and the boxes of
+    its images and tables (``left``, ``right``, ``top``, ``bottom``). Skips where Chromium is missing."""
+    import json
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("chromium is not installed here (CI installs it): the browser check did not run")
+    page = work / f"layout-{html_path.name}"
+    page.write_text(html_path.read_text(encoding="utf-8").replace("</body>", _LAYOUT_SCRIPT + "</body>"), "utf-8")
+    flags = [
+        "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={work / 'profile'}", f"--window-size={width},900", "--virtual-time-budget=5000",
+    ]  # fmt: skip
+    dom = subprocess.run([browser, *flags, "--dump-dom", page.as_uri()], capture_output=True, timeout=120, text=True)
+    text = html.unescape(dom.stdout)
+    start = text.index('<pre id="lsss-layout">') + len('<pre id="lsss-layout">')
+    return json.loads(text[start : text.index("</pre>", start)])
+
+
+def overlaps(boxes: list[dict]) -> list[tuple[int, int]]:
+    """Pairs of boxes (indices) that overlap by more than a pixel."""
+    found = []
+    for i, a in enumerate(boxes):
+        for j in range(i + 1, len(boxes)):
+            b = boxes[j]
+            if min(a["right"], b["right"]) - max(a["left"], b["left"]) > 1 and (
+                min(a["bottom"], b["bottom"]) - max(a["top"], b["top"]) > 1
+            ):
+                found.append((i, j))
+    return found

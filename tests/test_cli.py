@@ -250,3 +250,31 @@ def test_a_stopped_campaign_says_resume(tmp_path, capsys, monkeypatch):
     assert caught.value.code == 143
     (line,) = capsys.readouterr().err.splitlines()
     assert str(out / "campaign.csv") in line and "--resume" in line
+
+
+def test_every_help_names_the_files_its_command_writes(capsys):
+    """Issue 24: --help of iterate omitted report.html, of check nrms.png: each now ends with what it writes,
+    from one table (cli._common.WRITES), the check's figures the same names as capacity.FIGURE_TITLES."""
+    from lsss_opt.capacity import FIGURE_TITLES
+    from lsss_opt.cli import main
+    from lsss_opt.cli._common import CHECK_FIGURES, CHECK_OUTPUTS, WRITES
+    from lsss_opt.cli._main import SUBCOMMANDS
+    from lsss_opt.cli.design import DESIGN_OUTPUTS
+    from lsss_opt.cli.iterate import ITERATE_OUTPUTS
+
+    assert set(CHECK_FIGURES) == set(FIGURE_TITLES)
+    expected = {
+        "design": DESIGN_OUTPUTS,
+        "check": (*CHECK_OUTPUTS, *CHECK_FIGURES),
+        "iterate": (*ITERATE_OUTPUTS, "drive_002.drv"),
+        "identify": ("building.toml", "identification.json", "report.html"),  # identify/_output's IDENTIFY_OUTPUTS
+        "campaign": ("campaign.csv", "campaign.html", "capacity.json"),
+    }
+    assert set(WRITES) == {module.__name__.rsplit(".", 1)[1] for module in SUBCOMMANDS}
+    for command, files in expected.items():
+        with pytest.raises(SystemExit) as done:
+            main([command, "--help"])
+        assert done.value.code == 0
+        text = " ".join(capsys.readouterr().out.split())
+        missing = [name for name in files if name not in text]
+        assert not missing, (command, missing)

@@ -341,3 +341,37 @@ def test_hpipm_stage_form_of_two_commands_agrees_with_clarabel():
     assert staged.status is Status.OPTIMAL and tight.status is Status.OPTIMAL
     assert staged.objective == pytest.approx(tight.objective, rel=1e-6, abs=1e-9)
     assert np.max(qp.A @ staged.x - qp.u) < 1e-6 and np.max(qp.l - qp.A @ staged.x) < 1e-6
+
+
+@pytest.mark.slow
+def test_placements_write_a_page_that_fits_at_1400_px(tmp_path):
+    """Issue 24: ``check --placements`` wrote no HTML. Two placements of a 3-story frame on 8 s of El Centro:
+    placements.html holds placements.json's numbers and names the best; at 1,400 px nothing overflows or
+    overlaps (Chromium)."""
+    from browser_helpers import layout, overlaps
+
+    from lsss_opt.cli import main
+
+    np.savetxt(tmp_path / "record.txt", np.loadtxt(PROBLEMS / "data" / "elcentro_1940_ns_g_dt0.02.txt")[:400])
+    problem = tmp_path / "problem.toml"
+    problem.write_text(
+        '[building]\nmodel = "shear"\nstory_masses = [60, 50, 40]\nmass_unit = "t"\n'
+        'story_stiffnesses = [120, 100, 80]\nstiffness_unit = "MN/m"\ndamping = 0.04\n'
+        '[ground_motion]\nfile = "record.txt"\nformat = "two-column"\nunit = "g"\nscale = 0.3\n'
+        '[shaker]\npreset = "nees-ucla"\n[design]\ntime_step = "0.02 s"\nquiet_tail = "3 s"\n'
+    )
+    out = tmp_path / "out"
+    argv = ["check", str(problem), "--placements", "2;3", "--scales", "0.2,0.6", "--threshold", "0.35"]
+    assert main([*argv, "--out", str(out), "--quiet"]) == 0
+    data = json.loads((out / "placements.json").read_text())
+    page = (out / "placements.html").read_text(encoding="utf-8")
+    scales = {tuple(p["floors"]): p["max_reproducible_scale"] for p in data["placements"]}
+    assert all(scale is not None for scale in scales.values())
+    best = max(scales, key=scales.get)
+    assert data["best"] == list(best) and f"floor {best[0]}, to {scales[best]:.4g}" in page
+    for floors, scale in scales.items():
+        assert f"<td>{floors[0]}</td>" in page and f"<td>{scale:.4g}</td>" in page
+    assert page.count("data:image/png;base64,") == 1 and "http://" not in page and "https://" not in page
+    laid = layout(out / "placements.html", tmp_path, width=1400)
+    assert laid["document"] <= laid["window"], laid
+    assert all(box["right"] <= laid["window"] for box in laid["boxes"]) and not overlaps(laid["boxes"])

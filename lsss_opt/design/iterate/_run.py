@@ -197,7 +197,8 @@ def check_run(
     for key in peaks:
         if capped[key]:
             notes.append(
-                f"{key} ({sources[key]}): its uncertainty, {uncertainty[key] / limits[key]:.1%} of capacity"
+                f"{limit_word(key, long=True)} ({sources[key]}): its uncertainty, {uncertainty[key] / limits[key]:.1%}"
+                " of capacity"
                 f" ({_uncertainty_parts(sources[key])}), is wider than the {margin:.1%} margin it protects:"
                 f" the guard allows only the margin, so a run within capacity may read as over it"
                 + ("; record the flow to tell" if "estimated" in sources[key] else "")
@@ -206,7 +207,8 @@ def check_run(
     for key in peaks:
         if key not in over and peaks[key] > limits[key] * (1 + RUN_TOLERANCE):
             notes.append(
-                f"{key} ({sources[key]}) peaked at {peaks[key] / limits[key]:.3f} of capacity, over it by less than"
+                f"{limit_word(key, long=True)} ({sources[key]}) peaked at {peaks[key] / limits[key]:.3f} of capacity,"
+                " over it by less than"
                 f" its allowance ({allowance[key] / limits[key]:.1%}): read as sensor noise"
             )
     floors = run.floors

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...discretize import simulate
-from ...limits import SHAKER_KINDS, output_of_key
+from ...limits import SHAKER_KINDS, limit_word, output_of_key
 from ...metrics import floor_errors
 from ...model import LIMIT_OUTPUTS
 from ...problem import Problem
@@ -310,7 +310,9 @@ def _peaks_line(common: dict[str, Any], verification: Verification, margin: floa
     if measured:
         return (
             "the run's peaks "
-            + ", ".join(f"{key} {common['measured_peaks'][key] / limits[key]:.3f}" for key in limits)
+            + ", ".join(
+                f"{limit_word(key, long=True)} {common['measured_peaks'][key] / limits[key]:.3f}" for key in limits
+            )
             + " of capacity (the command as played)"
         )
     # A bound on the design limit within the solver's tolerance of it (1e-3) is on it, not over it.
@@ -318,11 +320,17 @@ def _peaks_line(common: dict[str, Any], verification: Verification, margin: floa
     return (
         "predicted peaks "
         + ", ".join(
-            f"{key} {verification.utilization[key]:.3f} (+ {common['predicted_peak_error'][key] / limits[key]:.3f})"
+            f"{limit_word(key, long=True)} {verification.utilization[key]:.3f}"
+            f" (+ {common['predicted_peak_error'][key] / limits[key]:.3f})"
             for key in limits
         )
         + " of capacity (+ the error a played peak may have)"
-        + (f"; with its error {', '.join(beyond)} is within capacity but not the {margin:.0%} margin" if beyond else "")
+        + (
+            f"; with its error {', '.join(limit_word(key, long=True) for key in beyond)} is within capacity but not"
+            f" the {margin:.0%} margin"
+            if beyond
+            else ""
+        )
     )
 
 
