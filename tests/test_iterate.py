@@ -345,7 +345,8 @@ def test_a_run_over_a_limit_is_refused(short_problem, short_design):
     recording = play(plant, short_design.command, 0.01, level=1.15, seed=4, check=False)
     result = iterate_command(short_problem, 1.15 * short_design.command, recording, floors=["a1", "a2", "a3"])
     assert result.status is IterationStatus.RUN_EXCEEDED
-    assert "stroke_m" in result.message and result.command.size == 0
+    assert "stroke (channel 'stroke')" in result.message and " m > 0.381 m" in result.message  # words, units
+    assert result.command.size == 0
 
 
 def _write_run(tmp_path, problem, design, recording, name="run0"):

@@ -146,7 +146,7 @@ def test_an_estimated_flow_states_its_allowance_and_that_it_exceeds_the_margin(s
     assert check.sources["flow_m3_s"].startswith("estimated") and check.capped["flow_m3_s"]
     assert check.uncertainty["flow_m3_s"] > 0.03 * short_problem.shaker.flow
     assert check.allowance["flow_m3_s"] == pytest.approx(short_problem.design.margin * short_problem.shaker.flow)
-    assert any(note.startswith("flow_m3_s") and "wider than the 2.0% margin" in note for note in check.notes)
+    assert any(note.startswith("oil flow") and "wider than the 2.0% margin" in note for note in check.notes)
 
 
 # ------------------------------------------------------------------ 7: converged is not refused
