@@ -204,8 +204,8 @@ def test_table2_quiet_prints_the_table_and_nothing_on_stderr():
 
 
 def test_the_verdict_of_a_design_beyond_capacity_is_said_once(tmp_path, capsys):
-    """Issue 24: 4 s of El Centro x2 on a 3-story frame is beyond the shaker (exit 3): the fidelity line is
-    printed once, on stdout, with the design's largest displacement NRMS."""
+    """Issue 24: 4 s of El Centro x2 on a 3-story frame is beyond the shaker (exit 3): the fidelity verdict is
+    printed once (on stderr, the reason for the exit code, not also on stdout), with the largest NRMS."""
     import numpy as np
 
     from lsss_opt.cli import main
@@ -223,7 +223,7 @@ def test_the_verdict_of_a_design_beyond_capacity_is_said_once(tmp_path, capsys):
     assert code == 3, captured.err
     said = (captured.out + captured.err).splitlines()
     fidelity = [line for line in said if "does not reproduce" in line]
-    assert len(fidelity) == 1 and fidelity[0] in captured.out.splitlines() and captured.err == "", said
+    assert len(fidelity) == 1 and captured.err.splitlines() == fidelity, said
     nrms = json.loads((tmp_path / "out" / "design.json").read_text())["nrms"]
     assert f"{max(nrms[f'x{floor}'] for floor in (1, 2, 3)):.3f}" in fidelity[0]
 

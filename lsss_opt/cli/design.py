@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -78,8 +79,11 @@ def run(args: argparse.Namespace) -> int:
     written = write_outputs(out, files, owned=DESIGN_OUTPUTS)
     print(design.message if design.verified else f"{design.status.value}: {design.message}")
     print("wrote " + ", ".join(str(path) for path in written))
-    print(fidelity_line(design, args.threshold))  # safe to play is not the same as reproducing the record
+    beyond = beyond_capacity(design, args.threshold)  # within limits, yet not the record: the job is not done
+    if not beyond:
+        print(fidelity_line(design, args.threshold))  # safe to play is not the same as reproducing the record
     print(claim_line(design))  # last: what "safe" was checked on (the model, plausible plants)
-    if beyond_capacity(design, args.threshold):  # within limits, yet not the record: the job asked is not done
-        return EXIT_FAILED  # (the fidelity line above says why: once, on stdout with the other results)
+    if beyond:  # the reason for exit 3, said once: on stderr, as every failure's
+        print(f"lsss-opt: {fidelity_line(design, args.threshold).removeprefix('fidelity: ')}", file=sys.stderr)
+        return EXIT_FAILED
     return 0 if design.verified else EXIT_FAILED

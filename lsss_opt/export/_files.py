@@ -238,9 +238,9 @@ def export_drive(
     format, precision = _check_format(format, precision)
     parse_level(level)  # before the file is read
     check_out_file(out)
-    _check_new(Path(out), overwrite)
     if channels is not None:
         _check_channels(format, channels)
     time_step, commands = read_command_csv(command_csv)
     signal = drive_signal(commands, time_step, rate=rate, unit=unit, ramp=ramp, channels=channels, level=level)
+    _check_new(Path(out), overwrite)  # after every other input: a bad rate is said as such, not as this
     return write_drive(signal, out, format=format, precision=precision)
