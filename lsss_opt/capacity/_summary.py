@@ -157,10 +157,17 @@ def summary_lines(
     elif design is not None and design.verified:
         binding = [k for k, v in design.utilization.items() if v >= 1 - problem.design.margin - 1e-3]
         peaks = ", ".join(peak_text(k, design.peaks[k], design.peak_times[k]) for k in binding)
+        # The optimum minimises a weighted sum over the floors; the NRMS compared is the worst floor's, which a
+        # constrained command may hold lower (at a larger sum): said, so the two numbers do not read as a paradox.
+        below = (
+            ", lower on the worst floor than the unconstrained optimum, which minimises the sum over the floors"
+            if checked.nrms_max < unconstrained_max
+            else ""
+        )
         lines.append(
             f"The constrained design plays scale {problem.scale:g} within every limit (largest displacement NRMS"
-            f" {checked.nrms_max:.3f}, unconstrained optimum {unconstrained_max:.3f}); binding: {_words(binding)}"
-            + (f" ({peaks})." if peaks else ".")
+            f" {checked.nrms_max:.3f}, unconstrained optimum {unconstrained_max:.3f}{below}); binding:"
+            f" {_words(binding)}" + (f" ({peaks})." if peaks else ".")
         )
     elif design is not None:
         lines.append(f"No verified constrained command at scale {problem.scale:g}: {design.message}.")
