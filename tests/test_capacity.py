@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.fft
 import scipy.signal as signal
-from browser_helpers import render, summary_rows
+from browser_helpers import layout, overlaps, render, summary_rows
 
 from lsss_opt import newmark_explicit, simulate, solve_sparse
 from lsss_opt.capacity import capacity_json, check_capacity, paper_method_demands
@@ -182,6 +182,8 @@ def test_report_html_first_screen_shows_the_summary(report, tmp_path):
     rows = summary_rows(pixels)
     assert rows.size > 50 and rows.max() < 800
     assert report.summary[0].split(";")[0] in text
+    laid = layout(html_path, tmp_path, width=1400)  # issue 24: nothing overflows or overlaps at 1,400 px
+    assert laid["document"] <= laid["window"] and not overlaps(laid["boxes"]), laid
     from lsss_opt.capacity import write_capacity_report  # issue 24: the design's writer shape, for the check
 
     written = write_capacity_report(report, tmp_path / "new" / "folder")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser_helpers import render, summary_rows
+from browser_helpers import layout, overlaps, render, summary_rows
 
 from lsss_opt.design import design_report_html, fidelity_line, fidelity_ok
 
@@ -121,6 +121,9 @@ def test_design_report_first_screen_shows_the_summary(designed, tmp_path):
     assert "Within limits on the model:" in text and "Fidelity, separately:" in text
     # Both figures decode and render at a readable size in the browser's DOM.
     assert text.count("<img") == 2
+    laid = layout(out / "report.html", tmp_path, width=1400)  # issue 24: nothing overflows or overlaps at 1,400 px
+    assert laid["document"] <= laid["window"] and not overlaps(laid["boxes"]), laid
+    assert all(box["right"] <= laid["window"] for box in laid["boxes"])
 
 
 @pytest.mark.slow
