@@ -347,6 +347,12 @@ def test_a_run_over_a_limit_is_refused(short_problem, short_design):
     assert result.status is IterationStatus.RUN_EXCEEDED
     assert "stroke (channel 'stroke')" in result.message and " m > 0.381 m" in result.message  # words, units
     assert result.command.size == 0
+    # Issue 24: its report (the API writes one for a refused run too) shows the overload in red, in metres.
+    from lsss_opt.design import iteration_html
+
+    page = iteration_html(result, short_problem)
+    stroke = f"{result.measured_peaks['stroke_m']:.3f}"
+    assert f'<td class="over">{stroke}</td>' in page and "The measured run went over a capacity: stroke" in page
 
 
 def _write_run(tmp_path, problem, design, recording, name="run0"):
@@ -403,6 +409,10 @@ def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, paper_problem
     # spectrum in iteration.json; the next command as run 2's drive, sample for sample.
     assert "<td>force [kN]</td>" in page and "<td>flow [lpm]</td>" in page and "force_n" not in page
     assert "desired against measured" in page and "error spectra, run by run" in page
+    from browser_helpers import layout, overlaps
+
+    laid = layout(out / "report.html", tmp_path, width=1400)  # the new figures fit at 1,400 px, none overlapping
+    assert laid["document"] <= laid["window"] and not overlaps(laid["boxes"]), laid
     spectra = report["error_spectra"]
     assert {"a1", "a2", "a3"} <= set(spectra) and len(spectra["a3"]) == len(spectra["frequencies_hz"]) > 10
     import rpc3
