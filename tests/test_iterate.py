@@ -809,4 +809,5 @@ def test_error_band_rms_is_parseval_and_a_sine_sits_in_its_band():
     noise = np.random.default_rng(3).standard_normal(3001)
     centres, rms = band_rms(noise, step)
     assert np.sqrt(np.sum(rms**2)) == pytest.approx(np.std(noise), rel=1e-12)
-    assert centres[0] < 1 / (3001 * step) * 1.2 and centres[-1] < 50.0 and np.all(np.diff(centres) > 0)
+    assert centres[0] < 6 / (3001 * step) and centres[-1] < 50.0 and np.all(np.diff(centres) > 0)
+    assert np.all(rms > 0)  # every band holds a bin: no empty band drawn as a hole in the spectrum

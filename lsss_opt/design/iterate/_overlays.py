@@ -40,7 +40,8 @@ def band_rms(
     -------
     centres, rms
         Each band's geometric centre [Hz] and RMS [the error's unit]; the bands run from the record's
-        frequency resolution 1 / (N dt) to the Nyquist frequency.
+        frequency resolution 1 / (N dt) to the Nyquist frequency, each holding at least one bin (the first
+        takes every bin below the frequency where a band grows wider than a bin).
     """
     values = np.asarray(error, dtype=float)
     n = values.size
@@ -50,10 +51,13 @@ def band_rms(
     if n % 2 == 0:
         power[-1] /= 2.0
     frequencies = np.fft.rfftfreq(n, time_step)
-    lowest, nyquist = frequencies[1], 0.5 / time_step
-    count = max(1, int(np.ceil(bands_per_octave * np.log2(nyquist / lowest) - 1e-9)))
-    edges = lowest * 2.0 ** (np.arange(count + 1) / bands_per_octave)
-    edges[0], edges[-1] = lowest * 2 ** (-0.5 / bands_per_octave), nyquist * (1 + 1e-9)
+    resolution, nyquist = frequencies[1], 0.5 / time_step
+    # Bands narrower than the bins would hold none: the first edge is where a band is wider than a bin, the
+    # bins below it all go into the first band.
+    start = min(resolution / (2.0 ** (1.0 / bands_per_octave) - 1.0), nyquist / 2.0)
+    count = max(1, int(np.ceil(bands_per_octave * np.log2(nyquist / start) - 1e-9)))
+    edges = start * 2.0 ** (np.arange(count + 1) / bands_per_octave)
+    edges[0], edges[-1] = 0.5 * resolution, nyquist * (1 + 1e-9)
     which = np.searchsorted(edges, frequencies, side="right") - 1
     inside = (which >= 0) & (which < count)
     rms = np.sqrt(np.bincount(which[inside], weights=power[inside], minlength=count))
