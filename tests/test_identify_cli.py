@@ -52,6 +52,8 @@ def test_forced_files_and_model(records, tmp_path, monkeypatch):
 
     drawn, real = [], report._png
     monkeypatch.setattr(report, "_png", lambda figure: (drawn.append(figure), figure.canvas.draw(), real(figure))[2])
+    results, diagram = [], report._stabilization
+    monkeypatch.setattr(report, "_stabilization", lambda result, plt: (results.append(result), diagram(result, plt))[1])
     out = tmp_path / "identified"
     code = main(["identify", str(records["forced"]), "--kind", "forced", "--floors", "a1,a2,a3", "--force", "force",
                  "--band", "0.5 Hz,25 Hz", "--out", str(out)])  # fmt: skip
@@ -88,6 +90,16 @@ def test_forced_files_and_model(records, tmp_path, monkeypatch):
             inside = (points[:, 0] >= legend.x0) & (points[:, 0] <= legend.x1)
             inside &= (points[:, 1] >= legend.y0) & (points[:, 1] <= legend.y1)
             assert not inside.any(), line.get_label()
+    # A mode of the forced fit with no stable pole near it (as one found in the fit's residual) is marked on the
+    # diagram, at its frequency: here a made-up 23.5 Hz mode added to the result.
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    lonely = dataclasses.replace(results[0], frequencies=np.append(results[0].frequencies, 23.5))
+    diagram(lonely, plt)
+    (marker,) = [line for line in drawn[-1].axes[0].get_lines() if "without stable poles" in line.get_label()]
+    assert list(marker.get_xdata()) == [23.5]
 
 
 def test_ambient_masses_and_missing_modes_exit_3(records, tmp_path):
