@@ -206,3 +206,27 @@ def test_given_command_is_checked_not_designed(paper_problem, report):
     assert bigger.methods["given"].verification.utilization["stroke_m"] > 1.0
     assert capacity_json(bigger)["methods"]["given"]["binding"] == "stroke_m"
     assert "exceeds the stroke limit" in bigger.summary[1]
+
+
+def test_a_command_within_its_limit_is_said_to_stay_within_it(tmp_path):
+    """Issue 24: "least-squares command fits the shaker's oil flow limit" read as if it fits the limit; a command
+    below it "stays within" it, with its largest use of the capacity."""
+    from pathlib import Path
+
+    data = Path(__file__).resolve().parents[1] / "problems" / "data" / "elcentro_1940_ns_g_dt0.02.txt"
+    np.savetxt(tmp_path / "record.txt", np.loadtxt(data)[:400])
+    (tmp_path / "problem.toml").write_text(
+        '[building]\nmodel = "shear"\nstory_masses = [60, 50, 40]\nmass_unit = "t"\n'
+        'story_stiffnesses = [120, 100, 80]\nstiffness_unit = "MN/m"\ndamping = 0.04\n'
+        '[ground_motion]\nfile = "record.txt"\nformat = "two-column"\nunit = "g"\nscale = 0.002\n'
+        '[shaker]\npreset = "nees-ucla"\n[design]\ntime_step = "0.02 s"\nquiet_tail = "3 s"\n'
+    )
+    from lsss_opt import load_problem
+
+    report = check_capacity(load_problem(tmp_path / "problem.toml"), scales=[0.002], nrms_threshold=0.35)
+    least = report.methods["least_squares"]
+    use = least.verification.utilization[least.binding]
+    assert use < 1
+    expected = f"stays within the shaker's {limit_word(least.binding, long=True)} limit at scale 0.002"
+    assert expected in report.summary[0] and f"(its largest use: {use:.2f} of capacity)" in report.summary[0]
+    assert " fits the shaker's" not in report.summary[0]
