@@ -45,7 +45,7 @@ class Recording:
     data: NDArray[np.float64]
     start_time: float = 0.0
     source: str = ""
-    kinds: tuple[str, ...] = field(repr=False, default=())
+    kinds: tuple[str, ...] = field(init=False, repr=False, default=())
 
     def __init__(
         self,
