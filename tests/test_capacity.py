@@ -4,17 +4,19 @@ constrained design's reach, against independent computations."""
 from __future__ import annotations
 
 import dataclasses
+import html
 
 import numpy as np
 import pytest
 import scipy.fft
 import scipy.signal as signal
-from browser_helpers import render, summary_rows
+from browser_helpers import layout, overlaps, render, summary_rows
 
 from lsss_opt import newmark_explicit, simulate, solve_sparse
 from lsss_opt.capacity import capacity_json, check_capacity, paper_method_demands
 from lsss_opt.csi import h_building, h_csi
 from lsss_opt.errors import InputError
+from lsss_opt.limits import limit_word
 
 
 @pytest.fixture(scope="module")
@@ -114,7 +116,9 @@ def test_constrained_design_reaches_a_larger_scale(report):
     # threshold, so fidelity stops it; the summary says so and names the limits the design sits on.
     first = min(above, key=lambda p: p.scale)
     assert first.status == "verified" and first.nrms_max > report.nrms_threshold
-    assert report.stopped_by == "fidelity" and report.summary[3].startswith("Fidelity stops it, not a capacity")
+    assert report.stopped_by == "fidelity" and report.summary[3].startswith("Fidelity stops it: at scale")
+    assert "not a capacity" not in report.summary[3]  # issue 24: it said so while naming the limits holding it back
+    assert f"stays within every limit, held to the {limit_word(first.binding[0], long=True)}" in report.summary[3]
     at_best = next(p for p in report.capacity_curve if p.scale == report.max_reproducible_scale)
     assert "stroke_m" in at_best.binding
     assert f"stroke {at_best.peaks['stroke_m']:.3f} m at {at_best.peak_times['stroke_m']:.2f} s" in report.summary[3]
@@ -145,7 +149,8 @@ def test_nothing_fits_is_said_plainly(paper_problem):
     tiny = dataclasses.replace(paper_problem, shaker=paper_problem.shaker.with_values(stroke=0.001))
     result = check_capacity(tiny, scales=[0.15])
     assert result.max_reproducible_scale is None
-    assert any("Nothing fits" in line for line in result.summary)
+    (line,) = [line for line in result.summary if "Nothing fits" in line]
+    assert "lsss-opt check --placements '2;3;2,3'" in line  # issue 24: where to look next
 
 
 @pytest.mark.parametrize(
@@ -177,6 +182,16 @@ def test_report_html_first_screen_shows_the_summary(report, tmp_path):
     rows = summary_rows(pixels)
     assert rows.size > 50 and rows.max() < 800
     assert report.summary[0].split(";")[0] in text
+    laid = layout(html_path, tmp_path, width=1400)  # issue 24: nothing overflows or overlaps at 1,400 px
+    assert laid["document"] <= laid["window"] and not overlaps(laid["boxes"]), laid
+    from lsss_opt.capacity import write_capacity_report  # issue 24: the design's writer shape, for the check
+
+    written = write_capacity_report(report, tmp_path / "new" / "folder")
+    assert written == tmp_path / "new" / "folder" / "report.html"
+    again = written.read_text(encoding="utf-8")
+    spectra = int(report.checked.scorecard is not None)  # the scorecard's floor response spectra, drawn by the page
+    assert again.count("<img") == page.count("<img") == len(figures) + spectra
+    assert report.summary[0] in html.unescape(again)
 
 
 @pytest.mark.slow
@@ -193,3 +208,27 @@ def test_given_command_is_checked_not_designed(paper_problem, report):
     assert bigger.methods["given"].verification.utilization["stroke_m"] > 1.0
     assert capacity_json(bigger)["methods"]["given"]["binding"] == "stroke_m"
     assert "exceeds the stroke limit" in bigger.summary[1]
+
+
+def test_a_command_within_its_limit_is_said_to_stay_within_it(tmp_path):
+    """Issue 24: "least-squares command fits the shaker's oil flow limit" read as if it fits the limit; a command
+    below it "stays within" it, with its largest use of the capacity."""
+    from pathlib import Path
+
+    data = Path(__file__).resolve().parents[1] / "problems" / "data" / "elcentro_1940_ns_g_dt0.02.txt"
+    np.savetxt(tmp_path / "record.txt", np.loadtxt(data)[:400])
+    (tmp_path / "problem.toml").write_text(
+        '[building]\nmodel = "shear"\nstory_masses = [60, 50, 40]\nmass_unit = "t"\n'
+        'story_stiffnesses = [120, 100, 80]\nstiffness_unit = "MN/m"\ndamping = 0.04\n'
+        '[ground_motion]\nfile = "record.txt"\nformat = "two-column"\nunit = "g"\nscale = 0.002\n'
+        '[shaker]\npreset = "nees-ucla"\n[design]\ntime_step = "0.02 s"\nquiet_tail = "3 s"\n'
+    )
+    from lsss_opt import load_problem
+
+    report = check_capacity(load_problem(tmp_path / "problem.toml"), scales=[0.002], nrms_threshold=0.35)
+    least = report.methods["least_squares"]
+    use = least.verification.utilization[least.binding]
+    assert use < 1
+    expected = f"stays within the shaker's {limit_word(least.binding, long=True)} limit at scale 0.002"
+    assert expected in report.summary[0] and f"(its largest use: {use:.2f} of capacity)" in report.summary[0]
+    assert " fits the shaker's" not in report.summary[0]

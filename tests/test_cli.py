@@ -201,3 +201,80 @@ def test_table2_quiet_prints_the_table_and_nothing_on_stderr():
     assert loud.returncode == quiet.returncode == 0
     assert "Table II: least_squares" in loud.stderr and quiet.stderr == ""
     assert quiet.stdout == loud.stdout
+
+
+def test_the_verdict_of_a_design_beyond_capacity_is_said_once(tmp_path, capsys):
+    """Issue 24: 4 s of El Centro x2 on a 3-story frame is beyond the shaker (exit 3): the fidelity verdict is
+    printed once (on stderr, the reason for the exit code, not also on stdout), with the largest NRMS."""
+    import numpy as np
+
+    from lsss_opt.cli import main
+
+    np.savetxt(tmp_path / "record.txt", np.loadtxt(PROBLEMS / "data" / "elcentro_1940_ns_g_dt0.02.txt")[:200])
+    problem = tmp_path / "problem.toml"
+    problem.write_text(
+        '[building]\nmodel = "shear"\nstory_masses = [60, 50, 40]\nmass_unit = "t"\n'
+        'story_stiffnesses = [120, 100, 80]\nstiffness_unit = "MN/m"\ndamping = 0.04\n'
+        '[ground_motion]\nfile = "record.txt"\nformat = "two-column"\nunit = "g"\nscale = 2.0\n'
+        '[shaker]\npreset = "nees-ucla"\n[design]\ntime_step = "0.02 s"\nquiet_tail = "2 s"\n'
+    )
+    code = main(["design", str(problem), "--out", str(tmp_path / "out"), "--quiet"])
+    captured = capsys.readouterr()
+    assert code == 3, captured.err
+    said = (captured.out + captured.err).splitlines()
+    fidelity = [line for line in said if "does not reproduce" in line]
+    assert len(fidelity) == 1 and captured.err.splitlines() == fidelity, said
+    nrms = json.loads((tmp_path / "out" / "design.json").read_text())["nrms"]
+    assert f"{max(nrms[f'x{floor}'] for floor in (1, 2, 3)):.3f}" in fidelity[0]
+
+
+def test_a_stopped_campaign_says_resume(tmp_path, capsys, monkeypatch):
+    """Issue 24: SIGTERM (SystemExit 143 from cli._main's handler) in the middle of a campaign says where the
+    finished cases are and that --resume runs the rest; the exit code stays the signal's."""
+    from campaign_helpers import write_campaign, write_records
+
+    import lsss_opt.campaign
+    from lsss_opt.cli import main
+
+    write_records(tmp_path)
+    out = tmp_path / "out"
+
+    def stopped(campaign, folder, **_options):
+        (out / "campaign.csv").parent.mkdir(parents=True)
+        (out / "campaign.csv").write_text("building,record\n")
+        raise SystemExit(143)  # as the SIGTERM handler does mid-run
+
+    monkeypatch.setattr(lsss_opt.campaign, "run_campaign", stopped)
+    with pytest.raises(SystemExit) as caught:
+        main(["campaign", str(write_campaign(tmp_path)), "--out", str(out)])
+    assert caught.value.code == 143
+    (line,) = capsys.readouterr().err.splitlines()
+    assert str(out / "campaign.csv") in line and "--resume" in line
+
+
+def test_every_help_names_the_files_its_command_writes(capsys):
+    """Issue 24: --help of iterate omitted report.html, of check nrms.png: each now ends with what it writes,
+    from one table (cli._common.WRITES), the check's figures the same names as capacity.FIGURE_TITLES."""
+    from lsss_opt.capacity import FIGURE_TITLES
+    from lsss_opt.cli import main
+    from lsss_opt.cli._common import CHECK_FIGURES, CHECK_OUTPUTS, WRITES
+    from lsss_opt.cli._main import SUBCOMMANDS
+    from lsss_opt.cli.design import DESIGN_OUTPUTS
+    from lsss_opt.cli.iterate import ITERATE_OUTPUTS
+
+    assert set(CHECK_FIGURES) == set(FIGURE_TITLES)
+    expected = {
+        "design": DESIGN_OUTPUTS,
+        "check": (*CHECK_OUTPUTS, *CHECK_FIGURES),
+        "iterate": (*ITERATE_OUTPUTS, "drive_002.drv"),
+        "identify": ("building.toml", "identification.json", "report.html"),  # identify/_output's IDENTIFY_OUTPUTS
+        "campaign": ("campaign.csv", "campaign.html", "capacity.json"),
+    }
+    assert set(WRITES) == {module.__name__.rsplit(".", 1)[1] for module in SUBCOMMANDS}
+    for command, files in expected.items():
+        with pytest.raises(SystemExit) as done:
+            main([command, "--help"])
+        assert done.value.code == 0
+        text = " ".join(capsys.readouterr().out.split())
+        missing = [name for name in files if name not in text]
+        assert not missing, (command, missing)

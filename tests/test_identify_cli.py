@@ -28,7 +28,7 @@ def _write(path: Path, accelerations, step, force=None) -> Path:
     names = ["a1", "a2", "a3"] + (["force"] if force is not None else [])
     units = ["m/s^2"] * 3 + (["N"] if force is not None else [])
     data = accelerations if force is None else np.column_stack([accelerations, force])
-    recording = Recording(time_step=step, names=tuple(names), units=tuple(units), data=data)
+    recording = Recording(time_step=step, channels=tuple(names), units=tuple(units), data=data)
     write_recording(recording, path, format="csv")
     return path
 
@@ -47,7 +47,13 @@ def records(tmp_path_factory):
     }
 
 
-def test_forced_files_and_model(records, tmp_path):
+def test_forced_files_and_model(records, tmp_path, monkeypatch):
+    import lsss_opt.identify._report as report
+
+    drawn, real = [], report._png
+    monkeypatch.setattr(report, "_png", lambda figure: (drawn.append(figure), figure.canvas.draw(), real(figure))[2])
+    results, diagram = [], report._stabilization
+    monkeypatch.setattr(report, "_stabilization", lambda result, plt: (results.append(result), diagram(result, plt))[1])
     out = tmp_path / "identified"
     code = main(["identify", str(records["forced"]), "--kind", "forced", "--floors", "a1,a2,a3", "--force", "force",
                  "--band", "0.5 Hz,25 Hz", "--out", str(out)])  # fmt: skip
@@ -72,6 +78,28 @@ def test_forced_files_and_model(records, tmp_path):
     assert np.allclose(problem.building.modal_properties().frequencies, truth.frequencies, rtol=0.005)
     page = (out / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 3 and "Auto-MAC" in page
+    # Issue 24: headings in sentence case, never a file name; the stabilisation legend covers no pole.
+    headings = [part.split("</h2>")[0] for part in page.split("<h2>")[1:]]
+    assert headings[:2] == ["Modes", "Auto-MAC"] and "Stabilisation diagram" in headings
+    assert all(heading[0].isupper() and ".png" not in heading for heading in headings), headings
+    axis = drawn[0].axes[0]
+    legend = axis.get_legend().get_window_extent()
+    for line in axis.get_lines():
+        points = axis.transData.transform(np.column_stack(line.get_data()))
+        if len(points) and line.get_transform() == axis.transData:  # (not the mode lines, drawn in axes heights)
+            inside = (points[:, 0] >= legend.x0) & (points[:, 0] <= legend.x1)
+            inside &= (points[:, 1] >= legend.y0) & (points[:, 1] <= legend.y1)
+            assert not inside.any(), line.get_label()
+    # A mode of the forced fit with no stable pole near it (as one found in the fit's residual) is marked on the
+    # diagram, at its frequency: here a made-up 23.5 Hz mode added to the result.
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    lonely = dataclasses.replace(results[0], frequencies=np.append(results[0].frequencies, 23.5))
+    diagram(lonely, plt)
+    (marker,) = [line for line in drawn[-1].axes[0].get_lines() if "without stable poles" in line.get_label()]
+    assert list(marker.get_xdata()) == [23.5]
 
 
 def test_ambient_masses_and_missing_modes_exit_3(records, tmp_path):

@@ -122,8 +122,9 @@ def test_a_recorded_flow_over_capacity_is_refused_without_naming_the_channel(tmp
     out = tmp_path / "next"
     assert _iterate_cli(problem_path, run, out) == 3
     error = capsys.readouterr().err
-    assert "refused (run_exceeded)" in error and "flow_m3_s (channel 'flow')" in error
-    assert f"{flow_peak:.3f} of capacity" in error and "stroke_m" not in error.split("exceeded a limit")[1]
+    assert "refused (run_exceeded)" in error and "oil flow (channel 'flow')" in error and " lpm > " in error
+    assert f"{flow_peak:.3f} of capacity" in error and "stroke" not in error.split("exceeded a limit")[1]
+    assert "flow_m3_s" not in error  # issue 24: the design report's words and units, not raw keys and SI
     assert not out.exists()
     # The same through the API: the check states each allowance, none wider than the margin.
     result = iterate_command(problem, design.command, recording, floors=["a1", "a2", "a3"])
@@ -137,7 +138,7 @@ def test_an_estimated_flow_states_its_allowance_and_that_it_exceeds_the_margin(s
     # No flow channel: the estimate's uncertainty (4.5 sigma of its noise + 3 % for the model's oil
     # stiffness) is wider than the 2 % margin; the guard allows only the margin and says so.
     recording = play(true_plant(short_problem), short_design.command, 0.01, seed=5)
-    without_flow = recording.select([name for name in recording.names if name != "flow"])
+    without_flow = recording.select([name for name in recording.channels if name != "flow"])
     result = iterate_command(
         short_problem, short_design.command, without_flow, floors=["a1", "a2", "a3"], model_update=False
     )
@@ -145,7 +146,7 @@ def test_an_estimated_flow_states_its_allowance_and_that_it_exceeds_the_margin(s
     assert check.sources["flow_m3_s"].startswith("estimated") and check.capped["flow_m3_s"]
     assert check.uncertainty["flow_m3_s"] > 0.03 * short_problem.shaker.flow
     assert check.allowance["flow_m3_s"] == pytest.approx(short_problem.design.margin * short_problem.shaker.flow)
-    assert any(note.startswith("flow_m3_s") and "wider than the 2.0% margin" in note for note in check.notes)
+    assert any(note.startswith("oil flow") and "wider than the 2.0% margin" in note for note in check.notes)
 
 
 # ------------------------------------------------------------------ 7: converged is not refused

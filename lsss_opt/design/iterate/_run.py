@@ -66,7 +66,7 @@ def read_channels(
     (a named channel that is missing is an error, a missing default is estimated);
     the command channel checked; a recording shorter than the command's ``duration``
     [s] refused."""
-    if flow is None and DEFAULT_FLOW_CHANNEL in recording.names and recording.kind(DEFAULT_FLOW_CHANNEL) == "flow":
+    if flow is None and DEFAULT_FLOW_CHANNEL in recording.channels and recording.kind(DEFAULT_FLOW_CHANNEL) == "flow":
         if command_channel != DEFAULT_FLOW_CHANNEL:
             flow = DEFAULT_FLOW_CHANNEL
     mapping = channel_map(recording, floors, n_floors, stroke=stroke, force=force, flow=flow)
@@ -135,8 +135,11 @@ class RunCheck:
 
     def refusal(self, limits: Mapping[str, float]) -> str:
         """The one-line reason a run over a capacity is refused."""
+        from ..._html import limit_text, limit_unit  # the design report's units: mm... kN, l/min
+
         details = ", ".join(
-            f"{key} ({self.sources[key]}) {self.peaks[key]:.4g} > {limits[key]:.4g}"
+            f"{limit_word(key, long=True)} ({self.sources[key]}) {limit_text(key, self.peaks[key])}{limit_unit(key)}"
+            f" > {limit_text(key, limits[key])}{limit_unit(key)}"
             f" ({self.peaks[key] / limits[key]:.3f} of capacity; allowance {self.allowance[key] / limits[key]:.1%})"
             for key in self.over
         )
@@ -194,7 +197,8 @@ def check_run(
     for key in peaks:
         if capped[key]:
             notes.append(
-                f"{key} ({sources[key]}): its uncertainty, {uncertainty[key] / limits[key]:.1%} of capacity"
+                f"{limit_word(key, long=True)} ({sources[key]}): its uncertainty, {uncertainty[key] / limits[key]:.1%}"
+                " of capacity"
                 f" ({_uncertainty_parts(sources[key])}), is wider than the {margin:.1%} margin it protects:"
                 f" the guard allows only the margin, so a run within capacity may read as over it"
                 + ("; record the flow to tell" if "estimated" in sources[key] else "")
@@ -203,7 +207,8 @@ def check_run(
     for key in peaks:
         if key not in over and peaks[key] > limits[key] * (1 + RUN_TOLERANCE):
             notes.append(
-                f"{key} ({sources[key]}) peaked at {peaks[key] / limits[key]:.3f} of capacity, over it by less than"
+                f"{limit_word(key, long=True)} ({sources[key]}) peaked at {peaks[key] / limits[key]:.3f} of capacity,"
+                " over it by less than"
                 f" its allowance ({allowance[key] / limits[key]:.1%}): read as sensor noise"
             )
     floors = run.floors
