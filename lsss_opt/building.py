@@ -285,6 +285,22 @@ class Building:
         dynamic_stiffness = self.mass * s**2 + self.damping * s + self.stiffness
         return np.linalg.inv(dynamic_stiffness)
 
+    def location_vector(
+        self,
+        floor: int,
+        at: Sequence[float] | None = None,
+        direction: Sequence[float] | None = None,
+        *,
+        field_name: str = "shaker",
+    ) -> NDArray[np.float64]:
+        """:math:`e_p` (n,): a shaker on ``floor`` pushes that floor's one DOF (a position ``at`` [m] and a
+        ``direction`` need a plan model, :class:`lsss_opt.plan.PlanBuilding`)."""
+        if at is not None or direction is not None:
+            raise InputError(f"{field_name}.at", 'a position and direction need a plan building (model = "plan")')
+        vector = np.zeros(self.n_floors)
+        vector[self.floor_index(floor, field_name=f"{field_name}.floor")] = 1.0
+        return vector
+
     def floor_index(self, floor: int, *, field_name: str = "shaker.floor") -> int:
         """0-based index of a 1-based floor number, checked against the model."""
         if isinstance(floor, bool) or not isinstance(floor, (int, np.integer)):

@@ -186,8 +186,8 @@ def coupled_model(
     count = len(shakers)
     mass_inv = np.linalg.inv(building.mass)
     blocks = [
-        _shaker_block(shaker_i, building.floor_index(floor), pade_order)
-        for shaker_i, floor in zip(shakers, floors, strict=True)
+        _shaker_block(shaker_i, _location(building, shaker_i, floor, index), pade_order)
+        for index, (shaker_i, floor) in enumerate(zip(shakers, floors, strict=True))
     ]
     offsets = 2 * n + np.concatenate([[0], np.cumsum([block.size for block in blocks])[:-1]]).astype(int)
     n_states = 2 * n + sum(block.size for block in blocks)
@@ -211,7 +211,8 @@ def coupled_model(
     scales = []
     for index, (block, offset, (flow_state, flow_input)) in enumerate(zip(blocks, offsets, flows, strict=True)):
         tag = shaker_suffix(index, count)
-        p = block.floor
+        location = _padded(block.location, n_states)
+        velocity_location = np.roll(location, n)
         x_sa, v_sa, force = offset, offset + 1, offset + 2
         feed = np.zeros(count)
         feed[index] = flow_input
@@ -219,8 +220,8 @@ def coupled_model(
             (f"x_sa{tag}", _unit(n_states, x_sa), none),
             (f"v_sa{tag}", _unit(n_states, v_sa), none),
             (f"a_sa{tag}", _unit(n_states, force) / block.shaker.moving_mass, none),
-            (f"stroke{tag}", _unit(n_states, x_sa) - _unit(n_states, p), none),
-            (f"stroke_velocity{tag}", _unit(n_states, v_sa) - _unit(n_states, n + p), none),
+            (f"stroke{tag}", _unit(n_states, x_sa) - location, none),
+            (f"stroke_velocity{tag}", _unit(n_states, v_sa) - velocity_location, none),
             (f"force{tag}", _unit(n_states, force), none),
             (f"flow{tag}", flow_state, feed),
         ]
@@ -256,8 +257,9 @@ class _ShakerBlock:
     """One shaker's states in the coupled model: ``x_sa, v_sa, force, lead_state,
     pressure_state`` and its Padé delay states."""
 
-    def __init__(self, shaker: Shaker, floor: int, pade_order: int) -> None:
-        self.shaker, self.floor = shaker, floor
+    def __init__(self, shaker: Shaker, location: NDArray[np.float64], pade_order: int) -> None:
+        # location: L over the building's DOFs (e_p for a planar floor p), Eq. 9's load -F L.
+        self.shaker, self.location = shaker, location
         if shaker.delay > 0:
             self.delay = pade_delay(shaker.delay, pade_order)
             self.delay_model = f"Padé ({pade_order},{pade_order}) approximation of exp(-{shaker.delay:g} s * s)"
@@ -287,7 +289,7 @@ class _ShakerBlock:
     ) -> tuple[NDArray[np.float64], float]:
         """Write this shaker's rows into ``a`` and ``b`` (its input is ``column``);
         return its flow's state row and input coefficient."""
-        shaker, p = self.shaker, self.floor
+        shaker, location = self.shaker, self.location
         n_states = a.shape[0]
         ms, area = shaker.moving_mass, shaker.piston_area
         kp, kd, kdp = shaker.proportional_gain, shaker.derivative_gain, shaker.pressure_gain
@@ -299,7 +301,7 @@ class _ShakerBlock:
         # Servovalve command V_c = vc_state @ s + vc_input * x_c.
         vc_state = np.zeros(n_states)
         vc_state[i_xsa] = -(kp + kd)  # e = x_c - x_s, x_s = x_sa - x_p
-        vc_state[p] = kp + kd
+        vc_state[:n] = (kp + kd) * location
         vc_state[i_lead] = -kd * p1
         vc_state[i_force] = -kdp / area
         vc_state[i_pressure] = kdp * p2
@@ -308,21 +310,19 @@ class _ShakerBlock:
         flow_state = shaker.flow_gain * float(delay_d[0, 0]) * vc_state
         flow_state[delay] = shaker.flow_gain * delay_c[0]
         flow_input = shaker.flow_gain * float(delay_d[0, 0]) * vc_input
-        e_p = np.zeros(n)
-        e_p[p] = 1.0
-        a[n : 2 * n, i_force] = -mass_inv @ e_p  # the actuator's reaction on its floor
+        a[n : 2 * n, i_force] = -mass_inv @ location  # the actuator's reaction on its floor
         a[i_xsa, i_vsa] = 1.0
         a[i_vsa, i_force] = 1.0 / ms
         # Eq. 33: dF/dt = 4 beta A / V (Q - A (v_sa - v_p) - k_le F).
         a[i_force] = hydraulic_stiffness * flow_state
         a[i_force, i_vsa] -= hydraulic_stiffness * area
-        a[i_force, n + p] += hydraulic_stiffness * area
+        a[i_force, n : 2 * n] += hydraulic_stiffness * area * location
         a[i_force, i_force] -= hydraulic_stiffness * shaker.leakage
         b[i_force, column] = hydraulic_stiffness * flow_input
         # Lead states: w1' = -p1 w1 + (x_c - x_s); w2' = -p2 w2 + F/A.
         a[i_lead, i_lead] = -p1
         a[i_lead, i_xsa] = -1.0
-        a[i_lead, p] = 1.0
+        a[i_lead, :n] = location
         b[i_lead, column] = 1.0
         a[i_pressure, i_pressure] = -p2
         a[i_pressure, i_force] = 1.0 / area
@@ -333,8 +333,20 @@ class _ShakerBlock:
         return flow_state, flow_input
 
 
-def _shaker_block(shaker: Shaker, floor_index: int, pade_order: int) -> _ShakerBlock:
-    return _ShakerBlock(shaker, floor_index, pade_order)
+def _shaker_block(shaker: Shaker, location: NDArray[np.float64], pade_order: int) -> _ShakerBlock:
+    return _ShakerBlock(shaker, location, pade_order)
+
+
+def _location(building: Building, shaker: Shaker, floor: int, index: int) -> NDArray[np.float64]:
+    """The shaker's location vector over the building's DOFs: :math:`e_p` for a planar building,
+    :math:`[c_x, c_y, p_x c_y - p_y c_x]` on its floor's DOFs in plan (:mod:`lsss_opt.plan`)."""
+    return building.location_vector(floor, shaker.at, shaker.direction, field_name="shaker")
+
+
+def _padded(vector: NDArray[np.float64], size: int) -> NDArray[np.float64]:
+    row = np.zeros(size)
+    row[: vector.size] = vector
+    return row
 
 
 def _unit(size: int, index: int) -> NDArray[np.float64]:

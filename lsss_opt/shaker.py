@@ -99,6 +99,10 @@ class Shaker:
         Floor the shaker stands on, 1-based from the bottom; None for the roof.
     name : str
         Preset or description.
+    at : tuple of float or None
+        Plan position (px, py) [m] from its floor's centre of mass, plan buildings only (None: the centre).
+    direction : tuple of float or None
+        Unit direction (cx, cy) [-] it pushes along, plan buildings only (None: x).
     """
 
     moving_mass: float
@@ -118,6 +122,8 @@ class Shaker:
     pressure_pole: float
     floor: int | None = None
     name: str = "custom"
+    at: tuple[float, float] | None = None
+    direction: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for name, (unit, zero_allowed) in _UNITS.items():
