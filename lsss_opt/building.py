@@ -285,16 +285,8 @@ class Building:
         dynamic_stiffness = self.mass * s**2 + self.damping * s + self.stiffness
         return np.linalg.inv(dynamic_stiffness)
 
-    def location_vector(
-        self,
-        floor: int,
-        at: Sequence[float] | None = None,
-        direction: Sequence[float] | None = None,
-        *,
-        field_name: str = "shaker",
-    ) -> NDArray[np.float64]:
-        """:math:`e_p` (n,): a shaker on ``floor`` pushes that floor's one DOF (a position ``at`` [m] and a
-        ``direction`` need a plan model, :class:`lsss_opt.plan.PlanBuilding`)."""
+    def location_vector(self, floor: int, at=None, direction=None, *, field_name="shaker") -> NDArray[np.float64]:
+        """:math:`e_p` (n,): a shaker on ``floor`` pushes its one DOF (``at`` [m], ``direction``: plan models)."""
         if at is not None or direction is not None:
             raise InputError(f"{field_name}.at", 'a position and direction need a plan building (model = "plan")')
         vector = np.zeros(self.n_floors)

@@ -13,7 +13,8 @@ from numpy.typing import NDArray
 
 from .._signals import shaker_suffix
 from ..metrics import floor_errors
-from ..model import DesignModel
+from ..model import DesignModel, plan_nrms
+from ..plan import is_plan
 from ..problem import Problem
 from ..solvers import SolverResult, Status, WarmStart, confirms
 from ._content import force_content
@@ -206,6 +207,9 @@ def _predicted(
     predicted = {name: outputs[:, model.outputs[name]] for name in shaker_outputs}
     rows_x = [model.output_names.index(f"x{i + 1}") for i in range(n)]
     rows_a = [model.output_names.index(f"a{i + 1}") for i in range(n)]
+    if is_plan(problem.building):
+        floors = plan_nrms(problem, reference[1:, :n], outputs[1:, rows_x], reference[1:, 2 * n :], outputs[1:, rows_a])
+        return predicted, floors[0], problem.ground_motion.acceleration
     nrms = floor_errors(reference[1:, :n], outputs[1:, rows_x], reference[1:, 2 * n :], outputs[1:, rows_a])
     return predicted, nrms, problem.ground_motion.acceleration
 

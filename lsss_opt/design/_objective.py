@@ -12,7 +12,8 @@ from numpy.typing import NDArray
 
 from ..errors import InputError
 from ..lifted import Lifting
-from ..model import DesignModel
+from ..model import DesignModel, plan_tracked_terms
+from ..plan import is_plan
 from ..problem import DesignSettings, Problem
 from ._rows import Triplets
 
@@ -75,6 +76,8 @@ def build_tracked_outputs(problem: Problem, model: DesignModel, reference: NDArr
             weights=np.full(reference.shape[1], weight),
         )
     building = problem.building
+    if is_plan(building):  # each tracked plan point's x and y displacement (lsss_opt.model._plan)
+        return TrackedOutputs(*plan_tracked_terms(problem, model, reference))
     n = building.n_floors
     weights_table = problem.design.weights
     base = reference[1:]

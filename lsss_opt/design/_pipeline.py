@@ -36,7 +36,8 @@ from numpy.typing import NDArray
 from ..building import Building
 from ..limits import limit_key
 from ..metrics import floor_errors
-from ..model import base_response, reference_outputs
+from ..model import base_response, plan_nrms, reference_outputs
+from ..plan import is_plan
 from ..problem import Problem
 from ..shaker import Shaker
 from ..solvers import QuadraticProgram, SolverResult, WarmStart
@@ -364,6 +365,11 @@ def replay_nrms(
     displacements [m] and accelerations [m/s^2]."""
     states, acceleration = base_response(problem, ground)
     displacement = states[:, : problem.building.n_floors]
+    if is_plan(problem.building):  # the floors' worst tracked point and direction (lsss_opt.model._plan)
+        nrms = plan_nrms(
+            problem, displacement[1:], verification.displacement[1:], acceleration[1:], verification.acceleration[1:]
+        )[0]
+        return nrms, displacement, acceleration
     nrms = floor_errors(
         displacement[1:], verification.displacement[1:], acceleration[1:], verification.acceleration[1:]
     )

@@ -167,12 +167,18 @@ def terminal_rows(
     rows: list[int] = []
     columns: list[int] = []
     values: list[float] = []
-    for row, (shaker_state, floor_state) in enumerate(model.rest_pairs()):
+    pairs = model.rest_rows() if model.shaker_locations else []  # a plan building's: x_sa - L^T x
+    for row, (shaker_state, floor_state) in enumerate(model.rest_pairs() if not pairs else []):
         size = max(state_scale[shaker_state], state_scale[floor_state])
         rows += [row, row]
         columns += [shaker_state, floor_state]
         values += [state_scale[shaker_state] / size, -state_scale[floor_state] / size]
-    first = len(model.rest_pairs())
+    for row, (states, coefficients) in enumerate(pairs):
+        size = max(abs(c) * state_scale[s] for s, c in zip(states, coefficients, strict=True))
+        rows += [row] * len(states)
+        columns += states
+        values += [c * state_scale[s] / size for s, c in zip(states, coefficients, strict=True)]
+    first = len(pairs) or len(model.rest_pairs())
     zero = [*model.actuator_states(), *(nz + j for j in range(model.n_inputs))]  # actuator states, then the inputs
     for row, column in enumerate(zero, start=first):
         rows.append(row)

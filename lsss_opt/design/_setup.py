@@ -14,7 +14,8 @@ from numpy.typing import NDArray
 
 from .._memory import MEMORY_SHARE, available_memory
 from ..limits import capacities, kind_of_output
-from ..model import DesignModel
+from ..model import DesignModel, plan_ground
+from ..plan import is_plan
 from ..problem import Problem
 from ._qp import DesignQP
 from ._result import ActiveInterval
@@ -65,6 +66,12 @@ def reference_base_shear(problem: Problem, reference: NDArray[np.float64], kind:
     if kind == "paper":  # Newmark states [x; dt v; dt^2 a]
         relative = relative / problem.design.time_step**2
     ground = problem.ground_motion.acceleration[: relative.shape[0]]
+    if is_plan(building):  # |V| of the x and y base shears, r^T M (u'' + r_x x_g'' + r_y y_g'')
+        influence = building.ground_influence()
+        values = plan_ground(problem, ground)[1]
+        values = values[:, None] if values.ndim == 1 else values
+        shears = (relative + values @ influence[:, : values.shape[1]].T) @ building.mass @ influence
+        return np.hypot(shears[:, 0], shears[:, 1])
     return (relative + ground[:, None]) @ (building.mass @ np.ones(n))
 
 

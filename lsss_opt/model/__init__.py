@@ -34,6 +34,7 @@ from ._design import (
     reference_outputs,
     shaker_load,
 )
+from ._plan import TrackedPoint, plan_ground, plan_nrms, plan_tracked_terms, torsion_nrms, tracked_points
 
 __all__ = [
     "LIMIT_OUTPUTS",
@@ -42,6 +43,7 @@ __all__ = [
     "DiscreteSystem",
     "Lifting",
     "Signals",
+    "TrackedPoint",
     "base_response",
     "build_design_model",
     "coupled_model",
@@ -52,8 +54,13 @@ __all__ = [
     "newmark_explicit",
     "newmark_models",
     "perfect_actuation_model",
+    "plan_ground",
+    "plan_nrms",
+    "plan_tracked_terms",
     "reference_outputs",
     "shaker_load",
     "shaker_suffix",
     "simulate",
+    "torsion_nrms",
+    "tracked_points",
 ]

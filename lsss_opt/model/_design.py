@@ -30,7 +30,9 @@ from ..csi import coupled_model
 from ..discretize import DiscreteSystem, exact_discretization, newmark_explicit, simulate, structural_state_space
 from ..limits import LIMIT_OUTPUTS, LimitSettings, limit_row
 from ..limits import limit_outputs as _limit_outputs
+from ..plan import is_plan
 from ..problem import Problem
+from ._plan import plan_base_response, plan_state_scales
 
 __all__ = [
     "LIMIT_OUTPUTS",
@@ -89,6 +91,9 @@ class DesignModel(NamedSignals):
     limits : LimitSettings or None
         The problem's building-side limits (:mod:`lsss_opt.limits`): their outputs
         (``drift_ratio<i>`` among the outputs, ``a<i>``) are limited too.
+    shaker_locations : tuple of ndarray
+        A plan building's shakers' location vectors over the DOFs (:mod:`lsss_opt.plan`), one a shaker;
+        empty for a planar building (each shaker on its floor's one DOF).
     """
 
     kind: str
@@ -106,6 +111,7 @@ class DesignModel(NamedSignals):
     shaker_floors: tuple[int, ...] = ()
     n_floors: int = 0
     limits: LimitSettings | None = None
+    shaker_locations: tuple[NDArray[np.float64], ...] = ()
 
     @property
     def n_inputs(self) -> int:
@@ -157,6 +163,22 @@ class DesignModel(NamedSignals):
             pairs.append((states[f"v_sa{tag}"], states[f"v{floor}"]))
         return pairs
 
+    def rest_rows(self) -> list[tuple[list[int], list[float]]]:
+        """``(states, coefficients)`` of each combination at rest when the shakers are: per shaker its
+        stroke ``x_sa - L^T x`` and stroke velocity ``v_sa - L^T v`` (``L`` its location vector; ``e_p``
+        in a planar building, :meth:`rest_pairs`)."""
+        if not self.shaker_locations:
+            return [([shaker, floor], [1.0, -1.0]) for shaker, floor in self.rest_pairs()]
+        states = self.states
+        rows = []
+        for index, location in enumerate(self.shaker_locations):
+            tag = self.shaker_tag(index)
+            dofs = np.flatnonzero(location).tolist()
+            for moving, kind in ((f"x_sa{tag}", "x"), (f"v_sa{tag}", "v")):
+                columns = states.indices([f"{kind}{j + 1}" for j in dofs])
+                rows.append(([states[moving], *columns], [1.0, *(-location[dofs])]))
+        return rows
+
     def building_states(self) -> list[int]:
         """Indices of the floors' displacements then velocities (``x1..xn, v1..vn``)."""
         n = self.n_floors
@@ -165,7 +187,8 @@ class DesignModel(NamedSignals):
     def actuator_states(self) -> list[int]:
         """Indices of the states neither the building's nor a moving mass's position or
         velocity: force, controller and delay states (zero with the shaker at rest)."""
-        moving = {state for pair in self.rest_pairs() for state in pair}
+        tags = [self.shaker_tag(i) for i in range(self.n_shakers)]
+        moving = {self.states[f"{name}{tag}"] for tag in tags for name in ("x_sa", "v_sa")}
         building = set(self.building_states())
         return [i for i in range(len(self.state_names)) if i not in moving and i not in building]
 
@@ -238,6 +261,13 @@ def _coupled_model(problem: Problem) -> DesignModel:
     if model.delay_model != "none":
         notes.append(f"servovalve delay: {model.delay_model}")
     strokes = np.array([shaker.stroke for shaker in problem.shakers])
+    plan = is_plan(problem.building)
+    if plan:
+        notes.append("plan model: DOFs ux, uy, rz a floor (x<j> is DOF j); shakers at plan points along directions")
+    locations = tuple(
+        problem.building.location_vector(floor, shaker.at, shaker.direction)
+        for shaker, floor in zip(problem.shakers, problem.shaker_floors, strict=True)
+    )
     return DesignModel(
         kind="coupled",
         system=system,
@@ -245,7 +275,7 @@ def _coupled_model(problem: Problem) -> DesignModel:
         output_matrix=c,
         feedthrough=d,
         output_names=tuple(names),
-        state_scales=model.state_scales,
+        state_scales=plan_state_scales(problem.building, model.state_scales) if plan else model.state_scales,
         input_scale=float(strokes[0]) if k == 1 else strokes,
         input_name="x_c [m]",
         notes=tuple(notes),
@@ -254,6 +284,7 @@ def _coupled_model(problem: Problem) -> DesignModel:
         shaker_floors=problem.shaker_floors,
         n_floors=problem.building.n_floors,
         limits=problem.limits,
+        shaker_locations=locations if plan else (),
     )
 
 
@@ -411,6 +442,8 @@ def base_response(problem: Problem, ground: NDArray[np.float64]) -> tuple[NDArra
         ``(states (N+1, 2n), acceleration (N+1, n))``.
     """
     building = problem.building
+    if is_plan(building):
+        return plan_base_response(problem, ground)
     n = building.n_floors
     a, b = structural_state_space(building, -building.mass @ np.ones(n))
     states = simulate(exact_discretization(a, b, problem.design.time_step, hold="foh"), ground)

@@ -122,6 +122,9 @@ class DesignSettings:
         peak over a capacity on a plausible plant to first order, the nominal design is
         made once more with each limit's margin sized to cover it. False: the design
         limits are the capacities times (1 - margin) only (the table is still reported).
+    track : tuple of (float, float) or None
+        A plan building's tracked points [m] from each floor's centre of mass, x and y displacement of
+        each on every floor (``[design] track``; :mod:`lsss_opt.problem._plan`); None for a planar one.
     """
 
     time_step: float
@@ -141,6 +144,7 @@ class DesignSettings:
     segment: int | None = None
     uncertainty: UncertaintySet | None = None
     plausible_margin: bool = True
+    track: tuple[tuple[float, float], ...] | str | None = None
 
 
 @dataclass(frozen=True)
@@ -175,6 +179,9 @@ class Problem:
     limits : LimitSettings
         The building-side limits of ``[limits]`` and the story heights [m] of
         ``[building] story_heights`` (:mod:`lsss_opt.limits`).
+    record_y, ground_motion_y : GroundMotion or None
+        A plan building's y component (``[ground_motion] file_y``), as recorded and on the design grid
+        (the length of ``ground_motion``); None for one component (the x component alone).
     """
 
     title: str
@@ -188,6 +195,8 @@ class Problem:
     scale: float = 1.0
     other_shakers: tuple[tuple[Shaker, int], ...] = ()
     limits: LimitSettings = field(default_factory=LimitSettings)
+    record_y: GroundMotion | None = None
+    ground_motion_y: GroundMotion | None = None
 
     @property
     def shakers(self) -> tuple[Shaker, ...]:
@@ -228,6 +237,15 @@ class Problem:
     def scaled(self, factor: float) -> Problem:
         """The same problem with the ground motion multiplied by ``factor`` [-]
         (on top of the file's own scale; recorded in the record's history)."""
+        if self.record_y is not None:
+            return replace(
+                self,
+                record=self.record.scaled(factor),
+                ground_motion=self.ground_motion.scaled(factor),
+                scale=self.scale * factor,
+                record_y=self.record_y.scaled(factor),
+                ground_motion_y=self.ground_motion_y.scaled(factor),
+            )
         return replace(
             self,
             record=self.record.scaled(factor),

@@ -70,6 +70,7 @@ from ..limits import LimitSettings, parse_limits, parse_story_heights
 from ..shaker import Shaker
 from ..units import to_si, unit_factor
 from ._floors import check_one_shaker_a_floor
+from ._plan import Y_KEYS, check_plan_limits, on_one_grid, plan_building_from_table, plan_design, plan_shakers, record_y
 from ._problem import DesignSettings, Problem, TrackingWeights
 from ._uncertainty import parse_uncertainty
 
@@ -121,8 +122,13 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
             continue
         raise InputError(section, f"missing [{section}] table" + (" (or [[shakers]])" if section == "shaker" else ""))
     building, limits = building_and_limits(data, base_dir=base_dir)
-    design = _design(data["design"], building.n_floors)
-    if "shakers" in data:
+    plan = getattr(building, "n_stories", 0)  # a plan building's floors (lsss_opt.plan), 0 for a planar one
+    design = _design(data["design"], plan or building.n_floors)
+    design = plan_design(design, building, has_y="file_y" in data["ground_motion"])
+    if plan:
+        single = "shakers" not in data
+        placements = plan_shakers(data["shaker" if single else "shakers"], building, single=single)
+    elif "shakers" in data:
         placements = _shakers(data["shakers"], building)
     else:
         shaker = Shaker.from_mapping(data["shaker"])
@@ -132,8 +138,12 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
     (shaker, floor), others = placements[0], placements[1:]
     if "uncertainty" in data["design"]:
         design = _with_uncertainty(design, data["design"]["uncertainty"], building, shaker, base_dir)
-    record = _record(data["ground_motion"], base_dir)
-    ground_motion = record.resampled(design.time_step).padded(design.quiet_tail)
+    record = _record({k: v for k, v in data["ground_motion"].items() if k not in Y_KEYS}, base_dir)
+    y = record_y(data["ground_motion"], base_dir)
+    if y is None:
+        ground_motion, ground_y = record.resampled(design.time_step).padded(design.quiet_tail), None
+    else:
+        ground_motion, ground_y = on_one_grid(record, y, design.time_step, design.quiet_tail)
     return Problem(
         title=str(data.get("title", source.stem if source else "problem")),
         building=building,
@@ -146,6 +156,8 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         scale=float(data["ground_motion"].get("scale", 1.0)),
         other_shakers=others,
         limits=limits,
+        record_y=y,
+        ground_motion_y=ground_y,
     )
 
 
@@ -158,6 +170,7 @@ def building_and_limits(data: Mapping[str, Any], *, base_dir: str | Path = ".") 
     building_table = dict(table)
     heights_value = building_table.pop("story_heights", None)
     building = building_from_mapping(building_table, base_dir=base_dir)
+    check_plan_limits(data.get("limits", {}), building)
     heights = () if heights_value is None else parse_story_heights(heights_value, building.n_floors)
     return building, parse_limits(data.get("limits", {}), heights, building.n_floors)
 
@@ -203,7 +216,7 @@ def _required(table: Mapping[str, Any], section: str, key: str) -> Any:
 _DESIGN_KEYS = {
     "time_step", "quiet_tail", "csi", "objective", "margin", "weights", "regularization",
     "fine_factor", "end_at_rest", "pade_order", "max_refinements", "post_roll", "segment",
-    "smoothing", "command_rate_limit", "uncertainty", "plausible_margin",
+    "smoothing", "command_rate_limit", "uncertainty", "plausible_margin", "track",
 }  # fmt: skip
 
 
@@ -270,6 +283,7 @@ def _design(table: Mapping[str, Any], n_floors: int) -> DesignSettings:
         regularization=regularization,
         smoothing=smoothing,
         command_rate_limit=command_rate_limit,
+        track=table.get("track"),
         **durations,
         **flags,
         **integers,
@@ -354,6 +368,8 @@ def building_from_mapping(table: Mapping[str, Any], *, base_dir: str | Path = ".
 def _building(table: Mapping[str, Any]) -> Building:
     model = _required(table, "building", "model")
     common = {"model", "damping"}
+    if model == "plan":
+        return plan_building_from_table(table)
     if model == "modal":
         _known(
             table,
@@ -410,7 +426,7 @@ def _building(table: Mapping[str, Any]) -> Building:
             )
             return Building.from_matrices(mass, stiffness, damping=damping_matrix)
         return Building.from_matrices(mass, stiffness, damping_ratios=_damping(table))
-    raise InputError("building.model", f"got {model!r}; expected 'modal', 'matrices' or 'shear'")
+    raise InputError("building.model", f"got {model!r}; expected 'modal', 'matrices', 'shear' or 'plan'")
 
 
 def _damping(table: Mapping[str, Any]) -> float | list[float]:
