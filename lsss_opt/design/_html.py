@@ -23,6 +23,7 @@ from .._html import (
 )
 from ..limits import limit_word
 from ._claims import headline, scenarios_html, sensitivity_html
+from ._plan_report import plan_html
 
 if TYPE_CHECKING:
     from ..problem import Problem
@@ -292,11 +293,12 @@ def design_report_html(
     notes = "".join(f"<li>{html.escape(note)}</li>" for note in design.notes)
     verification = design.verification
     fine = "" if verification is None else f" (verified on a {verification.fine_time_step:g} s grid)"
+    floors = getattr(problem.building, "n_stories", 0) or problem.building.n_floors  # a plan building's floors
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>Design report: {html.escape(problem.title)}</title>
 <style>{STYLE}</style></head><body>
 <h1>Design report</h1>
-<p class="note">{html.escape(problem.title)} &mdash; {problem.building.n_floors} floors;
+<p class="note">{html.escape(problem.title)} &mdash; {floors} floors;
 {shakers_text(problem, limits_word="capacities")}; record {html.escape(problem.ground_motion.name)} at scale
 {problem.scale:g}; design step {problem.design.time_step:g} s{fine}; margin {problem.design.margin:g}.</p>
 <div id="summary"><ul>{summary}</ul></div>
@@ -311,6 +313,7 @@ def design_report_html(
 <p class="note">Top- against base-excitation response, each normalised by the base-excitation RMS; the
 fidelity threshold {nrms_threshold:g} applies to the floor displacements.</p>
 {nrms_table}
+{plan_html(design, problem, nrms_threshold)}
 <h2>Figures</h2>{images}
 <h2>Solver and timings</h2>
 {solver_table}

@@ -11,9 +11,11 @@ import numpy as np
 
 from .._signals import nest_per_shaker
 from ..errors import InputError
+from ..plan import is_plan
 from ..problem import Problem
 from ..solvers import hpipm_library
 from ._html import beyond_capacity, fidelity_ok
+from ._plan_report import plan_fidelity
 from ._result import CommandDesign
 
 if TYPE_CHECKING:
@@ -235,6 +237,8 @@ def design_report(design: CommandDesign, problem: Problem, *, nrms_threshold: fl
         },
     }
     report["checked_on"] = checked_on(design)
+    if is_plan(problem.building):  # fidelity a floor and a direction, the torsion, the shakers in plan
+        report["plan"] = plan_fidelity(design, problem, nrms_threshold=nrms_threshold)
     if design.sensitivity is not None:
         report["sensitivity"] = design.sensitivity.to_dict()
     if design.scenarios is not None:
