@@ -1,0 +1,347 @@
+"""Buildings in plan (issue 20): the plan model, shakers anywhere, both components, tracking in plan.
+
+Each design runs on a short window (the records' first seconds at the design step) to stay lean; the
+independent replay is written here from the floors' masses, the elements and the shaker's equations,
+not from the package's matrices.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lsss_opt
+from lsss_opt.design import design_command
+from lsss_opt.errors import InputError
+
+ROOT = Path(__file__).resolve().parents[1]
+BUNDLED = ROOT / "problems" / "plan4_eccentric.toml"
+G = 9.80665
+
+
+def _window(problem, samples: int):
+    """The problem on the first ``samples`` design samples of both components (a short test window)."""
+    x = dataclasses.replace(problem.ground_motion, acceleration=problem.ground_motion.acceleration[:samples])
+    changes = {"ground_motion": x}
+    if problem.ground_motion_y is not None:
+        y = problem.ground_motion_y.acceleration[:samples]
+        changes["ground_motion_y"] = dataclasses.replace(problem.ground_motion_y, acceleration=y)
+    return dataclasses.replace(problem, **changes)
+
+
+def _one_shaker_x(problem):
+    shaker = dataclasses.replace(problem.shaker, at=(0.0, 0.0), direction=(1.0, 0.0))
+    return dataclasses.replace(problem, shaker=shaker, shaker_floor=4, other_shakers=())
+
+
+@pytest.fixture(scope="module")
+def eccentric():
+    problem = _window(lsss_opt.load_problem(BUNDLED), 450)
+    return problem, design_command(problem, progress=None)
+
+
+# ---------------------------------------------------------------------------------------------- the model
+def _independent_matrices():
+    """M, K of the bundled building written from its floors and elements (module docstring of plan.py)."""
+    m, lx, ly = 60e3, 20.0, 12.0
+    inertia = m * (lx**2 + ly**2) / 12.0
+    elements = [
+        ((0.0, 6.0), 25e6, 0.0),
+        ((0.0, -6.0), 25e6, 0.0),
+        ((10.0, 0.0), 0.0, 17.5e6),
+        ((-10.0, 0.0), 0.0, 32.5e6),
+    ]
+    story = np.zeros((3, 3))
+    for (px, py), kx, ky in elements:
+        story += kx * np.outer([1, 0, -py], [1, 0, -py]) + ky * np.outer([0, 1, px], [0, 1, px])
+    n = 4
+    stiffness = np.zeros((3 * n, 3 * n))
+    for i in range(n):
+        top = slice(3 * i, 3 * i + 3)
+        stiffness[top, top] += story
+        if i:
+            below = slice(3 * i - 3, 3 * i)
+            stiffness[below, below] += story
+            stiffness[top, below] -= story
+            stiffness[below, top] -= story
+    mass = np.diag(np.tile([m, m, inertia], n))
+    return mass, stiffness
+
+
+def test_plan_matrices_match_an_independent_assembly_and_named_dofs_reorder():
+    problem = lsss_opt.load_problem(BUNDLED)
+    mass, stiffness = _independent_matrices()
+    assert np.allclose(problem.building.mass, mass, rtol=1e-12)
+    assert np.allclose(problem.building.stiffness, stiffness, rtol=1e-12, atol=1e-3)
+    from lsss_opt.plan import plan_building_from_matrices
+
+    names = list(problem.building.dof_names)
+    order = np.random.default_rng(3).permutation(len(names))
+    shuffled = plan_building_from_matrices(
+        mass[np.ix_(order, order)], stiffness[np.ix_(order, order)], [names[i] for i in order], damping_ratios=0.03
+    )
+    assert np.allclose(shuffled.stiffness, stiffness, atol=1e-3)
+    assert np.allclose(shuffled.damping, problem.building.damping, rtol=1e-8, atol=1e-6)
+    # y-eccentric: the y frames at 70 % and 130 % couple uy with rz; x stays alone
+    frequencies = problem.building.modal_properties().frequencies
+    assert frequencies[0] == pytest.approx(1.518, abs=2e-3)
+
+
+# ------------------------------------------------------------------ must-show 1: the planar twin
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def _short_records(folder: Path) -> tuple[Path, Path]:
+    from lsss_opt.ground_motion import load_record
+
+    x = load_record(ROOT / "problems/data/elcentro_1940_ns_g_dt0.02.txt", format="two-column", unit="g")
+    y = load_record(ROOT / "problems/data/RSN808_LOMAP_TRI000.AT2", format="at2")
+    x_file, y_file = folder / "x.txt", folder / "y.txt"
+    np.savetxt(x_file, np.column_stack([x.time[:200], x.acceleration[:200] / G]))
+    np.savetxt(y_file, np.column_stack([y.time[:801], y.acceleration[:801] / G]))
+    return x_file, y_file
+
+
+_SYMMETRIC_FLOOR = """
+[[building.floors]]
+mass = "50 t"
+elements = [{at = ["0 m", "5 m"], kx = "20 MN/m"}, {at = ["0 m", "-5 m"], kx = "20 MN/m"},
+            {at = ["8 m", "0 m"], ky = "30 MN/m"}, {at = ["-8 m", "0 m"], ky = "30 MN/m"}]
+"""
+
+
+def test_symmetric_plan_building_gives_its_planar_twins_command(tmp_path):
+    x_file, _ = _short_records(tmp_path)
+    common = f"""
+[ground_motion]
+file = "{x_file}"
+format = "two-column"
+unit = "g"
+scale = 0.1
+[shaker]
+preset = "nees-ucla"
+floor = 3
+"""
+    design_table = '[design]\ntime_step = "0.01 s"\nquiet_tail = "1 s"\nplausible_margin = false\n'
+    planar = _write(
+        tmp_path / "planar.toml",
+        '[building]\nmodel = "shear"\nstory_masses = [50, 50, 50]\nmass_unit = "t"\n'
+        'story_stiffnesses = [40, 40, 40]\nstiffness_unit = "MN/m"\ndamping = 0.04\n' + common + design_table,
+    )
+    plan = _write(
+        tmp_path / "plan.toml",
+        '[building]\nmodel = "plan"\nplan = ["16 m", "10 m"]\ndamping = 0.04\n'
+        + _SYMMETRIC_FLOOR * 3
+        + common.replace("floor = 3\n", 'floor = 3\nat = ["0 m", "0 m"]\ndirection = [1, 0]\n')
+        + design_table
+        + 'track = "centres"\n',
+    )
+    twin = design_command(lsss_opt.load_problem(planar), progress=None)
+    in_plan = design_command(lsss_opt.load_problem(plan), progress=None)
+    assert twin.verified and in_plan.verified
+    difference = np.max(np.abs(in_plan.command - twin.command)) / np.max(np.abs(twin.command))
+    assert difference < 1e-6
+    for floor in (1, 2, 3):
+        assert in_plan.nrms[f"x{floor}"] == pytest.approx(twin.nrms[f"x{floor}"], rel=1e-5, abs=1e-7)
+
+
+# ------------------------------------------------ must-show 2: three shakers, an independent replay
+def _independent_plant(problem):
+    """The coupled plant from the test's own M, K, classical damping and the shaker equations (Eqs. 30-33):
+    states [u, v, then per shaker x_sa, v_sa, F, w1, w2]; outputs stroke, force, flow per shaker."""
+    from scipy.linalg import eigh
+
+    mass, stiffness = _independent_matrices()
+    omega2, shapes = eigh(stiffness, mass)
+    force_shapes = mass @ shapes
+    damping = force_shapes @ np.diag(2 * 0.03 * np.sqrt(omega2)) @ force_shapes.T
+    n, k = 12, problem.n_shakers
+    size = 2 * n + 5 * k
+    a, b = np.zeros((size, size)), np.zeros((size, k))
+    a[:n, n : 2 * n] = np.eye(n)
+    inverse = np.linalg.inv(mass)
+    a[n : 2 * n, :n], a[n : 2 * n, n : 2 * n] = -inverse @ stiffness, -inverse @ damping
+    strokes, forces, flows = [], [], []
+    for j, (shaker, floor) in enumerate(zip(problem.shakers, problem.shaker_floors, strict=True)):
+        (px, py), (cx, cy) = shaker.at, shaker.direction
+        location = np.zeros(n)
+        location[3 * floor - 3 : 3 * floor] = (cx, cy, px * cy - py * cx)
+        xs, vs, f, w1, w2 = (2 * n + 5 * j + i for i in range(5))
+        stroke = np.zeros(size)
+        stroke[xs], stroke[:n] = 1.0, -location
+        kp, kd, kdp = shaker.proportional_gain, shaker.derivative_gain, shaker.pressure_gain
+        area, p1, p2 = shaker.piston_area, shaker.controller_pole, shaker.pressure_pole
+        # V_c = (kp + kd) (x_c - stroke) - kd p1 w1 - kdp (F/A - p2 w2); Q = kq V_c
+        valve = -(kp + kd) * stroke
+        valve[w1] -= kd * p1
+        valve[f] -= kdp / area
+        valve[w2] += kdp * p2
+        flow = shaker.flow_gain * valve
+        hydraulic = 4 * shaker.bulk_modulus * area / shaker.volume
+        relative_velocity = np.zeros(size)
+        relative_velocity[vs], relative_velocity[n : 2 * n] = 1.0, -location
+        a[f] = hydraulic * (flow - area * relative_velocity)
+        a[f, f] -= hydraulic * shaker.leakage
+        b[f, j] = hydraulic * shaker.flow_gain * (kp + kd)
+        a[xs, vs], a[vs, f] = 1.0, 1.0 / shaker.moving_mass
+        a[n : 2 * n, f] -= inverse @ location  # the reaction on the floor at the shaker's point
+        a[w1] = -stroke
+        a[w1, w1] -= p1
+        b[w1, j] = 1.0
+        a[w2, w2], a[w2, f] = -p2, 1.0 / area
+        feed = np.zeros(k)
+        feed[j] = shaker.flow_gain * (kp + kd)
+        force = np.zeros(size)
+        force[f] = 1.0
+        strokes.append((stroke, np.zeros(k)))
+        forces.append((force, np.zeros(k)))
+        flows.append((flow, feed))
+    return a, b, strokes, forces, flows
+
+
+def test_three_shakers_verified_and_an_independent_replay_agrees(eccentric):
+    import scipy.signal as signal
+
+    problem, design = eccentric
+    assert design.verified
+    plan = lsss_opt.design.design_report(design, problem)["plan"]
+    corners = [f"u{d}{floor}@c{c}" for floor in range(1, 5) for c in range(1, 5) for d in "xy"]
+    assert set(corners) <= set(plan["nrms"]) and all(plan["nrms"][name] is not None for name in corners)
+    assert max(plan["nrms"][name] for name in corners) < 0.3
+    a, b, strokes, forces, flows = _independent_plant(problem)
+    n_out = 12
+    dt, fine = problem.design.time_step, 8
+    samples = design.command.shape[0]
+    post = int(np.ceil(problem.design.post_roll / dt))
+    t = np.arange((samples - 1 + post) * fine + 1) * dt / fine
+    command = np.column_stack([np.interp(t, design.time, column) for column in design.command.T])
+    rows = [row for group in (strokes, forces, flows) for row, _ in group]
+    feeds = [feed for group in (strokes, forces, flows) for _, feed in group]
+    c = np.vstack([np.eye(a.shape[0])[:n_out], rows])
+    d = np.vstack([np.zeros((n_out, b.shape[1])), feeds])
+    _, y, _ = signal.lsim(signal.StateSpace(a, b, c, d), command, t, interp=True)
+    k = problem.n_shakers
+    peaks = np.max(np.abs(y[:, n_out:]), axis=0)  # 8 points a step: between the verification's 4 too
+    on_verification_grid = np.max(np.abs(y[:: fine // problem.design.fine_factor, n_out:]), axis=0)
+    for j in range(k):
+        tag = f"shaker{j + 1}."
+        for index, (name, capacity) in enumerate(
+            (
+                ("stroke_m", problem.shakers[j].stroke),
+                ("force_n", problem.shakers[j].force),
+                ("flow_m3_s", problem.shakers[j].flow),
+            )
+        ):
+            peak = peaks[index * k + j]
+            assert peak <= capacity * (1 - problem.design.margin) * (1 + 1e-3), (tag + name, peak)
+            assert on_verification_grid[index * k + j] == pytest.approx(design.peaks[tag + name], rel=1e-4)
+            assert peak == pytest.approx(design.peaks[tag + name], rel=5e-3)
+    # corner NRMS against the base-excited response, written here too (both components, exact hold)
+    base_a, *_ = _independent_plant(problem)
+    structural = base_a[:24, :24]
+    ground = np.column_stack([problem.ground_motion.acceleration, problem.ground_motion_y.acceleration])
+    load = np.zeros((24, 2))
+    load[12::3, 0] = -1.0  # -M^{-1} M r_x
+    load[13::3, 1] = -1.0
+    _, base, _ = signal.lsim(signal.StateSpace(structural, load, np.eye(24), np.zeros((24, 2))), ground, design.time)
+    got = y[::fine][:samples, :n_out]
+    for floor in (1, 4):
+        for c_index, (px, py) in enumerate(problem.building.corners()):
+            for direction, row in (("x", [1, 0, -py]), ("y", [0, 1, px])):
+                dofs = slice(3 * floor - 3, 3 * floor)
+                reference = base[1:, dofs] @ row
+                response = got[1:, dofs] @ row
+                nrms = np.sqrt(np.sum((reference - response) ** 2) / np.sum(reference**2))
+                assert nrms == pytest.approx(plan["nrms"][f"u{direction}{floor}@c{c_index + 1}"], abs=2e-3)
+
+
+# --------------------------------------------- must-show 3: one shaker along x does not drive y
+@pytest.mark.slow
+def test_one_shaker_along_x_says_y_and_torsion_not_reproduced(eccentric):
+    problem, _ = eccentric
+    single = _one_shaker_x(problem)
+    design = design_command(single, progress=None)
+    assert design.verified
+    report = lsss_opt.design.design_report(design, single)
+    plan = report["plan"]
+    assert plan["reproduced"] == {"x": plan["directions"]["x"] <= 0.15, "y": False, "torsion": False}
+    assert plan["directions"]["y"] > 0.9 and plan["directions"]["torsion"] > 0.9
+    assert any("y response is NOT reproduced" in line for line in plan["statement"])
+    assert any("torsion is NOT reproduced" in line for line in plan["statement"])
+    assert not report["fidelity_ok"]
+    html = lsss_opt.design.design_report_html(design, single)
+    assert "The y response is NOT reproduced" in html and "The torsion is NOT reproduced" in html
+
+
+# ------------------------------------------------------------- must-show 4: bad input, before any work
+_BAD = [
+    ('at = ["0 m", "5 m"]', 'at = ["11 m", "0 m"]', "shakers[0].at"),
+    ("direction = [1, 0]\n", "direction = [0, 0]\n", "shakers[0].direction"),
+    (
+        "[[building.floors]]",
+        '[[building.elements]]\nfloor = 7\nat = ["0 m", "0 m"]\nkx = "1 MN/m"\n\n[[building.floors]]',
+        "building.elements[0].floor",
+    ),
+    (
+        'elements = [{at = ["0 m", "6 m"], kx = "25 MN/m"}, {at = ["0 m", "-6 m"], kx = "25 MN/m"},\n'
+        '            {at = ["10 m", "0 m"], ky = "17.5 MN/m"}, {at = ["-10 m", "0 m"], ky = "32.5 MN/m"}]',
+        'elements = [{at = ["0 m", "0 m"], kx = "50 MN/m"}, {at = ["0 m", "0 m"], ky = "50 MN/m"}]',
+        "building.floors[0].elements",
+    ),
+    ('file_y = "data/RSN808_LOMAP_TRI000.AT2"', 'file_y = "data/no_such_record.AT2"', "ground_motion.file_y"),
+]
+
+
+def _bad_file(tmp_path, old, new):
+    text = BUNDLED.read_text(encoding="utf-8")
+    assert old in text
+    bad = tmp_path / "problems" / "bad.toml"
+    bad.parent.mkdir()
+    (tmp_path / "problems" / "data").symlink_to(ROOT / "problems" / "data")
+    bad.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return bad
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field"), _BAD, ids=["outside", "zero-direction", "no-floor", "mechanism", "file_y"]
+)
+def test_bad_plan_input_is_one_line_naming_the_field(tmp_path, old, new, field):
+    with pytest.raises(InputError) as caught:
+        lsss_opt.load_problem(_bad_file(tmp_path, old, new))
+    assert caught.value.field == field
+    assert "\n" not in str(caught.value)
+    if field == "building.floors[0].elements":
+        assert "mechanism" in str(caught.value) and "torsion" in str(caught.value)
+
+
+@pytest.mark.parametrize(("old", "new", "field"), [_BAD[0], _BAD[3]], ids=["outside", "mechanism"])
+def test_bad_plan_input_exits_2_and_writes_nothing(tmp_path, old, new, field):
+    out = tmp_path / "out"
+    run = subprocess.run(
+        [sys.executable, "-m", "lsss_opt.cli", "design", str(_bad_file(tmp_path, old, new)), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert run.returncode == 2
+    assert len(run.stderr.strip().splitlines()) == 1 and field in run.stderr
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_components_of_different_steps_and_lengths_share_one_grid_and_say_so(eccentric):
+    problem, _ = eccentric
+    full = lsss_opt.load_problem(BUNDLED)
+    assert full.ground_motion.n_samples == full.ground_motion_y.n_samples
+    said = " ".join(full.ground_motion.history + full.ground_motion_y.history)
+    assert "both resampled to 0.01 s" in said and "padded with" in said and "zero sample(s) to one grid" in said
+    report = lsss_opt.design.design_report(eccentric[1], problem)
+    assert any("one grid" in line for line in report["plan"]["record_x"] + report["plan"]["record_y"])
+    assert json.dumps(report)  # plain JSON types
