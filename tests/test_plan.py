@@ -345,3 +345,29 @@ def test_components_of_different_steps_and_lengths_share_one_grid_and_say_so(ecc
     report = lsss_opt.design.design_report(eccentric[1], problem)
     assert any("one grid" in line for line in report["plan"]["record_x"] + report["plan"]["record_y"])
     assert json.dumps(report)  # plain JSON types
+
+
+@pytest.mark.slow
+def test_check_placements_ranks_three_shakers_above_one_along_x(tmp_path):
+    x_file, y_file = _short_records(tmp_path)
+    text = BUNDLED.read_text(encoding="utf-8")
+    text = text.replace("data/elcentro_1940_ns_g_dt0.02.txt", str(x_file)).replace(
+        "data/RSN808_LOMAP_TRI000.AT2", str(y_file)
+    )
+    text = text.replace('format_y = "at2"', 'format_y = "two-column"').replace(
+        'time_step = "0.01 s"', 'time_step = "0.01 s"\nquiet_tail = "1 s"'
+    )
+    problem = _write(tmp_path / "plan.toml", text)
+    out = tmp_path / "out"
+    three, one = "4@0,5@1,0+4@0,-5@1,0+4@0,0@0,1", "4@0,0@1,0"
+    run = subprocess.run(
+        [sys.executable, "-m", "lsss_opt.cli", "check", str(problem), "--placements", f"{one};{three}",
+         "--scales", "0.02", "--out", str(out), "--quiet"],
+        capture_output=True, text=True, cwd=ROOT, timeout=600,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    data = json.loads((out / "placements.json").read_text())
+    assert data["ranking"] == [three, one]
+    single, triple = data["placements"]
+    assert triple["nrms_max"] < 0.5 < 0.99 < single["nrms_max"]  # nothing drives y with one shaker along x
+    assert (out / "placements.txt").read_text().splitlines()[-1] == f"ranked, best first: {three}; {one}"

@@ -155,7 +155,8 @@ def check_capacity(
         check_solver(solver)
     say = progress or (lambda _line: None)
     say("demand of the paper's least-squares and transfer-function commands...")
-    methods = paper_method_demands(problem)
+    # the paper's methods are planar (a roof DOF, one component): a plan problem is checked by its designs
+    methods = {} if hasattr(problem.building, "n_stories") else paper_method_demands(problem)
     say("unconstrained optimum (the fidelity reference)...")
     unconstrained = design_command(problem, solver="scipy", enforce_limits=False)
     unconstrained_max = max(v for k, v in unconstrained.nrms.items() if k.startswith("x"))

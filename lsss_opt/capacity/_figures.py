@@ -68,8 +68,10 @@ def envelope_demands(report: CapacityReport) -> dict[str, EnvelopeDemand]:
         demands[report.checked.label] = envelope_demand(
             report.checked.verification, shaker, dt, label=report.checked.label
         )
-    least = report.methods["least_squares"]
-    demands["least squares (Eq. 23)"] = envelope_demand(least.verification, shaker, dt, label="least squares (Eq. 23)")
+    least = report.methods.get("least_squares")  # none in plan (the paper's methods are planar)
+    if least is not None:
+        label = "least squares (Eq. 23)"
+        demands[label] = envelope_demand(least.verification, shaker, dt, label=label)
     return demands
 
 
@@ -206,8 +208,9 @@ def _curve(report: CapacityReport) -> bytes:
             ls=":",
             label=f"largest reproducible {report.max_reproducible_scale:.4g}",
         )
-    least = report.methods["least_squares"].max_scale
-    axis.axvline(least, color="C1", ls=":", label=f"least-squares command fits up to {least:.4g}")
+    if "least_squares" in report.methods:
+        least = report.methods["least_squares"].max_scale
+        axis.axvline(least, color="C1", ls=":", label=f"least-squares command fits up to {least:.4g}")
     axis.set_xlabel("ground-motion scale [-]")
     axis.set_ylabel("largest floor displacement NRMS [-]")
     axis.set_title("Capacity curve: fidelity against scale, marked by the limit that binds")

@@ -119,13 +119,14 @@ def summary_lines(
     lines = []
     allowed = 1.0 - problem.design.margin
     within = f"every design limit ({allowed:.3g} of capacity, margin {problem.design.margin:g})"
-    least = methods["least_squares"]
-    use = least.verification.utilization[least.binding]
-    verdict = "exceeds" if use > 1 else "fits"
-    lines.append(
-        f"The paper's least-squares command {verdict} {_whose(least.binding)}{limit_word(least.binding)} limit at scale"
-        f" {problem.scale:g} ({use:.2f} of capacity); it fits {within} up to scale {least.max_scale:.4g}."
-    )
+    least = methods.get("least_squares")  # none in plan: the paper's methods are planar
+    if least is not None:
+        use = least.verification.utilization[least.binding]
+        verdict = "exceeds" if use > 1 else "fits"
+        lines.append(
+            f"The paper's least-squares command {verdict} {_whose(least.binding)}{limit_word(least.binding)} limit"
+            f" at scale {problem.scale:g} ({use:.2f} of capacity); it fits {within} up to scale {least.max_scale:.4g}."
+        )
     verification = checked.verification
     if checked.given:
         over = [k for k, v in verification.utilization.items() if v > allowed * (1 + 1e-6)]
@@ -178,10 +179,12 @@ def summary_lines(
     else:
         tried = max(p.scale for p in curve)
         capped = " (the largest tried; it may go further)" if best >= tried else ""
-        lines.append(
-            f"Largest reproducible scale (displacement NRMS <= {threshold}): {best:.4g}{capped},"
-            f" {best / least.max_scale:.1f}x the least-squares command's {least.max_scale:.4g}."
+        than = (
+            ""
+            if least is None
+            else f", {best / least.max_scale:.1f}x the least-squares command's {least.max_scale:.4g}"
         )
+        lines.append(f"Largest reproducible scale (displacement NRMS <= {threshold}): {best:.4g}{capped}{than}.")
         stopped_by, sentence = _stops(best, curve, threshold)
         lines.append(sentence)
     return stopped_by, tuple(lines)

@@ -93,9 +93,9 @@ def _placements(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_out(out)
     problem = load_problem(args.problem)
-    for floors in placements:  # before any work
+    for floors in placements:  # before any work (a plan site is (floor, at, direction))
         for floor in floors:
-            problem.building.floor_index(floor, field_name="--placements")
+            problem.building.floor_index(floor if isinstance(floor, int) else floor[0], field_name="--placements")
     comparison = compare_placements(
         problem,
         placements,

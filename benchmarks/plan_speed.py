@@ -1,0 +1,72 @@
+"""Speed of a plan design (issue 20): the three-shaker design of ``problems/plan4_eccentric.toml``
+(12 building DOFs + 3 x 5 actuator states = 27 states) against the planar five-story single-shaker
+design (``problems/shear5_stiff_elcentro.toml``) on the same number of design samples, side by side in
+one run, medians of ``--repeat`` designs each (default solver, single thread).
+
+    OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 python benchmarks/plan_speed.py [--repeat 3] [--samples 4300]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+import lsss_opt
+from lsss_opt.design import design_command
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _on_samples(problem, samples: int):
+    """The problem's design grid cut (or padded with zeros) to ``samples`` samples, both components."""
+
+    def fit(motion):
+        values = motion.acceleration[:samples]
+        values = np.concatenate([values, np.zeros(samples - values.size)])
+        return dataclasses.replace(motion, acceleration=values)
+
+    changes = {"ground_motion": fit(problem.ground_motion)}
+    if problem.ground_motion_y is not None:
+        changes["ground_motion_y"] = fit(problem.ground_motion_y)
+    return dataclasses.replace(problem, **changes)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--samples", type=int, default=4300)
+    args = parser.parse_args()
+    cases = {
+        "plan, 3 shakers": _on_samples(lsss_opt.load_problem(ROOT / "problems/plan4_eccentric.toml"), args.samples),
+        "planar 5-story, 1 shaker": _on_samples(
+            lsss_opt.load_problem(ROOT / "problems/shear5_stiff_elcentro.toml"), args.samples
+        ),
+    }
+    times: dict[str, list[float]] = {name: [] for name in cases}
+    states: dict[str, int] = {}
+    verified: dict[str, bool] = {}
+    for _ in range(args.repeat):  # interleaved, so both see the same machine load
+        for name, problem in cases.items():
+            start = time.perf_counter()
+            design = design_command(problem, progress=None)
+            times[name].append(time.perf_counter() - start)
+            verified[name] = design.verified
+            states[name] = len(lsss_opt.model.build_design_model(problem).state_names)
+    print(f"machine: {platform.machine()} {platform.processor() or ''} python {platform.python_version()}")
+    print(f"N = {args.samples} design samples, medians of {args.repeat}")
+    print(f"{'case':<26} {'states':>6} {'median [s]':>11} {'all [s]':<30} verified")
+    for name in cases:
+        runs = ", ".join(f"{value:.2f}" for value in times[name])
+        print(f"{name:<26} {states[name]:>6} {statistics.median(times[name]):>11.2f} {runs:<30} {verified[name]}")
+    plan, planar = (statistics.median(times[name]) for name in cases)
+    print(f"ratio plan / planar: {plan / planar:.2f} (target <= 3)")
+
+
+if __name__ == "__main__":
+    main()
