@@ -371,3 +371,50 @@ def test_check_placements_ranks_three_shakers_above_one_along_x(tmp_path):
     single, triple = data["placements"]
     assert triple["nrms_max"] < 0.5 < 0.99 < single["nrms_max"]  # nothing drives y with one shaker along x
     assert (out / "placements.txt").read_text().splitlines()[-1] == f"ranked, best first: {three}; {one}"
+
+
+# ------------------------------------------------------ item 7: the lab, the iteration, the robust design
+@pytest.fixture(scope="module")
+def off_centre(eccentric):
+    """One shaker along x at the long edge (it twists the building), its design."""
+    problem = eccentric[0]
+    shaker = dataclasses.replace(problem.shaker, at=(0.0, 5.0), direction=(1.0, 0.0))
+    single = dataclasses.replace(problem, shaker=shaker, shaker_floor=4, other_shakers=())
+    return single, design_command(single, progress=None)
+
+
+def test_the_lab_plays_a_plan_plant_as_the_design_was_verified(off_centre):
+    from lsss_opt.lab import Command, Plant, simulate_test
+
+    problem, design = off_centre
+    assert design.verified
+    recording = simulate_test(Plant.from_problem(problem), Command(design.command, problem.design.time_step), rate=100)
+    samples = design.verification.stroke.size
+    stroke = recording.channel("stroke")[:samples]
+    assert np.max(np.abs(stroke - design.verification.stroke)) <= 1e-9 * np.max(np.abs(stroke))
+    # the off-centre shaker twists the roof: its rotation (DOF 12) moves; the lab records a<j> a DOF
+    roof_rotation = recording.channel("a12")[:samples]
+    assert np.max(np.abs(roof_rotation)) > 1e-3 * np.max(np.abs(recording.channel("a10")[:samples]))
+
+
+@pytest.mark.slow
+def test_iteration_and_robust_design_run_on_a_plan_problem(off_centre):
+    from lsss_opt.design.iterate import iterate_command
+    from lsss_opt.lab import Command, Plant, simulate_test
+    from lsss_opt.problem import parse_uncertainty, perturbed_building
+
+    problem, design = off_centre
+    truth = dataclasses.replace(problem, building=perturbed_building(problem.building, {"stiffness": 0.95}))
+    run = simulate_test(Plant.from_problem(truth), Command(design.command, problem.design.time_step), rate=100)
+    result = iterate_command(problem, design.command, run, floors=[f"a{j + 1}" for j in range(12)], progress=None)
+    assert result.command.shape == design.command.shape and np.all(np.isfinite(result.command))
+    three = _window(lsss_opt.load_problem(BUNDLED), 300)
+    uncertainty = parse_uncertainty(
+        {"bulk_modulus": [0.8, 1.1]}, building=three.building, shaker=three.shaker, base_dir=ROOT
+    )
+    robust = design_command(
+        dataclasses.replace(three, design=dataclasses.replace(three.design, uncertainty=uncertainty)), progress=None
+    )
+    assert robust.verified and robust.scenarios is not None and robust.scenarios.count == 3
+    nominal = design_command(three, progress=None)
+    assert max(robust.nrms[f"x{i}"] for i in range(1, 5)) < max(nominal.nrms[f"x{i}"] for i in range(1, 5)) + 0.05

@@ -9,7 +9,7 @@ from pathlib import Path
 from ..building import Building
 from ..errors import InputError
 from ..limits import LimitSettings
-from ..problem import Problem, building_and_limits, read_toml
+from ..problem import Problem, building_and_limits, plan_shakers, read_toml
 from ..shaker import Shaker
 
 
@@ -46,7 +46,8 @@ class Plant:
         floor = self.shaker_floor
         if self.shaker is not None:
             if floor is None:
-                floor = self.shaker.floor if self.shaker.floor is not None else self.building.n_floors
+                roof = getattr(self.building, "n_stories", 0) or self.building.n_floors  # a plan building's floors
+                floor = self.shaker.floor if self.shaker.floor is not None else roof
             self.building.floor_index(floor, field_name="shaker.floor")
         object.__setattr__(self, "shaker_floor", floor)
 
@@ -90,5 +91,8 @@ def load_plant(path: str | Path) -> Plant:
     if "shaker" in data:
         if not isinstance(data["shaker"], Mapping):
             raise InputError("shaker", f"got {data['shaker']!r}; expected a [shaker] table")
+        if hasattr(building, "n_stories"):  # in plan: the shaker's floor, point and direction
+            ((shaker, floor),) = plan_shakers(data["shaker"], building, single=True)
+            return Plant(building=building, shaker=shaker, shaker_floor=floor, source=str(file), limits=limits)
         shaker = Shaker.from_mapping(data["shaker"])
     return Plant(building=building, shaker=shaker, source=str(file), limits=limits)

@@ -45,12 +45,13 @@ class _LabModel:
 def _building_model(plant: Plant) -> _LabModel:
     building = plant.building
     n = building.n_floors
-    # Relative coordinates: M x'' + C x' + K x = -M 1 a_g + f.
-    load = np.column_stack([np.zeros(n), -building.mass @ np.ones(n), np.eye(n)])
+    influence = _ground_influence(building)
+    # Relative coordinates: M x'' + C x' + K x = -M r a_g + f (r = 1; in plan r_x, the ground along x).
+    load = np.column_stack([np.zeros(n), -building.mass @ influence, np.eye(n)])
     a, b = structural_state_space(building, load)
-    c = a[n:].copy()  # absolute acceleration = relative + a_g
+    c = a[n:].copy()  # absolute acceleration = relative + r a_g
     d = b[n:].copy()
-    d[:, 1] += 1.0
+    d[:, 1] += influence
     inputs = ("xc", "ground", *tuple(f"f{i + 1}" for i in range(n)))
     return _LabModel(a, b, c, d, inputs, tuple(f"a{i + 1}" for i in range(n)))
 
@@ -69,11 +70,13 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool, floor_displacement
     a = model.a.copy()
     b = np.zeros((n_states, len(inputs)))
     b[:, 0] = model.b[:, 0]
-    # Relative to the base, every mass feels -a_g: the floors and the moving mass.
+    # Relative to the base, every mass feels -a_g along its line: the floors and the moving mass
+    # (in plan the ground moves along x: the ux DOFs, and a shaker along (cx, cy) by cx).
+    influence = _ground_influence(building)
     for i in range(n):
-        b[state(f"v{i + 1}"), 1] = -1.0
+        b[state(f"v{i + 1}"), 1] = -influence[i]
         b[state(f"v{i + 1}"), 2 : 2 + n] = mass_inverse[i]
-    b[state("v_sa"), 1] = -1.0
+    b[state("v_sa"), 1] = -1.0 if shaker.direction is None else -shaker.direction[0]
     names = [f"a{i + 1}" for i in range(n)] + ["stroke", "force", "flow"] + (["command"] if record_command else [])
     # Floor displacements (relative to the base) for the overload stop's drift ratios, after the recorded channels.
     names += [f"x{i + 1}" for i in range(n)] if floor_displacements else []
@@ -104,6 +107,11 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool, floor_displacement
     d[flow_row] = 0.0
     d[flow_row, -1] = 1.0
     return _LabModel(a, b, c, d, inputs, tuple(names), shaker.delay, flow_c, flow_d)
+
+
+def _ground_influence(building) -> NDArray[np.float64]:
+    """1 on every floor; a plan building's ground moves along x (``PlanBuilding.ground_influence``)."""
+    return building.ground_influence()[:, 0] if hasattr(building, "ground_influence") else np.ones(building.n_floors)
 
 
 def _lab_model(plant: Plant, with_shaker: bool, record_command: bool, building_check: bool) -> tuple[_LabModel, int]:

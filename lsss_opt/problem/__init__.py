@@ -6,6 +6,7 @@ Walk: :func:`load_problem` (``_toml``: the file's keys, units through pint at th
 """
 
 from ._floors import check_one_shaker_a_floor
+from ._plan import plan_shakers
 from ._problem import DesignSettings, Problem, TrackingWeights
 from ._scenarios import Scenario, build_scenarios, describe, perturbed_building, perturbed_shaker
 from ._toml import building_and_limits, building_from_mapping, load_problem, problem_from_mapping, read_toml
@@ -29,6 +30,7 @@ __all__ = [
     "parse_uncertainty",
     "perturbed_building",
     "perturbed_shaker",
+    "plan_shakers",
     "problem_from_mapping",
     "read_toml",
 ]

@@ -11,6 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...metrics import floor_errors
+from ...model import tracked_points
+from ...plan import is_plan
 from ...problem import Problem
 from ._measured import FLOW_CUTOFF, MeasuredRun, estimate_flow, integrate_error, resample_channels
 
@@ -85,8 +87,12 @@ def tracking_offsets(
 
     columns = []
     building = problem.building
+    points = {point.name: point.row for point in tracked_points(problem)} if is_plan(building) else {}
     for name in names:
-        if name == "base_shear":
+        if name in points:  # a plan point's displacement (ux4@c2): its location vector over the DOFs' errors
+            row = points[name]
+            columns.append(sum(row[j] * floor("x", j + 1) for j in np.flatnonzero(row)))
+        elif name == "base_shear":
             k = np.ones(building.n_floors) @ building.stiffness
             c = np.ones(building.n_floors) @ building.damping
             columns.append(sum(k[i] * floor("x", i + 1) + c[i] * floor("v", i + 1) for i in range(building.n_floors)))
