@@ -1,7 +1,10 @@
 """Speed of a plan design (issue 20): the three-shaker design of ``problems/plan4_eccentric.toml``
-(12 building DOFs + 3 x 5 actuator states = 27 states) against the planar five-story single-shaker
-design (``problems/shear5_stiff_elcentro.toml``) on the same number of design samples, side by side in
-one run, medians of ``--repeat`` designs each (default solver, single thread).
+(12 building DOFs + 3 x 5 actuator states; 39 states with the velocities) against planar five-story
+single-shaker designs on the same number of design samples, side by side in one run, medians of
+``--repeat`` designs each (default solver, single thread; one untimed warm-up design first): the stiff
+five-story building of ``problems/shear5_stiff_elcentro.toml`` (on its limits, designed twice by its
+plausible-plant margin) and the five-story building of ``problems/shear5_two_shakers.toml`` with one
+shaker on the roof (x 0.05).
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 python benchmarks/plan_speed.py [--repeat 3] [--samples 4300]
 """
@@ -37,6 +40,10 @@ def _on_samples(problem, samples: int):
     return dataclasses.replace(problem, **changes)
 
 
+def _roof_only(problem):
+    return problem.with_shakers(problem.shaker, (problem.building.n_floors,))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
@@ -44,10 +51,14 @@ def main() -> None:
     args = parser.parse_args()
     cases = {
         "plan, 3 shakers": _on_samples(lsss_opt.load_problem(ROOT / "problems/plan4_eccentric.toml"), args.samples),
-        "planar 5-story, 1 shaker": _on_samples(
+        "planar 5-story stiff": _on_samples(
             lsss_opt.load_problem(ROOT / "problems/shear5_stiff_elcentro.toml"), args.samples
         ),
+        "planar 5-story, roof": _on_samples(
+            _roof_only(lsss_opt.load_problem(ROOT / "problems/shear5_two_shakers.toml")), args.samples
+        ),
     }
+    design_command(_on_samples(cases["plan, 3 shakers"], 300), progress=None)  # warm-up: imports, libraries
     times: dict[str, list[float]] = {name: [] for name in cases}
     states: dict[str, int] = {}
     verified: dict[str, bool] = {}
@@ -64,8 +75,9 @@ def main() -> None:
     for name in cases:
         runs = ", ".join(f"{value:.2f}" for value in times[name])
         print(f"{name:<26} {states[name]:>6} {statistics.median(times[name]):>11.2f} {runs:<30} {verified[name]}")
-    plan, planar = (statistics.median(times[name]) for name in cases)
-    print(f"ratio plan / planar: {plan / planar:.2f} (target <= 3)")
+    plan, *planar = (statistics.median(times[name]) for name in cases)
+    for name, value in zip(list(cases)[1:], planar, strict=True):
+        print(f"ratio plan / {name}: {plan / value:.2f} (target <= 3)")
 
 
 if __name__ == "__main__":
