@@ -418,3 +418,46 @@ def test_iteration_and_robust_design_run_on_a_plan_problem(off_centre):
     assert robust.verified and robust.scenarios is not None and robust.scenarios.count == 3
     nominal = design_command(three, progress=None)
     assert max(robust.nrms[f"x{i}"] for i in range(1, 5)) < max(nominal.nrms[f"x{i}"] for i in range(1, 5)) + 0.05
+
+
+def test_a_campaign_takes_plan_placements_and_both_components(tmp_path):
+    from lsss_opt.campaign import load_campaign
+
+    x_file, y_file = _short_records(tmp_path)
+    elements = ", ".join(
+        f'{{floor = 1, at = ["{x} m", "{y} m"], {key} = "{k} MN/m"}}'
+        for x, y, key, k in ((0, 6, "kx", 25), (0, -6, "kx", 25), (10, 0, "ky", 17.5), (-10, 0, "ky", 32.5))
+    )
+    campaign = _write(
+        tmp_path / "campaign.toml",
+        f"""[[buildings]]
+name = "eccentric"
+model = "plan"
+plan = ["20 m", "12 m"]
+damping = 0.03
+floors = [{{mass = "60 t"}}]
+elements = [{elements}]
+[[records]]
+name = "two"
+file = "{x_file}"
+format = "two-column"
+unit = "g"
+file_y = "{y_file}"
+[[placements]]
+name = "edges"
+shakers = [{{preset = "nees-ucla", floor = 1, at = ["0 m", "5 m"]}},
+           {{preset = "nees-ucla", floor = 1, at = ["0 m", "-5 m"]}}]
+[[placements]]
+name = "outside"
+shakers = [{{preset = "nees-ucla", floor = 1, at = ["0 m", "7 m"]}}]
+""",
+    )
+    with pytest.raises(InputError) as caught:
+        load_campaign(campaign)
+    assert (
+        caught.value.field.startswith("placements[1] 'outside'.shakers") and "inside the plan" in caught.value.message
+    )
+    campaign.write_text(campaign.read_text().split('[[placements]]\nname = "outside"')[0])
+    (case,) = load_campaign(campaign).cases
+    assert [(s.at, s.direction) for s in case.problem.shakers] == [((0.0, 5.0), (1.0, 0.0)), ((0.0, -5.0), (1.0, 0.0))]
+    assert case.problem.ground_motion_y.n_samples == case.problem.ground_motion.n_samples

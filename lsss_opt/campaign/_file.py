@@ -54,6 +54,8 @@ else:  # pragma: no cover - Python 3.10
 __all__ = ["Campaign", "CampaignCase", "CheckSettings", "load_campaign"]
 
 _RECORD_KEYS = {"name", "file", "glob", "format", "unit", "scale", "time_step", "columns"}
+# a plan building's y component (lsss_opt.problem's plan schema), read with the case's problem
+_RECORD_KEYS |= {"file_y", "format_y", "unit_y", "scale_y", "time_step_y", "columns_y", "name_y"}
 _TOP_KEYS = {"title", "buildings", "records", "placements", "design", "check"}
 _CHECK_KEYS = {"threshold", "scales", "solver"}
 
@@ -264,7 +266,8 @@ def _shaker(table: Mapping[str, Any], label: str) -> dict[str, Any] | list[dict[
         if "floor" not in shaker:
             raise InputError(f"{label}.shakers[{index}].floor", "missing; with several shakers each names its floor")
     floors = [shaker["floor"] for shaker in shakers]
-    if all(isinstance(floor, int) and not isinstance(floor, bool) for floor in floors):
+    in_plan = any("at" in shaker or "direction" in shaker for shaker in shakers)  # plan sites may share a floor
+    if not in_plan and all(isinstance(floor, int) and not isinstance(floor, bool) for floor in floors):
         check_one_shaker_a_floor(floors, section=f"{label}.shakers")  # up front, as design and check refuse it
     return [dict(shaker) for shaker in shakers]
 
