@@ -239,6 +239,8 @@ def design_report_html(
     """
     if figures is None:
         figures = design_figures(design, nrms_threshold=nrms_threshold)
+    if getattr(problem.building, "n_stories", 0):  # plan: one DOF a column is no floor; the plan section draws it
+        figures = {name: data for name, data in figures.items() if not name.startswith(("responses", "nrms"))}
     summary = "".join(f"<li>{html.escape(line)}</li>" for line in _summary(design, problem, nrms_threshold))
     limit_rows = []
     for key in design.limits:

@@ -12,7 +12,7 @@ from ..model import base_response, plan_nrms, torsion_nrms, tracked_points
 from ..problem import Problem
 from ._result import CommandDesign
 
-__all__ = ["plan_fidelity", "plan_html", "plan_sentences", "plan_view_figure"]
+__all__ = ["plan_fidelity", "plan_html", "plan_response_figure", "plan_sentences", "plan_view_figure"]
 
 
 def _finite(value: float) -> float | None:
@@ -154,4 +154,54 @@ def plan_html(design: CommandDesign, problem: Problem, nrms_threshold: float) ->
         plan_view_figure(problem),
         alt="plan view of the shakers",
     )
+    if design.verification is not None:
+        figure += figure_html(
+            "The roof in plan",
+            "Each tracked point's x and y displacement and the roof's rotation: under the command (orange)"
+            " against base excitation (black).",
+            plan_response_figure(design, problem),
+            alt="roof displacements in plan and torsion",
+        )
     return f"<h2>In plan: fidelity a floor and a direction, and the torsion</h2><ul>{statement}</ul>{table}{figure}"
+
+
+def plan_response_figure(design: CommandDesign, problem: Problem) -> bytes:
+    """The roof in plan: every tracked point's x and y displacement and the rotation, under the command
+    against base excitation (PNG)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    building = problem.building
+    n = building.n_floors
+    states, _ = base_response(problem, problem.ground_motion.acceleration)
+    reference, got = states[:, :n], design.verification.displacement
+    roof = [point for point in tracked_points(problem) if point.floor == building.n_stories]
+    labels = sorted({point.label for point in roof}, key=[point.label for point in roof].index)
+    figure, axes = plt.subplots(len(labels) + 1, 2, figsize=(9, 1.7 * (len(labels) + 1)), sharex=True, squeeze=False)
+    steps = min(reference.shape[0], got.shape[0], design.time.size)
+    t = design.time[:steps]
+    for row, label in enumerate(labels):
+        for column, direction in enumerate("xy"):
+            point = next(p for p in roof if p.label == label and p.direction == direction)
+            axis = axes[row, column]
+            axis.plot(t, 1000 * reference[:steps] @ point.row, color="k", lw=1.0, label="base excitation")
+            axis.plot(t, 1000 * got[:steps] @ point.row, color="C1", lw=0.7, label="under the command")
+            axis.set_ylabel(f"{label} u{direction} [mm]", fontsize=8)
+    rz = 3 * building.n_stories - 1
+    for column in (0, 1):
+        axis = axes[-1, column]
+        axis.plot(t, 1e3 * reference[:steps, rz], color="k", lw=1.0)
+        axis.plot(t, 1e3 * got[:steps, rz], color="C1", lw=0.7)
+        axis.set_ylabel("rz [mrad]", fontsize=8)
+        axis.set_xlabel("time [s]")
+    axes[0, 0].legend(fontsize=7, loc="upper right")
+    axes[0, 0].set_title(f"Roof (floor {building.n_stories}), x at each tracked point", fontsize=9)
+    axes[0, 1].set_title("y at each tracked point; the torsion below", fontsize=9)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=80, bbox_inches="tight")
+    plt.close(figure)
+    return buffer.getvalue()
