@@ -6,6 +6,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..building import Building
 from ..errors import InputError
 from ..limits import LimitSettings
@@ -65,6 +67,14 @@ class Plant:
             source=str(problem.source) if problem.source else problem.title,
             limits=problem.limits,
         )
+
+    @property
+    def ground_influence(self) -> np.ndarray:
+        """How the ground moves each DOF: 1 on every floor; in plan along x, 1 on the ``ux`` DOFs
+        (:meth:`lsss_opt.plan.PlanBuilding.ground_influence`)."""
+        if hasattr(self.building, "ground_influence"):
+            return self.building.ground_influence()[:, 0]
+        return np.ones(self.building.n_floors)
 
     def require_shaker(self, what: str) -> Shaker:
         """The shaker, or an error saying that ``what`` needs one."""

@@ -45,7 +45,7 @@ class _LabModel:
 def _building_model(plant: Plant) -> _LabModel:
     building = plant.building
     n = building.n_floors
-    influence = _ground_influence(building)
+    influence = plant.ground_influence
     # Relative coordinates: M x'' + C x' + K x = -M r a_g + f (r = 1; in plan r_x, the ground along x).
     load = np.column_stack([np.zeros(n), -building.mass @ influence, np.eye(n)])
     a, b = structural_state_space(building, load)
@@ -72,7 +72,7 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool, floor_displacement
     b[:, 0] = model.b[:, 0]
     # Relative to the base, every mass feels -a_g along its line: the floors and the moving mass
     # (in plan the ground moves along x: the ux DOFs, and a shaker along (cx, cy) by cx).
-    influence = _ground_influence(building)
+    influence = plant.ground_influence
     for i in range(n):
         b[state(f"v{i + 1}"), 1] = -influence[i]
         b[state(f"v{i + 1}"), 2 : 2 + n] = mass_inverse[i]
@@ -107,11 +107,6 @@ def _coupled_lab_model(plant: Plant, *, record_command: bool, floor_displacement
     d[flow_row] = 0.0
     d[flow_row, -1] = 1.0
     return _LabModel(a, b, c, d, inputs, tuple(names), shaker.delay, flow_c, flow_d)
-
-
-def _ground_influence(building) -> NDArray[np.float64]:
-    """1 on every floor; a plan building's ground moves along x (``PlanBuilding.ground_influence``)."""
-    return building.ground_influence()[:, 0] if hasattr(building, "ground_influence") else np.ones(building.n_floors)
 
 
 def _lab_model(plant: Plant, with_shaker: bool, record_command: bool, building_check: bool) -> tuple[_LabModel, int]:
