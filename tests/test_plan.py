@@ -461,3 +461,27 @@ shakers = [{{preset = "nees-ucla", floor = 1, at = ["0 m", "7 m"]}}]
     (case,) = load_campaign(campaign).cases
     assert [(s.at, s.direction) for s in case.problem.shakers] == [((0.0, 5.0), (1.0, 0.0)), ((0.0, -5.0), (1.0, 0.0))]
     assert case.problem.ground_motion_y.n_samples == case.problem.ground_motion.n_samples
+
+
+def test_plan_building_from_named_matrices_in_a_problem_file():
+    from lsss_opt.problem import building_from_mapping
+
+    bundled = lsss_opt.load_problem(BUNDLED).building
+    mass, stiffness = _independent_matrices()
+    names = list(bundled.dof_names)
+    order = list(reversed(range(len(names))))
+    table = {
+        "model": "plan",
+        "plan": ["20 m", "12 m"],
+        "damping": 0.03,
+        "dofs": [names[i] for i in order],
+        "mass": mass[np.ix_(order, order)].tolist(),
+        "stiffness": stiffness[np.ix_(order, order)].tolist(),
+    }
+    building = building_from_mapping(table)
+    assert building.dof_names == bundled.dof_names and building.plan == (20.0, 12.0)
+    assert np.allclose(building.stiffness, bundled.stiffness, atol=1e-3)
+    assert np.allclose(building.damping, bundled.damping, rtol=1e-8, atol=1e-6)
+    with pytest.raises(InputError) as caught:
+        building_from_mapping({**table, "dofs": ["ux1", *table["dofs"][1:]]})
+    assert caught.value.field == "building.dofs"

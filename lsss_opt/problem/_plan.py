@@ -13,6 +13,9 @@ Keys (quantities with units; SI inside)::
     elements = [{at = ["0 m", "6 m"], kx = "25 MN/m"}, {at = ["10 m", "0 m"], ky = "20 MN/m"}]
     [[building.elements]]            # or elements listed apart, each naming the floor above its story
     floor = 2, at = [...], kx = ..., ky = ...
+    # or from matrices over named DOFs (SI: kg, kg m^2; N/m, N/rad, N m/rad; any order, reordered):
+    #   dofs = ["ux1", "uy1", "rz1", ...], mass = [[...]], stiffness = [[...]],
+    #   damping = 0.03 (ratio(s)) or damping_matrix = [[...]]; plan optional
     [[shakers]]
     floor = 4, at = ["0 m", "5 m"], direction = [1, 0]   # position from the centre of mass, unit direction
     [ground_motion]
@@ -51,10 +54,13 @@ __all__ = [
 Y_KEYS = ("file_y", "format_y", "unit_y", "scale_y", "time_step_y", "columns_y", "name_y")
 
 _BUILDING_KEYS = {"model", "plan", "damping", "floors", "elements"}
+_MATRIX_KEYS = {"model", "plan", "damping", "dofs", "mass", "stiffness", "damping_matrix"}
 
 
 def plan_building_from_table(table: Mapping[str, Any]) -> PlanBuilding:
     """The :class:`~lsss_opt.plan.PlanBuilding` of a ``[building] model = "plan"`` table."""
+    if "dofs" in table:
+        return _from_matrices(table)
     unknown = sorted(set(table) - _BUILDING_KEYS)
     if unknown:
         raise InputError(f"building.{unknown[0]}", f"unknown key; expected one of {', '.join(sorted(_BUILDING_KEYS))}")
@@ -100,6 +106,40 @@ def plan_building_from_table(table: Mapping[str, Any]) -> PlanBuilding:
         [PlanFloor(mass, inertia, tuple(items)) for (mass, inertia), items in zip(floors, elements, strict=True)],
         damping,
         plan=plan,
+    )
+
+
+def _from_matrices(table: Mapping[str, Any]) -> PlanBuilding:
+    """``dofs``, ``mass``, ``stiffness`` and ``damping`` (ratios) or ``damping_matrix``, SI."""
+    from ..plan import plan_building_from_matrices
+
+    unknown = sorted(set(table) - _MATRIX_KEYS)
+    if unknown:
+        raise InputError(f"building.{unknown[0]}", f"unknown key; expected one of {', '.join(sorted(_MATRIX_KEYS))}")
+    dofs = table["dofs"]
+    if not isinstance(dofs, list) or not all(isinstance(name, str) for name in dofs):
+        raise InputError("building.dofs", f"got {dofs!r}; expected DOF names such as ['ux1', 'uy1', 'rz1']")
+    matrices = {}
+    for key in ("mass", "stiffness", "damping_matrix"):
+        if key in table:
+            try:
+                matrices[key] = np.array(table[key], dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"building.{key}", "expected a matrix of numbers (equal-length rows)") from None
+        elif key != "damping_matrix":
+            raise InputError(f"building.{key}", "missing")
+    if ("damping" in table) == ("damping_matrix" in table):
+        raise InputError("building.damping", "give damping ratio(s) or damping_matrix, not both or neither")
+    ratios = table.get("damping")
+    if isinstance(ratios, list):
+        ratios = [float(value) for value in ratios]
+    return plan_building_from_matrices(
+        matrices["mass"],
+        matrices["stiffness"],
+        dofs,
+        damping=matrices.get("damping_matrix"),
+        damping_ratios=ratios,
+        plan=None if "plan" not in table else _pair(table["plan"], "building.plan", "m"),
     )
 
 

@@ -4,7 +4,8 @@ Keys and their meanings (paths are relative to the file)::
 
     title = "..."
     [building]
-    model = "modal" | "matrices" | "shear"
+    model = "modal" | "matrices" | "shear" | "plan"   (plan: floors, elements, shakers at/direction,
+    #           ground_motion file_y, design track; lsss_opt/problem/_plan.py)
     # or, alone:  from = "identified/building.toml"   (a file holding a complete
     #             [building] table, e.g. written by identification)
     # modal:    frequencies [Hz], mode_shapes (row a floor, bottom to roof),
