@@ -408,6 +408,8 @@ def test_iteration_and_robust_design_run_on_a_plan_problem(off_centre):
     run = simulate_test(Plant.from_problem(truth), Command(design.command, problem.design.time_step), rate=100)
     result = iterate_command(problem, design.command, run, floors=[f"a{j + 1}" for j in range(12)], progress=None)
     assert result.command.shape == design.command.shape and np.all(np.isfinite(result.command))
+    floors = {f"{kind}{i}" for kind in "xa" for i in range(1, 5)}  # a plan floor's worst point and direction
+    assert set(result.measured_nrms) == floors and set(result.predicted_nrms) == floors
     three = _window(lsss_opt.load_problem(BUNDLED), 300)
     uncertainty = parse_uncertainty(
         {"bulk_modulus": [0.8, 1.1]}, building=three.building, shaker=three.shaker, base_dir=ROOT

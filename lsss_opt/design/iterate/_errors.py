@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...metrics import floor_errors
-from ...model import tracked_points
+from ...model import plan_nrms, tracked_points
 from ...plan import is_plan
 from ...problem import Problem
 from ._measured import FLOW_CUTOFF, MeasuredRun, estimate_flow, integrate_error, resample_channels
@@ -109,11 +109,18 @@ def nrms(
     target_a: NDArray[np.float64],
     displacement: dict[int, NDArray[np.float64]],
     acceleration: dict[int, NDArray[np.float64]],
+    *,
+    problem: Problem | None = None,
 ) -> dict[str, float]:
-    """Eq. 28 for the measured floors only (``x<i>`` then ``a<i>``)."""
+    """Eq. 28 for the measured floors only (``x<i>`` then ``a<i>``); in plan with every DOF measured,
+    each floor's worst tracked point and direction (:func:`lsss_opt.model.plan_nrms`)."""
     floors = sorted(displacement)
     if not floors:
         return {}
+    if problem is not None and is_plan(problem.building) and floors == list(range(1, target_x.shape[1] + 1)):
+        got_x = np.column_stack([displacement[f] for f in floors])
+        got_a = np.column_stack([acceleration[f] for f in floors])
+        return plan_nrms(problem, target_x[1:], got_x[1:], target_a[1:], got_a[1:])[0]
     columns = [floor - 1 for floor in floors]
     errors = floor_errors(
         target_x[1:, columns],

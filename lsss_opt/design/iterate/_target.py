@@ -94,6 +94,6 @@ def nrms_by_target(
 ) -> dict[str, dict[str, float]]:
     """Eq. 28 of the given floors against each target (``x<i>``, ``a<i>``)."""
     return {
-        name: nrms(target.displacement, target.acceleration, displacement, acceleration)
+        name: nrms(target.displacement, target.acceleration, displacement, acceleration, problem=target.problem)
         for name, target in targets.items()
     }

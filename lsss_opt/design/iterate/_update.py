@@ -15,7 +15,8 @@ from numpy.typing import NDArray
 from ...discretize import simulate
 from ...limits import SHAKER_KINDS, output_of_key
 from ...metrics import floor_errors
-from ...model import LIMIT_OUTPUTS
+from ...model import LIMIT_OUTPUTS, plan_nrms
+from ...plan import is_plan
 from ...problem import Problem
 from ...solvers import SolverResult, Status
 from .._pipeline import Scaling
@@ -289,7 +290,11 @@ def _predicted(
 ) -> None:
     """The prediction's entries of the result: floors, NRMS against every target, peaks and their errors."""
     by_target = {
-        name: floor_errors(target.displacement[1:], predicted_x[1:], target.acceleration[1:], predicted_a[1:])
+        name: plan_nrms(
+            target.problem, target.displacement[1:], predicted_x[1:], target.acceleration[1:], predicted_a[1:]
+        )[0]
+        if is_plan(target.problem.building)  # a floor's worst tracked point and direction
+        else floor_errors(target.displacement[1:], predicted_x[1:], target.acceleration[1:], predicted_a[1:])
         for name, target in targets.items()
     }
     peak_error = {LIMIT_KEYS[name]: value for name, value in errors.items()}
