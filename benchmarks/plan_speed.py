@@ -48,18 +48,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--samples", type=int, default=4300)
+    parser.add_argument("--with-stiff", action="store_true", help="add shear5_stiff_elcentro (slow: on its limits)")
     args = parser.parse_args()
     cases = {
         "plan, 3 shakers": _on_samples(lsss_opt.load_problem(ROOT / "problems/plan4_eccentric.toml"), args.samples),
-        "planar 5-story stiff": _on_samples(
-            lsss_opt.load_problem(ROOT / "problems/shear5_stiff_elcentro.toml"), args.samples
-        ),
         "planar 5-story, roof": _on_samples(
             _roof_only(lsss_opt.load_problem(ROOT / "problems/shear5_two_shakers.toml")), args.samples
         ),
     }
+    if args.with_stiff:
+        stiff = lsss_opt.load_problem(ROOT / "problems/shear5_stiff_elcentro.toml")
+        cases["planar 5-story stiff"] = _on_samples(stiff, args.samples)
     design_command(_on_samples(cases["plan, 3 shakers"], 300), progress=None)  # warm-up: imports, libraries
     times: dict[str, list[float]] = {name: [] for name in cases}
+    parts: dict[str, list[tuple[float, float, float]]] = {name: [] for name in cases}
     states: dict[str, int] = {}
     verified: dict[str, bool] = {}
     for _ in range(args.repeat):  # interleaved, so both see the same machine load
@@ -67,14 +69,17 @@ def main() -> None:
             start = time.perf_counter()
             design = design_command(problem, progress=None)
             times[name].append(time.perf_counter() - start)
+            parts[name].append((design.build_time, design.solve_time, design.verify_time))
             verified[name] = design.verified
             states[name] = len(lsss_opt.model.build_design_model(problem).state_names)
     print(f"machine: {platform.machine()} {platform.processor() or ''} python {platform.python_version()}")
     print(f"N = {args.samples} design samples, medians of {args.repeat}")
-    print(f"{'case':<26} {'states':>6} {'median [s]':>11} {'all [s]':<30} verified")
+    print(f"{'case':<22} {'states':>6} {'median [s]':>10} {'build/solve/verify [s]':>23}  {'all [s]':<22} verified")
     for name in cases:
         runs = ", ".join(f"{value:.2f}" for value in times[name])
-        print(f"{name:<26} {states[name]:>6} {statistics.median(times[name]):>11.2f} {runs:<30} {verified[name]}")
+        split = "/".join(f"{statistics.median(p[i] for p in parts[name]):.2f}" for i in range(3))
+        median = statistics.median(times[name])
+        print(f"{name:<22} {states[name]:>6} {median:>10.2f} {split:>23}  {runs:<22} {verified[name]}")
     plan, *planar = (statistics.median(times[name]) for name in cases)
     for name, value in zip(list(cases)[1:], planar, strict=True):
         print(f"ratio plan / {name}: {plan / value:.2f} (target <= 3)")

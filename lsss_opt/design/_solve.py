@@ -173,6 +173,13 @@ class Chain:
         self.solvers = list(solvers)
         self.tries = {name: attempts(name, settings) for name in solvers}
 
+    def prefer_rescue(self, solver: str) -> None:
+        """Try ``solver``'s rescue settings first (a plan QP: HPIPM's partial condensing stalled at MAX_ITER on
+        the 27-state plan building over 4,300 steps, 56 s, where plain Riccati took 6 iterations)."""
+        rescue = {key: value for key, value in RESCUE_SETTINGS.get(solver, {}).items() if key not in self.settings}
+        if solver in self.tries and rescue:
+            self.tries[solver] = [rescue, *(attempt for attempt in self.tries[solver] if attempt != rescue)]
+
     def solve_round(
         self,
         design_qp: DesignQP,

@@ -194,6 +194,8 @@ def _design_once(
     qp = design_qp.program(stages=False)  # for its sizes: the chain writes the stage form where a backend needs it
     say(built_line(f"{model.kind} model QP", qp, design_qp.n_steps, build_time, memory))
     chain = Chain(chain_names, settings)
+    if getattr(problem.building, "n_stories", 0):  # a plan building (lsss_opt.plan)
+        chain.prefer_rescue("hpipm")
     warm = _fitting(warm_start, qp)
     if seed and capacities is not None:
         design_qp.add_intersample(list(seed))
