@@ -487,3 +487,17 @@ def test_plan_building_from_named_matrices_in_a_problem_file():
     with pytest.raises(InputError) as caught:
         building_from_mapping({**table, "dofs": ["ux1", *table["dofs"][1:]]})
     assert caught.value.field == "building.dofs"
+
+
+def test_plan_building_from_plan_modes_gives_back_the_building():
+    from lsss_opt.plan import plan_building_from_modal
+
+    bundled = lsss_opt.load_problem(BUNDLED).building
+    modes = bundled.modal_properties()
+    masses = np.diag(bundled.mass)
+    rebuilt = plan_building_from_modal(
+        modes.frequencies, modes.shapes * 3.0, modes.damping_ratios, masses=masses[0::3], inertias=masses[2::3]
+    )  # shapes at any scale: scaled back to unit modal mass
+    assert rebuilt.n_stories == 4 and rebuilt.dof_names[:3] == ("ux1", "uy1", "rz1")
+    assert np.allclose(rebuilt.stiffness, bundled.stiffness, rtol=1e-9, atol=1e-3)
+    assert np.allclose(rebuilt.modal_properties().frequencies, modes.frequencies, rtol=1e-10)
