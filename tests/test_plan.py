@@ -501,3 +501,41 @@ def test_plan_building_from_plan_modes_gives_back_the_building():
     assert rebuilt.n_stories == 4 and rebuilt.dof_names[:3] == ("ux1", "uy1", "rz1")
     assert np.allclose(rebuilt.stiffness, bundled.stiffness, rtol=1e-9, atol=1e-3)
     assert np.allclose(rebuilt.modal_properties().frequencies, modes.frequencies, rtol=1e-10)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field"),
+    [
+        ('track = "corners"', 'track = "corners"\ncsi = false', "design.csi"),
+        ('track = "corners"', 'track = "corners"\n[design.weights]\nacceleration = 1.0', "design.weights.acceleration"),
+        ("[design]", "[limits]\nstory_drift_ratio = 0.002\n\n[design]", "limits.story_drift_ratio"),
+        ('track = "corners"', 'track = [["0 m", "7 m"]]', "design.track[0]"),
+        (
+            "direction = [0, 1]",
+            'direction = [0, 1]\n\n[[shakers]]\npreset = "nees-ucla"\nfloor = 4\nat = ["0 m", "5 m"]',
+            "shakers[3].at",
+        ),
+    ],
+    ids=["csi-off", "acceleration-weight", "drift-limit", "track-outside", "same-site"],
+)
+def test_what_plan_does_not_define_yet_is_refused_by_name(tmp_path, old, new, field):
+    with pytest.raises(InputError) as caught:
+        lsss_opt.load_problem(_bad_file(tmp_path, old, new))
+    assert caught.value.field == field
+
+
+def test_planar_problems_take_no_plan_keys(tmp_path):
+    text = (ROOT / "problems" / "yu2005_elcentro.toml").read_text(encoding="utf-8")
+    for extra, field in (('\ntrack = "centres"\n', "design.track"), (None, "ground_motion.file_y")):
+        bad = tmp_path / "problems" / f"{field}.toml"
+        bad.parent.mkdir(exist_ok=True)
+        if not (tmp_path / "problems" / "data").exists():
+            (tmp_path / "problems" / "data").symlink_to(ROOT / "problems" / "data")
+        if extra is None:
+            changed = text.replace("[ground_motion]\n", '[ground_motion]\nfile_y = "data/RSN808_LOMAP_TRI000.AT2"\n', 1)
+        else:
+            changed = text.rstrip("\n") + extra
+        bad.write_text(changed, encoding="utf-8")
+        with pytest.raises(InputError) as caught:
+            lsss_opt.load_problem(bad)
+        assert caught.value.field == field
