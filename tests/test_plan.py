@@ -279,6 +279,7 @@ def test_one_shaker_along_x_says_y_and_torsion_not_reproduced(eccentric):
     assert not report["fidelity_ok"]
     html = lsss_opt.design.design_report_html(design, single)
     assert "The y response is NOT reproduced" in html and "The torsion is NOT reproduced" in html
+    assert "x and y components of the record" in html and "zero sample(s) to one grid" in html  # the grid, said
 
 
 # ------------------------------------------------------------- must-show 4: bad input, before any work

@@ -137,6 +137,13 @@ def plan_html(design: CommandDesign, problem: Problem, nrms_threshold: float) ->
         return ""
     fidelity = plan_fidelity(design, problem, nrms_threshold=nrms_threshold)
     statement = "".join(f"<li>{html.escape(line)}</li>" for line in fidelity.get("statement", []))
+    grid = [
+        line
+        for line in (fidelity["record_x"] or []) + (fidelity["record_y"] or [])
+        if "one grid" in line or "both resampled" in line
+    ]
+    records = "".join(f"<li>{html.escape(line)}</li>" for line in dict.fromkeys(grid))
+    components = "x and y components of the record" if fidelity["record_y"] is not None else "the x component alone"
 
     def cell(value: float | None) -> str:
         if value is None:
@@ -162,7 +169,12 @@ def plan_html(design: CommandDesign, problem: Problem, nrms_threshold: float) ->
             plan_response_figure(design, problem),
             alt="roof displacements in plan and torsion",
         )
-    return f"<h2>In plan: fidelity a floor and a direction, and the torsion</h2><ul>{statement}</ul>{table}{figure}"
+    return (
+        "<h2>In plan: fidelity a floor and a direction, and the torsion</h2>"
+        f"<ul>{statement}</ul>"
+        f'<p class="note">Driven by {components}; {html.escape(fidelity["assumption"])}.</p>'
+        f'<ul class="note">{records}</ul>{table}{figure}'
+    )
 
 
 def plan_response_figure(design: CommandDesign, problem: Problem) -> bytes:
