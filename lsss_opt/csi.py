@@ -373,18 +373,28 @@ def h_building(
     frequencies
         Frequencies f [Hz].
     """
-    p = building.floor_index(shaker_floor)
     s = 2j * np.pi * np.asarray(frequencies, dtype=float)
     modes = building.modal_properties()
     shapes = modes.shapes
+    # in plan the shaker's location vector L takes the floor's place: H_B = -m_s s^2 L^T H L
+    location = building.location_vector(shaker_floor, shaker.at, shaker.direction) if _in_plan(building) else None
+    p = building.floor_index(shaker_floor)
     modal_damping = shapes.T @ building.damping @ shapes
     off_diagonal = modal_damping - np.diag(np.diag(modal_damping))
     if np.max(np.abs(off_diagonal)) <= 1e-9 * max(float(np.max(np.abs(modal_damping))), 1e-300):
         omega = modes.circular_frequencies
         zeta = modes.damping_ratios
-        terms = shapes[p] ** 2 / (s[..., None] ** 2 + 2 * zeta * omega * s[..., None] + omega**2)
+        participation = shapes[p] if location is None else location @ shapes
+        terms = participation**2 / (s[..., None] ** 2 + 2 * zeta * omega * s[..., None] + omega**2)
         return -shaker.moving_mass * s**2 * np.sum(terms, axis=-1)
-    return -shaker.moving_mass * s**2 * building.receptance(frequencies)[..., p, p]
+    receptance = building.receptance(frequencies)
+    if location is not None:
+        return -shaker.moving_mass * s**2 * np.einsum("i,...ij,j->...", location, receptance, location)
+    return -shaker.moving_mass * s**2 * receptance[..., p, p]
+
+
+def _in_plan(building: Building) -> bool:
+    return hasattr(building, "n_stories")  # a plan building (lsss_opt.plan), three DOFs a floor
 
 
 def h_csi(building: Building, shaker: Shaker, *, shaker_floor: int, frequencies: ArrayLike) -> NDArray[np.complex128]:

@@ -540,3 +540,19 @@ def test_planar_problems_take_no_plan_keys(tmp_path):
         with pytest.raises(InputError) as caught:
             lsss_opt.load_problem(bad)
         assert caught.value.field == field
+
+
+def test_h_csi_in_plan_is_the_coupled_models_response_at_the_shakers_point():
+    from lsss_opt.csi import coupled_model, h_csi
+
+    problem = lsss_opt.load_problem(BUNDLED)
+    shaker = dataclasses.replace(problem.shaker, at=(3.0, 5.0), direction=(0.6, 0.8))
+    model = coupled_model(problem.building, shaker, shaker_floor=4)
+    frequencies = np.array([0.7, 1.6, 2.9, 6.0, 15.0])
+    row = model.output("x_sa")
+    state_space = [
+        (model.c[row] @ np.linalg.solve(2j * np.pi * f * np.eye(model.a.shape[0]) - model.a, model.b[:, 0]))
+        for f in frequencies
+    ]
+    closed_form = h_csi(problem.building, shaker, shaker_floor=4, frequencies=frequencies)
+    assert np.allclose(closed_form, state_space, rtol=1e-6)

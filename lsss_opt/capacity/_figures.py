@@ -224,8 +224,11 @@ def _curve(report: CapacityReport) -> bytes:
 def report_figures(report: CapacityReport) -> dict[str, bytes]:
     """Every figure of the report, by file name (headings in :data:`FIGURE_TITLES`)."""
     several = report.problem.n_shakers > 1
-    # The envelope, H_CSI and the filters of Eqs. 12 and 37 are one shaker's: drawn for one shaker only.
-    figures = {} if several else {"envelope.png": _envelope(report)}
+    # The envelope, H_CSI and the filters of Eqs. 12 and 37 are one shaker's on a planar floor: drawn for one
+    # shaker only, and not in plan (a floor there has three DOFs; the plan design report shows the plan).
+    plan = hasattr(report.problem.building, "n_stories")
+    single = not several and not plan
+    figures = {"envelope.png": _envelope(report)} if single else {}
     checked = report.checked
     if checked.verification is not None:
         verification = checked.verification
@@ -254,19 +257,20 @@ def report_figures(report: CapacityReport) -> dict[str, bytes]:
                 peaks=own(verification.peaks),
                 peak_times=own(verification.peak_times),
             )
-        figures.update(
-            response_figures(
-                checked.time,
-                {"x": verification.displacement, "a": verification.acceleration},
-                {"x": checked.reference_displacement, "a": checked.reference_acceleration},
-                checked.nrms,
-                label=checked.label,
+        if not plan:
+            figures.update(
+                response_figures(
+                    checked.time,
+                    {"x": verification.displacement, "a": verification.acceleration},
+                    {"x": checked.reference_displacement, "a": checked.reference_acceleration},
+                    checked.nrms,
+                    label=checked.label,
+                )
             )
-        )
-        if report.problem.building.n_floors > 3:
+        if report.problem.building.n_floors > 3 and not plan:
             figures["nrms.png"] = nrms_figure(checked.nrms, label=checked.label, threshold=report.nrms_threshold)
     figures["capacity_curve.png"] = _curve(report)
-    if not several:
+    if single:
         figures["h_csi.png"] = _csi(report)
         figures["filters.png"] = _filters(report)
     return figures

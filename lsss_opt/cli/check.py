@@ -73,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     figures = report_figures(report)
     page = report_html(report, figures)
     files = {**figures, "capacity.json": json.dumps(capacity_json(report), indent=2) + "\n", "report.html": page}
-    write_outputs(out, files, owned=(*CHECK_OUTPUTS, *FIGURE_TITLES))
+    # every figure drawn is this run's (several shakers draw command1.png, command2.png, ...)
+    write_outputs(out, files, owned=(*CHECK_OUTPUTS, *FIGURE_TITLES, *figures))
     print("\n".join(report.summary))
     print(f"wrote {out / 'report.html'}, {out / 'capacity.json'} and {len(figures)} figures")
     return 0
