@@ -156,7 +156,8 @@ def check_capacity(
         check_solver(solver)
     say = progress or (lambda _line: None)
     say("demand of the paper's least-squares and transfer-function commands...")
-    methods = paper_method_demands(problem)
+    # the paper's methods are planar (a roof DOF, one component): a plan problem is checked by its designs
+    methods = {} if hasattr(problem.building, "n_stories") else paper_method_demands(problem)
     say("unconstrained optimum (the fidelity reference)...")
     unconstrained = design_command(problem, solver="scipy", enforce_limits=False)
     unconstrained_max = max(v for k, v in unconstrained.nrms.items() if k.startswith("x"))
@@ -177,14 +178,7 @@ def check_capacity(
             reference_x,
             reference_a,
             demand.max_scale,
-            score_problem(
-                problem,
-                target_displacement=reference_x,
-                target_acceleration=reference_a,
-                ground_acceleration=problem.ground_motion.acceleration,
-                displacement=demand.verification.displacement,
-                acceleration=demand.verification.acceleration,
-            ),
+            _given_scorecard(problem, demand, reference_x, reference_a),
         )
         design = None
         curve, best = _given_curve(problem, demand, checked.nrms_max, scales, nrms_threshold)
@@ -234,6 +228,18 @@ def check_capacity(
         nrms_threshold=nrms_threshold,
         stopped_by=stopped_by,
         summary=summary,
+    )
+
+
+def _given_scorecard(problem: Problem, demand: MethodDemand, reference_x: np.ndarray, reference_a: np.ndarray):
+    """The scorecard of a given command's verified responses against the base-excited target."""
+    return score_problem(
+        problem,
+        target_displacement=reference_x,
+        target_acceleration=reference_a,
+        ground_acceleration=problem.ground_motion.acceleration,
+        displacement=demand.verification.displacement,
+        acceleration=demand.verification.acceleration,
     )
 
 

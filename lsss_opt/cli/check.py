@@ -72,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     figures = report_figures(report)
     page = report_html(report, figures)
     files = {**figures, "capacity.json": json.dumps(capacity_json(report), indent=2) + "\n", "report.html": page}
-    write_outputs(out, files, owned=(*CHECK_OUTPUTS, *FIGURE_TITLES))
+    # every figure drawn is this run's (several shakers draw command1.png, command2.png, ...)
+    write_outputs(out, files, owned=(*CHECK_OUTPUTS, *FIGURE_TITLES, *figures))
     print("\n".join(report.summary))
     print(f"wrote {out / 'report.html'}, {out / 'capacity.json'} and {len(figures)} figures")
     return 0
@@ -99,9 +100,9 @@ def _placements(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_out(out)
     problem = load_problem(args.problem)
-    for floors in placements:  # before any work
+    for floors in placements:  # before any work (a plan site is (floor, at, direction))
         for floor in floors:
-            problem.building.floor_index(floor, field_name="--placements")
+            problem.building.floor_index(floor if isinstance(floor, int) else floor[0], field_name="--placements")
     comparison = compare_placements(
         problem,
         placements,

@@ -6,10 +6,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..building import Building
 from ..errors import InputError
 from ..limits import LimitSettings
-from ..problem import Problem, building_and_limits, read_toml
+from ..problem import Problem, building_and_limits, plan_shakers, read_toml
 from ..shaker import Shaker
 
 
@@ -46,7 +48,8 @@ class Plant:
         floor = self.shaker_floor
         if self.shaker is not None:
             if floor is None:
-                floor = self.shaker.floor if self.shaker.floor is not None else self.building.n_floors
+                roof = getattr(self.building, "n_stories", 0) or self.building.n_floors  # a plan building's floors
+                floor = self.shaker.floor if self.shaker.floor is not None else roof
             self.building.floor_index(floor, field_name="shaker.floor")
         object.__setattr__(self, "shaker_floor", floor)
 
@@ -64,6 +67,14 @@ class Plant:
             source=str(problem.source) if problem.source else problem.title,
             limits=problem.limits,
         )
+
+    @property
+    def ground_influence(self) -> np.ndarray:
+        """How the ground moves each DOF: 1 on every floor; in plan along x, 1 on the ``ux`` DOFs
+        (:meth:`lsss_opt.plan.PlanBuilding.ground_influence`)."""
+        if hasattr(self.building, "ground_influence"):
+            return self.building.ground_influence()[:, 0]
+        return np.ones(self.building.n_floors)
 
     def require_shaker(self, what: str) -> Shaker:
         """The shaker, or an error saying that ``what`` needs one."""
@@ -90,5 +101,8 @@ def load_plant(path: str | Path) -> Plant:
     if "shaker" in data:
         if not isinstance(data["shaker"], Mapping):
             raise InputError("shaker", f"got {data['shaker']!r}; expected a [shaker] table")
+        if hasattr(building, "n_stories"):  # in plan: the shaker's floor, point and direction
+            ((shaker, floor),) = plan_shakers(data["shaker"], building, single=True)
+            return Plant(building=building, shaker=shaker, shaker_floor=floor, source=str(file), limits=limits)
         shaker = Shaker.from_mapping(data["shaker"])
     return Plant(building=building, shaker=shaker, source=str(file), limits=limits)

@@ -4,7 +4,8 @@ Keys and their meanings (paths are relative to the file)::
 
     title = "..."
     [building]
-    model = "modal" | "matrices" | "shear"
+    model = "modal" | "matrices" | "shear" | "plan"   (plan: floors, elements, shakers at/direction,
+    #           ground_motion file_y, design track; lsss_opt/problem/_plan.py)
     # or, alone:  from = "identified/building.toml"   (a file holding a complete
     #             [building] table, e.g. written by identification)
     # modal:    frequencies [Hz], mode_shapes (row a floor, bottom to roof),
@@ -70,6 +71,7 @@ from ..limits import LimitSettings, parse_limits, parse_story_heights
 from ..shaker import Shaker
 from ..units import to_si, unit_factor
 from ._floors import check_one_shaker_a_floor
+from ._plan import Y_KEYS, check_plan_limits, on_one_grid, plan_building_from_table, plan_design, plan_shakers, record_y
 from ._problem import DesignSettings, Problem, TrackingWeights
 from ._uncertainty import parse_uncertainty
 
@@ -134,9 +136,16 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
     if not isinstance(table, Mapping):
         raise InputError("design", f"got {table!r:.40}; expected a [design] table")
     building, limits = building_and_limits(data, base_dir=base_dir)
-    record = None if "time_step" in table else _record(data["ground_motion"], base_dir)
-    design = _design(table, building.n_floors, default_time_step=None if record is None else record.time_step)
-    if "shakers" in data:
+    plan = getattr(building, "n_stories", 0)  # a plan building's floors (lsss_opt.plan), 0 for a planar one
+    x_table = {key: value for key, value in data["ground_motion"].items() if key not in Y_KEYS}
+    record = None if "time_step" in table else _record(x_table, base_dir)
+    default_step = None if record is None else record.time_step
+    design = _design(table, plan or building.n_floors, default_time_step=default_step)
+    design = plan_design(design, building, has_y="file_y" in data["ground_motion"])
+    if plan:
+        single = "shakers" not in data
+        placements = plan_shakers(data["shaker" if single else "shakers"], building, single=single)
+    elif "shakers" in data:
         placements = _shakers(data["shakers"], building)
     else:
         shaker = Shaker.from_mapping(data["shaker"])
@@ -146,8 +155,12 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
     (shaker, floor), others = placements[0], placements[1:]
     if "uncertainty" in table:
         design = _with_uncertainty(design, table["uncertainty"], building, shaker, base_dir)
-    record = record or _record(data["ground_motion"], base_dir)
-    ground_motion = record.resampled(design.time_step).padded(design.quiet_tail)
+    record = record or _record(x_table, base_dir)
+    y = record_y(data["ground_motion"], base_dir)
+    if y is None:
+        ground_motion, ground_y = record.resampled(design.time_step).padded(design.quiet_tail), None
+    else:
+        ground_motion, ground_y = on_one_grid(record, y, design.time_step, design.quiet_tail)
     return Problem(
         title=str(data.get("title", source.stem if source else "problem")),
         building=building,
@@ -160,6 +173,8 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         scale=float(data["ground_motion"].get("scale", 1.0)),
         other_shakers=others,
         limits=limits,
+        record_y=y,
+        ground_motion_y=ground_y,
     )
 
 
@@ -172,6 +187,7 @@ def building_and_limits(data: Mapping[str, Any], *, base_dir: str | Path = ".") 
     building_table = dict(table)
     heights_value = building_table.pop("story_heights", None)
     building = building_from_mapping(building_table, base_dir=base_dir)
+    check_plan_limits(data.get("limits", {}), building)
     heights = () if heights_value is None else parse_story_heights(heights_value, building.n_floors)
     return building, parse_limits(data.get("limits", {}), heights, building.n_floors)
 
@@ -217,7 +233,7 @@ def _required(table: Mapping[str, Any], section: str, key: str) -> Any:
 _DESIGN_KEYS = {
     "time_step", "quiet_tail", "csi", "objective", "margin", "weights", "regularization",
     "fine_factor", "end_at_rest", "pade_order", "max_refinements", "post_roll", "segment",
-    "smoothing", "command_rate_limit", "uncertainty", "plausible_margin",
+    "smoothing", "command_rate_limit", "uncertainty", "plausible_margin", "track",
 }  # fmt: skip
 
 
@@ -287,6 +303,7 @@ def _design(table: Mapping[str, Any], n_floors: int, *, default_time_step: float
         regularization=regularization,
         smoothing=smoothing,
         command_rate_limit=command_rate_limit,
+        track=table.get("track"),
         **durations,
         **flags,
         **integers,
@@ -371,6 +388,8 @@ def building_from_mapping(table: Mapping[str, Any], *, base_dir: str | Path = ".
 def _building(table: Mapping[str, Any]) -> Building:
     model = _required(table, "building", "model")
     common = {"model", "damping"}
+    if model == "plan":
+        return plan_building_from_table(table)
     if model == "modal":
         _known(
             table,
@@ -427,7 +446,7 @@ def _building(table: Mapping[str, Any]) -> Building:
             )
             return Building.from_matrices(mass, stiffness, damping=damping_matrix)
         return Building.from_matrices(mass, stiffness, damping_ratios=_damping(table))
-    raise InputError("building.model", f"got {model!r}; expected 'modal', 'matrices' or 'shear'")
+    raise InputError("building.model", f"got {model!r}; expected 'modal', 'matrices', 'shear' or 'plan'")
 
 
 def _damping(table: Mapping[str, Any]) -> float | list[float]:
