@@ -28,6 +28,8 @@ _EXPORTS: dict[str, str] = {
     "ForcedFit": "_frf",
     "FrequencyResponse": "_frf",
     "ModalIdentification": "_result",
+    "PlanChannel": "_plan",
+    "PlanLayout": "_plan",
     "building_toml": "_output",
     "StabilityCriteria": "_stabilization",
     "StabilizationDiagram": "_stabilization",
@@ -35,6 +37,7 @@ _EXPORTS: dict[str, str] = {
     "identify_ambient": "_identify",
     "identify_forced": "_identify",
     "mac_matrix": "_stabilization",
+    "plan_layout": "_plan",
     "write_identification": "_output",
 }
 
@@ -42,6 +45,8 @@ __all__ = [
     "ForcedFit",
     "FrequencyResponse",
     "ModalIdentification",
+    "PlanChannel",
+    "PlanLayout",
     "StabilityCriteria",
     "StabilizationDiagram",
     "building_toml",
@@ -49,6 +54,7 @@ __all__ = [
     "identify_ambient",
     "identify_forced",
     "mac_matrix",
+    "plan_layout",
     "write_identification",
 ]
 
@@ -58,5 +64,6 @@ if TYPE_CHECKING:
     from ._frf import ForcedFit, FrequencyResponse
     from ._identify import identify, identify_ambient, identify_forced
     from ._output import building_toml, write_identification
+    from ._plan import PlanChannel, PlanLayout, plan_layout
     from ._result import ModalIdentification
     from ._stabilization import StabilityCriteria, StabilizationDiagram, mac_matrix

@@ -11,8 +11,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
 from ._checks import MIN_PERIODS, _accelerations, _band, _check_length, _masses, _n_modes, _time_step
-from ._frf import MAX_FIT_DAMPING, fit_forced, h1_estimate, synthesize
+from ._driving import driven_modes, driving_constants, driving_point_shapes, floor_load, shaker_floor_number
+from ._frf import fit_forced, h1_estimate, synthesize
 from ._physical import cross_spectra, physical_modes
+from ._plan import PlanLayout, plan_channel_names
 from ._result import ModalIdentification
 from ._ssi import output_correlations, ssi_cov_poles
 from ._stabilization import StabilityCriteria, real_shape, stabilize
@@ -22,8 +24,6 @@ if TYPE_CHECKING:
 
 __all__ = ["identify", "identify_ambient", "identify_forced"]
 
-#: Largest relative standard error of a driving-point modal constant that still scales a shape.
-MAX_DRIVING_ERROR = 0.1
 #: SSI-cov lags span this many periods of the lowest mode [-] ...
 LAG_PERIODS = 0.75
 #: ... within this many rows of the block Toeplitz matrix.
@@ -142,6 +142,7 @@ def identify_ambient(
     band: tuple[float, float] | None = None,
     criteria: StabilityCriteria | None = None,
     max_order: int | None = None,
+    layout: PlanLayout | None = None,
 ) -> ModalIdentification:
     """Output-only identification by covariance-driven SSI with a stabilisation diagram.
 
@@ -164,7 +165,13 @@ def identify_ambient(
     criteria
         Stability tolerances and clustering.
     max_order
-        Largest model order (default 2 x floors + 40).
+        Largest model order (default 2 x channels + 20).
+    layout
+        A plan test (:func:`~lsss_opt.identify.plan_layout`): each channel's floor, point and
+        direction, and the floors' masses and inertias, instead of ``floors`` and ``masses``. The
+        shapes are then over the floors' (ux, uy, rz), each floor's by least squares through its
+        channels' location vectors (:math:`u_i = L_i^+ y_i`), mass-normalised with
+        :math:`M = \mathrm{diag}(m_1, m_1, J_1, \ldots)`.
 
     Returns
     -------
@@ -172,20 +179,25 @@ def identify_ambient(
         Frequencies, damping, shapes, the spread of the stable poles over model
         orders as uncertainty, and the stabilisation diagram.
     """
+    if layout is not None:
+        floors = plan_channel_names(layout, floors, masses, kind="ambient")
     data, names = _accelerations(accelerations, floors)
     step = _time_step(time_step)
     searched = _band(band, step, data.shape[0])
-    floor_masses = _masses(masses, data.shape[1])
+    floor_masses = _masses(masses, data.shape[1]) if layout is None else layout.mass_diagonal
     requested = _n_modes(n_modes)
     rules = criteria or StabilityCriteria()
     diagram, clusters, lowest = _ssi(data, step, searched, rules, max_order)
-    modes, notes = physical_modes(clusters, data, step, searched, masses=floor_masses)
+    to_dofs = None if layout is None else layout.floor_map()
+    modes, notes = physical_modes(clusters, data, step, searched, masses=floor_masses, to_dofs=to_dofs)
     chosen, missing = _choose(modes, requested)
     frequencies = np.array([cluster.frequency for cluster in chosen])
     duration = data.shape[0] * step
     deeper = (lambda: _lowest_below(data, step, searched, rules, max_order)) if band is None else (lambda: None)
     _check_record_length(frequencies, duration, lowest, deeper)
     shapes = np.column_stack([real_shape(c.shape) for c in chosen]) if chosen else np.zeros((data.shape[1], 0))
+    if to_dofs is not None:
+        shapes = to_dofs @ shapes
     if floor_masses is not None:
         shapes = shapes / np.sqrt(np.einsum("ij,i,ij->j", shapes, floor_masses, shapes))
     else:
@@ -207,8 +219,9 @@ def identify_ambient(
         band=searched,
         diagram=_relabel(diagram, clusters, chosen),
         spectra=_spectra(data, step, searched),
-        masses=floor_masses,
+        masses=floor_masses if layout is None else layout.masses,
         notes=tuple(notes),
+        layout=layout,
     )
 
 
@@ -242,26 +255,6 @@ def _unexplained_poles(data, load, step, fit, band, rules, max_order) -> list[tu
     ]
 
 
-def _floor_load(force: ArrayLike, n_samples: int) -> NDArray[np.float64]:
-    """The load on the shaker's floor, :math:`-F` [N], checked against the accelerations' samples."""
-    load = -np.asarray(force, dtype=float).ravel()
-    if load.size != n_samples:
-        raise InputError("force", f"has {load.size} samples; the accelerations have {n_samples}")
-    if not np.all(np.isfinite(load)):
-        raise InputError("force", f"sample {int(np.argmax(~np.isfinite(load)))} is not finite; expected finite")
-    if not np.any(load != 0):
-        raise InputError("force", "is zero throughout; expected the shaker force of a forced test")
-    return load
-
-
-def _shaker_floor(shaker_floor: int | None, n_floors: int) -> int:
-    """The 1-based floor the shaker stands on (default the roof), checked."""
-    floor = n_floors if shaker_floor is None else shaker_floor
-    if isinstance(floor, bool) or not isinstance(floor, (int, np.integer)) or not 1 <= floor <= n_floors:
-        raise InputError("shaker_floor", f"got {floor!r}; expected a floor number 1..{n_floors}")
-    return floor
-
-
 def _fit_with_residual_poles(data, load, step, frequencies, damping, *, band, rules, max_order, notes: list[str]):
     """The modal fit from the SSI-cov poles, refitted (twice at most) with the poles its residual shows."""
     fit = fit_forced(data, load, step, frequencies=frequencies, damping_ratios=damping, band=band)
@@ -281,57 +274,6 @@ def _fit_with_residual_poles(data, load, step, frequencies, damping, *, band, ru
     return fit
 
 
-def _driven_modes(fit, drive: int, notes: list[str]) -> NDArray[np.intp]:
-    """Indices of the fitted poles that are structural modes the driving point scales; why the others dropped."""
-    driving = fit.constants[drive]
-    if np.all(driving < 0):
-        raise InputError(
-            "force",
-            "every driving-point modal constant is negative: the channel looks like the force on the floor;"
-            " expected m_s times the moving mass's acceleration (the floor feels minus it)",
-        )
-    physical = fit.damping_ratios < 0.9 * MAX_FIT_DAMPING
-    for index in np.flatnonzero(~physical):
-        notes.append(f"pole at {fit.frequencies[index]:.3f} Hz dropped: its damping ran to the fit's bound")
-    # The driving-point constant scales the shape (phi_s = sqrt(A_ss)); one not known to
-    # MAX_DRIVING_ERROR cannot mass-normalise it.
-    certain = fit.constant_std[drive] <= MAX_DRIVING_ERROR * np.abs(driving)
-    for index in np.flatnonzero(physical & (driving > 0) & ~certain):
-        notes.append(
-            f"mode at {fit.frequencies[index]:.3f} Hz dropped: the shaker's floor barely moves in it"
-            f" (driving-point constant {driving[index]:.3g} +/- {fit.constant_std[drive, index]:.2g} kg^-1),"
-            " so this test cannot scale its shape; an ambient test or another shaker floor can"
-        )
-    kept = np.flatnonzero((driving > 0) & physical & certain)
-    for index in np.flatnonzero((driving <= 0) & physical):
-        notes.append(
-            f"pole at {fit.frequencies[index]:.3f} Hz dropped: its driving-point modal constant is not positive"
-            " (the shaker floor does not move in it, or it is not a structural mode)"
-        )
-    return kept
-
-
-def _driving_point_shapes(
-    fit, kept: NDArray[np.intp], drive: int, requested: int | None, *, n_floors: int
-) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
-    """The kept modes by frequency and their mass-normalised shapes :math:`A_{:,r} / \\sqrt{A_{ss,r}}`
-    (floors x modes); the ``requested`` strongest (driving-point constant over damping) when more."""
-    fitted_f = fit.frequencies[kept] if fit is not None else np.zeros(0)
-    order = np.argsort(fitted_f)
-    kept = kept[order]
-    modes = []
-    if fit is not None:
-        for index in kept:
-            constants = fit.constants[:, index]
-            modes.append(constants / np.sqrt(constants[drive]))
-    shapes = np.column_stack(modes) if modes else np.zeros((n_floors, 0))
-    if requested is not None and len(kept) > requested:
-        strength = np.array([fit.constants[drive, i] / fit.damping_ratios[i] for i in kept])
-        best = np.sort(np.argsort(-strength)[:requested])
-        kept, shapes = kept[best], shapes[:, best]
-    return kept, shapes
-
-
 def identify_forced(
     accelerations: ArrayLike,
     force: ArrayLike,
@@ -344,6 +286,7 @@ def identify_forced(
     criteria: StabilityCriteria | None = None,
     max_order: int | None = None,
     segment: int | None = None,
+    layout: PlanLayout | None = None,
 ) -> ModalIdentification:
     """Input-output identification of a shaker test: H1 FRFs and a modal fit.
 
@@ -363,6 +306,10 @@ def identify_forced(
         As in :func:`identify_ambient`.
     segment
         Welch segment of the H1 estimate [samples] (default: 8 averages).
+    layout
+        A plan test (:func:`~lsss_opt.identify.plan_layout`): the channels' floors, points and
+        directions and the shaker's, instead of ``floors`` and ``shaker_floor``; the shapes are then
+        over the floors' (ux, uy, rz), :math:`\phi_r = L^+ A_r / \sqrt{l_s^T L^+ A_r}`.
 
     Returns
     -------
@@ -370,12 +317,22 @@ def identify_forced(
         Mass-normalised shapes from the driving point (no masses needed);
         uncertainty from the fit's Jacobian.
     """
+    if layout is not None:
+        floors = plan_channel_names(layout, floors, None, kind="forced")
+        if shaker_floor is not None:
+            raise InputError("shaker_floor", "given with a plan layout; expected the shaker's point in the layout")
+        if layout.shaker is None:
+            raise InputError("shaker", "missing; a forced plan test needs the shaker's floor, at and direction")
+        if layout.masses is not None:
+            raise InputError(
+                "masses", "given for a forced identification; the driving point scales the shapes, expected none"
+            )
     data, names = _accelerations(accelerations, floors)
     step = _time_step(time_step)
-    load = _floor_load(force, data.shape[0])
+    load = floor_load(force, data.shape[0])
     searched = _band(band, step, data.shape[0])
     requested = _n_modes(n_modes)
-    floor = _shaker_floor(shaker_floor, data.shape[1])
+    floor = layout.shaker.floor if layout is not None else shaker_floor_number(shaker_floor, data.shape[1])
     if segment is None:
         segment = int(2 ** np.floor(np.log2(data.shape[0] / 4.5)))
     rules = criteria or StabilityCriteria()
@@ -390,9 +347,10 @@ def identify_forced(
         fit = _fit_with_residual_poles(
             data, load, step, frequencies, damping, band=searched, rules=rules, max_order=max_order, notes=notes
         )
-    drive = floor - 1
-    kept = np.arange(0) if fit is None else _driven_modes(fit, drive, notes)
-    kept, shapes = _driving_point_shapes(fit, kept, drive, requested, n_floors=data.shape[1])
+    constants, driving, driving_std = driving_constants(fit, floor, layout)
+    kept = np.arange(0) if fit is None else driven_modes(fit, driving, driving_std, notes)
+    rows = data.shape[1] if layout is None else 3 * layout.n_floors
+    kept, shapes = driving_point_shapes(fit, kept, constants, driving, requested, n_rows=rows)
     missing: tuple[str, ...] = ()
     if requested is not None and len(kept) < requested:
         missing = tuple(f"mode {k + 1} of {requested}" for k in range(len(kept), requested))
@@ -420,6 +378,7 @@ def identify_forced(
         fit=fit,
         shaker_floor=int(floor),
         notes=tuple(notes),
+        layout=layout,
     )
 
 
@@ -428,12 +387,13 @@ def identify(
     recording: Recording,
     *,
     kind: str,
-    floors: Sequence[str],
+    floors: Sequence[str] | None = None,
     force: str | None = None,
     masses: ArrayLike | None = None,
     n_modes: int | None = None,
     band: tuple[float, float] | None = None,
     shaker_floor: int | None = None,
+    layout: PlanLayout | None = None,
 ) -> ModalIdentification:
     """Identify a building's modes from a recording: the one front door.
 
@@ -455,9 +415,18 @@ def identify(
         Frequencies searched [Hz].
     shaker_floor
         1-based floor of the shaker among ``floors`` (forced; default the roof).
+    layout
+        A plan test instead of ``floors``, ``masses`` and ``shaker_floor``: its channels at plan
+        points, the floors' masses and inertias, the shaker's point (see :func:`plan_layout`).
     """
     if kind not in ("ambient", "forced"):
         raise InputError("kind", f"got {kind!r}; expected 'ambient' or 'forced'")
+    if layout is not None:
+        floors = list(plan_channel_names(layout, floors, masses, kind=kind))
+        if shaker_floor is not None:
+            raise InputError("shaker_floor", "given with a plan layout; expected the shaker's point in the layout")
+    elif floors is None:
+        raise InputError("floors", "missing; expected the floor channels, bottom to roof (or a plan layout)")
     if isinstance(floors, str):
         floors = [part.strip() for part in floors.split(",")]
     floors = list(floors)
@@ -474,7 +443,13 @@ def identify(
         if force is not None:
             raise InputError("force", "given for an ambient identification; expected it only with kind 'forced'")
         return identify_ambient(
-            accelerations, recording.time_step, floors=floors, masses=masses, n_modes=n_modes, band=band
+            accelerations,
+            recording.time_step,
+            floors=None if layout else floors,
+            masses=masses,
+            n_modes=n_modes,
+            band=band,
+            layout=layout,
         )
     if force is None:
         raise InputError("force", "missing; a forced identification needs the shaker's force channel")
@@ -491,7 +466,8 @@ def identify(
         recording.channel(force),
         recording.time_step,
         shaker_floor=shaker_floor,
-        floors=floors,
+        floors=None if layout else floors,
         n_modes=n_modes,
         band=band,
+        layout=layout,
     )

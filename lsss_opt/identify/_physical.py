@@ -18,6 +18,10 @@ freedom a floor must also
   share a shape the one standing out less goes;
 - be one of at most as many modes as there are floor channels.
 
+In plan the shapes are judged over the floors' (ux, uy, rz), each floor's from its channels by
+least squares (``to_dofs``), with the masses and inertias; at most as many modes as channels and
+as DOFs.
+
 Each pole dropped is said in a note.
 """
 
@@ -88,7 +92,13 @@ def _judging_spectra(data: NDArray, time_step: float, band: tuple[float, float],
 
 
 def physical_modes(
-    clusters: list, data: NDArray, time_step: float, band: tuple[float, float], *, masses: NDArray | None
+    clusters: list,
+    data: NDArray,
+    time_step: float,
+    band: tuple[float, float],
+    *,
+    masses: NDArray | None,
+    to_dofs: NDArray | None = None,
 ) -> tuple[list, list[str]]:
     """The clusters that are building modes (frequency ascending) and a note for each one dropped.
 
@@ -102,9 +112,16 @@ def physical_modes(
     time_step, band
         Its sampling step [s] and the band searched [Hz].
     masses
-        Floor masses [kg], or None.
+        Floor masses [kg] (plan: the DOFs' diagonal masses and inertias), or None.
+    to_dofs
+        Plan: DOFs x channels, each floor's least squares :math:`L_i^+`; None for one channel a floor.
     """
     n_channels = data.shape[1]
+    most = n_channels if to_dofs is None else min(n_channels, to_dofs.shape[0])
+
+    def judged(cluster) -> NDArray:
+        shape = real_shape(cluster.shape)
+        return shape if to_dofs is None else to_dofs @ shape
     frequencies, cross = _judging_spectra(data, time_step, band, clusters)
     notes: list[str] = []
     standing = []
@@ -127,17 +144,17 @@ def physical_modes(
     standing.sort(key=lambda item: -item[0])
     kept: list = []
     for _, cluster in standing:
-        shape = real_shape(cluster.shape)
-        twin, measure = _twin(shape, [real_shape(other.shape) for other in kept], masses)
+        twin, measure = _twin(judged(cluster), [judged(other) for other in kept], masses)
         if twin is not None:
             notes.append(
                 f"pole at {cluster.frequency:.3f} Hz dropped: its shape is that of the mode at"
                 f" {kept[twin].frequency:.3f} Hz ({measure}); a building's modes have shapes of their own"
             )
-        elif len(kept) == n_channels:
+        elif len(kept) == most:
+            shown = f"{n_channels} floor channel(s)" if to_dofs is None else f"{n_channels} channels over {most} DOFs"
             notes.append(
-                f"pole at {cluster.frequency:.3f} Hz dropped: {n_channels} floor channel(s) show at most"
-                f" {n_channels} mode(s) and {n_channels} stand out more"
+                f"pole at {cluster.frequency:.3f} Hz dropped: {shown} show at most {most} mode(s) and {most} stand"
+                " out more"
             )
         else:
             kept.append(cluster)

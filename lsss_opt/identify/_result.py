@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._frf import ForcedFit, FrequencyResponse
+from ._plan import PlanLayout
 from ._stabilization import StabilizationDiagram, mac_matrix
 
 __all__ = ["ModalIdentification"]
@@ -23,14 +24,15 @@ class ModalIdentification:
     kind : str
         ``"ambient"`` (output only, SSI-cov) or ``"forced"`` (shaker force known).
     floors : tuple of str
-        Channel of each floor, bottom to roof.
+        Channel of each floor, bottom to roof (plan: every channel, in the layout's order).
     frequencies : ndarray
         Natural frequencies [Hz], ascending.
     damping_ratios : ndarray
         Modal damping ratios [-].
     mode_shapes : ndarray
-        Floors x modes; mass-normalised [kg^-1/2] (:math:`\\Phi^T M \\Phi = I`)
-        when :attr:`mass_normalized`, else unit largest component [-].
+        Floors x modes (plan: :attr:`dofs` x modes, the rz rows [kg^-1/2 m^-1]);
+        mass-normalised [kg^-1/2] (:math:`\\Phi^T M \\Phi = I`) when
+        :attr:`mass_normalized`, else unit largest component [-].
     mass_normalized : bool
         Whether the shapes are scaled to unit modal mass.
     frequency_std : ndarray
@@ -64,6 +66,9 @@ class ModalIdentification:
         Floor masses given [kg].
     notes : tuple of str
         What the user should know (choices made, modes dropped and why).
+    layout : PlanLayout or None
+        A plan test's channels (floor, point, direction), masses, inertias and shaker; None for
+        one channel a floor.
     """
 
     kind: str
@@ -87,6 +92,12 @@ class ModalIdentification:
     shaker_floor: int | None = None
     masses: NDArray[np.float64] | None = None
     notes: tuple[str, ...] = field(default=())
+    layout: PlanLayout | None = None
+
+    @property
+    def dofs(self) -> tuple[str, ...]:
+        """The rows of :attr:`mode_shapes`: the floors' channels, or in plan ``ux1, uy1, rz1, ...``."""
+        return self.floors if self.layout is None else self.layout.dofs
 
     @property
     def n_modes(self) -> int:
@@ -136,6 +147,7 @@ class ModalIdentification:
             "duration_s": self.duration,
             "band_hz": list(self.band),
             "notes": list(self.notes),
+            **({} if self.layout is None else {"dofs": list(self.dofs), "plan": self.layout.to_dict()}),
         }
 
     def building_table(self) -> dict[str, Any] | None:
@@ -144,10 +156,11 @@ class ModalIdentification:
         A model needs mass-normalised shapes and one mode a floor (a square
         shape matrix defines the mass matrix, :math:`M = (\\Phi\\Phi^T)^{-1}`).
         """
-        if not self.mass_normalized or self.n_modes != len(self.floors):
+        if not self.mass_normalized or self.n_modes != len(self.dofs):
             return None
         return {
             "model": "modal",
+            **({} if self.layout is None else {"dofs": list(self.dofs)}),
             "frequencies": self.frequencies.tolist(),
             "mode_shapes": self.mode_shapes.tolist(),
             "damping": self.damping_ratios.tolist(),
