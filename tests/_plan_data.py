@@ -5,8 +5,10 @@ convention: DOFs floor-major ``ux<i>``, ``uy<i>``, ``rz<i>`` at each floor's cen
 point (px, py) moving :math:`u_x = u_x - p_y r_z`, :math:`u_y = u_y + p_x r_z`, so a unit
 direction (cx, cy) there reads :math:`[c_x, c_y, p_x c_y - p_y c_x]` of the floor's DOFs.
 Records are made like ``_modal_data``'s: modal superposition of the continuous model, each mode
-discretised exactly (first-order hold) on a grid twice the recorder's rate, white sensor noise a
-stated fraction of each channel's RMS.
+discretised exactly (first-order hold) on a grid OVERSAMPLE times the recorder's rate, white sensor
+noise a stated fraction of each channel's RMS. (The hold's own filter, sinc^2(f / fine rate), is the
+truth's input between the recorded samples: at twice the recorder's rate it took 7 % off a 15 Hz
+mode's driving-point constant, so the grid here is finer.)
 """
 
 from __future__ import annotations
@@ -14,14 +16,18 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from lsss_opt import Building
+from lsss_opt.plan import PlanBuilding, canonical_dof_names, plan_building_from_matrices
 
 #: Plan 20 m (x) by 12 m (y); 60 t floors, a uniform rectangle's polar inertia [kg m^2].
 WIDTH, DEPTH, FLOOR_MASS = 20.0, 12.0, 60.0e3
 INERTIA = FLOOR_MASS * (WIDTH**2 + DEPTH**2) / 12.0
+#: Fine simulation steps a recorded sample.
+OVERSAMPLE = 8
 
 
-def frames(n_floors: int = 4, *, kx: float = 27.0e6, ky: float = 26.0e6, y_factors=(0.7, 1.3), taper=(1.2, 1.05, 0.9, 0.7)):
+def frames(
+    n_floors: int = 4, *, kx: float = 27.0e6, ky: float = 26.0e6, y_factors=(0.7, 1.3), taper=(1.2, 1.05, 0.9, 0.7)
+):
     """Lateral frames of each story: (px, py, kx, ky) [m, m, N/m, N/m]; x frames on the long edges
     (y = +/- 6 m), y frames on the short ones (x = -10 m at y_factors[0], +10 m at y_factors[1])."""
     taper = np.ones(n_floors) if taper is None else np.asarray(taper, dtype=float)
@@ -43,7 +49,9 @@ def location(px: float, py: float, cx: float, cy: float) -> np.ndarray:
     return np.array([cx, cy, px * cy - py * cx])
 
 
-def plan_building(n_floors: int = 4, *, damping=0.02, mass=FLOOR_MASS, inertia=INERTIA, **frame_options) -> Building:
+def plan_building(
+    n_floors: int = 4, *, damping=0.02, mass=FLOOR_MASS, inertia=INERTIA, **frame_options
+) -> PlanBuilding:
     """The eccentric plan building: M = blockdiag(m, m, J), K from each story's frames (story i joins
     floor i-1 to floor i), classical modal damping."""
     n = 3 * n_floors
@@ -63,7 +71,9 @@ def plan_building(n_floors: int = 4, *, damping=0.02, mass=FLOOR_MASS, inertia=I
                     stiffness[top, below] -= block
                     stiffness[below, top] -= block
     masses = np.tile([mass, mass, inertia], n_floors)
-    return Building.from_matrices(np.diag(masses), stiffness, damping_ratios=damping)
+    return plan_building_from_matrices(
+        np.diag(masses), stiffness, canonical_dof_names(n_floors), damping_ratios=damping, plan=(WIDTH, DEPTH)
+    )
 
 
 def corner_channels(n_floors: int = 4) -> list[dict]:
@@ -116,17 +126,17 @@ def _record(building, load, ground, fine_step, decimation, channels_matrix, rng,
 
 
 def plan_ambient(building, channels, *, duration, rate, noise, seed, force=300.0):
-    """Ambient: white ground acceleration in x and y (0.01 m/s^2 a sample) and random forces and
-    torques at every floor. Returns (accelerations samples x channels [m/s^2], time_step [s])."""
+    """Ambient: white ground acceleration in x and y (0.01 m/s^2 a sample at twice the recorder's rate)
+    and random forces and torques at every floor. Returns (accelerations samples x channels [m/s^2], time_step [s])."""
     rng = np.random.default_rng(seed)
-    fine_step = 1.0 / (2 * rate)
+    fine_step = 1.0 / (OVERSAMPLE * rate)
     samples = round(duration / fine_step)
     n = building.n_floors
     scale = np.tile([1.0, 1.0, np.sqrt(INERTIA / FLOOR_MASS)], n // 3)
-    load = force * rng.normal(size=(samples, n)) * scale
-    ground = 0.01 * rng.normal(size=(samples, 2))
+    load = force * np.sqrt(OVERSAMPLE / 2) * rng.normal(size=(samples, n)) * scale
+    ground = 0.01 * np.sqrt(OVERSAMPLE / 2) * rng.normal(size=(samples, 2))
     matrix = location_matrix(channels, n // 3)
-    return _record(building, load, ground, fine_step, 2, matrix, rng, noise), 1.0 / rate
+    return _record(building, load, ground, fine_step, OVERSAMPLE, matrix, rng, noise), 1.0 / rate
 
 
 def plan_forced(building, channels, shaker, *, duration, rate, band, noise, seed, force_rms=2000.0):
@@ -134,7 +144,7 @@ def plan_forced(building, channels, shaker, *, duration, rate, band, noise, seed
     flat in force; the floor feels its reaction there. Returns (accelerations, force channel [N],
     time_step [s])."""
     rng = np.random.default_rng(seed)
-    fine_step = 1.0 / (2 * rate)
+    fine_step = 1.0 / (OVERSAMPLE * rate)
     samples = round(duration / fine_step)
     sos = signal.butter(6, band, btype="bandpass", fs=1.0 / fine_step, output="sos")
     force = signal.sosfiltfilt(sos, rng.normal(size=samples))
@@ -146,7 +156,7 @@ def plan_forced(building, channels, shaker, *, duration, rate, band, noise, seed
     load = -np.outer(force, vector)  # the reaction of the moving mass on its floor
     ground = 1e-4 * rng.normal(size=(samples, 2))
     matrix = location_matrix(channels, building.n_floors // 3)
-    record = _record(building, load, ground, fine_step, 2, matrix, rng, noise)
-    measured = force[::2]
+    record = _record(building, load, ground, fine_step, OVERSAMPLE, matrix, rng, noise)
+    measured = force[::OVERSAMPLE]
     measured = measured + noise * measured.std() * rng.normal(size=measured.size)
     return record, measured, 1.0 / rate

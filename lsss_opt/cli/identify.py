@@ -35,6 +35,27 @@ def _band(text: str) -> tuple[float, float]:
     return low, high
 
 
+#: Keys of a --channels file.
+LAYOUT_KEYS = ("channels", "masses", "inertias", "plan", "shaker")
+
+
+def _layout(path: str, args: argparse.Namespace):
+    """The plan layout of a --channels file (TOML), checked; the planar options are refused beside it."""
+    from ..identify import plan_layout
+    from ..problem import read_toml
+
+    for option, value in (("--floors", args.floors), ("--masses", args.masses), ("--shaker-floor", args.shaker_floor)):
+        if value is not None:
+            raise InputError(option, "given with --channels; the channels file holds the floors, masses and shaker")
+    data = read_toml(path, field="--channels")
+    unknown = sorted(set(data) - set(LAYOUT_KEYS))
+    if unknown:
+        raise InputError(f"--channels: {unknown[0]}", f"unknown key; expected {', '.join(LAYOUT_KEYS)}")
+    if "channels" not in data:
+        raise InputError("--channels: channels", "missing; expected [[channels]] tables (name, floor, at, direction)")
+    return plan_layout(data["channels"], **{key: data[key] for key in LAYOUT_KEYS[1:] if key in data})
+
+
 def run(args: argparse.Namespace) -> int:
     """The handler: every check before any work."""
     import warnings
@@ -44,7 +65,10 @@ def run(args: argparse.Namespace) -> int:
     from ..identify import identify, write_identification
     from ..recording import read_recording
 
-    floors = _list(args.floors, "--floors")
+    layout = _layout(args.channels, args) if args.channels else None
+    if layout is None and args.floors is None:
+        raise InputError("--floors", "missing; expected the floor channels CH1,CH2,... (or a plan --channels file)")
+    floors = list(layout.names) if layout is not None else _list(args.floors, "--floors")
     force = args.force.strip() if args.force else None
     masses = _masses(args.masses) if args.masses else None
     if masses is not None and len(masses) != len(floors):
@@ -63,12 +87,13 @@ def run(args: argparse.Namespace) -> int:
         result = identify(
             recording,
             kind=args.kind,
-            floors=floors,
+            floors=None if layout is not None else floors,
             force=force,
             masses=masses,
             n_modes=args.modes,
             band=band,
             shaker_floor=args.shaker_floor,
+            layout=layout,
         )
     numerical = sorted({str(warning.message) for warning in caught if issubclass(warning.category, RuntimeWarning)})
     if numerical:  # the package's own words: what the numbers met, not numpy's line and file
@@ -98,8 +123,12 @@ def add_parser(commands: Any) -> None:
     parser.add_argument(
         "--kind", required=True, choices=("ambient", "forced"), help="output only, or shaker force known"
     )
+    parser.add_argument("--floors", metavar="CH1,CH2,...", help="floor acceleration channels, bottom to roof")
     parser.add_argument(
-        "--floors", required=True, metavar="CH1,CH2,...", help="floor acceleration channels, bottom to roof"
+        "--channels",
+        metavar="FILE",
+        help="plan test: TOML with [[channels]] (name, floor, at = [x, y], direction), masses, inertias or plan,"
+        " [shaker] (floor, at, direction); instead of --floors, --masses, --shaker-floor",
     )
     parser.add_argument(
         "--force", metavar="CH", help="force channel (forced): m_s times the moving mass's acceleration"

@@ -36,6 +36,7 @@ _EXPORTS: dict[str, str] = {
     "identify": "_identify",
     "identify_ambient": "_identify",
     "identify_forced": "_identify",
+    "identified_building": "_model",
     "mac_matrix": "_stabilization",
     "plan_layout": "_plan",
     "write_identification": "_output",
@@ -50,6 +51,7 @@ __all__ = [
     "StabilityCriteria",
     "StabilizationDiagram",
     "building_toml",
+    "identified_building",
     "identify",
     "identify_ambient",
     "identify_forced",
@@ -63,6 +65,7 @@ __getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS)
 if TYPE_CHECKING:
     from ._frf import ForcedFit, FrequencyResponse
     from ._identify import identify, identify_ambient, identify_forced
+    from ._model import identified_building
     from ._output import building_toml, write_identification
     from ._plan import PlanChannel, PlanLayout, plan_layout
     from ._result import ModalIdentification

@@ -171,7 +171,7 @@ def identify_ambient(
         direction, and the floors' masses and inertias, instead of ``floors`` and ``masses``. The
         shapes are then over the floors' (ux, uy, rz), each floor's by least squares through its
         channels' location vectors (:math:`u_i = L_i^+ y_i`), mass-normalised with
-        :math:`M = \mathrm{diag}(m_1, m_1, J_1, \ldots)`.
+        :math:`M = \\mathrm{diag}(m_1, m_1, J_1, \\ldots)`.
 
     Returns
     -------
@@ -309,7 +309,9 @@ def identify_forced(
     layout
         A plan test (:func:`~lsss_opt.identify.plan_layout`): the channels' floors, points and
         directions and the shaker's, instead of ``floors`` and ``shaker_floor``; the shapes are then
-        over the floors' (ux, uy, rz), :math:`\phi_r = L^+ A_r / \sqrt{l_s^T L^+ A_r}`.
+        over the floors' (ux, uy, rz), :math:`\\phi_r = L^+ A_r / \\sqrt{l_s^T L^+ A_r}`.
+        The layout's masses and inertias, if any, do not scale them; they make the plan building's
+        mass matrix (:func:`~lsss_opt.identify.identified_building`).
 
     Returns
     -------
@@ -323,10 +325,6 @@ def identify_forced(
             raise InputError("shaker_floor", "given with a plan layout; expected the shaker's point in the layout")
         if layout.shaker is None:
             raise InputError("shaker", "missing; a forced plan test needs the shaker's floor, at and direction")
-        if layout.masses is not None:
-            raise InputError(
-                "masses", "given for a forced identification; the driving point scales the shapes, expected none"
-            )
     data, names = _accelerations(accelerations, floors)
     step = _time_step(time_step)
     load = floor_load(force, data.shape[0])

@@ -21,6 +21,8 @@ def building_toml(result: ModalIdentification) -> str | None:
     table = result.building_table()
     if table is None:
         return None
+    if "dofs" in table:
+        return _plan_toml(result, table)
     rows = ",\n    ".join("[" + ", ".join(f"{v:.10g}" for v in row) + "]" for row in table["mode_shapes"])
     lines = [
         f"# Identified ({result.kind} test) by lsss-opt identify from floors {', '.join(result.floors)}.",
@@ -33,6 +35,36 @@ def building_toml(result: ModalIdentification) -> str | None:
         "damping = [" + ", ".join(f"{z:.10g}" for z in table["damping"]) + "]",
         'mass_normalized_unit = "kg"',
     ]
+    return "\n".join(lines) + "\n"
+
+
+def _numbers(values) -> str:
+    return "[" + ", ".join(f"{v:.10g}" for v in values) + "]"
+
+
+def _plan_toml(result: ModalIdentification, table: dict) -> str:
+    """A plan modal ``[building]``: shapes one row a DOF (ux1, uy1, rz1, ...), the masses and inertias or the unit."""
+    rows = ",\n    ".join(_numbers(row) for row in table["mode_shapes"])
+    lines = [
+        f"# Identified ({result.kind} test, in plan) by lsss-opt identify from channels {', '.join(result.floors)}.",
+        '# Use it in a problem file as  [building]  from = "<this file>".',
+        "[building]",
+        'model = "modal"',
+        "dofs = [" + ", ".join(f'"{name}"' for name in table["dofs"]) + "]",
+        "frequencies = " + _numbers(table["frequencies"]) + "  # Hz",
+        "# One row a DOF (ux, uy [m], rz [rad] a floor, bottom up); one column a mode; Phi^T M Phi = I in SI.",
+        f"mode_shapes = [\n    {rows},\n]",
+        "damping = " + _numbers(table["damping"]),
+    ]
+    if "masses" in table:
+        lines += [
+            "masses = " + _numbers(table["masses"]) + "  # kg, a floor",
+            "inertias = " + _numbers(table["inertias"]) + "  # kg m^2, a floor, about its centre of mass",
+        ]
+    else:
+        lines.append('mass_normalized_unit = "kg"  # M = (Phi Phi^T)^-1')
+    if "plan" in table:
+        lines.append("plan = " + _numbers(table["plan"]) + "  # m")
     return "\n".join(lines) + "\n"
 
 
@@ -58,6 +90,9 @@ def write_identification(result: ModalIdentification, out: str | Path, *, source
             if not result.mass_normalized
             else f"no building.toml: {result.n_modes} mode(s) for {len(result.floors)} floors; a modal model"
             " needs one mode a floor"
+            if result.layout is None
+            else f"no building.toml: {result.n_modes} mode(s) for {len(result.dofs)} DOFs (ux, uy, rz a floor);"
+            " a plan model needs one mode a DOF"
         )
         data["notes"].append(reason)
     figures = identification_figures(result)

@@ -122,6 +122,7 @@ def physical_modes(
     def judged(cluster) -> NDArray:
         shape = real_shape(cluster.shape)
         return shape if to_dofs is None else to_dofs @ shape
+
     frequencies, cross = _judging_spectra(data, time_step, band, clusters)
     notes: list[str] = []
     standing = []

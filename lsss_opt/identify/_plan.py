@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from ..errors import InputError
 
-__all__ = ["PlanChannel", "PlanLayout", "plan_channel_names", "plan_layout"]
+__all__ = ["PlanChannel", "PlanLayout", "mass_orthonormalized", "plan_channel_names", "plan_layout"]
 
 #: A floor's channels resolve its three DOFs when the smallest singular value of L_i is above this
 #: fraction of the largest (the rotation column is in metres: the plan's size sets its scale).
@@ -78,6 +78,8 @@ class PlanLayout:
         Floor mass moments of inertia about the centre of mass [kg m^2].
     shaker : PlanChannel or None
         Where the shaker pushes, and along what (forced).
+    plan : tuple of float or None
+        The plan's (width, depth) [m] where given: the identified building's corners.
     """
 
     channels: tuple[PlanChannel, ...]
@@ -85,6 +87,7 @@ class PlanLayout:
     masses: NDArray[np.float64] | None = None
     inertias: NDArray[np.float64] | None = None
     shaker: PlanChannel | None = None
+    plan: tuple[float, float] | None = None
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -139,6 +142,7 @@ class PlanLayout:
             "masses_kg": None if self.masses is None else self.masses.tolist(),
             "inertias_kg_m2": None if self.inertias is None else self.inertias.tolist(),
             "shaker": None if self.shaker is None else point(self.shaker),
+            "plan_m": None if self.plan is None else list(self.plan),
         }
 
 
@@ -169,7 +173,11 @@ def _direction(value: Any, field: str) -> tuple[float, float]:
         raise InputError(field, f"got {value!r}; expected 'x', 'y' or a direction [cx, cy]")
     parts = []
     for part in value:
-        if isinstance(part, bool) or not isinstance(part, (int, float, np.floating, np.integer)) or not np.isfinite(part):
+        if (
+            isinstance(part, bool)
+            or not isinstance(part, (int, float, np.floating, np.integer))
+            or not np.isfinite(part)
+        ):
             raise InputError(field, f"got {value!r}; expected 'x', 'y' or two finite numbers [cx, cy]")
         parts.append(float(part))
     norm = float(np.hypot(*parts))
@@ -255,8 +263,9 @@ def plan_layout(
     inertias
         Floor mass moments of inertia about the centre of mass [kg m^2], one or one a floor.
     plan
-        ``[width, depth]`` [m] of a uniform rectangle instead of ``inertias``:
-        :math:`J = m (w^2 + d^2) / 12`.
+        ``[width, depth]`` [m] of the plan, centred on the centre of mass: a uniform rectangle's
+        :math:`J = m (w^2 + d^2) / 12` where ``inertias`` are not given, and the identified
+        building's corners.
     shaker
         Where the shaker pushes (forced): ``floor``, ``at`` and ``direction`` as a channel's.
 
@@ -279,22 +288,19 @@ def plan_layout(
     point = None if shaker is None else _channel(shaker, "shaker", n_floors, named=False)
     _check_resolved(parsed, n_floors)
     floor_masses = None if masses is None else _per_floor(masses, "masses", "kg", n_floors)
-    if inertias is not None and plan is not None:
-        raise InputError("inertias", "given together with plan; expected one of them")
     floor_inertias = None
+    outline = None if plan is None else _point(plan, "plan")
+    if outline is not None and not (outline[0] > 0 and outline[1] > 0):
+        raise InputError("plan", f"got {outline[0]:g} m x {outline[1]:g} m; expected a positive width and depth")
     if inertias is not None:
         floor_inertias = _per_floor(inertias, "inertias", "kg*m**2", n_floors)
-    elif plan is not None:
-        width, depth = _point(plan, "plan")
-        if not (width > 0 and depth > 0):
-            raise InputError("plan", f"got {width:g} m x {depth:g} m; expected a positive width and depth")
-        if floor_masses is None:
-            raise InputError("plan", "given without masses; the inertias J = m (w^2 + d^2) / 12 need the masses")
+    elif outline is not None and floor_masses is not None:
+        width, depth = outline
         floor_inertias = floor_masses * (width**2 + depth**2) / 12.0
     if (floor_masses is None) != (floor_inertias is None):
         missing = "inertias (or plan)" if floor_inertias is None else "masses"
         raise InputError(missing, "missing; mass-normalising plan shapes needs each floor's mass and inertia")
-    return PlanLayout(tuple(parsed), n_floors, floor_masses, floor_inertias, point)
+    return PlanLayout(tuple(parsed), n_floors, floor_masses, floor_inertias, point, outline)
 
 
 def plan_channel_names(layout: PlanLayout, floors, masses, *, kind: str) -> tuple[str, ...]:
@@ -306,3 +312,15 @@ def plan_channel_names(layout: PlanLayout, floors, masses, *, kind: str) -> tupl
     if masses is not None:
         raise InputError("masses", f"given with a plan layout ({kind}); expected the floors' masses in the layout")
     return layout.names
+
+
+def mass_orthonormalized(shapes: NDArray, mass_diagonal: NDArray) -> tuple[NDArray, float]:
+    """Löwdin's symmetric orthonormalisation :math:`\\Phi (\\Phi^T M \\Phi)^{-1/2}`: the M-orthonormal
+    shapes nearest the identified ones (least squares), and the largest relative change of a shape."""
+    gram = shapes.T @ (mass_diagonal[:, None] * shapes)
+    values, vectors = np.linalg.eigh(0.5 * (gram + gram.T))
+    if values[0] <= 0:
+        raise InputError("identification", "the identified shapes are linearly dependent; expected one a DOF")
+    result = shapes @ (vectors @ np.diag(1.0 / np.sqrt(values)) @ vectors.T)
+    change = np.linalg.norm(result - shapes, axis=0) / np.linalg.norm(shapes, axis=0)
+    return result, float(np.max(change))

@@ -93,6 +93,31 @@ def _shapes(result: ModalIdentification, plt) -> bytes:
     return _png(figure)
 
 
+def _plan_shapes(result: ModalIdentification, plt) -> bytes:
+    """Each plan mode a panel: ux, uy and rz times the channels' farthest arm, floor by floor."""
+    layout = result.layout
+    arm = max(max(np.hypot(*channel.at) for channel in layout.channels), 1e-9)
+    count = result.n_modes
+    levels = np.arange(layout.n_floors + 1)
+    columns = min(max(count, 1), 6)
+    rows = int(np.ceil(max(count, 1) / columns))
+    figure, axes = plt.subplots(rows, columns, figsize=(1.9 * columns + 1, 3.2 * rows), sharey=True, squeeze=False)
+    for k, axis in enumerate(axes.ravel()):
+        if k < count:
+            shape = result.mode_shapes[:, k].reshape(layout.n_floors, 3) * np.array([1.0, 1.0, arm])
+            shape = shape / np.max(np.abs(shape))
+            for column, (label, style) in enumerate((("ux", "o-"), ("uy", "s-"), (f"rz x {arm:.3g} m", "^--"))):
+                axis.plot(np.concatenate([[0.0], shape[:, column]]), levels, style, ms=3, label=label)
+            axis.set_title(f"{result.frequencies[k]:.3f} Hz", fontsize=9)
+        axis.axvline(0, color="0.7", lw=0.8)
+        axis.set_xlim(-1.15, 1.15)
+    axes[0, 0].set_yticks(levels, ["base", *(f"floor {i + 1}" for i in range(layout.n_floors))])
+    axes[0, 0].legend(fontsize=7, loc="lower left")
+    figure.suptitle("plan mode shapes (each scaled to its largest component; rz times the farthest channel's arm)",
+                    fontsize=10)  # fmt: skip
+    return _png(figure)
+
+
 def identification_figures(result: ModalIdentification) -> dict[str, bytes]:
     """PNG figures by file name: stabilisation diagram, FRFs (forced), shapes."""
     import matplotlib
@@ -104,7 +129,7 @@ def identification_figures(result: ModalIdentification) -> dict[str, bytes]:
     if result.frf is not None and result.fit is not None:
         figures["frf.png"] = _frf(result, plt)
     if result.n_modes:
-        figures["shapes.png"] = _shapes(result, plt)
+        figures["shapes.png"] = (_shapes if result.layout is None else _plan_shapes)(result, plt)
     return figures
 
 
@@ -119,7 +144,7 @@ def identification_html(result: ModalIdentification, figures: dict[str, bytes], 
             + "</tr>"
         )
     unit = "kg<sup>-1/2</sup>" if result.mass_normalized else "largest 1"
-    header = "".join(f"<th>{html.escape(name)} [{unit}]</th>" for name in result.floors)
+    header = "".join(f"<th>{html.escape(name)} [{unit}]</th>" for name in result.dofs)
     mac = result.mac
     mac_rows = "".join(
         "<tr><td>" + str(i + 1) + "</td>" + "".join(f"<td>{v:.3f}</td>" for v in mac[i]) + "</tr>"
@@ -137,6 +162,11 @@ def identification_html(result: ModalIdentification, figures: dict[str, bytes], 
         else "H1 accelerances (Welch) and a frequency-domain modal fit of the whole record, "
         f"shapes mass-normalised from the driving point (floor {result.shaker_floor})"
     )
+    if result.layout is not None:
+        method += (
+            f"; in plan: {len(result.floors)} channels at plan points, each floor's ux, uy, rz by least squares"
+            " through the channels' location vectors (rigid floors)"
+        )
     status = '<p class="miss">Missing: ' + html.escape("; ".join(result.missing)) + "</p>" if result.missing else ""
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>identification: {html.escape(source)}</title>

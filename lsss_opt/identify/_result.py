@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._frf import ForcedFit, FrequencyResponse
-from ._plan import PlanLayout
+from ._plan import PlanLayout, mass_orthonormalized
 from ._stabilization import StabilizationDiagram, mac_matrix
 
 __all__ = ["ModalIdentification"]
@@ -158,11 +158,30 @@ class ModalIdentification:
         """
         if not self.mass_normalized or self.n_modes != len(self.dofs):
             return None
+        if self.layout is not None:
+            return self._plan_table()
         return {
             "model": "modal",
-            **({} if self.layout is None else {"dofs": list(self.dofs)}),
             "frequencies": self.frequencies.tolist(),
             "mode_shapes": self.mode_shapes.tolist(),
             "damping": self.damping_ratios.tolist(),
             "mass_normalized_unit": "kg",
         }
+
+    def _plan_table(self) -> dict[str, Any]:
+        """A plan modal model: one row a DOF (``dofs``); with the floors' masses and inertias the shapes
+        made orthonormal to diag(m, m, J) (:func:`~lsss_opt.identify.identified_building`), else
+        ``mass_normalized_unit`` (the shapes define M)."""
+        layout = self.layout
+        table: dict[str, Any] = {"model": "modal", "dofs": list(self.dofs), "frequencies": self.frequencies.tolist()}
+        shapes = self.mode_shapes
+        if layout.mass_diagonal is not None:
+            shapes, _ = mass_orthonormalized(shapes, layout.mass_diagonal)
+        table.update({"mode_shapes": shapes.tolist(), "damping": self.damping_ratios.tolist()})
+        if layout.mass_diagonal is not None:
+            table.update({"masses": layout.masses.tolist(), "inertias": layout.inertias.tolist()})
+        else:
+            table["mass_normalized_unit"] = "kg"
+        if layout.plan is not None:
+            table["plan"] = list(layout.plan)
+        return table

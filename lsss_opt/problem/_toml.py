@@ -71,6 +71,7 @@ from ..shaker import Shaker
 from ..units import to_si, unit_factor
 from ._floors import check_one_shaker_a_floor
 from ._plan import Y_KEYS, check_plan_limits, on_one_grid, plan_building_from_table, plan_design, plan_shakers, record_y
+from ._plan_modes import plan_building_from_modes_table
 from ._problem import DesignSettings, Problem, TrackingWeights
 from ._uncertainty import parse_uncertainty
 
@@ -370,6 +371,8 @@ def _building(table: Mapping[str, Any]) -> Building:
     common = {"model", "damping"}
     if model == "plan":
         return plan_building_from_table(table)
+    if model == "modal" and "dofs" in table:  # plan modes, as identification in plan writes them
+        return plan_building_from_modes_table(table)
     if model == "modal":
         _known(
             table,
