@@ -235,7 +235,8 @@ def test_cli_identifies_in_plan_and_writes_a_plan_building(building, tmp_path, c
     loaded = lsss_opt.problem.building_from_mapping({"from": "identified/building.toml"}, base_dir=tmp_path)
     assert loaded.dof_names == building.dof_names
     assert np.allclose(loaded.modal_properties().frequencies, data["frequencies_hz"], rtol=1e-8)
-    assert "plan mode shapes" in (out / "report.html").read_text() or (out / "report.html").stat().st_size > 0
+    page = (out / "report.html").read_text()
+    assert "in plan: 16 channels at plan points" in page and "<th>rz4 [kg<sup>-1/2</sup>]</th>" in page
 
 
 @pytest.mark.parametrize(
