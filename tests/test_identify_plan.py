@@ -90,6 +90,8 @@ def _all_x_on_floor_1():
         (_with(0, at=["10 m"]), {}, "channels[0] ('a1nex'): at", "expected [x, y]"),
         (corner_channels(), {"masses": "60 t"}, "inertias (or plan)", "missing"),
         (corner_channels(), {"masses": "60 t", "plan": ["20 m", "-1 m"]}, "plan", "positive"),
+        (corner_channels(), {"plan": ["20 m", "10 m"]}, "channels[0] ('a1nex'): at", "inside the plan"),
+        (corner_channels(), {"plan": [20, 12], "shaker": {**SHAKER, "at": [11, 0]}}, "shaker: at", "inside the plan"),
     ],
 )  # fmt: skip
 def test_bad_layout_is_one_line_naming_the_field(channels, options, field, words):

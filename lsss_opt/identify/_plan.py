@@ -228,6 +228,16 @@ def _per_floor(value: Any, field: str, unit: str, n_floors: int) -> NDArray[np.f
     return result
 
 
+def _check_inside(at: tuple[float, float], outline: tuple[float, float], where: str) -> None:
+    half_x, half_y = outline[0] / 2.0, outline[1] / 2.0
+    if abs(at[0]) > half_x * (1 + 1e-12) or abs(at[1]) > half_y * (1 + 1e-12):
+        raise InputError(
+            where,
+            f"got [{at[0]:g} m, {at[1]:g} m]; expected a point inside the plan"
+            f" (|x| <= {half_x:g} m, |y| <= {half_y:g} m from the centre of mass)",
+        )
+
+
 def _check_resolved(channels: Sequence[PlanChannel], n_floors: int) -> None:
     """Every floor's channels resolve its (ux, uy, rz): a one-line error naming the first that does not."""
     for floor in range(1, n_floors + 1):
@@ -286,12 +296,16 @@ def plan_layout(
         raise InputError(f"channels: {twice!r}", "listed twice; expected each channel once")
     n_floors = n_floors or max(channel.floor for channel in parsed)
     point = None if shaker is None else _channel(shaker, "shaker", n_floors, named=False)
-    _check_resolved(parsed, n_floors)
-    floor_masses = None if masses is None else _per_floor(masses, "masses", "kg", n_floors)
-    floor_inertias = None
     outline = None if plan is None else _point(plan, "plan")
     if outline is not None and not (outline[0] > 0 and outline[1] > 0):
         raise InputError("plan", f"got {outline[0]:g} m x {outline[1]:g} m; expected a positive width and depth")
+    if outline is not None:
+        places = [(f"channels[{k}] ({c.name!r}): at", c) for k, c in enumerate(parsed)]
+        for where, channel in places + ([("shaker: at", point)] if point is not None else []):
+            _check_inside(channel.at, outline, where)
+    _check_resolved(parsed, n_floors)
+    floor_masses = None if masses is None else _per_floor(masses, "masses", "kg", n_floors)
+    floor_inertias = None
     if inertias is not None:
         floor_inertias = _per_floor(inertias, "inertias", "kg*m**2", n_floors)
     elif outline is not None and floor_masses is not None:
