@@ -16,6 +16,13 @@ Two tests a lab runs before the earthquake test:
     result = identify(read_recording("forced.csv"), kind="forced", floors=["a1", "a2", "a3"], force="force")
     result.frequencies, result.damping_ratios, result.mode_shapes   # Hz, -, kg^-1/2
     write_identification(result, "identified")   # building.toml, identification.json, report.html
+
+In plan (issue 20): accelerometers at two or more points a floor, each naming its floor, point and
+direction; the floors' (ux, uy, rz) by least squares, and a plan building to design on::
+
+    layout = plan_layout(channels, masses="60 t", plan=["20 m", "12 m"])   # [{name, floor, at, direction}]
+    result = identify(recording, kind="ambient", layout=layout)           # shapes over ux1, uy1, rz1, ...
+    building, notes = identified_building(result)                          # a lsss_opt.plan.PlanBuilding
 """
 
 from __future__ import annotations
