@@ -256,3 +256,13 @@ def test_cli_plan_refuses_planar_options_before_any_work(tmp_path, capsys, extra
     code = main(["identify", str(tmp_path / "missing.csv"), "--kind", "ambient", "--channels", str(layout),
                  *extra, "--out", str(out)])  # fmt: skip
     assert code == 2 and field in capsys.readouterr().err and not out.exists()
+
+
+def test_twin_poles_of_one_shape_keep_the_stronger():
+    from lsss_opt.identify._physical import without_twins
+
+    masses = np.tile([FLOOR_MASS, FLOOR_MASS, INERTIA], 4)
+    shapes = plan_building().modal_properties().shapes[:, [0, 3, 3]] * np.array([1.0, 1.0, -0.98])
+    notes: list[str] = []
+    kept = without_twins(shapes, np.array([3.0, 1.0, 2.0]), np.array([1.58, 11.88, 11.95]), masses, notes)
+    assert kept.tolist() == [0, 2] and len(notes) == 1 and notes[0].startswith("pole at 11.880 Hz dropped")

@@ -13,7 +13,7 @@ from ..errors import InputError
 from ._checks import MIN_PERIODS, _accelerations, _band, _check_length, _masses, _n_modes, _time_step
 from ._driving import driven_modes, driving_constants, driving_point_shapes, floor_load, shaker_floor_number
 from ._frf import fit_forced, h1_estimate, synthesize
-from ._physical import cross_spectra, physical_modes
+from ._physical import cross_spectra, physical_modes, without_twins
 from ._plan import PlanLayout, plan_channel_names
 from ._result import ModalIdentification
 from ._ssi import output_correlations, ssi_cov_poles
@@ -347,6 +347,10 @@ def identify_forced(
         )
     constants, driving, driving_std = driving_constants(fit, floor, layout)
     kept = np.arange(0) if fit is None else driven_modes(fit, driving, driving_std, notes)
+    if layout is not None and layout.mass_diagonal is not None and kept.size:
+        # Masses known: two fitted poles of one shape (a mode split by the shaker's coupling) are one mode.
+        trial = constants[:, kept] / np.sqrt(driving[kept])
+        kept = kept[without_twins(trial, driving[kept], fit.frequencies[kept], layout.mass_diagonal, notes)]
     rows = data.shape[1] if layout is None else 3 * layout.n_floors
     kept, shapes = driving_point_shapes(fit, kept, constants, driving, requested, n_rows=rows)
     missing: tuple[str, ...] = ()

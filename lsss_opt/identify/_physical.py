@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from ._stabilization import mac_matrix, real_shape
 
-__all__ = ["cross_spectra", "physical_modes"]
+__all__ = ["cross_spectra", "physical_modes", "without_twins"]
 
 #: A mode's modal spectrum at its frequency over its median around it [-].
 MIN_PROMINENCE = 2.0
@@ -161,6 +161,28 @@ def physical_modes(
             kept.append(cluster)
     kept.sort(key=lambda cluster: cluster.frequency)
     return kept, notes
+
+
+def without_twins(
+    shapes: NDArray, strengths: NDArray, frequencies: NDArray, masses: NDArray, notes: list[str]
+) -> NDArray[np.intp]:
+    """Indices of the modes (columns of ``shapes``) kept when two share a shape: the stronger stays.
+
+    The check of :func:`physical_modes` for modes that did not come through it (a forced fit in plan,
+    where the floors' masses and inertias are known): a building's modes are mass-orthogonal.
+    """
+    kept: list[int] = []
+    for index in np.argsort(-np.asarray(strengths), kind="stable"):
+        twin, measure = _twin(shapes[:, index], [shapes[:, k] for k in kept], masses)
+        if twin is None:
+            kept.append(int(index))
+            continue
+        notes.append(
+            f"pole at {frequencies[index]:.3f} Hz dropped: its shape is that of the mode at"
+            f" {frequencies[kept[twin]]:.3f} Hz ({measure}), which the shaker drives more; a building's"
+            " modes have shapes of their own"
+        )
+    return np.array(sorted(kept), dtype=np.intp)
 
 
 def _twin(shape: NDArray, others: list[NDArray], masses: NDArray | None) -> tuple[int | None, str]:
