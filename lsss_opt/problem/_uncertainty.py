@@ -333,7 +333,7 @@ def _identified_ranges(reference: Any, sigmas: float, building: Building, base_d
         frequency_std = np.asarray(data["frequency_std_hz"], dtype=float)
         damping = np.asarray(data["damping_ratios"], dtype=float)
         damping_std = np.asarray(data["damping_std"], dtype=float)
-        floors = list(data.get("floors", []))
+        floors = list(data.get("dofs") or data.get("floors", []))  # in plan the shapes' rows are the DOFs
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
         raise InputError(
             field_name, f"{path} is not an identification.json from 'lsss-opt identify' ({error})"
