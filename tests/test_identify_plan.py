@@ -3,8 +3,9 @@
 The truth is an eccentric four-story plan building assembled here from its frames (``_plan_data``:
 20 m x 12 m, 60 t floors, the y frames at 70 % / 130 %, first modes 1.58 / 1.69 / 2.94 Hz, all
 12 under 16 Hz, 2 % damping), recorded by two biaxial accelerometers a floor at opposite corners
-(16 channels). Shapes are compared mass-weighted (:math:`M^{1/2}\\phi`, the plan DOFs mix metres and
-radians) and at the plan's four corners (x and y a corner and floor, in metres).
+(16 channels; 12, three a floor, in one case). Shapes are compared mass-weighted
+(:math:`M^{1/2}\\phi`, the plan DOFs mix metres and radians) and at the plan's four corners (x and y
+a corner and floor, in metres).
 """
 
 from __future__ import annotations
