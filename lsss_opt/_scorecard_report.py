@@ -45,6 +45,9 @@ def spectra_figure(scorecard: Scorecard, *, label: str) -> bytes:
         axis.fill_between(periods, 0.8 * target, 1.2 * target, color="k", alpha=0.12, lw=0)
         axis.plot(periods, target, color="k", lw=1.1, label="target")
         axis.plot(periods, score.spectrum_reproduced / GRAVITY, color="C1", lw=1.0, label=label)
+        if score.spectrum_target_relative is not None:
+            relative = score.spectrum_target_relative / GRAVITY
+            axis.plot(periods, relative, color="k", lw=0.9, ls="--", label="target, relative to the base")
         axis.set_xscale("log")
         axis.set_xticks([0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10], ["0.05", "0.1", "0.2", "0.5", "1", "2", "5", "10"])
         axis.grid(True, which="both", alpha=0.25)
@@ -62,8 +65,8 @@ def spectra_figure(scorecard: Scorecard, *, label: str) -> bytes:
         axis.set_xlabel("period [s]", fontsize=8)
     axes[0, 0].legend(fontsize=7, loc="upper right")
     figure.suptitle(
-        f"Floor response spectra (5 % damping), roof first. Orange: {label}; black: target, shaded \u00b120 %;"
-        " blue: the modal band",
+        f"Floor response spectra (5 % damping), roof first. Orange: {label}; black: target (absolute), shaded"
+        " \u00b120 %; dashed: target relative to the base; blue: the modal band",
         fontsize=9.5,
     )
     return png(figure)
@@ -101,6 +104,7 @@ def scorecard_table(scorecard: Scorecard) -> str:
         "NRMS absolute acceleration",
         "spectrum outside \u00b110 %",
         "spectrum outside \u00b120 %",
+        "outside \u00b120 % of the relative target",
         "peak floor acceleration ratio",
         "peak drift reproduced / target",
         f"peak drift [{unit}] reproduced / target",
@@ -122,6 +126,7 @@ def scorecard_table(scorecard: Scorecard) -> str:
                 f"{score.nrms_acceleration:.3f}",
                 f"{score.outside_band[0.1]:.0%}",
                 f"<td{over}>{share:.0%}</td>",
+                f"{score.outside_band_relative[0.2]:.0%}" if score.outside_band_relative else "",
                 _ratio_cell(score.peak_acceleration_ratio, 0.8, 1.2),
                 "<td></td>" if drift is None else _ratio_cell(drift, 0.8, 1.2),
                 _drift(score, "peak"),
@@ -179,7 +184,9 @@ share of the 5 %-damped floor response spectrum's ordinates within the building'
 acceleration ratio (reproduced / target, absolute); {html.escape(drifts)}. The target's absolute
 acceleration is its base-excited relative acceleration plus the record's; under the shaker the base is at
 rest: the reproduced floor acceleration lacks the record's own and carries what the shaker adds at high
-frequencies, both of which show at short periods. {worst}</p>
+frequencies, both of which show at short periods. What LSSS reproduces is the motion relative to the base: the
+column "of the relative target" (and the dashed spectra) score the reproduced spectrum against the target's
+floor acceleration relative to the base. {worst}</p>
 {scorecard_table(scorecard)}
 {spectra}"""
 

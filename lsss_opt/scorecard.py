@@ -16,7 +16,7 @@ recursion written as a state-space step), checked against closed forms and
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -65,6 +65,12 @@ class FloorScore:
         That story's drift at the end of the record [m].
     story_height : float or None
         Height of the story below the floor [m], when known; then the ``*_ratio`` properties apply.
+    spectrum_target_relative : ndarray or None
+        The spectrum of the target's floor acceleration relative to the base (P,) [m/s^2]: what LSSS
+        reproduces (under the shaker the base is at rest, so the reproduced relative and absolute
+        accelerations are one); None where the scorecard was given absolute accelerations only.
+    outside_band_relative : dict
+        ``outside_band`` of the reproduced spectrum against ``spectrum_target_relative`` [-] (empty without it).
     """
 
     floor: int
@@ -79,6 +85,8 @@ class FloorScore:
     story_height: float | None = None
     nrms_displacement: float = float("nan")
     nrms_acceleration: float = float("nan")
+    spectrum_target_relative: NDArray[np.float64] | None = None
+    outside_band_relative: dict[float, float] = field(default_factory=dict)
 
     def _ratio(self, drift: float | None) -> float | None:
         return None if self.story_height is None or drift is None else drift / self.story_height
@@ -143,10 +151,17 @@ class Scorecard:
         +/-20 % [-], the smallest and largest peak floor acceleration ratio [-], the largest peak
         drift reproduced / target [-], the largest displacement and absolute acceleration NRMS [-]."""
         shares = {band: [f.outside_band[band] for f in self.floors] for band in BANDS}
+        relative = {
+            band: [f.outside_band_relative[band] for f in self.floors if f.outside_band_relative] for band in BANDS
+        }
         ratios = [f.peak_acceleration_ratio for f in self.floors]
         drifts = [v for f in self.floors if (v := f.peak_drift_reproduced_over_target) is not None]
         return {
             **{f"outside_{round(100 * band)}pct_max": _number(max(values)) for band, values in shares.items()},
+            **{
+                f"relative_outside_{round(100 * band)}pct_max": _number(max(values)) if values else None
+                for band, values in relative.items()
+            },
             "peak_acceleration_ratio_min": _number(min(ratios)),
             "peak_acceleration_ratio_max": _number(max(ratios)),
             "peak_drift_over_target_max": _number(max(drifts)) if drifts else None,
@@ -161,7 +176,9 @@ class Scorecard:
             "modal_band_s": [float(b) for b in self.band],
             "spectrum_damping": SPECTRUM_DAMPING,
             "spectrum_of": "absolute floor acceleration (target: the base-excited relative acceleration plus the"
-            " record's; reproduced: under the shaker, the base at rest)",
+            " record's; reproduced: under the shaker, the base at rest); the *_relative entries score the"
+            " reproduced spectrum against the target's floor acceleration relative to the base (what LSSS"
+            " reproduces: a shaker cannot add the record's own acceleration)",
             "drift_unit": self.drift_unit,
             "summary": self.summary(),
             "floors": [_floor_dict(score) for score in self.floors],
@@ -176,6 +193,10 @@ def _floor_dict(score: FloorScore) -> dict[str, object]:
         "spectrum_target_m_s2": [float(v) for v in score.spectrum_target],
         "spectrum_reproduced_m_s2": [float(v) for v in score.spectrum_reproduced],
         "outside_band": {f"{band:g}": share for band, share in score.outside_band.items()},
+        "spectrum_target_relative_m_s2": None
+        if score.spectrum_target_relative is None
+        else [float(v) for v in score.spectrum_target_relative],
+        "outside_band_relative": {f"{band:g}": share for band, share in score.outside_band_relative.items()},
         "peak_acceleration_ratio": _number(score.peak_acceleration_ratio),
         "peak_drift_target_m": _number(score.peak_drift_target),
         "peak_drift_reproduced_m": _number(score.peak_drift_reproduced),
@@ -243,6 +264,7 @@ def score_floors(
     story_heights: Sequence[float] | None = None,
     periods: ArrayLike | None = None,
     floors: Sequence[int] | None = None,
+    target_relative_acceleration: ArrayLike | None = None,
 ) -> Scorecard:
     """Score a reproduced motion against its target, floor by floor.
 
@@ -265,6 +287,9 @@ def score_floors(
         Oscillator periods of the spectra [s] (default 0.05-10 s, 60 log-spaced).
     floors
         The floor number of each column (default 1..n); a story's drift needs the floor below scored too.
+    target_relative_acceleration
+        The target's floor acceleration relative to the base, (N, n) [m/s^2]: its spectra are scored
+        against the reproduced ones too (``outside_band_relative``); None: not scored.
     """
     x_target = _history(target_displacement, "target_displacement", None)
     shape = x_target.shape
@@ -282,8 +307,12 @@ def score_floors(
         if heights.size != n or not np.all(np.isfinite(heights) & (heights > 0)):
             raise InputError("story_heights", f"got {list(heights)!r}; expected {n} positive heights [m]")
     chosen = DEFAULT_PERIODS if periods is None else np.asarray(periods, dtype=float).reshape(-1)
-    spectra = pseudo_acceleration_spectrum(np.hstack([a_target, a_reproduced]), time_step, periods=chosen)
-    spectra_target, spectra_reproduced = spectra[:, :n], spectra[:, n:]
+    histories = [a_target, a_reproduced]
+    if target_relative_acceleration is not None:
+        histories.append(_history(target_relative_acceleration, "target_relative_acceleration", shape))
+    spectra = pseudo_acceleration_spectrum(np.hstack(histories), time_step, periods=chosen)
+    spectra_target, spectra_reproduced = spectra[:, :n], spectra[:, n : 2 * n]
+    spectra_relative = spectra[:, 2 * n :] if target_relative_acceleration is not None else None
     band = (float(np.min(modes)), float(np.max(modes)))
     inside = (chosen >= band[0] * (1 - 1e-9)) & (chosen <= band[1] * (1 + 1e-9))
     if not inside.any():  # a band narrower than the grid's spacing: its nearest ordinate
@@ -295,6 +324,9 @@ def score_floors(
     scores = []
     for i in range(n):
         ratio = spectra_reproduced[inside, i] / spectra_target[inside, i]
+        relative_ratio = (
+            None if spectra_relative is None else spectra_reproduced[inside, i] / spectra_relative[inside, i]
+        )
         drift = known[i]
         scores.append(
             FloorScore(
@@ -310,6 +342,10 @@ def score_floors(
                 story_height=None if heights is None else float(heights[i]),
                 nrms_displacement=float(nrms_x[i]),
                 nrms_acceleration=float(nrms_a[i]),
+                spectrum_target_relative=None if spectra_relative is None else spectra_relative[:, i],
+                outside_band_relative={}
+                if relative_ratio is None
+                else {band_: float(np.mean(np.abs(relative_ratio - 1.0) > band_)) for band_ in BANDS},
             )
         )
     return Scorecard(periods=chosen, band=band, floors=tuple(scores))
@@ -355,4 +391,5 @@ def score_problem(
         modal_periods=1.0 / problem.building.modal_properties().frequencies,
         story_heights=[heights[f - 1] for f in numbers] if heights else None,
         floors=numbers,
+        target_relative_acceleration=relative,
     )

@@ -107,6 +107,14 @@ def _check_against_independent(problem, design, scorecard):
             "0.1": pytest.approx(np.mean(np.abs(ratio - 1) > 0.1)),
             "0.2": pytest.approx(np.mean(np.abs(ratio - 1) > 0.2)),
         }
+        # What LSSS reproduces: the target's floor acceleration relative to the base (the record's taken off).
+        expected_relative = _spectrum(bank, periods, target_a[:, i] - problem.ground_motion.acceleration, dt)
+        np.testing.assert_allclose(entry["spectrum_target_relative_m_s2"], expected_relative, rtol=0.01)
+        relative_ratio = expected_reproduced[inside] / expected_relative[inside]
+        assert entry["outside_band_relative"] == {
+            "0.1": pytest.approx(np.mean(np.abs(relative_ratio - 1) > 0.1)),
+            "0.2": pytest.approx(np.mean(np.abs(relative_ratio - 1) > 0.2)),
+        }
         peak_ratio = np.max(np.abs(reproduced_a)) / np.max(np.abs(target_a[:, i]))
         assert entry["peak_acceleration_ratio"] == pytest.approx(peak_ratio, rel=1e-4)
         below = 0.0 if i == 0 else target_x[:, i - 1]
@@ -146,7 +154,8 @@ def _check_report(page, scorecard):
         label = f"floor {entry['floor']}" + (" (roof)" if entry["floor"] == top else "")
         cells = rows[label]
         assert cells[2] == f"{entry['outside_band']['0.1']:.0%}" and cells[3] == f"{entry['outside_band']['0.2']:.0%}"
-        assert cells[4] == f"{entry['peak_acceleration_ratio']:.2f}"
+        assert cells[4] == f"{entry['outside_band_relative']['0.2']:.0%}"
+        assert cells[5] == f"{entry['peak_acceleration_ratio']:.2f}"
         assert cells[1] == f"{entry['nrms_absolute_acceleration']:.3f}"
     assert section.count('src="data:image/png;base64,') >= 1  # the spectra, floor by floor
 
@@ -185,4 +194,4 @@ def test_scorecard_of_a_five_story_building_with_story_heights(five_story):
     _, rows = _section_rows(page)
     roof = next(entry for entry in scorecard["floors"] if entry["floor"] == 5)
     expected = f"{100 * roof['peak_drift_ratio_reproduced']:.3f} / {100 * roof['peak_drift_ratio_target']:.3f}"
-    assert rows["floor 5 (roof)"][6] == expected
+    assert rows["floor 5 (roof)"][7] == expected
