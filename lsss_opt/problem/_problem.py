@@ -15,6 +15,7 @@ from ..shaker import Shaker
 from ._floors import check_one_shaker_a_floor
 
 if TYPE_CHECKING:
+    from ..hysteresis import Hysteresis
     from ._uncertainty import UncertaintySet
 
 __all__ = ["DesignSettings", "Problem", "TrackingWeights"]
@@ -175,6 +176,9 @@ class Problem:
     limits : LimitSettings
         The building-side limits of ``[limits]`` and the story heights [m] of
         ``[building] story_heights`` (:mod:`lsss_opt.limits`).
+    hysteresis : Hysteresis or None
+        ``[building.hysteresis]``: the stories that yield (:mod:`lsss_opt.hysteresis`); None for a
+        linear building.
     """
 
     title: str
@@ -188,6 +192,7 @@ class Problem:
     scale: float = 1.0
     other_shakers: tuple[tuple[Shaker, int], ...] = ()
     limits: LimitSettings = field(default_factory=LimitSettings)
+    hysteresis: Hysteresis | None = None
 
     @property
     def shakers(self) -> tuple[Shaker, ...]:

@@ -13,6 +13,8 @@ Keys and their meanings (paths are relative to the file)::
     # shear:    story_masses, mass_unit, story_stiffnesses, stiffness_unit, damping
     # matrices: mass, mass_unit, stiffness, stiffness_unit, and damping (ratio(s))
     #           or damping_matrix with damping_unit
+    # shear:    [building.hysteresis] model = "bouc-wen", yield_drift, post_yield_ratio, exponent, ...
+    #           (lsss_opt.hysteresis; a design then plays the yielding building)
     # any model (or beside from): story_heights = "3.5 m" or ["4 m", "3.5 m", ...] (one a story,
     #           bottom first), needed by [limits] story_drift_ratio
     [ground_motion]
@@ -70,6 +72,7 @@ from ..limits import LimitSettings, parse_limits, parse_story_heights
 from ..shaker import Shaker
 from ..units import to_si, unit_factor
 from ._floors import check_one_shaker_a_floor
+from ._hysteresis import hysteresis_of
 from ._problem import DesignSettings, Problem, TrackingWeights
 from ._uncertainty import parse_uncertainty
 
@@ -121,6 +124,7 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
             continue
         raise InputError(section, f"missing [{section}] table" + (" (or [[shakers]])" if section == "shaker" else ""))
     building, limits = building_and_limits(data, base_dir=base_dir)
+    hysteresis = hysteresis_of(data["building"], building)
     design = _design(data["design"], building.n_floors)
     if "shakers" in data:
         placements = _shakers(data["shakers"], building)
@@ -146,6 +150,7 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         scale=float(data["ground_motion"].get("scale", 1.0)),
         other_shakers=others,
         limits=limits,
+        hysteresis=hysteresis,
     )
 
 
@@ -157,6 +162,7 @@ def building_and_limits(data: Mapping[str, Any], *, base_dir: str | Path = ".") 
         raise InputError("building", f"got {table!r}; expected a [building] table")
     building_table = dict(table)
     heights_value = building_table.pop("story_heights", None)
+    building_table.pop("hysteresis", None)  # [building.hysteresis]: read by problem/_hysteresis.py
     building = building_from_mapping(building_table, base_dir=base_dir)
     heights = () if heights_value is None else parse_story_heights(heights_value, building.n_floors)
     return building, parse_limits(data.get("limits", {}), heights, building.n_floors)
