@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import expm
 
 from ..errors import InputError
 from ._model import NonlinearModel
+from ._stepper import Stepper, integrate
 
 __all__ = [
     "NonlinearResponse",
@@ -104,79 +104,6 @@ class TrajectoryLinearisation:
     fine_states: NDArray[np.float64] = field(repr=False)
 
 
-class _Stepper:
-    """ETDRK4's matrices for one model and substep h."""
-
-    def __init__(self, model: NonlinearModel, substep: float) -> None:
-        nw, nu, nh = model.n_states, model.n_inputs, model.hysteresis.n_hysteretic
-        nq = nw + 2 * nu
-        lin = np.zeros((nq, nq))
-        lin[:nw, :nw] = model.a
-        lin[:nw, nw : nw + nu] = model.b
-        # z' = d' below yield: that part is linear and goes into L, exact; N is the rest.
-        lin[model.hysteretic_states, :nw] += model.drift_velocity
-        lin[nw : nw + nu, nw + nu :] = np.eye(nu)
-        select = np.zeros((nq, nh))
-        select[model.hysteretic_states, np.arange(nh)] = 1.0
-        full = _phi(lin * substep)
-        half = _phi(lin * substep / 2.0)
-        self.e_full, self.e_half = full[0], half[0]
-        self.q_half = (substep / 2.0) * half[1] @ select
-        f1 = full[1] - 3.0 * full[2] + 4.0 * full[3]
-        f2 = full[2] - 2.0 * full[3]
-        f3 = 4.0 * full[3] - full[2]
-        self.f1, self.f2, self.f3 = (substep * f @ select for f in (f1, f2, f3))
-        self.z = np.asarray(model.hysteretic_states)
-        self.velocity = np.hstack([model.drift_velocity, np.zeros((nh, 2 * nu))])
-        self.law = model.hysteresis
-        self.nq, self.nw, self.nu = nq, nw, nu
-
-    def rate(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        drift_velocity = self.velocity @ q
-        return self.law.rate(q[self.z], drift_velocity) - drift_velocity
-
-    def jacobian(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(nh, nq): the rate's derivative."""
-        by_z, by_velocity = self.law.rate_jacobian(q[self.z], self.velocity @ q)
-        rows = (by_velocity - 1.0)[:, None] * self.velocity
-        rows[np.arange(self.z.size), self.z] += by_z
-        return rows
-
-    def step(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], tuple[NDArray[np.float64], ...]]:
-        n0 = self.rate(q)
-        base = self.e_half @ q
-        qa = base + self.q_half @ n0
-        na = self.rate(qa)
-        qb = base + self.q_half @ na
-        nb = self.rate(qb)
-        qc = self.e_half @ qa + self.q_half @ (2.0 * nb - n0)
-        nc = self.rate(qc)
-        new = self.e_full @ q + self.f1 @ n0 + 2.0 * self.f2 @ (na + nb) + self.f3 @ nc
-        return new, (q, qa, qb, qc)
-
-    def tangent(self, stages: tuple[NDArray[np.float64], ...]) -> NDArray[np.float64]:
-        """d(new)/d(q) of :meth:`step` at its stages."""
-        j0, ja, jb, jc = (self.jacobian(stage) for stage in stages)
-        da = self.e_half + self.q_half @ j0
-        ja_da = ja @ da
-        db = self.e_half + self.q_half @ ja_da
-        jb_db = jb @ db
-        dc = self.e_half @ da + self.q_half @ (2.0 * jb_db - j0)
-        return self.e_full + self.f1 @ j0 + 2.0 * self.f2 @ (ja_da + jb_db) + self.f3 @ (jc @ dc)
-
-
-def _phi(matrix: NDArray[np.float64]) -> list[NDArray[np.float64]]:
-    """:math:`e^M, \\varphi_1(M), \\varphi_2(M), \\varphi_3(M)` from the first block row of the
-    exponential of :math:`[[M, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]]`."""
-    n = matrix.shape[0]
-    big = np.zeros((4 * n, 4 * n))
-    big[:n, :n] = matrix
-    for block in range(3):
-        big[block * n : (block + 1) * n, (block + 1) * n : (block + 2) * n] = np.eye(n)
-    exponential = expm(big)
-    return [exponential[:n, block * n : (block + 1) * n] for block in range(4)]
-
-
 def _inputs(model: NonlinearModel, inputs: ArrayLike, time_step: float, substeps: int) -> NDArray[np.float64]:
     if not (np.isfinite(time_step) and time_step > 0):
         raise InputError("time_step", f"got {time_step!r} s; expected > 0")
@@ -192,28 +119,7 @@ def _inputs(model: NonlinearModel, inputs: ArrayLike, time_step: float, substeps
 def _run(
     model: NonlinearModel, u: NDArray[np.float64], time_step: float, substeps: int, *, tangents: bool
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """Substep states q (K m + 1, nq) and, with ``tangents``, each substep's map from its step's
-    start state, (K, m, nq, nq)."""
-    stepper = _Stepper(model, time_step / substeps)
-    steps = u.shape[0] - 1
-    nw, nu = stepper.nw, stepper.nu
-    fine = np.empty((steps * substeps + 1, stepper.nq))
-    maps = np.empty((steps, substeps, stepper.nq, stepper.nq)) if tangents else None
-    q = np.zeros(stepper.nq)
-    q[nw : nw + nu] = u[0]
-    fine[0] = q
-    for k in range(steps):
-        q = q.copy()
-        q[nw : nw + nu] = u[k]  # the ramp starts exactly at the sample
-        q[nw + nu :] = (u[k + 1] - u[k]) / time_step
-        total = np.eye(stepper.nq) if tangents else None
-        for j in range(substeps):
-            q, stages = stepper.step(q)
-            if maps is not None:
-                total = stepper.tangent(stages) @ total
-                maps[k, j] = total
-            fine[k * substeps + j + 1] = q
-    return fine, maps
+    return integrate(Stepper(model, time_step / substeps), u, time_step, substeps, tangents=tangents)
 
 
 def play_nonlinear(
