@@ -54,6 +54,8 @@ class NonlinearResponse:
         Every output on that grid.
     hysteretic : ndarray
         z [m] of the hysteretic stories at the samples, (K+1, nh).
+    fine_states, fine_inputs : ndarray or None
+        The states and the (interpolated) inputs on the substep grid.
     """
 
     time: NDArray[np.float64]
@@ -62,6 +64,8 @@ class NonlinearResponse:
     fine_time: NDArray[np.float64]
     fine_outputs: dict[str, NDArray[np.float64]] = field(repr=False)
     hysteretic: NDArray[np.float64] = field(repr=False)
+    fine_states: NDArray[np.float64] | None = field(default=None, repr=False)
+    fine_inputs: NDArray[np.float64] | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -154,6 +158,8 @@ def play_nonlinear(
         fine_time=np.arange(steps * substeps + 1) * (time_step / substeps),
         fine_outputs={name: fine_y[:, i] for i, name in enumerate(names)},
         hysteretic=fine[coarse][:, model.hysteretic_states].copy(),
+        fine_states=fine[:, :nw],
+        fine_inputs=fine_u,
     )
 
 
