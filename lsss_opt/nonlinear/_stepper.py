@@ -2,7 +2,8 @@
 
 A step whose hysteretic rate changes its law inside it (a story's drift velocity or its z crosses
 zero: the Bouc-Wen sign term switches, the rate has a kink there) is split at the crossing,
-located on a grid of :data:`_SPLIT_GRID` per step, so that each piece integrates a smooth law and the
+located on the cubic Hermite interpolant of its values and slopes at the step's ends and rounded to a
+grid of :data:`_SPLIT_GRID` per step, so that each piece integrates a smooth law and the
 scheme keeps its order. The rate is continuous across the kink, so the split needs no jump in the
 Jacobians.
 """
@@ -17,7 +18,7 @@ from ._model import NonlinearModel
 
 __all__ = ["Stepper", "integrate"]
 
-_SPLIT_GRID = 64
+_SPLIT_GRID = 1024
 _CHUNK = 4096
 
 
@@ -62,14 +63,15 @@ class Stepper:
         self.substep = substep
         self._cache: dict[int, tuple[NDArray[np.float64], ...]] = {}
         self.main = self.matrices(_SPLIT_GRID)
+        self.slopes = self.coordinates @ lin  # d/dt of the law coordinates, less the rate's share
 
-    def matrices(self, sixty_fourths: int) -> tuple[NDArray[np.float64], ...]:
-        """For h = substep x sixty_fourths / 64: (E(h), E(h/2), h/2 phi1(h/2) S, h f1 S, h f2 S, h f3 S)
+    def matrices(self, grid_points: int) -> tuple[NDArray[np.float64], ...]:
+        """For h = substep x grid_points / _SPLIT_GRID: (E(h), E(h/2), h/2 phi1(h/2) S, h f1 S, h f2 S, h f3 S)
         (S puts the nh rates on the z rows), then the law coordinates' maps
         ([P; P E(h/2); P E(h/2)^2] (6 nh, nq), P h/2 phi1(h/2) S, P E(h/2) h/2 phi1(h/2) S) and
         [h f1 S, 2 h f2 S, h f3 S] (nq, 3 nh)."""
-        if sixty_fourths not in self._cache:
-            h = self.substep * sixty_fourths / _SPLIT_GRID
+        if grid_points not in self._cache:
+            h = self.substep * grid_points / _SPLIT_GRID
             full, half = _phi(self.linear * h), _phi(self.linear * h / 2.0)
             f1 = full[1] - 3.0 * full[2] + 4.0 * full[3]
             f2 = full[2] - 2.0 * full[3]
@@ -81,8 +83,12 @@ class Stepper:
                 np.vstack([p, p @ half[0], p @ half[0] @ half[0]]), p @ q_half, p @ half[0] @ q_half,
                 np.hstack([h * f1 @ s, 2.0 * h * f2 @ s, h * f3 @ s]),
             )  # fmt: skip
-            self._cache[sixty_fourths] = tuple(np.ascontiguousarray(matrix) for matrix in matrices)
-        return self._cache[sixty_fourths]
+            self._cache[grid_points] = tuple(np.ascontiguousarray(matrix) for matrix in matrices)
+        return self._cache[grid_points]
+
+    def rates(self, coordinates: NDArray[np.float64]) -> NDArray[np.float64]:
+        """N at law coordinates, as an array."""
+        return np.array(self._rates(list(coordinates)))
 
     def _rates(self, coordinates: list[float]) -> list[float]:
         """N at law coordinates [dv_1..dv_nh, z_1..z_nh]."""
@@ -187,16 +193,51 @@ def _split(
     index: int,
     pieces: list[tuple[int, int, list[float]]] | None,
 ) -> NDArray[np.float64]:
-    """A step split at its first law switch (located by linear interpolation, on the 64ths grid)."""
-    crossing = before * after < 0
-    fraction = np.min(before[crossing] / (before[crossing] - after[crossing]))
-    first = int(np.clip(round(fraction * _SPLIT_GRID), 1, _SPLIT_GRID - 1))
-    for length in (first, _SPLIT_GRID - first):
-        matrices = stepper.matrices(length)
-        q, stages, _ = stepper.step(q, matrices)
+    """A step split at each law switch in it, one after the other (see the module)."""
+    remaining = _SPLIT_GRID
+    while True:
+        fraction = _first_switch(stepper, q, before, after, remaining)
+        first = round(fraction * remaining)
+        lengths = [remaining] if first < 1 or first >= remaining else [first]
+        q, stages, coordinates = stepper.step(q, stepper.matrices(lengths[0]))
         if pieces is not None:
-            pieces.append((index, length, stages))
-    return q
+            pieces.append((index, lengths[0], stages))
+        remaining -= lengths[0]
+        if remaining == 0:
+            return q
+        before = np.array(coordinates)
+        end, _, end_coordinates = stepper.step(q, stepper.matrices(remaining))
+        after = np.array(end_coordinates)
+        if not np.any(before * after < 0):
+            _, stages, _ = stepper.step(q, stepper.matrices(remaining))
+            if pieces is not None:
+                pieces.append((index, remaining, stages))
+            return end
+
+
+def _first_switch(
+    stepper: Stepper, q: NDArray[np.float64], before: NDArray[np.float64], after: NDArray[np.float64], grid: int
+) -> float:
+    """The fraction of the step where a law coordinate first crosses zero, on the cubic Hermite
+    interpolant of its values and time derivatives at the step's ends."""
+    h = stepper.substep * grid / _SPLIT_GRID
+    nh = stepper.nh
+    rates_before = np.concatenate([np.zeros(nh), stepper.rates(before)])
+    new = stepper.step(q, stepper.matrices(grid))[0]
+    rates_after = np.concatenate([np.zeros(nh), stepper.rates(after)])
+    slope_before = (stepper.slopes @ q + rates_before) * h
+    slope_after = (stepper.slopes @ new + rates_after) * h
+    best = 1.0
+    for i in np.flatnonzero((before * after < 0) & (np.abs(before) > 1e-14 * np.abs(after))):
+        f0, f1, d0, d1 = before[i], after[i], slope_before[i], slope_after[i]
+        low, high = 0.0, 1.0
+        for _ in range(40):  # bisection on the cubic: robust, and cheap on floats
+            t = 0.5 * (low + high)
+            h00, h10, h01, h11 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t, -2 * t**3 + 3 * t**2, t**3 - t**2
+            value = h00 * f0 + h10 * d0 + h01 * f1 + h11 * d1
+            low, high = (t, high) if value * f0 > 0 else (low, t)
+        best = min(best, 0.5 * (low + high))
+    return best
 
 
 def _chain(

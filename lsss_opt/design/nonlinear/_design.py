@@ -33,7 +33,7 @@ def design_nonlinear(
     solver: str | None = None,
     tolerance: float = 1e-2,
     max_steps: int = 12,
-    substeps: int = 2,
+    substeps: int | None = None,
     linear: CommandDesign | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> NonlinearDesign:
@@ -57,7 +57,8 @@ def design_nonlinear(
     max_steps
         At most this many steps taken.
     substeps
-        Integration steps a design step of the package's integrator (ETDRK4).
+        Integration steps a design step of the package's integrator (ETDRK4), its points between
+        samples where the QP holds the limits; default ``design.fine_factor``, the verification's grid.
     linear
         The linear design to start from (made here when not given).
     progress
@@ -69,6 +70,9 @@ def design_nonlinear(
         A problem the nonlinear design does not take (no hysteresis, csi off, ...), a bad setting.
     """
     check_problem(problem)
+    substeps = problem.design.fine_factor if substeps is None else substeps
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise InputError("substeps", f"got {substeps!r}; expected a whole number >= 1")
     if not (isinstance(tolerance, float | int) and 0 < tolerance < 1):
         raise InputError("tolerance", f"got {tolerance!r}; expected a fraction in (0, 1)")
     if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
