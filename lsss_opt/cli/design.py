@@ -66,6 +66,8 @@ def run(args: argparse.Namespace) -> int:
     check_out(out)
     problem = load_problem(args.problem)
     progress = progress_printer(args)
+    if problem.hysteresis is not None:  # [building.hysteresis]: the SCP design (lsss_opt.design.nonlinear)
+        return _run_nonlinear(args, problem, progress, out)
     design = design_command(problem, solver=args.solver, progress=progress, **settings)
     files: dict[str, str | bytes] = {
         "design.json": json.dumps(design_report(design, problem, nrms_threshold=args.threshold), indent=2) + "\n"
@@ -85,3 +87,29 @@ def run(args: argparse.Namespace) -> int:
         print(f"lsss-opt: {fidelity_line(design, args.threshold).removeprefix('fidelity: ')}", file=sys.stderr)
         return EXIT_FAILED
     return 0 if design.verified else EXIT_FAILED
+
+
+def _run_nonlinear(args: argparse.Namespace, problem: Any, progress: Any, out: Path) -> int:
+    """``design`` of a building with hysteretic stories: the SCP command, its design.json and report."""
+    from .._atomic import write_outputs
+    from ..design.nonlinear import (
+        check_nonlinear,
+        design_nonlinear,
+        nonlinear_command_csv,
+        nonlinear_json,
+        nonlinear_report_html,
+    )
+
+    check_nonlinear(problem)
+    design = design_nonlinear(problem, solver=args.solver, progress=progress)
+    report = nonlinear_json(design, problem, nrms_threshold=args.threshold)
+    files: dict[str, str | bytes] = {"design.json": json.dumps(report, indent=2) + "\n"}
+    if design.verified:
+        files["command.csv"] = nonlinear_command_csv(design)
+    if args.report:
+        progress("drawing the design report...")
+        files["report.html"] = nonlinear_report_html(design, problem)
+    written = write_outputs(out, files, owned=DESIGN_OUTPUTS)
+    print(design.message if design.verified else f"{design.status}: {design.message}")
+    print("wrote " + ", ".join(str(path) for path in written))
+    return 0 if design.verified and report["reproduces_record"] else EXIT_FAILED

@@ -73,7 +73,17 @@ def play_reference(
         while end < steps and np.array_equal(slopes[end], slopes[k]):
             end += 1
         grid = times[k * fine_factor : end * fine_factor + 1]
-        solution = solve_ivp(rhs, (grid[0], grid[-1]), w, method=method, t_eval=grid, rtol=rtol, atol=atol, args=(k,))
+        solution = solve_ivp(
+            rhs,
+            (grid[0], grid[-1]),
+            w,
+            method=method,
+            t_eval=grid,
+            rtol=rtol,
+            atol=atol,
+            args=(k,),
+            first_step=time_step / fine_factor,  # no step-size search from scratch at every sample
+        )
         if not solution.success:
             raise RuntimeError(f"solve_ivp failed at t = {grid[0]:g} s: {solution.message}")
         fine[k * fine_factor + 1 : end * fine_factor + 1] = solution.y.T[1:]

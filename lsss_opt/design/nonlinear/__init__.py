@@ -4,6 +4,17 @@ the coupled nonlinear model (:func:`design_nonlinear`, :class:`NonlinearDesign`)
 from __future__ import annotations
 
 from ._design import EXTRAPOLATION_RATIO, design_nonlinear
+from ._report import nonlinear_command_csv, nonlinear_json, nonlinear_report_html
 from ._result import NonlinearDesign, ScpStep
+from ._setup import check_problem as check_nonlinear
 
-__all__ = ["EXTRAPOLATION_RATIO", "NonlinearDesign", "ScpStep", "design_nonlinear"]
+__all__ = [
+    "EXTRAPOLATION_RATIO",
+    "NonlinearDesign",
+    "ScpStep",
+    "check_nonlinear",
+    "design_nonlinear",
+    "nonlinear_command_csv",
+    "nonlinear_json",
+    "nonlinear_report_html",
+]

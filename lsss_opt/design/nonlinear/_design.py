@@ -12,9 +12,10 @@ from numpy.typing import NDArray
 
 from ...errors import InputError
 from ...limits import limit_key
-from ...nonlinear import NonlinearModel, NonlinearResponse, nonlinear_coupled_model, play_reference
+from ...nonlinear import NonlinearModel, NonlinearResponse, nonlinear_coupled_model, play_nonlinear, play_reference
 from ...problem import Problem
 from ...solvers import available_solvers
+from .._pipeline import intersample_tolerance
 from .._result import CommandDesign
 from ..verify import PEAK_TOLERANCE
 from ._result import NonlinearDesign
@@ -99,6 +100,7 @@ def design_nonlinear(
     plant = Plant(
         model, objective, limits,
         time_step=settings.time_step, n_steps=n_steps, post_steps=post_steps, substeps=substeps,
+        allowance=intersample_tolerance(problem),
     )  # fmt: skip
     first = np.asarray(linear.command, dtype=float).reshape(n_steps + 1, -1)
     outcome = run_scp(
@@ -121,9 +123,18 @@ def _model(problem: Problem) -> NonlinearModel:
     )
 
 
-def _play(problem: Problem, model: NonlinearModel, plant: Plant, command: NDArray[np.float64]) -> dict[str, Any]:
+def _play(
+    problem: Problem, model: NonlinearModel, plant: Plant, command: NDArray[np.float64], *, independent: bool = True
+) -> dict[str, Any]:
+    """The command through solve_ivp (the verification), or through the package's integrator at twice the
+    design's substeps (the linear design's comparison, which no verdict rests on)."""
     factor = problem.design.fine_factor
-    times, outputs = play_reference(model, plant.extended(command), problem.design.time_step, fine_factor=factor)
+    extended = plant.extended(command)
+    if independent:
+        times, outputs = play_reference(model, extended, problem.design.time_step, fine_factor=factor, rtol=1e-8)
+    else:
+        response = play_nonlinear(model, extended, problem.design.time_step, substeps=factor)
+        times, outputs = response.fine_time, response.fine_outputs
     return {"time": times, "fine": outputs, "samples": {name: values[::factor] for name, values in outputs.items()}}
 
 
@@ -142,7 +153,9 @@ def _verified(problem, model, plant, target, outcome: ScpOutcome, linear, capaci
     n = problem.building.n_floors
     hysteresis = problem.hysteresis
     played = _play(problem, model, plant, outcome.command)
-    baseline = _play(problem, model, plant, np.asarray(linear.command, dtype=float).reshape(outcome.command.shape))
+    baseline = _play(
+        problem, model, plant, np.asarray(linear.command, dtype=float).reshape(outcome.command.shape), independent=False
+    )
     peaks, within = {}, True
     heights = problem.limits.story_heights
     for limit in plant.limits:
@@ -212,6 +225,7 @@ def _verified(problem, model, plant, target, outcome: ScpOutcome, linear, capaci
         amplitude=amplitude,
         notes=notes,
         linear=linear,
+        predicted={name: values[:n_target] for name, values in played["samples"].items()},
     )
 
 

@@ -64,8 +64,8 @@ class NonlinearDesign:
     design_time, linear_time : float
         Wall time of the whole design and of its linear starting design [s].
     nrms, nrms_linear : dict
-        Floor displacement NRMS (Eq. 28) against the nonlinear target of the SCP command and of the linear
-        design's command, both played through the independent integrator (``x1``.., [-]).
+        Floor displacement NRMS (Eq. 28) against the nonlinear target of the SCP command (played through
+        solve_ivp) and of the linear design's command (through the package's integrator) (``x1``.., [-]).
     peaks, limits : dict
         Verified peaks and capacities [SI] (``stroke``, ``force``, ``flow``), from the fine grid.
     drift_peaks, target_drift_peaks, residual_drifts, target_residual_drifts : dict
@@ -81,6 +81,9 @@ class NonlinearDesign:
         What a reader should know: the hysteresis model's own amplitude and whether this extrapolates.
     linear : CommandDesign
         The linear design the SCP started from.
+    predicted : dict of str to ndarray
+        The verification's outputs at samples 0..N (solve_ivp): ``x_sa``, ``stroke``, ``force``, ``flow``,
+        ``x<i>``, ``drift<i>``, ``story_force<i>`` [SI].
     """
 
     status: str
@@ -105,6 +108,7 @@ class NonlinearDesign:
     amplitude: float
     notes: tuple[str, ...]
     linear: CommandDesign = field(repr=False)
+    predicted: dict[str, NDArray[np.float64]] = field(default_factory=dict, repr=False)
 
     @property
     def verified(self) -> bool:

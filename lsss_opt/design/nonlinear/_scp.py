@@ -61,8 +61,10 @@ class Plant:
         n_steps: int,
         post_steps: int,
         substeps: int,
+        allowance: float = 0.0,
     ) -> None:
         self.model, self.objective, self.limits = model, objective, limits
+        self.allowance = allowance  # excess over a design limit the merit does not count (the linear design's)
         self.time_step, self.n_steps, self.post_steps, self.substeps = time_step, n_steps, post_steps, substeps
 
     def extended(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -84,7 +86,7 @@ class Plant:
             at_samples = lin.states @ limit.row + lin.inputs @ limit.feedthrough
             between = lin.fine_states @ limit.row + ramp @ limit.feedthrough
             peak = max(float(np.max(np.abs(at_samples))), float(np.max(np.abs(between))) if between.size else 0.0)
-            excess = max(excess, peak / limit.limit - 1.0)
+            excess = max(excess, peak / (limit.limit * (1.0 + self.allowance)) - 1.0)
         return value + PENALTY * max(excess, 0.0), value, excess
 
     def tracked(self, states: NDArray[np.float64], inputs: NDArray[np.float64]) -> NDArray[np.float64]:
