@@ -62,6 +62,8 @@ def main() -> int:
         print(f"repeat {repeat + 1}: linear {linear_times[-1]:.2f} s, SCP {scp_times[-1]:.2f} s", file=sys.stderr)
     last = designs[-1]
     linear_median, scp_median = statistics.median(linear_times), statistics.median(scp_times)
+    loop = [sum(step.qp_time + step.simulate_time for step in design.steps) for design in designs]
+    rest = [design.design_time - design.linear_time - spent for design, spent in zip(designs, loop, strict=True)]
     lines = [
         f"# yield speed ({platform.node()}, {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs,"
         f" load {os.getloadavg()[0]:.1f})",
@@ -74,6 +76,10 @@ def main() -> int:
         f"| linear (`design_command`) | {linear_median:.2f} | {', '.join(f'{t:.2f}' for t in linear_times)} | 1 |",
         f"| SCP (`design_nonlinear`, its own linear design, target and solve_ivp verifications included) |"
         f" {scp_median:.2f} | {', '.join(f'{t:.2f}' for t in scp_times)} | {scp_median / linear_median:.1f} |",
+        f"| of which the SCP steps (linearise, QP, play) | {statistics.median(loop):.2f} |"
+        f" {', '.join(f'{t:.2f}' for t in loop)} | {statistics.median(loop) / linear_median:.1f} |",
+        f"| of which the target and the solve_ivp verification | {statistics.median(rest):.2f} |"
+        f" {', '.join(f'{t:.2f}' for t in rest)} | {statistics.median(rest) / linear_median:.1f} |",
         "",
         f"SCP: {last.n_steps} steps taken of {len(last.steps)} tried, converged {last.converged}; status {last.status};"
         f" ductility {', '.join(f'{k} {v:.2f}' for k, v in last.ductility.items())};"

@@ -82,7 +82,7 @@ def play_reference(
             rtol=rtol,
             atol=atol,
             args=(k,),
-            first_step=time_step / fine_factor,  # no step-size search from scratch at every sample
+            first_step=min(time_step / fine_factor, 0.5 * (grid[-1] - grid[0])),  # no search at every sample
         )
         if not solution.success:
             raise RuntimeError(f"solve_ivp failed at t = {grid[0]:g} s: {solution.message}")
