@@ -91,7 +91,7 @@ def test_a_building_that_never_yields_gets_the_linear_command():
     # A sharp law (n = 20) with a yield drift ten times the largest drift: (d / d_y)^20 ~ 1e-20.
     problem = _problem(
         {"story_masses": [30, 30, 25], "story_stiffnesses": [45, 40, 30], "damping": 0.03},
-        {"yield_drift": "30 mm", "post_yield_ratio": 0.1, "exponent": 20},
+        {"yield_drift": "30 mm", "post_yield_ratio": 0.1, "exponent": 20, "amplitude": "5 mm"},
         scale=0.1,
         window=(0.0, 6.0),
     )
@@ -101,6 +101,8 @@ def test_a_building_that_never_yields_gets_the_linear_command():
     linear = np.asarray(design.linear.command)
     assert np.linalg.norm(design.command - linear) <= 1e-6 * np.linalg.norm(linear)
     assert design.n_steps == 0 and design.converged
+    # The law says it was identified at an RMS drift of 5 mm; this record's is ten times smaller.
+    assert design.amplitude < 0.5e-3 and design.notes[0].startswith("extrapolates")
     # The linear design's own verified NRMS (lsim on the linear model) is what solve_ivp finds on this one.
     for floor, value in design.nrms.items():
         assert value == pytest.approx(design.linear.nrms[floor], rel=1e-4)

@@ -49,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_out(out)
     problem = load_problem(args.problem)
+    if problem.hysteresis is not None:  # [building.hysteresis]: a row of SCP designs (lsss_opt.design.nonlinear)
+        return _nonlinear(args, problem, scales, out)
     step = problem.design.time_step
     command = read_command_samples(args.command, time_step=step, n_shakers=problem.n_shakers) if args.command else None
     expected = problem.ground_motion.n_samples
@@ -76,6 +78,25 @@ def run(args: argparse.Namespace) -> int:
     write_outputs(out, files, owned=(*CHECK_OUTPUTS, *FIGURE_TITLES))
     print("\n".join(report.summary))
     print(f"wrote {out / 'report.html'}, {out / 'capacity.json'} and {len(figures)} figures")
+    return 0
+
+
+def _nonlinear(args: argparse.Namespace, problem: Any, scales: Any, out: Path) -> int:
+    """``check`` of a yielding building: ``capacity.json`` from SCP designs at the scales."""
+    from .._atomic import write_outputs
+    from ..capacity import FIGURE_TITLES
+    from ..design.nonlinear import check_nonlinear, nonlinear_capacity
+
+    if args.command:
+        raise InputError("--command", "a given command on a yielding building is not checked yet; design one instead")
+    check_nonlinear(problem)
+    report = nonlinear_capacity(
+        problem, scales=scales, nrms_threshold=args.threshold, solver=args.solver, progress=progress_printer(args)
+    )
+    files = {"capacity.json": json.dumps(report.to_json(), indent=2) + "\n"}
+    write_outputs(out, files, owned=(*CHECK_OUTPUTS, *FIGURE_TITLES))
+    print("\n".join(report.summary))
+    print(f"wrote {out / 'capacity.json'}")
     return 0
 
 

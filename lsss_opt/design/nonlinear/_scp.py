@@ -166,8 +166,11 @@ def _solve_step(plant, lin, state_scale, end_at_rest, radius, solver):
             n_steps=n_steps, state_scale=state_scale, end_at_rest=end_at_rest,
             points=points, proximal=0.0, trust=radius,
         )  # fmt: skip
-        result = solve_qp(qp, solver=solver)
-        if result.status not in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) or result.x is None:
+        for name in dict.fromkeys((solver, "clarabel")):  # the step's backend, then clarabel if it fails
+            result = solve_qp(qp, solver=name)
+            if result.status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and result.x is not None:
+                break
+        else:
             return None
         x = result.x * scale
         steps = lin.phi.shape[0]
