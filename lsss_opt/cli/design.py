@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..errors import InputError
 from ._common import EXIT_FAILED, check_out, check_threshold, parse_setting, progress_printer
 
 __all__ = ["DESIGN_OUTPUTS", "add_parser", "run"]
@@ -101,6 +102,10 @@ def _run_nonlinear(args: argparse.Namespace, problem: Any, progress: Any, out: P
     )
 
     check_nonlinear(problem)
+    if args.setting:
+        raise InputError(
+            "--setting", "the nonlinear design (a problem with [building.hysteresis]) takes no solver settings"
+        )
     design = design_nonlinear(problem, solver=args.solver, progress=progress)
     report = nonlinear_json(design, problem, nrms_threshold=args.threshold)
     files: dict[str, str | bytes] = {"design.json": json.dumps(report, indent=2) + "\n"}

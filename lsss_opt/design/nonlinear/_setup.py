@@ -30,6 +30,10 @@ def check_problem(problem: Problem) -> None:
         raise InputError("design.uncertainty", "a robust design of a yielding building is not supported; remove it")
     if settings.weights is not None and settings.weights.base_shear > 0:
         raise InputError("design.weights.base_shear", "not tracked with hysteresis; track drifts or displacements")
+    if problem.n_shakers > 1:
+        raise InputError(
+            "shakers", f"got {problem.n_shakers} shakers; the nonlinear design plays one (a [shaker] table)"
+        )
     if settings.command_rate_limit is not None:
         raise InputError("design.command_rate_limit", "not held by the nonlinear design; remove it")
 
