@@ -1,7 +1,7 @@
 """The SCP design of a yielding building beside the linear design of the same problem, in one run.
 
 The paper-sized problem: three stories (30/30/25 t, 45/40/30 MN/m, 3 %), the first story Bouc-Wen
-(yield drift 1 mm, post-yield ratio 0.1, exponent 2), the NEES@UCLA shaker on the roof, El Centro
+(yield drift 0.7 mm, post-yield ratio 0.1, exponent 2), the NEES@UCLA shaker on the roof, El Centro
 1940 N-S x 0.1 at 0.01 s with a quiet tail to N = 4,000 steps. Each design is timed ``--repeats``
 times in this process (single-threaded BLAS) and the medians are printed as a Markdown table:
 
@@ -35,7 +35,7 @@ PROBLEM = {
         "story_stiffnesses": [45, 40, 30],
         "stiffness_unit": "MN/m",
         "damping": 0.03,
-        "hysteresis": {"stories": [1], "yield_drift": "1 mm", "post_yield_ratio": 0.1, "exponent": 2},
+        "hysteresis": {"stories": [1], "yield_drift": "0.7 mm", "post_yield_ratio": 0.1, "exponent": 2},
     },
     "ground_motion": {"file": "data/elcentro_1940_ns_g_dt0.02.txt", "format": "two-column", "unit": "g", "scale": 0.1},
     "shaker": {"preset": "nees-ucla", "floor": 3},

@@ -36,7 +36,7 @@ def play_reference(
     rtol
         solve_ivp's relative tolerance; the absolute one is ``rtol`` x 1e-3 x each state's scale.
     method
-        solve_ivp's method (``"DOP853"``, ``"Radau"``, ``"LSODA"``).
+        solve_ivp's method (``"DOP853"``, ``"LSODA"``, ``"Radau"``).
 
     Returns
     -------
@@ -54,10 +54,24 @@ def play_reference(
     velocity, law = model.drift_velocity, model.hysteresis
     slopes = np.diff(u, axis=0) / time_step
 
+    # The rate in Python floats, story by story (numpy's per-call cost on one-entry arrays would be
+    # half of the integration's time): drift velocity v_i - v_{i-1} from the state.
+    stories = []
+    for j in range(law.n_hysteretic):
+        lower = np.flatnonzero(velocity[j] < 0)
+        stories.append(
+            (int(np.flatnonzero(velocity[j] > 0)[0]), int(lower[0]) if lower.size else -1, int(z[j]),
+             float(law.exponent[j]), float(law.beta[j]), float(law.gamma[j]))
+        )  # fmt: skip
+
     def rhs(t: float, w: NDArray[np.float64], k: int) -> NDArray[np.float64]:
         current = u[k] + slopes[k] * (t - k * time_step)
         dw = a @ w + b @ current
-        dw[z] += law.rate(w[z], velocity @ w)
+        for upper, below, index, n, beta, gamma in stories:
+            dv = w[upper] - (w[below] if below >= 0 else 0.0)
+            zj = w[index]
+            sign = 1.0 if dv * zj > 0 else (-1.0 if dv * zj < 0 else 0.0)
+            dw[index] += dv * (1.0 - abs(zj) ** n * (beta * sign + gamma))
         return dw
 
     atol = rtol * 1e-3 * model.state_scales
