@@ -104,7 +104,8 @@ def nonlinear_capacity(
         f"largest reproducible scale: {best:g} (of those checked: {', '.join(f'{s:g}' for s in chosen)})"
         if best is not None
         else f"no scale checked reproduces the record within NRMS {nrms_threshold:g}",
-        f"binding limit beyond it: {binding} ({beyond['utilization'].get(binding, 0):.0%} of capacity at scale"
+        ("binding limit beyond it" if best is None or best < chosen[-1] else "nearest limit at the largest scale")
+        + f": {binding} ({beyond['utilization'].get(binding, 0):.0%} of capacity at scale"
         f" {beyond['scale']:g}, status {beyond['status']}, largest floor NRMS {beyond['nrms_max']:.3f})",
     )
     return NonlinearCapacity(tuple(points), best, binding, nrms_threshold, summary)
