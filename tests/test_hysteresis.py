@@ -133,3 +133,46 @@ def test_linearisation_matches_finite_differences(building):
         )
     scale = float(np.max(np.abs(moved.states - base.states) / model.state_scales))
     assert error <= 0.02 * scale
+
+
+def test_step_qp_is_the_linearised_problem(building):
+    """The SCP step's QP at the trajectory it linearises: its dynamics hold there, its objective is the design
+    objective of the trajectory's outputs, its limit rows are the outputs over their limits."""
+    from lsss_opt.design.nonlinear._ltv_qp import LimitRow, Objective, build_step_qp
+
+    law = parse_hysteresis(
+        {"stories": [1], "yield_drift": "1.5 mm", "post_yield_ratio": 0.1, "exponent": 2}, n_stories=3
+    )
+    model = nonlinear_coupled_model(building, law, Shaker.preset("nees-ucla"), shaker_floor=3)
+    rng = np.random.default_rng(11)
+    n_steps, post = 120, 20
+    command = np.convolve(rng.standard_normal(n_steps + 1), np.ones(10) / 10, mode="same") * 0.05
+    command[0] = 0.0  # at rest at the start, as the QP holds it
+    extended = np.concatenate([command, np.full(post, command[-1])])
+    lin = linearise_trajectory(model, extended, 0.01, substeps=4)
+    rows = np.array([model.rows(f"x{i}")[0] for i in (1, 2, 3)])
+    objective = Objective(
+        rows, np.zeros((3, 1)), rng.standard_normal((n_steps, 3)) * 1e-3, np.array([2.0, 1.0, 3.0]), 0.1, 1e-3, 1e-2
+    )
+    stroke_row, stroke_d = model.rows("stroke")
+    limits = [LimitRow("stroke", stroke_row, stroke_d, 0.3)]
+    points = [(0, 40, 2), (0, 41, 1)]
+    qp, scale = build_step_qp(
+        model, lin, objective, limits, n_steps=n_steps, state_scale=model.state_scales, end_at_rest=False,
+        points=points, proximal=0.0,
+    )  # fmt: skip
+    x = np.concatenate([lin.states.ravel(), command]) / scale
+    values = qp.A @ x
+    equal = qp.l == qp.u
+    assert np.max(np.abs(values[equal] - qp.l[equal])) < 1e-9
+    outputs = lin.states[1 : n_steps + 1] @ rows.T
+    constant = float(np.sum(objective.weights * np.sum(objective.reference**2, axis=0)))
+    assert qp.objective(x) + constant == pytest.approx(objective.value(outputs, command[:, None]), rel=1e-9)
+    stroke = lin.states @ stroke_row
+    limit_rows = values[~equal][: n_steps + post]
+    np.testing.assert_allclose(limit_rows * 0.3, stroke[1:], atol=1e-12)
+    between = values[~equal][n_steps + post :] * 0.3  # the points' rows, bounds shifted by their offsets
+    shift = (qp.u[~equal][n_steps + post :] - 1.0) * 0.3
+    np.testing.assert_allclose(
+        between - shift, [lin.fine_states[40, 1] @ stroke_row, lin.fine_states[41, 0] @ stroke_row]
+    )
