@@ -15,6 +15,7 @@ from ..shaker import Shaker
 from ._floors import check_one_shaker_a_floor
 
 if TYPE_CHECKING:
+    from ..hysteresis import Hysteresis
     from ._uncertainty import UncertaintySet
 
 __all__ = ["DesignSettings", "Problem", "TrackingWeights"]
@@ -182,6 +183,9 @@ class Problem:
     record_y, ground_motion_y : GroundMotion or None
         A plan building's y component (``[ground_motion] file_y``), as recorded and on the design grid
         (the length of ``ground_motion``); None for one component (the x component alone).
+    hysteresis : Hysteresis or None
+        ``[building.hysteresis]``: the stories that yield (:mod:`lsss_opt.hysteresis`); None for a
+        linear building.
     """
 
     title: str
@@ -197,6 +201,7 @@ class Problem:
     limits: LimitSettings = field(default_factory=LimitSettings)
     record_y: GroundMotion | None = None
     ground_motion_y: GroundMotion | None = None
+    hysteresis: Hysteresis | None = None
 
     @property
     def shakers(self) -> tuple[Shaker, ...]:

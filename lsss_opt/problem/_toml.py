@@ -11,9 +11,9 @@ Keys and their meanings (paths are relative to the file)::
     # modal:    frequencies [Hz], mode_shapes (row a floor, bottom to roof),
     #           damping, and mass_normalized_unit = "kip*s**2/in"
     #           or masses = [...] with mass_unit = "t" (normalize = true to scale shapes)
-    # shear:    story_masses, mass_unit, story_stiffnesses, stiffness_unit, damping
-    # matrices: mass, mass_unit, stiffness, stiffness_unit, and damping (ratio(s))
-    #           or damping_matrix with damping_unit
+    # shear:    story_masses, mass_unit, story_stiffnesses, stiffness_unit, damping; [building.hysteresis]
+    #           (yielding stories, lsss_opt.hysteresis: a design then plays the yielding building)
+    # matrices: mass, mass_unit, stiffness, stiffness_unit, damping (ratio(s)) or damping_matrix, damping_unit
     # any model (or beside from): story_heights = "3.5 m" or ["4 m", "3.5 m", ...] (one a story,
     #           bottom first), needed by [limits] story_drift_ratio
     [ground_motion]
@@ -22,8 +22,7 @@ Keys and their meanings (paths are relative to the file)::
     [shaker]
     preset = "nees-ucla", floor = 3, and any field as a quantity ("15 in")
     # or several shakers, one [[shakers]] table each (floor required), in command order:
-    #   [[shakers]]  preset = "nees-ucla", floor = 3
-    #   [[shakers]]  preset = "nees-ucla", floor = 5
+    #   [[shakers]]  preset = "nees-ucla", floor = 3     [[shakers]]  preset = "nees-ucla", floor = 5
     [design]                      # optional: every key has a default
     time_step = "0.01 s"          # the record is resampled to it (default: the record's own step)
     quiet_tail = "5 s"            # zeros appended so the building comes to rest
@@ -71,6 +70,7 @@ from ..limits import LimitSettings, parse_limits, parse_story_heights
 from ..shaker import Shaker
 from ..units import to_si, unit_factor
 from ._floors import check_one_shaker_a_floor
+from ._hysteresis import hysteresis_of
 from ._plan import Y_KEYS, check_plan_limits, on_one_grid, plan_building_from_table, plan_design, plan_shakers, record_y
 from ._plan_modes import plan_building_from_modes_table
 from ._problem import DesignSettings, Problem, TrackingWeights
@@ -137,6 +137,7 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
     if not isinstance(table, Mapping):
         raise InputError("design", f"got {table!r:.40}; expected a [design] table")
     building, limits = building_and_limits(data, base_dir=base_dir)
+    hysteresis = hysteresis_of(data["building"], building)
     plan = getattr(building, "n_stories", 0)  # a plan building's floors (lsss_opt.plan), 0 for a planar one
     x_table = {key: value for key, value in data["ground_motion"].items() if key not in Y_KEYS}
     record = None if "time_step" in table else _record(x_table, base_dir)
@@ -176,6 +177,7 @@ def problem_from_mapping(data: Mapping[str, Any], *, base_dir: Path, source: Pat
         limits=limits,
         record_y=y,
         ground_motion_y=ground_y,
+        hysteresis=hysteresis,
     )
 
 
@@ -187,6 +189,7 @@ def building_and_limits(data: Mapping[str, Any], *, base_dir: str | Path = ".") 
         raise InputError("building", f"got {table!r}; expected a [building] table")
     building_table = dict(table)
     heights_value = building_table.pop("story_heights", None)
+    building_table.pop("hysteresis", None)  # [building.hysteresis]: read by problem/_hysteresis.py
     building = building_from_mapping(building_table, base_dir=base_dir)
     check_plan_limits(data.get("limits", {}), building)
     heights = () if heights_value is None else parse_story_heights(heights_value, building.n_floors)
