@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..building import Building
 from ..errors import InputError
+from ..hysteresis import Hysteresis, parse_hysteresis, story_stiffnesses
 from ..limits import LimitSettings
 from ..problem import Problem, building_and_limits, read_toml
 from ..shaker import Shaker
@@ -30,6 +31,9 @@ class Plant:
     limits : LimitSettings
         The building-side limits the lab's overload stop holds besides the shaker's capacities
         (``[limits]`` and ``[building] story_heights`` [m], :mod:`lsss_opt.limits`).
+    hysteresis : Hysteresis or None
+        ``[building.hysteresis]``: the plant's stories yield (:mod:`lsss_opt.hysteresis`) and the lab
+        plays it through the nonlinear coupled model (:mod:`lsss_opt.lab._yielding`); None: linear.
     """
 
     building: Building
@@ -37,10 +41,17 @@ class Plant:
     shaker_floor: int | None = None
     source: str = ""
     limits: LimitSettings = field(default_factory=LimitSettings)
+    hysteresis: Hysteresis | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.building, Building):
             raise InputError("plant.building", f"got {type(self.building).__name__}; expected a Building")
+        if self.hysteresis is not None:
+            if not isinstance(self.hysteresis, Hysteresis):
+                raise InputError(
+                    "plant.hysteresis", f"got {type(self.hysteresis).__name__}; expected a Hysteresis or None"
+                )
+            story_stiffnesses(self.building, field="plant.hysteresis")  # a building with stories
         if self.shaker is not None and not isinstance(self.shaker, Shaker):
             raise InputError("plant.shaker", f"got {type(self.shaker).__name__}; expected a Shaker or None")
         floor = self.shaker_floor
@@ -63,6 +74,7 @@ class Plant:
             shaker_floor=problem.shaker_floor,
             source=str(problem.source) if problem.source else problem.title,
             limits=problem.limits,
+            hysteresis=problem.hysteresis,
         )
 
     def require_shaker(self, what: str) -> Shaker:
@@ -78,7 +90,8 @@ def load_plant(path: str | Path) -> Plant:
     The file is in the problem schema (:mod:`lsss_opt.problem`), so any problem
     file is a plant; ``[ground_motion]`` and ``[design]`` are not needed and,
     when present, not read. ``[shaker]`` may be left out for ambient tests of
-    the building alone. ``[building] from = "..."`` works as in problems.
+    the building alone. ``[building] from = "..."`` works as in problems, and so does
+    ``[building.hysteresis]`` (a yielding plant).
     """
     file = Path(path)
     data = read_toml(file, field="plant")
@@ -91,4 +104,8 @@ def load_plant(path: str | Path) -> Plant:
         if not isinstance(data["shaker"], Mapping):
             raise InputError("shaker", f"got {data['shaker']!r}; expected a [shaker] table")
         shaker = Shaker.from_mapping(data["shaker"])
-    return Plant(building=building, shaker=shaker, source=str(file), limits=limits)
+    hysteresis = None
+    if "hysteresis" in table:
+        model = table.get("model", "from" if "from" in table else None)
+        hysteresis = parse_hysteresis(table["hysteresis"], n_stories=building.n_floors, building_model=model)
+    return Plant(building=building, shaker=shaker, source=str(file), limits=limits, hysteresis=hysteresis)

@@ -52,6 +52,7 @@ from ._run import RunCheck, check_run, read_channels
 from ._steps import Observed, find_start, observe
 from ._target import Target, check_target, iteration_targets, nrms_by_target
 from ._update import update
+from ._yielding import iterate_yielding
 
 __all__ = [
     "CONVERGED_TOLERANCE",
@@ -189,6 +190,10 @@ def iterate_command(
     progress
         Called with a line of text at each stage.
 
+    On a yielding building (``[building.hysteresis]``) the update is :mod:`._yielding`'s: the yield drift
+    re-fitted to the run, the nonlinear model's trajectory linearisation as the learning operator,
+    sequential convex programming for the next command (full-scale runs only).
+
     Every predicted peak carries its error, estimated from the run (:mod:`._peaks`):
     the limits are lowered by it so that the peak plus its error is within :math:`(1 - m) L`.
     """
@@ -205,6 +210,20 @@ def iterate_command(
         check_covers(measured, float(delay), problem.ground_motion.n_samples - 1, problem.design.time_step, "delay")
     start = time.perf_counter()
     given = {"delay": delay, "command_channel": command_channel, "run_scale": run_scale, "highpass": highpass}
+    if problem.hysteresis is not None:  # a yielding building: its nonlinear model's trajectory linearisation
+        return iterate_yielding(
+            problem,
+            previous,
+            measured,
+            mapping,
+            given=given,
+            learning_cutoff=learning_cutoff,
+            converged_tolerance=converged_tolerance,
+            change_penalty=change_penalty,
+            model_update=model_update,
+            iteration=iteration,
+            say=say,
+        )
     observed, check, fit, observing = _observe_and_fit(
         problem, measured, mapping, run_scale * previous, given, learning_cutoff, model_update, say
     )

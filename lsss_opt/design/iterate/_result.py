@@ -114,8 +114,12 @@ class IterationResult:
     plant_fit : PlantFit or None
         The plant re-estimated from the run (None with ``model_update=False``
         or a refused run); the next command was computed on it when ``used``.
+    hysteresis_fit : dict or None
+        A yielding building's re-fit (:mod:`._yielding`): ``yield_drift_factor``, ``misfit_nominal``,
+        ``misfit_fitted``, ``playbacks``, ``used``; None for a linear building or without the update.
     design : CommandDesign or None
-        The new command as a design (for :func:`write_command_csv`), its
+        The new command as a design (None on a yielding building: its prediction is the nonlinear
+        model's, ``predicted_*``) (for :func:`write_command_csv`), its
         ``verification`` traces the predicted plant (model plus carried error).
     solve_time, build_time : float
         [s].
@@ -162,6 +166,7 @@ class IterationResult:
     predicted_peak_bound: dict[str, float] = field(default_factory=dict)
     run_check: RunCheck | None = None
     change_error: ChangeError | None = None
+    hysteresis_fit: dict[str, float] | None = None
 
     @property
     def updated(self) -> bool:
