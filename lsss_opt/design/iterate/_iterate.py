@@ -210,20 +210,10 @@ def iterate_command(
         check_covers(measured, float(delay), problem.ground_motion.n_samples - 1, problem.design.time_step, "delay")
     start = time.perf_counter()
     given = {"delay": delay, "command_channel": command_channel, "run_scale": run_scale, "highpass": highpass}
-    if problem.hysteresis is not None:  # a yielding building: its nonlinear model's trajectory linearisation
-        return iterate_yielding(
-            problem,
-            previous,
-            measured,
-            mapping,
-            given=given,
-            learning_cutoff=learning_cutoff,
-            converged_tolerance=converged_tolerance,
-            change_penalty=change_penalty,
-            model_update=model_update,
-            iteration=iteration,
-            say=say,
-        )
+    if problem.hysteresis is not None:  # a yielding building: the nonlinear model's trajectory linearisation
+        tuning = {"learning_cutoff": learning_cutoff, "converged_tolerance": converged_tolerance}
+        keywords = {"given": given, "change_penalty": change_penalty, "model_update": model_update, "say": say}
+        return iterate_yielding(problem, previous, measured, mapping, iteration=iteration, **tuning, **keywords)
     observed, check, fit, observing = _observe_and_fit(
         problem, measured, mapping, run_scale * previous, given, learning_cutoff, model_update, say
     )

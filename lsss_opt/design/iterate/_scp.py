@@ -49,6 +49,8 @@ SCP_TOLERANCE = 0.01
 MAX_HALVINGS = 3
 #: Re-solves of one step with inter-sample rows added where the prediction exceeds a limit.
 MAX_INTERSAMPLE_ROUNDS = 2
+#: Integrator steps a design step of the final check of the limits.
+VERIFY_SUBSTEPS = 8
 #: A predicted peak counts as over its design limit beyond this fraction of it [-].
 LIMIT_SLACK = 1e-3
 
@@ -224,7 +226,10 @@ def scp_command(
         say(f"    SCP step {steps}: misfit {value:.5g} ({decrease:.1%} lower)")
         if decrease < tolerance:
             break
-    peaks, ratios = fine_peaks(problem, response.fine_time, response.fine_outputs)
+    # The verdict on a grid of VERIFY_SUBSTEPS a step: a force spike just after a command sample (a kink of
+    # the interpolated command) falls between the coarser grid's points.
+    check = play_nonlinear(problem.model, problem.padded(command), problem.time_step, substeps=VERIFY_SUBSTEPS)
+    peaks, ratios = fine_peaks(problem, check.fine_time, check.fine_outputs)
     within = all(float(np.max(values)) <= 1.0 + LIMIT_SLACK for values in ratios.values())
     return ScpResult(
         command=command,
