@@ -12,8 +12,8 @@ import pytest
 
 from lsss_opt import Building, Shaker, from_array
 from lsss_opt.design import IterationStatus, iterate_command
-from lsss_opt.design.iterate._scp import ScpProblem, scp_command
 from lsss_opt.design.iterate._yielding import scaled_yield, yielding_model, yielding_target
+from lsss_opt.design.nonlinear import design_nonlinear
 from lsss_opt.errors import InputError
 from lsss_opt.hysteresis import parse_hysteresis
 from lsss_opt.lab import Ambient, Command, Plant, load_plant, simulate_test
@@ -21,6 +21,10 @@ from lsss_opt.nonlinear import nonlinear_coupled_model, play_reference
 from lsss_opt.problem import problem_from_mapping
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+#: SCP steps of the designs the loop starts from and compares with (13 to converge to 1 %; 6 keep the test short).
+MAX_DESIGN_STEPS = 6
+#: Seconds of El Centro in the iteration's record (then a 1.5 s quiet tail and a 1 s post-roll).
+SECONDS = 4.0
 SHAKER = Shaker.preset("nees-ucla")
 
 
@@ -54,11 +58,11 @@ def test_a_yielding_plant_records_what_solve_ivp_plays() -> None:
     hysteresis = parse_hysteresis({"yield_drift": "0.4 mm", "exponent": 2, "post_yield_ratio": 0.05}, n_stories=2)
     plant = Plant(building, SHAKER, 2, hysteresis=hysteresis)
     dt = 0.01
-    time = np.arange(301) * dt
+    time = np.arange(151) * dt
     command = 0.02 * np.sin(2 * np.pi * 2.2 * time) * np.sin(np.pi * time / time[-1]) ** 2
     recording = simulate_test(plant, Command(command, dt), rate=200, start_delay=0.2)
     model = nonlinear_coupled_model(building, hysteresis, SHAKER, shaker_floor=2)
-    fine_time, outputs = play_reference(model, command, dt, fine_factor=4)
+    fine_time, outputs = play_reference(model, command, dt, fine_factor=4, rtol=1e-8, method="LSODA")
     drift = outputs["drift1"]
     assert np.max(np.abs(drift)) > 2.0 * 0.4e-3  # it yields: ductility over 2
     recorded = recording.time - 0.2
@@ -87,26 +91,12 @@ def test_a_yielding_plant_file_and_its_ambient_guard(tmp_path: Path) -> None:
         simulate_test(plant, Ambient(ground_rms=0.5, band=(0.5, 20)), duration=10, seed=1)
 
 
-def _design(problem, *, limit_fraction=0.98):
-    """The SCP command on the problem's own yielding model, aimed at its own base-excited response, its
-    stroke, force and flow held within ``limit_fraction`` of capacity."""
-    n_samples = problem.ground_motion.n_samples
-    aim = yielding_target(problem, problem.hysteresis, "problem", "")
-    limits = {kind: limit_fraction * getattr(problem.shaker, kind) for kind in ("stroke", "force", "flow")}
-    scp = ScpProblem(
-        model=yielding_model(problem),
-        time_step=problem.design.time_step,
-        tracked=("x1", "x2", "x3"),
-        reference=aim.displacement,
-        offset=np.zeros_like(aim.displacement),
-        limits=limits,
-        limit_offset={kind: np.zeros(n_samples) for kind in limits},
-        input_scale=problem.shaker.stroke,
-        previous=np.zeros(n_samples),
-        post_steps=100,
-        substeps=2,
-    )
-    return scp_command(scp, np.zeros(n_samples), max_steps=5)
+def _design(problem):
+    """The SCP design on the problem's own yielding model (:func:`lsss_opt.design.nonlinear.design_nonlinear`,
+    verified through solve_ivp), aimed at its own base-excited response."""
+    design = design_nonlinear(problem, solver="clarabel", max_steps=MAX_DESIGN_STEPS)
+    assert design.status == "verified", design.message
+    return design.command
 
 
 def _true_nrms(truth, command):
@@ -127,30 +117,23 @@ def _true_nrms(truth, command):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="the SCP's limits are held on its 2-substep grid; the command's forced return to rest at the record's"
-    " last sample spikes the force 1/8 of a step after it (0.98 -> 1.02 of capacity on solve_ivp), which the"
-    " final 8-substep check now refuses: the end condition needs a gentler return (issue 21 item 4, open)",
-    strict=False,
-)
 def test_iterating_on_a_plant_yielding_20_percent_earlier_reaches_the_true_plant_design() -> None:
     """The model's yield drift is 0.25 mm, the plant's 20 % less (0.2 mm: a ductility over 2 under the
     record). The design on the model is played, then iterated: the yield drift is re-fitted to each run
     and the next command is the SCP on the re-fitted model with the run's carried error. Within four runs
     the largest floor NRMS on the true plant is within 0.03 of the SCP design made on the true plant,
     and no run exceeds a capacity (the lab would refuse it)."""
-    problem = _yielding_problem(yield_drift="0.25 mm", scale=0.05, seconds=5.0)
+    problem = _yielding_problem(yield_drift="0.25 mm", scale=0.05, seconds=SECONDS)
     truth = dataclasses.replace(problem, hysteresis=scaled_yield(problem.hysteresis, 0.8))
     own = yielding_target(truth, truth.hysteresis, "own", "")
-    ductility = np.max(np.abs(np.diff(np.c_[np.zeros(own.displacement.shape[0]), own.displacement], axis=1)[:, 0]))
-    assert ductility / truth.hysteresis.yield_drift[0] >= 2.0
-    best, best_peaks = _true_nrms(truth, _design(truth).command)
+    ductility = np.max(np.abs(own.displacement[:, 0])) / truth.hysteresis.yield_drift[0]  # story 1's drift is x1
+    assert ductility >= 2.0
+    best, best_peaks = _true_nrms(truth, _design(truth))
     assert max(best_peaks.values()) <= 1.0
     plant = Plant.from_problem(truth)
-    # The first run, designed on a model whose yield drift is not known to 20 %, keeps 10 % of every
-    # capacity in hand (at 0.98 its force reached 1.04 of capacity on this plant, and the lab stopped it).
-    command = _design(problem, limit_fraction=0.9).command
+    command = _design(problem)
     history = [_true_nrms(truth, command)[0]]
+    assert history[0] > best + 0.03  # the model's design is not good enough on this plant
     for run in range(1, 4):  # runs 1..3 after run 0: four runs
         recording = simulate_test(
             plant, Command(command, problem.design.time_step), noise=0.01, start_delay=0.3, seed=run

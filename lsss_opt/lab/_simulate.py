@@ -85,6 +85,8 @@ def simulate_test(
     servovalve delay :math:`Q(t) = k_q V_c(t - \\tau)` is simulated as a true
     delay of the valve signal on that grid, not by a Padé approximation
     as the design models do. Nothing here shares code with the QP's discrete models.
+    A plant with ``[building.hysteresis]`` plays shaker tests through the nonlinear coupled
+    model instead (:mod:`._yielding`).
 
     Parameters
     ----------

@@ -279,9 +279,26 @@ def _scp_problem(
         input_scale=problem.shaker.stroke,
         previous=previous,
         change_penalty=change_penalty,
+        smoothing=_smoothing(problem, aim),
         post_steps=int(np.ceil(problem.design.post_roll / problem.design.time_step)),
         substeps=SUBSTEPS,
     )
+
+
+def _smoothing(problem: Problem, aim: Target) -> float:
+    r""":math:`\lambda` of :class:`._scp.ScpProblem` for the design's smoothness penalty
+    (``design.smoothing`` over :math:`(N + 1)` on the command's second difference over
+    :math:`\Delta t^2 a_{ref}`, :math:`a_{ref}` the target's RMS base shear over the moving mass)."""
+    building, settings = problem.building, problem.design
+    n = building.n_floors
+    ground = problem.ground_motion.acceleration
+    shear = (aim.acceleration + ground[:, None]) @ (building.mass @ np.ones(n))
+    reference = float(np.sqrt(np.mean(shear**2))) / problem.shaker.moving_mass
+    n_steps = ground.size - 1
+    if reference <= 0 or settings.smoothing <= 0:
+        return 0.0
+    per_meter = settings.smoothing / (n_steps + 1) / (settings.time_step**2 * reference) ** 2  # [m^-2]
+    return per_meter * n_steps * problem.shaker.stroke**2
 
 
 def _common(
