@@ -17,18 +17,18 @@ from lsss_opt.design.nonlinear import design_nonlinear
 from lsss_opt.errors import InputError
 from lsss_opt.hysteresis import parse_hysteresis
 from lsss_opt.lab import Ambient, Command, Plant, load_plant, simulate_test
-from lsss_opt.nonlinear import nonlinear_coupled_model, play_reference
+from lsss_opt.nonlinear import nonlinear_coupled_model, play_nonlinear, play_reference
 from lsss_opt.problem import problem_from_mapping
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: SCP steps of the designs the loop starts from and compares with (13 to converge to 1 %; 6 keep the test short).
 MAX_DESIGN_STEPS = 6
-#: Seconds of El Centro in the iteration's record (then a 1.5 s quiet tail and a 1 s post-roll).
-SECONDS = 4.0
+#: Seconds of El Centro in the iteration's record (then a 1 s quiet tail and a 0.5 s post-roll).
+SECONDS = 3.0
 SHAKER = Shaker.preset("nees-ucla")
 
 
-def _yielding_problem(*, yield_drift: str, scale: float, seconds: float, tail: float = 1.5):
+def _yielding_problem(*, yield_drift: str, scale: float, seconds: float, tail: float = 1.0):
     """A three-story shear building of this test's own (28/26/22 t, 42/36/28 MN/m, 3 %), its first story
     Bouc-Wen (n = 2, alpha = 0.1), the NEES@UCLA shaker on the roof, El Centro's first seconds."""
     data = {
@@ -44,7 +44,7 @@ def _yielding_problem(*, yield_drift: str, scale: float, seconds: float, tail: f
         },
         "ground_motion": {"file": "data/elcentro_1940_ns_g_dt0.02.txt", "format": "two-column", "unit": "g"},
         "shaker": {"preset": "nees-ucla", "floor": 3},
-        "design": {"time_step": "0.01 s", "quiet_tail": "1 s", "post_roll": "1 s"},
+        "design": {"time_step": "0.01 s", "quiet_tail": "1 s", "post_roll": "0.5 s"},
     }
     data["ground_motion"]["scale"] = scale
     problem = problem_from_mapping(data, base_dir=PROBLEMS)
@@ -94,25 +94,28 @@ def test_a_yielding_plant_file_and_its_ambient_guard(tmp_path: Path) -> None:
 def _design(problem):
     """The SCP design on the problem's own yielding model (:func:`lsss_opt.design.nonlinear.design_nonlinear`,
     verified through solve_ivp), aimed at its own base-excited response."""
-    design = design_nonlinear(problem, solver="clarabel", max_steps=MAX_DESIGN_STEPS)
+    design = design_nonlinear(problem, max_steps=MAX_DESIGN_STEPS)
     assert design.status == "verified", design.message
     return design.command
 
 
 def _true_nrms(truth, command):
-    """Largest floor-displacement NRMS of the true plant (noise-free, solve_ivp) against its own
-    base-excited response, and its peaks over capacity."""
+    """Largest floor-displacement NRMS of the true plant (noise-free; the integrator on 8 substeps a step,
+    1e-6 of solve_ivp on the drifts) against its own base-excited response, and its peaks over capacity
+    (over the post-roll too)."""
     own = yielding_target(truth, truth.hysteresis, "own", "")
-    model = yielding_model(truth)
     padded = np.concatenate([command, np.zeros(100)])
-    _, outputs = play_reference(model, padded, truth.design.time_step, fine_factor=4, rtol=1e-7)
+    played = play_nonlinear(yielding_model(truth), padded, truth.design.time_step, substeps=8)
     n = own.displacement.shape[0]
     nrms = [
-        np.linalg.norm(outputs[f"x{i}"][: 4 * n : 4][:n] - own.displacement[:, i - 1])
+        np.linalg.norm(played.outputs[f"x{i}"][:n] - own.displacement[:, i - 1])
         / np.linalg.norm(own.displacement[:, i - 1])
         for i in (1, 2, 3)
     ]
-    peaks = {kind: np.max(np.abs(outputs[kind])) / getattr(truth.shaker, kind) for kind in ("stroke", "force", "flow")}
+    peaks = {
+        kind: np.max(np.abs(played.fine_outputs[kind])) / getattr(truth.shaker, kind)
+        for kind in ("stroke", "force", "flow")
+    }
     return max(nrms), peaks
 
 

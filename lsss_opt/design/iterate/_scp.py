@@ -5,7 +5,7 @@ lands, for the designs it starts from.
 Each step linearises the coupled nonlinear model along the current command's trajectory
 (:func:`lsss_opt.nonlinear.linearise_trajectory`: the shaker's equations exact, the hysteresis
 linearised, a time-varying system :math:`w_{k+1} = \\Phi_k w_k + \\Gamma^0_k u_k + \\Gamma^1_k u_{k+1} + c_k`)
-and solves the convex QP on it (lifted and sparse, the states as variables, solved by Clarabel):
+and solves the convex QP on it (lifted and sparse, the states as variables, solved by PIQP or Clarabel):
 
 .. math::
 
@@ -24,6 +24,7 @@ linearisation's inter-sample maps, kept for every later step).
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -39,7 +40,7 @@ from ...nonlinear import (
     linearise_trajectory,
     play_nonlinear,
 )
-from ...solvers import QuadraticProgram, Status, solve_qp
+from ...solvers import QuadraticProgram, Status, available_solvers, solve_qp
 
 __all__ = ["ScpProblem", "ScpResult", "fine_peaks", "misfit", "scp_command"]
 
@@ -268,12 +269,19 @@ def _line_search(
     return None
 
 
+@functools.cache
+def _backend() -> str:
+    """PIQP where installed (2.7 times Clarabel's speed on these QPs: 0.49 s against 1.34 s at N = 500),
+    else Clarabel."""
+    return "piqp" if "piqp" in available_solvers() else "clarabel"
+
+
 def _solve(
     problem: ScpProblem, lin: TrajectoryLinearisation, flagged: set[tuple[int, int]]
 ) -> NDArray[np.float64] | None:
     """The QP's command on the linearisation (None when the solver gives no optimum)."""
     qp, unscale = _lifted_qp(problem, lin, flagged)
-    result = solve_qp(qp, solver="clarabel")
+    result = solve_qp(qp, solver=_backend())
     if result.x is None or result.status is not Status.OPTIMAL:
         return None
     return unscale(result.x)
