@@ -5,13 +5,15 @@ differs from the model's re-fits it and reaches the true-plant design's fidelity
 from __future__ import annotations
 
 import dataclasses
+import io
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from lsss_opt import Building, Shaker, from_array
-from lsss_opt.design import IterationStatus, iterate_command
+from lsss_opt.design import IterationStatus, iterate_command, iteration_html, iteration_json, write_command_csv
 from lsss_opt.design.iterate._yielding import scaled_yield, yielding_model, yielding_target
 from lsss_opt.design.nonlinear import design_nonlinear
 from lsss_opt.errors import InputError
@@ -144,6 +146,12 @@ def test_iterating_on_a_plant_yielding_20_percent_earlier_reaches_the_true_plant
         result = iterate_command(problem, command, recording, floors=["a1", "a2", "a3"], iteration=run)
         assert result.playable, result.message
         assert result.hysteresis_fit["yield_drift_factor"] == pytest.approx(0.8, rel=0.02)
+        if run == 1:  # what `lsss-opt iterate` writes: the command and its prediction, the JSON, the report
+            table = np.loadtxt(io.StringIO(write_command_csv(result.design)), delimiter=",", skiprows=1)
+            np.testing.assert_allclose(table[:, 1], result.command, rtol=1e-9, atol=1e-12)
+            written = json.loads(json.dumps(iteration_json(result, problem)))
+            assert written["hysteresis_fit"]["used"] and written["status"] == "updated"
+            assert "<img" in iteration_html(result, problem, [])
         command = result.command
         value, peaks = _true_nrms(truth, command)
         history.append(value)

@@ -69,6 +69,7 @@ def iteration_json(result: IterationResult, problem: Problem) -> dict[str, Any]:
         ),
         "channels": result.channels,
         "model_update": None if result.plant_fit is None else result.plant_fit.to_dict(),
+        "hysteresis_fit": result.hysteresis_fit,
         "build_time_s": result.build_time,
         "solve_time_s": result.solve_time,
         "problem": {

@@ -46,6 +46,7 @@ from ._result import IterationResult, IterationStatus, refused
 from ._run import check_run
 from ._scp import ScpProblem, scp_command
 from ._target import Target
+from ._yielding_design import yielding_design
 
 __all__ = ["YIELD_BOUNDS", "fit_yield_drift", "iterate_yielding", "scaled_yield", "yielding_model"]
 
@@ -183,7 +184,9 @@ def iterate_yielding(
     common = _common(problem, previous, given, delay, estimated, aim, targets, measured_x, run, check, by_target)
     common.update(model_error={**error, **{f"{k}_limit": v for k, v in limit_error.items()}}, iteration=iteration)
     common["hysteresis_fit"] = fit
+    common["_old_outputs"] = old  # the kept command's prediction, if it is kept (popped by _decide)
     if check.refused:
+        common.pop("_old_outputs")
         return refused(
             common, IterationStatus.RUN_EXCEEDED, check.refusal(common["limits"]), time.perf_counter() - start
         )
@@ -355,27 +358,28 @@ def _decide(
     say: Callable[[str], None],
 ) -> IterationResult:
     """Refused (a predicted peak over its design limit), converged (no gain beyond the tolerance: the
-    command kept) or updated."""
-    n = problem.building.n_floors
-    keys = {kind.name: kind.key for kind in SHAKER_KINDS}
+    command kept, its peaks the run's as measured) or updated."""
     capacity = common["limits"]
-    peaks = {keys[name]: value for name, value in solved.peaks.items()}
-    predicted_x = np.column_stack([solved.outputs[f"x{i + 1}"] + scp_problem.offset[:, i] for i in range(n)])
-    predicted_a = np.column_stack([solved.outputs[f"a{i + 1}"] for i in range(n)])
-    by_target = {
-        name: floor_errors(target.displacement[1:], predicted_x[1:], target.acceleration[1:], predicted_a[1:])
-        for name, target in targets.items()
-    }
     improvement = (measured_objective - solved.objective) / measured_objective
+    converged = solved.within_limits and (improvement <= tolerance or solved.steps == 0)
+    if converged:
+        command, outputs = common["previous_command"], common.pop("_old_outputs")
+        peaks, objective = dict(common["measured_peaks"]), measured_objective
+    else:
+        common.pop("_old_outputs")
+        keys = {kind.name: kind.key for kind in SHAKER_KINDS}
+        command, outputs = solved.command, solved.outputs
+        peaks, objective = {keys[name]: value for name, value in solved.peaks.items()}, solved.objective
+    prediction = _prediction(problem, outputs, common["model_error"], targets, aim)
     common.update(
-        predicted_displacement=predicted_x,
-        predicted_acceleration=predicted_a,
-        predicted_nrms=by_target[aim.name],
-        predicted_nrms_by_target=by_target,
+        predicted_displacement=prediction["displacement"],
+        predicted_acceleration=prediction["acceleration"],
+        predicted_nrms=prediction["nrms"],
+        predicted_nrms_by_target=prediction["by_target"],
         predicted_peaks=peaks,
         utilization={key: peaks[key] / capacity[key] for key in peaks},
         objective_measured=measured_objective,
-        objective_predicted=solved.objective,
+        objective_predicted=objective,
         step_penalty={"weight": scp_problem.change_penalty, "scp_steps": float(solved.steps)},
         predicted_peak_error={key: 0.0 for key in peaks},
         predicted_peak_bound=dict(peaks),
@@ -391,22 +395,62 @@ def _decide(
             keep_times=True,
             keep_prediction=True,
         )
-    converged = improvement <= tolerance or solved.steps == 0
-    command = common["previous_command"] if converged else solved.command
-    worst_floor = max((key for key in by_target[aim.name] if key[0] == "x"), key=by_target[aim.name].get)
+    nrms_values = prediction["nrms"]
+    worst_floor = max((key for key in nrms_values if key[0] == "x"), key=nrms_values.get)
     message = (
         f"iteration {common['iteration']} (yielding): "
         + ("converged: the command is kept; " if converged else "")
-        + f"{solved.steps} SCP steps, predicted largest displacement NRMS {by_target[aim.name][worst_floor]:.4f}"
-        + f" ({worst_floor}) against {aim.description}; predicted peaks "
+        + f"{solved.steps} SCP steps, predicted largest displacement NRMS {nrms_values[worst_floor]:.4f}"
+        + f" ({worst_floor}) against {aim.description}; "
+        + ("the run's peaks " if converged else "predicted peaks ")
         + ", ".join(f"{key} {peaks[key] / capacity[key]:.3f}" for key in peaks)
         + " of capacity"
     )
     say(message)
+    fit = common["hysteresis_fit"]
+    design = yielding_design(
+        problem,
+        command,
+        outputs,
+        {name: common["model_error"][f"{name}_limit"] for name in ("stroke", "force", "flow")},
+        {**prediction, "peaks": peaks, "objective": objective},
+        message=message,
+        times=(common["build_time"], common["solve_time"]),
+        notes=(
+            *(() if fit is None else (f"yield drift re-fitted x {fit['yield_drift_factor']:.4f}",)),
+            f"aimed at {aim.description}",
+        ),
+    )
     return IterationResult(
         status=IterationStatus.CONVERGED if converged else IterationStatus.UPDATED,
         message=message,
         command=command,
-        design=None,
+        design=design,
         **common,
     )
+
+
+def _prediction(
+    problem: Problem,
+    outputs: dict[str, NDArray[np.float64]],
+    error: dict[str, NDArray[np.float64]],
+    targets: dict[str, Target],
+    aim: Target,
+) -> dict[str, Any]:
+    """The predicted floors (model plus carried error, measured floors) and their NRMS against every target."""
+    n = problem.building.n_floors
+    zero = np.zeros(problem.ground_motion.n_samples)
+    x = np.column_stack([outputs[f"x{i + 1}"] + error.get(f"x{i + 1}", zero) for i in range(n)])
+    a = np.column_stack([outputs[f"a{i + 1}"] + error.get(f"a{i + 1}", zero) for i in range(n)])
+    by_target = {
+        name: floor_errors(target.displacement[1:], x[1:], target.acceleration[1:], a[1:])
+        for name, target in targets.items()
+    }
+    return {
+        "displacement": x,
+        "acceleration": a,
+        "nrms": by_target[aim.name],
+        "by_target": by_target,
+        "target_displacement": aim.displacement,
+        "target_acceleration": aim.acceleration,
+    }
