@@ -13,7 +13,14 @@ import numpy as np
 import pytest
 
 from lsss_opt import Building, Shaker, from_array
-from lsss_opt.design import IterationStatus, iterate_command, iteration_html, iteration_json, write_command_csv
+from lsss_opt.design import (
+    IterationStatus,
+    design_command,
+    iterate_command,
+    iteration_html,
+    iteration_json,
+    write_command_csv,
+)
 from lsss_opt.design.iterate._yielding import scaled_yield, yielding_model, yielding_target
 from lsss_opt.design.nonlinear import design_nonlinear
 from lsss_opt.errors import InputError
@@ -124,7 +131,7 @@ def _true_nrms(truth, command):
 @pytest.mark.slow
 def test_iterating_on_a_plant_yielding_20_percent_earlier_reaches_the_true_plant_design() -> None:
     """The model's yield drift is 0.25 mm, the plant's 20 % less (0.2 mm: a ductility over 2 under the
-    record). The design on the model is played, then iterated: the yield drift is re-fitted to each run
+    record). The linear design is played, then iterated: the yield drift is re-fitted to each run
     and the next command is the SCP on the re-fitted model with the run's carried error. Within four runs
     the largest floor NRMS on the true plant is within 0.03 of the SCP design made on the true plant,
     and no run exceeds a capacity (the lab would refuse it)."""
@@ -136,9 +143,11 @@ def test_iterating_on_a_plant_yielding_20_percent_earlier_reaches_the_true_plant
     best, best_peaks = _true_nrms(truth, _design(truth))
     assert max(best_peaks.values()) <= 1.0
     plant = Plant.from_problem(truth)
-    command = _design(problem)
+    # Run 0 is the linear design (the problem's model without its hysteresis: design_command), 0.54 on
+    # this plant; from design_nonlinear on the model (0.171) the loop goes the same way (bench_yieldlab).
+    command = design_command(problem).command
     history = [_true_nrms(truth, command)[0]]
-    assert history[0] > best + 0.03  # the model's design is not good enough on this plant
+    assert history[0] > 0.3  # the linear design does not reproduce a yielding building
     for run in range(1, 4):  # runs 1..3 after run 0: four runs
         recording = simulate_test(
             plant, Command(command, problem.design.time_step), noise=0.01, start_delay=0.3, seed=run
