@@ -155,6 +155,9 @@ def test_iterating_on_a_plant_yielding_20_percent_earlier_reaches_the_true_plant
         result = iterate_command(problem, command, recording, floors=["a1", "a2", "a3"], iteration=run)
         assert result.playable, result.message
         assert result.hysteresis_fit["yield_drift_factor"] == pytest.approx(0.8, rel=0.02)
+        if run == 1:
+            with pytest.raises(InputError, match="run_scale.*full-scale"):  # a trial's error does not scale
+                iterate_command(problem, command, recording, floors=["a1", "a2", "a3"], run_scale=0.5)
         if run == 1:  # what `lsss-opt iterate` writes: the command and its prediction, the JSON, the report
             table = np.loadtxt(io.StringIO(write_command_csv(result.design)), delimiter=",", skiprows=1)
             np.testing.assert_allclose(table[:, 1], result.command, rtol=1e-9, atol=1e-12)
