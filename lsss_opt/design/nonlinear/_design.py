@@ -12,9 +12,10 @@ from numpy.typing import NDArray
 
 from ...errors import InputError
 from ...limits import limit_key
-from ...nonlinear import NonlinearModel, NonlinearResponse, nonlinear_coupled_model, play_reference
+from ...nonlinear import NonlinearModel, NonlinearResponse, nonlinear_coupled_model, play_nonlinear, play_reference
 from ...problem import Problem
 from ...solvers import available_solvers
+from .._pipeline import intersample_tolerance
 from .._result import CommandDesign
 from ..verify import PEAK_TOLERANCE
 from ._result import NonlinearDesign
@@ -33,7 +34,7 @@ def design_nonlinear(
     solver: str | None = None,
     tolerance: float = 1e-2,
     max_steps: int = 12,
-    substeps: int = 2,
+    substeps: int | None = None,
     linear: CommandDesign | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> NonlinearDesign:
@@ -57,7 +58,8 @@ def design_nonlinear(
     max_steps
         At most this many steps taken.
     substeps
-        Integration steps a design step of the package's integrator (ETDRK4).
+        Integration steps a design step of the package's integrator (ETDRK4), its points between
+        samples where the QP holds the limits; default ``design.fine_factor``, the verification's grid.
     linear
         The linear design to start from (made here when not given).
     progress
@@ -69,6 +71,9 @@ def design_nonlinear(
         A problem the nonlinear design does not take (no hysteresis, csi off, ...), a bad setting.
     """
     check_problem(problem)
+    substeps = problem.design.fine_factor if substeps is None else substeps
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise InputError("substeps", f"got {substeps!r}; expected a whole number >= 1")
     if not (isinstance(tolerance, float | int) and 0 < tolerance < 1):
         raise InputError("tolerance", f"got {tolerance!r}; expected a fraction in (0, 1)")
     if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
@@ -95,6 +100,7 @@ def design_nonlinear(
     plant = Plant(
         model, objective, limits,
         time_step=settings.time_step, n_steps=n_steps, post_steps=post_steps, substeps=substeps,
+        allowance=intersample_tolerance(problem),
     )  # fmt: skip
     first = np.asarray(linear.command, dtype=float).reshape(n_steps + 1, -1)
     outcome = run_scp(
@@ -117,9 +123,18 @@ def _model(problem: Problem) -> NonlinearModel:
     )
 
 
-def _play(problem: Problem, model: NonlinearModel, plant: Plant, command: NDArray[np.float64]) -> dict[str, Any]:
+def _play(
+    problem: Problem, model: NonlinearModel, plant: Plant, command: NDArray[np.float64], *, independent: bool = True
+) -> dict[str, Any]:
+    """The command through solve_ivp (the verification), or through the package's integrator at twice the
+    design's substeps (the linear design's comparison, which no verdict rests on)."""
     factor = problem.design.fine_factor
-    times, outputs = play_reference(model, plant.extended(command), problem.design.time_step, fine_factor=factor)
+    extended = plant.extended(command)
+    if independent:
+        times, outputs = play_reference(model, extended, problem.design.time_step, fine_factor=factor, rtol=1e-8)
+    else:
+        response = play_nonlinear(model, extended, problem.design.time_step, substeps=factor)
+        times, outputs = response.fine_time, response.fine_outputs
     return {"time": times, "fine": outputs, "samples": {name: values[::factor] for name, values in outputs.items()}}
 
 
@@ -138,7 +153,9 @@ def _verified(problem, model, plant, target, outcome: ScpOutcome, linear, capaci
     n = problem.building.n_floors
     hysteresis = problem.hysteresis
     played = _play(problem, model, plant, outcome.command)
-    baseline = _play(problem, model, plant, np.asarray(linear.command, dtype=float).reshape(outcome.command.shape))
+    baseline = _play(
+        problem, model, plant, np.asarray(linear.command, dtype=float).reshape(outcome.command.shape), independent=False
+    )
     peaks, within = {}, True
     heights = problem.limits.story_heights
     for limit in plant.limits:
@@ -208,6 +225,7 @@ def _verified(problem, model, plant, target, outcome: ScpOutcome, linear, capaci
         amplitude=amplitude,
         notes=notes,
         linear=linear,
+        predicted={name: values[:n_target] for name, values in played["samples"].items()},
     )
 
 

@@ -61,8 +61,10 @@ class Plant:
         n_steps: int,
         post_steps: int,
         substeps: int,
+        allowance: float = 0.0,
     ) -> None:
         self.model, self.objective, self.limits = model, objective, limits
+        self.allowance = allowance  # excess over a design limit the merit does not count (the linear design's)
         self.time_step, self.n_steps, self.post_steps, self.substeps = time_step, n_steps, post_steps, substeps
 
     def extended(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -84,7 +86,7 @@ class Plant:
             at_samples = lin.states @ limit.row + lin.inputs @ limit.feedthrough
             between = lin.fine_states @ limit.row + ramp @ limit.feedthrough
             peak = max(float(np.max(np.abs(at_samples))), float(np.max(np.abs(between))) if between.size else 0.0)
-            excess = max(excess, peak / limit.limit - 1.0)
+            excess = max(excess, peak / (limit.limit * (1.0 + self.allowance)) - 1.0)
         return value + PENALTY * max(excess, 0.0), value, excess
 
     def tracked(self, states: NDArray[np.float64], inputs: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -164,8 +166,11 @@ def _solve_step(plant, lin, state_scale, end_at_rest, radius, solver):
             n_steps=n_steps, state_scale=state_scale, end_at_rest=end_at_rest,
             points=points, proximal=0.0, trust=radius,
         )  # fmt: skip
-        result = solve_qp(qp, solver=solver)
-        if result.status not in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) or result.x is None:
+        for name in dict.fromkeys((solver, "clarabel")):  # the step's backend, then clarabel if it fails
+            result = solve_qp(qp, solver=name)
+            if result.status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and result.x is not None:
+                break
+        else:
             return None
         x = result.x * scale
         steps = lin.phi.shape[0]
