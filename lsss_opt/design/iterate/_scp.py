@@ -1,6 +1,8 @@
 """Commands on a yielding building by sequential convex programming (Gauss-Newton with a line search),
-for the iteration on yielding plants (:mod:`._yielding`) and, until the designer's own SCP design
-lands, for the designs it starts from.
+for the iteration on yielding plants (:mod:`._yielding`). The design's own SCP
+(:func:`lsss_opt.design.nonlinear.design_nonlinear`) aims at the model alone; an iteration's step
+carries the run's error into every tracked output and every limit (time-varying offsets), which is
+what this one adds, on the same trajectory linearisation.
 
 Each step linearises the coupled nonlinear model along the current command's trajectory
 (:func:`lsss_opt.nonlinear.linearise_trajectory`: the shaker's equations exact, the hysteresis
