@@ -80,6 +80,7 @@ def iteration_json(result: IterationResult, problem: Problem) -> dict[str, Any]:
             if result.design is None or result.design.scorecard is None
             else result.design.scorecard.to_dict(),
         },
+        "hysteresis_fit": result.hysteresis_fit,
         "build_time_s": result.build_time,
         "solve_time_s": result.solve_time,
         "problem": {
