@@ -11,6 +11,7 @@ times in this process (single-threaded BLAS) and the medians are printed as a Ma
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import statistics
@@ -53,7 +54,7 @@ def main() -> int:
     linear_times, scp_times, designs = [], [], []
     for repeat in range(args.repeats):
         tick = time.perf_counter()
-        design_command(problem)
+        design_command(dataclasses.replace(problem, hysteresis=None))  # the elastic building
         linear_times.append(time.perf_counter() - tick)
         tick = time.perf_counter()
         design = design_nonlinear(problem)

@@ -176,3 +176,21 @@ def test_step_qp_is_the_linearised_problem(building):
     np.testing.assert_allclose(
         between - shift, [lin.fine_states[40, 1] @ stroke_row, lin.fine_states[41, 0] @ stroke_row]
     )
+
+
+def test_the_linear_front_doors_refuse_a_yielding_building():
+    """A linear design or check of a building with hysteretic stories would be a claim about the elastic
+    building: refused, naming the field and the front door that takes it."""
+    import dataclasses
+
+    from lsss_opt.capacity import check_capacity
+    from lsss_opt.design import design_command
+    from lsss_opt.problem import load_problem
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "problems" / "shear3_yield_elcentro.toml")
+    assert problem.hysteresis is not None
+    with pytest.raises(InputError, match=r"building\.hysteresis.*design_nonlinear"):
+        design_command(problem)
+    with pytest.raises(InputError, match=r"building\.hysteresis.*nonlinear_capacity"):
+        check_capacity(problem)
+    assert dataclasses.replace(problem, hysteresis=None).hysteresis is None  # the elastic building, if meant

@@ -145,7 +145,7 @@ def test_iterating_on_a_plant_yielding_20_percent_earlier_reaches_the_true_plant
     plant = Plant.from_problem(truth)
     # Run 0 is the linear design (the problem's model without its hysteresis: design_command), 0.54 on
     # this plant; from design_nonlinear on the model (0.171) the loop goes the same way (bench_yieldlab).
-    command = design_command(problem).command
+    command = design_command(dataclasses.replace(problem, hysteresis=None)).command
     history = [_true_nrms(truth, command)[0]]
     assert history[0] > 0.3  # the linear design does not reproduce a yielding building
     for run in range(1, 4):  # runs 1..3 after run 0: four runs

@@ -151,6 +151,12 @@ def check_capacity(
     progress
         Called with a line of text at each stage.
     """
+    if getattr(problem, "hysteresis", None) is not None:  # the linear designs below would be another building's
+        raise InputError(
+            "building.hysteresis",
+            "given: check_capacity checks linear buildings; for hysteretic stories use"
+            " lsss_opt.design.nonlinear.nonlinear_capacity (lsss-opt check takes it)",
+        )
     samples, scales = _checked_inputs(problem, command, scales, nrms_threshold)
     if solver is not None:
         check_solver(solver)

@@ -123,11 +123,22 @@ def design_command(
     Raises
     ------
     InputError
-        An unknown solver or setting, or a problem
+        An unknown solver or setting, a problem
         whose QP would not fit in memory (naming ``design.time_step``, with the
-        estimate and the step that would fit), before any work.
+        estimate and the step that would fit), or a problem with hysteretic stories
+        (:func:`lsss_opt.design.nonlinear.design_nonlinear` designs those), before any work.
     """
     from ._sensitivity import with_sensitivity
+
+    if getattr(problem, "hysteresis", None) is not None:
+        # A linear design of a yielding building would be verified on the elastic model only: a claim
+        # about another building. The SCP design starts from this one on the problem without its hysteresis.
+        raise InputError(
+            "building.hysteresis",
+            "given: design_command designs on a linear building; for hysteretic stories use"
+            " lsss_opt.design.nonlinear.design_nonlinear (lsss-opt design takes it), or design the elastic"
+            " building with dataclasses.replace(problem, hysteresis=None)",
+        )
 
     robust = _uncertainty_of(problem, uncertainty) if enforce_limits else None
     if robust is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -87,7 +88,7 @@ def design_nonlinear(
         from ..designer import design_command
 
         tick = time.perf_counter()
-        linear = design_command(problem, solver=solver, progress=say)
+        linear = design_command(replace(problem, hysteresis=None), solver=solver, progress=say)
         linear_time = time.perf_counter() - tick
     else:
         linear_time = linear.build_time + linear.solve_time + linear.verify_time
