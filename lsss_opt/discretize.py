@@ -343,21 +343,29 @@ def play_foh(
         Outputs (n, ny).
     """
     _check_time_step(time_step)
-    a = np.atleast_2d(np.asarray(a, dtype=float))
-    nx = a.shape[0]
     u = np.asarray(inputs, dtype=float)
     u = u.reshape(u.shape[0], -1)
-    nu = u.shape[1]
-    b = np.asarray(b, dtype=float).reshape(nx, nu)
+    state_matrix, start, end = _lsim_hold(a, b, u.shape[1], time_step)
+    states = simulate(DiscreteSystem(state_matrix, start, end, float(time_step), "foh"), u)
+    return states @ np.asarray(c, dtype=float).T + u @ np.asarray(d, dtype=float).reshape(-1, u.shape[1]).T
+
+
+def _lsim_hold(
+    a: ArrayLike, b: ArrayLike, n_inputs: int, time_step: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """:math:`(A_d, B_0, B_1)` of a linearly interpolated input by lsim's formula: one exponential of
+    :math:`[[a \\Delta t, b \\Delta t, 0], [0, 0, I], [0, 0, 0]]`, :math:`B_1` its last block column,
+    :math:`B_0` its middle block minus :math:`B_1` (not :func:`hold_matrices`: the verification keeps
+    its own discretisation)."""
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    nx, nu = a.shape[0], n_inputs
     augmented = np.zeros((nx + 2 * nu, nx + 2 * nu))
     augmented[:nx, :nx] = a * time_step
-    augmented[:nx, nx : nx + nu] = b * time_step
+    augmented[:nx, nx : nx + nu] = np.asarray(b, dtype=float).reshape(nx, nu) * time_step
     augmented[nx : nx + nu, nx + nu :] = np.eye(nu)
     exponential = expm(augmented)
     end = exponential[:nx, nx + nu :]
-    system = DiscreteSystem(exponential[:nx, :nx], exponential[:nx, nx : nx + nu] - end, end, float(time_step), "foh")
-    states = simulate(system, u)
-    return states @ np.asarray(c, dtype=float).T + u @ np.asarray(d, dtype=float).reshape(-1, u.shape[1]).T
+    return exponential[:nx, :nx], exponential[:nx, nx : nx + nu] - end, end
 
 
 def play_foh_between(
@@ -417,15 +425,7 @@ def play_foh_between(
     b = np.asarray(b, dtype=float).reshape(nx, nu)
     c = np.asarray(c, dtype=float).reshape(-1, nx)
     d = np.asarray(d, dtype=float).reshape(c.shape[0], nu)
-    fine_step = time_step / factor
-    augmented = np.zeros((nx + 2 * nu, nx + 2 * nu))
-    augmented[:nx, :nx] = a * fine_step
-    augmented[:nx, nx : nx + nu] = b * fine_step
-    augmented[nx : nx + nu, nx + nu :] = np.eye(nu)
-    exponential = expm(augmented)
-    a_fine = exponential[:nx, :nx]
-    b1 = exponential[:nx, nx + nu :]
-    b0 = exponential[:nx, nx : nx + nu] - b1
+    a_fine, b0, b1 = _lsim_hold(a, b, nu, time_step / factor)
     power, start, end = np.eye(nx), np.zeros((nx, nu)), np.zeros((nx, nu))
     state_maps, start_maps, end_maps = [], [], []  # C A^j, C P_j + D (1 - j/F), C Q_j + D j/F, j = 0..F-1
     for j in range(factor):
