@@ -93,10 +93,29 @@ def test_csi_correction_reduces_force_demand(demands):
 def report(paper_problem):
     # The capacity search is what these check, every design's limits at 1 - margin (the plausible-plant margin
     # of issue 23 would design the scales where force or flow bind two or three times: tests/test_design_claims.py).
-    model_only = dataclasses.replace(
-        paper_problem, design=dataclasses.replace(paper_problem.design, plausible_margin=False)
-    )
-    return check_capacity(model_only, scales=[0.15, 0.6])
+    # No scales given: the bracketing search (lsss_opt.capacity._search) finds the largest reproducible scale.
+    return check_capacity(_model_only(paper_problem))
+
+
+def _model_only(problem):
+    return dataclasses.replace(problem, design=dataclasses.replace(problem.design, plausible_margin=False))
+
+
+@pytest.mark.slow
+def test_scales_given_are_the_only_scales_designed(paper_problem, report):
+    # Those scales only, no search between them: the answer is the largest that passes, each point the design
+    # there (the curve's designs against the search's, made at the same scales with other neighbours' seeds).
+    asked = [0.3, 0.6]
+    lines: list[str] = []
+    only = check_capacity(_model_only(paper_problem), scales=asked, progress=lines.append)
+    assert [p.scale for p in only.capacity_curve] == asked
+    designed = [line for line in lines if line.startswith("  scale ")]
+    assert [float(line.split()[1].rstrip(":")) for line in designed] == asked
+    assert only.max_reproducible_scale == 0.3
+    searched = {p.scale: p for p in report.capacity_curve}
+    for point in only.capacity_curve:
+        if point.scale in searched:
+            assert point.nrms_max == pytest.approx(searched[point.scale].nrms_max, rel=1e-5)
 
 
 @pytest.mark.slow
@@ -105,7 +124,9 @@ def test_constrained_design_reaches_a_larger_scale(report):
     assert report.max_reproducible_scale is not None
     assert report.max_reproducible_scale > 5 * least.max_scale
     assert 0.15 <= report.max_reproducible_scale < 0.6
-    # Bisected to 1 %: the next scale up (within 1 %) is on the curve and fails.
+    # Bracketed to 1 %: the next scale up (within 1 %) is on the curve and fails; a few designs, not a bisection
+    # from a grid (which took 13 here).
+    assert sum(p.source == "design" for p in report.capacity_curve) <= 8
     above = [p for p in report.capacity_curve if p.scale > report.max_reproducible_scale]
     assert min(p.scale for p in above) <= report.max_reproducible_scale * 1.01
     assert not min(above, key=lambda p: p.scale).reproducible(report.nrms_threshold)
@@ -193,3 +214,49 @@ def test_given_command_is_checked_not_designed(paper_problem, report):
     assert bigger.methods["given"].verification.utilization["stroke_m"] > 1.0
     assert capacity_json(bigger)["methods"]["given"]["binding"] == "stroke_m"
     assert "exceeds the stroke limit" in bigger.summary[1]
+
+
+@pytest.mark.slow
+def test_search_points_are_the_designs_made_from_scratch(paper_problem, report, monkeypatch):
+    # The curve's designs reuse the equality rows and start from a neighbour's inter-sample points; the same
+    # scales designed alone, with nothing kept, give the same commands to the solver's tolerance.
+    import lsss_opt.design._rows as rows
+    from lsss_opt.design import design_command
+
+    monkeypatch.setattr(rows, "_EQUALITY_CACHE_SIZE", 0)
+    rows._EQUALITY_CACHE.clear()
+    best = report.max_reproducible_scale
+    above = min(p.scale for p in report.capacity_curve if p.scale > best)
+    for scale in (best, above):
+        point = next(p for p in report.capacity_curve if p.scale == scale)
+        alone = design_command(_model_only(paper_problem).at_scale(scale))
+        assert alone.verified
+        nrms = max(value for key, value in alone.nrms.items() if key.startswith("x"))
+        assert point.nrms_max == pytest.approx(nrms, rel=1e-5), scale
+        for key, value in alone.utilization.items():
+            assert point.utilization[key] == pytest.approx(value, abs=1e-5), (scale, key)
+    assert rows._EQUALITY_CACHE == {}
+
+
+def test_equality_rows_kept_are_the_rows_built(paper_problem):
+    # The kept rows are the ones a fresh build gives, for the same numbers only: another record scale at the
+    # same unit amplitude shares them, another time step does not.
+    import lsss_opt.design._rows as rows
+    from lsss_opt.design._qp import _block_scales, _state_scales
+    from lsss_opt.lifted import Lifting
+    from lsss_opt.model import build_design_model
+
+    def parts(problem):
+        model = build_design_model(problem)
+        lifting = Lifting(model.system, 200, 4)
+        state_scale = _state_scales(model, None)
+        return model, lifting, state_scale, _block_scales(lifting, state_scale, model.input_scale)
+
+    first = rows.equality_rows(*parts(paper_problem), end_at_rest=True)
+    again = rows.equality_rows(*parts(paper_problem.at_scale(0.3)), end_at_rest=True)
+    fresh = rows._equality_rows(*parts(paper_problem), end_at_rest=True)
+    assert again[0] is first[0]
+    assert (first[0] != fresh[0]).nnz == 0 and np.array_equal(first[1], fresh[1])
+    coarser = dataclasses.replace(paper_problem, design=dataclasses.replace(paper_problem.design, time_step=0.02))
+    other = rows.equality_rows(*parts(coarser), end_at_rest=True)
+    assert other[0] is not first[0] and (other[0] != first[0]).nnz > 0

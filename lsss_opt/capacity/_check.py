@@ -17,15 +17,14 @@ from ..limits import capacities, limit_key
 from ..problem import Problem
 from ..solvers import check_solver
 from ._demand import MethodDemand, _play, paper_method_demands
+from ._search import largest_scale
 from ._summary import shaker_demand_lines, summary_lines
 from ._types import CapacityReport, CheckedCommand, CurvePoint
 
 __all__ = ["capacity_json", "check_capacity"]
 
-#: Relative width the largest reproducible scale is bisected to.
+#: Relative width the bracket of the largest reproducible scale is shrunk to (:mod:`._search`).
 BISECTION_TOLERANCE = 0.01
-#: Doublings of the scale tried when looking for where fidelity passes the threshold.
-MAX_DOUBLINGS = 8
 #: A given command counts as on a limit from this fraction of the capacity.
 ON_LIMIT_FRACTION = 0.999
 #: Label of the constrained design in tables and figures.
@@ -48,6 +47,12 @@ def _on_limit(verification: Verification) -> tuple[ActiveInterval, ...]:
 def _rounded(scale: float) -> float:
     # 0.3 and 0.30000000000000004 are one design.
     return float(f"{scale:.12g}")
+
+
+def _scale_below(scale: float) -> float:
+    """The largest 4-significant-digit scale at or below ``scale`` [-] (the free scale as a person reads it)."""
+    step = 10.0 ** (np.floor(np.log10(scale)) - 3)
+    return _rounded(np.floor(scale / step * (1 + 1e-12)) * step)
 
 
 def _nrms_max(design: CommandDesign) -> float | None:
@@ -139,9 +144,12 @@ def check_capacity(
     command_label
         How the report names the given command (e.g. its file).
     scales
-        Record scales for the capacity curve [-]; default: 10 scales up to where
-        the constrained design's fidelity passes ``nrms_threshold`` (a given
-        command: up to twice the scale at which it fits every design limit).
+        Record scales for the capacity curve [-], designed at those scales only (the
+        largest reproducible scale is then the largest of them that passes). Default:
+        the scales a bracketing search of the fidelity-vs-scale curve designs
+        (:mod:`._search`, to 1 %), and the unconstrained optimum scaled below the free
+        scale (a given command: 10 scales up to twice the scale at which it fits every
+        design limit).
     nrms_threshold
         Largest acceptable per-floor displacement NRMS [-], > 0.
     solver
@@ -296,8 +304,11 @@ def _design_curve(
 ) -> tuple[tuple[CurvePoint, ...], float | None]:
     margin = problem.design.margin
     cache: dict[float, CurvePoint] = {_rounded(problem.scale): _design_point(_rounded(problem.scale), design, margin)}
-    # Each design of the curve starts from the last one's point where the backend takes a warm start.
+    # Each design of the curve starts from the last one's point where the backend takes a warm start, with
+    # the inter-sample points of the designed scale nearest to it constrained from its first round (its
+    # command peaks near there again: a refinement round saved, the design the same to 1e-5 of its peak).
     warm = [design.solution]
+    seeds: dict[float, tuple[tuple[str, int, float], ...]] = {_rounded(problem.scale): design.intersample_points}
 
     def point(scale: float) -> CurvePoint:
         scale = _rounded(scale)
@@ -305,8 +316,13 @@ def _design_curve(
             cache[scale] = _free_point(scale, problem.scale, free[1], unconstrained_max, margin)
             say(f"  scale {scale:.4g}: below {free[0]:.4g}, no limit reached: the unconstrained optimum scaled")
         if scale not in cache:
-            result = design_command(problem.at_scale(scale), solver=solver, warm_start=warm[0])
+            nearest = min(seeds, key=lambda known: abs(np.log(known / scale)))
+            result = design_command(
+                problem.at_scale(scale), solver=solver, warm_start=warm[0], intersample_seed=seeds[nearest]
+            )
             warm[0] = result.solution or warm[0]
+            if result.verified:
+                seeds[scale] = result.intersample_points
             cache[scale] = _design_point(scale, result, margin)
             shown = "none" if cache[scale].nrms_max is None else f"{cache[scale].nrms_max:.3f}"
             say(f"  scale {scale:.4g}: {result.status.value}, largest displacement NRMS {shown}")
@@ -317,32 +333,29 @@ def _design_curve(
         say(f"the unconstrained optimum already misses the threshold ({unconstrained_max:.3f} > {threshold})")
         for scale in scales or [problem.scale]:
             point(scale)
-    else:
-        say("capacity curve...")
-        if scales is None:
-            top = problem.scale
-            for _ in range(MAX_DOUBLINGS):
-                if not point(top).reproducible(threshold):
-                    break
-                top *= 2.0
-            grid = [_rounded(s) for s in np.linspace(top / 10, top, 10)]
-        else:
-            grid = sorted(_rounded(s) for s in scales)
-        for scale in grid:
-            point(scale)
+    elif scales is not None:
+        say("capacity curve at the scales asked...")
+        grid = sorted(_rounded(s) for s in scales)
         passing = [s for s in grid if point(s).reproducible(threshold)]
-        failing = [s for s in grid if not point(s).reproducible(threshold) and (not passing or s > max(passing))]
-        if passing:
-            low = max(passing)
-            high = min(failing) if failing else None
-            if high is not None:
-                while (high - low) > BISECTION_TOLERANCE * low:
-                    middle = _rounded(0.5 * (low + high))
-                    if point(middle).reproducible(threshold):
-                        low = middle
-                    else:
-                        high = middle
-            best = low
+        best = max(passing) if passing else None
+    else:
+        say("capacity curve: bracketing the largest reproducible scale...")
+
+        def nrms_at(scale: float) -> float | None:
+            found = point(scale)
+            return found.nrms_max if found.status == DesignStatus.VERIFIED.value else None
+
+        known = {scale: (p.nrms_max if p.status == DesignStatus.VERIFIED.value else None) for scale, p in cache.items()}
+        if free is not None:
+            # The search's lower end where nothing else passes: 1 % below the free scale, clear of every limit.
+            below = _scale_below(0.99 * free[0])
+            known[below] = nrms_at(below)
+        best = largest_scale(nrms_at, known, threshold=threshold, flat=unconstrained_max, tolerance=BISECTION_TOLERANCE)
+        if free is not None:
+            # The curve's left part at no cost: the optimum scaled, at a tenth of the searched range's steps.
+            for scale in np.linspace(max(known) / 10, max(known), 10):
+                if _rounded(scale) <= free[0]:
+                    point(scale)
     if scales is not None:
         # The problem's own scale was designed first; on a user's grid it is shown only if asked for.
         asked = {_rounded(s) for s in scales}

@@ -120,11 +120,14 @@ class CapacityReport:
     command_nrms : dict
         Normalised RMS errors of the checked command (``checked.nrms``).
     capacity_curve : tuple of CurvePoint
-        Constrained designs over a grid of scales, then the bisection's; for a
-        given command, that command scaled with the record.
+        Constrained designs at the scales the search for the largest reproducible
+        scale tried (or at the scales asked, only those), and the unconstrained
+        optimum scaled below the free scale; for a given command, that command
+        scaled with the record.
     max_reproducible_scale : float or None
         Largest scale whose verified command keeps every floor's displacement
-        NRMS at or below the threshold, to 1 %; None when none does.
+        NRMS at or below the threshold, to 1 % (bracketed by the search); with
+        the scales asked, the largest of them that passes; None when none does.
     nrms_threshold : float
         The threshold [-].
     stopped_by : str

@@ -188,6 +188,10 @@ class CommandDesign:
         Rounds that added inter-sample constraints.
     intersample_constraints : int
         Inter-sample points constrained.
+    intersample_points : tuple of tuple
+        Every inter-sample point ``(limited output, step k, fraction)`` its designs constrained (a nominal
+        design's; empty for others): a seed for a design at a neighbouring scale
+        (:func:`~lsss_opt.design.design_command`'s ``intersample_seed``).
     residuals : dict
         ``primal`` (largest scaled constraint violation), ``stationarity``
         (relative KKT residual, when the solver gives duals).
@@ -262,6 +266,7 @@ class CommandDesign:
     memory_estimate: int = 0
     scenarios: RobustSummary | None = None
     sensitivity: Sensitivity | None = None
+    intersample_points: tuple[tuple[str, int, float], ...] = ()
 
     @property
     def verified(self) -> bool:

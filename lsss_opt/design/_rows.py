@@ -4,6 +4,9 @@ bound, and the shakers at rest at the end; the COO assembly they share."""
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
@@ -229,6 +232,27 @@ def state_groups(lifting: Lifting) -> list[tuple]:
     return groups
 
 
+#: Equality rows kept for reuse (:func:`equality_rows`): the last few designs' (a design's plausible-margin
+#: passes and a capacity curve's scales share them; 12-90 MB each at N = 3,600-5,000).
+_EQUALITY_CACHE: OrderedDict[bytes, tuple[sp.csc_array, NDArray[np.int64]]] = OrderedDict()
+_EQUALITY_CACHE_SIZE = 2
+
+
+def _equality_key(
+    model: DesignModel, lifting: Lifting, state_scale: NDArray[np.float64], scale: NDArray[np.float64], end: bool
+) -> bytes:
+    """Every number the equality rows are made of: the discrete system, the layout, the scales and the rest
+    rows' states (from the model's names)."""
+    digest = hashlib.blake2b(digest_size=20)
+    system = model.system
+    for array in (system.state_matrix, system.input_matrix_start, system.input_matrix_end, state_scale, scale):
+        digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
+        digest.update(repr(np.shape(array)).encode())
+    rest = (model.rest_pairs(), tuple(model.actuator_states()), model.n_inputs) if end else ()
+    digest.update(repr((lifting.n_steps, lifting.segment, end, rest)).encode())
+    return digest.digest()
+
+
 def equality_rows(
     model: DesignModel,
     lifting: Lifting,
@@ -238,7 +262,31 @@ def equality_rows(
     end_at_rest: bool,
 ) -> tuple[sp.csc_array, NDArray[np.int64]]:
     """The equalities on the scaled variables: at rest at the start, the node dynamics, at rest at the end
-    when asked; and the rows that define the node states (the start and the dynamics)."""
+    when asked; and the rows that define the node states (the start and the dynamics).
+
+    The rows do not depend on the record at unit record amplitude, nor on the limits: a design made again at
+    other design limits (the plausible-plant margin) or at another record scale (a capacity curve) gets the
+    same rows, kept from the last designs (keyed by every number they are made of, so a changed model,
+    layout or scale builds them anew). The arrays returned are shared: not to be changed in place."""
+    key = _equality_key(model, lifting, state_scale, scale, end_at_rest)
+    if key in _EQUALITY_CACHE:
+        _EQUALITY_CACHE.move_to_end(key)
+        return _EQUALITY_CACHE[key]
+    built = _equality_rows(model, lifting, state_scale, scale, end_at_rest=end_at_rest)
+    _EQUALITY_CACHE[key] = built
+    while len(_EQUALITY_CACHE) > _EQUALITY_CACHE_SIZE:
+        _EQUALITY_CACHE.popitem(last=False)
+    return built
+
+
+def _equality_rows(
+    model: DesignModel,
+    lifting: Lifting,
+    state_scale: NDArray[np.float64],
+    scale: NDArray[np.float64],
+    *,
+    end_at_rest: bool,
+) -> tuple[sp.csc_array, NDArray[np.int64]]:
     nz, nu = lifting.n_states, lifting.n_inputs
     equalities = Triplets()
     n_rows = 0

@@ -14,8 +14,9 @@ iteration take too.
 
 from __future__ import annotations
 
+import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -65,6 +66,7 @@ def design_command(
     warm_start: WarmStart | None = None,
     progress: Callable[[str], None] | None = None,
     uncertainty: Any = None,
+    intersample_seed: Sequence[tuple[str, int, float]] | None = None,
     **settings: Any,
 ) -> CommandDesign:
     """Design the displacement command :math:`x_c(t)` for a problem.
@@ -110,6 +112,13 @@ def design_command(
         ``[design.uncertainty]`` form): one command for every model of the set
         (:mod:`.robust`). None (the default) takes the problem's own table, if any.
         Ignored with ``enforce_limits=False`` (the nominal unconstrained optimum).
+    intersample_seed
+        Inter-sample points ``(limited output, step k, fraction)`` constrained from the first round, e.g.
+        ``previous.intersample_points`` of a design of the same problem at a neighbouring record scale (a
+        capacity curve): the command peaks near there again and a refinement round (a whole solve) is
+        saved. A point constrained that the design does not need is inactive and changes nothing; one the
+        design would have left within its inter-sample tolerance holds it there exactly. Nominal designs
+        only (a robust design ignores it).
     **settings
         Passed to the solver; unknown names are rejected before any work. With
         no ``solver`` they are for the chain's first installed backend that
@@ -137,7 +146,8 @@ def design_command(
         return with_sensitivity(problem, design, say=progress or (lambda _line: None))
     chain_names = solver_chain(solver, settings)
     say = progress or (lambda _line: None)
-    design, points = _design_once(problem, chain_names, settings, enforce_limits, warm_start, say)
+    seed = list(intersample_seed) if intersample_seed and enforce_limits else None
+    design, points = _design_once(problem, chain_names, settings, enforce_limits, warm_start, say, seed=seed)
     if not enforce_limits:
         return design
 
@@ -152,7 +162,8 @@ def design_command(
         return again
 
     guard = redesign if problem.design.plausible_margin else None
-    return with_sensitivity(problem, design, guard, say)
+    final = with_sensitivity(problem, design, guard, say)
+    return dataclasses.replace(final, intersample_points=tuple(points))
 
 
 def _design_once(
