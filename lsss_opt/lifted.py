@@ -91,8 +91,13 @@ class Lifting:
     # ------------------------------------------------------------------ maps
     def interior_map(self, position: int) -> NDArray[np.float64]:
         """:math:`[\\Phi^j, H_{j,0}, \\dots, H_{j,j}]` (nz, nz + (j + 1) nu): the state at
-        position j of a segment from the first nz + (j + 1) nu columns of its block."""
-        return np.hstack([self.powers[position], *self.coefficients[position][: position + 1]])
+        position j of a segment from the first nz + (j + 1) nu columns of its block (one array a
+        position, shared: not to be changed in place)."""
+        cache = self.__dict__.setdefault("_interior_maps", {})
+        if position not in cache:
+            cache[position] = np.hstack([self.powers[position], *self.coefficients[position][: position + 1]])
+            cache[position].flags.writeable = False
+        return cache[position]
 
     def interior(self, position: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """Steps :math:`k_s + j` strictly inside a segment, and their blocks' first columns."""

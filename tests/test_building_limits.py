@@ -131,8 +131,8 @@ def test_drift_ratio_held_and_binding(free, folder):
     assert replayed >= 0.9 * limit  # it is held at the limit, not far below it
     assert max(design.utilization[f"story{i}.drift_ratio"] for i in range(1, 6)) >= 0.97
     out = path.parent / "check"
-    # A grid around the bundled record's answer (about 0.1) instead of the default doublings from the problem's
-    # scale: the bisection between its points still finds the largest reproducible scale to 1 %.
+    # A grid around the bundled record's answer (about 0.1) instead of the default search: those scales only,
+    # the largest that passes is the answer.
     run = _cli("check", str(path), "--out", str(out), "--quiet", "--scales", CHECK_SCALES)
     assert run.returncode == 0, run.stderr
     capacity = json.loads((out / "capacity.json").read_text())
@@ -154,8 +154,8 @@ def test_floor_acceleration_held_and_binding(free, folder):
     assert replayed <= limit * (1 + 1e-4), (replayed, limit)
     assert replayed >= 0.9 * limit
     out = path.parent / "check"
-    # A grid around the bundled record's answer (about 0.1) instead of the default doublings from the problem's
-    # scale: the bisection between its points still finds the largest reproducible scale to 1 %.
+    # A grid around the bundled record's answer (about 0.1) instead of the default search: those scales only,
+    # the largest that passes is the answer.
     run = _cli("check", str(path), "--out", str(out), "--quiet", "--scales", CHECK_SCALES)
     assert run.returncode == 0, run.stderr
     capacity = json.loads((out / "capacity.json").read_text())

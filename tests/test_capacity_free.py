@@ -44,4 +44,6 @@ def test_points_below_the_free_scale_are_the_designs_there(tmp_path, monkeypatch
     for scale, point in points.items():
         if scale not in free_scales:
             assert point.nrms_max == pytest.approx(designed[scale].nrms_max, rel=1e-9), scale
-    assert len(fast.capacity_curve) == len(slow.capacity_curve)
+    # The shortcut's curve adds only the optimum scaled (no design) to the designs the search makes.
+    extra = set(points) - set(designed)
+    assert extra and all(points[scale].source == "unconstrained optimum scaled" for scale in extra)

@@ -245,28 +245,40 @@ class DesignQP:
         if not points:
             return
         lifting = self.lifting
-        triplets = Triplets()
+        # What a point's row takes from its output and fraction alone, once for each pair.
+        terms: dict[tuple[str, float], tuple[NDArray[np.float64], NDArray[np.float64], float]] = {}
+        row_index, column_parts, value_parts = [], [], []
         bounds = np.empty(len(points))
         for index, (name, step, fraction) in enumerate(points):
-            phi, gamma0, gamma1 = self._fraction(fraction)
-            row, d = self.model.rows(name)
+            if (name, fraction) not in terms:
+                phi, gamma0, gamma1 = self._fraction(fraction)
+                row, d = self.model.rows(name)
+                if d.size == 1:  # one input: as before
+                    on_inputs = np.array(
+                        [
+                            float(row @ (gamma0[:, 0] - gamma1[:, 0])) + float(d[0]) * (1.0 - fraction),
+                            float(row @ gamma1[:, 0]) + float(d[0]) * fraction,
+                        ]
+                    )
+                else:
+                    on_inputs = np.concatenate(
+                        [row @ (gamma0 - gamma1) + d * (1.0 - fraction), row @ gamma1 + d * fraction]
+                    )
+                divisor = self.limit_scales.get(name, self.design_limits[name])
+                terms[name, fraction] = (row @ phi, on_inputs, divisor)
+            on_states, on_inputs, divisor = terms[name, fraction]
             columns, state_map = self._state_columns(step - 1)
             previous, current = self._input_columns(step - 1), self._input_columns(step)
-            if d.size == 1:  # one input: as before
-                on_inputs = [
-                    float(row @ (gamma0[:, 0] - gamma1[:, 0])) + float(d[0]) * (1.0 - fraction),
-                    float(row @ gamma1[:, 0]) + float(d[0]) * fraction,
-                ]
-            else:
-                on_inputs = np.concatenate(
-                    [row @ (gamma0 - gamma1) + d * (1.0 - fraction), row @ gamma1 + d * fraction]
-                )
-            coefficients = np.concatenate([(row @ phi) @ state_map, on_inputs])
+            coefficients = np.concatenate([on_states @ state_map, on_inputs])
             all_columns = np.concatenate([columns, previous, current])
-            divisor = self.limit_scales.get(name, self.design_limits[name])
             scaled = coefficients * self.variable_scale[all_columns] / divisor
-            triplets.add(np.full(all_columns.size, index), all_columns, scaled)
+            keep = scaled != 0.0
+            row_index.append(np.full(int(np.count_nonzero(keep)), index))
+            column_parts.append(all_columns[keep])
+            value_parts.append(scaled[keep])
             bounds[index] = self.design_limits[name] / divisor
+        triplets = Triplets()
+        triplets.rows, triplets.cols, triplets.data = row_index, column_parts, value_parts
         self._extra_rows.append(triplets.matrix((len(points), lifting.n_variables)))
         self._extra_bounds.append(bounds)
         scaled_offsets = np.zeros(len(points))

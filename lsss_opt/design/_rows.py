@@ -294,17 +294,19 @@ def _equality_rows(
     n_rows += nz + nu
     # Each dynamics row in units of its own state's scale: unit coefficient on z(k+1).
     inverse_state = 1.0 / state_scale
-    for previous_columns, previous, current_columns, current in lifting.dynamics():
-        rows = n_rows + np.arange(nz)
-        equalities.add(
-            rows[:, None],
-            previous_columns[None, :],
-            previous * inverse_state[:, None] * scale[previous_columns][None, :],
-        )
-        equalities.add(
-            rows[:, None], current_columns[None, :], current * inverse_state[:, None] * scale[current_columns][None, :]
-        )
-        n_rows += nz
+    # Segments of one length share their coefficients (only the columns move): one batch a length, the same
+    # numbers as segment by segment (lifting.dynamics()).
+    lengths = lifting.lengths
+    for length in np.unique(lengths):
+        segments = np.flatnonzero(lengths == length)
+        previous = -lifting.interior_map(int(length))[:, : nz + nu * int(length)]
+        current = np.hstack([np.eye(nz), -lifting.coefficients[int(length)][int(length)]])
+        rows = (n_rows + nz * segments)[:, None, None] + np.arange(nz)[None, :, None]
+        for starts, block in ((lifting.block_start[segments], previous), (lifting.block_start[segments + 1], current)):
+            columns = starts[:, None] + np.arange(block.shape[1])[None, :]  # (segments, width)
+            values = (block * inverse_state[:, None])[None, :, :] * scale[columns][:, None, :]
+            equalities.add(rows, columns[:, None, :], values)
+    n_rows += nz * lifting.n_segments
     defining = np.concatenate([np.arange(nz), np.arange(nz + nu, n_rows)])
     if end_at_rest:
         rows, columns, values = terminal_rows(model, state_scale)
