@@ -128,6 +128,7 @@ def check_capacity(
     nrms_threshold: float = 0.15,
     solver: str | None = None,
     progress: Callable[[str], None] | None = None,
+    scale_hint: float | None = None,
 ) -> CapacityReport:
     """Check what the shaker can reproduce of the problem's record.
 
@@ -157,6 +158,9 @@ def check_capacity(
         hpipm where installed, then clarabel, ...).
     progress
         Called with a line of text at each stage.
+    scale_hint
+        A guess of the largest reproducible scale [-] (another placement's, :func:`compare_placements`): the
+        search tries just below and above it first. The answer is the search's either way (to 1 %).
     """
     samples, scales = _checked_inputs(problem, command, scales, nrms_threshold)
     if solver is not None:
@@ -211,7 +215,9 @@ def check_capacity(
             design.reference_acceleration,
         )
         free = _free_scale(problem, unconstrained)
-        curve, best = _design_curve(problem, design, unconstrained_max, scales, nrms_threshold, solver, say, free=free)
+        curve, best = _design_curve(
+            problem, design, unconstrained_max, scales, nrms_threshold, solver, say, free=free, hint=scale_hint
+        )
     limits = _limits(problem)
     stopped_by, summary = summary_lines(
         problem, methods, checked, design, unconstrained_max, best, nrms_threshold, curve
@@ -301,6 +307,7 @@ def _design_curve(
     say: Callable[[str], None],
     *,
     free: tuple[float, CommandDesign] | None = None,
+    hint: float | None = None,
 ) -> tuple[tuple[CurvePoint, ...], float | None]:
     margin = problem.design.margin
     cache: dict[float, CurvePoint] = {_rounded(problem.scale): _design_point(_rounded(problem.scale), design, margin)}
@@ -350,7 +357,9 @@ def _design_curve(
             # The search's lower end where nothing else passes: 1 % below the free scale, clear of every limit.
             below = _scale_below(0.99 * free[0])
             known[below] = nrms_at(below)
-        best = largest_scale(nrms_at, known, threshold=threshold, flat=unconstrained_max, tolerance=BISECTION_TOLERANCE)
+        best = largest_scale(
+            nrms_at, known, threshold=threshold, flat=unconstrained_max, tolerance=BISECTION_TOLERANCE, hint=hint
+        )
         if free is not None:
             # The curve's left part at no cost: the optimum scaled, at a tenth of the searched range's steps.
             for scale in np.linspace(max(known) / 10, max(known), 10):

@@ -130,12 +130,16 @@ def compare_placements(
         variants.append((tuple(int(f) for f in floors), problem.with_shakers(problem.shaker, tuple(floors))))
     say = progress or (lambda _line: None)
     results = []
+    hint = None  # the last placement's answer: on the same building and record, the next search starts there
     for floors, variant in variants:
         label = ",".join(map(str, floors))
         say(f"placement {label}: capacity check...")
-        report = check_capacity(variant, scales=scales, nrms_threshold=nrms_threshold, solver=solver, progress=None)
+        report = check_capacity(
+            variant, scales=scales, nrms_threshold=nrms_threshold, solver=solver, progress=None, scale_hint=hint
+        )
         results.append(Placement(floors, report))
         best = report.max_reproducible_scale
+        hint = best if best is not None else hint
         say(f"placement {label}: largest reproducible scale {'none' if best is None else format(best, '.4g')}")
     return PlacementComparison(problem.scale, nrms_threshold, tuple(results))
 

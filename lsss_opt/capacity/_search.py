@@ -103,6 +103,7 @@ def largest_scale(
     threshold: float,
     flat: float,
     tolerance: float,
+    hint: float | None = None,
 ) -> float | None:
     """The largest scale [-] whose design is reproducible, to ``tolerance`` (relative width of the last bracket).
 
@@ -119,6 +120,10 @@ def largest_scale(
         The unconstrained optimum's NRMS [-], the curve's value below the first limit.
     tolerance
         Relative width the bracket is shrunk to [-].
+    hint
+        A guess of the answer [-] (another placement's on the same building and record): straddled first where
+        it is inside the bracket (or above every passing scale when no failing one is known). The answer is
+        the bracket's either way; a good guess saves the steps that would find it.
 
     Returns
     -------
@@ -130,8 +135,14 @@ def largest_scale(
         if scale not in known:
             known[scale] = evaluate(scale)
 
+    guesses = [] if hint is None else [hint * (1 - STRADDLE * tolerance), hint * (1 + STRADDLE * tolerance)]
     for _ in range(MAX_EVALUATIONS):
         low, high = _bracket(known, threshold)
+        guesses = [g for g in guesses if (low is None or g > low) and (high is None or g < high)]
+        if guesses and low is not None and (high is None or high - low > tolerance * low):
+            # Below the guess first; above it next if that passes (else the guess is dropped: it was too high).
+            ask(search_scale(guesses.pop(0), low, float("inf") if high is None else high))
+            continue
         if low is None:
             # Nothing passes: halve below the smallest failing scale.
             assert high is not None, "the search starts from at least one scale"
