@@ -49,14 +49,14 @@ def main() -> None:
             start = time.perf_counter()
             figures = _figures.response_figures(*data, label="a command")
             thinned.append(time.perf_counter() - start)
-            original = _figures._thin
-            _figures._thin = lambda t, v, buckets: (t, v)  # every sample, for comparison
+            original = _figures.thin
+            _figures.thin = lambda t, v, buckets: (t, v)  # every sample, for comparison
             try:
                 start = time.perf_counter()
                 _figures.response_figures(*data, label="a command")
                 full.append(time.perf_counter() - start)
             finally:
-                _figures._thin = original
+                _figures.thin = original
         a, b = statistics.median(thinned), statistics.median(full)
         print(f"| {floors} | {len(figures)} | {a:.2f} | {b:.2f} | {b / a:.1f}x |")
 

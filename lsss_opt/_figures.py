@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from ._html import LIMIT_NAMES, limit_value
 
-__all__ = ["limits_figure", "nrms_figure", "png", "pyplot", "response_figures"]
+__all__ = ["fixed_layout", "limits_figure", "nrms_figure", "png", "pyplot", "response_figures", "thin"]
 
 #: Floors a figure shows one row each, displacement and acceleration side by side; taller
 #: buildings get one small-multiple grid per quantity.
@@ -22,6 +22,31 @@ ROWS_SIDE_BY_SIDE = 6
 #: Columns of the small-multiple grid.
 GRID_COLUMNS = 4
 DPI = 110
+#: Buckets a trace is thinned to (its minimum and maximum each): about the pixels a full-width panel has.
+FULL_WIDTH_BUCKETS = 800
+
+
+def fixed_layout(
+    figure: Any,
+    *,
+    left: float = 0.85,
+    right: float = 0.2,
+    bottom: float = 0.55,
+    top: float = 0.75,
+    wspace: float = 0.2,
+    hspace: float = 0.35,
+) -> None:
+    """Margins in inches [in] (``wspace``, ``hspace`` as matplotlib's, shares of a panel) set once: a
+    constrained layout measures every tick label of every panel before it draws (half a figure's time)."""
+    width, height = figure.get_figwidth(), figure.get_figheight()
+    figure.subplots_adjust(
+        left=left / width,
+        right=1 - right / width,
+        bottom=bottom / height,
+        top=1 - top / height,
+        wspace=wspace,
+        hspace=hspace,
+    )
 
 
 def pyplot() -> Any:
@@ -78,8 +103,9 @@ def limits_figure(
         fine grid, stated above each panel; default: the largest sample.
     """
     plt = pyplot()
-    figure, axes = plt.subplots(4, 1, figsize=(10, 8.5), sharex=True, layout="constrained")
-    axes[0].plot(time, 1000 * command, lw=0.7, color="C0")
+    figure, axes = plt.subplots(4, 1, figsize=(10, 8.5), sharex=True)
+    fixed_layout(figure, top=0.6, hspace=0.3)
+    axes[0].plot(*thin(time, 1000 * command, FULL_WIDTH_BUCKETS), lw=0.7, color="C0")
     axes[0].set_ylabel("command x_c [mm]")
     for axis, key in zip(axes[1:], ("stroke_m", "force_n", "flow_m3_s"), strict=True):
         name, unit, _ = LIMIT_NAMES[key]
@@ -88,7 +114,7 @@ def limits_figure(
         values = scale * traces[key]
         limit = scale * limits[key]
         over = np.abs(values) > limit * (1 + 1e-6)
-        axis.plot(time, values, lw=0.7, color="C0")
+        axis.plot(*thin(time, values, FULL_WIDTH_BUCKETS), lw=0.7, color="C0")
         if np.any(over):
             axis.plot(time, np.where(over, values, np.nan), lw=1.0, color="C3", label="over the limit")
         for sign in (1, -1):
@@ -124,7 +150,7 @@ def limits_figure(
     return png(figure)
 
 
-def _thin(time: NDArray[np.float64], values: NDArray[np.float64], buckets: int) -> tuple[NDArray, NDArray]:
+def thin(time: NDArray[np.float64], values: NDArray[np.float64], buckets: int) -> tuple[NDArray, NDArray]:
     """Each bucket's minimum and maximum, in time order: what a panel a few hundred
     pixels wide can show of thousands of samples, peaks kept (about 10 % faster to
     draw: the axes, not the lines, take the time; benchmarks/bench_reports.py)."""
@@ -190,8 +216,8 @@ def response_figures(
     buckets = 600 if n <= ROWS_SIDE_BY_SIDE else 300
 
     def draw(axis: Any, kind: str, floor: int, factor: float) -> None:
-        base = _thin(t, factor * reference[kind][steps, floor - 1], buckets)
-        top = _thin(t, factor * response[kind][steps, floor - 1], buckets)
+        base = thin(t, factor * reference[kind][steps, floor - 1], buckets)
+        top = thin(t, factor * response[kind][steps, floor - 1], buckets)
         axis.plot(*base, color="k", lw=1.1, label="base excitation")
         axis.plot(*top, color="C1", lw=0.7, label=label)
         axis.grid(True, alpha=0.3)
@@ -199,9 +225,8 @@ def response_figures(
         _label(axis, f"floor {floor}: NRMS {nrms.get(f'{kind}{floor}', float('nan')):.3f}")
 
     if n <= ROWS_SIDE_BY_SIDE:
-        figure, axes = plt.subplots(
-            n, 2, figsize=(11, 1.65 * n + 1.3), sharex=True, squeeze=False, layout="constrained"
-        )
+        figure, axes = plt.subplots(n, 2, figsize=(11, 1.65 * n + 1.3), sharex=True, squeeze=False)
+        fixed_layout(figure, left=0.75, top=0.75, wspace=0.15, hspace=0.12)
         for row, floor in enumerate(range(n, 0, -1)):
             for column, (kind, _word, unit, factor) in enumerate(kinds):
                 draw(axes[row, column], kind, floor, factor)
@@ -246,7 +271,8 @@ def nrms_figure(nrms: dict[str, float], *, label: str, threshold: float | None =
     plt = pyplot()
     floors = sorted({int(key[1:]) for key in nrms if key[:1] in "xa" and key[1:].isdigit()})
     height = min(max(3.2, 0.14 * len(floors) + 1.8), 9.0)
-    figure, axis = plt.subplots(figsize=(8, height), layout="constrained")
+    figure, axis = plt.subplots(figsize=(8, height))
+    fixed_layout(figure, left=0.7, top=0.45)
     for kind, word, marker in (("x", "displacement", "o"), ("a", "acceleration", "s")):
         values = [nrms.get(f"{kind}{floor}", np.nan) for floor in floors]
         axis.plot(values, floors, marker=marker, ms=4, label=word)

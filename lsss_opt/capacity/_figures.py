@@ -7,7 +7,7 @@ import textwrap
 
 import numpy as np
 
-from .._figures import limits_figure, nrms_figure, png, pyplot, response_figures
+from .._figures import fixed_layout, limits_figure, nrms_figure, png, pyplot, response_figures
 from .._html import LIMIT_NAMES, split_shaker
 from ..csi import csi_corrected_filter, default_lowpass_frequency, h_csi
 from ..transfer_function import transfer_function_filter
@@ -79,9 +79,8 @@ def _envelope(report: CapacityReport) -> bytes:
     frequencies = np.geomspace(0.04, 50.0, 400)
     capacity = capacity_lines(shaker, frequencies)
     demands = envelope_demands(report)
-    figure, axes = plt.subplots(
-        1, len(demands), figsize=(6.2 * len(demands), 5.6), sharey=True, squeeze=False, layout="constrained"
-    )
+    figure, axes = plt.subplots(1, len(demands), figsize=(6.2 * len(demands), 5.6), sharey=True, squeeze=False)
+    fixed_layout(figure, left=0.8, top=0.75, bottom=1.0, wspace=0.08)  # the note below the panels
     names = {
         "stroke_m": f"stroke +/-{shaker.stroke:.3f} m",
         "flow_m3_s": f"flow {shaker.flow * 60000:.1f} lpm (velocity Q/A)",
@@ -115,7 +114,6 @@ def _envelope(report: CapacityReport) -> bytes:
         axis.legend(fontsize=7, loc="upper left")
     axes[0, 0].set_ylabel("moving-mass acceleration amplitude [m/s^2]")
     figure.suptitle("Shaker performance envelope and each command's demand, measured the way the lines are defined")
-    figure.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
     figure.text(0.5, 0.005, "\n".join(textwrap.wrap(MEASURED, 190)), ha="center", va="bottom", fontsize=7.5)
     return png(figure)
 
@@ -125,7 +123,8 @@ def _csi(report: CapacityReport) -> bytes:
     problem = report.problem
     frequencies = np.linspace(0.05, 40.0, 2000)
     values = h_csi(problem.building, problem.shaker, shaker_floor=problem.shaker_floor, frequencies=frequencies)
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True, layout="constrained")
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    fixed_layout(figure, left=0.9, top=0.55, hspace=0.12)
     top.plot(frequencies, np.abs(values))
     top.set_ylabel("|H_CSI| = |X_sa / X_c| [-]")
     bottom.plot(frequencies, np.degrees(np.unwrap(np.angle(values))))
@@ -146,7 +145,8 @@ def _filters(report: CapacityReport) -> bytes:
     building, shaker = problem.building, problem.shaker
     n, floor = building.n_floors, problem.shaker_floor
     frequencies = np.linspace(0.05, 30.0, 1500)
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, layout="constrained")
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    fixed_layout(figure, left=0.9, top=0.55, hspace=0.12)
     targets = [(1, None, "T1"), (n, None, f"T{n}")] + ([(n, n - 1, f"T{n}{n - 1}")] if n > 1 else [])
     for matched, lower, label in targets:
         values = transfer_function_filter(
@@ -176,7 +176,8 @@ def _filters(report: CapacityReport) -> bytes:
 
 def _curve(report: CapacityReport) -> bytes:
     plt = pyplot()
-    figure, axis = plt.subplots(figsize=(9, 4.8), layout="constrained")
+    figure, axis = plt.subplots(figsize=(9, 4.8))
+    fixed_layout(figure, left=0.8, top=0.55)
     points = [p for p in report.capacity_curve if p.nrms_max is not None]
     label = "the given command, scaled with the record" if report.checked.given else "constrained design (verified)"
     axis.plot([p.scale for p in points], [p.nrms_max for p in points], "-", color="0.5", lw=1, label=label)

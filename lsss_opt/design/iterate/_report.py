@@ -92,11 +92,13 @@ def _largest(nrms: dict[str, float | None]) -> float:
     return max((v for k, v in nrms.items() if k[0] == "x" and v is not None), default=float("nan"))
 
 
-def _png(figure: Any) -> str:
+def _png(figure: Any, **margins: float) -> str:
     import matplotlib.pyplot as plt
 
+    from ..._figures import fixed_layout
+
     buffer = io.BytesIO()
-    figure.tight_layout()
+    fixed_layout(figure, **{"top": 0.25, "bottom": 0.5, "right": 0.15, **margins})  # not tight_layout's measuring
     figure.savefig(buffer, format="png", dpi=100)
     plt.close(figure)
     return base64.b64encode(buffer.getvalue()).decode("ascii")
@@ -108,29 +110,35 @@ def _figures(result: IterationResult, history: Sequence[dict[str, Any]]) -> dict
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ..._figures import FULL_WIDTH_BUCKETS, thin
+
+    def line(axis: Any, time: Any, values: Any, *style: str, **keywords: Any) -> None:
+        # Each bucket's minimum and maximum: what a panel 1,000 pixels wide shows of the samples, peaks kept.
+        axis.plot(*thin(time, values, FULL_WIDTH_BUCKETS), *style, **keywords)
+
     figures = {}
     t = result.time
     n = result.target_displacement.shape[1]
     figure, axes = plt.subplots(n, 1, figsize=(10, 2.2 * n), sharex=True, squeeze=False)
     for i in range(n):
         axis = axes[n - 1 - i, 0]
-        axis.plot(t, result.target_displacement[:, i] * 1000, "k", lw=1.0, label=f"target ({result.target})")
+        line(axis, t, result.target_displacement[:, i] * 1000, "k", lw=1.0, label=f"target ({result.target})")
         other = [target for name, target in result.targets.items() if name != result.target]
         for target in other:  # the response not aimed at, for comparison
-            axis.plot(t, target.displacement[:, i] * 1000, "C7:", lw=0.8, label=f"{target.name}'s response")
+            line(axis, t, target.displacement[:, i] * 1000, "C7:", lw=0.8, label=f"{target.name}'s response")
         if i + 1 in result.measured_displacement:
-            axis.plot(t, result.measured_displacement[i + 1] * 1000, "C3", lw=0.8, label="measured (full scale)")
+            line(axis, t, result.measured_displacement[i + 1] * 1000, "C3", lw=0.8, label="measured (full scale)")
         if result.predicted_displacement.size:
-            axis.plot(t, result.predicted_displacement[:, i] * 1000, "C0--", lw=0.8, label="predicted, next command")
+            line(axis, t, result.predicted_displacement[:, i] * 1000, "C0--", lw=0.8, label="predicted, next command")
         axis.set_ylabel(f"x{i + 1} [mm]")
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("time [s]")
     figures["Floor displacements relative to the base"] = _png(figure)
 
     figure, axis = plt.subplots(figsize=(10, 2.8))
-    axis.plot(t, result.previous_command * 1000, "C7", lw=0.9, label="command played (full scale)")
+    line(axis, t, result.previous_command * 1000, "C7", lw=0.9, label="command played (full scale)")
     if result.command.size:
-        axis.plot(t, result.command * 1000, "C0", lw=0.8, label="next command")
+        line(axis, t, result.command * 1000, "C0", lw=0.8, label="next command")
     stroke = result.limits["stroke_m"] * 1000
     axis.axhline(stroke, color="C3", ls=":", lw=0.8)
     axis.axhline(-stroke, color="C3", ls=":", lw=0.8, label="stroke limit")
@@ -151,7 +159,7 @@ def _figures(result: IterationResult, history: Sequence[dict[str, Any]]) -> dict
             ),
             strict=True,
         ):
-            axis.plot(verification.time, trace * factor, "C0", lw=0.8, label="predicted, next command")
+            line(axis, verification.time, trace * factor, "C0", lw=0.8, label="predicted, next command")
             limit = result.limits[key] * factor
             axis.axhline(limit, color="C3", ls=":", lw=0.8, label="limit")
             axis.axhline(-limit, color="C3", ls=":", lw=0.8)
@@ -180,7 +188,7 @@ def _figures(result: IterationResult, history: Sequence[dict[str, Any]]) -> dict
         axis.set_ylabel("displacement NRMS")
         axis.set_ylim(bottom=0)
         axis.legend(fontsize=8)
-        figures["NRMS history"] = _png(figure)
+        figures["NRMS history"] = _png(figure, left=0.7)
     return figures
 
 
