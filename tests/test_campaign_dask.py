@@ -116,8 +116,9 @@ def test_local_cluster_matches_single_checks(local_run, single_checks, folder):
         assert rows[key]["status"] == ("reproducible" if scale is not None else "not reproducible")
         assert rows[key]["max_reproducible_scale"] == scale  # same problem, same solver: identical
         assert rows[key]["error"] == ""
-    # Some cases bisect between the grid's scales; each names the limit that stops it.
-    assert any(scale is not None and scale not in SCALES for scale in single_checks.values())
+    # The grid's scales only (no search between them): each answer is one of them; each names the limit that
+    # stops it.
+    assert all(scale is None or scale in SCALES for scale in single_checks.values())
     assert {rows[key]["binding_limit"] for key in single_checks} <= {"stroke", "force", "flow", "none"}
     for building in ("soft", "stiff"):
         broken = rows[(building, "broken")]
