@@ -191,12 +191,13 @@ class _RunMisfit:
         )
         return fitted, changed
 
-    def playback(self, theta: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
-        """The compared outputs of the played command on the plant at ``theta`` (one evaluation)."""
+    def playback(self, theta: NDArray[np.float64], names: tuple[str, ...] | None = None) -> dict[str, NDArray]:
+        """The outputs ``names`` (default: every compared one) of the played command on the plant at ``theta``
+        (one evaluation)."""
         self.evaluations += 1
         fitted, changed = self.plant(theta)
         model = build_design_model(dataclasses.replace(self.problem, building=fitted, shaker=changed))
-        return as_recorded(model, self.played, self.dt, self.compared)
+        return as_recorded(model, self.played, self.dt, self.compared if names is None else names)
 
     def terms(self, outputs: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
         """The misfit's terms (without the prior): :math:`J` is their sum of squares."""
@@ -214,7 +215,10 @@ class _RunMisfit:
 
     def residual(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
         """The least-squares residual: the misfit's terms and the prior's pull towards the nominal values."""
-        return np.concatenate([self.terms(self.playback(theta)), np.sqrt(PRIOR_WEIGHT) * theta])
+        # The terms read the banded channels only (the displacements come from the integrated acceleration
+        # errors): the floors' displacements, 3 of 8 channels, are not played back (each channel alone, so the
+        # same numbers).
+        return np.concatenate([self.terms(self.playback(theta, self.banded)), np.sqrt(PRIOR_WEIGHT) * theta])
 
 
 def _describe(building: Building, shaker: Shaker, modes: list[int]) -> dict[str, float]:
@@ -284,7 +288,7 @@ def fit_plant(
         xtol=1e-6,
         max_nfev=max_evaluations,
     )
-    fitted_terms = misfit.terms(misfit.playback(solution.x))
+    fitted_terms = misfit.terms(misfit.playback(solution.x, misfit.banded))
     misfit_fitted = float(fitted_terms @ fitted_terms)
     fitted_building, fitted_shaker = misfit.plant(solution.x)
     building, shaker = problem.building, problem.shaker
