@@ -9,10 +9,11 @@ Usage::
 Each measurement is its own subprocess (BLAS, OpenMP and Rayon on one thread, the tree's ``lsss_opt`` on
 ``PYTHONPATH``), interleaved: each repetition runs the design, the check and the placements once per tree.
 ``design`` is ``design_command`` at the problem's scale, ``check`` is ``check_capacity`` (default search, no
-figures), ``placements`` is ``compare_placements`` of the placements given. Times are the worker's wall clock
-and CPU time (``time.process_time``: on a shared machine the ratios of CPU times are the steadier); medians over
-repetitions, ratios to the same tree's design. ``--before`` runs another tree (e.g. a ``git worktree`` of an
-earlier commit) the same way, for the same numbers before and after.
+figures), ``placements`` is ``compare_placements`` of the placements given, ``report`` is the design and its
+report (``design_figures`` and ``design_report_html``: what ``lsss-opt design --report`` adds). Times are the
+worker's wall clock and CPU time (``time.process_time``: on a shared machine the ratios of CPU times are the
+steadier); medians over repetitions, ratios to the same tree's design. ``--before`` runs another tree (e.g. a
+``git worktree`` of an earlier commit) the same way, for the same numbers before and after.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ os.environ.update(SINGLE_THREAD)  # before numpy loads BLAS, in this process as 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-MODES = ("design", "check", "placements")
+MODES = ("design", "check", "placements", "report")
 
 
 def _worker(mode: str, problem_path: str, placements: str) -> None:
@@ -53,6 +54,13 @@ def _worker(mode: str, problem_path: str, placements: str) -> None:
     if mode == "design":
         design = real(problem)
         out = {"status": design.status.value, "nrms_max": max(v for k, v in design.nrms.items() if k[0] == "x")}
+    elif mode == "report":
+        from lsss_opt.design import design_figures, design_report_html
+
+        design = real(problem)
+        figures = design_figures(design)
+        page = design_report_html(design, problem, figures=figures)
+        out = {"status": design.status.value, "figures": len(figures), "html_chars": len(page)}
     elif mode == "check":
         import lsss_opt.capacity._check as check_module
         from lsss_opt.capacity import check_capacity
