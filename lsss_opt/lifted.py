@@ -91,8 +91,13 @@ class Lifting:
     # ------------------------------------------------------------------ maps
     def interior_map(self, position: int) -> NDArray[np.float64]:
         """:math:`[\\Phi^j, H_{j,0}, \\dots, H_{j,j}]` (nz, nz + (j + 1) nu): the state at
-        position j of a segment from the first nz + (j + 1) nu columns of its block."""
-        return np.hstack([self.powers[position], *self.coefficients[position][: position + 1]])
+        position j of a segment from the first nz + (j + 1) nu columns of its block (one array a
+        position, shared: not to be changed in place)."""
+        cache = self.__dict__.setdefault("_interior_maps", {})
+        if position not in cache:
+            cache[position] = np.hstack([self.powers[position], *self.coefficients[position][: position + 1]])
+            cache[position].flags.writeable = False
+        return cache[position]
 
     def interior(self, position: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """Steps :math:`k_s + j` strictly inside a segment, and their blocks' first columns."""
@@ -151,22 +156,6 @@ class Lifting:
             previous = -self.interior_map(length)[:, : nz + nu * length]
             current = np.hstack([np.eye(nz), -self.coefficients[length][length]])
             yield start + np.arange(nz + nu * length), previous, following + np.arange(nz + nu), current
-
-    def dynamics_groups(
-        self,
-    ) -> Iterator[tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]]:
-        """:meth:`dynamics` for every segment of one length at once, in segment order: ``(segments,
-        previous columns (S, nz + L nu), previous coefficients, current coefficients)``; segment s's
-        current columns are ``block_start[s + 1] + arange(nz + nu)``. Segments share their maps, so
-        a long horizon costs one broadcast, not a Python loop a segment (0.25 s of 1.7 s at N = 50,000)."""
-        nz, nu = self.n_states, self.n_inputs
-        for length in np.unique(self.lengths)[::-1]:
-            segments = np.flatnonzero(self.lengths == length)
-            width = nz + nu * int(length)
-            previous = -self.interior_map(int(length))[:, :width]
-            current = np.hstack([np.eye(nz), -self.coefficients[int(length)][int(length)]])
-            columns = self.block_start[segments][:, None] + np.arange(width)[None, :]
-            yield segments, columns, previous, current
 
     def reconstruct(self, solution: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """States z(0..N) (N+1, nz) and inputs u(0..N) from unscaled variables: (N+1,)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lsss_opt.design._rows import Triplets, equality_rows
+from lsss_opt.design._rows import Triplets, _equality_rows
 from lsss_opt.discretize import DiscreteSystem
 from lsss_opt.lifted import Lifting
 
@@ -43,7 +43,7 @@ def test_rows_equal_the_segment_loop_and_hold_on_the_recursion(n_states, n_input
     rng = np.random.default_rng(seed + 10)
     state_scale = rng.uniform(0.5, 2.0, n_states)
     scale = rng.uniform(0.5, 2.0, lifting.n_variables)
-    matrix, defining = equality_rows(None, lifting, state_scale, scale, end_at_rest=False)
+    matrix, defining = _equality_rows(None, lifting, state_scale, scale, end_at_rest=False)
     looped = _looped(lifting, state_scale, scale)
     assert matrix.shape == looped.shape
     assert abs(matrix - looped).max() <= 1e-14 * abs(looped).max()

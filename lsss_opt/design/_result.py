@@ -189,6 +189,10 @@ class CommandDesign:
         Rounds that added inter-sample constraints.
     intersample_constraints : int
         Inter-sample points constrained.
+    intersample_points : tuple of tuple
+        Every inter-sample point ``(limited output, step k, fraction)`` its designs constrained (a nominal
+        design's; empty for others): a seed for a design at a neighbouring scale
+        (:func:`~lsss_opt.design.design_command`'s ``intersample_seed``).
     residuals : dict
         ``primal`` (largest scaled constraint violation), ``stationarity``
         (relative KKT residual, when the solver gives duals).
@@ -271,6 +275,7 @@ class CommandDesign:
     scenarios: RobustSummary | None = None
     sensitivity: Sensitivity | None = None
     scorecard: Scorecard | None = None
+    intersample_points: tuple[tuple[str, int, float], ...] = ()
 
     @property
     def verified(self) -> bool:

@@ -4,6 +4,9 @@ bound, and the shakers at rest at the end; the COO assembly they share."""
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
@@ -235,6 +238,27 @@ def state_groups(lifting: Lifting) -> list[tuple]:
     return groups
 
 
+#: Equality rows kept for reuse (:func:`equality_rows`): the last few designs' (a design's plausible-margin
+#: passes and a capacity curve's scales share them; 12-90 MB each at N = 3,600-5,000).
+_EQUALITY_CACHE: OrderedDict[bytes, tuple[sp.csc_array, NDArray[np.int64]]] = OrderedDict()
+_EQUALITY_CACHE_SIZE = 2
+
+
+def _equality_key(
+    model: DesignModel, lifting: Lifting, state_scale: NDArray[np.float64], scale: NDArray[np.float64], end: bool
+) -> bytes:
+    """Every number the equality rows are made of: the discrete system, the layout, the scales and the rest
+    rows' states (from the model's names)."""
+    digest = hashlib.blake2b(digest_size=20)
+    system = model.system
+    for array in (system.state_matrix, system.input_matrix_start, system.input_matrix_end, state_scale, scale):
+        digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
+        digest.update(repr(np.shape(array)).encode())
+    rest = (model.rest_pairs(), tuple(model.actuator_states()), model.n_inputs) if end else ()
+    digest.update(repr((lifting.n_steps, lifting.segment, end, rest)).encode())
+    return digest.digest()
+
+
 def equality_rows(
     model: DesignModel,
     lifting: Lifting,
@@ -244,7 +268,31 @@ def equality_rows(
     end_at_rest: bool,
 ) -> tuple[sp.csc_array, NDArray[np.int64]]:
     """The equalities on the scaled variables: at rest at the start, the node dynamics, at rest at the end
-    when asked; and the rows that define the node states (the start and the dynamics)."""
+    when asked; and the rows that define the node states (the start and the dynamics).
+
+    The rows do not depend on the record at unit record amplitude, nor on the limits: a design made again at
+    other design limits (the plausible-plant margin) or at another record scale (a capacity curve) gets the
+    same rows, kept from the last designs (keyed by every number they are made of, so a changed model,
+    layout or scale builds them anew). The arrays returned are shared: not to be changed in place."""
+    key = _equality_key(model, lifting, state_scale, scale, end_at_rest)
+    if key in _EQUALITY_CACHE:
+        _EQUALITY_CACHE.move_to_end(key)
+        return _EQUALITY_CACHE[key]
+    built = _equality_rows(model, lifting, state_scale, scale, end_at_rest=end_at_rest)
+    _EQUALITY_CACHE[key] = built
+    while len(_EQUALITY_CACHE) > _EQUALITY_CACHE_SIZE:
+        _EQUALITY_CACHE.popitem(last=False)
+    return built
+
+
+def _equality_rows(
+    model: DesignModel,
+    lifting: Lifting,
+    state_scale: NDArray[np.float64],
+    scale: NDArray[np.float64],
+    *,
+    end_at_rest: bool,
+) -> tuple[sp.csc_array, NDArray[np.int64]]:
     nz, nu = lifting.n_states, lifting.n_inputs
     equalities = Triplets()
     n_rows = 0
@@ -252,30 +300,18 @@ def equality_rows(
     n_rows += nz + nu
     # Each dynamics row in units of its own state's scale: unit coefficient on z(k+1).
     inverse_state = 1.0 / state_scale
-    for segments, previous_columns, previous, current in lifting.dynamics_groups():
-        # Segment by segment, the previous block's entries then the current block's, as one loop over
-        # segments would add them (the same matrix, bit for bit), in one broadcast a segment length.
-        count = segments.size
+    # Segments of one length share their coefficients (only the columns move): one batch a length, the same
+    # numbers as segment by segment (lifting.dynamics()).
+    lengths = lifting.lengths
+    for length in np.unique(lengths):
+        segments = np.flatnonzero(lengths == length)
+        previous = -lifting.interior_map(int(length))[:, : nz + nu * int(length)]
+        current = np.hstack([np.eye(nz), -lifting.coefficients[int(length)][int(length)]])
         rows = (n_rows + nz * segments)[:, None, None] + np.arange(nz)[None, :, None]
-        current_columns = lifting.block_start[segments + 1][:, None] + np.arange(nz + nu)[None, :]
-        previous_values = (previous * inverse_state[:, None])[None] * scale[previous_columns][:, None, :]
-        current_values = (current * inverse_state[:, None])[None] * scale[current_columns][:, None, :]
-        shape_previous, shape_current = previous_values.shape, current_values.shape
-        equalities.add(
-            np.hstack(
-                [
-                    np.broadcast_to(rows, shape_previous).reshape(count, -1),
-                    np.broadcast_to(rows, shape_current).reshape(count, -1),
-                ]
-            ).ravel(),
-            np.hstack(
-                [
-                    np.broadcast_to(previous_columns[:, None, :], shape_previous).reshape(count, -1),
-                    np.broadcast_to(current_columns[:, None, :], shape_current).reshape(count, -1),
-                ]
-            ).ravel(),
-            np.hstack([previous_values.reshape(count, -1), current_values.reshape(count, -1)]).ravel(),
-        )
+        for starts, block in ((lifting.block_start[segments], previous), (lifting.block_start[segments + 1], current)):
+            columns = starts[:, None] + np.arange(block.shape[1])[None, :]  # (segments, width)
+            values = (block * inverse_state[:, None])[None, :, :] * scale[columns][:, None, :]
+            equalities.add(rows, columns[:, None, :], values)
     n_rows += nz * lifting.n_segments
     defining = np.concatenate([np.arange(nz), np.arange(nz + nu, n_rows)])
     if end_at_rest:
