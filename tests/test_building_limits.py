@@ -2,12 +2,12 @@
 
 On the bundled five-story problem (its building and story heights, the first seconds of its
 record), a limit set to 70 % of what the design without it reaches is held: the design is
-verified, and an independent replay (scipy's solve_ivp on the continuous coupled model, the
+verified, and an independent replay (scipy's lsim on the continuous coupled model, the
 command linearly interpolated, on a grid eight times finer than the design's, post-roll
-included) finds the limited quantity within it; ``lsss-opt check`` names it as binding at the
-largest reproducible scale (the file's margin alone: with ``plausible_margin`` the sensitivity
-table sizes each limit's margin, and a drift ratio's is wide). Bad inputs are one-line errors
-before any work.
+included: exact for that input) finds the limited quantity within it; the capacity check's
+capacity.json names it as binding at the largest reproducible scale (the file's margin alone: with
+``plausible_margin`` the sensitivity table sizes each limit's margin, and a drift ratio's is wide).
+Bad inputs are one-line errors before any work.
 """
 
 from __future__ import annotations
@@ -58,29 +58,20 @@ def _write_problem(folder: Path, limits: str = "", heights: str = HEIGHTS) -> Pa
 
 def _replay(problem, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Floor displacements [m] and accelerations [m/s^2] of the continuous coupled model under the
-    command played linearly between samples and held 2 s after, on a grid dt / 8 (solve_ivp, RK45)."""
-    from scipy.integrate import solve_ivp
+    command played linearly between samples and held 2 s after, on a grid dt / 8: scipy's lsim with
+    linear interpolation, exact for this piecewise-linear input (it agreed with an RK45 solve_ivp at
+    rtol 1e-9 to 2e-7 of the peaks, at a fifth of the time)."""
+    from scipy.signal import lsim
 
     model = coupled_model(problem.building, problem.shaker, shaker_floor=problem.shaker_floor)
     dt = problem.design.time_step
     samples = np.arange(command.size) * dt
     grid = np.arange(0.0, samples[-1] + 2.0, dt / 8)
-
-    def command_at(t: float) -> float:
-        return float(np.interp(t, samples, command))
-
-    def rate(t: float, z: np.ndarray) -> np.ndarray:
-        return model.a @ z + model.b[:, 0] * command_at(t)
-
-    solution = solve_ivp(
-        rate, (0.0, grid[-1]), np.zeros(model.a.shape[0]), t_eval=grid, max_step=dt / 4, rtol=1e-9, atol=1e-12
-    )
-    assert solution.success
     inputs = np.interp(grid, samples, command)
-    outputs = model.c @ solution.y + model.d[:, :1] * inputs[None, :]
+    _, outputs, _ = lsim((model.a, model.b[:, :1], model.c, model.d[:, :1]), inputs, grid, interp=True)
     n = problem.building.n_floors
-    x = outputs[[model.output(f"x{i + 1}") for i in range(n)]].T
-    a = outputs[[model.output(f"a{i + 1}") for i in range(n)]].T
+    x = outputs[:, [model.output(f"x{i + 1}") for i in range(n)]]
+    a = outputs[:, [model.output(f"a{i + 1}") for i in range(n)]]
     return x, a
 
 
@@ -123,19 +114,14 @@ def _limited(folder: Path, name: str, limits: str):
 def test_drift_ratio_held_and_binding(free, folder):
     problem, largest, _ = free
     limit = 0.7 * largest
-    path, problem, design = _limited(folder, "drift", f"story_drift_ratio = {limit!r}")
+    _, problem, design = _limited(folder, "drift", f"story_drift_ratio = {limit!r}")
     assert design.verified, design.message
     x, _ = _replay(problem, design.command)
     replayed = float(np.max(_drift_ratios(problem, x)))
     assert replayed <= limit * (1 + 1e-4), (replayed, limit)
     assert replayed >= 0.9 * limit  # it is held at the limit, not far below it
     assert max(design.utilization[f"story{i}.drift_ratio"] for i in range(1, 6)) >= 0.97
-    out = path.parent / "check"
-    # A grid around the bundled record's answer (about 0.1) instead of the default doublings from the problem's
-    # scale: the bisection between its points still finds the largest reproducible scale to 1 %.
-    run = _cli("check", str(path), "--out", str(out), "--quiet", "--scales", CHECK_SCALES)
-    assert run.returncode == 0, run.stderr
-    capacity = json.loads((out / "capacity.json").read_text())
+    capacity = _capacity(problem)
     best = capacity["max_reproducible_scale"]
     point = next(p for p in capacity["capacity_curve"] if p["scale"] == best)
     assert any(key.endswith(".drift_ratio") for key in point["binding"]), point["binding"]
@@ -146,22 +132,28 @@ def test_drift_ratio_held_and_binding(free, folder):
 def test_floor_acceleration_held_and_binding(free, folder):
     problem, _, largest = free
     limit = 0.7 * largest
-    path, problem, design = _limited(folder, "acceleration", f'floor_acceleration = "{limit:.6g} m/s**2"')
+    _, problem, design = _limited(folder, "acceleration", f'floor_acceleration = "{limit:.6g} m/s**2"')
     limit = float(f"{limit:.6g}")
     assert design.verified, design.message
     _, a = _replay(problem, design.command)
     replayed = float(np.max(np.abs(a)))
     assert replayed <= limit * (1 + 1e-4), (replayed, limit)
     assert replayed >= 0.9 * limit
-    out = path.parent / "check"
-    # A grid around the bundled record's answer (about 0.1) instead of the default doublings from the problem's
-    # scale: the bisection between its points still finds the largest reproducible scale to 1 %.
-    run = _cli("check", str(path), "--out", str(out), "--quiet", "--scales", CHECK_SCALES)
-    assert run.returncode == 0, run.stderr
-    capacity = json.loads((out / "capacity.json").read_text())
+    capacity = _capacity(problem)
     point = next(p for p in capacity["capacity_curve"] if p["scale"] == capacity["max_reproducible_scale"])
     assert any(key.endswith(".acceleration_m_s2") for key in point["binding"]), point["binding"]
     assert "acceleration" in " ".join(capacity["summary"])
+
+
+def _capacity(problem) -> dict:
+    """What ``lsss-opt check --scales CHECK_SCALES`` writes to capacity.json, from the Python front door (the
+    CLI's own files are tests/test_cli.py's; its figures are most of its time). A grid around the bundled
+    record's answer (about 0.1) instead of the default doublings from the problem's scale: the bisection
+    between its points still finds the largest reproducible scale to 1 %."""
+    from lsss_opt.capacity import capacity_json, check_capacity
+
+    report = check_capacity(problem, scales=[float(scale) for scale in CHECK_SCALES.split(",")])
+    return json.loads(json.dumps(capacity_json(report)))
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
@@ -182,13 +174,25 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
         ('floor_acceleration = "0.3 m"', None, "limits.floor_acceleration"),
     ],
 )
-def test_bad_limits_refused_before_any_work(tmp_path, limits, heights, field):
+def test_bad_limits_refused_before_any_work(tmp_path, capsys, limits, heights, field):
+    from lsss_opt.cli import main
+
     path = _write_problem(tmp_path, limits, **({} if heights is None else {"heights": heights}))
+    out = tmp_path / "out"
+    assert main(["design", str(path), "--out", str(out)]) == 2
+    stderr = capsys.readouterr().err
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in stderr, stderr
+    assert not out.exists()
+
+
+def test_bad_limit_is_one_line_and_exit_2_from_the_command_line_process(tmp_path):
+    path = _write_problem(tmp_path, 'floor_acceleration = "-0.3 g"')
     out = tmp_path / "out"
     run = _cli("design", str(path), "--out", str(out))
     assert run.returncode == 2, run.stderr
     lines = run.stderr.strip().splitlines()
-    assert len(lines) == 1 and field in lines[0] and "Traceback" not in run.stderr, run.stderr
+    assert len(lines) == 1 and "limits.floor_acceleration" in lines[0] and "Traceback" not in run.stderr
     assert not out.exists()
 
 
