@@ -20,6 +20,17 @@ def _run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str
     )
 
 
+def _main(capsys, *args: str) -> subprocess.CompletedProcess[str]:
+    """The same command through ``lsss_opt.cli.main`` in this process: its exit code and what it printed
+    (a second of imports cheaper than a process; the true processes are the tests that write files, exit 3,
+    argparse's refusals, ``--version`` and one bad problem file)."""
+    from lsss_opt.cli import main
+
+    code = main(list(args))
+    captured = capsys.readouterr()
+    return subprocess.CompletedProcess(list(args), code, captured.out, captured.err)
+
+
 def test_table2_json(tmp_path):
     out = tmp_path / "table2.json"
     result = _run("table2", "--json", str(out))
@@ -58,10 +69,10 @@ def _bad_problem(tmp_path: Path, replace: tuple[str, str]) -> Path:
         (("floor = 3", "floor = 4"), "shaker.floor"),
     ],
 )
-def test_bad_input_one_line_exit_2_nothing_written(tmp_path, replace, field):
+def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, replace, field):
     problem = _bad_problem(tmp_path, replace)
     out = tmp_path / "table2.json"
-    result = _run("table2", "--problem", str(problem), "--json", str(out))
+    result = _main(capsys, "table2", "--problem", str(problem), "--json", str(out))
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1, result.stderr
@@ -124,9 +135,9 @@ def test_design_that_cannot_be_verified_exits_3_without_command(tmp_path):
         (("--setting", "oops"), "--setting"),
     ],
 )
-def test_design_bad_input_exit_2_nothing_written(tmp_path, args, expected):
+def test_design_bad_input_exit_2_nothing_written(tmp_path, capsys, args, expected):
     out = tmp_path / "out"
-    result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), *args)
+    result = _main(capsys, "design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), *args)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and expected in lines[0] and "Traceback" not in result.stderr
@@ -162,13 +173,12 @@ def test_check_writes_capacity_json(tmp_path):
     ]  # fmt: skip
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "field"), [(("--scales", "0.1,abc"), "--scales"), (("--threshold", "-1"), "--threshold")]
 )
-def test_check_bad_input_exit_2(tmp_path, args, field):
+def test_check_bad_input_exit_2(tmp_path, capsys, args, field):
     out = tmp_path / "check"
-    result = _run("check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), *args)
+    result = _main(capsys, "check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), *args)
     assert result.returncode == 2 and field in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
@@ -194,10 +204,9 @@ def test_every_subcommand_takes_quiet():
         assert "--quiet" in subparser._option_string_actions, name
 
 
-@pytest.mark.slow
-def test_table2_quiet_prints_the_table_and_nothing_on_stderr():
-    loud = _run("table2")
-    quiet = _run("table2", "--quiet")
+def test_table2_quiet_prints_the_table_and_nothing_on_stderr(capsys):
+    loud = _main(capsys, "table2")
+    quiet = _main(capsys, "table2", "--quiet")
     assert loud.returncode == quiet.returncode == 0
     assert "Table II: least_squares" in loud.stderr and quiet.stderr == ""
     assert quiet.stdout == loud.stdout
