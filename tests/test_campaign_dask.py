@@ -104,7 +104,9 @@ def single_checks(folder, external):
 @pytest.fixture(scope="module")
 def local_run(campaign_file, folder, single_checks):
     lines = []
-    result = run_campaign(load_campaign(campaign_file), folder / "local", workers=2, progress=lines.append)
+    # One worker process: the embedded cluster's answers are what this checks (two workers' pinning and speed are
+    # tests/test_campaign_workers.py's and the benchmark's); a second process is a second import of the package.
+    result = run_campaign(load_campaign(campaign_file), folder / "local", workers=1, progress=lines.append)
     return result, lines
 
 
