@@ -40,6 +40,14 @@ def _short(problem, seconds=6.0, tail=2.0):
     return dataclasses.replace(problem, ground_motion=motion.padded(tail))
 
 
+def _strong_part(problem, seconds=12.0, tail=3.0):
+    """The problem on its record's first ``seconds`` (El Centro's strong motion, its peak near 2 s) and
+    ``tail`` of quiet, the design's quiet tail with it: the iteration's convergence tests need the strong
+    shaking, not the record's last 20 s of coda (a third of the time)."""
+    short = _short(problem, seconds, tail)
+    return dataclasses.replace(short, design=dataclasses.replace(short.design, quiet_tail=tail))
+
+
 def true_plant(problem, *, stiffness=0.92, damping=1.5, bulk=0.75, flow_gain=0.9, delay=0.003):
     """The issue's true plant, with a 3 ms servovalve delay instead of its 5 ms.
 
@@ -525,7 +533,7 @@ def test_paper_example_converges_on_a_plant_that_differs(
     # Where every limit binds (x 0.3), the model's predicted change missed the
     # true plant's by a few per cent of a peak before the plant was re-estimated
     # (2 % of margin let the true flow reach 1.012 of capacity): this case keeps 5 %.
-    problem = paper_problem.at_scale(scale)
+    problem = _strong_part(paper_problem).at_scale(scale)
     problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, margin=margin))
     plant = true_plant(problem)
     design = design_command(problem)
@@ -562,7 +570,7 @@ def test_paper_example_converges_on_a_plant_that_differs(
 
 @pytest.mark.slow
 def test_a_quarter_scale_trial_is_worth_a_full_scale_run(paper_problem):
-    problem = paper_problem
+    problem = _strong_part(paper_problem)
     plant = true_plant(problem)
     design = design_command(problem)
     trial, _ = _loop(problem, plant, design.command, updates=1, first_level=0.25, seed=10)
