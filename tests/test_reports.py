@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -168,16 +166,17 @@ def _command_csv(path: Path, command: np.ndarray, time_step: float) -> Path:
     return path
 
 
-def test_command_time_base_mismatch_names_both_steps(tmp_path, paper_problem, fitted_least_squares):
+def test_command_time_base_mismatch_names_both_steps(tmp_path, capsys, paper_problem, fitted_least_squares):
+    from lsss_opt.cli import main
+
     csv = _command_csv(tmp_path / "command.csv", fitted_least_squares, 0.02)
     out = tmp_path / "out"
-    result = subprocess.run(
-        [sys.executable, "-m", "lsss_opt.cli", "check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out),
-         "--command", str(csv)],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert result.returncode == 2, result.stderr
-    line = result.stderr.strip()
+    # The command line's own function in this process (exit code and stderr as a process's; tests/test_cli.py
+    # runs the true processes).
+    code = main(["check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--command", str(csv)])
+    stderr = capsys.readouterr().err
+    assert code == 2, stderr
+    line = stderr.strip()
     assert len(line.splitlines()) == 1 and "--command" in line
     assert "0.02 s" in line and "0.01 s" in line and "design.time_step" in line
     assert not out.exists()
@@ -208,7 +207,8 @@ def test_response_figures_stay_a_page_high(tmp_path, floors):
 
     from lsss_opt._figures import response_figures
 
-    time = np.arange(0, 5, 0.01)
+    # 100 samples a trace: the figure's size is what this checks, and matplotlib's time goes to the vertices.
+    time = np.arange(0, 5, 0.05)
     rng = np.random.default_rng(floors)
     shape = (time.size, floors)
     response = {"x": rng.normal(size=shape), "a": rng.normal(size=shape)}
