@@ -3,6 +3,8 @@ RPC III files, converted to SI with pint (:mod:`lsss_opt.units`)."""
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 from ..errors import InputError
 from ..units import unit_factor
 
@@ -83,16 +85,26 @@ def unit_kind(unit: str, *, where: str = "unit") -> tuple[str, float]:
     unit = canonical_unit(unit)
     if not unit:
         raise InputError(where, "has no unit; expected one of acceleration, displacement, force or flow units")
-    for kind, target in _TARGETS.items():
-        try:
-            return kind, unit_factor(_pint_text(unit), target, field=where)
-        except InputError:
-            continue
+    found = _kind_and_factor(unit)
+    if found is not None:
+        return found
     raise InputError(
         where,
         f"unit {unit!r} is not an acceleration, displacement, force or flow unit"
         f" (expected e.g. m/s^2, g, m, mm, in, N, kN, kip, m^3/s)",
     )
+
+
+@lru_cache(maxsize=256)
+def _kind_and_factor(unit: str) -> tuple[str, float] | None:
+    # Every Recording asks for each channel's kind: a pint parse per kind tried is 3 of the 5 ms a
+    # simulated run of the paper's example takes, for a handful of unit texts. None: no kind fits.
+    for kind, target in _TARGETS.items():
+        try:
+            return kind, unit_factor(_pint_text(unit), target, field="unit")
+        except InputError:
+            continue
+    return None
 
 
 def split_suffix(column: str) -> tuple[str, str] | None:
