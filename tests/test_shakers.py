@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import tomllib
 
-from lsss_opt import InputError, design_command, load_problem
+from lsss_opt import InputError, design_command, from_array, load_problem
 from lsss_opt.capacity import compare_placements, parse_placements
 from lsss_opt.csi import coupled_model, h_csi
 from lsss_opt.design import design_report, read_command_samples, verify_command, write_command_csv
@@ -70,20 +70,19 @@ def test_bad_shakers_are_one_clear_error_naming_the_field(change, field):
 
 
 @pytest.mark.parametrize("command", [["design"], ["check", "--placements", "3;5"]])
-def test_cli_shaker_on_a_missing_floor_exits_2_and_writes_nothing(tmp_path, command):
+def test_cli_shaker_on_a_missing_floor_exits_2_and_writes_nothing(tmp_path, capsys, command):
+    from lsss_opt.cli import main
+
     text = FIVE.read_text().replace("floor = 5", "floor = 6")
     problem = tmp_path / "bad.toml"
     problem.write_text(text.replace('file = "data/', f'file = "{PROBLEMS}/data/'))
     out = tmp_path / "out"
-    result = subprocess.run(
-        [sys.executable, "-m", "lsss_opt.cli", command[0], str(problem), *command[1:], "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    lines = result.stderr.strip().splitlines()
-    assert result.returncode == 2 and len(lines) == 1, result.stderr
-    assert "shakers[1].floor" in lines[0] and "1..5" in lines[0] and "Traceback" not in result.stderr
+    # The command line's function in this process: its exit code and stderr (tests/test_cli.py runs processes).
+    code = main([command[0], str(problem), *command[1:], "--out", str(out)])
+    stderr = capsys.readouterr().err
+    lines = stderr.strip().splitlines()
+    assert code == 2 and len(lines) == 1, stderr
+    assert "shakers[1].floor" in lines[0] and "1..5" in lines[0] and "Traceback" not in stderr
     assert not out.exists()
 
 
@@ -261,8 +260,12 @@ def test_one_shaker_keeps_todays_command_columns():
 
 @pytest.mark.slow
 def test_five_story_two_shakers_beat_one_on_the_roof():
-    # The five-story building at 0.02 s (N = 1,760) to keep the many designs of two capacity checks short.
+    # The five-story building at 0.02 s on the record's first 12 s (its strong motion) and the file's 4 s of
+    # quiet (N = 800, not 1,760): the many designs of two capacity checks at a fifth of the time.
     problem = _variant(FIVE, time_step="0.02 s", quiet_tail="4 s")
+    dt = problem.design.time_step
+    strong = from_array(problem.ground_motion.acceleration[: int(12.0 / dt)], time_step=dt, unit="m/s**2")
+    problem = dataclasses.replace(problem, ground_motion=strong.padded(4.0))
     # The placements' capacity searches are what this compares, each design's limits at 1 - margin (the
     # plausible-plant margin of issue 23 would design most of them two or three times; it is tested in
     # tests/test_design_claims.py).
@@ -314,6 +317,11 @@ def test_hpipm_stage_form_of_two_commands_agrees_with_clarabel():
     from lsss_opt.solvers import Status, solve_qp
 
     problem = _variant(THREE, quiet_tail="1 s").at_scale(0.3)
+    # The record's first 12 s (its strong motion) and the 1 s of quiet: the two solvers' agreement on the stage
+    # form is what this checks, on 1,300 steps rather than 3,219.
+    dt = problem.design.time_step
+    strong = from_array(problem.ground_motion.acceleration[: int(12.0 / dt)], time_step=dt, unit="m/s**2")
+    problem = dataclasses.replace(problem, ground_motion=strong.padded(1.0))
     model = build_design_model(problem)
     reference = reference_outputs(problem)
     limits = {}
