@@ -105,11 +105,15 @@ def test_command_design_helpers(short_design, tmp_path):
     assert fidelity_line(design, worst * 1.01).endswith("it reproduces the record")
 
 
-def test_bad_threshold_is_refused_before_work(tmp_path):
+def test_bad_threshold_is_refused_before_work(tmp_path, capsys):
+    from lsss_opt.cli import main
+
     out = tmp_path / "out"
-    result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--threshold", "0")
-    assert result.returncode == 2 and "--threshold" in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1 and not out.exists()
+    # The command line's function in this process (exit code and stderr; tests/test_cli.py runs processes).
+    code = main(["design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--threshold", "0"])
+    stderr = capsys.readouterr().err
+    assert code == 2 and "--threshold" in stderr
+    assert len(stderr.strip().splitlines()) == 1 and not out.exists()
 
 
 @pytest.mark.slow

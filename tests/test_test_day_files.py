@@ -48,6 +48,17 @@ def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess[str]:
     )
 
 
+def _main(capsys, *args: str) -> subprocess.CompletedProcess[str]:
+    """The same command through ``lsss_opt.cli.main`` in this process (exit code, stdout, stderr): a process's
+    imports cheaper; the runs that write the files stay true processes."""
+    from lsss_opt.cli import main
+
+    capsys.readouterr()
+    code = main(list(args))
+    captured = capsys.readouterr()
+    return subprocess.CompletedProcess(list(args), code, captured.out, captured.err)
+
+
 @pytest.fixture(scope="module")
 def case(tmp_path_factory):
     """The model's problem, a plant that differs from it, and the model's verified design."""
@@ -106,16 +117,17 @@ def test_write_outputs_removes_what_this_run_did_not_write(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_failed_design_leaves_no_earlier_report_beside_it(case, tmp_path):
+def test_a_failed_design_leaves_no_earlier_report_beside_it(case, tmp_path, capsys):
     """Item 6: a verified design's report, then a failed design into the same folder without --report."""
     folder = case[0]
     out = tmp_path / "out"
     first = _cli("design", str(folder / "problem.toml"), "--out", str(out), "--report", "--quiet")
     assert first.returncode == 0, first.stderr
     assert sorted(path.name for path in out.iterdir()) == ["command.csv", "design.json", "report.html"]
-    failed = _cli(
-        "design", str(folder / "problem.toml"), "--out", str(out), "--solver", "osqp", "--setting", "max_iter=5"
-    )
+    failed = _main(
+        capsys,
+        "design", str(folder / "problem.toml"), "--out", str(out), "--solver", "osqp", "--setting", "max_iter=5",
+    )  # fmt: skip
     assert failed.returncode == 3
     assert sorted(path.name for path in out.iterdir()) == ["design.json"]
     assert json.loads((out / "design.json").read_text())["status"] == "solver_failed"
@@ -159,7 +171,7 @@ def test_bad_level_is_refused_before_any_file(case, tmp_path, level, words):
 
 
 @pytest.mark.slow
-def test_simulate_plays_a_command_at_a_level_on_a_plant_that_differs(case, tmp_path):
+def test_simulate_plays_a_command_at_a_level_on_a_plant_that_differs(case, tmp_path, capsys):
     """Item 9: ``simulate --command --level 50%`` records half of what the full command does on the
     plant (it is linear), and the level is refused for anything but a command."""
     folder = case[0]
@@ -174,7 +186,7 @@ def test_simulate_plays_a_command_at_a_level_on_a_plant_that_differs(case, tmp_p
     for name in ("a1", "a3", "stroke", "force", "flow"):
         scale = np.max(np.abs(full.channel(name)))
         np.testing.assert_allclose(half.channel(name), 0.5 * full.channel(name), rtol=0, atol=1e-6 * scale)
-    refused = _cli("simulate", str(folder / "plant.toml"), "--random", "0.1 mm", "--duration", "5",
+    refused = _main(capsys, "simulate", str(folder / "plant.toml"), "--random", "0.1 mm", "--duration", "5",
                    "--level", "50%", "--out", str(tmp_path / "r.csv"))  # fmt: skip
     assert refused.returncode == 2 and "--level: is for --command" in refused.stderr
     assert not (tmp_path / "r.csv").exists()
