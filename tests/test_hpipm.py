@@ -221,7 +221,8 @@ def test_leading_costs_come_as_three_of_a_shape_or_not_at_all():
 @pytest.mark.parametrize("weights", [{}, {"rough": 0.0}])
 def test_hpipm_solves_an_iteration_qp_as_clarabel_does(weights):
     """hpipm's optimum of the update QP (the limits bind at x 0.3 with the carried errors) is Clarabel's."""
-    design_qp = _iteration_qp(_problem("yu2005_elcentro").at_scale(0.3), **weights)
+    # The record's first 10 s (its strong motion, where the limits bind) and 2 s of quiet: 1,200 steps, not 3,619.
+    design_qp = _iteration_qp(_shortened(_problem("yu2005_elcentro"), 10.0, 2.0).at_scale(0.3), **weights)
     qp = design_qp.program()
     staged = solve_qp(qp, solver="hpipm")
     tight = solve_qp(qp, solver="clarabel", **TIGHT)
@@ -274,8 +275,8 @@ def _check_duals(qp, result):
 
 
 def _case(name: str):
-    if name == "rate":
-        return _rate_limited(_problem("yu2005_elcentro"))
+    if name == "rate":  # on the record's first 10 s (the rate bound binds there) and 2 s of quiet
+        return _rate_limited(_shortened(_problem("yu2005_elcentro"), 10.0, 2.0))
     if name.startswith("fuzz"):
         return fuzz_case(12, int(name[4:]), PROBLEMS).problem
     return _problem(name)
