@@ -32,7 +32,7 @@ def test_instance_names_round_trip():
 
 
 @pytest.mark.slow
-def test_quick_run_writes_columns_and_verified_successes(tmp_path):
+def test_quick_run_writes_columns_and_verified_successes(tmp_path, capsys):
     out = tmp_path / "bench"
     done = subprocess.run(
         [sys.executable, "-m", "lsss_opt.cli", "bench", "--quick", "--out", str(out), "--solvers", "clarabel"],
@@ -54,11 +54,13 @@ def test_quick_run_writes_columns_and_verified_successes(tmp_path):
     assert len(binding["binding_limits"].split("+")) >= 2, binding["binding_limits"]
     assert "shifted geometric mean" in (out / "report.md").read_text()
     # The journal holds every run: a second call without --resume refuses before any work.
-    again = subprocess.run(
-        [sys.executable, "-m", "lsss_opt.cli", "bench", "--quick", "--out", str(out), "--solvers", "clarabel"],
-        capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
-    assert again.returncode == 2 and "--resume" in again.stderr and "Traceback" not in again.stderr
+    # (The command line's function in this process: its exit code and stderr, a process's imports cheaper.)
+    from lsss_opt.cli import main
+
+    capsys.readouterr()
+    code = main(["bench", "--quick", "--out", str(out), "--solvers", "clarabel"])
+    stderr = capsys.readouterr().err
+    assert code == 2 and "--resume" in stderr and "Traceback" not in stderr
 
 
 def test_shifted_geometric_mean_and_exponent():
