@@ -364,18 +364,23 @@ def _write_run(tmp_path, problem, design, recording, name="run0"):
     return folder
 
 
-def _problem_file(tmp_path):
+def _problem_file(tmp_path, seconds=12.0):
+    """The paper's problem file on the first ``seconds`` of its record (El Centro's strong motion), written beside."""
     source = (PROBLEMS / "yu2005_elcentro.toml").read_text()
-    data = PROBLEMS / "data"
-    source = source.replace('file = "data/', f'file = "{data.as_posix()}/')
+    record = PROBLEMS / "data" / "elcentro_1940_ns_g_dt0.02.txt"
+    lines = [line for line in record.read_text().splitlines() if line.strip() and float(line.split()[0]) <= seconds]
+    (tmp_path / record.name).write_text("\n".join(lines) + "\n")
     path = tmp_path / "problem.toml"
-    path.write_text(source)
+    path.write_text(source.replace('file = "data/', f'file = "{tmp_path.as_posix()}/'))
     return path
 
 
 @pytest.mark.slow
-def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, paper_problem, capsys):
+def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, capsys):
+    from lsss_opt import load_problem
+
     problem_path = _problem_file(tmp_path)
+    paper_problem = load_problem(problem_path)
     design = design_command(paper_problem)
     plant = true_plant(paper_problem)
     run = _write_run(tmp_path, paper_problem, design, play(plant, design.command, 0.01, seed=7))
