@@ -338,9 +338,10 @@ def test_forty_story_building_with_binding_limits_verified_by_clarabel():
     # The scale at which two limits bind is given, not searched for (binding_scale runs up to six 40-story designs):
     # found once by lsss_opt.bench binding_scale on the smooth default design (issue 12; the solver benchmark's
     # instances.json value, 0.03125, predates it: there only the sawtooth start's force bound). The assert on two
-    # binding limits checks it.
+    # binding limits checks it. 400 steps (El Centro's strongest first 3.6 s, then 0.4 s quiet) rather than the
+    # family's 1,000: the same 40-story QP structure at a third of the solve time, and here all three limits bind.
     problems = Path(__file__).resolve().parents[1] / "problems"
-    problem = build_instance("shear40-n1000-csi-binding", problems, scale_factor=0.12336331150657419)
+    problem = build_instance("shear40-n400-csi-binding", problems, scale_factor=0.12336331150657419)
     # The solve is what this checks: the design limits at 1 - margin, not lowered by the plausible-plant margin
     # (issue 23; here its table projects force 1.11 on a plausible plant, and two more Clarabel designs would
     # follow: tests/test_design_claims.py tests that margin).
