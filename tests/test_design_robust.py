@@ -184,7 +184,7 @@ def test_fuzz_family_40_verified_and_safe():
 # ----------------------------------------------------------------- scale invariance
 @pytest.mark.slow
 def test_verified_at_every_scale_and_proportional_where_no_limit_binds(paper_problem):
-    problem = _short(paper_problem, 6.0)
+    problem = _short(paper_problem, 4.0)  # El Centro's first 4 s (its peak near 2 s) and 2 s of quiet
     designs = {}
     for exponent in range(-4, 5):
         scale = 10.0**exponent

@@ -54,9 +54,15 @@ def _on_identified(tmp_path: Path, building_toml: Path) -> Path:
     return problem
 
 
+@pytest.fixture(scope="module")
+def design_on_true_model():
+    """The paper's example designed on its own (true) model: the same for every identification below."""
+    return design_command(load_problem(PROBLEMS / "yu2005_elcentro.toml"))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(("duration", "seed"), [(240.0, 8), (180.0, 91), (300.0, 17)])
-def test_paper_building_identified_then_designed(tmp_path, duration, seed):
+def test_paper_building_identified_then_designed(tmp_path, design_on_true_model, duration, seed):
     true = load_problem(PROBLEMS / "yu2005_elcentro.toml")
     plant = load_plant(PROBLEMS / "yu2005_elcentro.toml")
     record = simulate_test(plant, _force_flat_drive(duration, seed), duration=duration, noise=0.03, seed=seed)
@@ -69,7 +75,7 @@ def test_paper_building_identified_then_designed(tmp_path, duration, seed):
     assert np.allclose(np.diag(result.mode_shapes.T @ true.building.mass @ result.mode_shapes), 1.0, atol=0.05)
     write_identification(result, tmp_path / "identified")
     identified = load_problem(_on_identified(tmp_path, tmp_path / "identified" / "building.toml"))
-    on_true_model = design_command(true)
+    on_true_model = design_on_true_model
     on_identified = design_command(identified)
     assert on_true_model.verified and on_identified.verified
     played = verify_command(
