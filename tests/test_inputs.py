@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,8 +17,15 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 PAPER = PROBLEMS / "yu2005_elcentro.toml"
 
 
-def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "lsss_opt.cli", *args], capture_output=True, text=True, timeout=300)
+def _run(capsys, *args: str) -> subprocess.CompletedProcess[str]:
+    """The command through ``lsss_opt.cli.main`` in this process: its exit code and what it printed (a
+    process's imports cheaper; tests/test_cli.py and test_building_limits.py run bad inputs as processes)."""
+    from lsss_opt.cli import main
+
+    capsys.readouterr()
+    code = main(list(args))
+    captured = capsys.readouterr()
+    return subprocess.CompletedProcess(list(args), code, captured.out, captured.err)
 
 
 def _one_line_error(result: subprocess.CompletedProcess[str], *words: str) -> str:
@@ -33,21 +39,21 @@ def _one_line_error(result: subprocess.CompletedProcess[str], *words: str) -> st
 
 
 @pytest.mark.parametrize("command", ["design", "check"])
-def test_out_under_a_file_is_refused_before_the_design(tmp_path, command):
+def test_out_under_a_file_is_refused_before_the_design(tmp_path, capsys, command):
     blocker = tmp_path / "notes.txt"
     blocker.write_text("a file where a folder would go\n")
     out = blocker / "out"
-    line = _one_line_error(_run(command, str(PAPER), "--out", str(out)), "--out", str(blocker), "is a file")
+    line = _one_line_error(_run(capsys, command, str(PAPER), "--out", str(out)), "--out", str(blocker), "is a file")
     assert "solving" not in line
     assert blocker.read_text() == "a file where a folder would go\n"
 
 
-def test_out_that_cannot_be_written_is_refused_before_the_design(tmp_path):
+def test_out_that_cannot_be_written_is_refused_before_the_design(tmp_path, capsys):
     # /sys is not writable even by root; the probe file finds it (as it finds a read-only filesystem).
     target = Path("/sys/lsss-opt-test/out")
     if not Path("/sys").is_dir() or _writable(Path("/sys")):
         pytest.skip("no unwritable /sys here")
-    _one_line_error(_run("design", str(PAPER), "--out", str(target)), "--out", "/sys", "not writable")
+    _one_line_error(_run(capsys, "design", str(PAPER), "--out", str(target)), "--out", "/sys", "not writable")
     assert not target.parent.exists()
 
 
@@ -69,7 +75,7 @@ def _problem_with_record(tmp_path: Path, record: Path, fmt: str = "two-column") 
     return path
 
 
-def test_all_zero_record_is_named_as_the_record(tmp_path):
+def test_all_zero_record_is_named_as_the_record(tmp_path, capsys):
     record = tmp_path / "quiet.txt"
     record.write_text("".join(f"{0.02 * k:.2f} 0.0\n" for k in range(200)))
     problem = _problem_with_record(tmp_path, record)
@@ -77,7 +83,7 @@ def test_all_zero_record_is_named_as_the_record(tmp_path):
         load_problem(problem)
     assert info.value.field == "ground_motion.file"
     assert str(record) in str(info.value) and "zero" in str(info.value)
-    line = _one_line_error(_run("design", str(problem), "--out", str(tmp_path / "out")), "ground_motion.file")
+    line = _one_line_error(_run(capsys, "design", str(problem), "--out", str(tmp_path / "out")), "ground_motion.file")
     assert "design.weights" not in line
     assert not (tmp_path / "out").exists()
     with pytest.raises(InputError, match=r"^ground_motion.acceleration: every one of the 5 samples"):
@@ -85,7 +91,7 @@ def test_all_zero_record_is_named_as_the_record(tmp_path):
 
 
 @pytest.mark.parametrize("dt", ["-.0050", "0.0"])
-def test_at2_header_with_a_bad_dt_names_the_file(tmp_path, dt):
+def test_at2_header_with_a_bad_dt_names_the_file(tmp_path, capsys, dt):
     record = tmp_path / "BAD.AT2"
     record.write_text(
         "PEER NGA STRONG MOTION DATABASE RECORD\nA test, 2026\nACCELERATION TIME SERIES IN UNITS OF G\n"
@@ -96,7 +102,7 @@ def test_at2_header_with_a_bad_dt_names_the_file(tmp_path, dt):
     assert info.value.field == "ground_motion.file"
     assert str(record) in str(info.value) and f"DT={dt}" in str(info.value)
     line = _one_line_error(
-        _run("design", str(_problem_with_record(tmp_path, record, "at2")), "--out", str(tmp_path / "o")),
+        _run(capsys, "design", str(_problem_with_record(tmp_path, record, "at2")), "--out", str(tmp_path / "o")),
         str(record),
     )
     assert "ground_motion.time_step" not in line
@@ -113,7 +119,7 @@ def test_messages_show_plain_numbers():
     assert str(InputError("x", f"got {np.float64(0.5)!r} and {np.int64(3)!r}")) == "x: got 0.5 and 3"
 
 
-def test_free_rigid_body_mode_is_refused_from_a_problem_file(tmp_path):
+def test_free_rigid_body_mode_is_refused_from_a_problem_file(tmp_path, capsys):
     text = PAPER.read_text()
     start, end = text.index("[building]"), text.index("[ground_motion]")
     building = (
@@ -124,5 +130,5 @@ def test_free_rigid_body_mode_is_refused_from_a_problem_file(tmp_path):
     text = text.replace('file = "data/', f'file = "{PROBLEMS}/data/').replace("floor = 3", "floor = 2")
     path = tmp_path / "free.toml"
     path.write_text(text)
-    line = _one_line_error(_run("design", str(path), "--out", str(tmp_path / "out")), "building.stiffness")
+    line = _one_line_error(_run(capsys, "design", str(path), "--out", str(tmp_path / "out")), "building.stiffness")
     assert "rigid-body" in line and "grounded" in line
