@@ -284,12 +284,13 @@ def test_warm_start_from_another_scale_saves_osqp_iterations(paper_problem):
     motion = from_array(short.ground_motion.acceleration[:400], time_step=0.01, unit="m/s**2")
     short = dataclasses.replace(short, ground_motion=motion)
     first = design_command(short.scaled(2.0), solver="osqp")
-    cold = design_command(short.scaled(2.2), solver="osqp")
-    warm = design_command(short.scaled(2.2), solver="osqp", warm_start=first.solution)
+    cold = design_command(short.scaled(2.1), solver="osqp")
+    warm = design_command(short.scaled(2.1), solver="osqp", warm_start=first.solution)
     assert cold.solver_status == warm.solver_status == "solved"
     assert cold.status is warm.status
-    # With the default smoothing term (issue 12) the cold OSQP solve itself is shorter and the warm start saves
-    # about a quarter of it here (44,025 against 58,000 iterations; OSQP is deterministic), no longer a half.
+    # From x2.0 to x2.1, both over the limits (the QP's bounds bind), the warm start saves 60 % of the cold
+    # solve (13,100 against 33,100 iterations; OSQP is deterministic). (x2.0 to x2.2, 44,025 against 58,000,
+    # took twice the time; at x1.0 to x1.1 no limit binds, a warm start there proves less.)
     assert warm.iterations < 0.8 * cold.iterations
     assert np.max(np.abs(warm.command - cold.command)) < 1e-3 * np.max(np.abs(cold.command))
 
