@@ -161,7 +161,8 @@ def test_forty_stories_with_loose_limits_solve(solver):
     solvers (NumericalError / primal infeasible); the design now ends with the shaker at rest."""
     # The record scale is given, not searched for (loose_scale's unconstrained design): the value the solver
     # benchmark found, benchmarks/results/solvers/instances.json. The asserts below would catch a wrong one.
-    problem = build_instance("shear40-n1000-csi-loose", PROBLEMS, scale_factor=1.8048526803923542e-04)
+    # 400 steps (the 1,000-step instance's scale): the end condition is what stalled the solvers, at any horizon.
+    problem = build_instance("shear40-n400-csi-loose", PROBLEMS, scale_factor=1.8048526803923542e-04)
     design = design_command(problem, solver=solver)
     assert design.status is DesignStatus.VERIFIED
     assert max(design.utilization.values()) < 0.5  # loose: inactive limits
