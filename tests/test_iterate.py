@@ -41,6 +41,14 @@ def _short(problem, seconds=6.0, tail=2.0):
     return dataclasses.replace(problem, ground_motion=motion.padded(tail))
 
 
+def _strong_part(problem, seconds=12.0, tail=3.0):
+    """The problem on its record's first ``seconds`` (El Centro's strong motion, its peak near 2 s) and
+    ``tail`` of quiet, the design's quiet tail with it: the iteration's convergence tests need the strong
+    shaking, not the record's last 20 s of coda (a third of the time)."""
+    short = _short(problem, seconds, tail)
+    return dataclasses.replace(short, design=dataclasses.replace(short.design, quiet_tail=tail))
+
+
 def true_plant(problem, *, stiffness=0.92, damping=1.5, bulk=0.75, flow_gain=0.9, delay=0.003):
     """The issue's true plant, with a 3 ms servovalve delay instead of its 5 ms.
 
@@ -376,18 +384,23 @@ def _write_run(tmp_path, problem, design, recording, name="run0"):
     return folder
 
 
-def _problem_file(tmp_path):
+def _problem_file(tmp_path, seconds=12.0):
+    """The paper's problem file on the first ``seconds`` of its record (El Centro's strong motion), written beside."""
     source = (PROBLEMS / "yu2005_elcentro.toml").read_text()
-    data = PROBLEMS / "data"
-    source = source.replace('file = "data/', f'file = "{data.as_posix()}/')
+    record = PROBLEMS / "data" / "elcentro_1940_ns_g_dt0.02.txt"
+    lines = [line for line in record.read_text().splitlines() if line.strip() and float(line.split()[0]) <= seconds]
+    (tmp_path / record.name).write_text("\n".join(lines) + "\n")
     path = tmp_path / "problem.toml"
-    path.write_text(source)
+    path.write_text(source.replace('file = "data/', f'file = "{tmp_path.as_posix()}/'))
     return path
 
 
 @pytest.mark.slow
-def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, paper_problem, capsys):
+def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, capsys):
+    from lsss_opt import load_problem
+
     problem_path = _problem_file(tmp_path)
+    paper_problem = load_problem(problem_path)
     design = design_command(paper_problem)
     plant = true_plant(paper_problem)
     run = _write_run(tmp_path, paper_problem, design, play(plant, design.command, 0.01, seed=7))
@@ -561,7 +574,7 @@ def test_paper_example_converges_on_a_plant_that_differs(
     # Where every limit binds (x 0.3), the model's predicted change missed the
     # true plant's by a few per cent of a peak before the plant was re-estimated
     # (2 % of margin let the true flow reach 1.012 of capacity): this case keeps 5 %.
-    problem = paper_problem.at_scale(scale)
+    problem = _strong_part(paper_problem).at_scale(scale)
     problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, margin=margin))
     plant = true_plant(problem)
     design = design_command(problem)
@@ -598,7 +611,7 @@ def test_paper_example_converges_on_a_plant_that_differs(
 
 @pytest.mark.slow
 def test_a_quarter_scale_trial_is_worth_a_full_scale_run(paper_problem):
-    problem = paper_problem
+    problem = _strong_part(paper_problem)
     plant = true_plant(problem)
     design = design_command(problem)
     trial, _ = _loop(problem, plant, design.command, updates=1, first_level=0.25, seed=10)
