@@ -234,7 +234,9 @@ def test_ctrl_c_during_the_renames_waits_for_them(tmp_path, monkeypatch):
     def interrupted(source, target):
         if not sent and not str(target).endswith(".json"):
             sent.append(target)
-            os.kill(os.getpid(), signal.SIGINT)  # as Ctrl-C would, mid-commit
+            # As Ctrl-C would, mid-commit. raise_signal delivers it to this (the main) thread at once:
+            # os.kill(getpid()) may hand it to another thread (xdist's), seen only after the renames.
+            signal.raise_signal(signal.SIGINT)
         real(source, target)
 
     monkeypatch.setattr(_atomic.os, "replace", interrupted)
