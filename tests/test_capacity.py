@@ -12,7 +12,7 @@ import scipy.fft
 import scipy.signal as signal
 from browser_helpers import layout, overlaps, render, summary_rows
 
-from lsss_opt import newmark_explicit, simulate, solve_sparse
+from lsss_opt import from_array, newmark_explicit, simulate, solve_sparse
 from lsss_opt.capacity import capacity_json, check_capacity, paper_method_demands
 from lsss_opt.csi import h_building, h_csi
 from lsss_opt.errors import InputError
@@ -167,7 +167,11 @@ def test_capacity_json_keys(report):
 
 @pytest.mark.slow
 def test_nothing_fits_is_said_plainly(paper_problem):
-    tiny = dataclasses.replace(paper_problem, shaker=paper_problem.shaker.with_values(stroke=0.001))
+    # El Centro's first 6 s (its strongest) on a 1 mm stroke: what the summary says, not the record's length.
+    record = paper_problem.record.resampled(paper_problem.design.time_step)
+    first = from_array(record.acceleration[:601], time_step=record.time_step, unit="m/s**2", name=record.name)
+    short = dataclasses.replace(paper_problem, ground_motion=first.padded(paper_problem.design.quiet_tail))
+    tiny = dataclasses.replace(short, shaker=paper_problem.shaker.with_values(stroke=0.001))
     result = check_capacity(tiny, scales=[0.15])
     assert result.max_reproducible_scale is None
     (line,) = [line for line in result.summary if "Nothing fits" in line]
@@ -183,9 +187,10 @@ def test_bad_arguments(paper_problem, kwargs, field):
 
 
 @pytest.mark.slow
-def test_report_html_first_screen_shows_the_summary(report, tmp_path):
+def test_report_html_first_screen_shows_the_summary(report, tmp_path, monkeypatch):
     import matplotlib.image
 
+    import lsss_opt.capacity._figures as figures_module
     from lsss_opt.capacity import report_figures, report_html
 
     figures = report_figures(report)
@@ -207,12 +212,15 @@ def test_report_html_first_screen_shows_the_summary(report, tmp_path):
     assert laid["document"] <= laid["window"] and not overlaps(laid["boxes"]), laid
     from lsss_opt.capacity import write_capacity_report  # issue 24: the design's writer shape, for the check
 
+    # The writer would draw this report's figures again (the same bytes: no date in them): the ones drawn above.
+    real = figures_module.report_figures
+    monkeypatch.setattr(figures_module, "report_figures", lambda given: figures if given is report else real(given))
     written = write_capacity_report(report, tmp_path / "new" / "folder")
     assert written == tmp_path / "new" / "folder" / "report.html"
     again = written.read_text(encoding="utf-8")
     spectra = int(report.checked.scorecard is not None)  # the scorecard's floor response spectra, drawn by the page
     assert again.count("<img") == page.count("<img") == len(figures) + spectra
-    assert report.summary[0] in html.unescape(again)
+    assert report.summary[0] in html.unescape(again) and again == page
 
 
 @pytest.mark.slow
