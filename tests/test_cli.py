@@ -22,7 +22,7 @@ def _run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str
 
 def _main(capsys, *args: str) -> subprocess.CompletedProcess[str]:
     """The same command through ``lsss_opt.cli.main`` in this process: its exit code and what it printed
-    (a second of imports cheaper than a process; the true processes are the tests that write files, exit 3,
+    (a second of imports cheaper than a process; the true processes are the design writing its files, exit 3,
     argparse's refusals, ``--version`` and one bad problem file)."""
     from lsss_opt.cli import main
 
@@ -81,10 +81,10 @@ def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, replace, fi
     assert not out.exists()
 
 
-def test_unknown_command_and_missing_folder(tmp_path):
+def test_unknown_command_and_missing_folder(tmp_path, capsys):
     result = _run("tabel2")
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
-    result = _run("table2", "--json", str(tmp_path / "missing" / "t.json"))
+    result = _main(capsys, "table2", "--json", str(tmp_path / "missing" / "t.json"))
     assert result.returncode == 2 and "--json" in result.stderr
 
 
@@ -154,12 +154,19 @@ def test_design_bad_problem_exit_2_nothing_written(tmp_path):
 
 
 @pytest.mark.slow
-def test_check_writes_capacity_json(tmp_path):
+def test_check_writes_capacity_json(tmp_path, capsys):
+    # In this process (a process's imports cheaper; a process writing its files: test_design_writes_...).
     out = tmp_path / "check"
-    result = _run("check", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--scales", "0.15", "--quiet")
+    toml = str(PROBLEMS / "yu2005_elcentro.toml")
+    result = _main(capsys, "check", toml, "--out", str(out), "--scales", "0.15", "--quiet")
     assert result.returncode == 0, result.stderr
     assert result.stderr == ""  # --quiet: no progress lines
-    help_text = " ".join(_run("check", "--help").stdout.split())
+    from lsss_opt.cli import main
+
+    with pytest.raises(SystemExit) as done:
+        main(["check", "--help"])
+    assert done.value.code == 0
+    help_text = " ".join(capsys.readouterr().out.split())
     assert all(path.name in help_text for path in out.iterdir())  # --help names every file check writes
     data = json.loads((out / "capacity.json").read_text())
     assert data["methods"]["least_squares"]["utilization"]["stroke_m"] > 1.5
