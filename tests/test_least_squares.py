@@ -19,7 +19,8 @@ def _paper_systems(problem, n_steps):
     return top, reference
 
 
-@pytest.mark.parametrize("n_steps", [200, pytest.param(1200, marks=pytest.mark.slow)])
+# 200 steps and four times as many (the dense solve grows as the cube): the agreement holds as the horizon grows.
+@pytest.mark.parametrize("n_steps", [200, pytest.param(800, marks=pytest.mark.slow)])
 def test_sparse_equals_dense(paper_problem, n_steps):
     top, reference = _paper_systems(paper_problem, n_steps)
     dense = solve_dense(top, reference)
