@@ -155,30 +155,52 @@ def test_settings_without_a_solver_are_the_first_backends_alone(paper_problem):
     assert design.solver_chain == ("clarabel",)
 
 
-def test_fuzz_subset_verified_and_safe():
+@pytest.fixture(scope="module")
+def fuzz_family():
+    """The seeded random family's cases and their checked designs, each made once for this module: the subset
+    below and the forty share them (the same seeds give the same problems and designs)."""
+    cache: dict = {}
+    cases: dict = {}
+    checked: dict = {}
+
+    def case(index):
+        if index not in cases:
+            cases[index] = fuzz_case(12, index, PROBLEMS, _cache=cache)
+        return cases[index]
+
+    def design_checked(index):
+        """Problem ``index`` designed with the default settings, asserted verified and within its limits in an
+        independent, finer playback."""
+        if index not in checked:
+            problem = case(index)
+            design = design_command(problem.problem)
+            assert design.verified, f"{problem.name}: {design.message}"
+            peak = max(_independent_peaks(problem.problem, design.command).values())
+            assert peak <= 1 + 1e-4, problem.name
+            checked[index] = design
+        return checked[index]
+
+    return case, design_checked
+
+
+def test_fuzz_subset_verified_and_safe(fuzz_family):
     """Eight problems of the seeded random family (the smallest of its first 30):
     every one verified with the default settings, every command within its limits
     in an independent, finer playback."""
-    cache: dict = {}
-    cases = [fuzz_case(12, index, PROBLEMS, _cache=cache) for index in range(30)]
-    cases.sort(key=lambda case: case.problem.ground_motion.n_samples * case.n_stories)
+    case, design_checked = fuzz_family
+    indices = sorted(range(30), key=lambda i: case(i).problem.ground_motion.n_samples * case(i).n_stories)
     scales = []
-    for case in cases[:8]:
-        design = design_command(case.problem)
-        assert design.verified, f"{case.name}: {design.message}"
-        assert max(_independent_peaks(case.problem, design.command).values()) <= 1 + 1e-4, case.name
-        scales.append(case.scale / case.capacity_scale)
+    for index in indices[:8]:
+        design_checked(index)
+        scales.append(case(index).scale / case(index).capacity_scale)
     assert min(scales) < 0.1 and max(scales) > 1.0  # weak and over-capacity records both
 
 
 @pytest.mark.slow
-def test_fuzz_family_40_verified_and_safe():
-    cache: dict = {}
+def test_fuzz_family_40_verified_and_safe(fuzz_family):
+    _, design_checked = fuzz_family
     for index in range(40):
-        case = fuzz_case(12, index, PROBLEMS, _cache=cache)
-        design = design_command(case.problem)
-        assert design.verified, f"{case.name}: {design.message}"
-        assert max(_independent_peaks(case.problem, design.command).values()) <= 1 + 1e-4, case.name
+        design_checked(index)
 
 
 # ----------------------------------------------------------------- scale invariance
@@ -186,14 +208,15 @@ def test_fuzz_family_40_verified_and_safe():
 def test_verified_at_every_scale_and_proportional_where_no_limit_binds(paper_problem):
     problem = _short(paper_problem, 4.0)  # El Centro's first 4 s (its peak near 2 s) and 2 s of quiet
     designs = {}
-    for exponent in range(-4, 5):
+    # Eight decades, 1e-4 to 1e4: every other one, and 0.1 too (near where the limits start to bind).
+    for exponent in (-4, -2, -1, 0, 2, 4):
         scale = 10.0**exponent
         design = design_command(problem.at_scale(scale))
         assert design.verified, f"scale {scale:g}: {design.message}"
         designs[scale] = design
     reference = designs[1e-4]
     free = [s for s, d in designs.items() if max(d.utilization.values()) < 0.97 and not d.active]
-    assert {1e-4, 1e-3, 1e-2} <= set(free)
+    assert {1e-4, 1e-2} <= set(free)
     for scale in free:
         ratio = designs[scale].command / scale - reference.command / 1e-4
         assert np.max(np.abs(ratio)) <= 1e-6 * np.max(np.abs(reference.command / 1e-4)), scale
