@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import csv
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,12 +31,12 @@ def test_instance_names_round_trip():
 
 @pytest.mark.slow
 def test_quick_run_writes_columns_and_verified_successes(tmp_path, capsys):
+    # The command line's function in this process (a process's imports cheaper; every run is its own process).
+    from lsss_opt.cli import main
+
     out = tmp_path / "bench"
-    done = subprocess.run(
-        [sys.executable, "-m", "lsss_opt.cli", "bench", "--quick", "--out", str(out), "--solvers", "clarabel"],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
+    code = main(["bench", "--quick", "--out", str(out), "--solvers", "clarabel"])
+    assert code == 0, capsys.readouterr().err
     with (out / "results.csv").open() as stream:
         reader = csv.DictReader(stream)
         assert tuple(reader.fieldnames) == COLUMNS
@@ -54,9 +52,6 @@ def test_quick_run_writes_columns_and_verified_successes(tmp_path, capsys):
     assert len(binding["binding_limits"].split("+")) >= 2, binding["binding_limits"]
     assert "shifted geometric mean" in (out / "report.md").read_text()
     # The journal holds every run: a second call without --resume refuses before any work.
-    # (The command line's function in this process: its exit code and stderr, a process's imports cheaper.)
-    from lsss_opt.cli import main
-
     capsys.readouterr()
     code = main(["bench", "--quick", "--out", str(out), "--solvers", "clarabel"])
     stderr = capsys.readouterr().err
