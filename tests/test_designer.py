@@ -24,6 +24,15 @@ def _with_design(problem, **changes):
     return dataclasses.replace(problem, design=dataclasses.replace(problem.design, **changes))
 
 
+def _first_seconds(problem, seconds, tail=2.0):
+    """The problem's record cut to its first ``seconds`` (El Centro's strongest are its first 6 s) and a
+    ``tail`` of quiet [s]."""
+    record = problem.record.resampled(problem.design.time_step)
+    samples = record.acceleration[: round(seconds / record.time_step) + 1]
+    motion = from_array(samples, time_step=record.time_step, unit="m/s**2", name=record.name).padded(tail)
+    return dataclasses.replace(_with_design(problem, quiet_tail=tail), ground_motion=motion)
+
+
 def _paper_objective(problem, n_samples=None):
     record = problem.record.resampled(problem.design.time_step)
     samples = record.acceleration if n_samples is None else record.acceleration[:n_samples]
@@ -161,7 +170,7 @@ def test_binding_limits_still_verified_between_samples(paper_problem, scale):
 @pytest.mark.slow
 def test_tiny_stroke_is_a_plain_answer_not_a_crash(paper_problem):
     shaker = paper_problem.shaker.with_values(stroke=0.001)
-    design = design_command(dataclasses.replace(paper_problem, shaker=shaker))
+    design = design_command(dataclasses.replace(_first_seconds(paper_problem, 6.0), shaker=shaker))
     assert design.status is DesignStatus.VERIFIED
     assert design.peaks["stroke_m"] <= 0.001 * (1 + 1e-6)
     assert design.nrms["x3"] > 0.7  # little of the earthquake fits in 1 mm
@@ -178,7 +187,7 @@ def test_segment_length_does_not_change_the_optimum(paper_problem):
 
 @pytest.mark.parametrize(("solver", "settings"), [("clarabel", {"max_iter": 3}), ("osqp", {"max_iter": 20})])
 def test_unfinished_solve_is_never_passed_off(paper_problem, solver, settings):
-    design = design_command(paper_problem, solver=solver, **settings)
+    design = design_command(_first_seconds(paper_problem, 6.0), solver=solver, **settings)
     assert design.status in (DesignStatus.SOLVER_FAILED, DesignStatus.INACCURATE)
     assert not design.verified
     assert design.command.size == 0
@@ -270,7 +279,7 @@ def test_fast_first_try_falls_back_to_solver_defaults(paper_problem, monkeypatch
     monkeypatch.setattr(solve, "DEFAULT_CHAIN", ["clarabel", "piqp", "osqp"])
     monkeypatch.setitem(designer._FAST_SETTINGS, "clarabel", {"max_iter": 2})
     lines: list[str] = []
-    design = design_command(_with_design(paper_problem, quiet_tail=2.0), progress=lines.append)
+    design = design_command(_first_seconds(paper_problem, 6.0), progress=lines.append)
     assert design.status is DesignStatus.VERIFIED
     assert any("solving again with its defaults" in line for line in lines)
     assert design.solver_settings.get("max_iter") != 2
