@@ -179,7 +179,8 @@ def test_plausible_margin_key_is_checked(tmp_path):
 
 
 def test_robust_report_lists_its_scenarios(tmp_path):
-    problem = _short(load_problem(PROBLEMS / "yu2005_elcentro.toml").scaled(2.0), 6.0)
+    # El Centro at 0.3, its first 4 s (the peak near 2 s): what the page lists, not the record's length.
+    problem = _short(load_problem(PROBLEMS / "yu2005_elcentro.toml").scaled(2.0), 4.0)
     from lsss_opt.problem import parse_uncertainty
 
     uncertainty = parse_uncertainty(
