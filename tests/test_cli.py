@@ -20,6 +20,16 @@ def _run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str
     )
 
 
+def _first_seconds(folder: Path, seconds: float = 6.0) -> Path:
+    """The bundled example with El Centro's first ``seconds`` (its strongest) only, written into ``folder``."""
+    lines = (PROBLEMS / "data" / "elcentro_1940_ns_g_dt0.02.txt").read_text().splitlines()
+    (folder / "record.txt").write_text("\n".join(line for line in lines if float(line.split()[0]) <= seconds) + "\n")
+    text = (PROBLEMS / "yu2005_elcentro.toml").read_text()
+    path = folder / "first_seconds.toml"
+    path.write_text(text.replace('file = "data/elcentro_1940_ns_g_dt0.02.txt"', 'file = "record.txt"'))
+    return path
+
+
 def _main(capsys, *args: str) -> subprocess.CompletedProcess[str]:
     """The same command through ``lsss_opt.cli.main`` in this process: its exit code and what it printed
     (a second of imports cheaper than a process; the true processes are the design writing its files, exit 3,
@@ -119,7 +129,7 @@ def test_design_that_cannot_be_verified_exits_3_without_command(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "command.csv").write_text("stale\n")
-    result = _run("design", str(PROBLEMS / "yu2005_elcentro.toml"), "--out", str(out), "--setting", "max_iter=2")
+    result = _run("design", str(_first_seconds(tmp_path)), "--out", str(out), "--setting", "max_iter=2")
     assert result.returncode == 3, result.stderr
     report = json.loads((out / "design.json").read_text())
     assert report["status"] in ("solver_failed", "inaccurate")
@@ -157,7 +167,7 @@ def test_design_bad_problem_exit_2_nothing_written(tmp_path):
 def test_check_writes_capacity_json(tmp_path, capsys):
     # In this process (a process's imports cheaper; a process writing its files: test_design_writes_...).
     out = tmp_path / "check"
-    toml = str(PROBLEMS / "yu2005_elcentro.toml")
+    toml = str(_first_seconds(tmp_path))  # the files and their numbers; the whole record's: tests/test_capacity.py
     result = _main(capsys, "check", toml, "--out", str(out), "--scales", "0.15", "--quiet")
     assert result.returncode == 0, result.stderr
     assert result.stderr == ""  # --quiet: no progress lines
