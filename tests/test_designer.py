@@ -153,7 +153,7 @@ def test_design_model_prediction_matches_the_verification(paper_design):
 @pytest.mark.slow
 @pytest.mark.parametrize("scale", [2.0, 8.0 / 3.0])  # 0.3 and 0.4 of El Centro
 def test_binding_limits_still_verified_between_samples(paper_problem, scale):
-    design = design_command(paper_problem.scaled(scale))
+    design = design_command(_first_seconds(paper_problem, 8.0).scaled(scale))  # the record's strongest 8 s
     assert design.status is DesignStatus.VERIFIED, design.message
     assert all(value <= 1 + 1e-6 for value in design.utilization.values())
     # At these scales the stroke and the flow bind, each at its design limit: 1 - margin for the stroke, and
