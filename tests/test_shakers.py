@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -211,6 +209,10 @@ def _independent_peaks(problem, design):
 @pytest.mark.slow
 def test_paper_building_with_shakers_on_floors_2_and_3(tmp_path):
     problem = _variant(THREE, quiet_tail="2 s")
+    # The record's first 12 s (its strong motion) and the 2 s of quiet: what two shakers change is shown there.
+    dt = problem.design.time_step
+    strong = from_array(problem.ground_motion.acceleration[: int(12.0 / dt)], time_step=dt, unit="m/s**2")
+    problem = dataclasses.replace(problem, ground_motion=strong.padded(2.0))
     two = design_command(problem)
     assert two.verified, two.message
     assert two.command.shape == (problem.ground_motion.n_samples, 2)
@@ -287,18 +289,20 @@ def test_five_story_two_shakers_beat_one_on_the_roof():
 
 
 @pytest.mark.slow
-def test_cli_compares_placements(tmp_path):
-    text = FIVE.read_text().replace('file = "data/', f'file = "{PROBLEMS}/data/')
+def test_cli_compares_placements(tmp_path, capsys):
+    # In process on the record's first 12 s (its strong motion): the CLI's exit codes from a subprocess are
+    # tested in tests/test_cli.py; this checks what check --placements computes and writes.
+    from lsss_opt.cli import main
+
+    record = PROBLEMS / "data" / "elcentro_1940_ns_g_dt0.02.txt"
+    np.savetxt(tmp_path / record.name, np.loadtxt(record)[:600])
+    text = FIVE.read_text().replace('file = "data/', f'file = "{tmp_path.as_posix()}/')
     text = text.replace('time_step = "0.01 s"', 'time_step = "0.02 s"').replace('"18.82 s"', '"2 s"')
     problem = tmp_path / "five.toml"
     problem.write_text(text)
     out = tmp_path / "out"
-    result = subprocess.run(
-        [sys.executable, "-m", "lsss_opt.cli", "check", str(problem), "--placements", "5;3,5", "--scales", "0.05",
-         "--solver", "hpipm", "--out", str(out)],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
-    assert result.returncode == 0, result.stderr
+    argv = ["check", str(problem), "--placements", "5;3,5", "--scales", "0.05", "--solver", "hpipm"]
+    assert main([*argv, "--out", str(out)]) == 0
     data = json.loads((out / "placements.json").read_text())
     assert [p["floors"] for p in data["placements"]] == [[5], [3, 5]]
     roof, both = data["placements"]
@@ -307,7 +311,7 @@ def test_cli_compares_placements(tmp_path):
     assert set(roof["capacity_curve"][0]["utilization"]) == {"stroke_m", "force_n", "flow_m3_s"}
     table = (out / "placements.txt").read_text().splitlines()
     assert table[0].split()[0] == "floors" and table[2].split()[0] == "5" and table[3].split()[0] == "3,5"
-    assert "largest reproducible scale" in result.stdout
+    assert "largest reproducible scale" in capsys.readouterr().out
 
 
 @pytest.mark.slow
