@@ -277,7 +277,8 @@ def test_one_shaker_along_x_says_y_and_torsion_not_reproduced(eccentric):
     assert any("y response is NOT reproduced" in line for line in plan["statement"])
     assert any("torsion is NOT reproduced" in line for line in plan["statement"])
     assert not report["fidelity_ok"]
-    html = lsss_opt.design.design_report_html(design, single)
+    # The statements, not the figures (the design report's own, drawn in tests/test_design_report.py).
+    html = lsss_opt.design.design_report_html(design, single, figures={})
     assert "The y response is NOT reproduced" in html and "The torsion is NOT reproduced" in html
     assert "x and y components of the record" in html and "zero sample(s) to one grid" in html  # the grid, said
 
@@ -361,12 +362,11 @@ def test_check_placements_ranks_three_shakers_above_one_along_x(tmp_path):
     problem = _write(tmp_path / "plan.toml", text)
     out = tmp_path / "out"
     three, one = "4@0,5@1,0+4@0,-5@1,0+4@0,0@0,1", "4@0,0@1,0"
-    run = subprocess.run(
-        [sys.executable, "-m", "lsss_opt.cli", "check", str(problem), "--placements", f"{one};{three}",
-         "--scales", "0.02", "--out", str(out), "--quiet"],
-        capture_output=True, text=True, cwd=ROOT, timeout=600,
-    )  # fmt: skip
-    assert run.returncode == 0, run.stderr
+    # In process: the CLI's exit codes from a subprocess are tested in test_bad_plan_input_exits_2_and_writes_nothing.
+    from lsss_opt.cli import main
+
+    argv = ["check", str(problem), "--placements", f"{one};{three}", "--scales", "0.02"]
+    assert main([*argv, "--out", str(out), "--quiet"]) == 0
     data = json.loads((out / "placements.json").read_text())
     assert data["ranking"] == [three, one]
     single, triple = data["placements"]
