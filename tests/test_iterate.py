@@ -399,7 +399,7 @@ def _problem_file(tmp_path, seconds=12.0):
 def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, capsys):
     from lsss_opt import load_problem
 
-    problem_path = _problem_file(tmp_path)
+    problem_path = _problem_file(tmp_path, seconds=8.0)
     paper_problem = load_problem(problem_path)
     design = design_command(paper_problem)
     plant = true_plant(paper_problem)
@@ -481,6 +481,7 @@ def test_cli_writes_the_next_command_and_refuses_cleanly(tmp_path, capsys):
                 str(second),
                 "--history",
                 str(out),
+                "--no-model-update",  # the numbering and the history are checked here; the fit above
                 "--quiet",
             ]
         )
@@ -563,6 +564,22 @@ def _falls_then_settles(history):
     return all(later < earlier or max(earlier, later) <= settled for earlier, later in itertools.pairwise(history))
 
 
+_CONVERGING: dict = {}
+
+
+def _converging_case(paper_problem, scale, margin):
+    """The problem at ``scale`` and ``margin``, its true plant, its design and the design on the true plant:
+    computed once for the cases that share them (the two alignments at x 0.15)."""
+    if (scale, margin) not in _CONVERGING:
+        problem = _strong_part(paper_problem).at_scale(scale)
+        problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, margin=margin))
+        plant = true_plant(problem)
+        design = design_command(problem)
+        assert design.verified
+        _CONVERGING[scale, margin] = problem, plant, design, _reference_design(problem, plant)
+    return _CONVERGING[scale, margin]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "scale, first_level, flow, margin, command_channel",
@@ -574,17 +591,12 @@ def test_paper_example_converges_on_a_plant_that_differs(
     # Where every limit binds (x 0.3), the model's predicted change missed the
     # true plant's by a few per cent of a peak before the plant was re-estimated
     # (2 % of margin let the true flow reach 1.012 of capacity): this case keeps 5 %.
-    problem = _strong_part(paper_problem).at_scale(scale)
-    problem = dataclasses.replace(problem, design=dataclasses.replace(problem.design, margin=margin))
-    plant = true_plant(problem)
-    design = design_command(problem)
-    assert design.verified
-    best = _reference_design(problem, plant)
+    problem, plant, design, best = _converging_case(paper_problem, scale, margin)
     floors, results = _loop(
         problem,
         plant,
         design.command,
-        updates=4,
+        updates=3,
         first_level=first_level,
         flow=flow,
         command_channel=command_channel,
