@@ -4,6 +4,7 @@ scipy.signal.lsim on the continuous models (the building under the record, each 
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import json
 import re
@@ -14,7 +15,7 @@ import pytest
 import scipy.linalg
 import scipy.signal as signal
 
-from lsss_opt import load_problem
+from lsss_opt import from_array, load_problem
 from lsss_opt.capacity import capacity_json, check_capacity, report_html
 from lsss_opt.design import design_command, design_report, design_report_html
 
@@ -62,8 +63,13 @@ def _modal_band(problem):
     return periods.min(), periods.max()
 
 
-def _scored(path):
+def _scored(path, seconds=12.0):
+    """The problem file on its record's first ``seconds`` (El Centro's strong motion) and its quiet tail: the
+    scorecard's numbers are recomputed here whatever the record's length."""
     problem = load_problem(path)
+    dt, tail = problem.design.time_step, problem.design.quiet_tail
+    strong = from_array(problem.ground_motion.acceleration[: round(seconds / dt)], time_step=dt, unit="m/s**2")
+    problem = dataclasses.replace(problem, ground_motion=strong.padded(tail))
     design = design_command(problem)
     assert design.verified, design.message
     data = json.loads(json.dumps(design_report(design, problem)))  # as design.json holds it
