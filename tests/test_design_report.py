@@ -132,12 +132,13 @@ def test_design_report_first_screen_shows_the_summary(designed, tmp_path):
 
 
 @pytest.mark.slow
-def test_unverified_design_report_says_do_not_play(paper_problem):
+def test_unverified_design_report_says_do_not_play(short_design):
     from lsss_opt.design import design_command
 
-    failed = design_command(paper_problem, solver="clarabel", max_iter=2)
+    problem, _ = short_design  # the record's first 8 s: what the page says does not depend on its length
+    failed = design_command(problem, solver="clarabel", max_iter=2)
     assert not failed.verified
-    page = design_report_html(failed, paper_problem)
+    page = design_report_html(failed, problem)
     assert "do not play it" in html.unescape(page)
     assert fidelity_line(failed).startswith("fidelity:")
     assert fidelity_ok(failed) is (failed.verification is not None and max(
