@@ -210,14 +210,14 @@ def short_design(short_problem):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["paper", "five-story"])
-def test_after_one_fit_the_update_aims_at_the_buildings_own_response(case, short_problem, tmp_path):
+def test_after_one_fit_the_update_aims_at_the_buildings_own_response(case, short_problem, short_design, tmp_path):
     if case == "paper":
-        problem = short_problem
+        problem, design = short_problem, short_design
         plant = true_plant(problem)
     else:
         problem, plant = _five_story(tmp_path)
+        design = design_command(problem)
     floors = [f"a{i + 1}" for i in range(problem.building.n_floors)]
-    design = design_command(problem)
     assert design.verified
     recording = play(plant, design.command, problem.design.time_step, seed=11)
     fitted = iterate_command(problem, design.command, recording, floors=floors)
