@@ -41,10 +41,11 @@ def _short(problem, seconds=6.0, tail=2.0):
     return dataclasses.replace(problem, ground_motion=motion.padded(tail))
 
 
-def _strong_part(problem, seconds=12.0, tail=3.0):
+def _strong_part(problem, seconds=8.0, tail=3.0):
     """The problem on its record's first ``seconds`` (El Centro's strong motion, its peak near 2 s) and
     ``tail`` of quiet, the design's quiet tail with it: the iteration's convergence tests need the strong
-    shaking, not the record's last 20 s of coda (a third of the time)."""
+    shaking, not the record's coda. At x 0.3 (margin 0.05) the design's stroke 0.95, force 0.709 and flow
+    0.95 of capacity are those on the first 12 s: the same limits bind."""
     short = _short(problem, seconds, tail)
     return dataclasses.replace(short, design=dataclasses.replace(short.design, quiet_tail=tail))
 
