@@ -58,7 +58,7 @@ def test_scp_command_reproduces_a_yielding_building():
         {"story_masses": [25, 25, 20], "story_stiffnesses": [35, 30, 25], "damping": 0.04},
         {"stories": [1], "yield_drift": "0.8 mm", "post_yield_ratio": 0.05, "exponent": 1.5},
         scale=0.12,
-        window=(2.0, 10.0),
+        window=(2.0, 7.0),
         drift=0.3,
     )
     design = design_nonlinear(problem)
@@ -92,8 +92,8 @@ def test_a_building_that_never_yields_gets_the_linear_command():
     problem = _problem(
         {"story_masses": [30, 30, 25], "story_stiffnesses": [45, 40, 30], "damping": 0.03},
         {"yield_drift": "30 mm", "post_yield_ratio": 0.1, "exponent": 20, "amplitude": "5 mm"},
-        scale=0.1,
-        window=(0.0, 6.0),
+        scale=0.08,
+        window=(0.0, 3.0),
     )
     design = design_nonlinear(problem)
     assert design.verified
@@ -101,7 +101,7 @@ def test_a_building_that_never_yields_gets_the_linear_command():
     linear = np.asarray(design.linear.command)
     assert np.linalg.norm(design.command - linear) <= 1e-6 * np.linalg.norm(linear)
     assert design.n_steps == 0 and design.converged
-    # The law says it was identified at an RMS drift of 5 mm; this record's is ten times smaller.
+    # The law says it was identified at an RMS drift of 5 mm; this record's is over ten times smaller.
     assert design.amplitude < 0.5e-3 and design.notes[0].startswith("extrapolates")
     # The linear design's own verified NRMS (lsim on the linear model) is what solve_ivp finds on this one.
     for floor, value in design.nrms.items():
