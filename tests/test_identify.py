@@ -136,7 +136,7 @@ def test_forced_reaction_sign_is_checked():
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("make", "floors", "seed", "shaker_floor", "duration"),
-    [(shear_building, 12, 8, 12, 300.0), (frame_building, 6, 9, 6, 240.0), (frame_building, 5, 10, 4, 180.0)],
+    [(shear_building, 12, 8, 12, 240.0), (frame_building, 6, 9, 6, 240.0), (frame_building, 5, 10, 4, 180.0)],
 )
 def test_forced_buildings(make, floors, seed, shaker_floor, duration):
     building = make(floors, seed=seed)
