@@ -193,11 +193,13 @@ def test_forced_plan_test_then_a_design_on_the_identified_model(building, tmp_pa
     nrms_played = _corner_nrms(reference, played.displacement[1:], building)
     assert np.max(np.abs(nrms_played - nrms_true)) <= 0.02, (nrms_played, nrms_true)
 
-    # The files: building.toml loads as the same plan building.
+    # The model file (what write_identification writes as building.toml, without its report's 16-panel FRF
+    # figure) loads as the same plan building.
     write_recording(recording, tmp_path / "forced.csv")
-    from lsss_opt.identify import write_identification
+    from lsss_opt.identify import building_toml
 
-    write_identification(result, tmp_path / "identified")
+    (tmp_path / "identified").mkdir()
+    (tmp_path / "identified" / "building.toml").write_text(building_toml(result), encoding="utf-8")
     loaded = lsss_opt.problem.building_from_mapping({"from": "identified/building.toml"}, base_dir=tmp_path)
     assert loaded.dof_names == model.dof_names and loaded.plan == model.plan
     for name in ("mass", "stiffness", "damping"):
