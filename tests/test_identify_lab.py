@@ -22,7 +22,7 @@ import pytest
 
 from lsss_opt import load_problem
 from lsss_opt.design import design_command, verify_command
-from lsss_opt.identify import identify, mac_matrix, write_identification
+from lsss_opt.identify import building_toml, identify, mac_matrix
 from lsss_opt.lab import Command, load_plant, simulate_test
 from lsss_opt.metrics import normalized_rms_error
 
@@ -61,7 +61,7 @@ def design_on_true_model():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("duration", "seed"), [(240.0, 8), (180.0, 91), (300.0, 17)])
+@pytest.mark.parametrize(("duration", "seed"), [(160.0, 8), (120.0, 91), (200.0, 17)])
 def test_paper_building_identified_then_designed(tmp_path, design_on_true_model, duration, seed):
     true = load_problem(PROBLEMS / "yu2005_elcentro.toml")
     plant = load_plant(PROBLEMS / "yu2005_elcentro.toml")
@@ -73,7 +73,9 @@ def test_paper_building_identified_then_designed(tmp_path, design_on_true_model,
     assert np.allclose(result.damping_ratios, truth.damping_ratios, rtol=0.2)
     assert np.all(np.diag(mac_matrix(result.mode_shapes, truth.shapes)) >= 0.99)
     assert np.allclose(np.diag(result.mode_shapes.T @ true.building.mass @ result.mode_shapes), 1.0, atol=0.05)
-    write_identification(result, tmp_path / "identified")
+    # The model file write_identification writes (its report, drawn by test_identify_cli, left out here).
+    (tmp_path / "identified").mkdir()
+    (tmp_path / "identified" / "building.toml").write_text(building_toml(result), encoding="utf-8")
     identified = load_problem(_on_identified(tmp_path, tmp_path / "identified" / "building.toml"))
     on_true_model = design_on_true_model
     on_identified = design_command(identified)
