@@ -124,7 +124,7 @@ def building():
 def test_ambient_plan_modes_every_mode_within_1_percent_and_mac(building, seed, noise, per_floor):
     # 4 a floor: x and y at two corners; 3: the second corner's y left out (still resolves ux, uy, rz).
     channels = [c for c in corner_channels() if per_floor == 4 or not c["name"].endswith("swy")]
-    accelerations, step = plan_ambient(building, channels, duration=400.0, rate=50.0, noise=noise, seed=seed)
+    accelerations, step = plan_ambient(building, channels, duration=300.0, rate=50.0, noise=noise, seed=seed)
     layout = plan_layout(channels, masses="60 t", plan=["20 m", "12 m"])
     result = identify_ambient(accelerations, step, band=(0.5, 20.0), layout=layout)
     _check_modes(result, building)
