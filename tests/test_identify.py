@@ -77,7 +77,7 @@ def test_ambient_shear_four_floors_at_100_hz():
 )
 def test_ambient_buildings(make, floors, seed, rate):
     building = make(floors, seed=seed)
-    accelerations, step = ambient_record(building, duration=600.0, rate=rate, noise=0.03, seed=seed + 100)
+    accelerations, step = ambient_record(building, duration=400.0, rate=rate, noise=0.03, seed=seed + 100)
     result = identify_ambient(accelerations, step, masses=np.diag(building.mass), band=(0.2, 25.0))
     truth = building.modal_properties()
     pairs = _assert_modes(result, building, below=25.0, **AMBIENT)
