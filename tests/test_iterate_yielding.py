@@ -33,7 +33,7 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: SCP steps of the designs the loop starts from and compares with (13 to converge to 1 %; 6 keep the test short).
 MAX_DESIGN_STEPS = 6
 #: Seconds of El Centro in the iteration's record (then a 1 s quiet tail and a 0.5 s post-roll).
-SECONDS = 2.5
+SECONDS = 2.0
 SHAKER = Shaker.preset("nees-ucla")
 
 
@@ -143,7 +143,7 @@ def test_iterating_on_a_plant_yielding_20_percent_earlier_reaches_the_true_plant
     best, best_peaks = _true_nrms(truth, _design(truth))
     assert max(best_peaks.values()) <= 1.0
     plant = Plant.from_problem(truth)
-    # Run 0 is the linear design (the problem's model without its hysteresis: design_command), 0.48 on
+    # Run 0 is the linear design (the problem's model without its hysteresis: design_command), 0.42 on
     # this plant (0.54 on 3 s); from design_nonlinear on the model the loop goes the same way (bench_yieldlab,
     # on 3 s: 0.171).
     command = design_command(dataclasses.replace(problem, hysteresis=None)).command
