@@ -225,7 +225,7 @@ def test_cli_identifies_in_plan_and_writes_a_plan_building(building, tmp_path, c
     from lsss_opt.cli._main import main
     from lsss_opt.recording import Recording, write_recording
 
-    accelerations, step = plan_ambient(building, corner_channels(), duration=300.0, rate=50.0, noise=0.03, seed=7)
+    accelerations, step = plan_ambient(building, corner_channels(), duration=200.0, rate=50.0, noise=0.03, seed=7)
     names = tuple(channel["name"] for channel in corner_channels())
     write_recording(Recording(step, names, ("m/s^2",) * 16, accelerations), tmp_path / "ambient.csv")
     layout = _layout_toml(tmp_path / "layout.toml", shaker=False)
