@@ -77,7 +77,7 @@ def test_ambient_shear_four_floors_at_100_hz():
 )
 def test_ambient_buildings(make, floors, seed, rate):
     building = make(floors, seed=seed)
-    accelerations, step = ambient_record(building, duration=600.0, rate=rate, noise=0.03, seed=seed + 100)
+    accelerations, step = ambient_record(building, duration=400.0, rate=rate, noise=0.03, seed=seed + 100)
     result = identify_ambient(accelerations, step, masses=np.diag(building.mass), band=(0.2, 25.0))
     truth = building.modal_properties()
     pairs = _assert_modes(result, building, below=25.0, **AMBIENT)
@@ -136,7 +136,7 @@ def test_forced_reaction_sign_is_checked():
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("make", "floors", "seed", "shaker_floor", "duration"),
-    [(shear_building, 12, 8, 12, 300.0), (frame_building, 6, 9, 6, 240.0), (frame_building, 5, 10, 4, 180.0)],
+    [(shear_building, 12, 8, 12, 240.0), (frame_building, 6, 9, 6, 240.0), (frame_building, 5, 10, 4, 180.0)],
 )
 def test_forced_buildings(make, floors, seed, shaker_floor, duration):
     building = make(floors, seed=seed)

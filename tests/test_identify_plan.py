@@ -124,7 +124,7 @@ def building():
 def test_ambient_plan_modes_every_mode_within_1_percent_and_mac(building, seed, noise, per_floor):
     # 4 a floor: x and y at two corners; 3: the second corner's y left out (still resolves ux, uy, rz).
     channels = [c for c in corner_channels() if per_floor == 4 or not c["name"].endswith("swy")]
-    accelerations, step = plan_ambient(building, channels, duration=400.0, rate=50.0, noise=noise, seed=seed)
+    accelerations, step = plan_ambient(building, channels, duration=300.0, rate=50.0, noise=noise, seed=seed)
     layout = plan_layout(channels, masses="60 t", plan=["20 m", "12 m"])
     result = identify_ambient(accelerations, step, band=(0.5, 20.0), layout=layout)
     _check_modes(result, building)
@@ -193,11 +193,13 @@ def test_forced_plan_test_then_a_design_on_the_identified_model(building, tmp_pa
     nrms_played = _corner_nrms(reference, played.displacement[1:], building)
     assert np.max(np.abs(nrms_played - nrms_true)) <= 0.02, (nrms_played, nrms_true)
 
-    # The files: building.toml loads as the same plan building.
+    # The model file (what write_identification writes as building.toml, without its report's 16-panel FRF
+    # figure) loads as the same plan building.
     write_recording(recording, tmp_path / "forced.csv")
-    from lsss_opt.identify import write_identification
+    from lsss_opt.identify import building_toml
 
-    write_identification(result, tmp_path / "identified")
+    (tmp_path / "identified").mkdir()
+    (tmp_path / "identified" / "building.toml").write_text(building_toml(result), encoding="utf-8")
     loaded = lsss_opt.problem.building_from_mapping({"from": "identified/building.toml"}, base_dir=tmp_path)
     assert loaded.dof_names == model.dof_names and loaded.plan == model.plan
     for name in ("mass", "stiffness", "damping"):
@@ -223,7 +225,7 @@ def test_cli_identifies_in_plan_and_writes_a_plan_building(building, tmp_path, c
     from lsss_opt.cli._main import main
     from lsss_opt.recording import Recording, write_recording
 
-    accelerations, step = plan_ambient(building, corner_channels(), duration=300.0, rate=50.0, noise=0.03, seed=7)
+    accelerations, step = plan_ambient(building, corner_channels(), duration=200.0, rate=50.0, noise=0.03, seed=7)
     names = tuple(channel["name"] for channel in corner_channels())
     write_recording(Recording(step, names, ("m/s^2",) * 16, accelerations), tmp_path / "ambient.csv")
     layout = _layout_toml(tmp_path / "layout.toml", shaker=False)
