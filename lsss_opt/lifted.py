@@ -153,9 +153,16 @@ class Lifting:
         for segment in range(self.n_segments):
             length = int(self.lengths[segment])
             start, following = self.block_start[segment], self.block_start[segment + 1]
-            previous = -self.interior_map(length)[:, : nz + nu * length]
-            current = np.hstack([np.eye(nz), -self.coefficients[length][length]])
+            previous, current = self.segment_maps(length)
             yield start + np.arange(nz + nu * length), previous, following + np.arange(nz + nu), current
+
+    def segment_maps(self, length: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The node equality of a segment of ``length`` steps (:meth:`dynamics`): the coefficients on the
+        segment's own block, :math:`-[\\Phi^L, H_{L,0}, \\dots, H_{L,L-1}]`, and on the next node's,
+        :math:`[I, -H_{L,L}]`; the same for every segment of that length."""
+        nz, nu = self.n_states, self.n_inputs
+        previous = -self.interior_map(length)[:, : nz + nu * length]
+        return previous, np.hstack([np.eye(nz), -self.coefficients[length][length]])
 
     def reconstruct(self, solution: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """States z(0..N) (N+1, nz) and inputs u(0..N) from unscaled variables: (N+1,)

@@ -305,8 +305,7 @@ def _equality_rows(
     lengths = lifting.lengths
     for length in np.unique(lengths):
         segments = np.flatnonzero(lengths == length)
-        previous = -lifting.interior_map(int(length))[:, : nz + nu * int(length)]
-        current = np.hstack([np.eye(nz), -lifting.coefficients[int(length)][int(length)]])
+        previous, current = lifting.segment_maps(int(length))
         rows = (n_rows + nz * segments)[:, None, None] + np.arange(nz)[None, :, None]
         for starts, block in ((lifting.block_start[segments], previous), (lifting.block_start[segments + 1], current)):
             columns = starts[:, None] + np.arange(block.shape[1])[None, :]  # (segments, width)

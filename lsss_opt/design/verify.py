@@ -30,7 +30,7 @@ from ..errors import InputError
 from ..limits import LIMIT_KEYS, SHAKER_KINDS, LimitSettings, building_traces, capacities, limit_key, oversample
 from ..shaker import Shaker
 
-__all__ = ["LIMIT_KEYS", "Verification", "fine_grid", "held_samples", "limit_key", "verify_command"]
+__all__ = ["LIMIT_KEYS", "Verification", "held_samples", "limit_key", "verify_command"]
 
 
 #: Relative tolerance of the peak-within-limit check.
@@ -205,25 +205,9 @@ def verify_command(
     )
 
 
-def fine_grid(
-    samples: NDArray[np.float64], time_step: float, *, fine_factor: int, post_roll: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The verification grid [s] and the command on it [m], as the controller plays it: linear
-    between samples, then held at its last value for the post-roll (``post_roll`` [s] rounded up
-    to whole design steps ``time_step`` [s]); (n,) or (n, k) as ``samples``."""
-    n_samples = samples.shape[0]
-    post_steps = int(np.ceil(post_roll / time_step))
-    n_fine = (n_samples - 1 + post_steps) * fine_factor + 1
-    fine_time = np.arange(n_fine) * (time_step / fine_factor)
-    sample_time = np.arange(n_samples) * time_step
-    if samples.ndim == 1:
-        return fine_time, np.interp(fine_time, sample_time, samples)  # holds the last value after the end
-    return fine_time, np.column_stack([np.interp(fine_time, sample_time, column) for column in samples.T])
-
-
 def held_samples(samples: NDArray[np.float64], time_step: float, *, post_roll: float) -> NDArray[np.float64]:
     """The samples [m] followed by their last value held over the post-roll (``post_roll`` [s] rounded up to
-    whole design steps ``time_step`` [s]): linear between these samples is :func:`fine_grid`'s command."""
+    whole design steps ``time_step`` [s]): linear between them, the command as the controller plays it."""
     post_steps = int(np.ceil(post_roll / time_step))
     return np.concatenate([samples, np.repeat(samples[-1:], post_steps, axis=0)], axis=0)
 
