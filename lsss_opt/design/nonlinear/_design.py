@@ -199,8 +199,9 @@ def _verified(problem, model, plant, target, outcome: ScpOutcome, linear, capaci
         status, message = (
             "verified",
             (
-                f"verified through solve_ivp after {taken} SCP step(s), {how}; largest floor NRMS"
-                f" {max(nrms.values()):.3f} (the linear design's {max(nrms_linear.values()):.3f})"
+                f"verified within limits on the model (the yielding building and its shakers, solve_ivp on the"
+                f" fine grid and the post-roll; not on other plants) after {taken} SCP step(s), {how}; largest floor"
+                f" NRMS {max(nrms.values()):.3f} (the linear design's {max(nrms_linear.values()):.3f})"
             ),
         )
     return NonlinearDesign(
